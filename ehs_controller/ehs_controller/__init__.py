@@ -1,0 +1,3 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Prescribed-performance command-filtered backstepping controller (PPC CF-BSC, eqs 34-58) and the DESO-BC / SESO-BC baselines, plus the controller node."""

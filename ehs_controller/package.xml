@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>ehs_controller</name>
+  <version>0.1.0</version>
+  <description>Prescribed-performance command-filtered backstepping controller (PPC CF-BSC, eqs 34-58) and the DESO-BC / SESO-BC baselines, plus the controller node.</description>
+  <maintainer email="maintainers@ehs-ppc.org">ehs_ppc maintainers</maintainer>
+  <license>Apache-2.0</license>
+  <url type="repository">https://github.com/ehs-ppc/ehs_ppc</url>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>ehs_plant</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

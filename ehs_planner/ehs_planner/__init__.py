@@ -1,0 +1,3 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Discrete-time minimum-time nonlinear-filter trajectory planner with velocity and acceleration bounds (Zanasi et al. 2000; eqs 31-33 of the PPC paper), plus the planner node."""

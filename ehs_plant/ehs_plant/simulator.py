@@ -1,0 +1,347 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Simulated actuator: eqs 1-4 integrated with fixed-step RK4 under a zero-order-held command.
+
+The plant is ``derivative(t, x, u, params, disturbance)`` plus a separate integrator
+(:func:`rk4_step`); :class:`PlantSimulator` owns the state, the sub-stepping, the valve
+saturation and the sensor models (encoder quantisation, seeded pressure noise). It knows
+nothing of ROS: the plant node only converts messages and owns the clock.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, fields
+from typing import Any, NamedTuple
+
+from ehs_plant.errors import ParameterError
+from ehs_plant.model import ModelParams, chamber_pressures
+
+__all__ = [
+    'Disturbance',
+    'Measurement',
+    'PlantConfig',
+    'PlantSimulator',
+    'State',
+    'Truth',
+    'derivative',
+    'rk4_step',
+]
+
+State = tuple[float, float, float]
+
+
+class Measurement(NamedTuple):
+    """What the sensors report: encoder angle [rad] and chamber pressures [Pa]."""
+
+    theta: float
+    p_a: float
+    p_b: float
+
+
+class Truth(NamedTuple):
+    """Ground truth for evaluation only (``sim/truth``)."""
+
+    x1: float
+    x2: float
+    x3: float
+    d1: float
+    d2: float
+
+
+def _finite(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f'{name} must be a number, got {value!r}')
+    if not math.isfinite(value):
+        raise ParameterError(f'{name} must be finite, got {value!r}')
+    return float(value)
+
+
+def _dataclass_from_mapping(cls: type, values: Mapping[str, Any], what: str) -> Any:
+    names = {f.name for f in fields(cls) if f.init}
+    unknown = set(values) - names
+    if unknown:
+        raise ParameterError(f'unknown {what} parameter(s): {", ".join(sorted(unknown))}')
+    return cls(**dict(values))
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """Lumped disturbances of eq 60: ``d1 = a1·sin(w1·t)``, ``d2 = a2·sin(w2·t)``.
+
+    Parameters
+    ----------
+    enabled : switch both off without losing the amplitudes.
+    d1_amplitude : mismatched disturbance amplitude [rad/s²] (paper: 500).
+    d1_frequency : its angular frequency [rad/s] (paper: π/2).
+    d2_amplitude : matched disturbance amplitude [rad/s³] (paper: 5e5).
+    d2_frequency : its angular frequency [rad/s] (paper: π/2).
+    """
+
+    enabled: bool = False
+    d1_amplitude: float = 0.0
+    d1_frequency: float = 0.0
+    d2_amplitude: float = 0.0
+    d2_frequency: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.enabled, bool):
+            raise ParameterError(f'disturbance enabled must be true/false, got {self.enabled!r}')
+        for name in ('d1_amplitude', 'd1_frequency', 'd2_amplitude', 'd2_frequency'):
+            object.__setattr__(self, name, _finite(name, getattr(self, name)))
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> Disturbance:
+        return _dataclass_from_mapping(cls, values, 'disturbance')
+
+    def at(self, t: float) -> tuple[float, float]:
+        """``(d1(t), d2(t))``."""
+        if not self.enabled:
+            return 0.0, 0.0
+        return (
+            self.d1_amplitude * math.sin(self.d1_frequency * t),
+            self.d2_amplitude * math.sin(self.d2_frequency * t),
+        )
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Simulation settings beyond the physical model (paper values by default).
+
+    Parameters
+    ----------
+    substeps : RK4 steps per control period (20 → 50 µs inside 1 ms).
+    valve_limit : symmetric valve saturation [V]; ``inf`` = off (the paper's lockstep runs).
+    encoder_resolution : encoder quantum [rad]; 0 = ideal encoder.
+    pressure_noise_std : standard deviation of the Gaussian noise on each chamber [Pa].
+    seed : seed of the pressure noise.
+    """
+
+    substeps: int = 20
+    valve_limit: float = math.inf
+    encoder_resolution: float = 0.0
+    pressure_noise_std: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int):
+            raise ParameterError(f'substeps must be an integer, got {self.substeps!r}')
+        if self.substeps < 1:
+            raise ParameterError(f'substeps must be >= 1, got {self.substeps}')
+        limit = float(self.valve_limit)
+        if math.isnan(limit) or limit <= 0.0:
+            raise ParameterError(f'valve_limit must be > 0 (inf = off), got {self.valve_limit!r}')
+        object.__setattr__(self, 'valve_limit', limit)
+        for name in ('encoder_resolution', 'pressure_noise_std'):
+            value = _finite(name, getattr(self, name))
+            if value < 0.0:
+                raise ParameterError(f'{name} must be >= 0, got {value}')
+            object.__setattr__(self, name, value)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
+            raise ParameterError(f'seed must be an integer, got {self.seed!r}')
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> PlantConfig:
+        return _dataclass_from_mapping(cls, values, 'plant')
+
+
+def derivative(
+    t: float, x: State, u: float, p: ModelParams, disturbance: Disturbance
+) -> tuple[State, bool]:
+    """State derivative of eq 4 and whether ``g3``'s root argument was clamped."""
+    x2 = x[1]
+    x3 = x[2]
+    d1, d2 = disturbance.at(t)
+    load = x3 / p.x3_per_pa
+    arg = p.Ps - load if u >= 0.0 else p.Ps + load
+    clamped = arg < p.sqrt_floor
+    if clamped:
+        arg = p.sqrt_floor
+    dx2 = x3 - p.b_over_j * x2 - p.af_over_j * math.tanh(p.friction_gain * x2) + d1
+    dx3 = -p.f3_x2 * x2 - p.f3_x3 * x3 + p.g3_gain * math.sqrt(arg) * u + d2
+    return (x2, dx2, dx3), clamped
+
+
+def rk4_step(
+    fun: Callable[[float, State], State], t: float, x: State, h: float
+) -> State:
+    """One classical Runge-Kutta step of ``x' = fun(t, x)`` over ``[t, t + h]``."""
+    k1 = fun(t, x)
+    x_a = (x[0] + 0.5 * h * k1[0], x[1] + 0.5 * h * k1[1], x[2] + 0.5 * h * k1[2])
+    k2 = fun(t + 0.5 * h, x_a)
+    x_b = (x[0] + 0.5 * h * k2[0], x[1] + 0.5 * h * k2[1], x[2] + 0.5 * h * k2[2])
+    k3 = fun(t + 0.5 * h, x_b)
+    x_c = (x[0] + h * k3[0], x[1] + h * k3[1], x[2] + h * k3[2])
+    k4 = fun(t + h, x_c)
+    h6 = h / 6.0
+    return (
+        x[0] + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+        x[1] + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+        x[2] + h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+    )
+
+
+def _integrate_held(
+    x: State, t0: float, dt: float, n: int, u: float, p: ModelParams, dist: Disturbance
+) -> tuple[float, float, float, int]:
+    """RK4 over ``[t0, t0 + dt]`` in ``n`` sub-steps with ``u`` held: :func:`rk4_step` of
+    :func:`derivative`, written out on locals (this is the simulator's hot path, ~4x faster
+    than the generic form; ``test_simulator`` checks that both agree to rounding)."""
+    h = dt / n
+    h2 = 0.5 * h
+    h6 = h / 6.0
+    Ps = p.Ps
+    floor = p.sqrt_floor
+    inv_c = 1.0 / p.x3_per_pa
+    bj = p.b_over_j
+    afj = p.af_over_j
+    fg = p.friction_gain
+    c2 = p.f3_x2
+    c3 = p.f3_x3
+    gu = p.g3_gain * u
+    sgn = 1.0 if u >= 0.0 else -1.0
+    tanh = math.tanh
+    sqrt = math.sqrt
+    sin = math.sin
+    on = dist.enabled
+    a1, w1, a2, w2 = dist.d1_amplitude, dist.d1_frequency, dist.d2_amplitude, dist.d2_frequency
+    x1, x2, x3 = x
+    clamps = 0
+    for i in range(n):
+        t = t0 + i * h
+        if on:
+            d1a, d2a = a1 * sin(w1 * t), a2 * sin(w2 * t)
+            tm = t + h2
+            d1m, d2m = a1 * sin(w1 * tm), a2 * sin(w2 * tm)
+            te = t + h
+            d1e, d2e = a1 * sin(w1 * te), a2 * sin(w2 * te)
+        else:
+            d1a = d2a = d1m = d2m = d1e = d2e = 0.0
+        # k1
+        arg = Ps - sgn * x3 * inv_c
+        if arg < floor:
+            arg = floor
+            clamps += 1
+        k1x1 = x2
+        k1x2 = x3 - bj * x2 - afj * tanh(fg * x2) + d1a
+        k1x3 = -c2 * x2 - c3 * x3 + gu * sqrt(arg) + d2a
+        # k2
+        y2 = x2 + h2 * k1x2
+        y3 = x3 + h2 * k1x3
+        arg = Ps - sgn * y3 * inv_c
+        if arg < floor:
+            arg = floor
+            clamps += 1
+        k2x1 = y2
+        k2x2 = y3 - bj * y2 - afj * tanh(fg * y2) + d1m
+        k2x3 = -c2 * y2 - c3 * y3 + gu * sqrt(arg) + d2m
+        # k3
+        y2 = x2 + h2 * k2x2
+        y3 = x3 + h2 * k2x3
+        arg = Ps - sgn * y3 * inv_c
+        if arg < floor:
+            arg = floor
+            clamps += 1
+        k3x1 = y2
+        k3x2 = y3 - bj * y2 - afj * tanh(fg * y2) + d1m
+        k3x3 = -c2 * y2 - c3 * y3 + gu * sqrt(arg) + d2m
+        # k4
+        y2 = x2 + h * k3x2
+        y3 = x3 + h * k3x3
+        arg = Ps - sgn * y3 * inv_c
+        if arg < floor:
+            arg = floor
+            clamps += 1
+        k4x1 = y2
+        k4x2 = y3 - bj * y2 - afj * tanh(fg * y2) + d1e
+        k4x3 = -c2 * y2 - c3 * y3 + gu * sqrt(arg) + d2e
+        x1 = x1 + h6 * (k1x1 + 2.0 * k2x1 + 2.0 * k3x1 + k4x1)
+        x2 = x2 + h6 * (k1x2 + 2.0 * k2x2 + 2.0 * k3x2 + k4x2)
+        x3 = x3 + h6 * (k1x3 + 2.0 * k2x3 + 2.0 * k3x3 + k4x3)
+    return x1, x2, x3, clamps
+
+
+class PlantSimulator:
+    """The simulated actuator: state, RK4 sub-steps under a held command, sensors.
+
+    Parameters
+    ----------
+    params : the *true* plant parameters (nominal model plus any ``true_*`` deviations).
+    disturbance : the injected disturbances (eq 60).
+    config : sub-steps, saturation and sensor models.
+    """
+
+    def __init__(
+        self,
+        params: ModelParams,
+        disturbance: Disturbance | None = None,
+        config: PlantConfig | None = None,
+    ) -> None:
+        self.params = params
+        self.disturbance = disturbance if disturbance is not None else Disturbance()
+        self.config = config if config is not None else PlantConfig()
+        self._rng = random.Random(self.config.seed)
+        self.x: State = (0.0, 0.0, 0.0)
+        self.t = 0.0
+        self.clamp_count = 0
+        self.saturation_count = 0
+        self.rejected_count = 0
+
+    def reset(self, x: State = (0.0, 0.0, 0.0), t: float = 0.0) -> None:
+        """Restart at state ``x`` (default: at rest at 0) and time ``t`` [s]."""
+        self.x = (float(x[0]), float(x[1]), float(x[2]))
+        self.t = float(t)
+        self._rng = random.Random(self.config.seed)
+        self.clamp_count = 0
+        self.saturation_count = 0
+        self.rejected_count = 0
+
+    def applied_command(self, u: float) -> float:
+        """The valve command actually applied for a requested ``u`` [V].
+
+        A non-finite request is rejected (0 V, counted); the rest is saturated at
+        ``valve_limit`` (counted).
+        """
+        if not math.isfinite(u):
+            self.rejected_count += 1
+            return 0.0
+        limit = self.config.valve_limit
+        if u > limit:
+            self.saturation_count += 1
+            return limit
+        if u < -limit:
+            self.saturation_count += 1
+            return -limit
+        return float(u)
+
+    def step(self, u: float, dt: float) -> float:
+        """Integrate ``[t, t + dt]`` holding the command; returns the applied command [V]."""
+        if not (dt > 0.0 and math.isfinite(dt)):
+            raise ValueError(f'dt must be positive and finite, got {dt!r}')
+        u_applied = self.applied_command(u)
+        x1, x2, x3, clamps = _integrate_held(
+            self.x, self.t, dt, self.config.substeps, u_applied, self.params, self.disturbance
+        )
+        self.x = (x1, x2, x3)
+        self.t = self.t + dt
+        self.clamp_count += clamps
+        return u_applied
+
+    def truth(self) -> Truth:
+        """True state and disturbances at the current time."""
+        d1, d2 = self.disturbance.at(self.t)
+        return Truth(self.x[0], self.x[1], self.x[2], d1, d2)
+
+    def measure(self) -> Measurement:
+        """Sensor readings at the current time (quantised encoder, noisy pressures)."""
+        cfg = self.config
+        theta = self.x[0]
+        if cfg.encoder_resolution > 0.0:
+            theta = round(theta / cfg.encoder_resolution) * cfg.encoder_resolution
+        p_a, p_b = chamber_pressures(self.x[2] / self.params.x3_per_pa, self.params)
+        if cfg.pressure_noise_std > 0.0:
+            p_a += self._rng.gauss(0.0, cfg.pressure_noise_std)
+            p_b += self._rng.gauss(0.0, cfg.pressure_noise_std)
+        return Measurement(theta, p_a, p_b)

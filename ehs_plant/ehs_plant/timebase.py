@@ -1,0 +1,40 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Sample time as integer nanoseconds: the one helper every stamp comes from (SPEC §6).
+
+Sample ``k`` is at ``t_k = k·T``. Times are never accumulated in floats: the offline
+simulator and every node compute ``t_k`` from ``k`` with the same two functions, so their
+numbers agree bit for bit.
+"""
+
+from __future__ import annotations
+
+__all__ = ['NS_PER_S', 'period_ns', 'sample_index', 'sample_ns', 'sample_time']
+
+NS_PER_S = 1_000_000_000
+
+
+def period_ns(period_s: float) -> int:
+    """A control period [s] as integer nanoseconds (must be a whole number of ns)."""
+    ns = round(period_s * NS_PER_S)
+    if ns <= 0 or abs(ns - period_s * NS_PER_S) > 1e-3:
+        raise ValueError(f'period {period_s!r} s is not a positive whole number of nanoseconds')
+    return ns
+
+
+def sample_ns(k: int, period: int) -> int:
+    """``t_k`` [ns] of sample ``k`` for a period of ``period`` ns."""
+    return k * period
+
+
+def sample_time(k: int, period: int) -> float:
+    """``t_k`` [s] of sample ``k`` for a period of ``period`` ns."""
+    return (k * period) / NS_PER_S
+
+
+def sample_index(t_ns: int, period: int) -> int:
+    """The sample index of a stamp [ns] (which must lie on the sample grid)."""
+    k, rest = divmod(t_ns, period)
+    if rest:
+        raise ValueError(f'stamp {t_ns} ns is not on the {period} ns sample grid')
+    return k

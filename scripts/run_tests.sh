@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Set up .venv (with test tools) and run the whole test suite: lint, format check, pytest.
+# Every ROS test isolates itself (own ROS_DOMAIN_ID, localhost-only discovery, own log dir).
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+bash scripts/setup_venv.sh --dev
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+export ROS_LOG_DIR="${ROS_LOG_DIR:-$(mktemp -d -t ehs_ros_log.XXXXXX)}"
+echo "[test] ruff check"
+.venv/bin/ruff check .
+echo "[test] ruff format --check"
+.venv/bin/ruff format --check .
+echo "[test] pytest"
+.venv/bin/python -m pytest "$@"
