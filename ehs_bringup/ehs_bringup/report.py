@@ -1,0 +1,125 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Tables of a study: our metrics beside the paper's Tables 2 and 3, with the ratio.
+
+Shared by ``ehs_offline``, ``ehs_launch`` and ``ehs_analyze`` so the three print the same
+thing for the same numbers.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import platform
+import subprocess
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from ehs_controller.variants import PAPER_TABLES
+
+__all__ = ['PAPER_SCALE', 'format_study', 'git_revision', 'study_meta']
+
+#: The paper reports errors in units of 1e-4 rad.
+PAPER_SCALE = 1e-4
+
+_LABELS = {'proposed': 'Proposed', 'deso_bc': 'DESO-BC', 'seso_bc': 'SESO-BC'}
+
+
+def git_revision(start: Path | None = None) -> str:
+    """``git describe --always --dirty`` of the checkout holding this file, or 'unknown'."""
+    here = start or Path(__file__).resolve().parent
+    try:
+        out = subprocess.run(
+            ['git', 'describe', '--always', '--dirty', '--abbrev=12'],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return 'unknown'
+    return out.stdout.strip() or 'unknown'
+
+
+def study_meta(scenarios: Sequence[Any], source: str, **extra: Any) -> dict[str, Any]:
+    """The ``meta`` block of a study document."""
+    return {
+        'source': source,
+        'created': _dt.datetime.now(_dt.timezone.utc).isoformat(timespec='seconds'),
+        'git': git_revision(),
+        'python': platform.python_version(),
+        'units': {'Me': 'rad', 'mu': 'rad', 'sigma': 'rad', 'peak_u': 'V', 'wall_s': 's'},
+        'scenarios': {s.name: s.source for s in scenarios},
+        **extra,
+    }
+
+
+def _fmt(value: Any, scale: float = 1.0, width: int = 9, digits: int = 4) -> str:
+    if value is None:
+        return '—'.rjust(width)
+    return f'{value / scale:{width}.{digits}f}'
+
+
+def format_study(doc: Mapping[str, Any]) -> str:
+    """Plain-text tables of a study document (see ``ehs_offline --json``)."""
+    lines: list[str] = []
+    for scenario, runs in doc.items():
+        if scenario == 'meta' or not isinstance(runs, Mapping):
+            continue
+        paper = PAPER_TABLES.get(scenario, {})
+        lines.append('')
+        lines.append(f'== {scenario}: tracking error in 1e-4 rad (ours | paper | ours/paper) ==')
+        lines.append(
+            f'{"controller":<10} {"Me":>8} {"mu":>8} {"sigma":>8} | {"Me":>8} {"mu":>8} '
+            f'{"sigma":>8} | {"Me":>6} {"mu":>6} {"sigma":>6}'
+        )
+        for controller, m in runs.items():
+            p = paper.get(controller)
+            ours = [m.get('Me'), m.get('mu'), m.get('sigma')]
+            row = f'{_LABELS.get(controller, controller):<10} '
+            row += ' '.join(_fmt(v, PAPER_SCALE, 8) for v in ours)
+            if p is not None:
+                theirs = [p.me, p.mu, p.sigma]
+                row += ' | ' + ' '.join(_fmt(v, PAPER_SCALE, 8) for v in theirs)
+                row += ' | ' + ' '.join(
+                    _fmt(a / b if a is not None else None, 1.0, 6, 3)
+                    for a, b in zip(ours, theirs, strict=True)
+                )
+            lines.append(row)
+        lines.append(
+            f'{"controller":<10} {"Me_raw":>8} {"mu_raw":>8} {"sd_raw":>8} | {"max|e|/rho":>10} '
+            f'{"peak|u| V":>10} {"overshoot":>10} {"violations":>10}'
+        )
+        for controller, m in runs.items():
+            lines.append(
+                f'{_LABELS.get(controller, controller):<10} '
+                + ' '.join(_fmt(m.get(k), PAPER_SCALE, 8) for k in ('Me_raw', 'mu_raw', 'sigma_raw'))
+                + f' | {_fmt(m.get("funnel_max_ratio"), 1.0, 10, 3)}'
+                + f' {_fmt(m.get("peak_u"), 1.0, 10, 2)}'
+                + f' {_fmt(m.get("overshoot"), 1.0, 10, 6)}'
+                + f' {m.get("funnel_violations", 0):>10}'
+            )
+        ratios = _controller_ratios(runs, paper)
+        if ratios:
+            lines.append('ratios to Proposed (ours | paper), Me/mu/sigma: ' + '; '.join(ratios))
+    return '\n'.join(lines).lstrip('\n')
+
+
+def _controller_ratios(runs: Mapping[str, Any], paper: Mapping[str, Any]) -> list[str]:
+    base = runs.get('proposed')
+    if not base:
+        return []
+    out = []
+    for controller, m in runs.items():
+        if controller == 'proposed':
+            continue
+        ours = '/'.join(f'{m[k] / base[k]:.2f}' for k in ('Me', 'mu', 'sigma') if base.get(k))
+        text = f'{_LABELS.get(controller, controller)} {ours}'
+        if controller in paper and 'proposed' in paper:
+            theirs = '/'.join(
+                f'{a / b:.2f}' for a, b in zip(paper[controller], paper['proposed'], strict=True)
+            )
+            text += f' | {theirs}'
+        out.append(text)
+    return out
