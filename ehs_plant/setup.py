@@ -12,8 +12,12 @@ def config_files():
     out = []
     for folder, _dirs, files in os.walk('config'):
         if files:
-            out.append((os.path.join('share', package_name, folder),
-                        [os.path.join(folder, f) for f in sorted(files)]))
+            out.append(
+                (
+                    os.path.join('share', package_name, folder),
+                    [os.path.join(folder, f) for f in sorted(files)],
+                )
+            )
     return out
 
 
@@ -31,7 +35,9 @@ setup(
     maintainer='ehs_ppc maintainers',
     maintainer_email='maintainers@ehs-ppc.org',
     description=(
-        'Simulated electro-hydraulic rotary actuator (eqs 1-4, Table 1 of the PPC paper), the nominal model every ehs_ppc package loads, and the node-graph contract (topics, QoS, stamps).'
+        'Simulated electro-hydraulic rotary actuator (eqs 1-4, Table 1 of the PPC paper), '
+        'the nominal model every ehs_ppc package loads, and the node-graph contract '
+        '(topics, QoS, stamps).'
     ),
     license='Apache-2.0',
     python_requires='>=3.10',

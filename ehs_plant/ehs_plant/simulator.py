@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import random
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from typing import Any, NamedTuple
 
 from ehs_plant.errors import ParameterError
@@ -31,6 +31,9 @@ __all__ = [
 ]
 
 State = tuple[float, float, float]
+
+#: Largest ``h·λ`` of one RK4 sub-step in the stiff flow term before it is split.
+_STIFF_LIMIT = 0.5
 
 
 class Measurement(NamedTuple):
@@ -80,11 +83,28 @@ class Disturbance:
     d2_frequency : its angular frequency [rad/s] (paper: π/2).
     """
 
-    enabled: bool = False
-    d1_amplitude: float = 0.0
-    d1_frequency: float = 0.0
-    d2_amplitude: float = 0.0
-    d2_frequency: float = 0.0
+    enabled: bool = field(
+        default=False, metadata={'description': 'inject the disturbances d1, d2 (eq 60)'}
+    )
+    d1_amplitude: float = field(
+        default=0.0,
+        metadata={
+            'description': 'mismatched disturbance amplitude (paper: 500)',
+            'unit': 'rad/s²',
+        },
+    )
+    d1_frequency: float = field(
+        default=0.0,
+        metadata={'description': 'angular frequency of d1 (paper: π/2)', 'unit': 'rad/s'},
+    )
+    d2_amplitude: float = field(
+        default=0.0,
+        metadata={'description': 'matched disturbance amplitude (paper: 5e5)', 'unit': 'rad/s³'},
+    )
+    d2_frequency: float = field(
+        default=0.0,
+        metadata={'description': 'angular frequency of d2 (paper: π/2)', 'unit': 'rad/s'},
+    )
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool):
@@ -119,17 +139,49 @@ class PlantConfig:
     seed : seed of the pressure noise.
     """
 
-    substeps: int = 20
-    valve_limit: float = math.inf
-    encoder_resolution: float = 0.0
-    pressure_noise_std: float = 0.0
-    seed: int = 0
+    substeps: int = field(
+        default=20,
+        metadata={
+            'description': 'RK4 steps per control period (20: 50 µs inside 1 ms)',
+            'range': (1, 100_000),
+        },
+    )
+    valve_limit: float = field(
+        default=math.inf,
+        metadata={
+            'description': 'symmetric valve saturation; inf = off',
+            'unit': 'V',
+            'range': (0.0, math.inf),
+            'constraints': '> 0',
+        },
+    )
+    encoder_resolution: float = field(
+        default=0.0,
+        metadata={
+            'description': 'encoder quantum; 0 = ideal encoder',
+            'unit': 'rad',
+            'range': (0.0, math.inf),
+            'constraints': 'finite',
+        },
+    )
+    pressure_noise_std: float = field(
+        default=0.0,
+        metadata={
+            'description': 'standard deviation of the Gaussian noise on each chamber',
+            'unit': 'Pa',
+            'range': (0.0, math.inf),
+            'constraints': 'finite',
+        },
+    )
+    seed: int = field(default=0, metadata={'description': 'seed of the pressure noise'})
 
     def __post_init__(self) -> None:
         if isinstance(self.substeps, bool) or not isinstance(self.substeps, int):
             raise ParameterError(f'substeps must be an integer, got {self.substeps!r}')
         if self.substeps < 1:
             raise ParameterError(f'substeps must be >= 1, got {self.substeps}')
+        if isinstance(self.valve_limit, bool) or not isinstance(self.valve_limit, (int, float)):
+            raise ParameterError(f'valve_limit must be a number, got {self.valve_limit!r}')
         limit = float(self.valve_limit)
         if math.isnan(limit) or limit <= 0.0:
             raise ParameterError(f'valve_limit must be > 0 (inf = off), got {self.valve_limit!r}')
@@ -164,9 +216,7 @@ def derivative(
     return (x2, dx2, dx3), clamped
 
 
-def rk4_step(
-    fun: Callable[[float, State], State], t: float, x: State, h: float
-) -> State:
+def rk4_step(fun: Callable[[float, State], State], t: float, x: State, h: float) -> State:
     """One classical Runge-Kutta step of ``x' = fun(t, x)`` over ``[t, t + h]``."""
     k1 = fun(t, x)
     x_a = (x[0] + 0.5 * h * k1[0], x[1] + 0.5 * h * k1[1], x[2] + 0.5 * h * k1[2])
@@ -186,12 +236,19 @@ def rk4_step(
 def _integrate_held(
     x: State, t0: float, dt: float, n: int, u: float, p: ModelParams, dist: Disturbance
 ) -> tuple[float, float, float, int]:
-    """RK4 over ``[t0, t0 + dt]`` in ``n`` sub-steps with ``u`` held: :func:`rk4_step` of
-    :func:`derivative`, written out on locals (this is the simulator's hot path, ~4x faster
-    than the generic form; ``test_simulator`` checks that both agree to rounding)."""
-    h = dt / n
-    h2 = 0.5 * h
-    h6 = h / 6.0
+    """RK4 over ``[t0, t0 + dt]`` in ``n`` sub-steps with ``u`` held.
+
+    This is :func:`rk4_step` of :func:`derivative` written out on locals (the simulator's
+    hot path, ~4x faster than the generic form; ``test_simulator`` checks that both agree).
+
+    Stiffness guard: the flow term ``g3·u ∝ sqrt(Ps − sgn(u)·P_L)`` has the local pole
+    ``λ = 4βe·Ct/Vt + g3_gain·|u|·(J/Dm)/(2·sqrt(Ps − sgn(u)·P_L))`` in ``x3``, which grows
+    without bound as the load pressure approaches the supply (the unsaturated raw-step
+    baselines drive it there with hundreds of volts). A sub-step with ``h·λ`` above
+    :data:`_STIFF_LIMIT` is split into equal RK4 steps until it is below (RK4's real-axis
+    stability limit is 2.79), so the plant stays accurate instead of settling above Ps.
+    """
+    h_nominal = dt / n
     Ps = p.Ps
     floor = p.sqrt_floor
     inv_c = 1.0 / p.x3_per_pa
@@ -201,6 +258,7 @@ def _integrate_held(
     c2 = p.f3_x2
     c3 = p.f3_x3
     gu = p.g3_gain * u
+    stiff_gain = 0.5 * abs(gu) * inv_c
     sgn = 1.0 if u >= 0.0 else -1.0
     tanh = math.tanh
     sqrt = math.sqrt
@@ -210,56 +268,64 @@ def _integrate_held(
     x1, x2, x3 = x
     clamps = 0
     for i in range(n):
-        t = t0 + i * h
-        if on:
-            d1a, d2a = a1 * sin(w1 * t), a2 * sin(w2 * t)
-            tm = t + h2
-            d1m, d2m = a1 * sin(w1 * tm), a2 * sin(w2 * tm)
-            te = t + h
-            d1e, d2e = a1 * sin(w1 * te), a2 * sin(w2 * te)
-        else:
-            d1a = d2a = d1m = d2m = d1e = d2e = 0.0
-        # k1
+        t_sub = t0 + i * h_nominal
         arg = Ps - sgn * x3 * inv_c
-        if arg < floor:
-            arg = floor
-            clamps += 1
-        k1x1 = x2
-        k1x2 = x3 - bj * x2 - afj * tanh(fg * x2) + d1a
-        k1x3 = -c2 * x2 - c3 * x3 + gu * sqrt(arg) + d2a
-        # k2
-        y2 = x2 + h2 * k1x2
-        y3 = x3 + h2 * k1x3
-        arg = Ps - sgn * y3 * inv_c
-        if arg < floor:
-            arg = floor
-            clamps += 1
-        k2x1 = y2
-        k2x2 = y3 - bj * y2 - afj * tanh(fg * y2) + d1m
-        k2x3 = -c2 * y2 - c3 * y3 + gu * sqrt(arg) + d2m
-        # k3
-        y2 = x2 + h2 * k2x2
-        y3 = x3 + h2 * k2x3
-        arg = Ps - sgn * y3 * inv_c
-        if arg < floor:
-            arg = floor
-            clamps += 1
-        k3x1 = y2
-        k3x2 = y3 - bj * y2 - afj * tanh(fg * y2) + d1m
-        k3x3 = -c2 * y2 - c3 * y3 + gu * sqrt(arg) + d2m
-        # k4
-        y2 = x2 + h * k3x2
-        y3 = x3 + h * k3x3
-        arg = Ps - sgn * y3 * inv_c
-        if arg < floor:
-            arg = floor
-            clamps += 1
-        k4x1 = y2
-        k4x2 = y3 - bj * y2 - afj * tanh(fg * y2) + d1e
-        k4x3 = -c2 * y2 - c3 * y3 + gu * sqrt(arg) + d2e
-        x1 = x1 + h6 * (k1x1 + 2.0 * k2x1 + 2.0 * k3x1 + k4x1)
-        x2 = x2 + h6 * (k1x2 + 2.0 * k2x2 + 2.0 * k3x2 + k4x2)
-        x3 = x3 + h6 * (k1x3 + 2.0 * k2x3 + 2.0 * k3x3 + k4x3)
+        lam = c3 + stiff_gain / sqrt(arg if arg > floor else floor)
+        m = 1 if lam * h_nominal <= _STIFF_LIMIT else math.ceil(lam * h_nominal / _STIFF_LIMIT)
+        h = h_nominal / m
+        h2 = 0.5 * h
+        h6 = h / 6.0
+        for j in range(m):
+            t = t_sub + j * h
+            if on:
+                d1a, d2a = a1 * sin(w1 * t), a2 * sin(w2 * t)
+                tm = t + h2
+                d1m, d2m = a1 * sin(w1 * tm), a2 * sin(w2 * tm)
+                te = t + h
+                d1e, d2e = a1 * sin(w1 * te), a2 * sin(w2 * te)
+            else:
+                d1a = d2a = d1m = d2m = d1e = d2e = 0.0
+            # k1
+            arg = Ps - sgn * x3 * inv_c
+            if arg < floor:
+                arg = floor
+                clamps += 1
+            k1x1 = x2
+            k1x2 = x3 - bj * x2 - afj * tanh(fg * x2) + d1a
+            k1x3 = -c2 * x2 - c3 * x3 + gu * sqrt(arg) + d2a
+            # k2
+            y2 = x2 + h2 * k1x2
+            y3 = x3 + h2 * k1x3
+            arg = Ps - sgn * y3 * inv_c
+            if arg < floor:
+                arg = floor
+                clamps += 1
+            k2x1 = y2
+            k2x2 = y3 - bj * y2 - afj * tanh(fg * y2) + d1m
+            k2x3 = -c2 * y2 - c3 * y3 + gu * sqrt(arg) + d2m
+            # k3
+            y2 = x2 + h2 * k2x2
+            y3 = x3 + h2 * k2x3
+            arg = Ps - sgn * y3 * inv_c
+            if arg < floor:
+                arg = floor
+                clamps += 1
+            k3x1 = y2
+            k3x2 = y3 - bj * y2 - afj * tanh(fg * y2) + d1m
+            k3x3 = -c2 * y2 - c3 * y3 + gu * sqrt(arg) + d2m
+            # k4
+            y2 = x2 + h * k3x2
+            y3 = x3 + h * k3x3
+            arg = Ps - sgn * y3 * inv_c
+            if arg < floor:
+                arg = floor
+                clamps += 1
+            k4x1 = y2
+            k4x2 = y3 - bj * y2 - afj * tanh(fg * y2) + d1e
+            k4x3 = -c2 * y2 - c3 * y3 + gu * sqrt(arg) + d2e
+            x1 = x1 + h6 * (k1x1 + 2.0 * k2x1 + 2.0 * k3x1 + k4x1)
+            x2 = x2 + h6 * (k1x2 + 2.0 * k2x2 + 2.0 * k3x2 + k4x2)
+            x3 = x3 + h6 * (k1x3 + 2.0 * k2x3 + 2.0 * k3x3 + k4x3)
     return x1, x2, x3, clamps
 
 

@@ -1,0 +1,14 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Import the five real packages before pytest collects their test folders.
+
+With ``--import-mode=importlib`` pytest registers a folder such as ``<repo>/ehs_plant`` as a
+stand-in package named ``ehs_plant`` that hides the real one (pytest issue #13257);
+importing the real packages first makes every test see the installed code.
+"""
+
+import ehs_bringup  # noqa: F401
+import ehs_controller  # noqa: F401
+import ehs_observers  # noqa: F401
+import ehs_planner  # noqa: F401
+import ehs_plant  # noqa: F401
