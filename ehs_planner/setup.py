@@ -12,8 +12,12 @@ def config_files():
     out = []
     for folder, _dirs, files in os.walk('config'):
         if files:
-            out.append((os.path.join('share', package_name, folder),
-                        [os.path.join(folder, f) for f in sorted(files)]))
+            out.append(
+                (
+                    os.path.join('share', package_name, folder),
+                    [os.path.join(folder, f) for f in sorted(files)],
+                )
+            )
     return out
 
 
@@ -31,7 +35,9 @@ setup(
     maintainer='ehs_ppc maintainers',
     maintainer_email='maintainers@ehs-ppc.org',
     description=(
-        'Discrete-time minimum-time nonlinear-filter trajectory planner with velocity and acceleration bounds (Zanasi et al. 2000; eqs 31-33 of the PPC paper), plus the planner node.'
+        'Discrete-time minimum-time nonlinear-filter trajectory planner with velocity and '
+        'acceleration bounds (Zanasi et al. 2000; eqs 31-33 of the PPC paper), plus the '
+        'planner node.'
     ),
     license='Apache-2.0',
     python_requires='>=3.10',

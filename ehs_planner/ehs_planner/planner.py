@@ -1,0 +1,401 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Discrete-time minimum-time trajectory planner (paper section 3.2, eqs 31-33; SPEC §3).
+
+The planner is the second-order nonlinear filter of Zanasi, Guarino Lo Bianco and Tonielli
+("Nonlinear filters for the generation of smooth trajectories", Automatica 36, 2000) with
+asymmetric velocity bounds ``v⁻ < 0 < v⁺`` and acceleration bounds ``a⁻ < 0 < a⁺``. It drives
+the double integrator of eq 31 from its state ``(p, q)`` onto the reference ``(r_k, ṙ_k)`` in
+minimum time without overshoot (law ``sat``), or with the paper's smooth law ``u = −A·tanh(C·σ)``
+of eq 32 (law ``tanh``). The paper's printed eq 33 is garbled; the algorithm below is SPEC §3,
+implemented step by step:
+
+1. ``y = p − r_k``, ``ẏ = q − ṙ_k``, ``w = y/T + ẏ/2``.
+2. ``b = a⁺`` if ``w > 0`` else ``|a⁻|``; ``z = w/(T·b)``.
+3. ``c⁺ = max(0, (v⁺ − ṙ_k)/(T·|a⁻|))``, ``c⁻ = max(0, (ṙ_k − v⁻)/(T·a⁺))``,
+   ``Z(c) = n·(c − (n − 1)/2)`` with ``n = ceil(c)`` (``Z(0) = 0``),
+   ``γ = min(max(z, −Z(c⁺)), +Z(c⁻))``.
+4. ``m = floor((1 + sqrt(1 + 8·|γ|))/2)``, ``ν = −γ/m − ((m − 1)/2)·sgn(γ)``, ``v_c = T·b·ν``.
+5. ``Δ = ẏ − v_c``; ``A = |a⁻|`` if ``Δ ≥ 0`` else ``a⁺``; ``σ = Δ/(T·A)``.
+6. ``u_k = −A·clip(σ, −1, 1)`` (``sat``) or ``u_k = −A·tanh(C·σ)`` (``tanh``, eq 32).
+7. Output ``(x1d, ẋ1d, ẍ1d) = (p, q, u_k)``, then (eq 31)
+   ``p ← p + T·q + T²·u_k/2``, ``q ← q + T·u_k``.
+
+The step is scalar float math (about 1-2 µs per call in CPython): it runs at 1 kHz inside the
+offline simulator and the planner node alike, so both give the same numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import MISSING, dataclass, field, fields
+from typing import Any, NamedTuple
+
+from ehs_planner._numbers import as_finite
+from ehs_plant.errors import ParameterError
+from ehs_plant.timebase import period_ns
+
+__all__ = ['LAWS', 'PlannedPoint', 'PlannerParams', 'TrajectoryPlanner']
+
+#: Control laws of step 6: the original saturation of Zanasi et al. and the paper's eq 32.
+LAWS: tuple[str, ...] = ('sat', 'tanh')
+
+_INF = math.inf
+
+
+def _meta(description: str, unit: str, value_range: tuple[Any, ...]) -> dict[str, Any]:
+    return {'description': description, 'unit': unit, 'range': value_range}
+
+
+@dataclass(frozen=True)
+class PlannerParams:
+    """Parameters of the trajectory planner (SPEC §3; paper section 4 for the defaults).
+
+    Every field carries dataclass ``metadata`` with ``description``, ``unit`` and ``range``
+    (a ROS node declares its parameters from it). For a numeric field ``range`` is the *open*
+    interval ``(low, high)`` (``±inf`` allowed) that ``__post_init__`` enforces; for the
+    ``str`` and ``bool`` fields it is the tuple of allowed values.
+
+    Parameters
+    ----------
+    period : float
+        Nominal sample period ``T`` of eq 31 [s]; a whole number of nanoseconds (the stamps of
+        SPEC §6 are integer ns). The filter itself uses the ``dt`` passed to each ``step``.
+    v_max, v_min : float
+        Velocity bounds ``v⁺ > 0`` and ``v⁻ < 0`` of ``ẋ1d`` [rad/s].
+    a_max, a_min : float
+        Acceleration bounds ``a⁺ > 0`` and ``a⁻ < 0`` of ``ẍ1d`` [rad/s²].
+    law : {'tanh', 'sat'}
+        Step 6: ``'tanh'`` is eq 32 as published, ``'sat'`` the original minimum-time filter.
+    tanh_gain : float
+        Gain ``C`` of ``tanh(C·σ)`` in eq 32 [-] (unused by ``'sat'``).
+    clamp_reference_velocity : bool
+        Clip ``ṙ_k`` into ``[v⁻, v⁺]`` before step 1 (an addition to SPEC §3, see
+        :class:`TrajectoryPlanner`). Bit-identical to SPEC §3 whenever ``v⁻ ≤ ṙ_k ≤ v⁺``, which
+        holds for both paper scenarios.
+
+    Raises
+    ------
+    ParameterError
+        On a wrong type, a non-finite value or a value outside its range.
+    """
+
+    period: float = field(
+        default=1.0e-3,
+        metadata=_meta('sample period T of the planner filter (eq 31)', 's', (0.0, _INF)),
+    )
+    v_max: float = field(
+        default=30.0,
+        metadata=_meta('upper velocity bound v+ of the planned trajectory', 'rad/s', (0.0, _INF)),
+    )
+    v_min: float = field(
+        default=-30.0,
+        metadata=_meta('lower velocity bound v- of the planned trajectory', 'rad/s', (-_INF, 0.0)),
+    )
+    a_max: float = field(
+        default=40.0,
+        metadata=_meta(
+            'upper acceleration bound a+ of the planned trajectory', 'rad/s^2', (0.0, _INF)
+        ),
+    )
+    a_min: float = field(
+        default=-40.0,
+        metadata=_meta(
+            'lower acceleration bound a- of the planned trajectory', 'rad/s^2', (-_INF, 0.0)
+        ),
+    )
+    law: str = field(
+        default='tanh',
+        metadata=_meta(
+            "control law: 'tanh' (eq 32, as published) or 'sat' (minimum-time original)",
+            '',
+            LAWS,
+        ),
+    )
+    tanh_gain: float = field(
+        default=1.0e5,
+        metadata=_meta('gain C of tanh(C*sigma) in eq 32 (law tanh only)', '1', (0.0, _INF)),
+    )
+    clamp_reference_velocity: bool = field(
+        default=True,
+        metadata=_meta(
+            'clip the reference velocity into [v_min, v_max] before the filter (beyond SPEC 3; '
+            'no effect while the reference velocity is inside the bounds)',
+            '',
+            (False, True),
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            allowed = f.metadata['range']
+            if isinstance(f.default, bool):
+                if not isinstance(value, bool):
+                    raise ParameterError(f'{f.name} must be true or false, got {value!r}')
+                continue
+            if isinstance(f.default, str):
+                if not isinstance(value, str) or value not in allowed:
+                    raise ParameterError(
+                        f'{f.name} must be one of {", ".join(map(repr, allowed))}, got {value!r}'
+                    )
+                continue
+            number = as_finite(f.name, value)
+            low, high = allowed
+            if not low < number < high:
+                unit = f' {f.metadata["unit"]}' if f.metadata['unit'] else ''
+                raise ParameterError(
+                    f'{f.name} must lie in the open interval ({low}, {high}){unit}, got {value!r}'
+                )
+            object.__setattr__(self, f.name, number)
+        try:
+            period_ns(self.period)
+        except ValueError as exc:
+            raise ParameterError(f'period: {exc}') from exc
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        """Names of the parameters, in declaration order."""
+        return tuple(f.name for f in fields(cls))
+
+    @classmethod
+    def defaults(cls) -> dict[str, Any]:
+        """The default value of every parameter (the paper's values)."""
+        return {f.name: f.default for f in fields(cls) if f.default is not MISSING}
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> PlannerParams:
+        """Build from a mapping such as the ``planner:`` section of ``config/planner.yaml``.
+
+        Missing keys take their defaults; an unknown key is an error (a typo must not
+        silently fall back to a default).
+
+        Raises
+        ------
+        ParameterError
+            On an unknown key or an invalid value.
+        """
+        if not isinstance(values, Mapping):
+            raise ParameterError(f'planner parameters must be a mapping, got {values!r}')
+        unknown = set(values) - set(cls.field_names())
+        if unknown:
+            raise ParameterError(
+                f'unknown planner parameter(s): {", ".join(sorted(map(str, unknown)))} '
+                f'(known: {", ".join(cls.field_names())})'
+            )
+        return cls(**dict(values))
+
+    def as_dict(self) -> dict[str, Any]:
+        """The parameters as a plain dict (for metadata and YAML)."""
+        return {name: getattr(self, name) for name in self.field_names()}
+
+
+class PlannedPoint(NamedTuple):
+    """One sample of the planned trajectory: ``(x1d, ẋ1d, ẍ1d)`` of eq 31."""
+
+    position: float
+    """``x1d(k)`` [rad]."""
+    velocity: float
+    """``ẋ1d(k)`` [rad/s]."""
+    acceleration: float
+    """``ẍ1d(k) = u(k)`` [rad/s²], the input applied from ``t_k`` to ``t_(k+1)``."""
+
+
+class TrajectoryPlanner:
+    """The minimum-time second-order filter of SPEC §3 (eqs 31-33) as a stepping core.
+
+    Parameters
+    ----------
+    params : PlannerParams
+        Bounds, law and nominal period.
+
+    Notes
+    -----
+    ``step(r, r_dot, dt)`` uses the ``dt`` it is given as the sample time ``T`` of the whole
+    algorithm (steps 1-7), so the filter's prediction always matches the update of eq 31 that
+    follows it; ``params.period`` is only the nominal period (the node's timer, the default
+    ``dt`` of callers). In lockstep both are equal; in real time the node may pass the
+    measured period, and the bounds still hold sample by sample. The ``dt``-dependent
+    products ``T·a⁺``, ``T·|a⁻|`` are cached and recomputed only when ``dt`` changes; they are
+    the same floats as the inline products, so the output is bit-identical to a literal
+    transcription of SPEC §3.
+
+    Reference velocity outside the bounds: SPEC §3 clamps only the switching curve
+    (``c⁺, c⁻ ≥ 0`` in step 3), so with ``|ṙ_k|`` beyond ``v⁺`` or ``v⁻`` (a fast sine, or the
+    backward difference of a jump: ``amplitude/T``) the literal algorithm lets ``ẋ1d`` leave
+    the velocity bounds (by 2.65 rad/s for ``r = sin(10·t)`` against ``v⁻ = −7 rad/s``). With
+    ``params.clamp_reference_velocity`` (default) ``ṙ_k`` is first clipped into ``[v⁻, v⁺]``:
+    the filter then follows the feasible part of the reference motion and the bounds hold.
+
+    For law ``sat`` the output satisfies ``v⁻ ≤ ẋ1d ≤ v⁺`` and ``a⁻ ≤ ẍ1d ≤ a⁺`` (to
+    rounding); a rest-to-rest step arrives, without overshoot, one sample after the
+    continuous bang-bang / trapezoid minimum time at most. The ``tanh`` law of eq 32 with the
+    paper's ``C = 1e5`` is effectively bang-bang around ``σ = 0``: it overshoots a π/8 step by
+    about 6.6e-4 rad and then holds a 4e-5 rad peak-to-peak limit cycle at ``1/(4T)``; at a
+    velocity bound it chatters the same way, exceeding the bound by up to ``T·max(a⁺, |a⁻|)``
+    (one sample of acceleration). ``|ẍ1d| ≤ A`` holds for both laws.
+
+    Examples
+    --------
+    >>> planner = TrajectoryPlanner(PlannerParams(law='sat'))
+    >>> planner.step(0.39269908169872414, 0.0, 1.0e-3)
+    PlannedPoint(position=0.0, velocity=0.0, acceleration=40.0)
+    """
+
+    __slots__ = (
+        '_T',
+        '_T_amax',
+        '_T_amin',
+        '_a_max',
+        '_a_min_abs',
+        '_clamp',
+        '_gain',
+        '_p',
+        '_params',
+        '_q',
+        '_use_tanh',
+        '_v_max',
+        '_v_min',
+    )
+
+    def __init__(self, params: PlannerParams) -> None:
+        if not isinstance(params, PlannerParams):
+            raise ParameterError(f'params must be a PlannerParams, got {type(params).__name__}')
+        self._params = params
+        self._v_max = params.v_max
+        self._v_min = params.v_min
+        self._a_max = params.a_max
+        self._a_min_abs = -params.a_min
+        self._use_tanh = params.law == 'tanh'
+        self._clamp = params.clamp_reference_velocity
+        self._gain = params.tanh_gain
+        self._set_period(params.period)
+        self._p = 0.0
+        self._q = 0.0
+
+    @property
+    def params(self) -> PlannerParams:
+        """The parameters the planner was built with."""
+        return self._params
+
+    @property
+    def state(self) -> tuple[float, float]:
+        """The filter state ``(p, q)`` = ``(x1d, ẋ1d)`` of the *next* sample."""
+        return self._p, self._q
+
+    def reset(self, p: float = 0.0, q: float = 0.0) -> None:
+        """Restart the filter at position ``p`` [rad] and velocity ``q`` [rad/s].
+
+        The paper starts at 0 (Remark 3: the planned trajectory commences from the origin,
+        which matches the plant's initial state). ``q`` should lie inside ``[v⁻, v⁺]``.
+        """
+        self._p = as_finite('p', p)
+        self._q = as_finite('q', q)
+
+    def _set_period(self, dt: float) -> None:
+        if not 0.0 < dt < _INF:
+            raise ParameterError(f'dt must be a finite time > 0 s, got {dt!r}')
+        self._T = dt
+        self._T_amax = dt * self._a_max
+        self._T_amin = dt * self._a_min_abs
+
+    def step(self, r: float, r_dot: float, dt: float) -> PlannedPoint:
+        """Advance the filter by one sample (SPEC §3 steps 1-7, eqs 31-33).
+
+        Parameters
+        ----------
+        r : float
+            Reference position ``r_k = x_r(t_k)`` [rad].
+        r_dot : float
+            Reference velocity ``ṙ_k`` [rad/s]: the analytic derivative where known, else a
+            backward difference (0 for a step or a held setpoint); clipped into the velocity
+            bounds first if ``params.clamp_reference_velocity``.
+        dt : float
+            Sample time ``T`` [s] used by every step of the filter (see the class notes).
+
+        Returns
+        -------
+        PlannedPoint
+            ``(x1d, ẋ1d, ẍ1d) = (p_k, q_k, u_k)``: the state *before* the update of eq 31 and
+            the acceleration applied over ``[t_k, t_(k+1)]``.
+
+        Raises
+        ------
+        ValueError
+            If ``r`` or ``r_dot`` is not finite, or ``dt`` is not a finite positive time
+            (ParameterError); the state is left unchanged.
+        """
+        if dt != self._T:
+            self._set_period(dt)
+        if not (math.isfinite(r) and math.isfinite(r_dot)):
+            raise ValueError(f'reference must be finite, got r={r!r}, r_dot={r_dot!r}')
+        if self._clamp:
+            if r_dot > self._v_max:
+                r_dot = self._v_max
+            elif r_dot < self._v_min:
+                r_dot = self._v_min
+        T = self._T
+        p = self._p
+        q = self._q
+        # 1. tracking errors and the one-sample-ahead distance w
+        y = p - r
+        y_dot = q - r_dot
+        w = y / T + y_dot / 2.0
+        # 2. the acceleration that brakes the motion towards the reference
+        if w > 0.0:
+            b = self._a_max
+            Tb = self._T_amax
+        else:
+            b = self._a_min_abs
+            Tb = self._T_amin
+        z = w / Tb
+        # 3. velocity clamps Z(c⁺), Z(c⁻) and the saturated distance γ
+        c = (self._v_max - r_dot) / self._T_amin
+        if c > 0.0:
+            n = math.ceil(c)
+            z_up = n * (c - (n - 1) / 2.0)
+            if z < -z_up:
+                z = -z_up
+        elif z < 0.0:
+            z = 0.0
+        c = (r_dot - self._v_min) / self._T_amax
+        if c > 0.0:
+            n = math.ceil(c)
+            z_down = n * (c - (n - 1) / 2.0)
+            if z > z_down:
+                z = z_down
+        elif z > 0.0:
+            z = 0.0
+        gamma = z
+        # 4. number of braking samples m and the velocity v_c of the switching curve
+        if gamma > 0.0:
+            m = math.floor((1.0 + math.sqrt(1.0 + 8.0 * gamma)) / 2.0)
+            nu = -gamma / m - (m - 1) / 2.0
+        elif gamma < 0.0:
+            m = math.floor((1.0 + math.sqrt(1.0 - 8.0 * gamma)) / 2.0)
+            nu = -gamma / m + (m - 1) / 2.0
+        else:
+            nu = 0.0
+        v_c = T * b * nu
+        # 5. distance of the velocity error from the switching curve, in samples of A
+        delta = y_dot - v_c
+        if delta >= 0.0:
+            A = self._a_min_abs
+            sigma = delta / self._T_amin
+        else:
+            A = self._a_max
+            sigma = delta / self._T_amax
+        # 6. control law
+        if self._use_tanh:
+            u = -A * math.tanh(self._gain * sigma)
+        elif sigma > 1.0:
+            u = -A
+        elif sigma < -1.0:
+            u = A
+        else:
+            u = -A * sigma
+        # 7. output before the update of eq 31
+        self._p = p + T * q + T * T * u / 2.0
+        self._q = q + T * u
+        return PlannedPoint(p, q, u)
