@@ -1,0 +1,185 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Controller parameters (section 3.3, SPEC §4) and their YAML loader.
+
+Each field carries dataclass metadata ``{'description', 'unit', 'range'}`` from which a ROS
+node declares its parameters:
+
+- numbers: ``range = (low, high)``; valid values satisfy ``low < value <= high`` (the low
+  bound is exclusive, every numeric parameter is strictly positive); ``high`` may be ``inf``.
+- strings and booleans: ``range`` is the tuple of allowed values.
+
+``config/controller.yaml`` holds the paper's values under ``controller:``: a ``common:``
+section and one section per variant (``proposed``, ``deso_bc``, ``seso_bc``) that overrides
+it; :func:`load_controller_params` merges them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from ehs_plant.config import config_path, load_yaml, section
+from ehs_plant.errors import ConfigError, ParameterError
+
+__all__ = ['FUNNEL_POLICIES', 'ControllerParams', 'load_controller_params']
+
+FUNNEL_POLICIES = ('fixed', 'restart')
+
+
+def _param(default: Any, description: str, unit: str, value_range: tuple[Any, ...]) -> Any:
+    return field(
+        default=default,
+        metadata={'description': description, 'unit': unit, 'range': value_range},
+    )
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Gains and funnel of the command-filtered backstepping controller (eqs 34-58).
+
+    Attributes
+    ----------
+    k1, k2, k3 : float
+        Backstepping gains of eqs 45, 51, 58 [1/s] (paper: 350, 250, 150).
+    Tf : float
+        Time constant of both command filters ``Tf·x_c' + x_c = α`` [s] (paper: 1e-3).
+    ppc : bool
+        True: prescribed performance, ``s1 = z1`` (eqs 39-45). False: the baselines,
+        ``s1 = ε1``, ``ζ = 1``, ``α1 = ẋ1d − k1·ε1`` (the funnel is then only monitored).
+    rho0, rho_inf, phi : float
+        Performance function of eq 34, ``ρ = (ρ0 − ρ∞)·e^(−φt) + ρ∞`` [rad, rad, 1/s]
+        (paper: π/4, 0.002, 10); ``rho0 > rho_inf`` (eq 35).
+    v_lower, v_upper : float
+        Funnel ``−v̲·ρ < ε1 < v̄·ρ`` (eq 36) (paper: 1, 1).
+    lambda_margin : float
+        λ is saturated this fraction of the funnel width ``v̲ + v̄`` inside its bounds, so
+        that ``z1`` and ``ζ`` stay finite (SPEC §4); each saturation counts as a violation.
+    u_limit : float
+        Symmetric clip of the controller's output [V]; ``inf`` (the paper) = no clip.
+    funnel_policy : str
+        What the PPC does when the error would leave the funnel:
+
+        - ``'fixed'`` (the paper): ``ρ(t)`` runs from the first sample and never changes;
+          λ is saturated just inside the funnel and the violation counted.
+        - ``'restart'``: for large new setpoints (a raw step after ρ has shrunk to ρ∞).
+          When the error would leave the funnel, or when the caller announces a new setpoint
+          (:meth:`BacksteppingController.restart_funnel`), ρ restarts at that time ``t_r``:
+          ``ρ(t) = (ρs − ρ∞)·e^(−φ(t − t_r)) + ρ∞`` with
+          ``ρs = max(ρ0, |ε1|/(restart_fill·v))``, ``v = v̄`` for ``ε1 > 0`` else ``v̲``,
+          so the error sits at ``restart_fill`` of the funnel and the prescribed convergence
+          starts again. Restarts are counted, not violations.
+    restart_fill : float
+        Fraction of the funnel the error occupies right after a restart (``'restart'`` only).
+    """
+
+    k1: float = _param(350.0, 'Backstepping gain of eq 45 (first step)', '1/s', (0.0, 1.0e6))
+    k2: float = _param(250.0, 'Backstepping gain of eq 51 (second step)', '1/s', (0.0, 1.0e6))
+    k3: float = _param(150.0, 'Backstepping gain of eq 58 (third step)', '1/s', (0.0, 1.0e6))
+    Tf: float = _param(1.0e-3, 'Command filter time constant Tf', 's', (0.0, 1.0))
+    ppc: bool = _param(
+        True, 'Prescribed performance (s1 = z1) instead of s1 = e1', '', (False, True)
+    )
+    rho0: float = _param(
+        math.pi / 4.0, 'Initial funnel half-width rho(0) of eq 34', 'rad', (0.0, 100.0)
+    )
+    rho_inf: float = _param(
+        0.002, 'Final funnel half-width rho(inf) of eq 34', 'rad', (0.0, 100.0)
+    )
+    phi: float = _param(10.0, 'Funnel convergence rate phi of eq 34', '1/s', (0.0, 1.0e4))
+    v_lower: float = _param(
+        1.0, 'Lower funnel factor: -v_lower*rho < e1 (eq 36)', '', (0.0, 100.0)
+    )
+    v_upper: float = _param(1.0, 'Upper funnel factor: e1 < v_upper*rho (eq 36)', '', (0.0, 100.0))
+    lambda_margin: float = _param(
+        1.0e-3, 'Saturation inset of lambda, fraction of the funnel width', '', (0.0, 0.25)
+    )
+    u_limit: float = _param(math.inf, 'Clip of the output |u| (inf = none)', 'V', (0.0, math.inf))
+    funnel_policy: str = _param(
+        'fixed', 'Funnel on a large error: fixed (paper) or restart', '', FUNNEL_POLICIES
+    )
+    restart_fill: float = _param(
+        0.5, 'Funnel fraction the error fills after a restart', '', (0.0, 0.99)
+    )
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            allowed = f.metadata['range']
+            if f.type in ('bool', bool):
+                if not isinstance(value, bool):
+                    raise ParameterError(f'{f.name} must be true or false, got {value!r}')
+            elif f.type in ('str', str):
+                if value not in allowed:
+                    raise ParameterError(
+                        f'{f.name} must be one of {", ".join(allowed)}, got {value!r}'
+                    )
+            else:
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise ParameterError(f'{f.name} must be a number, got {value!r}')
+                low, high = allowed
+                if math.isnan(value) or not low < value <= high:
+                    raise ParameterError(
+                        f'{f.name} must satisfy {low} < {f.name} <= {high} '
+                        f'[{f.metadata["unit"] or "-"}], got {value!r}'
+                    )
+                object.__setattr__(self, f.name, float(value))
+        if not self.rho0 > self.rho_inf:
+            raise ParameterError(
+                f'rho0 ({self.rho0}) must be greater than rho_inf ({self.rho_inf}) (eq 35)'
+            )
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        """Names of all parameters, in declaration order."""
+        return tuple(f.name for f in fields(cls))
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> ControllerParams:
+        """Build from a mapping (a merged YAML section); unknown keys are an error.
+
+        Missing keys take the paper's defaults.
+        """
+        unknown = set(values) - set(cls.field_names())
+        if unknown:
+            raise ParameterError(f'unknown controller parameter(s): {", ".join(sorted(unknown))}')
+        return cls(**dict(values))
+
+    def as_dict(self) -> dict[str, Any]:
+        """All parameters as a plain dict."""
+        return {name: getattr(self, name) for name in self.field_names()}
+
+
+def load_controller_params(variant: str, path: str | Path | None = None) -> ControllerParams:
+    """Parameters of one controller variant from ``config/controller.yaml`` (or ``path``).
+
+    Parameters
+    ----------
+    variant : str
+        A section under ``controller:`` (``'proposed'``, ``'deso_bc'``, ``'seso_bc'``); its
+        keys override those of ``controller.common``.
+    path : str or Path, optional
+        Another YAML file of the same layout.
+
+    Returns
+    -------
+    ControllerParams
+
+    Raises
+    ------
+    ConfigError
+        File missing or malformed, or no section for ``variant``.
+    ParameterError
+        Unknown or invalid parameter.
+    """
+    path = config_path('ehs_controller', 'controller.yaml') if path is None else Path(path)
+    root = section(load_yaml(path), 'controller', path)
+    if variant == 'common' or variant not in root:
+        known = sorted(k for k in root if k != 'common')
+        raise ConfigError(f'{path}: no controller variant {variant!r} (known: {", ".join(known)})')
+    merged = section(root, 'common', path)
+    merged.update(section(root, variant, path))
+    return ControllerParams.from_mapping(merged)

@@ -1,0 +1,123 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Prescribed performance function and error transformation (eqs 34-41)."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import pytest
+
+from ehs_controller.funnel import (
+    funnel_bounds,
+    inverse_transform,
+    performance,
+    rho,
+    rho_dot,
+    saturate_lambda,
+    transform,
+    zeta,
+)
+
+PAPER = {'rho0': math.pi / 4.0, 'rho_inf': 0.002, 'phi': 10.0}
+BOUNDS = [(1.0, 1.0), (0.5, 2.0), (3.0, 0.25)]
+
+
+def _grid(v_lower: float, v_upper: float, n: int = 201) -> list[float]:
+    """λ strictly inside (−v̲, v̄), reaching 1e-6 of the width from both bounds."""
+    width = v_lower + v_upper
+    inset = 1e-6 * width
+    return [-v_lower + inset + (width - 2 * inset) * i / (n - 1) for i in range(n)]
+
+
+def test_rho_starts_at_pi_over_4():
+    assert rho(0.0, **PAPER) == pytest.approx(0.7853981633974483, rel=1e-15)
+
+
+def test_rho_tends_to_rho_inf():
+    assert rho(5.0, **PAPER) == pytest.approx(0.002, rel=1e-15)
+    assert rho(1e3, **PAPER) == 0.002
+
+
+def test_rho_is_strictly_decreasing_and_positive():
+    values = [rho(0.01 * k, **PAPER) for k in range(300)]
+    assert all(b < a for a, b in itertools.pairwise(values))
+    assert min(values) > 0.002
+
+
+@pytest.mark.parametrize('t', [0.0, 0.05, 0.1, 0.3, 1.0])
+def test_rho_dot_matches_central_difference(t):
+    h = 1e-6
+    expected = (rho(t + h, **PAPER) - rho(t - h, **PAPER)) / (2 * h)
+    assert rho_dot(t, **PAPER) == pytest.approx(expected, rel=1e-7)
+
+
+def test_performance_returns_rho_and_rho_dot():
+    for t in (0.0, 0.123, 2.0):
+        r, rd = performance(t, **PAPER)
+        assert r == pytest.approx(rho(t, **PAPER), rel=1e-15)
+        assert rd == pytest.approx(rho_dot(t, **PAPER), rel=1e-15)
+
+
+@pytest.mark.parametrize(('v_lower', 'v_upper'), BOUNDS)
+def test_transform_and_inverse_round_trip_over_the_funnel(v_lower, v_upper):
+    for lam in _grid(v_lower, v_upper):
+        z1 = transform(lam, v_lower, v_upper)
+        assert math.isfinite(z1)
+        assert inverse_transform(z1, v_lower, v_upper) == pytest.approx(lam, abs=1e-12)
+
+
+@pytest.mark.parametrize(('v_lower', 'v_upper'), BOUNDS)
+def test_error_equals_rho_times_s_of_z1(v_lower, v_upper):
+    """Eq 37: ε1 = ρ·S(z1), with S written literally as eq 38."""
+    r = 0.3
+    for lam in _grid(v_lower, v_upper, 41):
+        eps1 = lam * r
+        z1 = transform(eps1 / r, v_lower, v_upper)
+        s = (v_upper * math.exp(z1) - v_lower * math.exp(-z1)) / (math.exp(z1) + math.exp(-z1))
+        assert r * s == pytest.approx(eps1, abs=1e-12)
+
+
+def test_transform_is_zero_at_funnel_centre_and_increasing():
+    assert transform(0.0, 1.0, 1.0) == 0.0
+    assert transform(0.75, 0.5, 2.0) == pytest.approx(0.0, abs=1e-15)  # centre (v̄ − v̲)/2
+    values = [transform(lam, 0.5, 2.0) for lam in _grid(0.5, 2.0)]
+    assert all(b > a for a, b in itertools.pairwise(values))
+
+
+def test_inverse_transform_stays_inside_for_huge_z1():
+    assert inverse_transform(1e6, 0.5, 2.0) == 2.0
+    assert inverse_transform(-1e6, 0.5, 2.0) == -0.5
+
+
+@pytest.mark.parametrize(('v_lower', 'v_upper'), BOUNDS)
+@pytest.mark.parametrize('r', [0.785, 0.01, 0.002])
+def test_zeta_equals_central_difference_of_z1_wrt_epsilon1(v_lower, v_upper, r):
+    for lam in _grid(v_lower, v_upper, 21)[1:-1]:
+        eps1 = lam * r
+        h = 1e-7 * r
+        dz = (
+            transform((eps1 + h) / r, v_lower, v_upper)
+            - transform((eps1 - h) / r, v_lower, v_upper)
+        ) / (2 * h)
+        assert zeta(lam, r, v_lower, v_upper) == pytest.approx(dz, rel=1e-6)
+
+
+def test_funnel_bounds_are_inset_by_margin_of_width():
+    low, high = funnel_bounds(0.5, 2.0, 1e-3)
+    assert low == pytest.approx(-0.5 + 2.5e-3, rel=1e-15)
+    assert high == pytest.approx(2.0 - 2.5e-3, rel=1e-15)
+
+
+def test_saturate_lambda_keeps_lambda_just_inside_and_reports():
+    low, high = funnel_bounds(1.0, 1.0, 1e-3)
+    assert saturate_lambda(0.3, low, high) == (0.3, False)
+    assert saturate_lambda(5.0, low, high) == (high, True)
+    assert saturate_lambda(-5.0, low, high) == (low, True)
+    lam, violated = saturate_lambda(math.nan, low, high)
+    assert violated
+    assert lam == 0.0
+    for lam in (high, low):
+        assert math.isfinite(transform(lam, 1.0, 1.0))
+        assert math.isfinite(zeta(lam, 0.002, 1.0, 1.0))
