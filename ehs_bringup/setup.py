@@ -12,8 +12,12 @@ def config_files():
     out = []
     for folder, _dirs, files in os.walk('config'):
         if files:
-            out.append((os.path.join('share', package_name, folder),
-                        [os.path.join(folder, f) for f in sorted(files)]))
+            out.append(
+                (
+                    os.path.join('share', package_name, folder),
+                    [os.path.join(folder, f) for f in sorted(files)],
+                )
+            )
     return out
 
 
@@ -31,7 +35,8 @@ setup(
     maintainer='ehs_ppc maintainers',
     maintainer_email='maintainers@ehs-ppc.org',
     description=(
-        'Launcher, scenarios, offline closed-loop simulator, MCAP bag recorder and analysis (paper metrics tables and figures) for ehs_ppc.'
+        'Launcher, scenarios, offline closed-loop simulator, MCAP bag recorder and '
+        'analysis (paper metrics tables and figures) for ehs_ppc.'
     ),
     license='Apache-2.0',
     python_requires='>=3.10',

@@ -167,7 +167,9 @@ def run_study(
         doc[scenario.name] = {}
         for controller in controllers:
             if progress:
-                print(f'[ehs_offline] {scenario.name} / {controller} …', file=sys.stderr, flush=True)
+                print(
+                    f'[ehs_offline] {scenario.name} / {controller} …', file=sys.stderr, flush=True
+                )
             record = run_offline(scenario, controller)
             records[scenario.name][controller] = record
             doc[scenario.name][controller] = record.result()
@@ -224,7 +226,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if c not in VARIANTS:
                 parser.error(f'unknown controller {c!r}: choose from {", ".join(VARIANTS)}, all')
         scenarios = [load_scenario(name) for name in names]
-        records, doc = run_study(scenarios, controllers, progress=not args.quiet)
+        _records, doc = run_study(scenarios, controllers, progress=not args.quiet)
     except EhsError as exc:
         print(f'ehs_offline: error: {exc}', file=sys.stderr)
         return 2

@@ -94,7 +94,9 @@ def format_study(doc: Mapping[str, Any]) -> str:
         for controller, m in runs.items():
             lines.append(
                 f'{_LABELS.get(controller, controller):<10} '
-                + ' '.join(_fmt(m.get(k), PAPER_SCALE, 8) for k in ('Me_raw', 'mu_raw', 'sigma_raw'))
+                + ' '.join(
+                    _fmt(m.get(k), PAPER_SCALE, 8) for k in ('Me_raw', 'mu_raw', 'sigma_raw')
+                )
                 + f' | {_fmt(m.get("funnel_max_ratio"), 1.0, 10, 3)}'
                 + f' {_fmt(m.get("peak_u"), 1.0, 10, 2)}'
                 + f' {_fmt(m.get("overshoot"), 1.0, 10, 6)}'

@@ -100,7 +100,9 @@ class Scenario:
         """Build from the mapping under ``scenario:``."""
         unknown = set(data) - _KEYS
         if unknown:
-            raise ParameterError(f'{source}: unknown scenario key(s): {", ".join(sorted(unknown))}')
+            raise ParameterError(
+                f'{source}: unknown scenario key(s): {", ".join(sorted(unknown))}'
+            )
         if 'reference' not in data or not isinstance(data['reference'], Mapping):
             raise ParameterError(f'{source}: a scenario needs a reference mapping')
         metrics = section(data, 'metrics', source)

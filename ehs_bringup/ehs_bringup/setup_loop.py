@@ -27,13 +27,13 @@ from ehs_controller.params import ControllerParams, load_controller_params
 from ehs_controller.variants import VARIANTS, Variant
 from ehs_observers.estimators import Estimator, make_estimator
 from ehs_observers.params import ObserverParams
+from ehs_planner.config import planner_params_from_mapping
+from ehs_planner.planner import PlannerParams, TrajectoryPlanner
+from ehs_planner.references import Reference, reference_from_mapping
 from ehs_plant.config import config_path, load_model, load_yaml, section
 from ehs_plant.errors import ParameterError
 from ehs_plant.model import ModelParams
 from ehs_plant.simulator import PlantSimulator
-from ehs_planner.config import planner_params_from_mapping
-from ehs_planner.planner import PlannerParams, TrajectoryPlanner
-from ehs_planner.references import Reference, reference_from_mapping
 
 __all__ = [
     'LoopParts',

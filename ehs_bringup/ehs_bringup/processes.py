@@ -1,0 +1,129 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Child processes the way ``ros2 launch`` handles them, without the launch package.
+
+Each child runs in its own process group, its output is prefixed with ``[name]`` and
+forwarded line by line, and it is stopped like launch stops a node: SIGINT, then SIGTERM,
+then SIGKILL, each after a grace period.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Mapping, Sequence
+from typing import TextIO
+
+__all__ = ['Child', 'ProcessGroup']
+
+
+class Child:
+    """One child process with prefixed, forwarded output."""
+
+    def __init__(
+        self,
+        name: str,
+        argv: Sequence[str],
+        env: Mapping[str, str],
+        sink: TextIO | None = None,
+        on_line: Callable[[str, str], None] | None = None,
+    ) -> None:
+        self.name = name
+        self.argv = list(argv)
+        self._sink = sink if sink is not None else sys.stdout
+        self._on_line = on_line
+        self._lock = threading.Lock()
+        self.proc = subprocess.Popen(
+            self.argv,
+            env=dict(env),
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            bufsize=1,
+            start_new_session=True,
+        )
+        self._reader = threading.Thread(target=self._pump, name=f'out-{name}', daemon=True)
+        self._reader.start()
+
+    def _pump(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            line = line.rstrip('\n')
+            with self._lock:
+                print(f'[{self.name}] {line}', file=self._sink, flush=True)
+            if self._on_line is not None:
+                self._on_line(self.name, line)
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def poll(self) -> int | None:
+        return self.proc.poll()
+
+    def signal(self, sig: int) -> None:
+        """Send ``sig`` to the child's whole process group (ignored if already gone)."""
+        try:
+            os.killpg(self.proc.pid, sig)
+        except ProcessLookupError:
+            pass
+
+    def wait(self, timeout: float | None = None) -> int | None:
+        try:
+            return self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def join_output(self, timeout: float = 2.0) -> None:
+        self._reader.join(timeout)
+
+
+class ProcessGroup:
+    """The children of one launch, stopped together."""
+
+    def __init__(self, sigint_timeout: float = 5.0, sigterm_timeout: float = 3.0) -> None:
+        self.children: list[Child] = []
+        self.sigint_timeout = sigint_timeout
+        self.sigterm_timeout = sigterm_timeout
+
+    def add(self, child: Child) -> Child:
+        self.children.append(child)
+        return child
+
+    def first_exited(self) -> Child | None:
+        """A child that has exited, if any."""
+        for child in self.children:
+            if child.poll() is not None:
+                return child
+        return None
+
+    def stop(self, log: Callable[[str], None] | None = None) -> dict[str, int]:
+        """SIGINT every running child, then SIGTERM, then SIGKILL; returns exit codes."""
+        escalation = (
+            (signal.SIGINT, self.sigint_timeout),
+            (signal.SIGTERM, self.sigterm_timeout),
+            (signal.SIGKILL, 5.0),
+        )
+        for sig, grace in escalation:
+            running = [c for c in self.children if c.poll() is None]
+            if not running:
+                break
+            if log is not None and sig != signal.SIGINT:
+                names = ', '.join(c.name for c in running)
+                log(f'sending {signal.Signals(sig).name} to {names}')
+            for child in running:
+                child.signal(sig)
+            deadline = time.monotonic() + grace
+            for child in running:
+                child.wait(max(0.0, deadline - time.monotonic()))
+        codes = {}
+        for child in self.children:
+            child.join_output()
+            code = child.poll()
+            codes[child.name] = -9 if code is None else code
+        return codes
