@@ -12,8 +12,12 @@ def config_files():
     out = []
     for folder, _dirs, files in os.walk('config'):
         if files:
-            out.append((os.path.join('share', package_name, folder),
-                        [os.path.join(folder, f) for f in sorted(files)]))
+            out.append(
+                (
+                    os.path.join('share', package_name, folder),
+                    [os.path.join(folder, f) for f in sorted(files)],
+                )
+            )
     return out
 
 
@@ -31,7 +35,8 @@ setup(
     maintainer='ehs_ppc maintainers',
     maintainer_email='maintainers@ehs-ppc.org',
     description=(
-        "Extended sliding-mode observer (ESMO), linear ESO (LESO) and the baselines' dual linear ESO and single fourth-order ESO, plus the estimator node."
+        "Extended sliding-mode observer (ESMO), linear ESO (LESO) and the baselines' dual "
+        'linear ESO and single fourth-order ESO, plus the estimator node.'
     ),
     license='Apache-2.0',
     python_requires='>=3.10',

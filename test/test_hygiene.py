@@ -25,7 +25,16 @@ PACKAGES = ('ehs_plant', 'ehs_observers', 'ehs_planner', 'ehs_controller', 'ehs_
 HEADER = ('# Copyright 2026 The ehs_ppc Authors', '# SPDX-License-Identifier: Apache-2.0')
 
 # Module names (last dotted component) allowed to import rclpy: nodes and their ROS glue.
-ROS_MARKERS = ('node', 'contract', 'ros_', 'diagnostics', 'launcher', 'recorder')
+ROS_MARKERS = (
+    'node',
+    'contract',
+    'ros_',
+    'diagnostics',
+    'launcher',
+    'recorder',
+    'monitor',
+    'container',
+)
 MUST_BE_ROS_FREE = ('ehs_plant.model', 'ehs_plant.simulator')
 
 
