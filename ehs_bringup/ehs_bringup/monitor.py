@@ -1,0 +1,170 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The launcher's own node: graph connection check, start trigger, run metrics.
+
+It subscribes with raw (serialized) callbacks to the few topics the metrics need and
+deserializes them only after the run, so following a 1 kHz loop costs it little.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from ehs_bringup.metrics import tracking_metrics
+from ehs_bringup.scenario import Scenario
+from ehs_bringup.setup_loop import paper_rho
+from ehs_controller.params import load_controller_params
+from ehs_controller.variants import VARIANTS
+from ehs_plant import contract
+from ehs_plant.node_runtime import make_spinner
+
+__all__ = ['Monitor']
+
+
+class Monitor:
+    """Follows one run of the node graph from the launcher process."""
+
+    def __init__(self, scenario: Scenario, controller: str, expect_recorder: bool) -> None:
+        self.scenario = scenario
+        self.controller = controller
+        self.variant = VARIANTS[controller]
+        self.wall_s = 0.0
+        self.node = Node('launcher', namespace=contract.NAMESPACE)
+        self._raw: dict[str, list[bytes]] = {}
+        self._last_rx = time.monotonic()
+        tracked = (
+            contract.TOPIC_REFERENCE_PLANNED
+            if self.variant.tracks == 'planned'
+            else contract.TOPIC_REFERENCE_RAW
+        )
+        self._types = {
+            contract.TOPIC_ENCODER: JointState,
+            contract.TOPIC_REFERENCE_RAW: JointTrajectory,
+            contract.TOPIC_REFERENCE_PLANNED: JointTrajectory,
+            contract.TOPIC_VALVE_COMMAND: JointState,
+        }
+        for topic, msg_type in self._types.items():
+            self._raw[topic] = []
+            self.node.create_subscription(
+                msg_type, topic, self._collector(topic), contract.RECORDER_QOS, raw=True
+            )
+        extra = 2 if expect_recorder else 1  # the monitor itself (+ the recorder)
+        rec = 1 if expect_recorder else 0
+        # Minimum subscriber count per topic before time may start.
+        self._expected = {
+            contract.TOPIC_ENCODER: 1 + extra,  # estimator
+            contract.TOPIC_PRESSURE_A: 1 + rec,
+            contract.TOPIC_PRESSURE_B: 1 + rec,
+            contract.TOPIC_VALVE_APPLIED: 1 + rec,
+            contract.TOPIC_CLOCK: 1 + rec,  # planner
+            contract.TOPIC_ESTIMATE: 1 + rec,  # controller
+            tracked: 1 + extra,  # controller
+            contract.TOPIC_VALVE_COMMAND: 1 + extra,  # plant
+        }
+        self._tracked = tracked
+        self._start = self.node.create_client(Trigger, 'sim/start')
+        self._spinner = make_spinner(self.node)
+
+    def _collector(self, topic: str) -> Callable[[bytes], None]:
+        store = self._raw[topic]
+
+        def collect(data: bytes) -> None:
+            store.append(data)
+            self._last_rx = time.monotonic()
+
+        return collect
+
+    def _resolve(self, topic: str) -> str:
+        return topic if topic.startswith('/') else f'{contract.NAMESPACE}/{topic}'
+
+    def missing(self) -> str:
+        """Which topics still lack subscribers (for the error message)."""
+        out = []
+        for topic, want in self._expected.items():
+            have = self.node.count_subscribers(self._resolve(topic))
+            if have < want:
+                out.append(f'{self._resolve(topic)} {have}/{want}')
+        if not self._start.service_is_ready():
+            out.append('service sim/start')
+        return ', '.join(out) or 'nothing'
+
+    def wait_connected(self, timeout: float, alive: Callable[[], bool]) -> bool:
+        """Spin until every loop topic has its subscribers and sim/start is up."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and alive():
+            self._spinner.spin_once(0.1)
+            if self.missing() == 'nothing':
+                # Discovery reports an endpoint slightly before the DDS match completes.
+                settle = time.monotonic() + 0.5
+                while time.monotonic() < settle:
+                    self._spinner.spin_once(0.05)
+                return True
+        return False
+
+    def start_plant(self, timeout: float) -> bool:
+        """Call sim/start on the plant; True when it accepted."""
+        future = self._start.call_async(Trigger.Request())
+        deadline = time.monotonic() + timeout
+        while not future.done() and time.monotonic() < deadline:
+            self._spinner.spin_once(0.05)
+        return bool(future.done() and future.result() is not None and future.result().success)
+
+    def spin_once(self, timeout: float) -> None:
+        self._spinner.spin_once(timeout)
+
+    def drain(self, quiet: float) -> None:
+        """Spin until no message has arrived for ``quiet`` seconds (the loop's tail)."""
+        while time.monotonic() - self._last_rx < quiet:
+            self._spinner.spin_once(0.05)
+
+    def samples(self) -> int:
+        return len(self._raw[contract.TOPIC_ENCODER])
+
+    def sim_time(self) -> float:
+        return self.samples() * self.scenario.period
+
+    def complete(self) -> bool:
+        return self.samples() > 0
+
+    def _series(self, topic: str) -> dict[int, Any]:
+        msg_type = self._types[topic]
+        out = {}
+        for data in self._raw[topic]:
+            msg = deserialize_message(data, msg_type)
+            out[contract.stamp_to_ns(msg.header.stamp)] = msg
+        return out
+
+    def metrics(self) -> dict[str, Any]:
+        """The run's metrics (the offline study's schema), aligned by header stamp."""
+        enc = self._series(contract.TOPIC_ENCODER)
+        raw = self._series(contract.TOPIC_REFERENCE_RAW)
+        tracked = raw if self._tracked == contract.TOPIC_REFERENCE_RAW else None
+        if tracked is None:
+            tracked = self._series(contract.TOPIC_REFERENCE_PLANNED)
+        cmd = self._series(contract.TOPIC_VALVE_COMMAND)
+        stamps = sorted(set(enc) & set(raw) & set(tracked) & set(cmd))
+        t = np.array([s * 1e-9 for s in stamps])
+        x1 = np.array([enc[s].position[0] for s in stamps])
+        r = np.array([raw[s].points[0].positions[0] for s in stamps])
+        x1d = np.array([tracked[s].points[0].positions[0] for s in stamps])
+        u = np.array([cmd[s].effort[0] for s in stamps])
+        rho_of_t = paper_rho(load_controller_params('proposed'))
+        rho = np.array([rho_of_t(ti) for ti in t])
+        result: dict[str, Any] = tracking_metrics(t, x1, x1d, r, u, rho, self.scenario.windows)
+        result['samples'] = len(stamps)
+        result['samples_missing'] = self.scenario.samples - len(stamps)
+        result['wall_s'] = self.wall_s
+        return result
+
+    def close(self) -> None:
+        self._spinner.shutdown()
+        self.node.destroy_node()

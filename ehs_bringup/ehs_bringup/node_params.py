@@ -1,0 +1,118 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""ROS parameters of every node of one run, from a scenario and a controller name.
+
+The values come from :mod:`ehs_bringup.setup_loop`, the same merge of installed YAML and
+scenario overrides the offline simulator uses, so the node graph runs exactly the cores
+the offline run does. :func:`write_params_file` writes them as a ``--params-file`` YAML.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ehs_bringup.scenario import Scenario
+from ehs_bringup.setup_loop import (
+    controller_params,
+    estimator_params,
+    planner_params,
+    variant,
+)
+from ehs_plant.config import load_model
+from ehs_plant.contract import NAMESPACE
+
+__all__ = ['LOOP_NODES', 'node_parameters', 'write_params_file']
+
+#: The loop nodes: ROS node name -> Python module run with ``python -m``.
+LOOP_NODES = {
+    'plant': 'ehs_plant.plant_node',
+    'estimator': 'ehs_observers.estimator_node',
+    'planner': 'ehs_planner.planner_node',
+    'controller': 'ehs_controller.controller_node',
+}
+
+
+def _ros_value(value: Any) -> Any:
+    """A value as a ROS parameter accepts it (floats stay floats, tuples become lists)."""
+    if isinstance(value, tuple):
+        return [_ros_value(v) for v in value]
+    return value
+
+
+def node_parameters(
+    scenario: Scenario, controller: str, mode: str = 'lockstep'
+) -> dict[str, dict[str, Any]]:
+    """``{node name: {parameter: value}}`` for the loop nodes of one run."""
+    v = variant(controller)
+    nominal = load_model()
+    plant: dict[str, Any] = {
+        'mode': mode,
+        'period': scenario.period,
+        'duration': scenario.duration,
+    }
+    plant.update({k: getattr(scenario.plant, k) for k in ('substeps', 'valve_limit')})
+    plant.update(
+        {
+            k: getattr(scenario.plant, k)
+            for k in ('encoder_resolution', 'pressure_noise_std', 'seed')
+        }
+    )
+    for key in ('enabled', 'd1_amplitude', 'd1_frequency', 'd2_amplitude', 'd2_frequency'):
+        plant[f'disturbance.{key}'] = getattr(scenario.disturbance, key)
+    for key, value in scenario.true_model.items():
+        plant[f'true_{key}'] = float(value)
+    estimator = {'estimator': v.estimator, **estimator_params(scenario.observers).as_dict()}
+    planner = {
+        **planner_params(scenario.planner, nominal).as_dict(),
+        'reference': yaml.safe_dump(scenario.reference, default_flow_style=True).strip(),
+    }
+    ctrl = {
+        'controller': controller,
+        **controller_params(controller, scenario.controller).as_dict(),
+    }
+    return {
+        'plant': plant,
+        'estimator': estimator,
+        'planner': planner,
+        'controller': ctrl,
+    }
+
+
+def _yaml_float(dumper: yaml.SafeDumper, value: float) -> yaml.Node:
+    # rcl's parameter parser reads .inf / -.inf / .nan; keep full precision otherwise.
+    if math.isinf(value):
+        text = '.inf' if value > 0 else '-.inf'
+    elif math.isnan(value):
+        text = '.nan'
+    else:
+        text = repr(float(value))
+        if 'e' in text and '.' not in text.split('e')[0]:
+            mantissa, exponent = text.split('e')
+            text = f'{mantissa}.0e{exponent}'
+    return dumper.represent_scalar('tag:yaml.org,2002:float', text)
+
+
+class _ParamsDumper(yaml.SafeDumper):
+    pass
+
+
+_ParamsDumper.add_representer(float, _yaml_float)
+
+
+def write_params_file(
+    params: dict[str, dict[str, Any]], path: str | Path, namespace: str = NAMESPACE
+) -> Path:
+    """Write ``{node: {param: value}}`` as a ROS 2 ``--params-file`` YAML."""
+    doc = {
+        f'{namespace}/{node}': {'ros__parameters': {k: _ros_value(v) for k, v in values.items()}}
+        for node, values in params.items()
+    }
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, 'w', encoding='utf-8') as stream:
+        yaml.dump(doc, stream, Dumper=_ParamsDumper, sort_keys=False, default_flow_style=False)
+    return path
