@@ -9,6 +9,9 @@ Topic names are relative: nodes run in the ``/ehs`` namespace and users may rema
 
 from __future__ import annotations
 
+import math
+from typing import Any
+
 from builtin_interfaces.msg import Time
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -22,6 +25,7 @@ __all__ = [
     'LOOP_QOS',
     'NAMESPACE',
     'RECORDER_QOS',
+    'SERVICE_SIM_START',
     'TOPIC_CLOCK',
     'TOPIC_DIAGNOSTICS',
     'TOPIC_ENCODER',
@@ -36,8 +40,10 @@ __all__ = [
     'TOPIC_VALVE_COMMAND',
     'TRUTH_NAMES',
     'VALVE_NAME',
+    'set_stamp',
     'stamp_from_ns',
     'stamp_to_ns',
+    'valve_effort',
 ]
 
 NAMESPACE = '/ehs'
@@ -54,6 +60,10 @@ TOPIC_ESTIMATE = 'estimate'
 TOPIC_SIM_TRUTH = 'sim/truth'
 TOPIC_CLOCK = '/clock'
 TOPIC_DIAGNOSTICS = '/diagnostics'
+
+#: std_srvs/srv/Trigger of the lockstep plant: publish sample 0 (the launcher calls it once
+#: every subscription of the graph is matched).
+SERVICE_SIM_START = 'sim/start'
 
 JOINT_NAME = 'hra_joint'
 VALVE_NAME = 'servo_valve'
@@ -88,3 +98,27 @@ def stamp_from_ns(t_ns: int) -> Time:
 def stamp_to_ns(stamp: Time) -> int:
     """Integer nanoseconds of a ``builtin_interfaces/Time``."""
     return stamp.sec * NS_PER_S + stamp.nanosec
+
+
+def set_stamp(header: Any, t_ns: int) -> None:
+    """Set ``header.stamp`` in place to ``t_ns`` integer nanoseconds (no float on the way)."""
+    sec, nanosec = divmod(t_ns, NS_PER_S)
+    header.stamp.sec = sec
+    header.stamp.nanosec = nanosec
+
+
+def valve_effort(msg: Any) -> float:
+    """The valve voltage of a ``valve/command`` JointState; NaN when it holds none.
+
+    The effort labelled ``servo_valve`` when names are given, else ``effort[0]``. A NaN
+    return is rejected by the plant/driver like a NaN command (0 V applied, counted).
+    """
+    effort = msg.effort
+    names = msg.name
+    if names:
+        try:
+            index = list(names).index(VALVE_NAME)
+        except ValueError:
+            return math.nan
+        return float(effort[index]) if index < len(effort) else math.nan
+    return float(effort[0]) if len(effort) else math.nan

@@ -50,6 +50,16 @@ def _check_positive_finite(name: str, value: float) -> None:
         raise ParameterError(f'{name} must be > 0, got {value!r}')
 
 
+def _meta(description: str, unit: str) -> dict[str, Any]:
+    """Field metadata read by ``ehs_plant.ros_params`` (descriptor text, unit, range)."""
+    return {
+        'description': description,
+        'unit': unit,
+        'range': (0.0, math.inf),
+        'constraints': '> 0 and finite',
+    }
+
+
 @dataclass(frozen=True)
 class ModelParams:
     """Physical parameters of the actuator (Table 1), validated at construction.
@@ -72,17 +82,22 @@ class ModelParams:
     functions do no divisions on the hot path.
     """
 
-    J: float
-    B: float
-    Dm: float
-    beta_e: float
-    kt: float
-    Ct: float
-    Ps: float
-    Af: float
-    Vt: float
-    friction_gain: float = 100.0
-    sqrt_floor: float = 1.0e3
+    J: float = field(metadata=_meta('load inertia', 'kg·m²'))
+    B: float = field(metadata=_meta('viscous friction coefficient', 'N·m·s/rad'))
+    Dm: float = field(metadata=_meta('radian displacement', 'm³/rad'))
+    beta_e: float = field(metadata=_meta('effective bulk modulus', 'Pa'))
+    kt: float = field(metadata=_meta('total flow gain, 1/sqrt(ρ) included', 'm³/(s·V·Pa^½)'))
+    Ct: float = field(metadata=_meta('internal leakage coefficient', 'm³/(s·Pa)'))
+    Ps: float = field(metadata=_meta('supply pressure', 'Pa'))
+    Af: float = field(metadata=_meta('Coulomb friction magnitude', 'N·m'))
+    Vt: float = field(metadata=_meta('total control volume', 'm³'))
+    friction_gain: float = field(
+        default=100.0, metadata=_meta('slope of S_f(x2) = tanh(friction_gain·x2)', 's/rad')
+    )
+    sqrt_floor: float = field(
+        default=1.0e3,
+        metadata=_meta('lower clamp of Ps − sgn(u)·P_L under the square root of g3', 'Pa'),
+    )
 
     b_over_j: float = field(init=False, repr=False, compare=False)
     af_over_j: float = field(init=False, repr=False, compare=False)

@@ -1,0 +1,25 @@
+# Defaults of the plant node (ehs_plant/plant_node.py): each key is a ROS parameter of the node
+# `plant` (section `disturbance` as `disturbance.<key>`), overridable with
+# `--ros-args -p name:=value` or a `--params-file`. The nominal model is not here: it lives
+# once in model.yaml; the true plant is that model plus the `true_<p>` overrides (0 = nominal).
+node:
+  mode: lockstep          # lockstep (the plant is the time master) | realtime (steady clock)
+  period: 0.001           # control period T [s]
+  duration: 0.0           # [s]; 0 = run until stopped; lockstep: exit 0 after the last sample
+  autostart: false        # lockstep: start without sim/start once valve/command and encoder match
+  watchdog_timeout: 0.1   # realtime: no fresh command for this long -> valve 0, ERROR [s]
+  lockstep_timeout: 2.0   # lockstep: no command for the current sample for this long -> ERROR [s]
+plant:
+  substeps: 20            # RK4 steps per period (50 us inside 1 ms)
+  valve_limit: .inf       # [V]; off in the paper's lockstep scenarios (raw-step baselines ask for hundreds of V)
+  encoder_resolution: 0.0 # [rad]; 0 = ideal encoder
+  pressure_noise_std: 0.0 # [Pa]
+  seed: 0
+disturbance:              # eq 60: d1 = 500 sin(pi t / 2) rad/s^2, d2 = 5e5 sin(pi t / 2) rad/s^3
+  enabled: true
+  d1_amplitude: 500.0
+  d1_frequency: 1.5707963267948966
+  d2_amplitude: 5.0e+5
+  d2_frequency: 1.5707963267948966
+realtime:                 # defaults that replace the ones above when mode is realtime
+  valve_limit: 10.0       # +-10 V, the valve's input range (real-time and driver use)

@@ -1,0 +1,129 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Per-node status on ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), on wall-clock time.
+
+Each node owns one :class:`Diagnostics`: a steady-clock timer (never sim time: the loop
+nodes do not use ``use_sim_time`` and sim-time timers drop ticks) calls the node's
+``report()`` about once a second and publishes one ``DiagnosticStatus`` named
+``<node name>: <task>`` with level OK / WARN / ERROR, a short message and the node's
+counters as key/values. :class:`RateMeter` turns a step counter into a rate over the
+reporting window. The hot loop only increments counters; all formatting happens here, at 1 Hz.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+
+from ehs_plant.contract import TOPIC_DIAGNOSTICS
+from ehs_plant.node_runtime import steady_clock
+
+__all__ = ['ERROR', 'OK', 'STALE', 'WARN', 'Diagnostics', 'RateMeter', 'Report', 'level_name']
+
+OK = DiagnosticStatus.OK
+WARN = DiagnosticStatus.WARN
+ERROR = DiagnosticStatus.ERROR
+STALE = DiagnosticStatus.STALE
+
+_NAMES = {OK: 'OK', WARN: 'WARN', ERROR: 'ERROR', STALE: 'STALE'}
+
+
+def level_name(level: bytes) -> str:
+    """'OK', 'WARN', 'ERROR' or 'STALE'."""
+    return _NAMES.get(level, repr(level))
+
+
+@dataclass
+class Report:
+    """What a node reports: a level, a one-line message and its counters."""
+
+    level: bytes = OK
+    message: str = 'ok'
+    values: Mapping[str, Any] = field(default_factory=dict)
+
+
+class RateMeter:
+    """Rate [1/s] of a monotonically increasing counter between two reads (steady time)."""
+
+    def __init__(self) -> None:
+        self._last_count: int | None = None
+        self._last_ns = time.monotonic_ns()
+
+    def rate(self, count: int) -> float:
+        now = time.monotonic_ns()
+        last, self._last_count = self._last_count, count
+        elapsed = (now - self._last_ns) * 1e-9
+        self._last_ns = now
+        if last is None or elapsed <= 0.0:
+            return 0.0
+        return (count - last) / elapsed
+
+
+def _format(value: Any) -> str:
+    if isinstance(value, float):
+        if math.isfinite(value):
+            return f'{value:.6g}'
+        return str(value)
+    return str(value)
+
+
+class Diagnostics:
+    """Publish ``report()`` of a node on ``/diagnostics`` every ``period`` s of wall time.
+
+    Parameters
+    ----------
+    node : the node (its name prefixes the status name).
+    report : returns the current :class:`Report`; called from the timer only.
+    task : what the status describes ('loop', 'valve driver', ...).
+    hardware_id : the device (the simulated actuator or the real one).
+    period : reporting period [s] on the steady clock.
+    """
+
+    def __init__(
+        self,
+        node: Node,
+        report: Callable[[], Report],
+        *,
+        task: str = 'loop',
+        hardware_id: str = '',
+        period: float = 1.0,
+    ) -> None:
+        self._node = node
+        self._report = report
+        self.name = f'{node.get_name()}: {task}'
+        self.hardware_id = hardware_id
+        self._wall = Clock(clock_type=ClockType.SYSTEM_TIME)
+        self._pub = node.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10)
+        self._timer = node.create_timer(period, self.publish, clock=steady_clock())
+        self.last: DiagnosticStatus | None = None
+
+    @property
+    def publisher(self) -> Any:
+        """The ``/diagnostics`` publisher (e.g. to wait for its acknowledgements at exit)."""
+        return self._pub
+
+    def status(self) -> DiagnosticStatus:
+        """The current status message (also what :meth:`publish` sends)."""
+        report = self._report()
+        return DiagnosticStatus(
+            level=report.level,
+            name=self.name,
+            message=report.message,
+            hardware_id=self.hardware_id,
+            values=[KeyValue(key=str(k), value=_format(v)) for k, v in report.values.items()],
+        )
+
+    def publish(self) -> None:
+        """Publish the status now (the timer calls this; nodes may call it on a change)."""
+        array = DiagnosticArray()
+        array.header.stamp = self._wall.now().to_msg()
+        self.last = self.status()
+        array.status = [self.last]
+        self._pub.publish(array)

@@ -1,0 +1,429 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Shared runtime of the ehs_ppc nodes: a fast spin loop and the ``main()`` boilerplate.
+
+Why not the stock executor: in these rclpy wheels a ``SingleThreadedExecutor`` rebuilds its
+wait set in Python on every ``spin_once`` and runs one callback per wait: ~300-380 µs per
+hop between two processes against ~80-130 µs for a reused wait set, and 3x the CPU per
+lockstep step (``bench/bench_plant_lockstep.py``; numbers in docs/topic_contract.md).
+:class:`Spinner` keeps one rcl wait set for the node's whole life and, on each wake-up, takes
+*every* message that is ready on every ready subscription before waiting again. The
+experimental ``EventsExecutor`` driven by ``spin_once`` costs the same within the noise
+(``EHS_SPIN=events`` selects it); the wait set is the default because it needs nothing
+experimental and its behaviour is all in this file.
+
+The cost model behind the design (measured here):
+
+- a blocking wait that is woken by a message is cheap, but a wait with timeout 0 that finds
+  nothing ready costs ~90 µs in rmw_fastrtps: :class:`Spinner` never polls with a zero
+  timeout;
+- the entities that are rarely ready (services, clients, QoS event handlers, the
+  parameter services) are added to the wait set only every ``slow_period`` (50 ms), so
+  the per-wake-up cost does not grow with them; subscriptions, timers and guard conditions
+  are in every wait.
+
+Callbacks must be plain functions (no ``await``): that is what every ehs_ppc node uses.
+Nodes that need futures of service clients can still use them, since responses are
+delivered to the futures; waiting on one is ``spin(until=future.done)``.
+
+:func:`run_node` is the ``main()`` of every node: init with the command-line arguments,
+construct the node, turn a :class:`~ehs_plant.errors.ParameterError` into a one-line
+message on stderr and exit code 2, spin, treat Ctrl-C / SIGTERM / an external shutdown as a
+normal stop, and always call the node's ``safe_state()``, ``destroy_node()`` and
+``rclpy.try_shutdown()``.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.guard_condition import GuardCondition
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerGuardCondition
+from rclpy.subscription import Subscription
+
+from ehs_plant.errors import ConfigError, ParameterError
+
+__all__ = [
+    'SPIN_METHODS',
+    'ExecutorSpinner',
+    'Spinner',
+    'make_spinner',
+    'run_node',
+    'steady_clock',
+]
+
+#: Spin methods :func:`make_spinner` knows; ``EHS_SPIN`` in the environment picks one.
+SPIN_METHODS = ('waitset', 'events', 'stock')
+
+_MAX_TAKES_PER_WAKE = 1000  # per subscription and wake-up: a flood cannot starve the rest
+
+
+def steady_clock() -> Clock:
+    """A steady (monotonic wall) clock for timers that must never run on sim time."""
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
+def _run_to_completion(result: Any) -> None:
+    """Run a coroutine returned by a callback; it must not really wait on anything."""
+    if hasattr(result, 'send'):
+        try:
+            result.send(None)
+        except StopIteration:
+            return
+        result.close()
+        raise RuntimeError('Spinner callbacks must not await (use plain functions)')
+
+
+class Spinner:
+    """Spin one node on a reused rcl wait set, taking all ready messages per wake-up.
+
+    Parameters
+    ----------
+    node : the node to spin (its subscriptions, timers, guard conditions, services, clients
+        and waitables are served; entities created later are picked up within
+        ``slow_period``).
+    slow_period : how often [s] the rarely ready entities (services, clients, QoS event
+        handlers) are added to the wait set.
+
+    Attributes
+    ----------
+    wakeups : number of waits that returned with work.
+    callbacks : number of callbacks run.
+    """
+
+    def __init__(self, node: Node, *, slow_period: float = 0.05) -> None:
+        self.node = node
+        self.context = node.context
+        self.wakeups = 0
+        self.callbacks = 0
+        self._slow_period_ns = int(slow_period * 1e9)
+        self._next_slow_ns = 0
+        self._context_handle = self.context.handle
+        self._sigint_gc = SignalHandlerGuardCondition(self.context)
+        self._wake_gc = GuardCondition(None, None, context=self.context)
+        self.context.on_shutdown(self._on_shutdown)
+        self._signature: tuple = ()
+        self._destroyed = False
+        self._build()
+
+    # -- construction -----------------------------------------------------------------
+
+    def _entities(self) -> tuple:
+        n = self.node
+        return (
+            tuple(n.subscriptions),
+            tuple(n.timers),
+            tuple(n.guards),
+            tuple(n.services),
+            tuple(n.clients),
+            tuple(n.waitables),
+        )
+
+    def _build(self) -> None:
+        subs, timers, guards, services, clients, waitables = self._entities()
+        self._signature = tuple(len(group) for group in (subs, timers, guards, services))
+        self._signature += (len(clients), len(waitables))
+        self._subs = [
+            (
+                s.handle.pointer,
+                s.handle,
+                s.msg_type,
+                s.raw,
+                s.callback,
+                s._callback_type is Subscription.CallbackType.WithMessageInfo,
+            )
+            for s in subs
+        ]
+        self._sub_handles = [s.handle for s in subs]
+        self._timers = [(t.handle.pointer, t.handle, t) for t in timers]
+        self._timer_handles = [t.handle for t in timers]
+        self._guards = {g.handle.pointer: g for g in guards}
+        self._guard_handles = [self._sigint_gc.handle, self._wake_gc.handle]
+        self._guard_handles += [g.handle for g in guards]
+        self._services = [(s.handle.pointer, s.handle, s) for s in services]
+        self._clients = [(c.handle.pointer, c.handle, c) for c in clients]
+        self._waitables = list(waitables)
+        counts = [0, 0, 0, 0, 0, 0]  # subs, guards, timers, clients, services, events
+        for w in self._waitables:
+            e = w.get_num_entities()
+            counts[0] += e.num_subscriptions
+            counts[1] += e.num_guard_conditions
+            counts[2] += e.num_timers
+            counts[3] += e.num_clients
+            counts[4] += e.num_services
+            counts[5] += e.num_events
+        self._wait_set = _rclpy.WaitSet(
+            len(self._subs) + counts[0],
+            len(self._guard_handles) + counts[1],
+            len(self._timers) + counts[2],
+            len(self._clients) + counts[3],
+            len(self._services) + counts[4],
+            counts[5],
+            self.context.handle,
+        )
+
+    def refresh(self) -> None:
+        """Rebuild the wait set if the node gained or lost entities."""
+        subs, timers, guards, services, clients, waitables = self._entities()
+        signature = tuple(len(group) for group in (subs, timers, guards, services))
+        signature += (len(clients), len(waitables))
+        if signature != self._signature:
+            self._build()
+
+    def _on_shutdown(self) -> None:
+        if not self._destroyed:
+            self._wake_gc.trigger()
+
+    def wake(self) -> None:
+        """Make a blocked :meth:`spin_once` return (thread-safe)."""
+        self._wake_gc.trigger()
+
+    # -- spinning ---------------------------------------------------------------------
+
+    def spin_once(self, timeout_sec: float | None = None) -> int:
+        """Wait up to ``timeout_sec`` (``None``: until work) and run what is ready.
+
+        Returns the number of callbacks run. Raises ``ExternalShutdownException`` once the
+        context is shut down (Ctrl-C and SIGTERM shut it down in rclpy).
+        """
+        now = time.monotonic_ns()
+        slow = now >= self._next_slow_ns
+        if slow:
+            if not self._context_handle.ok():
+                raise ExternalShutdownException()
+            self.refresh()
+            self._next_slow_ns = now + self._slow_period_ns
+        ws = self._wait_set
+        ws.clear_entities()
+        for h in self._sub_handles:
+            ws.add_subscription(h)
+        for h in self._guard_handles:
+            ws.add_guard_condition(h)
+        for h in self._timer_handles:
+            ws.add_timer(h)
+        if slow:
+            for _, h, _ in self._services:
+                ws.add_service(h)
+            for _, h, _ in self._clients:
+                ws.add_client(h)
+            for w in self._waitables:
+                w.add_to_wait_set(ws)
+        limit = self._next_slow_ns - now
+        if timeout_sec is not None and timeout_sec >= 0.0:
+            limit = min(limit, int(timeout_sec * 1e9))
+        ws.wait(max(limit, 1))
+        ready = ws.get_ready_entities('guard_condition')
+        # Shutdown (Ctrl-C, SIGTERM, rclpy.shutdown) always triggers one of our guard
+        # conditions, so the context is checked only then (Context.ok() costs ~7 µs).
+        if ready and not self._context_handle.ok():
+            raise ExternalShutdownException()
+        guards_ready = ready
+        ran = 0
+        ready = ws.get_ready_entities('subscription')
+        if ready:
+            for ptr, handle, msg_type, raw, callback, with_info in self._subs:
+                if ptr not in ready:
+                    continue
+                for _ in range(_MAX_TAKES_PER_WAKE):
+                    taken = handle.take_message(msg_type, raw)
+                    if taken is None:
+                        break
+                    result = callback(*taken) if with_info else callback(taken[0])
+                    if result is not None:
+                        _run_to_completion(result)
+                    ran += 1
+        ready = ws.get_ready_entities('timer')
+        if ready:
+            for ptr, handle, timer in self._timers:
+                if ptr in ready and handle.is_timer_ready():
+                    handle.call_timer()
+                    _run_to_completion(timer.callback())
+                    ran += 1
+        if guards_ready:
+            for ptr in guards_ready:
+                guard = self._guards.get(ptr)
+                if guard is not None and guard.callback is not None:
+                    _run_to_completion(guard.callback())
+                    ran += 1
+        if slow:
+            ran += self._serve_slow(ws)
+        if ran:
+            self.wakeups += 1
+            self.callbacks += ran
+        return ran
+
+    def _serve_slow(self, ws: Any) -> int:
+        ran = 0
+        ready = ws.get_ready_entities('service')
+        if ready:
+            for ptr, handle, srv in self._services:
+                if ptr not in ready:
+                    continue
+                while True:
+                    request, header = handle.service_take_request(srv.srv_type.Request)
+                    if header is None:
+                        break
+                    response = srv.callback(request, srv.srv_type.Response())
+                    srv.send_response(response, header)
+                    ran += 1
+        ready = ws.get_ready_entities('client')
+        if ready:
+            for ptr, handle, client in self._clients:
+                if ptr not in ready:
+                    continue
+                while True:
+                    header, response = handle.take_response(client.srv_type.Response)
+                    if header is None:
+                        break
+                    try:
+                        future = client.get_pending_request(header.request_id.sequence_number)
+                    except KeyError:  # the request was cancelled
+                        continue
+                    future.set_result(response)
+                    ran += 1
+        for w in self._waitables:
+            if w.is_ready(ws):
+                _run_to_completion(w.execute(w.take_data()))
+                ran += 1
+        return ran
+
+    def spin(self, until: Callable[[], bool] | None = None) -> None:
+        """Spin until ``until()`` is true; raises ``ExternalShutdownException`` on shutdown."""
+        done = until if until is not None else (lambda: False)
+        while not done():
+            self.spin_once()
+
+    def shutdown(self) -> None:
+        """Release the guard conditions (the node itself is left alone)."""
+        if self._destroyed:
+            return
+        self._destroyed = True
+        self._sigint_gc.destroy()
+        self._wake_gc.destroy()
+
+
+class ExecutorSpinner:
+    """The same interface over an rclpy executor ('stock' or the experimental 'events').
+
+    The EventsExecutor of these wheels runs no callbacks in ``spin()``, so it is driven by
+    ``spin_once`` like the stock one. Kept for comparison benchmarks (``EHS_SPIN``).
+    """
+
+    def __init__(self, node: Node, method: str) -> None:
+        self._events = method == 'events'
+        if self._events:
+            from rclpy.experimental import EventsExecutor
+
+            self.executor = EventsExecutor(context=node.context)
+        else:
+            self.executor = SingleThreadedExecutor(context=node.context)
+        self.executor.add_node(node)
+        self.node = node
+        self.context = node.context
+
+    def spin_once(self, timeout_sec: float | None = None) -> int:
+        if timeout_sec is None and self._events:
+            timeout_sec = 0.05  # the EventsExecutor of these wheels hangs in spin_once(None)
+        self.executor.spin_once(timeout_sec=timeout_sec)  # stock: None as in rclpy.spin()
+        if not self.context.ok():
+            raise ExternalShutdownException()
+        return 0
+
+    def spin(self, until: Callable[[], bool] | None = None) -> None:
+        done = until if until is not None else (lambda: False)
+        while not done():
+            self.spin_once()
+
+    def wake(self) -> None:
+        self.executor.wake()
+
+    def shutdown(self) -> None:
+        self.executor.shutdown(timeout_sec=0.0)
+
+
+def make_spinner(node: Node, method: str | None = None) -> Spinner | ExecutorSpinner:
+    """The spin loop for ``node``: ``method`` or ``$EHS_SPIN`` or 'waitset' (the default)."""
+    chosen = method or os.environ.get('EHS_SPIN', '') or 'waitset'
+    if chosen not in SPIN_METHODS:
+        raise ParameterError(f'EHS_SPIN must be one of {", ".join(SPIN_METHODS)}, got {chosen!r}')
+    if chosen == 'waitset':
+        return Spinner(node)
+    return ExecutorSpinner(node, chosen)
+
+
+def _node_label(factory: Callable[[], Node], name: str | None) -> str:
+    return name or getattr(factory, '__name__', 'node')
+
+
+def run_node(
+    factory: Callable[[], Node],
+    args: Sequence[str] | None = None,
+    *,
+    name: str | None = None,
+    spin_method: str | None = None,
+) -> int:
+    """Run one node process and return its exit code (the body of every ``main()``).
+
+    Parameters
+    ----------
+    factory : builds the node (after ``rclpy.init``); it declares its parameters in its
+        constructor and raises :class:`~ehs_plant.errors.ParameterError` when one is bad.
+    args : command-line arguments (``None``: ``sys.argv``).
+    name : label of the one-line error message (default: the factory's name).
+    spin_method : see :func:`make_spinner`.
+
+    Returns
+    -------
+    int
+        0 after a normal stop (Ctrl-C, SIGTERM, external shutdown, or the node setting
+        ``exit_code = 0``); 2 for a bad parameter or bad ``--ros-args``; the node's own
+        ``exit_code`` when it set one. Other exceptions propagate (exit 1 with a traceback)
+        after the clean-up.
+
+    The node may define ``exit_code`` (``None`` while running; spinning stops when it is set)
+    and ``safe_state()`` (called on every exit, before ``destroy_node``).
+    """
+    label = _node_label(factory, name)
+    argv = list(sys.argv if args is None else args)
+    try:
+        rclpy.init(args=argv)
+    except Exception as exc:  # noqa: BLE001 - rcl reports bad --ros-args as RCLError
+        print(f'{label}: invalid command-line arguments: {exc}', file=sys.stderr)
+        return 2
+    node: Node | None = None
+    spinner: Spinner | ExecutorSpinner | None = None
+    code = 0
+    try:
+        node = factory()
+        spinner = make_spinner(node, spin_method)
+        spinner.spin(until=lambda: getattr(node, 'exit_code', None) is not None)
+        code = int(node.exit_code)
+    except (ParameterError, ConfigError) as exc:
+        print(f'{label}: {_one_line(exc)}', file=sys.stderr)
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 0
+    finally:
+        if node is not None:
+            safe_state = getattr(node, 'safe_state', None)
+            if safe_state is not None:
+                safe_state()
+        if spinner is not None:
+            spinner.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def _one_line(exc: BaseException) -> str:
+    return ' '.join(str(exc).split())
