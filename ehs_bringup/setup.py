@@ -48,6 +48,7 @@ setup(
             'ehs_analyze = ehs_bringup.analyze:main',
             'ehs_bag_recover = ehs_bringup.bag_recover:main',
             'recorder_node = ehs_bringup.recorder_node:main',
+            'ehs_study = ehs_bringup.study:main',
         ],
     },
 )

@@ -72,12 +72,14 @@ CHAMBER_B_FRAME = 'chamber_b'
 ESTIMATE_NAMES = ('x1', 'x3', 'x2_hat', 'd1_hat', 'x3_hat', 'd2_hat')
 TRUTH_NAMES = ('x1', 'x2', 'x3', 'd1', 'd2')
 
-#: Every loop topic: reliable, volatile, deep enough that a lagging reader loses nothing.
+#: Every loop topic: reliable, volatile, deep enough that a lagging reader loses nothing
+#: (SPEC §6 asks depth ≥ 1000; 10 000 samples = 10 s at 1 kHz: a recorder frozen for 1 s
+#: under load lost ~420 samples per topic at depth 1000).
 LOOP_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
     history=HistoryPolicy.KEEP_LAST,
-    depth=1000,
+    depth=10000,
 )
 
 #: The recorder's subscriptions: reliable and keep-all.
@@ -85,7 +87,7 @@ RECORDER_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
     history=HistoryPolicy.KEEP_ALL,
-    depth=1000,
+    depth=10000,
 )
 
 

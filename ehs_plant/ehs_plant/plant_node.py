@@ -54,6 +54,8 @@ __all__ = ['MODES', 'PlantNode', 'PlantNodeSettings', 'load_plant_defaults', 'ma
 
 MODES = ('lockstep', 'realtime')
 _HARDWARE_ID = 'ehs_sim'
+#: Wall time the plant waits at the end of a lockstep run for every reader to acknowledge [s].
+FINAL_ACK_TIMEOUT = 10.0
 
 
 @dataclass(frozen=True)
@@ -384,7 +386,8 @@ class PlantNode(Node):
     def _finish(self) -> None:
         self.finished = True
         self.diagnostics.publish()
-        deadline = time.monotonic() + 2.0  # let every reader acknowledge the last samples
+        # Let every reader (the recorder too, possibly lagging under load) acknowledge.
+        deadline = time.monotonic() + FINAL_ACK_TIMEOUT
         for pub in (
             self._pub_applied,
             self._pub_encoder,

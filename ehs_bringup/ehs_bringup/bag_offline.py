@@ -1,0 +1,270 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Write an offline run as the bag the node graph would have recorded (no ROS needed).
+
+:func:`write_offline_bag` takes a :class:`~ehs_bringup.offline.RunRecord` and writes, for
+every sample k, the messages the nodes publish in the lockstep sequence of SPEC §6 —
+``valve/applied`` (stamp t_(k−1)), ``encoder``, ``pressure/a``, ``pressure/b``,
+``sim/truth``, ``/clock``, ``reference/raw``, ``reference/planned``, ``estimate``,
+``valve/command`` — serialized as CDR by the rosbags Jazzy typestore, with log time = header
+stamp, and at the end the last ``valve/applied`` and one ``/diagnostics`` array holding the
+run's counters. The planner output is recomputed for every controller (the planner node
+publishes it whatever the controller tracks), the raw reference's acceleration from the
+scenario's reference.
+
+Such a bag is the reference a recorded node-graph run is compared with (in Foxglove or
+with ``ehs_analyze``), and what the analysis tests read::
+
+    python -m ehs_bringup.bag_offline --scenario case1 --controller proposed --bag-dir bags
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ehs_bringup.bag_errors import BagError
+from ehs_bringup.bag_format import (
+    LOOP_QOS_OFFER,
+    TOPIC_TYPES,
+    bag_name,
+    qos_profile,
+    resolve,
+    run_custom_data,
+    typestore,
+)
+from ehs_bringup.bag_writer import BagWriter
+from ehs_bringup.offline import RunRecord, run_offline
+from ehs_bringup.report import git_revision
+from ehs_bringup.scenario import Scenario, load_scenario
+from ehs_bringup.setup_loop import build_loop
+from ehs_plant.config import load_model
+from ehs_plant.errors import EhsError
+from ehs_plant.model import chamber_pressures, load_pressure
+
+__all__ = ['main', 'write_offline_bag']
+
+_DIAGNOSTICS_QOS = qos_profile(depth=10)
+
+
+def _params_yaml(scenario: Scenario, controller: str) -> str:
+    """The nodes' parameters of this run as ``ehs_launch`` would write them ('' without ROS)."""
+    try:
+        import io
+
+        import yaml
+
+        from ehs_bringup.node_params import _ParamsDumper, node_parameters
+    except ImportError:  # node_params needs rclpy (for the namespace constant)
+        return ''
+    params = node_parameters(scenario, controller)
+    doc = {f'/ehs/{node}': {'ros__parameters': values} for node, values in params.items()}
+    stream = io.StringIO()
+    yaml.dump(doc, stream, Dumper=_ParamsDumper, sort_keys=False, default_flow_style=False)
+    return stream.getvalue()
+
+
+def _planner_and_reference(scenario: Scenario, controller: str, t: np.ndarray) -> np.ndarray:
+    """``(r, ṙ, r̈, x1d, ẋ1d, ẍ1d)`` per sample, as the planner node computes them."""
+    parts = build_loop(scenario, controller)
+    out = np.empty((len(t), 6))
+    for k, tk in enumerate(t):
+        ref = parts.reference.at(float(tk))
+        plan = parts.planner.step(ref.position, ref.velocity, scenario.period)
+        out[k] = (
+            ref.position,
+            ref.velocity,
+            ref.acceleration,
+            plan.position,
+            plan.velocity,
+            plan.acceleration,
+        )
+    return out
+
+
+def write_offline_bag(
+    record: RunRecord,
+    scenario: Scenario,
+    path: str | Path,
+    *,
+    namespace: str = '/ehs',
+    compression: str = 'zstd',
+) -> dict[str, Any]:
+    """Write ``record`` (a run of ``scenario``) as a bag at ``path``; return its information."""
+    store = typestore()
+    types = store.types
+    Time = types['builtin_interfaces/msg/Time']
+    Header = types['std_msgs/msg/Header']
+    JointState = types['sensor_msgs/msg/JointState']
+    FluidPressure = types['sensor_msgs/msg/FluidPressure']
+    JointTrajectory = types['trajectory_msgs/msg/JointTrajectory']
+    Point = types['trajectory_msgs/msg/JointTrajectoryPoint']
+    Duration = types['builtin_interfaces/msg/Duration']
+    Clock = types['rosgraph_msgs/msg/Clock']
+    DiagnosticArray = types['diagnostic_msgs/msg/DiagnosticArray']
+    DiagnosticStatus = types['diagnostic_msgs/msg/DiagnosticStatus']
+    KeyValue = types['diagnostic_msgs/msg/KeyValue']
+    ser = store.serialize_cdr
+    empty = np.empty(0, dtype=np.float64)
+    nominal = load_model()
+    s = record.signals
+    n = len(s['t'])
+    period = scenario.period_ns
+    refs = _planner_and_reference(scenario, record.controller, s['t'])
+
+    def header(t_ns: int, frame: str = '') -> Any:
+        sec, nsec = divmod(t_ns, 1_000_000_000)
+        return Header(stamp=Time(sec=sec, nanosec=nsec), frame_id=frame)
+
+    def joint(t_ns: int, names: Sequence[str], position: Any = empty, effort: Any = empty) -> Any:
+        return JointState(
+            header=header(t_ns),
+            name=list(names),
+            position=np.asarray(position, dtype=np.float64),
+            velocity=empty,
+            effort=np.asarray(effort, dtype=np.float64),
+        )
+
+    def trajectory(t_ns: int, p: float, v: float, a: float) -> Any:
+        point = Point(
+            positions=np.array([p]),
+            velocities=np.array([v]),
+            accelerations=np.array([a]),
+            effort=empty,
+            time_from_start=Duration(sec=0, nanosec=0),
+        )
+        return JointTrajectory(header=header(t_ns), joint_names=['hra_joint'], points=[point])
+
+    source = scenario.source
+    text = Path(source).read_text(encoding='utf-8') if source and Path(source).is_file() else ''
+    custom = run_custom_data(
+        scenario=scenario.name,
+        controller=record.controller,
+        git=git_revision(),
+        source='offline',
+        scenario_file=source,
+        scenario_yaml=text,
+        params_yaml=_params_yaml(scenario, record.controller),
+    )
+    with BagWriter(path, compression=compression, custom_data=custom) as bag:
+        ch = {}
+        for topic, msgtype in TOPIC_TYPES.items():
+            if topic == 'setpoint':
+                continue
+            offer = _DIAGNOSTICS_QOS if topic == '/diagnostics' else LOOP_QOS_OFFER
+            ch[topic] = bag.add_topic(resolve(topic, namespace), msgtype, [offer])
+        for k in range(n):
+            t_ns = k * period
+            if k > 0:
+                prev = t_ns - period
+                msg = joint(prev, ['servo_valve'], effort=[s['u_applied'][k - 1]])
+                bag.write(ch['valve/applied'], prev, ser(msg, JointState.__msgtype__))
+            p1, p2 = chamber_pressures(load_pressure(float(s['x3_meas'][k]), nominal), nominal)
+            items = [
+                ('encoder', joint(t_ns, ['hra_joint'], [s['x1'][k]])),
+                (
+                    'pressure/a',
+                    FluidPressure(
+                        header=header(t_ns, 'chamber_a'), fluid_pressure=p1, variance=0.0
+                    ),
+                ),
+                (
+                    'pressure/b',
+                    FluidPressure(
+                        header=header(t_ns, 'chamber_b'), fluid_pressure=p2, variance=0.0
+                    ),
+                ),
+                (
+                    'sim/truth',
+                    joint(
+                        t_ns,
+                        ['x1', 'x2', 'x3', 'd1', 'd2'],
+                        [s['x1'][k], s['x2'][k], s['x3'][k], s['d1'][k], s['d2'][k]],
+                    ),
+                ),
+                ('/clock', Clock(clock=header(t_ns).stamp)),
+                ('reference/raw', trajectory(t_ns, *refs[k, 0:3])),
+                ('reference/planned', trajectory(t_ns, *refs[k, 3:6])),
+                (
+                    'estimate',
+                    joint(
+                        t_ns,
+                        ['x1', 'x3', 'x2_hat', 'd1_hat', 'x3_hat', 'd2_hat'],
+                        [
+                            s['x1'][k],
+                            s['x3_meas'][k],
+                            s['x2_hat'][k],
+                            s['d1_hat'][k],
+                            s['x3_hat'][k],
+                            s['d2_hat'][k],
+                        ],
+                    ),
+                ),
+                ('valve/command', joint(t_ns, ['servo_valve'], effort=[s['u'][k]])),
+            ]
+            for topic, msg in items:
+                bag.write(ch[topic], t_ns, ser(msg, msg.__msgtype__))
+        last = (n - 1) * period
+        msg = joint(last, ['servo_valve'], effort=[s['u_applied'][n - 1]])
+        bag.write(ch['valve/applied'], last, ser(msg, JointState.__msgtype__))
+        counters = record.counters
+        statuses = [
+            DiagnosticStatus(
+                level=0,
+                name=name,
+                message='run complete',
+                hardware_id='ehs_sim',
+                values=[KeyValue(key=k, value=str(v)) for k, v in values.items()],
+            )
+            for name, values in (
+                (
+                    'plant: plant loop',
+                    {
+                        'sqrt_clamps': counters.get('plant_sqrt_clamps', 0),
+                        'valve_saturations': counters.get('valve_saturations', 0),
+                    },
+                ),
+                (
+                    'controller: control loop',
+                    {'funnel_violations': counters.get('funnel_violations', 0)},
+                ),
+            )
+        ]
+        array = DiagnosticArray(header=header(last), status=statuses)
+        bag.write(ch['/diagnostics'], last, ser(array, DiagnosticArray.__msgtype__))
+        bag.set_custom_data('samples', str(n))
+    return bag.info()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog='python -m ehs_bringup.bag_offline',
+        description='Run one scenario offline (single process, no ROS) and write the bag the '
+        'node graph would record.',
+    )
+    parser.add_argument('--scenario', default='case1', help='case1, case2 or a scenario YAML')
+    parser.add_argument('--controller', default='proposed', help='proposed, deso_bc, seso_bc')
+    parser.add_argument('--bag-dir', default='bags', help='folder of the bags')
+    parser.add_argument('--name', help='bag folder name (default <scenario>_<controller>_<time>)')
+    args = parser.parse_args(argv)
+    try:
+        scenario = load_scenario(args.scenario)
+        record = run_offline(scenario, args.controller)
+        path = Path(args.bag_dir) / (
+            args.name or bag_name(scenario.name, args.controller) + '_offline'
+        )
+        info = write_offline_bag(record, scenario, path)
+    except (EhsError, BagError) as exc:
+        print(f'bag_offline: error: {exc}', file=sys.stderr)
+        return 2
+    print(f'wrote {path} ({info["message_count"]} messages)')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,618 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The recorder node: every loop topic, ``/clock`` and ``/diagnostics`` into one MCAP bag.
+
+Node ``recorder`` in ``/ehs``, started by ``ehs_launch`` (``--no-record`` skips it), which
+waits for its subscriptions before time starts. It subscribes with raw callbacks (the CDR
+bytes are written as received, never deserialized) and :data:`~ehs_plant.contract.RECORDER_QOS`
+(reliable, keep-all), and writes a rosbag2 version-9 MCAP bag with
+:class:`~ehs_bringup.bag_writer.BagWriter` (layout: :mod:`ehs_bringup.bag_format`,
+docs/recording.md):
+
+- folder ``<bag_dir>/<scenario>_<controller>_<YYYYmmdd-HHMMSS>`` (``-2``, ``-3`` … if taken);
+- log time = the header stamp (lockstep: the sample time t_k; ``/clock``: its clock;
+  ``/diagnostics`` and ``setpoint``, which carry no sample time: the newest sample time seen),
+  or the receive time with ``log_time:=receive``;
+- one channel per topic, created at its first message with the QoS its publishers offer
+  (as the graph reports them, like ``ros2 bag record``);
+- ``custom_data``: scenario (name, file and text), controller, git revision, the nodes'
+  parameters and the command that repeats the run; at the end also the recorder's figures.
+
+Per wake-up the :class:`~ehs_plant.node_runtime.Spinner` hands over every ready message; the
+callbacks only read the stamp and queue the bytes, and the batch is sorted by log time and
+written after the wake-up. Every ``flush_period`` s of wall time the chunk in progress goes to
+the OS, which bounds what a SIGKILL loses (``ehs_bag_recover`` salvages the rest).
+
+Stopping: SIGINT and SIGTERM (own handlers: rclpy's would shut the context down before the
+last messages are taken) end the recording: the recorder takes what is still arriving (until
+``drain_quiet`` s pass without a message, at most ``drain_timeout`` s), closes the bag,
+writes ``metadata.yaml``, logs its figures (messages, messages/s, CPU per message) and exits 0.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import struct
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import FluidPressure, JointState
+from std_msgs.msg import Float64
+from trajectory_msgs.msg import JointTrajectory
+
+from ehs_bringup.bag_errors import BagError
+from ehs_bringup.bag_format import (
+    TOPIC_TYPES,
+    bag_name,
+    plant_parameters,
+    qos_profile,
+    run_custom_data,
+)
+from ehs_bringup.bag_writer import COMPRESSIONS, BagWriter
+from ehs_bringup.report import git_revision
+from ehs_plant import contract
+from ehs_plant.diagnostics import OK, WARN, Diagnostics, RateMeter, Report
+from ehs_plant.errors import ConfigError, ParameterError
+from ehs_plant.node_runtime import Spinner
+from ehs_plant.ros_params import declare_value, from_parameters, unused_overrides
+from ehs_plant.timebase import NS_PER_S
+
+__all__ = ['DEFAULT_TOPICS', 'RecorderNode', 'RecorderSettings', 'main', 'offered_qos']
+
+#: What the recorder records by default: every topic of SPEC §6.
+DEFAULT_TOPICS = (
+    contract.TOPIC_ENCODER,
+    contract.TOPIC_PRESSURE_A,
+    contract.TOPIC_PRESSURE_B,
+    contract.TOPIC_VALVE_COMMAND,
+    contract.TOPIC_VALVE_APPLIED,
+    contract.TOPIC_REFERENCE_RAW,
+    contract.TOPIC_REFERENCE_PLANNED,
+    contract.TOPIC_SETPOINT,
+    contract.TOPIC_ESTIMATE,
+    contract.TOPIC_SIM_TRUTH,
+    contract.TOPIC_CLOCK,
+    contract.TOPIC_DIAGNOSTICS,
+)
+
+_MSG_CLASSES = {
+    'sensor_msgs/msg/JointState': JointState,
+    'sensor_msgs/msg/FluidPressure': FluidPressure,
+    'trajectory_msgs/msg/JointTrajectory': JointTrajectory,
+    'std_msgs/msg/Float64': Float64,
+    'rosgraph_msgs/msg/Clock': Clock,
+    'diagnostic_msgs/msg/DiagnosticArray': DiagnosticArray,
+}
+#: Topics whose messages carry no sample time (their log time is the newest one seen).
+_UNSTAMPED = (contract.TOPIC_SETPOINT, contract.TOPIC_DIAGNOSTICS)
+_LOG_TIMES = ('stamp', 'receive')
+
+_STAMP_LE = struct.Struct('<iI').unpack_from
+_STAMP_BE = struct.Struct('>iI').unpack_from
+
+
+@dataclass(frozen=True)
+class RecorderSettings:
+    """Parameters of the recorder node (``topics`` is declared separately)."""
+
+    bag_dir: str = field(
+        default='bags', metadata={'description': 'folder that receives one bag folder per run'}
+    )
+    bag_name: str = field(
+        default='',
+        metadata={'description': "bag folder name; '' = <scenario>_<controller>_<time>"},
+    )
+    scenario: str = field(
+        default='', metadata={'description': 'scenario name (bag name and custom_data)'}
+    )
+    controller: str = field(
+        default='', metadata={'description': 'controller name (bag name and custom_data)'}
+    )
+    scenario_file: str = field(
+        default='', metadata={'description': 'scenario YAML, stored in the bag as text'}
+    )
+    params_file: str = field(
+        default='', metadata={'description': "the nodes' --params-file, stored as text"}
+    )
+    compression: str = field(
+        default='zstd',
+        metadata={
+            'description': 'MCAP chunk compression',
+            'constraints': ' | '.join(COMPRESSIONS),
+        },
+    )
+    chunk_size: int = field(
+        default=1 << 20,
+        metadata={
+            'description': 'uncompressed MCAP chunk size',
+            'unit': 'B',
+            'range': (1024, 1 << 30),
+        },
+    )
+    flush_period: float = field(
+        default=1.0,
+        metadata={
+            'description': 'wall time between flushes to the OS (bounds a crash loss)',
+            'unit': 's',
+            'range': (0.01, 3600.0),
+        },
+    )
+    log_time: str = field(
+        default='stamp',
+        metadata={
+            'description': "bag log time: 'stamp' (header stamp, lockstep) or 'receive' "
+            '(system time at reception)',
+            'constraints': 'stamp | receive',
+        },
+    )
+    batch_period: float = field(
+        default=0.01,
+        metadata={
+            'description': 'after a wake-up with messages, wait this long before taking '
+            'more (messages queue in the reader, keep-all; fewer, larger batches cost less '
+            'CPU per message); 0 = take at once',
+            'unit': 's',
+            'range': (0.0, 0.5),
+        },
+    )
+    drain_quiet: float = field(
+        default=0.3,
+        metadata={
+            'description': 'on stop: close once no message arrived for this long',
+            'unit': 's',
+            'range': (0.0, 60.0),
+        },
+    )
+    drain_timeout: float = field(
+        default=2.0,
+        metadata={
+            'description': 'on stop: close after this long at most',
+            'unit': 's',
+            'range': (0.0, 60.0),
+        },
+    )
+
+    def __post_init__(self) -> None:
+        if self.compression not in COMPRESSIONS:
+            raise ParameterError(
+                f'compression must be one of {", ".join(COMPRESSIONS)}, got {self.compression!r}'
+            )
+        if self.log_time not in _LOG_TIMES:
+            raise ParameterError(
+                f'log_time must be one of {", ".join(_LOG_TIMES)}, got {self.log_time!r}'
+            )
+        if not self.bag_dir:
+            raise ParameterError('bag_dir must not be empty')
+        if '/' in self.bag_name or self.bag_name in ('.', '..'):
+            raise ParameterError(f'bag_name must be a plain folder name, got {self.bag_name!r}')
+
+
+def _ns(duration: Any) -> int | None:
+    """Nanoseconds of an rclpy Duration; None for infinite (rosbag2 writes RMW's ∞)."""
+    ns = int(duration.nanoseconds)
+    return None if ns >= 2**63 - 1 else ns
+
+
+def offered_qos(profile: Any) -> dict[str, Any]:
+    """An rclpy ``QoSProfile`` (as the graph reports a publisher's) in rosbag2's form."""
+    return qos_profile(
+        history=profile.history.name.lower(),
+        depth=profile.depth,
+        reliability=profile.reliability.name.lower(),
+        durability=profile.durability.name.lower(),
+        deadline_ns=_ns(profile.deadline),
+        lifespan_ns=_ns(profile.lifespan),
+        liveliness=profile.liveliness.name.lower(),
+        liveliness_lease_duration_ns=_ns(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions,
+    )
+
+
+def _read_text(path: str) -> str:
+    if not path:
+        return ''
+    try:
+        return Path(path).read_text(encoding='utf-8')
+    except OSError as exc:
+        raise ParameterError(f'cannot read {path}: {exc}') from None
+
+
+def _free_path(folder: Path, name: str) -> Path:
+    path = folder / name
+    n = 1
+    while path.exists():
+        n += 1
+        path = folder / f'{name}-{n}'
+    return path
+
+
+class RecorderNode(Node):
+    """Records the node graph's topics into one rosbag2 MCAP bag."""
+
+    def __init__(self) -> None:
+        super().__init__('recorder')
+        self.settings = s = from_parameters(self, RecorderSettings)
+        topics = declare_value(
+            self,
+            'topics',
+            list(DEFAULT_TOPICS),
+            description='topics to record (relative names resolve in the node namespace)',
+        )
+        unknown = [t for t in topics if t not in TOPIC_TYPES]
+        if unknown:
+            raise ParameterError(
+                f"parameter 'topics': unknown topic(s) {', '.join(unknown)} (the recorder "
+                f'knows {", ".join(TOPIC_TYPES)})'
+            )
+        for name in unused_overrides(self):
+            self.get_logger().warning(f'parameter {name!r} is not a parameter of the recorder')
+        self.exit_code: int | None = None
+
+        scenario_file = s.scenario_file
+        if not scenario_file and s.scenario:
+            try:
+                from ehs_bringup.scenario import scenario_path
+
+                scenario_file = str(scenario_path(s.scenario))
+            except ConfigError:
+                scenario_file = ''
+        params_yaml = _read_text(s.params_file)
+        self._period_ns, self._samples = _timing(plant_parameters(params_yaml))
+        custom = run_custom_data(
+            scenario=s.scenario,
+            controller=s.controller,
+            git=git_revision(),
+            source='node_graph',
+            scenario_file=scenario_file,
+            scenario_yaml=_read_text(scenario_file),
+            params_file=s.params_file,
+            params_yaml=params_yaml,
+            log_time=s.log_time,
+            created=time.strftime('%Y-%m-%dT%H:%M:%S%z'),
+        )
+        name = s.bag_name or bag_name(s.scenario or 'run', s.controller or 'graph')
+        self.bag = BagWriter(
+            _free_path(Path(s.bag_dir).expanduser().resolve(), name),
+            compression=s.compression,
+            chunk_size=s.chunk_size,
+            custom_data=custom,
+        )
+
+        # Hot-path state: the callbacks append (log time, channel id, CDR bytes) to _batch.
+        self._batch: list[tuple[int, int, bytes]] = []
+        self._unstamped: list[tuple[int, bytes]] = []
+        self._newest = 0
+        self._names: list[str] = []
+        self._types: list[str] = []
+        self._channels: list[int] = []
+        self._spans: list[list[int]] = []  # per topic: first stamp, last stamp, count
+        self._subs = []
+        receive = s.log_time == 'receive'
+        for topic in topics:
+            index = len(self._names)
+            resolved = self.resolve_topic_name(topic)
+            msgtype = TOPIC_TYPES[topic]
+            self._names.append(resolved)
+            self._types.append(msgtype)
+            self._channels.append(0)
+            self._spans.append([-1, -1, 0])
+            if receive:
+                callback = self._receive_callback(index)
+            elif topic in _UNSTAMPED:
+                callback = self._unstamped_callback(index)
+            else:
+                callback = self._stamp_callback(index)
+            self._subs.append(
+                self.create_subscription(
+                    _MSG_CLASSES[msgtype], topic, callback, contract.RECORDER_QOS, raw=True
+                )
+            )
+
+        # Figures (reported on /diagnostics and at the end).
+        self.messages = 0
+        self.flushes = 0
+        self._first_wall: float | None = None
+        self._first_cpu = 0.0
+        self._last_wall = 0.0
+        self._last_cpu = 0.0
+        self._max_batch = 0
+        self._next_flush = 0.0
+        self._dirty = False
+        self._rate = RateMeter()
+        self._cpu_window = (time.monotonic(), time.process_time())
+        self.diagnostics = Diagnostics(self, self._report, task='recorder', hardware_id='')
+        try:  # last: nothing can fail after the bag exists (main() closes it)
+            self.bag.open()
+        except OSError as exc:
+            raise ParameterError(f"parameter 'bag_dir': cannot create the bag: {exc}") from None
+        self.get_logger().info(
+            f'recording {len(topics)} topics to {self.bag.path} (log time: {s.log_time}, '
+            f'{s.compression} chunks, flush every {s.flush_period:g} s)'
+        )
+
+    # -- callbacks (hot path) -------------------------------------------------------------
+
+    def _channel(self, index: int) -> int:
+        """Create the channel of topic ``index`` at its first message (QoS from the graph)."""
+        name = self._names[index]
+        offers = []
+        hash_ = None
+        try:
+            for info in self.get_publishers_info_by_topic(name):
+                offers.append(offered_qos(info.qos_profile))
+                hash_ = hash_ or getattr(info, 'topic_type_hash', None) or None
+        except Exception as exc:  # noqa: BLE001 - the graph query must not stop recording
+            self.get_logger().warning(f'no publisher QoS for {name}: {exc}')
+        hash_text = str(hash_) if hash_ and str(hash_).startswith('RIHS01_') else None
+        channel = self.bag.add_topic(name, self._types[index], offers, type_hash=hash_text)
+        self._channels[index] = channel
+        return channel
+
+    def _stamp_callback(self, index: int) -> Callable[[bytes], None]:
+        append = self._batch.append
+        channels = self._channels
+        span = self._spans[index]
+
+        def record(data: bytes) -> None:
+            channel = channels[index] or self._channel(index)
+            sec, nsec = _STAMP_LE(data, 4) if data[1] == 1 else _STAMP_BE(data, 4)
+            t_ns = sec * NS_PER_S + nsec
+            append((t_ns, channel, data))
+            span[2] += 1
+            if t_ns > span[1]:
+                span[1] = t_ns
+                if span[0] < 0:
+                    span[0] = t_ns
+
+        return record
+
+    def missing_samples(self) -> dict[str, int]:
+        """Samples missing per stamped topic: against the run length when the params file
+        gives it (``duration / period`` samples per topic), else gaps between the first and
+        the last stamp on the period grid. Empty when the period is unknown."""
+        if not self._period_ns or self.settings.log_time != 'stamp':
+            return {}
+        out = {}
+        for name, msgtype, (first, last, count) in zip(
+            self._names, self._types, self._spans, strict=True
+        ):
+            if msgtype in _UNSTAMPED_TYPES:
+                continue
+            if self._samples:
+                expected = self._samples
+            elif count:
+                expected = (last - first) // self._period_ns + 1
+            else:
+                continue
+            if expected != count:
+                out[name] = expected - count
+        return out
+
+    def _unstamped_callback(self, index: int) -> Callable[[bytes], None]:
+        append = self._unstamped.append
+        channels = self._channels
+
+        def record(data: bytes) -> None:
+            append((channels[index] or self._channel(index), data))
+
+        return record
+
+    def _receive_callback(self, index: int) -> Callable[[bytes], None]:
+        append = self._batch.append
+        channels = self._channels
+        now = time.time_ns
+
+        def record(data: bytes) -> None:
+            append((now(), channels[index] or self._channel(index), data))
+
+        return record
+
+    # -- writing ------------------------------------------------------------------------
+
+    def write_batch(self) -> int:
+        """Write the messages taken in the last wake-up, sorted by log time."""
+        batch = self._batch
+        unstamped = self._unstamped
+        if not batch and not unstamped:
+            return 0
+        if self._first_wall is None and batch:  # the clock starts with the loop's traffic
+            self._first_wall = time.monotonic()
+            self._first_cpu = time.process_time()
+        if batch:
+            batch.sort(key=_log_time)
+            if batch[-1][0] > self._newest:
+                self._newest = batch[-1][0]
+        if unstamped:
+            newest = self._newest
+            batch.extend((newest, channel, data) for channel, data in unstamped)
+            unstamped.clear()
+        n = self.bag.write_many(batch)
+        self._max_batch = max(self._max_batch, n)
+        batch.clear()
+        self.messages += n
+        self._dirty = True
+        self._last_wall = time.monotonic()
+        self._last_cpu = time.process_time()
+        return n
+
+    def maybe_flush(self, now: float) -> None:
+        if self._dirty and now >= self._next_flush:
+            self.bag.flush()
+            self.flushes += 1
+            self._dirty = False
+            self._next_flush = now + self.settings.flush_period
+
+    def spin_until_stopped(self, spinner: Spinner, stopped: Callable[[], bool]) -> None:
+        """Record until ``stopped()`` (a signal), then drain and return."""
+        pause = self.settings.batch_period
+        while not stopped() and self.exit_code is None:
+            spinner.spin_once()
+            if self.write_batch() and pause > 0.0:
+                time.sleep(pause)
+            self.maybe_flush(time.monotonic())
+        self.drain(spinner)
+
+    def drain(self, spinner: Spinner) -> None:
+        """Take what is still arriving: until ``drain_quiet`` s without a message."""
+        s = self.settings
+        deadline = time.monotonic() + s.drain_timeout
+        quiet_since = time.monotonic()
+        while True:
+            now = time.monotonic()
+            if now >= deadline or now - quiet_since >= s.drain_quiet:
+                break
+            try:
+                ran = spinner.spin_once(min(0.05, max(deadline - now, 0.001)))
+            except ExternalShutdownException:
+                break
+            if self.write_batch():
+                quiet_since = time.monotonic()
+            elif ran:
+                quiet_since = time.monotonic()
+
+    def close_bag(self) -> dict[str, Any] | None:
+        """Close the bag (idempotent); log and store the recorder's figures."""
+        if self.bag.closed:
+            return None
+        self.write_batch()
+        figures = self.figures()
+        for key, value in figures.items():
+            self.bag.set_custom_data(f'recorder_{key}', f'{value:.6g}')
+        missing = self.missing_samples()
+        text = ', '.join(f'{name} {n}' for name, n in missing.items())
+        self.bag.set_custom_data('recorder_missing', text or 'none')
+        info = self.bag.close()
+        if missing:
+            self.get_logger().error(
+                f'samples missing from the bag (published, not received): {text}'
+            )
+        elif self._period_ns and self._samples:
+            self.get_logger().info(f'all {self._samples} samples of every loop topic recorded')
+        self.get_logger().info(
+            f'closed {self.bag.path}: {info["message_count"]} messages on '
+            f'{len(info["topics_with_message_count"])} topics, '
+            f'{figures["bytes"] / 1e6:.2f} MB; {figures["messages_per_s"]:.0f} msg/s over '
+            f'{figures["wall_s"]:.2f} s, CPU {figures["cpu_s"]:.2f} s '
+            f'({figures["cpu_us_per_message"]:.1f} us/message, '
+            f'{100.0 * figures["cpu_fraction"]:.0f} % of a core)'
+        )
+        return info
+
+    def figures(self) -> dict[str, float]:
+        """Messages, wall and CPU time between the first and the last message, rates."""
+        wall = self._last_wall - self._first_wall if self._first_wall is not None else 0.0
+        cpu = self._last_cpu - self._first_cpu if self._first_wall is not None else 0.0
+        n = self.messages
+        return {
+            'messages': float(n),
+            'wall_s': wall,
+            'cpu_s': cpu,
+            'messages_per_s': n / wall if wall > 0 else 0.0,
+            'cpu_us_per_message': 1e6 * cpu / n if n else 0.0,
+            'cpu_fraction': cpu / wall if wall > 0 else 0.0,
+            'bytes': float(self.bag.bytes_written),
+            'max_batch': float(self._max_batch),
+        }
+
+    def _report(self) -> Report:
+        now, cpu = time.monotonic(), time.process_time()
+        wall0, cpu0 = self._cpu_window
+        self._cpu_window = (now, cpu)
+        values = {
+            'bag': str(self.bag.path),
+            'messages': self.messages,
+            'messages_per_s': self._rate.rate(self.messages),
+            'cpu_percent': 100.0 * (cpu - cpu0) / max(now - wall0, 1e-9),
+            'bytes': self.bag.bytes_written,
+            'flushes': self.flushes,
+            'topics_seen': sum(1 for c in self._channels if c),
+            'max_batch': self._max_batch,
+        }
+        silent = [n for n, c in zip(self._names, self._channels, strict=True) if not c]
+        if self.messages and any(n.endswith('/encoder') for n in silent):
+            return Report(WARN, 'no encoder messages', values)
+        if not self._samples:  # unbounded run: gaps between first and last stamp
+            missing = self.missing_samples()
+            values['missing_samples'] = sum(missing.values())
+            if missing:
+                return Report(WARN, f'samples missing on {len(missing)} topics', values)
+        return Report(OK, 'recording' if self.messages else 'waiting for messages', values)
+
+
+def _log_time(item: tuple[int, int, bytes]) -> int:
+    return item[0]
+
+
+_UNSTAMPED_TYPES = ('std_msgs/msg/Float64', 'diagnostic_msgs/msg/DiagnosticArray')
+
+
+def _timing(plant: dict[str, Any]) -> tuple[int, int]:
+    """``(period [ns], samples)`` of the run from the plant's parameters (0 if unknown)."""
+    try:
+        period = float(plant.get('period', 0.0))
+        duration = float(plant.get('duration', 0.0))
+    except (TypeError, ValueError):
+        return 0, 0
+    if not (period > 0.0 and math.isfinite(period)):
+        return 0, 0
+    period_ns = round(period * NS_PER_S)
+    samples = round(duration / period) if duration > 0.0 and math.isfinite(duration) else 0
+    return period_ns, samples
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Entry point ``recorder_node``: record until SIGINT/SIGTERM, then close the bag."""
+    argv = list(sys.argv if args is None else args)
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # noqa: BLE001 - rcl reports bad --ros-args as RCLError
+        print(f'recorder: invalid command-line arguments: {exc}', file=sys.stderr)
+        return 2
+    stop: dict[str, int | None] = {'signal': None}
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stop['signal'] = signum
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    node: RecorderNode | None = None
+    spinner: Spinner | None = None
+    code = 0
+    try:
+        node = RecorderNode()
+        spinner = Spinner(node)
+        node.spin_until_stopped(spinner, lambda: stop['signal'] is not None)
+    except (ParameterError, ConfigError, BagError) as exc:
+        print(f'recorder: {" ".join(str(exc).split())}', file=sys.stderr)
+        code = 2
+    except ExternalShutdownException:
+        code = 0
+    finally:
+        if node is not None:
+            try:
+                node.close_bag()
+            except (OSError, BagError) as exc:
+                print(f'recorder: could not close the bag: {exc}', file=sys.stderr)
+                code = code or 1
+        if spinner is not None:
+            spinner.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
