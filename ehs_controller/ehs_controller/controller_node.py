@@ -1,0 +1,486 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The controller as a ROS node: step 4 of the lockstep sequence of SPEC §6.
+
+Node ``controller``, run in the ``/ehs`` namespace; topic names from :mod:`ehs_plant.contract`.
+The law is :class:`~ehs_controller.controller.BacksteppingController`, wired per
+:data:`~ehs_controller.variants.VARIANTS` exactly as the offline loop wires it:
+
+- tracked reference: ``reference/planned`` (proposed) or ``reference/raw`` (baselines); the
+  node subscribes only to the one it tracks;
+- ``x3``: the measured ``x3`` of ``estimate`` or its ``x3_hat`` (SESO-BC).
+
+``mode: lockstep`` (default): once ``estimate`` and the tracked reference are held **at the
+same stamp** ``t_k`` it computes ``u = controller.step(t_k, x1d, ẋ1d, x1, x̂2, x3, d̂1, d̂2, T)``
+and publishes ``valve/command`` (JointState ``servo_valve``, ``effort [u]``) stamped ``t_k``.
+``mode: realtime``: each ``estimate`` is answered with the latest reference received (its
+age is reported), as messages come.
+
+A ``setpoint`` message (a user's new target, which the planner smooths) asks the core for a
+funnel restart (:meth:`~ehs_controller.controller.BacksteppingController.request_funnel_restart`),
+which only the ``restart`` funnel policy acts on.
+
+Safety: a non-finite input or output gives the command 0.0 (the core's own rule) and an error
+on the log (throttled); funnel violations are counted and reported as diagnostics WARN (and
+logged once).
+
+The inputs are read and ``valve/command`` is written as serialized CDR (see *wire format*
+below): rclpy's message conversion is most of the per-message cost of this loop.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import sys
+from dataclasses import dataclass, field
+
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from trajectory_msgs.msg import JointTrajectory
+
+from ehs_controller.controller import BacksteppingController
+from ehs_controller.params import ControllerParams, load_controller_params
+from ehs_controller.variants import VARIANTS
+from ehs_plant import contract
+from ehs_plant.diagnostics import ERROR, OK, WARN, Diagnostics, RateMeter, Report
+from ehs_plant.errors import ParameterError
+from ehs_plant.node_runtime import run_node
+from ehs_plant.plant_node import load_plant_defaults
+from ehs_plant.ros_params import from_parameters, model_from_parameters, unused_overrides
+from ehs_plant.timebase import NS_PER_S, period_ns
+
+__all__ = [
+    'MODES',
+    'ControllerNode',
+    'ControllerNodeSettings',
+    'command_template',
+    'main',
+    'read_joint_state',
+    'read_trajectory_point',
+]
+
+MODES = ('lockstep', 'realtime')
+
+_NAN = math.nan
+#: Unmatched samples beyond which the oldest are given up: twice the loop QoS depth, so a
+#: burst the middleware can deliver is never cut.
+_HOUSEKEEPING = 2 * contract.LOOP_QOS.depth
+_ESTIMATE_NAMES = [name.encode() for name in contract.ESTIMATE_NAMES]
+_MALFORMED = (struct.error, IndexError, ValueError, TypeError)
+
+# -- wire format ------------------------------------------------------------------------
+# The inputs are taken raw (serialized) and read here, and ``valve/command`` is written into a
+# CDR template built once: rclpy's message conversion runs the generated classes' Python
+# ``__init__``s and property setters (about 10 µs a message, measured), the reads below take
+# about 1 µs. Plain little-endian CDR (encapsulation 00 01, what rmw_fastrtps sends) is read
+# directly; anything else goes through ``deserialize_message``. Offsets count from byte 4 (the
+# CDR origin after the encapsulation header): doubles sit at 4 mod 8, everything else at 4.
+
+_HEAD = struct.Struct('<iII')  # header.stamp.sec, header.stamp.nanosec, len(frame_id) + 1
+_STAMP = struct.Struct('<iI')
+_U32 = struct.Struct('<I')
+_F64 = struct.Struct('<d')
+_DOUBLES: dict[int, struct.Struct] = {1: _F64, 6: struct.Struct('<6d')}
+
+
+def _doubles(count: int) -> struct.Struct:
+    found = _DOUBLES.get(count)
+    if found is None:
+        found = _DOUBLES[count] = struct.Struct(f'<{count}d')
+    return found
+
+
+def read_joint_state(buf: bytes) -> tuple[int, list[bytes], tuple, tuple, tuple]:
+    """``(t_ns, names, position, velocity, effort)`` of a serialized sensor_msgs/JointState.
+
+    Names are ``bytes``. Raises ``struct.error`` / ``IndexError`` on a truncated buffer.
+    """
+    if not (buf[0] == 0 and buf[1] == 1):
+        msg = deserialize_message(buf, JointState)
+        stamp = msg.header.stamp
+        return (
+            stamp.sec * NS_PER_S + stamp.nanosec,
+            [name.encode() for name in msg.name],
+            tuple(msg.position),
+            tuple(msg.velocity),
+            tuple(msg.effort),
+        )
+    sec, nanosec, n = _HEAD.unpack_from(buf, 4)
+    o = (19 + n) & ~3
+    (count,) = _U32.unpack_from(buf, o)
+    o += 4
+    names = []
+    for _ in range(count):
+        (n,) = _U32.unpack_from(buf, o)
+        names.append(buf[o + 4 : o + 3 + n])
+        o = (o + n + 7) & ~3
+    arrays = []
+    for _ in range(3):
+        (count,) = _U32.unpack_from(buf, o)
+        o += 4
+        if count:
+            o |= 4
+            arrays.append(_doubles(count).unpack_from(buf, o))
+            o += 8 * count
+        else:
+            arrays.append(())
+    return sec * NS_PER_S + nanosec, names, arrays[0], arrays[1], arrays[2]
+
+
+def read_trajectory_point(buf: bytes) -> tuple[int, float, float]:
+    """``(t_ns, positions[0], velocities[0])`` of the first point of a serialized
+    trajectory_msgs/JointTrajectory (NaN for what it lacks)."""
+    if not (buf[0] == 0 and buf[1] == 1):
+        msg = deserialize_message(buf, JointTrajectory)
+        stamp = msg.header.stamp
+        t = stamp.sec * NS_PER_S + stamp.nanosec
+        if not msg.points:
+            return t, _NAN, _NAN
+        point = msg.points[0]
+        p = point.positions[0] if len(point.positions) else _NAN
+        return t, p, point.velocities[0] if len(point.velocities) else _NAN
+    sec, nanosec, n = _HEAD.unpack_from(buf, 4)
+    t = sec * NS_PER_S + nanosec
+    o = (19 + n) & ~3
+    (count,) = _U32.unpack_from(buf, o)
+    o += 4
+    for _ in range(count):  # joint_names
+        (n,) = _U32.unpack_from(buf, o)
+        o = (o + n + 7) & ~3
+    (points,) = _U32.unpack_from(buf, o)
+    o += 4
+    if not points:
+        return t, _NAN, _NAN
+    values = []
+    for _ in range(2):  # positions, velocities of the first point
+        (count,) = _U32.unpack_from(buf, o)
+        o += 4
+        if count:
+            o |= 4
+            values.append(_F64.unpack_from(buf, o)[0])
+            o += 8 * count
+        else:
+            values.append(_NAN)
+    return t, values[0], values[1]
+
+
+def command_template() -> tuple[bytearray, int]:
+    """A serialized valve/command JointState (empty frame_id, name ``servo_valve``, no
+    position or velocity, one effort) and the offset of the effort; refill stamp and effort."""
+    text = contract.VALVE_NAME.encode() + b'\x00'
+    buf = bytearray(b'\x00\x01\x00\x00')
+    buf += _HEAD.pack(0, 0, 1) + b'\x00\x00\x00\x00'  # stamp, frame_id '' (+ padding)
+    buf += _U32.pack(1) + _U32.pack(len(text)) + text
+    buf.extend(bytes(-(len(buf) - 4) % 4))
+    buf += _U32.pack(0) + _U32.pack(0) + _U32.pack(1)  # position, velocity: empty; effort
+    buf.extend(bytes(-(len(buf) - 4) % 8))
+    offset = len(buf)
+    buf += _F64.pack(0.0)
+    check = deserialize_message(bytes(buf), JointState)
+    if list(check.name) != [contract.VALVE_NAME] or list(check.effort) != [0.0]:
+        raise RuntimeError(f'JointState CDR template does not round-trip: {check!r}')
+    if len(check.position) or len(check.velocity):
+        raise RuntimeError(f'JointState CDR template does not round-trip: {check!r}')
+    return buf, offset
+
+
+@dataclass(frozen=True)
+class ControllerNodeSettings:
+    """Which controller runs, how it is clocked (the gains are :class:`ControllerParams`)."""
+
+    controller: str = field(
+        default='proposed',
+        metadata={
+            'description': 'controller variant: proposed (PPC, tracks reference/planned), '
+            'deso_bc or seso_bc (no PPC, track reference/raw)',
+            'constraints': ' | '.join(VARIANTS),
+        },
+    )
+    mode: str = field(
+        default='lockstep',
+        metadata={
+            'description': "'lockstep' (estimate and reference matched by stamp) or 'realtime' "
+            '(each estimate answered with the latest reference)',
+            'constraints': 'lockstep | realtime',
+        },
+    )
+    period: float = field(
+        default=1.0e-3,
+        metadata={
+            'description': "control period T passed to the controller (must equal the plant's "
+            'period)',
+            'unit': 's',
+            'range': (1.0e-6, 1.0),
+            'constraints': 'a whole number of ns',
+        },
+    )
+
+    def __post_init__(self) -> None:
+        if self.controller not in VARIANTS:
+            raise ParameterError(
+                f'controller must be one of {", ".join(VARIANTS)}, got {self.controller!r}'
+            )
+        if self.mode not in MODES:
+            raise ParameterError(f'mode must be one of {", ".join(MODES)}, got {self.mode!r}')
+        try:
+            period_ns(self.period)
+        except ValueError as exc:
+            raise ParameterError(f'period {exc}') from None
+
+
+class ControllerNode(Node):
+    """Answers each sample's estimate and reference with a valve command."""
+
+    def __init__(self) -> None:
+        super().__init__('controller')
+        defaults = {'period': float(load_plant_defaults()['node']['period'])}
+        self.settings = from_parameters(self, ControllerNodeSettings, defaults=defaults)
+        name = self.settings.controller
+        self.variant = VARIANTS[name]
+        self.params: ControllerParams = from_parameters(
+            self, ControllerParams, defaults=load_controller_params(name).as_dict()
+        )
+        self.nominal = model_from_parameters(self)
+        for unused in unused_overrides(self):
+            self.get_logger().warning(f'parameter {unused!r} is not a parameter of the controller')
+        self.controller = BacksteppingController(self.nominal, self.params)
+        self.controller.reset()
+        self._dt = self.settings.period
+        self._lockstep = self.settings.mode == 'lockstep'
+        self._measured_x3 = self.variant.x3_source == 'measured'
+        self.tracked_topic = (
+            contract.TOPIC_REFERENCE_PLANNED
+            if self.variant.tracks == 'planned'
+            else contract.TOPIC_REFERENCE_RAW
+        )
+
+        qos = contract.LOOP_QOS
+        self._pub = self.create_publisher(JointState, contract.TOPIC_VALVE_COMMAND, qos)
+        self._publish_raw = self._pub.handle.publish_raw
+        self.create_subscription(
+            JointState, contract.TOPIC_ESTIMATE, self._on_estimate, qos, raw=True
+        )
+        self.create_subscription(
+            JointTrajectory, self.tracked_topic, self._on_reference, qos, raw=True
+        )
+        # A user's new target (the planner smooths it) restarts the funnel under the
+        # 'restart' policy (BacksteppingController.request_funnel_restart); no effect else.
+        self.create_subscription(Float64, contract.TOPIC_SETPOINT, self._on_setpoint, qos)
+        # The command's CDR, built once and refilled per sample.
+        self._out, self._out_effort = command_template()
+
+        self._estimates: dict[int, tuple] = {}  # t_k -> (x1, x3, x2_hat, d1_hat, x3_hat, d2_hat)
+        self._references: dict[int, tuple[float, float]] = {}  # t_k -> (x1d, x1d_dot)
+        self._latest_ref: tuple[int, float, float] | None = None  # realtime
+        self._last_t = -1
+
+        self.commands = 0
+        self.stale_inputs = 0
+        self.unmatched = 0
+        self.bad_messages = 0
+        self.no_reference = 0
+        self.funnel_restart_requests = 0
+        self._invalid_seen = 0
+        self._invalid_inputs_seen = 0
+        self._violation_logged = False
+        self._fault = ''
+        self._errors_reported = 0
+        self._ref_age_max = 0.0
+        self._rate = RateMeter()
+        self.diagnostics = Diagnostics(self, self._report, task='controller')
+        self.get_logger().info(
+            f'{name} controller ready: tracks {self.tracked_topic}, '
+            f'{self.variant.x3_source} x3, PPC {"on" if self.params.ppc else "off"}, '
+            f'T = {self._dt} s, {self.settings.mode}'
+        )
+
+    # -- inputs -------------------------------------------------------------------------
+
+    def _on_estimate(self, buf: bytes) -> None:
+        try:
+            t, names, position, _velocity, _effort = read_joint_state(buf)
+        except _MALFORMED:
+            self.bad_messages += 1
+            return
+        if t <= self._last_t:
+            self.stale_inputs += 1
+            return
+        if names != _ESTIMATE_NAMES or len(position) != 6:
+            values = self._by_name(names, position)
+        else:
+            values = position
+        if self._lockstep:
+            ref = self._references.pop(t, None)
+            if ref is None:
+                estimates = self._estimates
+                estimates[t] = values
+                if len(estimates) > _HOUSEKEEPING:
+                    self._drop_unmatched()
+                return
+            self._command(t, ref[0], ref[1], values)
+            return
+        latest = self._latest_ref
+        if latest is None:
+            self.no_reference += 1
+            return
+        age = (t - latest[0]) * 1e-9
+        if age > self._ref_age_max:
+            self._ref_age_max = age
+        self._command(t, latest[1], latest[2], values)
+
+    def _on_reference(self, buf: bytes) -> None:
+        try:
+            t, xd, xd_dot = read_trajectory_point(buf)
+        except _MALFORMED:
+            self.bad_messages += 1
+            return
+        if not self._lockstep:
+            self._latest_ref = (t, xd, xd_dot)
+            return
+        if t <= self._last_t:
+            self.stale_inputs += 1
+            return
+        values = self._estimates.pop(t, None)
+        if values is None:
+            references = self._references
+            references[t] = (xd, xd_dot)
+            if len(references) > _HOUSEKEEPING:
+                self._drop_unmatched()
+            return
+        self._command(t, xd, xd_dot, values)
+
+    def _on_setpoint(self, msg: Float64) -> None:
+        if math.isfinite(msg.data) and self.controller.request_funnel_restart():
+            self.funnel_restart_requests += 1
+
+    def _by_name(self, names: list[bytes], position: tuple) -> tuple:
+        """The six estimate values by name (slow path: not the contract's layout)."""
+        self.bad_messages += 1
+        lookup = dict(zip(names, position, strict=False))
+        return tuple(lookup.get(name, _NAN) for name in _ESTIMATE_NAMES)
+
+    # -- one sample ---------------------------------------------------------------------
+
+    def _command(self, t: int, xd: float, xd_dot: float, values: tuple) -> None:
+        x1, x3, x2_hat, d1_hat, x3_hat, d2_hat = values
+        ctrl = self.controller
+        u = ctrl.step(
+            t / NS_PER_S,
+            xd,
+            xd_dot,
+            x1,
+            x2_hat,
+            x3 if self._measured_x3 else x3_hat,
+            d1_hat,
+            d2_hat,
+            self._dt,
+        )
+        self._last_t = t
+        out = self._out
+        sec, nanosec = divmod(t, NS_PER_S)
+        _STAMP.pack_into(out, 4, sec, nanosec)
+        _F64.pack_into(out, self._out_effort, u)
+        self._publish_raw(bytes(out))
+        self.commands += 1
+        invalid = ctrl.invalid_inputs + ctrl.nonfinite_outputs
+        if invalid != self._invalid_seen:
+            what = 'output' if ctrl.invalid_inputs == self._invalid_inputs_seen else 'input'
+            self._invalid_seen = invalid
+            self._invalid_inputs_seen = ctrl.invalid_inputs
+            self._error(
+                f'non-finite {what} at t = {t} ns (x1d = {xd!r}, x1d_dot = {xd_dot!r}, '
+                f'estimate = {values!r}): command 0.0 sent'
+            )
+        elif self._fault:
+            self._fault = ''
+        if ctrl.funnel_violations and not self._violation_logged:
+            self._violation_logged = True  # once; the count goes to /diagnostics (WARN)
+            self.get_logger().warning(
+                f'tracking error left the funnel at t = {t} ns (e1 = {ctrl.epsilon1:.3g} rad, '
+                f'rho = {ctrl.rho:.3g} rad); counted in diagnostics'
+            )
+        if self._estimates or self._references:
+            self._drop_older(t)
+
+    def _drop_older(self, t: int) -> None:
+        """Buffered halves of samples before ``t`` will never be matched: drop them."""
+        for buffer in (self._estimates, self._references):
+            for s in [s for s in buffer if s < t]:
+                del buffer[s]
+                self.unmatched += 1
+
+    def _drop_unmatched(self) -> None:
+        """A buffer overflowed (one input stream stopped): keep only its newest entries."""
+        for buffer in (self._estimates, self._references):
+            if len(buffer) > _HOUSEKEEPING:
+                for s in sorted(buffer)[: -_HOUSEKEEPING // 2]:
+                    del buffer[s]
+                    self.unmatched += 1
+
+    def _error(self, message: str) -> None:
+        self._fault = message
+        self.get_logger().error(message, throttle_duration_sec=1.0)
+
+    # -- diagnostics --------------------------------------------------------------------
+
+    def _report(self) -> Report:
+        c = self.controller
+        values: dict[str, object] = {
+            'controller': self.settings.controller,
+            'mode': self.settings.mode,
+            'tracks': self.tracked_topic,
+            'rate_hz': self._rate.rate(self.commands),
+            'commands': self.commands,
+            'last_stamp_ns': self._last_t,
+            'funnel_violations': c.funnel_violations,
+            'funnel_restarts': c.funnel_restarts,
+            'funnel_restart_requests': self.funnel_restart_requests,
+            'max_funnel_ratio': c.max_funnel_ratio,
+            'invalid_inputs': c.invalid_inputs,
+            'nonfinite_outputs': c.nonfinite_outputs,
+            'g3_clamps': c.g3_clamps,
+            'output_clamps': c.output_clamps,
+            'epsilon1': c.epsilon1,
+            'rho': c.rho,
+            'u': c.u,
+            'stale_inputs': self.stale_inputs,
+            'unmatched_samples': self.unmatched,
+            'bad_messages': self.bad_messages,
+        }
+        if not self._lockstep:
+            values['no_reference'] = self.no_reference
+            values['reference_age_max_s'] = self._ref_age_max
+            self._ref_age_max = 0.0
+        errors = self._invalid_seen
+        new_errors = errors - self._errors_reported
+        self._errors_reported = errors
+        if self._fault or new_errors:
+            message = self._fault or f'{new_errors} samples with non-finite values: 0 V sent'
+            return Report(ERROR, message, values)
+        if not self.commands:
+            return Report(OK, 'waiting for the first sample', values)
+        anomalies = [
+            f'{count} {what}'
+            for count, what in (
+                (c.funnel_violations, 'funnel violations'),
+                (self.stale_inputs, 'stale inputs'),
+                (self.unmatched, 'unmatched samples'),
+                (self.bad_messages, 'malformed messages'),
+            )
+            if count
+        ]
+        if anomalies:
+            return Report(WARN, 'running; ' + ', '.join(anomalies), values)
+        return Report(OK, 'running', values)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point ``controller_node``."""
+    return run_node(ControllerNode, args, name='controller')
+
+
+if __name__ == '__main__':
+    sys.exit(main())

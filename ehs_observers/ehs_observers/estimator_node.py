@@ -1,0 +1,482 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The estimator as a ROS node: step 3 of the lockstep sequence of SPEC §6.
+
+Node ``estimator``, run in the ``/ehs`` namespace; topic names are the relative names of
+:mod:`ehs_plant.contract`. The observers are :func:`~ehs_observers.estimators.make_estimator`
+(ESMO + LESO, DESO + LESO or SESO); this module only matches messages and converts units.
+
+Inputs, matched **by header stamp** (never by arrival order): ``encoder``, ``pressure/a`` and
+``pressure/b`` at ``t_k`` and ``valve/applied`` at ``t_(k−1) = t_k − T``. When sample ``k`` is
+complete the node computes ``x3 = Dm·(P1 − P2)/J`` with the nominal model and calls
+``reset(x1, x3)`` (the first sample: no command applied yet) or
+``step(x1, x3, u_applied, dt)``, then publishes ``estimate`` (sensor_msgs/JointState, names
+``x1, x3, x2_hat, d1_hat, x3_hat, d2_hat`` in ``position``) stamped ``t_k``.
+
+``dt`` is the parameter ``period`` when ``t_k − t_(k−1) = T`` (lockstep, bit-identical to the
+offline loop), else the stamp difference (a real-time overrun; counted as a gap).
+
+Faults: a non-finite input or estimate, or a sample whose inputs never complete (an older
+sample still pending when a newer one completes) gives no estimate for that sample, an error
+on the log (throttled) and diagnostics ERROR; the controller then sends nothing for it and
+the plant's watchdog makes the valve safe. Inputs stamped at or before the last estimated
+sample are stale: counted and ignored. Before the first step (a real-time graph starting
+while the plant already runs) incomplete samples are only a warning.
+
+Messages are read and written as serialized CDR (see *wire format* below): rclpy's message
+conversion is most of the per-message cost of this loop.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import sys
+import time
+from dataclasses import dataclass, field
+
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import FluidPressure, JointState
+
+from ehs_observers.estimators import ESTIMATOR_KINDS, make_estimator
+from ehs_observers.params import ObserverParams, load_observer_params
+from ehs_plant import contract
+from ehs_plant.diagnostics import ERROR, OK, WARN, Diagnostics, RateMeter, Report
+from ehs_plant.errors import ParameterError
+from ehs_plant.model import x3_from_pressures
+from ehs_plant.node_runtime import run_node
+from ehs_plant.plant_node import load_plant_defaults
+from ehs_plant.ros_params import from_parameters, model_from_parameters, unused_overrides
+from ehs_plant.timebase import NS_PER_S, period_ns
+
+__all__ = [
+    'EstimatorNode',
+    'EstimatorNodeSettings',
+    'joint_state_template',
+    'main',
+    'read_fluid_pressure',
+    'read_joint_state',
+]
+
+_NAN = math.nan
+_JOINT = contract.JOINT_NAME.encode()
+_VALVE = contract.VALVE_NAME.encode()
+_MALFORMED = (struct.error, IndexError, ValueError, TypeError)
+_isfinite = math.isfinite
+_COMPLETE = 0b111  # encoder, pressure/a and pressure/b at t_k held
+_INPUT_BITS = (('encoder', 0b001), ('pressure/a', 0b010), ('pressure/b', 0b100))
+#: Buffered samples beyond which the oldest are given up: twice the loop QoS depth, so a
+#: burst the middleware can deliver is never cut (scanned only above this size).
+_HOUSEKEEPING = 2 * contract.LOOP_QOS.depth
+
+
+@dataclass(frozen=True)
+class EstimatorNodeSettings:
+    """Which estimator runs and at what period (the gains are :class:`ObserverParams`)."""
+
+    estimator: str = field(
+        default='esmo_leso',
+        metadata={
+            'description': 'estimator kind: esmo_leso (proposed), deso (DESO-BC) or seso '
+            '(SESO-BC)',
+            'constraints': ' | '.join(ESTIMATOR_KINDS),
+        },
+    )
+    period: float = field(
+        default=1.0e-3,
+        metadata={
+            'description': 'control period T; valve/applied at t_k - T completes sample k '
+            "(must equal the plant's period)",
+            'unit': 's',
+            'range': (1.0e-6, 1.0),
+            'constraints': 'a whole number of ns',
+        },
+    )
+
+    def __post_init__(self) -> None:
+        if self.estimator not in ESTIMATOR_KINDS:
+            raise ParameterError(
+                f'estimator must be one of {", ".join(ESTIMATOR_KINDS)}, got {self.estimator!r}'
+            )
+        try:
+            period_ns(self.period)
+        except ValueError as exc:
+            raise ParameterError(f'period {exc}') from None
+
+
+# -- wire format ------------------------------------------------------------------------
+# The inputs are taken raw (serialized) and read here, and ``estimate`` is written into a
+# CDR template built once: rclpy's message conversion runs the generated classes' Python
+# ``__init__``s and property setters (about 10 µs a message, measured), the reads below take
+# about 1 µs. Plain little-endian CDR (encapsulation 00 01, what rmw_fastrtps sends) is read
+# directly; anything else goes through ``deserialize_message``. Offsets count from byte 4 (the
+# CDR origin after the encapsulation header): doubles sit at 4 mod 8, everything else at 4.
+
+_HEAD = struct.Struct('<iII')  # header.stamp.sec, header.stamp.nanosec, len(frame_id) + 1
+_STAMP = struct.Struct('<iI')
+_U32 = struct.Struct('<I')
+_F64 = struct.Struct('<d')
+_ESTIMATE = struct.Struct('<6d')
+_DOUBLES: dict[int, struct.Struct] = {1: _F64, 6: _ESTIMATE}
+
+
+def _is_plain_cdr(buf: bytes) -> bool:
+    return buf[0] == 0 and buf[1] == 1
+
+
+def _doubles(count: int) -> struct.Struct:
+    found = _DOUBLES.get(count)
+    if found is None:
+        found = _DOUBLES[count] = struct.Struct(f'<{count}d')
+    return found
+
+
+def read_joint_state(buf: bytes) -> tuple[int, list[bytes], tuple, tuple, tuple]:
+    """``(t_ns, names, position, velocity, effort)`` of a serialized sensor_msgs/JointState.
+
+    Names are ``bytes``. Raises ``struct.error`` / ``IndexError`` on a truncated buffer.
+    """
+    if not _is_plain_cdr(buf):
+        msg = deserialize_message(buf, JointState)
+        stamp = msg.header.stamp
+        return (
+            stamp.sec * NS_PER_S + stamp.nanosec,
+            [name.encode() for name in msg.name],
+            tuple(msg.position),
+            tuple(msg.velocity),
+            tuple(msg.effort),
+        )
+    sec, nanosec, n = _HEAD.unpack_from(buf, 4)
+    o = (19 + n) & ~3
+    (count,) = _U32.unpack_from(buf, o)
+    o += 4
+    names = []
+    for _ in range(count):
+        (n,) = _U32.unpack_from(buf, o)
+        names.append(buf[o + 4 : o + 3 + n])
+        o = (o + n + 7) & ~3
+    arrays = []
+    for _ in range(3):
+        (count,) = _U32.unpack_from(buf, o)
+        o += 4
+        if count:
+            o |= 4
+            arrays.append(_doubles(count).unpack_from(buf, o))
+            o += 8 * count
+        else:
+            arrays.append(())
+    return sec * NS_PER_S + nanosec, names, arrays[0], arrays[1], arrays[2]
+
+
+def read_fluid_pressure(buf: bytes) -> tuple[int, float]:
+    """``(t_ns, fluid_pressure)`` of a serialized sensor_msgs/FluidPressure."""
+    if not _is_plain_cdr(buf):
+        msg = deserialize_message(buf, FluidPressure)
+        stamp = msg.header.stamp
+        return stamp.sec * NS_PER_S + stamp.nanosec, msg.fluid_pressure
+    sec, nanosec, n = _HEAD.unpack_from(buf, 4)
+    return sec * NS_PER_S + nanosec, _F64.unpack_from(buf, ((19 + n) & ~3) | 4)[0]
+
+
+def _labelled(names: list[bytes], values: tuple, label: bytes) -> float:
+    """The value labelled ``label`` (``values[0]`` when unnamed); NaN when there is none."""
+    if names and names[0] != label:
+        try:
+            return values[names.index(label)]
+        except (ValueError, IndexError):
+            return _NAN
+    return values[0] if values else _NAN
+
+
+def joint_state_template(names: tuple[str, ...], n_position: int) -> tuple[bytearray, int]:
+    """A serialized JointState (empty frame_id, ``names``, ``n_position`` positions, no
+    velocity or effort) and the offset of its first position; refill stamp and positions."""
+    buf = bytearray(b'\x00\x01\x00\x00')
+
+    def align(n: int) -> None:
+        buf.extend(bytes(-(len(buf) - 4) % n))
+
+    buf += _HEAD.pack(0, 0, 1) + b'\x00'
+    align(4)
+    buf += _U32.pack(len(names))
+    for name in names:
+        text = name.encode() + b'\x00'
+        align(4)
+        buf += _U32.pack(len(text)) + text
+    align(4)
+    buf += _U32.pack(n_position)
+    align(8)
+    offset = len(buf)
+    buf += bytes(8 * n_position)
+    buf += _U32.pack(0) + _U32.pack(0)  # velocity, effort: empty
+    check = deserialize_message(bytes(buf), JointState)
+    if list(check.name) != list(names) or len(check.position) != n_position:
+        raise RuntimeError(f'JointState CDR template does not round-trip: {check!r}')
+    return buf, offset
+
+
+def _loop_period() -> float:
+    """The loop's period default: the plant's (ehs_plant/config/plant.yaml)."""
+    return float(load_plant_defaults()['node']['period'])
+
+
+class EstimatorNode(Node):
+    """Matches the plant's sensors and applied command by stamp and publishes ``estimate``."""
+
+    def __init__(self) -> None:
+        super().__init__('estimator')
+        self.settings = from_parameters(
+            self, EstimatorNodeSettings, defaults={'period': _loop_period()}
+        )
+        self.params = from_parameters(
+            self, ObserverParams, defaults=load_observer_params().as_dict()
+        )
+        self.nominal = model_from_parameters(self)
+        for name in unused_overrides(self):
+            self.get_logger().warning(f'parameter {name!r} is not a parameter of the estimator')
+        self.estimator = make_estimator(self.settings.estimator, self.nominal, self.params)
+        self._T = period_ns(self.settings.period)
+        self._dt = self.settings.period
+
+        qos = contract.LOOP_QOS
+        self._pub = self.create_publisher(JointState, contract.TOPIC_ESTIMATE, qos)
+        self._publish_raw = self._pub.handle.publish_raw
+        # Raw (serialized) inputs, created in the plant's publication order (the spinner
+        # serves them in this order).
+        for msg_type, topic, callback in (
+            (JointState, contract.TOPIC_VALVE_APPLIED, self._on_applied),
+            (JointState, contract.TOPIC_ENCODER, self._on_encoder),
+            (FluidPressure, contract.TOPIC_PRESSURE_A, self._on_pa),
+            (FluidPressure, contract.TOPIC_PRESSURE_B, self._on_pb),
+        ):
+            self.create_subscription(msg_type, topic, callback, qos, raw=True)
+        # The estimate's CDR, built once and refilled per sample (no allocation but bytes()).
+        self._out, self._out_position = joint_state_template(
+            contract.ESTIMATE_NAMES, len(contract.ESTIMATE_NAMES)
+        )
+
+        self._pending: dict[int, list] = {}  # t_k -> [x1, p_a, p_b, mask]
+        self._applied: dict[int, float] = {}  # stamp -> u applied from stamp to stamp + T
+        self._last_t: int | None = None  # stamp of the last estimated sample
+        self._last_wall_ns = 0
+
+        self.estimates = 0
+        self.stale_inputs = 0
+        self.duplicate_inputs = 0
+        self.malformed_inputs = 0
+        self.missing_samples = 0
+        self.startup_drops = 0  # incomplete samples before the first step (real-time start)
+        self.nonfinite_inputs = 0
+        self.nonfinite_estimates = 0
+        self.gaps = 0
+        self._fault = ''  # the last fault; cleared by the next good estimate
+        self._errors_reported = 0
+        self._rate = RateMeter()
+        self.diagnostics = Diagnostics(self, self._report, task='estimator')
+        self.get_logger().info(
+            f'{self.settings.estimator} estimator ready: T = {self.settings.period} s, '
+            f'{self.params.substeps} RK4 sub-steps'
+        )
+
+    # -- inputs -------------------------------------------------------------------------
+
+    def _on_applied(self, buf: bytes) -> None:
+        try:
+            t, names, _position, _velocity, effort = read_joint_state(buf)
+        except _MALFORMED:
+            self.malformed_inputs += 1
+            return
+        last = self._last_t
+        if last is not None and t < last:
+            self.stale_inputs += 1
+            return
+        applied = self._applied
+        applied[t] = _labelled(names, effort, _VALVE)  # NaN when there is no valve effort
+        if len(applied) > _HOUSEKEEPING:
+            self._trim_applied()
+        rec = self._pending.get(t + self._T)
+        if rec is not None and rec[3] == _COMPLETE:
+            self._complete(t + self._T, rec)
+
+    def _on_encoder(self, buf: bytes) -> None:
+        try:
+            t, names, position, _velocity, _effort = read_joint_state(buf)
+        except _MALFORMED:
+            self.malformed_inputs += 1
+            return
+        self._put(t, 0, 0b001, _labelled(names, position, _JOINT))
+
+    def _on_pa(self, buf: bytes) -> None:
+        try:
+            t, pressure = read_fluid_pressure(buf)
+        except _MALFORMED:
+            self.malformed_inputs += 1
+            return
+        self._put(t, 1, 0b010, pressure)
+
+    def _on_pb(self, buf: bytes) -> None:
+        try:
+            t, pressure = read_fluid_pressure(buf)
+        except _MALFORMED:
+            self.malformed_inputs += 1
+            return
+        self._put(t, 2, 0b100, pressure)
+
+    def _put(self, t: int, index: int, bit: int, value: float) -> None:
+        last = self._last_t
+        if last is not None and t <= last:
+            self.stale_inputs += 1
+            return
+        pending = self._pending
+        rec = pending.get(t)
+        if rec is None:
+            rec = [_NAN, _NAN, _NAN, 0]
+            pending[t] = rec
+            if len(pending) > _HOUSEKEEPING:  # an input stream stopped: bound the buffer
+                self._drop_older(sorted(pending)[len(pending) // 2])
+        elif rec[3] & bit:
+            self.duplicate_inputs += 1
+        rec[index] = value
+        mask = rec[3] | bit
+        rec[3] = mask
+        if mask == _COMPLETE:
+            self._complete(t, rec)
+
+    # -- one sample ---------------------------------------------------------------------
+
+    def _complete(self, t: int, rec: list) -> None:
+        """Sample ``t`` has its sensors: estimate it once its applied command is there too."""
+        last = self._last_t
+        if last is None:
+            u = 0.0
+        else:
+            u = self._applied.pop(t - self._T, None)
+            if u is None:
+                return  # valve/applied of t_(k-1) not yet here: it completes the sample
+        pending = self._pending
+        del pending[t]
+        if pending:
+            self._drop_older(t)
+        x1, p_a, p_b = rec[0], rec[1], rec[2]
+        estimator = self.estimator
+        try:
+            x3 = x3_from_pressures(p_a, p_b, self.nominal)
+            if last is None:
+                est = estimator.reset(x1, x3)
+            else:
+                gap = t - last
+                if gap == self._T:
+                    dt = self._dt
+                else:
+                    dt = gap / NS_PER_S
+                    self.gaps += 1
+                est = estimator.step(x1, x3, u, dt)
+        except ValueError:
+            self.nonfinite_inputs += 1
+            self._error(
+                f'non-finite input at t = {t} ns (x1 = {x1!r}, p_a = {p_a!r}, p_b = {p_b!r}, '
+                f'u = {u!r}): no estimate for this sample'
+            )
+            return
+        _x1_hat, x2_hat, d1_hat, x3_hat, d2_hat = est
+        if not _isfinite(x2_hat + d1_hat + x3_hat + d2_hat):
+            self.nonfinite_estimates += 1
+            self._error(f'non-finite estimate at t = {t} ns: {est!r}; not published')
+            return
+        self._last_t = t
+        out = self._out
+        sec, nanosec = divmod(t, NS_PER_S)
+        _STAMP.pack_into(out, 4, sec, nanosec)
+        _ESTIMATE.pack_into(out, self._out_position, x1, x3, x2_hat, d1_hat, x3_hat, d2_hat)
+        self._publish_raw(bytes(out))
+        self.estimates += 1
+        self._last_wall_ns = time.monotonic_ns()
+        if self._fault:
+            self._fault = ''
+
+    def _drop_older(self, t: int) -> None:
+        """Samples before ``t`` that are still incomplete will never complete: drop them.
+
+        Before the first step after the reset this is the start-up of a real-time graph (the
+        plant runs before every topic is matched): a warning. Afterwards it is an error.
+        """
+        pending = self._pending
+        for s in sorted(s for s in pending if s < t):
+            rec = pending.pop(s)
+            lacks = [n for n, bit in _INPUT_BITS if not rec[3] & bit] or ['valve/applied']
+            message = (
+                f'sample t = {s} ns incomplete (missing {", ".join(lacks)}) when t = {t} ns '
+                'completed: no estimate for it'
+            )
+            if self.estimates <= 1:
+                self.startup_drops += 1
+                self.get_logger().warning(f'start-up: {message}', throttle_duration_sec=1.0)
+            else:
+                self.missing_samples += 1
+                self._error(message)
+
+    def _trim_applied(self) -> None:
+        """Drop applied commands no sample can use any more (the buffer grew too large)."""
+        last = self._last_t
+        applied = self._applied
+        if last is None:
+            keep = sorted(applied)[-(_HOUSEKEEPING // 2) :]
+        else:
+            keep = [s for s in applied if s >= last]
+        self._applied = {s: applied[s] for s in keep}
+
+    def _error(self, message: str) -> None:
+        self._fault = message
+        self.get_logger().error(message, throttle_duration_sec=1.0)
+
+    # -- diagnostics --------------------------------------------------------------------
+
+    def _report(self) -> Report:
+        errors = self.missing_samples + self.nonfinite_inputs + self.nonfinite_estimates
+        values: dict[str, object] = {
+            'estimator': self.settings.estimator,
+            'rate_hz': self._rate.rate(self.estimates),
+            'estimates': self.estimates,
+            'last_stamp_ns': -1 if self._last_t is None else self._last_t,
+            'missing_samples': self.missing_samples,
+            'startup_drops': self.startup_drops,
+            'nonfinite_inputs': self.nonfinite_inputs,
+            'nonfinite_estimates': self.nonfinite_estimates,
+            'stale_inputs': self.stale_inputs,
+            'duplicate_inputs': self.duplicate_inputs,
+            'malformed_inputs': self.malformed_inputs,
+            'gaps': self.gaps,
+            'pending_samples': len(self._pending),
+            'g3_clamps': self.estimator.clamp_count,
+        }
+        if self._last_wall_ns:
+            values['last_estimate_age_s'] = (time.monotonic_ns() - self._last_wall_ns) * 1e-9
+        new_errors = errors - self._errors_reported
+        self._errors_reported = errors
+        if self._fault or new_errors:
+            return Report(ERROR, self._fault or f'{new_errors} samples without estimate', values)
+        if self._last_t is None:
+            return Report(OK, 'waiting for the first sample', values)
+        anomalies = [
+            f'{count} {what}'
+            for count, what in (
+                (self.stale_inputs, 'stale inputs'),
+                (self.duplicate_inputs, 'duplicate inputs'),
+                (self.malformed_inputs, 'malformed inputs'),
+                (self.gaps, 'sample gaps'),
+            )
+            if count
+        ]
+        if anomalies:
+            return Report(WARN, 'running; ' + ', '.join(anomalies), values)
+        return Report(OK, 'running', values)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point ``estimator_node``."""
+    return run_node(EstimatorNode, args, name='estimator')
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,339 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The trajectory planner as a ROS node: step 2 of the lockstep sequence of SPEC §6.
+
+Node ``planner``, run in the ``/ehs`` namespace; topic names from :mod:`ehs_plant.contract`.
+The filter is :class:`~ehs_planner.planner.TrajectoryPlanner`, the reference a
+:mod:`ehs_planner.references` signal; this module only owns the clock and the messages.
+
+Per sample ``t_k``: ``r = reference.at(t_k)``, ``planned = planner.step(r, ṙ, T)``, then
+``reference/raw`` and ``reference/planned`` (trajectory_msgs/JointTrajectory, joint
+``hra_joint``, one point with positions, velocities and accelerations) stamped ``t_k``, raw
+first. ``t_k [s]`` is the integer-ns stamp through :mod:`ehs_plant.timebase` exactly as the
+offline loop computes it (``sample_time(k, T)``), and ``T`` is the parameter ``period``.
+
+- ``mode: lockstep`` (default): ``t_k`` is each ``/clock`` message of the simulated plant (no
+  sim-time timers: rclpy's drop ticks). Clock stamps off the sample grid or not after the
+  last one are counted and ignored.
+- ``mode: realtime``: a steady-clock timer at ``1/period``; ``t_k = k·T`` from the node's
+  start (ticks missed by an overrun are counted and the filter advances over them in one
+  step of ``n·T``).
+
+``reference`` is a YAML flow mapping for :func:`~ehs_planner.references.reference_from_mapping`
+(e.g. ``{type: step, time: 5.0, amplitude: 0.39}``); empty = setpoint mode starting at 0.
+A ``setpoint`` message (std_msgs/Float64) switches the reference to a
+:class:`~ehs_planner.references.SetpointHold` at that value, which the planner then smooths.
+
+/clock is read and the references are written as serialized CDR (see *wire format* below):
+rclpy's message conversion is most of the per-message cost of this loop.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import sys
+import time
+from dataclasses import dataclass, field
+
+import yaml
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from ehs_planner.config import load_planner_params
+from ehs_planner.planner import PlannerParams, TrajectoryPlanner
+from ehs_planner.references import Reference, SetpointHold, reference_from_mapping
+from ehs_plant import contract
+from ehs_plant.diagnostics import OK, WARN, Diagnostics, RateMeter, Report
+from ehs_plant.errors import EhsError, ParameterError
+from ehs_plant.node_runtime import run_node, steady_clock
+from ehs_plant.ros_params import from_parameters, model_from_parameters, unused_overrides
+from ehs_plant.timebase import NS_PER_S, period_ns, sample_time
+
+__all__ = [
+    'MODES',
+    'PlannerNode',
+    'PlannerNodeSettings',
+    'main',
+    'parse_reference',
+    'read_clock',
+    'trajectory_template',
+]
+
+MODES = ('lockstep', 'realtime')
+
+
+@dataclass(frozen=True)
+class PlannerNodeSettings:
+    """Clock source and reference of the planner node (the filter is :class:`PlannerParams`)."""
+
+    mode: str = field(
+        default='lockstep',
+        metadata={
+            'description': "'lockstep' (a sample per /clock message of the simulated plant) or "
+            "'realtime' (steady-clock timer at 1/period)",
+            'constraints': 'lockstep | realtime',
+        },
+    )
+    reference: str = field(
+        default='',
+        metadata={
+            'description': 'reference signal as a YAML flow mapping, e.g. "{type: step, time: '
+            '5.0, amplitude: 0.39}" (types: constant, step, sine, sequence, setpoint); empty = '
+            'setpoint mode starting at 0 (targets on the setpoint topic)',
+        },
+    )
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ParameterError(f'mode must be one of {", ".join(MODES)}, got {self.mode!r}')
+        parse_reference(self.reference)
+
+
+def parse_reference(text: str) -> Reference:
+    """The reference of the ``reference`` parameter ('' = a setpoint held at 0).
+
+    Raises :class:`ParameterError` (message starting with ``reference``) on bad YAML or a bad
+    reference mapping.
+    """
+    if not text.strip():
+        return SetpointHold(0.0)
+    try:
+        mapping = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        message = ' '.join(str(exc).split())
+        raise ParameterError(f'reference is not valid YAML: {message}') from None
+    try:
+        return reference_from_mapping(mapping)
+    except (EhsError, ValueError, TypeError) as exc:
+        raise ParameterError(f'reference {text!r}: {exc}') from None
+
+
+# -- wire format ------------------------------------------------------------------------
+# /clock is taken raw and the two references are written into CDR templates built once:
+# rclpy's message conversion runs the generated classes' Python ``__init__``s and property
+# setters (about 10 µs a message, measured); packing three doubles takes under 1 µs. Offsets
+# count from byte 4 (the CDR origin after the encapsulation header 00 01 00 00).
+
+_STAMP = struct.Struct('<iI')  # builtin_interfaces/Time: sec, nanosec
+_U32 = struct.Struct('<I')
+_F64 = struct.Struct('<d')
+
+
+def read_clock(buf: bytes) -> int:
+    """``t_ns`` of a serialized rosgraph_msgs/Clock."""
+    if buf[0] == 0 and buf[1] == 1:  # plain little-endian CDR
+        sec, nanosec = _STAMP.unpack_from(buf, 4)
+    else:
+        stamp = deserialize_message(buf, Clock).clock
+        sec, nanosec = stamp.sec, stamp.nanosec
+    return sec * NS_PER_S + nanosec
+
+
+def trajectory_template(joint: str) -> tuple[bytearray, tuple[int, int, int]]:
+    """A serialized JointTrajectory (empty frame_id, joint ``joint``, one point with one
+    position, velocity and acceleration, no effort, time_from_start 0) and the offsets of
+    those three doubles; refill the stamp (offset 4) and the doubles per sample."""
+    buf = bytearray(b'\x00\x01\x00\x00')
+
+    def align(n: int) -> None:
+        buf.extend(bytes(-(len(buf) - 4) % n))
+
+    def doubles() -> int:
+        align(4)
+        buf.extend(_U32.pack(1))
+        align(8)
+        offset = len(buf)
+        buf.extend(_F64.pack(0.0))
+        return offset
+
+    buf += _STAMP.pack(0, 0) + _U32.pack(1) + b'\x00'  # header: stamp, frame_id ''
+    align(4)
+    text = joint.encode() + b'\x00'
+    buf += _U32.pack(1) + _U32.pack(len(text)) + text  # joint_names
+    align(4)
+    buf += _U32.pack(1)  # one point
+    offsets = (doubles(), doubles(), doubles())
+    align(4)
+    buf += _U32.pack(0) + _STAMP.pack(0, 0)  # effort: empty; time_from_start
+    check = deserialize_message(bytes(buf), JointTrajectory)
+    point = check.points[0] if len(check.points) == 1 else JointTrajectoryPoint()
+    if list(check.joint_names) != [joint] or [
+        len(point.positions),
+        len(point.velocities),
+        len(point.accelerations),
+        len(point.effort),
+    ] != [1, 1, 1, 0]:
+        raise RuntimeError(f'JointTrajectory CDR template does not round-trip: {check!r}')
+    return buf, offsets
+
+
+class PlannerNode(Node):
+    """Publishes the raw and the planned reference for every sample."""
+
+    def __init__(self) -> None:
+        super().__init__('planner')
+        self.settings = from_parameters(self, PlannerNodeSettings)
+        self.nominal = model_from_parameters(self)
+        self.params: PlannerParams = from_parameters(
+            self, PlannerParams, defaults=load_planner_params(model=self.nominal).as_dict()
+        )
+        for name in unused_overrides(self):
+            self.get_logger().warning(f'parameter {name!r} is not a parameter of the planner')
+        self.reference: Reference = parse_reference(self.settings.reference)
+        self.planner = TrajectoryPlanner(self.params)
+        self.planner.reset()
+        self._T = period_ns(self.params.period)
+        self._dt = self.params.period
+        self._lockstep = self.settings.mode == 'lockstep'
+
+        qos = contract.LOOP_QOS
+        self._pub_raw = self.create_publisher(JointTrajectory, contract.TOPIC_REFERENCE_RAW, qos)
+        self._pub_planned = self.create_publisher(
+            JointTrajectory, contract.TOPIC_REFERENCE_PLANNED, qos
+        )
+        self._publish_raw_ref = self._pub_raw.handle.publish_raw
+        self._publish_planned = self._pub_planned.handle.publish_raw
+        self.create_subscription(Float64, contract.TOPIC_SETPOINT, self._on_setpoint, qos)
+        # The two messages' CDR, built once and refilled per sample.
+        self._raw, self._raw_offsets = trajectory_template(contract.JOINT_NAME)
+        self._planned, self._planned_offsets = trajectory_template(contract.JOINT_NAME)
+
+        self.steps = 0
+        self.off_grid = 0  # /clock stamps not on the k·T grid
+        self.stale_clock = 0  # /clock stamps not after the last sample
+        self.malformed_clock = 0
+        self.overruns = 0  # realtime: timer ticks missed
+        self.setpoints = 0
+        self.rejected_setpoints = 0
+        self._last_t = -1
+        self._k = -1  # realtime: the next sample index due (-1 before the first tick)
+        self._rate = RateMeter()
+        self.diagnostics = Diagnostics(self, self._report, task='planner')
+
+        if self._lockstep:
+            self.create_subscription(Clock, contract.TOPIC_CLOCK, self._on_clock, qos, raw=True)
+            how = 'on /clock'
+        else:
+            self._t0 = time.monotonic_ns()
+            self.create_timer(self._dt, self._tick, clock=steady_clock())
+            how = f'on a steady {1.0 / self._dt:g} Hz timer'
+        self.get_logger().info(
+            f'planner ready ({self.params.law} law, ±{self.params.v_max:g} rad/s, '
+            f'±{self.params.a_max:g} rad/s²) {how}; reference {self.reference!r}'
+        )
+
+    # -- samples ------------------------------------------------------------------------
+
+    def _on_clock(self, buf: bytes) -> None:
+        try:
+            t_ns = read_clock(buf)
+        except (struct.error, IndexError, ValueError, TypeError):
+            self.malformed_clock += 1
+            return
+        if t_ns <= self._last_t:
+            self.stale_clock += 1
+            return
+        k, rest = divmod(t_ns, self._T)
+        if rest:
+            self.off_grid += 1
+            return
+        self._last_t = t_ns
+        self._sample(t_ns, sample_time(k, self._T), self._dt)
+
+    def _tick(self) -> None:
+        k = (time.monotonic_ns() - self._t0) // self._T
+        if self._k < 0:
+            self._k = k  # the first tick is sample k, whatever the timer's start-up delay
+        if k < self._k:
+            return
+        missed = k - self._k
+        dt = self._dt
+        if missed:
+            self.overruns += missed
+            dt = (missed + 1) * self._T / NS_PER_S
+        self._k = k + 1
+        t_ns = k * self._T
+        self._sample(t_ns, sample_time(k, self._T), dt)
+
+    def _sample(self, t_ns: int, t: float, dt: float) -> None:
+        """Reference and planned point at ``t_k``, published raw first (SPEC §6 step 2)."""
+        ref = self.reference.at(t)
+        plan = self.planner.step(ref.position, ref.velocity, dt)
+        sec, nanosec = divmod(t_ns, NS_PER_S)
+        pack = _F64.pack_into
+        out = self._raw
+        p, v, a = self._raw_offsets
+        _STAMP.pack_into(out, 4, sec, nanosec)
+        pack(out, p, ref.position)
+        pack(out, v, ref.velocity)
+        pack(out, a, ref.acceleration)
+        self._publish_raw_ref(bytes(out))
+        out = self._planned
+        p, v, a = self._planned_offsets
+        _STAMP.pack_into(out, 4, sec, nanosec)
+        pack(out, p, plan.position)
+        pack(out, v, plan.velocity)
+        pack(out, a, plan.acceleration)
+        self._publish_planned(bytes(out))
+        self.steps += 1
+
+    def _on_setpoint(self, msg: Float64) -> None:
+        value = msg.data
+        if not math.isfinite(value):
+            self.rejected_setpoints += 1
+            self.get_logger().warning(f'ignored non-finite setpoint {value!r}')
+            return
+        if isinstance(self.reference, SetpointHold):
+            self.reference.set(value)
+        else:
+            self.reference = SetpointHold(value)
+        self.setpoints += 1
+        self.get_logger().info(f'new setpoint {value:g} rad')
+
+    # -- diagnostics --------------------------------------------------------------------
+
+    def _report(self) -> Report:
+        values: dict[str, object] = {
+            'mode': self.settings.mode,
+            'rate_hz': self._rate.rate(self.steps),
+            'steps': self.steps,
+            'law': self.params.law,
+            'reference': repr(self.reference),
+            'setpoints': self.setpoints,
+            'rejected_setpoints': self.rejected_setpoints,
+        }
+        if self._lockstep:
+            values['last_stamp_ns'] = self._last_t
+            values['off_grid_clock'] = self.off_grid
+            values['stale_clock'] = self.stale_clock
+            values['malformed_clock'] = self.malformed_clock
+        else:
+            values['overruns'] = self.overruns
+        anomalies = [
+            f'{count} {what}'
+            for count, what in (
+                (self.off_grid, 'off-grid /clock stamps'),
+                (self.stale_clock, 'stale /clock stamps'),
+                (self.malformed_clock, 'malformed /clock messages'),
+                (self.overruns, 'overruns'),
+                (self.rejected_setpoints, 'rejected setpoints'),
+            )
+            if count
+        ]
+        message = 'running' if self.steps else 'waiting for the first sample'
+        if anomalies:
+            return Report(WARN, f'{message}; {", ".join(anomalies)}', values)
+        return Report(OK, message, values)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point ``planner_node``."""
+    return run_node(PlannerNode, args, name='planner')
+
+
+if __name__ == '__main__':
+    sys.exit(main())
