@@ -61,6 +61,7 @@ def launch_env(base: dict[str, str] | None = None) -> dict[str, str]:
     env = dict(os.environ if base is None else base)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     env.setdefault('PYTHONUNBUFFERED', '1')
+    env.setdefault('PYTHONFAULTHANDLER', '1')  # a crashing node leaves a stack trace
     return env
 
 
@@ -239,7 +240,11 @@ def _follow(
             if dead.name == plant_name and dead.poll() == 0:
                 monitor.drain(2.0)
                 monitor.wall_s = now - wall0
-                _log(f'scenario complete: {monitor.samples()} samples in {now - wall0:.1f} s')
+                rate = monitor.steps_per_s() or 0.0
+                _log(
+                    f'scenario complete: {monitor.samples()} samples in {now - wall0:.1f} s '
+                    f'({rate:.0f} steps/s while running)'
+                )
                 return 0
             _log(f'node {dead.name!r} died with code {dead.poll()}: stopping the rest')
             return EXIT_NODE_FAILED
@@ -249,7 +254,7 @@ def _follow(
         if now - last_progress >= 1.0:
             last_progress = now
             t = monitor.sim_time()
-            rate = monitor.samples() / max(now - wall0, 1e-9)
+            rate = monitor.steps_per_s() or 0.0
             _log(f't = {t:6.3f} / {scenario.duration:.3f} s ({rate:.0f} steps/s)')
 
 
@@ -264,7 +269,7 @@ def _report(monitor: Any, scenario: Scenario, args: argparse.Namespace) -> None:
             source='node_graph',
             compose=bool(args.compose),
             wall_s=monitor.wall_s,
-            steps_per_s=monitor.samples() / monitor.wall_s if monitor.wall_s else None,
+            steps_per_s=monitor.steps_per_s(),
         ),
     }
     print(format_study(doc))

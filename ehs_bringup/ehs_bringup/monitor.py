@@ -41,6 +41,8 @@ class Monitor:
         self.node = Node('launcher', namespace=contract.NAMESPACE)
         self._raw: dict[str, list[bytes]] = {}
         self._last_rx = time.monotonic()
+        self._first_sample_rx: float | None = None
+        self._last_sample_rx = 0.0
         tracked = (
             contract.TOPIC_REFERENCE_PLANNED
             if self.variant.tracks == 'planned'
@@ -81,7 +83,14 @@ class Monitor:
             store.append(data)
             self._last_rx = time.monotonic()
 
-        return collect
+        def collect_sample(data: bytes) -> None:
+            store.append(data)
+            now = time.monotonic()
+            self._last_rx = self._last_sample_rx = now
+            if self._first_sample_rx is None:
+                self._first_sample_rx = now
+
+        return collect_sample if topic == contract.TOPIC_ENCODER else collect
 
     def _resolve(self, topic: str) -> str:
         return topic if topic.startswith('/') else f'{contract.NAMESPACE}/{topic}'
@@ -128,6 +137,13 @@ class Monitor:
 
     def samples(self) -> int:
         return len(self._raw[contract.TOPIC_ENCODER])
+
+    def steps_per_s(self) -> float | None:
+        """Lockstep rate from the first to the last sample seen (no start-up, no tail)."""
+        if self._first_sample_rx is None or self.samples() < 2:
+            return None
+        span = self._last_sample_rx - self._first_sample_rx
+        return (self.samples() - 1) / span if span > 0 else None
 
     def sim_time(self) -> float:
         return self.samples() * self.scenario.period

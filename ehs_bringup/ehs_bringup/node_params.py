@@ -54,7 +54,10 @@ def node_parameters(
         'period': scenario.period,
         'duration': scenario.duration,
     }
-    plant.update({k: getattr(scenario.plant, k) for k in ('substeps', 'valve_limit')})
+    plant['substeps'] = scenario.plant.substeps
+    if mode == 'lockstep' or math.isfinite(scenario.plant.valve_limit):
+        # Realtime keeps the plant's own ±10 V default unless the scenario sets a limit.
+        plant['valve_limit'] = scenario.plant.valve_limit
     plant.update(
         {
             k: getattr(scenario.plant, k)
@@ -65,13 +68,21 @@ def node_parameters(
         plant[f'disturbance.{key}'] = getattr(scenario.disturbance, key)
     for key, value in scenario.true_model.items():
         plant[f'true_{key}'] = float(value)
-    estimator = {'estimator': v.estimator, **estimator_params(scenario.observers).as_dict()}
+    estimator = {
+        'estimator': v.estimator,
+        'period': scenario.period,
+        **estimator_params(scenario.observers).as_dict(),
+    }
     planner = {
         **planner_params(scenario.planner, nominal).as_dict(),
+        'period': scenario.period,
+        'mode': mode,
         'reference': yaml.safe_dump(scenario.reference, default_flow_style=True).strip(),
     }
     ctrl = {
         'controller': controller,
+        'period': scenario.period,
+        'mode': mode,
         **controller_params(controller, scenario.controller).as_dict(),
     }
     return {

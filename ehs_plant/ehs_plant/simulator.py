@@ -34,6 +34,8 @@ State = tuple[float, float, float]
 
 #: Largest ``h·λ`` of one RK4 sub-step in the stiff flow term before it is split.
 _STIFF_LIMIT = 0.5
+#: Most RK4 steps one sub-step is split into (bounds the cost of a runaway command).
+_MAX_SPLIT = 256
 
 
 class Measurement(NamedTuple):
@@ -246,7 +248,8 @@ def _integrate_held(
     without bound as the load pressure approaches the supply (the unsaturated raw-step
     baselines drive it there with hundreds of volts). A sub-step with ``h·λ`` above
     :data:`_STIFF_LIMIT` is split into equal RK4 steps until it is below (RK4's real-axis
-    stability limit is 2.79), so the plant stays accurate instead of settling above Ps.
+    stability limit is 2.79), so the plant stays accurate instead of settling above Ps; at
+    most :data:`_MAX_SPLIT` pieces, so a runaway command cannot stall a real-time plant.
     """
     h_nominal = dt / n
     Ps = p.Ps
@@ -272,6 +275,8 @@ def _integrate_held(
         arg = Ps - sgn * x3 * inv_c
         lam = c3 + stiff_gain / sqrt(arg if arg > floor else floor)
         m = 1 if lam * h_nominal <= _STIFF_LIMIT else math.ceil(lam * h_nominal / _STIFF_LIMIT)
+        if m > _MAX_SPLIT:
+            m = _MAX_SPLIT
         h = h_nominal / m
         h2 = 0.5 * h
         h6 = h / 6.0
