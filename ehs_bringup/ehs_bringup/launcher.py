@@ -176,10 +176,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         monitor = Monitor(scenario, args.controller, expect_recorder=recording)
         _log(f'{scenario.name} / {args.controller}: waiting for the graph to connect')
         if not monitor.wait_connected(
-            args.connect_timeout, alive=lambda: group.first_exited() is None
+            args.connect_timeout,
+            alive=lambda: group.first_exited() is None and stop_requested['signal'] is None,
         ):
             dead = group.first_exited()
-            if dead is not None:
+            if stop_requested['signal'] is not None:
+                _log('stop requested before the start')
+                code = 130
+            elif dead is not None:
                 _log(f'node {dead.name!r} exited with code {dead.poll()} before the start')
                 code = EXIT_NODE_FAILED
             else:

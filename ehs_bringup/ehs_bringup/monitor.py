@@ -13,6 +13,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
@@ -25,6 +26,7 @@ from ehs_bringup.setup_loop import paper_rho
 from ehs_controller.params import load_controller_params
 from ehs_controller.variants import VARIANTS
 from ehs_plant import contract
+from ehs_plant.diagnostics import unmatched_inputs
 from ehs_plant.node_runtime import make_spinner
 
 __all__ = ['Monitor']
@@ -73,6 +75,15 @@ class Monitor:
             contract.TOPIC_VALVE_COMMAND: 1 + extra,  # plant
         }
         self._tracked = tracked
+        # Nodes whose every input must be matched (their /diagnostics say so) before time starts.
+        self._nodes_matched = {
+            name: False for name in ('plant', 'estimator', 'planner', 'controller')
+        }
+        if expect_recorder:
+            self._nodes_matched['recorder'] = False
+        self.node.create_subscription(
+            DiagnosticArray, contract.TOPIC_DIAGNOSTICS, self._on_diagnostics, 100
+        )
         self._start = self.node.create_client(Trigger, 'sim/start')
         self._spinner = make_spinner(self.node)
 
@@ -92,6 +103,13 @@ class Monitor:
 
         return collect_sample if topic == contract.TOPIC_ENCODER else collect
 
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            node = status.name.split(':', 1)[0].strip()
+            if node in self._nodes_matched:
+                values = {kv.key: kv.value for kv in status.values}
+                self._nodes_matched[node] = values.get('inputs_matched') == 'true'
+
     def _resolve(self, topic: str) -> str:
         return topic if topic.startswith('/') else f'{contract.NAMESPACE}/{topic}'
 
@@ -104,6 +122,12 @@ class Monitor:
                 out.append(f'{self._resolve(topic)} {have}/{want}')
         if not self._start.service_is_ready():
             out.append('service sim/start')
+        waiting = [name for name, ok in self._nodes_matched.items() if not ok]
+        if waiting:
+            out.append('inputs not matched yet in ' + ', '.join(waiting))
+        mine = unmatched_inputs(self.node)
+        if mine:
+            out.append('launcher inputs ' + ', '.join(mine))
         return ', '.join(out) or 'nothing'
 
     def wait_connected(self, timeout: float, alive: Callable[[], bool]) -> bool:
@@ -112,10 +136,6 @@ class Monitor:
         while time.monotonic() < deadline and alive():
             self._spinner.spin_once(0.1)
             if self.missing() == 'nothing':
-                # Discovery reports an endpoint slightly before the DDS match completes.
-                settle = time.monotonic() + 0.5
-                while time.monotonic() < settle:
-                    self._spinner.spin_once(0.05)
                 return True
         return False
 

@@ -8,6 +8,13 @@ nodes do not use ``use_sim_time`` and sim-time timers drop ticks) calls the node
 ``<node name>: <task>`` with level OK / WARN / ERROR, a short message and the node's
 counters as key/values. :class:`RateMeter` turns a step counter into a rate over the
 reporting window. The hot loop only increments counters; all formatting happens here, at 1 Hz.
+
+Every status also carries ``inputs_matched`` (``true`` once each of the node's subscriptions
+is matched to at least one publisher at the DDS level, ``rmw_subscription_count_matched_
+publishers``; optional inputs such as ``setpoint`` excepted) and ``unmatched_inputs``. The
+launcher starts time only when every node reports ``inputs_matched: true``: the ROS graph
+lists an endpoint before the DDS match that decides whether a volatile sample is delivered.
+Until then the status is published every 0.1 s, so the start is not delayed by the 1 Hz rate.
 """
 
 from __future__ import annotations
@@ -25,7 +32,21 @@ from rclpy.node import Node
 from ehs_plant.contract import TOPIC_DIAGNOSTICS
 from ehs_plant.node_runtime import steady_clock
 
-__all__ = ['ERROR', 'OK', 'STALE', 'WARN', 'Diagnostics', 'RateMeter', 'Report', 'level_name']
+__all__ = [
+    'ERROR',
+    'OK',
+    'OPTIONAL_INPUTS',
+    'STALE',
+    'WARN',
+    'Diagnostics',
+    'RateMeter',
+    'Report',
+    'level_name',
+    'unmatched_inputs',
+]
+
+#: Inputs a node may have without any publisher (a user's setpoint).
+OPTIONAL_INPUTS = ('setpoint',)
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
@@ -66,6 +87,18 @@ class RateMeter:
         return (count - last) / elapsed
 
 
+def unmatched_inputs(node: Node, optional: tuple[str, ...] = OPTIONAL_INPUTS) -> list[str]:
+    """Topics of ``node``'s subscriptions with no matched publisher (optional ones skipped)."""
+    out = []
+    for sub in node.subscriptions:
+        topic = sub.topic_name
+        if any(topic == o or topic.endswith('/' + o) for o in optional):
+            continue
+        if sub.get_publisher_count() == 0:
+            out.append(topic)
+    return out
+
+
 def _format(value: Any) -> str:
     if isinstance(value, float):
         if math.isfinite(value):
@@ -102,7 +135,16 @@ class Diagnostics:
         self._wall = Clock(clock_type=ClockType.SYSTEM_TIME)
         self._pub = node.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10)
         self._timer = node.create_timer(period, self.publish, clock=steady_clock())
+        self._matched = False
+        self._startup_timer = node.create_timer(0.1, self._startup, clock=steady_clock())
         self.last: DiagnosticStatus | None = None
+
+    def _startup(self) -> None:
+        """Publish at 10 Hz until every input is matched (then once more, and stop)."""
+        self.publish()
+        if self._matched and not self._startup_timer.is_canceled():
+            # Cancelled, not destroyed: the node's reused wait set still holds the timer.
+            self._startup_timer.cancel()
 
     @property
     def publisher(self) -> Any:
@@ -112,12 +154,17 @@ class Diagnostics:
     def status(self) -> DiagnosticStatus:
         """The current status message (also what :meth:`publish` sends)."""
         report = self._report()
+        unmatched = unmatched_inputs(self._node)
+        self._matched = not unmatched
+        values = [KeyValue(key=str(k), value=_format(v)) for k, v in report.values.items()]
+        values.append(KeyValue(key='inputs_matched', value='true' if self._matched else 'false'))
+        values.append(KeyValue(key='unmatched_inputs', value=','.join(unmatched)))
         return DiagnosticStatus(
             level=report.level,
             name=self.name,
             message=report.message,
             hardware_id=self.hardware_id,
-            values=[KeyValue(key=str(k), value=_format(v)) for k, v in report.values.items()],
+            values=values,
         )
 
     def publish(self) -> None:

@@ -1,0 +1,159 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""``ehs_launch`` as a user runs it: real processes over Fast DDS, in a private domain.
+
+- lockstep exactness: for a shortened case 1 (the step moved to 0.25 s) and case 2, with each
+  controller, the trajectory recorded from the node graph equals the single-process offline
+  run of the same cores at every sample (to 1e-9 rad; same order of operations, so it is
+  in fact exact);
+- a node that dies stops the rest, and the launcher exits non-zero naming it;
+- Ctrl-C stops every node cleanly (exit 0 each), the bag is closed, the launcher says so.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from ehs_bringup.bag_reader import find_bags, load_run
+from ehs_bringup.offline import run_offline
+from ehs_bringup.scenario import load_scenario, scenario_path
+
+pytestmark = pytest.mark.ros
+
+CONTROLLERS = ('proposed', 'deso_bc', 'seso_bc')
+
+
+def _short_scenario(tmp_path: Path, case: str, duration: float = 0.6) -> Path:
+    """case1/case2 shortened to ``duration``; case 1's step moved inside it."""
+    data = yaml.safe_load(scenario_path(case).read_text())
+    body = data['scenario']
+    body['name'] = f'{case}_short'
+    body['duration'] = duration
+    if body['reference']['type'] == 'step':
+        body['reference']['time'] = 0.25
+    body['metrics'] = {'windows': [[0.0, duration]]}
+    path = tmp_path / f'{case}_short.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _launcher(*args: str) -> list[str]:
+    return [sys.executable, '-m', 'ehs_bringup.launcher', *args]
+
+
+def _children(pid: int) -> dict[int, str]:
+    """Processes whose parent is ``pid``: {pid: command line}."""
+    out = {}
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / 'stat').read_text()
+            ppid = int(stat.rsplit(')', 1)[1].split()[1])
+            if ppid == pid:
+                out[int(entry.name)] = (entry / 'cmdline').read_bytes().replace(b'\0', b' ')
+        except (OSError, ValueError, IndexError):
+            continue
+    return {k: v.decode(errors='replace') for k, v in out.items()}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('case', ['case1', 'case2'])
+def test_node_graph_equals_offline_run_at_every_sample(launch, tmp_path: Path, case: str):
+    path = _short_scenario(tmp_path, case)
+    scenario = load_scenario(path)
+    bag_dir = tmp_path / 'bags'
+    for controller in CONTROLLERS:
+        out = tmp_path / f'{controller}.json'
+        proc = launch(
+            _launcher(
+                '--scenario',
+                str(path),
+                '--controller',
+                controller,
+                '--bag-dir',
+                str(bag_dir),
+                '--json',
+                str(out),
+            ),
+            f'launch-{controller}',
+        )
+        assert proc.wait(timeout=180.0) == 0, proc.output
+        doc = json.loads(out.read_text())
+        graph = doc[scenario.name][controller]
+        assert doc['meta']['steps_per_s'] > 0
+        assert doc['meta']['wall_s'] > 0
+
+        offline = run_offline(scenario, controller)
+        bags = [b for b in find_bags([bag_dir]) if f'_{controller}_' in b.name]
+        assert len(bags) == 1, bags
+        run = load_run(bags[0])
+        assert run.samples_missing == 0
+        assert run.signals['x1'].shape == offline.signals['x1'].shape
+        # Every sample, not a summary: position, command and the planner's output.
+        for name in ('x1', 'u', 'x1d', 'x2_hat', 'd2_hat'):
+            diff = np.max(np.abs(run.signals[name] - offline.signals[name]))
+            assert diff <= 1e-9, f'{controller} {name}: max |graph - offline| = {diff}'
+        for key in ('Me', 'mu', 'sigma', 'peak_u'):
+            assert graph[key] == pytest.approx(offline.metrics[key], rel=1e-12, abs=1e-15)
+
+
+def test_dead_node_stops_the_rest_and_is_named(launch, tmp_path: Path):
+    path = _short_scenario(tmp_path, 'case2', duration=60.0)
+    proc = launch(
+        _launcher('--scenario', str(path), '--controller', 'deso_bc', '--no-record'),
+        'launch',
+    )
+    proc.wait_for_line(r'graph connected', timeout=60.0)
+    proc.wait_for_line(r't = .*steps/s', timeout=30.0)
+    children = _children(proc.pid)
+    estimator = [pid for pid, cmd in children.items() if 'estimator_node' in cmd]
+    assert len(estimator) == 1, children
+    os.kill(estimator[0], signal.SIGKILL)
+    code = proc.wait(timeout=60.0)
+    assert code != 0, proc.output
+    assert "'estimator'" in proc.output
+    assert 'died' in proc.output
+    deadline = time.monotonic() + 10.0
+    while _children(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    for pid in children:
+        assert not Path(f'/proc/{pid}').exists() or pid == estimator[0], f'{pid} still runs'
+
+
+def test_ctrl_c_stops_every_node_cleanly_and_closes_the_bag(launch, tmp_path: Path):
+    path = _short_scenario(tmp_path, 'case2', duration=60.0)
+    bag_dir = tmp_path / 'bags'
+    proc = launch(
+        _launcher('--scenario', str(path), '--controller', 'proposed', '--bag-dir', str(bag_dir)),
+        'launch',
+    )
+    proc.wait_for_line(r't = .*steps/s', timeout=90.0)
+    os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does to the foreground group
+    code = proc.wait(timeout=60.0)
+    assert code == 130, proc.output
+    assert 'stop requested' in proc.output
+    assert 'exited with code' not in proc.output, 'every node exits 0 on Ctrl-C'
+    bags = find_bags([bag_dir])
+    assert len(bags) == 1
+    assert (bags[0] / 'metadata.yaml').is_file(), 'the recorder closed its bag'
+    run = load_run(bags[0])
+    assert run.signals['x1'].size > 100
+
+
+def test_bad_scenario_is_rejected_before_any_node_starts(launch, tmp_path: Path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('scenario: {name: bad, duration: -1.0, reference: {type: constant}}\n')
+    proc = launch(_launcher('--scenario', str(bad), '--no-record'), 'launch')
+    assert proc.wait(timeout=30.0) == 2
+    assert 'duration' in proc.output
+    assert 'graph' not in proc.output
