@@ -59,10 +59,14 @@ def _abs_stats(err: np.ndarray) -> tuple[float, float, float]:
 def overshoot(t: np.ndarray, x1: np.ndarray, r: np.ndarray) -> float:
     """Overshoot [rad] past the final raw reference after its last jump (0 if none).
 
-    A jump is a sample-to-sample change of the raw reference larger than 1e-6 rad; for a
-    smooth reference (no jump) the overshoot is reported as 0.
+    A jump is a sample-to-sample change of the raw reference larger than 1e-6 rad and more
+    than 10 times the changes on either side of it (a sampled sine changes at every sample,
+    by nearly the same amount as its neighbours: no jump); for a smooth reference (no jump)
+    the overshoot is reported as 0.
     """
-    jumps = np.flatnonzero(np.abs(np.diff(r)) > 1e-6)
+    d = np.abs(np.diff(r))
+    side = np.maximum(np.concatenate(([0.0], d[:-1])), np.concatenate((d[1:], [0.0])))
+    jumps = np.flatnonzero((d > 1e-6) & (d > 10.0 * side))
     if jumps.size == 0:
         return 0.0
     k = int(jumps[-1]) + 1

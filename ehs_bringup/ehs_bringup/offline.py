@@ -62,7 +62,12 @@ RUN_FIELDS = (
 
 @dataclass
 class RunRecord:
-    """One run: per-sample arrays (see :data:`RUN_FIELDS`), metrics and counters."""
+    """One run: per-sample arrays (see :data:`RUN_FIELDS`), metrics and counters.
+
+    ``controller_diagnostics`` is the controller's final
+    :class:`~ehs_controller.controller.ControllerDiagnostics` (funnel restarts, output clamps,
+    …); it is not part of :meth:`result`.
+    """
 
     scenario: str
     controller: str
@@ -70,6 +75,7 @@ class RunRecord:
     metrics: dict[str, float]
     counters: dict[str, int]
     wall_s: float
+    controller_diagnostics: Any = None
 
     def result(self) -> dict[str, Any]:
         """The JSON form of this run (the offline study's schema)."""
@@ -153,7 +159,9 @@ def run_offline(scenario: Scenario, controller: str) -> RunRecord:
         'valve_saturations': int(plant.saturation_count),
         'samples': n,
     }
-    return RunRecord(scenario.name, controller, signals, metrics, counters, wall)
+    return RunRecord(
+        scenario.name, controller, signals, metrics, counters, wall, ctrl.diagnostics()
+    )
 
 
 def run_study(

@@ -69,14 +69,20 @@ def estimator_params(overrides: Mapping[str, Any]) -> ObserverParams:
 def planner_params(overrides: Mapping[str, Any], model: ModelParams) -> PlannerParams:
     """Installed planner defaults with a scenario's overrides.
 
-    ``bounds: capability`` in the overrides drops the installed explicit bounds.
+    ``bounds: capability`` in the overrides drops the installed explicit bounds; a
+    ``capability`` mapping in the overrides updates the installed options key by key (so
+    ``capability: {u_max: 10.0}`` keeps the installed ``d1_peak``, ``margin``, ``a_limit``).
     """
     path = config_path('ehs_planner', 'planner.yaml')
     merged = section(load_yaml(path), 'planner', path)
     if overrides.get('bounds') == 'capability':
         for key in _BOUND_KEYS:
             merged.pop(key, None)
+    installed = merged.get('capability')
     merged.update(overrides)
+    capability = overrides.get('capability')
+    if isinstance(capability, Mapping) and isinstance(installed, Mapping):
+        merged['capability'] = {**installed, **capability}
     return planner_params_from_mapping(merged, model)
 
 

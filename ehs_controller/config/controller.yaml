@@ -16,6 +16,7 @@ controller:
     u_limit: .inf           # output clip [V]; .inf = none (the paper's lockstep scenarios)
     funnel_policy: fixed    # fixed (paper) | restart (rho restarts on funnel exit / new setpoint)
     restart_fill: 5.0e-1    # funnel fraction the error fills after a restart (restart only)
+    restart_threshold: 9.0e-1  # restart once |lambda| passes this funnel fraction (restart only)
   proposed:                 # PPC CF-BSC with ESMO + LESO, tracks the planner output
     ppc: true
   deso_bc:                  # CF-BSC baseline with DESO + LESO, tracks the raw reference

@@ -35,8 +35,9 @@ Funnel (SPEC §4): λ is saturated ``lambda_margin·(v̲ + v̄)`` inside ``(−v
 sample that needed it is counted in ``funnel_violations``. With PPC, ``ε1·ρ'/ρ`` in ``α1``
 uses the saturated ``λ·ρ'`` (the error as the saturated funnel sees it), so every PPC term is
 bounded. Policy ``'restart'`` (see :class:`~ehs_controller.params.ControllerParams`) restarts
-``ρ`` instead. Without PPC the same funnel (the paper's ``ρ(t)``, never restarted) is only
-monitored: λ, violations and the maximum ratio are reported for comparison.
+``ρ`` instead, as soon as ``|λ|`` passes ``restart_threshold`` of the funnel. Without PPC the
+same funnel (the paper's ``ρ(t)``, never restarted) is only monitored: λ, violations and the
+maximum ratio are reported for comparison.
 
 Safety: if any input is NaN/inf (or ``dt ≤ 0``) :meth:`step` returns 0.0, counts it in
 ``invalid_inputs`` and leaves the state untouched (finiteness is checked on the sum of the
@@ -143,6 +144,9 @@ class BacksteppingController:
             params.v_lower, params.v_upper, params.lambda_margin
         )
         self._restart = params.ppc and params.funnel_policy == 'restart'
+        # Restart before the edge (the saturation interval, if that is narrower).
+        self._restart_low = max(self._lam_low, -params.restart_threshold * params.v_lower)
+        self._restart_high = min(self._lam_high, params.restart_threshold * params.v_upper)
         self._inv_tf = 1.0 / params.Tf
         self._coeff: CompensatorCoefficients | None = None
         self.reset()
@@ -260,7 +264,9 @@ class BacksteppingController:
         lam = e1 / rho
         low = self._lam_low
         high = self._lam_high
-        if self._restart and (self._restart_requested or lam > high or lam < low):
+        if self._restart and (
+            self._restart_requested or lam > self._restart_high or lam < self._restart_low
+        ):
             rho, rho_dot, lam = self._restart_funnel(t, e1)
         ratio = lam / p.v_upper if lam >= 0.0 else -lam / p.v_lower
         if ratio > self.max_funnel_ratio:

@@ -74,6 +74,12 @@ class ControllerParams:
           starts again. Restarts are counted, not violations.
     restart_fill : float
         Fraction of the funnel the error occupies right after a restart (``'restart'`` only).
+    restart_threshold : float
+        ``'restart'`` only: ρ restarts as soon as ``λ > restart_threshold·v̄`` or
+        ``λ < −restart_threshold·v̲``, before the error reaches the funnel edge. Near the
+        edge ``ζ ∝ 1/(v̄ − λ)`` and the command explode (a 3 rad step under the paper's
+        ±30 rad/s planner bounds reached 1.2e5 V restarting at the saturation edge, 1.6e3 V
+        with 0.9); must exceed ``restart_fill``.
     """
 
     k1: float = _param(350.0, 'Backstepping gain of eq 45 (first step)', '1/s', (0.0, 1.0e6))
@@ -104,6 +110,9 @@ class ControllerParams:
     restart_fill: float = _param(
         0.5, 'Funnel fraction the error fills after a restart', '', (0.0, 0.99)
     )
+    restart_threshold: float = _param(
+        0.9, 'Funnel fraction |lambda| at which the restart policy restarts rho', '', (0.0, 1.0)
+    )
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -127,6 +136,11 @@ class ControllerParams:
                         f'[{f.metadata["unit"] or "-"}], got {value!r}'
                     )
                 object.__setattr__(self, f.name, float(value))
+        if not self.restart_threshold > self.restart_fill:
+            raise ParameterError(
+                f'restart_threshold ({self.restart_threshold}) must be greater than '
+                f'restart_fill ({self.restart_fill})'
+            )
         if not self.rho0 > self.rho_inf:
             raise ParameterError(
                 f'rho0 ({self.rho0}) must be greater than rho_inf ({self.rho_inf}) (eq 35)'

@@ -18,3 +18,4 @@ planner:
     margin: 0.8        # fraction of the top speed and of the acceleration left there
     d1_peak: 500.0     # disturbance peak to reserve [rad/s^2] (eq 60)
     u_max: null        # valve saturation [V]; null = unsaturated, as in the paper
+    a_limit: 4.0e+1    # cap of the derived a_max [rad/s^2]: what the loop tracks inside rho_inf

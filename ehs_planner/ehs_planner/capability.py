@@ -49,6 +49,14 @@ symmetric, ``v_min = −v_max``, ``a_min = −a_max``; braking is helped by fric
 makes them conservative on deceleration. Not covered: the pressure build-up transient
 (``Vt/(4βe)·P_L'``, time constant well under 1 ms here), parameter deviations of the true plant
 (lower ``margin`` for those) and the controller's own bandwidth.
+
+Tracking limit (``a_limit``). The planner has no jerk bound: each change of its acceleration is a
+step, which the closed loop follows with a lag, and the error of that lag grows with the size of
+the step. Eq C5's ``a_max`` (376 rad/s² against d̄1 = 500) is what the *plant* can do, not what
+the loop tracks inside the paper's final funnel ``ρ∞ = 2 mrad``: with the paper's gains the error
+at the start of a move was 0.43, 0.72 and 1.4 mrad at 40, 80 and 120 rad/s² and left the funnel
+at 160 rad/s² (docs/robustness.md). ``a_limit`` caps the derived ``a_max`` (``a_max =
+min(margin·a_avail(v_max), a_limit)``); ``config/planner.yaml`` sets the paper's 40 rad/s².
 """
 
 from __future__ import annotations
@@ -170,6 +178,7 @@ def capability_bounds(
     margin: float = 0.8,
     *,
     u_max: float | None = None,
+    a_limit: float | None = None,
 ) -> dict[str, float]:
     """Planner bounds the plant can follow (eq C5), for ``PlannerParams``.
 
@@ -185,6 +194,9 @@ def capability_bounds(
         that the planner may use.
     u_max : float or None
         Valve saturation [V] (``None``: unsaturated, as in the paper).
+    a_limit : float or None
+        Cap of the derived acceleration bound [rad/s²] (``None``: no cap): the closed loop's
+        tracking limit, see the module docstring.
 
     Returns
     -------
@@ -204,9 +216,13 @@ def capability_bounds(
         raise ParameterError(
             f'margin must lie in (0, 1), got {margin!r} (at 1 no acceleration is left at v_max)'
         )
+    if a_limit is not None and not as_finite('a_limit', a_limit) > 0.0:
+        raise ParameterError(f'a_limit must be > 0 rad/s^2 (or null for none), got {a_limit!r}')
     cap = plant_capability(model, d1_peak, u_max)
     v_max = margin * cap.top_speed
     a_max = margin * available_acceleration(v_max, model, d1_peak, u_max)
+    if a_limit is not None:
+        a_max = min(a_max, float(a_limit))
     if not (v_max > 0.0 and a_max > 0.0):
         raise ParameterError(
             f'no feasible planner bounds (v_max = {v_max:.6g}, a_max = {a_max:.6g})'

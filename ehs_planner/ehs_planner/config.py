@@ -9,8 +9,8 @@ two keys that choose where the velocity and acceleration bounds come from:
   (the paper's ±30 rad/s, ±40 rad/s² when omitted);
 - ``bounds: capability``: :func:`~ehs_planner.capability.capability_bounds` of the nominal
   model (``ehs_plant/config/model.yaml`` unless a model is passed), with the options of the
-  ``capability`` sub-mapping (``margin``, ``d1_peak``, ``u_max``). Explicit bounds in the same
-  section are then an error, not silently overridden.
+  ``capability`` sub-mapping (``margin``, ``d1_peak``, ``u_max``, ``a_limit``). Explicit
+  bounds in the same section are then an error, not silently overridden.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ __all__ = ['BOUNDS_SOURCES', 'load_planner_params', 'planner_params_from_mapping
 BOUNDS_SOURCES: tuple[str, ...] = ('capability', 'explicit')
 
 _BOUND_KEYS = ('v_max', 'v_min', 'a_max', 'a_min')
-_CAPABILITY_KEYS = ('d1_peak', 'margin', 'u_max')
+_CAPABILITY_KEYS = ('a_limit', 'd1_peak', 'margin', 'u_max')
 
 
 def planner_params_from_mapping(
