@@ -24,19 +24,18 @@ Safety: a non-finite input or output gives the command 0.0 (the core's own rule)
 on the log (throttled); funnel violations are counted and reported as diagnostics WARN (and
 logged once).
 
-The inputs are read and ``valve/command`` is written as serialized CDR (see *wire format*
-below): rclpy's message conversion is most of the per-message cost of this loop.
+The inputs are read and ``valve/command`` is written as serialized CDR with
+:mod:`ehs_plant.wire`: rclpy's message conversion would be most of the per-message cost of this
+loop.
 """
 
 from __future__ import annotations
 
 import math
-import struct
 import sys
 from dataclasses import dataclass, field
 
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
@@ -44,7 +43,7 @@ from trajectory_msgs.msg import JointTrajectory
 from ehs_controller.controller import BacksteppingController
 from ehs_controller.params import ControllerParams, load_controller_params
 from ehs_controller.variants import VARIANTS
-from ehs_plant import contract
+from ehs_plant import contract, wire
 from ehs_plant.diagnostics import ERROR, OK, WARN, Diagnostics, RateMeter, Report
 from ehs_plant.errors import ParameterError
 from ehs_plant.node_runtime import run_node
@@ -52,15 +51,7 @@ from ehs_plant.plant_node import load_plant_defaults
 from ehs_plant.ros_params import from_parameters, model_from_parameters, unused_overrides
 from ehs_plant.timebase import NS_PER_S, period_ns
 
-__all__ = [
-    'MODES',
-    'ControllerNode',
-    'ControllerNodeSettings',
-    'command_template',
-    'main',
-    'read_joint_state',
-    'read_trajectory_point',
-]
+__all__ = ['MODES', 'ControllerNode', 'ControllerNodeSettings', 'main']
 
 MODES = ('lockstep', 'realtime')
 
@@ -69,122 +60,9 @@ _NAN = math.nan
 #: burst the middleware can deliver is never cut.
 _HOUSEKEEPING = 2 * contract.LOOP_QOS.depth
 _ESTIMATE_NAMES = [name.encode() for name in contract.ESTIMATE_NAMES]
-_MALFORMED = (struct.error, IndexError, ValueError, TypeError)
-
-# -- wire format ------------------------------------------------------------------------
-# The inputs are taken raw (serialized) and read here, and ``valve/command`` is written into a
-# CDR template built once: rclpy's message conversion runs the generated classes' Python
-# ``__init__``s and property setters (about 10 µs a message, measured), the reads below take
-# about 1 µs. Plain little-endian CDR (encapsulation 00 01, what rmw_fastrtps sends) is read
-# directly; anything else goes through ``deserialize_message``. Offsets count from byte 4 (the
-# CDR origin after the encapsulation header): doubles sit at 4 mod 8, everything else at 4.
-
-_HEAD = struct.Struct('<iII')  # header.stamp.sec, header.stamp.nanosec, len(frame_id) + 1
-_STAMP = struct.Struct('<iI')
-_U32 = struct.Struct('<I')
-_F64 = struct.Struct('<d')
-_DOUBLES: dict[int, struct.Struct] = {1: _F64, 6: struct.Struct('<6d')}
-
-
-def _doubles(count: int) -> struct.Struct:
-    found = _DOUBLES.get(count)
-    if found is None:
-        found = _DOUBLES[count] = struct.Struct(f'<{count}d')
-    return found
-
-
-def read_joint_state(buf: bytes) -> tuple[int, list[bytes], tuple, tuple, tuple]:
-    """``(t_ns, names, position, velocity, effort)`` of a serialized sensor_msgs/JointState.
-
-    Names are ``bytes``. Raises ``struct.error`` / ``IndexError`` on a truncated buffer.
-    """
-    if not (buf[0] == 0 and buf[1] == 1):
-        msg = deserialize_message(buf, JointState)
-        stamp = msg.header.stamp
-        return (
-            stamp.sec * NS_PER_S + stamp.nanosec,
-            [name.encode() for name in msg.name],
-            tuple(msg.position),
-            tuple(msg.velocity),
-            tuple(msg.effort),
-        )
-    sec, nanosec, n = _HEAD.unpack_from(buf, 4)
-    o = (19 + n) & ~3
-    (count,) = _U32.unpack_from(buf, o)
-    o += 4
-    names = []
-    for _ in range(count):
-        (n,) = _U32.unpack_from(buf, o)
-        names.append(buf[o + 4 : o + 3 + n])
-        o = (o + n + 7) & ~3
-    arrays = []
-    for _ in range(3):
-        (count,) = _U32.unpack_from(buf, o)
-        o += 4
-        if count:
-            o |= 4
-            arrays.append(_doubles(count).unpack_from(buf, o))
-            o += 8 * count
-        else:
-            arrays.append(())
-    return sec * NS_PER_S + nanosec, names, arrays[0], arrays[1], arrays[2]
-
-
-def read_trajectory_point(buf: bytes) -> tuple[int, float, float]:
-    """``(t_ns, positions[0], velocities[0])`` of the first point of a serialized
-    trajectory_msgs/JointTrajectory (NaN for what it lacks)."""
-    if not (buf[0] == 0 and buf[1] == 1):
-        msg = deserialize_message(buf, JointTrajectory)
-        stamp = msg.header.stamp
-        t = stamp.sec * NS_PER_S + stamp.nanosec
-        if not msg.points:
-            return t, _NAN, _NAN
-        point = msg.points[0]
-        p = point.positions[0] if len(point.positions) else _NAN
-        return t, p, point.velocities[0] if len(point.velocities) else _NAN
-    sec, nanosec, n = _HEAD.unpack_from(buf, 4)
-    t = sec * NS_PER_S + nanosec
-    o = (19 + n) & ~3
-    (count,) = _U32.unpack_from(buf, o)
-    o += 4
-    for _ in range(count):  # joint_names
-        (n,) = _U32.unpack_from(buf, o)
-        o = (o + n + 7) & ~3
-    (points,) = _U32.unpack_from(buf, o)
-    o += 4
-    if not points:
-        return t, _NAN, _NAN
-    values = []
-    for _ in range(2):  # positions, velocities of the first point
-        (count,) = _U32.unpack_from(buf, o)
-        o += 4
-        if count:
-            o |= 4
-            values.append(_F64.unpack_from(buf, o)[0])
-            o += 8 * count
-        else:
-            values.append(_NAN)
-    return t, values[0], values[1]
-
-
-def command_template() -> tuple[bytearray, int]:
-    """A serialized valve/command JointState (empty frame_id, name ``servo_valve``, no
-    position or velocity, one effort) and the offset of the effort; refill stamp and effort."""
-    text = contract.VALVE_NAME.encode() + b'\x00'
-    buf = bytearray(b'\x00\x01\x00\x00')
-    buf += _HEAD.pack(0, 0, 1) + b'\x00\x00\x00\x00'  # stamp, frame_id '' (+ padding)
-    buf += _U32.pack(1) + _U32.pack(len(text)) + text
-    buf.extend(bytes(-(len(buf) - 4) % 4))
-    buf += _U32.pack(0) + _U32.pack(0) + _U32.pack(1)  # position, velocity: empty; effort
-    buf.extend(bytes(-(len(buf) - 4) % 8))
-    offset = len(buf)
-    buf += _F64.pack(0.0)
-    check = deserialize_message(bytes(buf), JointState)
-    if list(check.name) != [contract.VALVE_NAME] or list(check.effort) != [0.0]:
-        raise RuntimeError(f'JointState CDR template does not round-trip: {check!r}')
-    if len(check.position) or len(check.velocity):
-        raise RuntimeError(f'JointState CDR template does not round-trip: {check!r}')
-    return buf, offset
+_MALFORMED = wire.MalformedMessageError
+_read_joint_state = wire.read_joint_state
+_read_trajectory_point = wire.read_trajectory_point
 
 
 @dataclass(frozen=True)
@@ -260,6 +138,7 @@ class ControllerNode(Node):
         qos = contract.LOOP_QOS
         self._pub = self.create_publisher(JointState, contract.TOPIC_VALVE_COMMAND, qos)
         self._publish_raw = self._pub.handle.publish_raw
+        self._encode = wire.JointStateEncoder([contract.VALVE_NAME], 'effort').encode
         self.create_subscription(
             JointState, contract.TOPIC_ESTIMATE, self._on_estimate, qos, raw=True
         )
@@ -268,9 +147,9 @@ class ControllerNode(Node):
         )
         # A user's new target (the planner smooths it) restarts the funnel under the
         # 'restart' policy (BacksteppingController.request_funnel_restart); no effect else.
-        self.create_subscription(Float64, contract.TOPIC_SETPOINT, self._on_setpoint, qos)
-        # The command's CDR, built once and refilled per sample.
-        self._out, self._out_effort = command_template()
+        self.create_subscription(
+            Float64, contract.TOPIC_SETPOINT, self._on_setpoint, qos, raw=True
+        )
 
         self._estimates: dict[int, tuple] = {}  # t_k -> (x1, x3, x2_hat, d1_hat, x3_hat, d2_hat)
         self._references: dict[int, tuple[float, float]] = {}  # t_k -> (x1d, x1d_dot)
@@ -301,7 +180,7 @@ class ControllerNode(Node):
 
     def _on_estimate(self, buf: bytes) -> None:
         try:
-            t, names, position, _velocity, _effort = read_joint_state(buf)
+            t, names, position, _velocity, _effort = _read_joint_state(buf)
         except _MALFORMED:
             self.bad_messages += 1
             return
@@ -333,10 +212,12 @@ class ControllerNode(Node):
 
     def _on_reference(self, buf: bytes) -> None:
         try:
-            t, xd, xd_dot = read_trajectory_point(buf)
+            t, _joints, positions, velocities, _accelerations = _read_trajectory_point(buf)
         except _MALFORMED:
             self.bad_messages += 1
             return
+        xd = positions[0] if positions else _NAN
+        xd_dot = velocities[0] if velocities else _NAN
         if not self._lockstep:
             self._latest_ref = (t, xd, xd_dot)
             return
@@ -352,8 +233,13 @@ class ControllerNode(Node):
             return
         self._command(t, xd, xd_dot, values)
 
-    def _on_setpoint(self, msg: Float64) -> None:
-        if math.isfinite(msg.data) and self.controller.request_funnel_restart():
+    def _on_setpoint(self, buf: bytes) -> None:
+        try:
+            value = wire.read_float64(buf)
+        except _MALFORMED:
+            self.bad_messages += 1
+            return
+        if math.isfinite(value) and self.controller.request_funnel_restart():
             self.funnel_restart_requests += 1
 
     def _by_name(self, names: list[bytes], position: tuple) -> tuple:
@@ -379,11 +265,7 @@ class ControllerNode(Node):
             self._dt,
         )
         self._last_t = t
-        out = self._out
-        sec, nanosec = divmod(t, NS_PER_S)
-        _STAMP.pack_into(out, 4, sec, nanosec)
-        _F64.pack_into(out, self._out_effort, u)
-        self._publish_raw(bytes(out))
+        self._publish_raw(self._encode(t, u))
         self.commands += 1
         invalid = ctrl.invalid_inputs + ctrl.nonfinite_outputs
         if invalid != self._invalid_seen:

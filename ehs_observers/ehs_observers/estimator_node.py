@@ -23,25 +23,23 @@ the plant's watchdog makes the valve safe. Inputs stamped at or before the last 
 sample are stale: counted and ignored. Before the first step (a real-time graph starting
 while the plant already runs) incomplete samples are only a warning.
 
-Messages are read and written as serialized CDR (see *wire format* below): rclpy's message
-conversion is most of the per-message cost of this loop.
+Messages are read and written as serialized CDR with :mod:`ehs_plant.wire`: rclpy's message
+conversion would be most of the per-message cost of this loop.
 """
 
 from __future__ import annotations
 
 import math
-import struct
 import sys
 import time
 from dataclasses import dataclass, field
 
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import FluidPressure, JointState
 
 from ehs_observers.estimators import ESTIMATOR_KINDS, make_estimator
 from ehs_observers.params import ObserverParams, load_observer_params
-from ehs_plant import contract
+from ehs_plant import contract, wire
 from ehs_plant.diagnostics import ERROR, OK, WARN, Diagnostics, RateMeter, Report
 from ehs_plant.errors import ParameterError
 from ehs_plant.model import x3_from_pressures
@@ -50,19 +48,15 @@ from ehs_plant.plant_node import load_plant_defaults
 from ehs_plant.ros_params import from_parameters, model_from_parameters, unused_overrides
 from ehs_plant.timebase import NS_PER_S, period_ns
 
-__all__ = [
-    'EstimatorNode',
-    'EstimatorNodeSettings',
-    'joint_state_template',
-    'main',
-    'read_fluid_pressure',
-    'read_joint_state',
-]
+__all__ = ['EstimatorNode', 'EstimatorNodeSettings', 'main']
 
 _NAN = math.nan
 _JOINT = contract.JOINT_NAME.encode()
 _VALVE = contract.VALVE_NAME.encode()
-_MALFORMED = (struct.error, IndexError, ValueError, TypeError)
+_MALFORMED = wire.MalformedMessageError
+_read_joint_state = wire.read_joint_state
+_read_fluid_pressure = wire.read_fluid_pressure
+_labelled = wire.labelled
 _isfinite = math.isfinite
 _COMPLETE = 0b111  # encoder, pressure/a and pressure/b at t_k held
 _INPUT_BITS = (('encoder', 0b001), ('pressure/a', 0b010), ('pressure/b', 0b100))
@@ -105,117 +99,6 @@ class EstimatorNodeSettings:
             raise ParameterError(f'period {exc}') from None
 
 
-# -- wire format ------------------------------------------------------------------------
-# The inputs are taken raw (serialized) and read here, and ``estimate`` is written into a
-# CDR template built once: rclpy's message conversion runs the generated classes' Python
-# ``__init__``s and property setters (about 10 µs a message, measured), the reads below take
-# about 1 µs. Plain little-endian CDR (encapsulation 00 01, what rmw_fastrtps sends) is read
-# directly; anything else goes through ``deserialize_message``. Offsets count from byte 4 (the
-# CDR origin after the encapsulation header): doubles sit at 4 mod 8, everything else at 4.
-
-_HEAD = struct.Struct('<iII')  # header.stamp.sec, header.stamp.nanosec, len(frame_id) + 1
-_STAMP = struct.Struct('<iI')
-_U32 = struct.Struct('<I')
-_F64 = struct.Struct('<d')
-_ESTIMATE = struct.Struct('<6d')
-_DOUBLES: dict[int, struct.Struct] = {1: _F64, 6: _ESTIMATE}
-
-
-def _is_plain_cdr(buf: bytes) -> bool:
-    return buf[0] == 0 and buf[1] == 1
-
-
-def _doubles(count: int) -> struct.Struct:
-    found = _DOUBLES.get(count)
-    if found is None:
-        found = _DOUBLES[count] = struct.Struct(f'<{count}d')
-    return found
-
-
-def read_joint_state(buf: bytes) -> tuple[int, list[bytes], tuple, tuple, tuple]:
-    """``(t_ns, names, position, velocity, effort)`` of a serialized sensor_msgs/JointState.
-
-    Names are ``bytes``. Raises ``struct.error`` / ``IndexError`` on a truncated buffer.
-    """
-    if not _is_plain_cdr(buf):
-        msg = deserialize_message(buf, JointState)
-        stamp = msg.header.stamp
-        return (
-            stamp.sec * NS_PER_S + stamp.nanosec,
-            [name.encode() for name in msg.name],
-            tuple(msg.position),
-            tuple(msg.velocity),
-            tuple(msg.effort),
-        )
-    sec, nanosec, n = _HEAD.unpack_from(buf, 4)
-    o = (19 + n) & ~3
-    (count,) = _U32.unpack_from(buf, o)
-    o += 4
-    names = []
-    for _ in range(count):
-        (n,) = _U32.unpack_from(buf, o)
-        names.append(buf[o + 4 : o + 3 + n])
-        o = (o + n + 7) & ~3
-    arrays = []
-    for _ in range(3):
-        (count,) = _U32.unpack_from(buf, o)
-        o += 4
-        if count:
-            o |= 4
-            arrays.append(_doubles(count).unpack_from(buf, o))
-            o += 8 * count
-        else:
-            arrays.append(())
-    return sec * NS_PER_S + nanosec, names, arrays[0], arrays[1], arrays[2]
-
-
-def read_fluid_pressure(buf: bytes) -> tuple[int, float]:
-    """``(t_ns, fluid_pressure)`` of a serialized sensor_msgs/FluidPressure."""
-    if not _is_plain_cdr(buf):
-        msg = deserialize_message(buf, FluidPressure)
-        stamp = msg.header.stamp
-        return stamp.sec * NS_PER_S + stamp.nanosec, msg.fluid_pressure
-    sec, nanosec, n = _HEAD.unpack_from(buf, 4)
-    return sec * NS_PER_S + nanosec, _F64.unpack_from(buf, ((19 + n) & ~3) | 4)[0]
-
-
-def _labelled(names: list[bytes], values: tuple, label: bytes) -> float:
-    """The value labelled ``label`` (``values[0]`` when unnamed); NaN when there is none."""
-    if names and names[0] != label:
-        try:
-            return values[names.index(label)]
-        except (ValueError, IndexError):
-            return _NAN
-    return values[0] if values else _NAN
-
-
-def joint_state_template(names: tuple[str, ...], n_position: int) -> tuple[bytearray, int]:
-    """A serialized JointState (empty frame_id, ``names``, ``n_position`` positions, no
-    velocity or effort) and the offset of its first position; refill stamp and positions."""
-    buf = bytearray(b'\x00\x01\x00\x00')
-
-    def align(n: int) -> None:
-        buf.extend(bytes(-(len(buf) - 4) % n))
-
-    buf += _HEAD.pack(0, 0, 1) + b'\x00'
-    align(4)
-    buf += _U32.pack(len(names))
-    for name in names:
-        text = name.encode() + b'\x00'
-        align(4)
-        buf += _U32.pack(len(text)) + text
-    align(4)
-    buf += _U32.pack(n_position)
-    align(8)
-    offset = len(buf)
-    buf += bytes(8 * n_position)
-    buf += _U32.pack(0) + _U32.pack(0)  # velocity, effort: empty
-    check = deserialize_message(bytes(buf), JointState)
-    if list(check.name) != list(names) or len(check.position) != n_position:
-        raise RuntimeError(f'JointState CDR template does not round-trip: {check!r}')
-    return buf, offset
-
-
 def _loop_period() -> float:
     """The loop's period default: the plant's (ehs_plant/config/plant.yaml)."""
     return float(load_plant_defaults()['node']['period'])
@@ -242,6 +125,7 @@ class EstimatorNode(Node):
         qos = contract.LOOP_QOS
         self._pub = self.create_publisher(JointState, contract.TOPIC_ESTIMATE, qos)
         self._publish_raw = self._pub.handle.publish_raw
+        self._encode = wire.JointStateEncoder(contract.ESTIMATE_NAMES).encode
         # Raw (serialized) inputs, created in the plant's publication order (the spinner
         # serves them in this order).
         for msg_type, topic, callback in (
@@ -251,10 +135,6 @@ class EstimatorNode(Node):
             (FluidPressure, contract.TOPIC_PRESSURE_B, self._on_pb),
         ):
             self.create_subscription(msg_type, topic, callback, qos, raw=True)
-        # The estimate's CDR, built once and refilled per sample (no allocation but bytes()).
-        self._out, self._out_position = joint_state_template(
-            contract.ESTIMATE_NAMES, len(contract.ESTIMATE_NAMES)
-        )
 
         self._pending: dict[int, list] = {}  # t_k -> [x1, p_a, p_b, mask]
         self._applied: dict[int, float] = {}  # stamp -> u applied from stamp to stamp + T
@@ -283,7 +163,7 @@ class EstimatorNode(Node):
 
     def _on_applied(self, buf: bytes) -> None:
         try:
-            t, names, _position, _velocity, effort = read_joint_state(buf)
+            t, names, _position, _velocity, effort = _read_joint_state(buf)
         except _MALFORMED:
             self.malformed_inputs += 1
             return
@@ -301,7 +181,7 @@ class EstimatorNode(Node):
 
     def _on_encoder(self, buf: bytes) -> None:
         try:
-            t, names, position, _velocity, _effort = read_joint_state(buf)
+            t, names, position, _velocity, _effort = _read_joint_state(buf)
         except _MALFORMED:
             self.malformed_inputs += 1
             return
@@ -309,7 +189,7 @@ class EstimatorNode(Node):
 
     def _on_pa(self, buf: bytes) -> None:
         try:
-            t, pressure = read_fluid_pressure(buf)
+            t, pressure, _variance = _read_fluid_pressure(buf)
         except _MALFORMED:
             self.malformed_inputs += 1
             return
@@ -317,7 +197,7 @@ class EstimatorNode(Node):
 
     def _on_pb(self, buf: bytes) -> None:
         try:
-            t, pressure = read_fluid_pressure(buf)
+            t, pressure, _variance = _read_fluid_pressure(buf)
         except _MALFORMED:
             self.malformed_inputs += 1
             return
@@ -385,11 +265,7 @@ class EstimatorNode(Node):
             self._error(f'non-finite estimate at t = {t} ns: {est!r}; not published')
             return
         self._last_t = t
-        out = self._out
-        sec, nanosec = divmod(t, NS_PER_S)
-        _STAMP.pack_into(out, 4, sec, nanosec)
-        _ESTIMATE.pack_into(out, self._out_position, x1, x3, x2_hat, d1_hat, x3_hat, d2_hat)
-        self._publish_raw(bytes(out))
+        self._publish_raw(self._encode(t, x1, x3, x2_hat, d1_hat, x3_hat, d2_hat))
         self.estimates += 1
         self._last_wall_ns = time.monotonic_ns()
         if self._fault:

@@ -24,44 +24,34 @@ offline loop computes it (``sample_time(k, T)``), and ``T`` is the parameter ``p
 A ``setpoint`` message (std_msgs/Float64) switches the reference to a
 :class:`~ehs_planner.references.SetpointHold` at that value, which the planner then smooths.
 
-/clock is read and the references are written as serialized CDR (see *wire format* below):
-rclpy's message conversion is most of the per-message cost of this loop.
+/clock is read and the references are written as serialized CDR with :mod:`ehs_plant.wire`:
+rclpy's message conversion would be most of the per-message cost of this loop.
 """
 
 from __future__ import annotations
 
 import math
-import struct
 import sys
 import time
 from dataclasses import dataclass, field
 
 import yaml
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 from ehs_planner.config import load_planner_params
 from ehs_planner.planner import PlannerParams, TrajectoryPlanner
 from ehs_planner.references import Reference, SetpointHold, reference_from_mapping
-from ehs_plant import contract
+from ehs_plant import contract, wire
 from ehs_plant.diagnostics import OK, WARN, Diagnostics, RateMeter, Report
 from ehs_plant.errors import EhsError, ParameterError
 from ehs_plant.node_runtime import run_node, steady_clock
 from ehs_plant.ros_params import from_parameters, model_from_parameters, unused_overrides
 from ehs_plant.timebase import NS_PER_S, period_ns, sample_time
 
-__all__ = [
-    'MODES',
-    'PlannerNode',
-    'PlannerNodeSettings',
-    'main',
-    'parse_reference',
-    'read_clock',
-    'trajectory_template',
-]
+__all__ = ['MODES', 'PlannerNode', 'PlannerNodeSettings', 'main', 'parse_reference']
 
 MODES = ('lockstep', 'realtime')
 
@@ -112,65 +102,6 @@ def parse_reference(text: str) -> Reference:
         raise ParameterError(f'reference {text!r}: {exc}') from None
 
 
-# -- wire format ------------------------------------------------------------------------
-# /clock is taken raw and the two references are written into CDR templates built once:
-# rclpy's message conversion runs the generated classes' Python ``__init__``s and property
-# setters (about 10 µs a message, measured); packing three doubles takes under 1 µs. Offsets
-# count from byte 4 (the CDR origin after the encapsulation header 00 01 00 00).
-
-_STAMP = struct.Struct('<iI')  # builtin_interfaces/Time: sec, nanosec
-_U32 = struct.Struct('<I')
-_F64 = struct.Struct('<d')
-
-
-def read_clock(buf: bytes) -> int:
-    """``t_ns`` of a serialized rosgraph_msgs/Clock."""
-    if buf[0] == 0 and buf[1] == 1:  # plain little-endian CDR
-        sec, nanosec = _STAMP.unpack_from(buf, 4)
-    else:
-        stamp = deserialize_message(buf, Clock).clock
-        sec, nanosec = stamp.sec, stamp.nanosec
-    return sec * NS_PER_S + nanosec
-
-
-def trajectory_template(joint: str) -> tuple[bytearray, tuple[int, int, int]]:
-    """A serialized JointTrajectory (empty frame_id, joint ``joint``, one point with one
-    position, velocity and acceleration, no effort, time_from_start 0) and the offsets of
-    those three doubles; refill the stamp (offset 4) and the doubles per sample."""
-    buf = bytearray(b'\x00\x01\x00\x00')
-
-    def align(n: int) -> None:
-        buf.extend(bytes(-(len(buf) - 4) % n))
-
-    def doubles() -> int:
-        align(4)
-        buf.extend(_U32.pack(1))
-        align(8)
-        offset = len(buf)
-        buf.extend(_F64.pack(0.0))
-        return offset
-
-    buf += _STAMP.pack(0, 0) + _U32.pack(1) + b'\x00'  # header: stamp, frame_id ''
-    align(4)
-    text = joint.encode() + b'\x00'
-    buf += _U32.pack(1) + _U32.pack(len(text)) + text  # joint_names
-    align(4)
-    buf += _U32.pack(1)  # one point
-    offsets = (doubles(), doubles(), doubles())
-    align(4)
-    buf += _U32.pack(0) + _STAMP.pack(0, 0)  # effort: empty; time_from_start
-    check = deserialize_message(bytes(buf), JointTrajectory)
-    point = check.points[0] if len(check.points) == 1 else JointTrajectoryPoint()
-    if list(check.joint_names) != [joint] or [
-        len(point.positions),
-        len(point.velocities),
-        len(point.accelerations),
-        len(point.effort),
-    ] != [1, 1, 1, 0]:
-        raise RuntimeError(f'JointTrajectory CDR template does not round-trip: {check!r}')
-    return buf, offsets
-
-
 class PlannerNode(Node):
     """Publishes the raw and the planned reference for every sample."""
 
@@ -197,10 +128,10 @@ class PlannerNode(Node):
         )
         self._publish_raw_ref = self._pub_raw.handle.publish_raw
         self._publish_planned = self._pub_planned.handle.publish_raw
-        self.create_subscription(Float64, contract.TOPIC_SETPOINT, self._on_setpoint, qos)
-        # The two messages' CDR, built once and refilled per sample.
-        self._raw, self._raw_offsets = trajectory_template(contract.JOINT_NAME)
-        self._planned, self._planned_offsets = trajectory_template(contract.JOINT_NAME)
+        self._encode = wire.TrajectoryEncoder([contract.JOINT_NAME]).encode  # both references
+        self.create_subscription(
+            Float64, contract.TOPIC_SETPOINT, self._on_setpoint, qos, raw=True
+        )
 
         self.steps = 0
         self.off_grid = 0  # /clock stamps not on the k·T grid
@@ -230,8 +161,8 @@ class PlannerNode(Node):
 
     def _on_clock(self, buf: bytes) -> None:
         try:
-            t_ns = read_clock(buf)
-        except (struct.error, IndexError, ValueError, TypeError):
+            t_ns = wire.read_clock(buf)
+        except wire.MalformedMessageError:
             self.malformed_clock += 1
             return
         if t_ns <= self._last_t:
@@ -263,26 +194,18 @@ class PlannerNode(Node):
         """Reference and planned point at ``t_k``, published raw first (SPEC §6 step 2)."""
         ref = self.reference.at(t)
         plan = self.planner.step(ref.position, ref.velocity, dt)
-        sec, nanosec = divmod(t_ns, NS_PER_S)
-        pack = _F64.pack_into
-        out = self._raw
-        p, v, a = self._raw_offsets
-        _STAMP.pack_into(out, 4, sec, nanosec)
-        pack(out, p, ref.position)
-        pack(out, v, ref.velocity)
-        pack(out, a, ref.acceleration)
-        self._publish_raw_ref(bytes(out))
-        out = self._planned
-        p, v, a = self._planned_offsets
-        _STAMP.pack_into(out, 4, sec, nanosec)
-        pack(out, p, plan.position)
-        pack(out, v, plan.velocity)
-        pack(out, a, plan.acceleration)
-        self._publish_planned(bytes(out))
+        encode = self._encode
+        self._publish_raw_ref(encode(t_ns, ref.position, ref.velocity, ref.acceleration))
+        self._publish_planned(encode(t_ns, plan.position, plan.velocity, plan.acceleration))
         self.steps += 1
 
-    def _on_setpoint(self, msg: Float64) -> None:
-        value = msg.data
+    def _on_setpoint(self, buf: bytes) -> None:
+        try:
+            value = wire.read_float64(buf)
+        except wire.MalformedMessageError:
+            self.rejected_setpoints += 1
+            self.get_logger().warning('ignored a malformed setpoint message')
+            return
         if not math.isfinite(value):
             self.rejected_setpoints += 1
             self.get_logger().warning(f'ignored non-finite setpoint {value!r}')

@@ -22,6 +22,15 @@ The cost model behind the design (measured here):
   the per-wake-up cost does not grow with them; subscriptions, timers and guard conditions
   are in every wait.
 
+One :class:`Spinner` can serve several nodes of one context (``Spinner([plant, estimator,
+...])``: the composed container), on one wait set. With ``drain=True`` it also *drains* after
+each wake-up that ran something: it takes the messages of every subscription, in the nodes'
+order, pass after pass, until a pass finds nothing (or ``drain_budget`` has elapsed, or the
+context is shut down). A message published by a callback to a subscription in the same
+process is ready at once, so in a composed lockstep graph one pass is one whole sample and
+no wait is needed between the nodes; an empty ``take`` costs ~0.5 µs against ~90 µs for a
+wait that finds nothing.
+
 Callbacks must be plain functions (no ``await``): that is what every ehs_ppc node uses.
 Nodes that need futures of service clients can still use them, since responses are
 delivered to the futures; waiting on one is ``spin(until=future.done)``.
@@ -30,11 +39,14 @@ delivered to the futures; waiting on one is ``spin(until=future.done)``.
 construct the node, turn a :class:`~ehs_plant.errors.ParameterError` into a one-line
 message on stderr and exit code 2, spin, treat Ctrl-C / SIGTERM / an external shutdown as a
 normal stop, and always call the node's ``safe_state()``, ``destroy_node()`` and
-``rclpy.try_shutdown()``.
+``rclpy.try_shutdown()``. With ``EHS_PROFILE=<folder>`` in the environment the spin loop
+runs under cProfile and its statistics go to ``<folder>/<node>.prof`` (:func:`profiled`;
+``bench/bench_lockstep.py`` reads them).
 """
 
 from __future__ import annotations
 
+import cProfile
 import os
 import sys
 import time
@@ -53,16 +65,22 @@ from rclpy.subscription import Subscription
 from ehs_plant.errors import ConfigError, ParameterError
 
 __all__ = [
+    'PROFILE_ENV',
     'SPIN_METHODS',
     'ExecutorSpinner',
     'Spinner',
     'make_spinner',
+    'profiled',
     'run_node',
     'steady_clock',
 ]
 
 #: Spin methods :func:`make_spinner` knows; ``EHS_SPIN`` in the environment picks one.
 SPIN_METHODS = ('waitset', 'events', 'stock')
+
+#: Environment variable: a folder where :func:`run_node` and the container write a cProfile
+#: of their spin loop (``<label>.prof``) when they stop.
+PROFILE_ENV = 'EHS_PROFILE'
 
 _MAX_TAKES_PER_WAKE = 1000  # per subscription and wake-up: a flood cannot starve the rest
 
@@ -84,27 +102,51 @@ def _run_to_completion(result: Any) -> None:
 
 
 class Spinner:
-    """Spin one node on a reused rcl wait set, taking all ready messages per wake-up.
+    """Spin nodes on one reused rcl wait set, taking all ready messages per wake-up.
 
     Parameters
     ----------
-    node : the node to spin (its subscriptions, timers, guard conditions, services, clients
-        and waitables are served; entities created later are picked up within
-        ``slow_period``).
+    nodes : the node, or a sequence of nodes of one context, to spin (their subscriptions,
+        timers, guard conditions, services, clients and waitables are served, subscriptions
+        in this order; entities created later are picked up within ``slow_period``).
+    drain : after each wake-up that ran a callback, take every subscription's messages
+        until none is left (see the module doc); for nodes that publish to each other in
+        one process.
     slow_period : how often [s] the rarely ready entities (services, clients, QoS event
         handlers) are added to the wait set.
+    drain_budget : the longest time [s] one drain goes on before the next wait (timers,
+        services and guard conditions are served only by the wait).
 
     Attributes
     ----------
+    nodes : the nodes spun.
+    node : the first of them.
+    drain : whether :meth:`spin_once` drains (may be changed between calls).
     wakeups : number of waits that returned with work.
     callbacks : number of callbacks run.
+    passes : drain passes that took at least one message.
     """
 
-    def __init__(self, node: Node, *, slow_period: float = 0.05) -> None:
-        self.node = node
-        self.context = node.context
+    def __init__(
+        self,
+        nodes: Node | Sequence[Node],
+        *,
+        drain: bool = False,
+        slow_period: float = 0.05,
+        drain_budget: float = 0.005,
+    ) -> None:
+        self.nodes: tuple[Node, ...] = (nodes,) if isinstance(nodes, Node) else tuple(nodes)
+        if not self.nodes:
+            raise ValueError('Spinner needs at least one node')
+        self.node = self.nodes[0]
+        self.context = self.node.context
+        if any(n.context is not self.context for n in self.nodes):
+            raise ValueError('the nodes of one Spinner must share one context')
+        self.drain = drain
         self.wakeups = 0
         self.callbacks = 0
+        self.passes = 0
+        self._drain_ns = int(drain_budget * 1e9)
         self._slow_period_ns = int(slow_period * 1e9)
         self._next_slow_ns = 0
         self._context_handle = self.context.handle
@@ -118,15 +160,15 @@ class Spinner:
     # -- construction -----------------------------------------------------------------
 
     def _entities(self) -> tuple:
-        n = self.node
-        return (
-            tuple(n.subscriptions),
-            tuple(n.timers),
-            tuple(n.guards),
-            tuple(n.services),
-            tuple(n.clients),
-            tuple(n.waitables),
-        )
+        groups: tuple[list, ...] = ([], [], [], [], [], [])
+        for n in self.nodes:
+            groups[0].extend(n.subscriptions)
+            groups[1].extend(n.timers)
+            groups[2].extend(n.guards)
+            groups[3].extend(n.services)
+            groups[4].extend(n.clients)
+            groups[5].extend(n.waitables)
+        return tuple(tuple(group) for group in groups)
 
     def _build(self) -> None:
         subs, timers, guards, services, clients, waitables = self._entities()
@@ -172,7 +214,7 @@ class Spinner:
         )
 
     def refresh(self) -> None:
-        """Rebuild the wait set if the node gained or lost entities."""
+        """Rebuild the wait set if the nodes gained or lost entities."""
         subs, timers, guards, services, clients, waitables = self._entities()
         signature = tuple(len(group) for group in (subs, timers, guards, services))
         signature += (len(clients), len(waitables))
@@ -190,7 +232,8 @@ class Spinner:
     # -- spinning ---------------------------------------------------------------------
 
     def spin_once(self, timeout_sec: float | None = None) -> int:
-        """Wait up to ``timeout_sec`` (``None``: until work) and run what is ready.
+        """Wait up to ``timeout_sec`` (``None``: until work), run what is ready, then drain
+        when :attr:`drain` is set and something ran (see :meth:`take_all`).
 
         Returns the number of callbacks run. Raises ``ExternalShutdownException`` once the
         context is shut down (Ctrl-C and SIGTERM shut it down in rclpy).
@@ -258,8 +301,45 @@ class Spinner:
             ran += self._serve_slow(ws)
         if ran:
             self.wakeups += 1
+            if self.drain:
+                ran += self._take_all()
             self.callbacks += ran
         return ran
+
+    def take_all(self) -> int:
+        """Take every subscription's messages, pass after pass, until a pass finds none.
+
+        Bounded: at most ``drain_budget`` of passes (then the next wait serves timers,
+        services and the guard conditions), at most 1000 messages per subscription and pass,
+        and it stops once the context is shut down. Returns the callbacks run.
+        """
+        ran = self._take_all()
+        self.callbacks += ran
+        return ran
+
+    def _take_all(self) -> int:
+        subs = self._subs
+        ok = self._context_handle.ok
+        deadline = time.monotonic_ns() + self._drain_ns
+        total = 0
+        while True:
+            took = 0
+            for _ptr, handle, msg_type, raw, callback, with_info in subs:
+                for _ in range(_MAX_TAKES_PER_WAKE):
+                    taken = handle.take_message(msg_type, raw)
+                    if taken is None:
+                        break
+                    result = callback(*taken) if with_info else callback(taken[0])
+                    if result is not None:
+                        _run_to_completion(result)
+                    took += 1
+            if not took:
+                break
+            total += took
+            self.passes += 1
+            if time.monotonic_ns() >= deadline or not ok():
+                break
+        return total
 
     def _serve_slow(self, ws: Any) -> int:
         ran = 0
@@ -364,6 +444,25 @@ def _node_label(factory: Callable[[], Node], name: str | None) -> str:
     return name or getattr(factory, '__name__', 'node')
 
 
+def profiled(label: str, spin: Callable[[], None]) -> None:
+    """Run ``spin()``; under cProfile when ``$EHS_PROFILE`` names a folder.
+
+    The profile goes to ``$EHS_PROFILE/<label>.prof`` (pstats format) however ``spin``
+    ends, so a node stopped by SIGINT still writes it. Without ``EHS_PROFILE`` this is
+    ``spin()``.
+    """
+    folder = os.environ.get(PROFILE_ENV, '')
+    if not folder:
+        spin()
+        return
+    profile = cProfile.Profile()
+    try:
+        profile.runcall(spin)
+    finally:
+        os.makedirs(folder, exist_ok=True)
+        profile.dump_stats(os.path.join(folder, f'{label}.prof'))
+
+
 def run_node(
     factory: Callable[[], Node],
     args: Sequence[str] | None = None,
@@ -405,7 +504,11 @@ def run_node(
     try:
         node = factory()
         spinner = make_spinner(node, spin_method)
-        spinner.spin(until=lambda: getattr(node, 'exit_code', None) is not None)
+
+        def finished() -> bool:
+            return getattr(node, 'exit_code', None) is not None
+
+        profiled(label, lambda: spinner.spin(until=finished))
         code = int(node.exit_code)
     except (ParameterError, ConfigError) as exc:
         print(f'{label}: {_one_line(exc)}', file=sys.stderr)

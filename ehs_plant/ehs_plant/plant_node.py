@@ -12,8 +12,9 @@ Lockstep (default): the plant is the time master. ``sim/start`` (std_srvs/Trigge
 t_(k-1), not at k = 0), then encoder, pressure/a, pressure/b, sim/truth and /clock at t_k,
 and waits for the valve/command stamped t_k, which it integrates over [t_k, t_k + T].
 Commands with another stamp are counted and ignored. With ``duration`` > 0 the run is
-``duration / period`` samples; after the last command it publishes the last valve/applied,
-logs completion and exits 0.
+``duration / period`` samples; after the last command it publishes the final diagnostics
+status (and waits up to 1 s for every reader to hold it), the last valve/applied, waits for
+every reader's acknowledgement, logs completion and exits 0.
 
 Realtime: a steady-clock timer at 1/period; at each tick the plant integrates the period
 that just elapsed with the command it held, publishes valve/applied for it and the sensors at
@@ -21,6 +22,10 @@ the new sample, and holds the latest fresh command for the next period (NaN/inf 
 counted; saturated at ``valve_limit``; no fresh command for ``watchdog_timeout`` → 0 V and
 diagnostics ERROR). Stamps are ``k·T`` from the start of the steady clock, so latency is
 ``now − command stamp`` on that same time base.
+
+Messages are written and valve/command is read as serialized CDR with :mod:`ehs_plant.wire`
+(rclpy's message conversion would be most of the plant node's cost per sample). A
+valve/command that is not a valid JointState is counted (``malformed_commands``) and ignored.
 """
 
 from __future__ import annotations
@@ -35,7 +40,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, JointState
 from std_srvs.srv import Trigger
 
-from ehs_plant import contract
+from ehs_plant import contract, wire
 from ehs_plant.config import config_path, load_yaml, section
 from ehs_plant.diagnostics import ERROR, OK, WARN, Diagnostics, RateMeter, Report
 from ehs_plant.errors import ParameterError
@@ -56,6 +61,8 @@ MODES = ('lockstep', 'realtime')
 _HARDWARE_ID = 'ehs_sim'
 #: Wall time the plant waits at the end of a lockstep run for every reader to acknowledge [s].
 FINAL_ACK_TIMEOUT = 10.0
+_STATUS_ACK_TIMEOUT = 1.0  # [s] for the final status, before the last valve/applied
+_VALVE = contract.VALVE_NAME.encode()
 
 
 @dataclass(frozen=True)
@@ -167,12 +174,6 @@ def load_plant_defaults(mode: str | None = None) -> dict[str, dict]:
     return out
 
 
-def _stamped(msg_type: type, frame_id: str = '') -> object:
-    msg = msg_type()
-    msg.header.frame_id = frame_id
-    return msg
-
-
 class PlantNode(Node):
     """Simulated plant: publishes sensors and ground truth, applies valve commands."""
 
@@ -217,22 +218,29 @@ class PlantNode(Node):
             self.create_publisher(Clock, contract.TOPIC_CLOCK, qos) if self._lockstep else None
         )
         self._sub_command = self.create_subscription(
-            JointState, contract.TOPIC_VALVE_COMMAND, self._on_command, qos
+            JointState, contract.TOPIC_VALVE_COMMAND, self._on_command, qos, raw=True
         )
         self._srv_start = self.create_service(Trigger, contract.SERVICE_SIM_START, self._on_start)
 
-        # Messages are built once and refilled per sample (no allocation on the hot path).
-        self._msg_applied = _stamped(JointState)
-        self._msg_applied.name = [contract.VALVE_NAME]
-        self._msg_encoder = _stamped(JointState)
-        self._msg_encoder.name = [contract.JOINT_NAME]
-        self._msg_pa = _stamped(FluidPressure, contract.CHAMBER_A_FRAME)
-        self._msg_pa.variance = self._noise_variance
-        self._msg_pb = _stamped(FluidPressure, contract.CHAMBER_B_FRAME)
-        self._msg_pb.variance = self._noise_variance
-        self._msg_truth = _stamped(JointState)
-        self._msg_truth.name = list(contract.TRUTH_NAMES)
-        self._msg_clock = Clock()
+        # The payloads' CDR templates (ehs_plant.wire) and the raw publish functions.
+        self._encode_applied = wire.JointStateEncoder([contract.VALVE_NAME], 'effort').encode
+        self._encode_encoder = wire.JointStateEncoder([contract.JOINT_NAME], 'position').encode
+        self._encode_pa = wire.FluidPressureEncoder(
+            contract.CHAMBER_A_FRAME, self._noise_variance
+        ).encode
+        self._encode_pb = wire.FluidPressureEncoder(
+            contract.CHAMBER_B_FRAME, self._noise_variance
+        ).encode
+        self._encode_truth = wire.JointStateEncoder(contract.TRUTH_NAMES, 'position').encode
+        self._encode_clock = wire.ClockEncoder().encode
+        self._send_applied = self._pub_applied.handle.publish_raw
+        self._send_encoder = self._pub_encoder.handle.publish_raw
+        self._send_pa = self._pub_pa.handle.publish_raw
+        self._send_pb = self._pub_pb.handle.publish_raw
+        self._send_truth = self._pub_truth.handle.publish_raw
+        self._send_clock = (
+            self._pub_clock.handle.publish_raw if self._pub_clock is not None else None
+        )
 
         # Loop state and counters (reported on /diagnostics).
         self.k = 0  # index of the sample whose command is awaited (lockstep) / last published
@@ -243,6 +251,7 @@ class PlantNode(Node):
         self.future_commands = 0  # stamp beyond the current sample
         self.early_commands = 0  # before the start or after the end
         self.rejected_commands = 0  # NaN/inf (or no valve effort): 0 V applied
+        self.malformed_commands = 0  # not a serialized JointState: ignored
         self.stalls = 0  # lockstep_timeout expiries
         self.watchdog_trips = 0
         self.overruns = 0  # realtime: ticks missed
@@ -285,42 +294,24 @@ class PlantNode(Node):
     # -- publishing ---------------------------------------------------------------------
 
     def _publish_applied(self, t_ns: int, u: float) -> None:
-        msg = self._msg_applied
-        contract.set_stamp(msg.header, t_ns)
-        msg.effort = [u]
-        self._pub_applied.publish(msg)
+        self._send_applied(self._encode_applied(t_ns, u))
 
     def _publish_sample(self, k: int) -> None:
-        """Sensors, truth and (lockstep) /clock at t_k."""
+        """Sensors, truth and (lockstep) /clock at t_k, in the contract's order."""
         t_ns = k * self._T
-        sec, nanosec = divmod(t_ns, NS_PER_S)
         y = self.sim.measure()
         x1, x2, x3, d1, d2 = self.sim.truth()
-        msg = self._msg_encoder
-        msg.header.stamp.sec = sec
-        msg.header.stamp.nanosec = nanosec
-        msg.position = [y.theta]
-        self._pub_encoder.publish(msg)
-        msg = self._msg_pa
-        msg.header.stamp.sec = sec
-        msg.header.stamp.nanosec = nanosec
-        msg.fluid_pressure = y.p_a
-        self._pub_pa.publish(msg)
-        msg = self._msg_pb
-        msg.header.stamp.sec = sec
-        msg.header.stamp.nanosec = nanosec
-        msg.fluid_pressure = y.p_b
-        self._pub_pb.publish(msg)
-        msg = self._msg_truth
-        msg.header.stamp.sec = sec
-        msg.header.stamp.nanosec = nanosec
-        msg.position = [x1, x2, x3, d1, d2]
-        self._pub_truth.publish(msg)
-        if self._pub_clock is not None:
-            clock = self._msg_clock
-            clock.clock.sec = sec
-            clock.clock.nanosec = nanosec
-            self._pub_clock.publish(clock)
+        encoder = self._encode_encoder(t_ns, y.theta)
+        pa = self._encode_pa(t_ns, y.p_a)
+        pb = self._encode_pb(t_ns, y.p_b)
+        truth = self._encode_truth(t_ns, x1, x2, x3, d1, d2)
+        clock = self._encode_clock(t_ns) if self._send_clock is not None else None
+        self._send_encoder(encoder)
+        self._send_pa(pa)
+        self._send_pb(pb)
+        self._send_truth(truth)
+        if clock is not None:
+            self._send_clock(clock)
 
     # -- lockstep -----------------------------------------------------------------------
 
@@ -345,13 +336,20 @@ class PlantNode(Node):
         self._publish_sample(0)
         self.get_logger().info('lockstep run started (sample 0 published)')
 
-    def _on_command(self, msg: JointState) -> None:
-        stamp = msg.header.stamp
-        t_ns = stamp.sec * NS_PER_S + stamp.nanosec
+    def _on_command(self, buf: bytes) -> None:
+        try:
+            t_ns, names, _position, _velocity, effort = wire.read_joint_state(buf)
+        except wire.MalformedMessageError as exc:
+            self.malformed_commands += 1
+            self.get_logger().warning(
+                f'ignored a malformed valve/command: {exc}', throttle_duration_sec=1.0
+            )
+            return
+        u = wire.labelled(names, effort, _VALVE)  # NaN without a servo_valve effort: rejected
         if self._lockstep:
-            self._lockstep_command(t_ns, contract.valve_effort(msg))
+            self._lockstep_command(t_ns, u)
         else:
-            self._realtime_command(t_ns, contract.valve_effort(msg))
+            self._realtime_command(t_ns, u)
 
     def _lockstep_command(self, t_ns: int, u: float) -> None:
         if not self.started or self.finished:
@@ -375,19 +373,26 @@ class PlantNode(Node):
         if self._stalled:
             self._stalled = False
             self.get_logger().info(f'command for sample {self.k} arrived: loop resumed')
-        self._publish_applied(awaited, u_applied)
         self.k += 1
         if self._samples and self.k >= self._samples:
-            self._finish()
+            self._finish(awaited, u_applied)
             return
+        self._publish_applied(awaited, u_applied)
         self._published_at = time.monotonic_ns()
         self._publish_sample(self.k)
 
-    def _finish(self) -> None:
+    def _finish(self, t_last: int, u_last: float) -> None:
+        """End of a lockstep run: the final status, the last valve/applied, every ack."""
         self.finished = True
-        self.diagnostics.publish()
-        # Let every reader (the recorder too, possibly lagging under load) acknowledge.
         deadline = time.monotonic() + FINAL_ACK_TIMEOUT
+        # The final status goes first and is acknowledged (held by every reader) before the
+        # last valve/applied is sent, so whoever has seen the last sample has the status too.
+        self.diagnostics.publish()
+        self.diagnostics.publisher.wait_for_all_acked(
+            Duration(nanoseconds=int(_STATUS_ACK_TIMEOUT * 1e9))
+        )
+        self._publish_applied(t_last, u_last)
+        # Let every reader (the recorder too, possibly lagging under load) acknowledge.
         for pub in (
             self._pub_applied,
             self._pub_encoder,
@@ -527,6 +532,7 @@ class PlantNode(Node):
             'future_commands': self.future_commands,
             'early_commands': self.early_commands,
             'rejected_commands': self.rejected_commands,
+            'malformed_commands': self.malformed_commands,
             'valve_saturations': sim.saturation_count,
             'sqrt_clamps': sim.clamp_count,
         }
@@ -566,6 +572,7 @@ class PlantNode(Node):
             (self.rejected_commands, 'rejected commands'),
             (self.overruns, 'overruns'),
             (self.stale_commands + self.future_commands, 'off-sample commands'),
+            (self.malformed_commands, 'malformed commands'),
         )
         anomalies = [f'{count} {what}' for count, what in counts if count]
         if anomalies:
