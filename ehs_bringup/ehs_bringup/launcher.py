@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import signal
 import sys
 import tempfile
@@ -142,6 +143,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     monitor: Monitor | None = None
     code = 0
+    launched_at = time.time()
+    recording = False
     try:
         if args.compose:
             group.add(
@@ -173,7 +176,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 )
             )
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-        monitor = Monitor(scenario, args.controller, expect_recorder=recording)
+        monitor = Monitor(
+            scenario, args.controller, expect_recorder=recording, collect=not recording
+        )
         _log(f'{scenario.name} / {args.controller}: waiting for the graph to connect')
         if not monitor.wait_connected(
             args.connect_timeout,
@@ -198,6 +203,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         code = _follow(monitor, group, scenario, run_timeout, stop_requested)
     finally:
         codes = group.stop(log=_log)
+        shutil.rmtree(run_dir, ignore_errors=True)
         for s, handler in previous.items():
             signal.signal(s, handler)
         failed = {n: c for n, c in codes.items() if c != 0}
@@ -207,7 +213,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             _log(f'node {name!r} exited with code {c}')
         if monitor is not None:
             if code == 0 and monitor.complete():
-                _report(monitor, scenario, args)
+                _report(monitor, scenario, args, launched_at if recording else None)
             monitor.close()
         rclpy.try_shutdown()
     return code
@@ -262,10 +268,38 @@ def _follow(
             _log(f't = {t:6.3f} / {scenario.duration:.3f} s ({rate:.0f} steps/s)')
 
 
-def _report(monitor: Any, scenario: Scenario, args: argparse.Namespace) -> None:
+def _recorded_bag(bag_dir: Path, scenario: str, controller: str, since: float) -> Path | None:
+    """The bag this run recorded: the newest ``<scenario>_<controller>_*`` made since."""
+    from ehs_bringup.bag_reader import find_bags
+
+    prefix = f'{scenario}_{controller}_'
+    bags = [
+        b
+        for b in find_bags([bag_dir])
+        if b.name.startswith(prefix) and b.stat().st_mtime >= since - 1.0
+    ]
+    return max(bags, key=lambda b: b.stat().st_mtime) if bags else None
+
+
+def _report(
+    monitor: Any, scenario: Scenario, args: argparse.Namespace, bag_since: float | None
+) -> None:
+    """Print (and write) the run's metrics: from the recorded bag, or the monitor's data."""
     from ehs_bringup.offline import write_json
 
-    result = monitor.metrics()
+    if bag_since is not None:
+        from ehs_bringup.analyze import run_result
+        from ehs_bringup.bag_reader import load_run
+
+        bag = _recorded_bag(Path(args.bag_dir), scenario.name, args.controller, bag_since)
+        if bag is None:
+            _log(f'no bag of this run found in {args.bag_dir}')
+            return
+        _log(f'metrics from the recorded bag {bag}')
+        result = run_result(load_run(bag))
+        result['wall_s'] = monitor.wall_s
+    else:
+        result = monitor.metrics()
     doc = {
         scenario.name: {args.controller: result},
         'meta': study_meta(

@@ -35,7 +35,11 @@ __all__ = ['Monitor']
 class Monitor:
     """Follows one run of the node graph from the launcher process."""
 
-    def __init__(self, scenario: Scenario, controller: str, expect_recorder: bool) -> None:
+    def __init__(
+        self, scenario: Scenario, controller: str, expect_recorder: bool, collect: bool = True
+    ) -> None:
+        """``collect``: keep what the metrics need (without a recorder); otherwise only
+        the encoder is followed, for progress and rate, and the metrics come from the bag."""
         self.scenario = scenario
         self.controller = controller
         self.variant = VARIANTS[controller]
@@ -50,29 +54,31 @@ class Monitor:
             if self.variant.tracks == 'planned'
             else contract.TOPIC_REFERENCE_RAW
         )
-        self._types = {
-            contract.TOPIC_ENCODER: JointState,
-            contract.TOPIC_REFERENCE_RAW: JointTrajectory,
-            contract.TOPIC_REFERENCE_PLANNED: JointTrajectory,
-            contract.TOPIC_VALVE_COMMAND: JointState,
-        }
+        self._types: dict[str, type] = {contract.TOPIC_ENCODER: JointState}
+        if collect:
+            self._types[contract.TOPIC_REFERENCE_RAW] = JointTrajectory
+            self._types[contract.TOPIC_REFERENCE_PLANNED] = JointTrajectory
+            self._types[contract.TOPIC_VALVE_COMMAND] = JointState
         for topic, msg_type in self._types.items():
             self._raw[topic] = []
             self.node.create_subscription(
                 msg_type, topic, self._collector(topic), contract.RECORDER_QOS, raw=True
             )
-        extra = 2 if expect_recorder else 1  # the monitor itself (+ the recorder)
         rec = 1 if expect_recorder else 0
-        # Minimum subscriber count per topic before time may start.
+        # Minimum subscriber count per topic before time may start: the loop node that
+        # reads it, the recorder, and this monitor where it follows the topic.
         self._expected = {
-            contract.TOPIC_ENCODER: 1 + extra,  # estimator
-            contract.TOPIC_PRESSURE_A: 1 + rec,
-            contract.TOPIC_PRESSURE_B: 1 + rec,
-            contract.TOPIC_VALVE_APPLIED: 1 + rec,
-            contract.TOPIC_CLOCK: 1 + rec,  # planner
-            contract.TOPIC_ESTIMATE: 1 + rec,  # controller
-            tracked: 1 + extra,  # controller
-            contract.TOPIC_VALVE_COMMAND: 1 + extra,  # plant
+            topic: 1 + rec + (1 if topic in self._types else 0)
+            for topic in (
+                contract.TOPIC_ENCODER,  # estimator
+                contract.TOPIC_PRESSURE_A,  # estimator
+                contract.TOPIC_PRESSURE_B,  # estimator
+                contract.TOPIC_VALVE_APPLIED,  # estimator
+                contract.TOPIC_CLOCK,  # planner
+                contract.TOPIC_ESTIMATE,  # controller
+                tracked,  # controller
+                contract.TOPIC_VALVE_COMMAND,  # plant
+            )
         }
         self._tracked = tracked
         # Nodes whose every input must be matched (their /diagnostics say so) before time starts.
