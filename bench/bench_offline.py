@@ -9,10 +9,11 @@ installed defaults (plant RK4 ``substeps`` of the scenario, observer sub-steps o
 - the wall time of one run of :func:`ehs_bringup.offline.run_offline` (best of ``--repeat``),
   simulated seconds per wall second and whether it meets the issue's budget (one 10 s case
   for one controller in ≤ 2 s);
-- the cost split: the same loop (the order of docs/interfaces.md, best of ``--repeat``) with
-  each core's call timed by ``perf_counter``: plant (``PlantSimulator.step``), estimator
-  (``reset``/``step``), planner (``step``), controller (``step``) and the rest (reference,
-  measurement, x3 from the pressures, truth, recording), in µs per sample;
+- the cost split: the same run with each core wrapped in a timing proxy (best of
+  ``--repeat``), each core's calls timed by ``perf_counter``: plant
+  (``PlantSimulator.step``), estimator (``reset``/``step``), planner (``step``), controller
+  (``step``) and the rest (reference, measurement, x3 from the pressures, truth, recording,
+  the proxies' overhead), in µs per sample;
 - the plant's RK4 steps per sample and the share of them added by the stiffness guard of
   ``ehs_plant.simulator._integrate_held`` (a sub-step with ``h·λ > 0.5`` is split, into at
   most ``_MAX_SPLIT`` steps), counted by wrapping ``math.ceil`` of that module (only called
@@ -33,15 +34,11 @@ import platform
 import time
 from typing import Any
 
-import numpy as np
-
 import ehs_plant.simulator as plant_simulator
-from ehs_bringup.offline import RUN_FIELDS, run_offline
+from ehs_bringup.offline import run_offline
 from ehs_bringup.scenario import BUILTIN_SCENARIOS, Scenario, load_scenario
 from ehs_bringup.setup_loop import build_loop, estimator_params
 from ehs_controller.variants import VARIANTS
-from ehs_plant.model import x3_from_pressures
-from ehs_plant.timebase import sample_time
 
 #: The issue's budget for one case and one controller [s].
 BUDGET_S = 2.0
@@ -70,80 +67,46 @@ class _CountingMath:
         return m
 
 
+class _Timed:
+    """Proxy of one core that adds the time of its ``reset``/``step`` calls to ``spent``."""
+
+    def __init__(self, core: Any, name: str, spent: dict[str, float]) -> None:
+        self._core = core
+        self._name = name
+        self._spent = spent
+
+    def __getattr__(self, attr: str) -> Any:
+        return getattr(self._core, attr)
+
+    def _timed(self, method: str, *args: Any) -> Any:
+        c0 = time.perf_counter()
+        out = getattr(self._core, method)(*args)
+        self._spent[self._name] += time.perf_counter() - c0
+        return out
+
+    def reset(self, *args: Any) -> Any:
+        return self._timed('reset', *args)
+
+    def step(self, *args: Any) -> Any:
+        return self._timed('step', *args)
+
+
 def timed_loop(scenario: Scenario, controller: str) -> dict[str, float]:
-    """One run of the offline loop with every core's call timed; seconds per core."""
-    parts = build_loop(scenario, controller)
-    plant, estimator, planner, ctrl, reference = (
-        parts.plant,
-        parts.estimator,
-        parts.planner,
-        parts.controller,
-        parts.reference,
-    )
-    nominal = parts.nominal
-    variant = VARIANTS[controller]
-    tracks_planned = variant.tracks == 'planned'
-    measured_x3 = variant.x3_source == 'measured'
-    period = scenario.period_ns
-    dt = scenario.period
-    clock = time.perf_counter
-    rho_paper = parts.paper_rho
+    """One run of :func:`run_offline` with every core's calls timed; seconds per core.
+
+    The cores are wrapped in :class:`_Timed` proxies, so this is the real loop, not a copy;
+    the proxies' own overhead (delegated attribute look-ups such as ``plant.measure``) lands
+    in 'rest'.
+    """
     spent = dict.fromkeys(CORES, 0.0)
-    rows = np.empty((scenario.samples, len(RUN_FIELDS)))
-    u_applied = 0.0
-    start = clock()
-    for k in range(scenario.samples):
-        t = sample_time(k, period)
-        y = plant.measure()
-        x3m = x3_from_pressures(y.p_a, y.p_b, nominal)
-        c0 = clock()
-        if k == 0:
-            est = estimator.reset(y.theta, x3m)
-        else:
-            est = estimator.step(y.theta, x3m, u_applied, dt)
-        c1 = clock()
-        ref = reference.at(t)
-        c2 = clock()
-        plan = planner.step(ref.position, ref.velocity, dt)
-        c3 = clock()
-        if tracks_planned:
-            xd, xd_dot, xd_ddot = plan.position, plan.velocity, plan.acceleration
-        else:
-            xd, xd_dot, xd_ddot = ref.position, ref.velocity, ref.acceleration
-        x3_used = x3m if measured_x3 else est.x3_hat
-        c4 = clock()
-        u = ctrl.step(t, xd, xd_dot, y.theta, est.x2_hat, x3_used, est.d1_hat, est.d2_hat, dt)
-        c5 = clock()
-        truth = plant.truth()
-        c6 = clock()
-        u_applied = plant.step(u, dt)
-        c7 = clock()
-        rows[k] = (  # as run_offline records them
-            t,
-            y.theta,
-            truth.x2,
-            truth.x3,
-            truth.d1,
-            truth.d2,
-            ref.position,
-            ref.velocity,
-            xd,
-            xd_dot,
-            xd_ddot,
-            x3m,
-            est.x2_hat,
-            est.d1_hat,
-            est.x3_hat,
-            est.d2_hat,
-            u,
-            u_applied,
-            rho_paper(t),
-        )
-        spent['estimator'] += c1 - c0
-        spent['planner'] += c3 - c2
-        spent['controller'] += c5 - c4
-        spent['plant'] += c7 - c6
-    total = clock() - start
+    parts = build_loop(scenario, controller)
+    parts.plant = _Timed(parts.plant, 'plant', spent)  # type: ignore[assignment]
+    parts.estimator = _Timed(parts.estimator, 'estimator', spent)  # type: ignore[assignment]
+    parts.planner = _Timed(parts.planner, 'planner', spent)  # type: ignore[assignment]
+    parts.controller = _Timed(parts.controller, 'controller', spent)  # type: ignore[assignment]
+    start = time.perf_counter()
+    run_offline(scenario, controller, parts)
+    total = time.perf_counter() - start
     spent['rest'] = total - sum(spent[c] for c in CORES[:-1])
     spent['total'] = total
     return spent

@@ -82,9 +82,14 @@ class RunRecord:
         return {**self.metrics, **self.counters, 'wall_s': self.wall_s}
 
 
-def run_offline(scenario: Scenario, controller: str) -> RunRecord:
-    """Run ``scenario`` with ``controller`` ('proposed', 'deso_bc', 'seso_bc')."""
-    parts: LoopParts = build_loop(scenario, controller)
+def run_offline(scenario: Scenario, controller: str, parts: LoopParts | None = None) -> RunRecord:
+    """Run ``scenario`` with ``controller`` ('proposed', 'deso_bc', 'seso_bc').
+
+    ``parts``: cores already built by :func:`~ehs_bringup.setup_loop.build_loop` (e.g.
+    wrapped for timing by ``bench/bench_offline.py``); default: built here.
+    """
+    if parts is None:
+        parts = build_loop(scenario, controller)
     plant, estimator, planner, ctrl, reference = (
         parts.plant,
         parts.estimator,
