@@ -38,10 +38,10 @@ from ehs_observers.estimators import make_estimator
 from ehs_observers.params import load_observer_params
 from ehs_planner.config import load_planner_params
 from ehs_planner.planner import TrajectoryPlanner
-from ehs_plant import contract
 from ehs_plant.config import load_model
 from ehs_plant.model import chamber_pressures, load_pressure, x3_from_pressures
-from ehs_plant.node_runtime import Spinner
+from ehs_plant.runtime import contract
+from ehs_plant.runtime.node_runtime import Spinner
 
 pytestmark = pytest.mark.ros
 

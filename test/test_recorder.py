@@ -34,8 +34,8 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from ehs_bringup.bag_check import validate
 from ehs_bringup.bag_format import TOPIC_TYPES, message_definition, resolve, typestore
 from ehs_bringup.bag_recover import recover, salvage
-from ehs_plant import contract
-from ehs_plant.node_runtime import Spinner
+from ehs_plant.runtime import contract
+from ehs_plant.runtime.node_runtime import Spinner
 
 pytestmark = pytest.mark.ros
 

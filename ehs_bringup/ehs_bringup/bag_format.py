@@ -21,7 +21,7 @@ What ``ros2 bag record -s mcap`` writes on Jazzy, and therefore what ``ros2 bag 
   ``custom_data`` (string → string) and ``ros_distro: jazzy``.
 
 This module is ROS-free (the analysis and recovery tools need no rclpy). The topic names
-restate :mod:`ehs_plant.contract` (a test checks that they agree); the message definitions
+restate :mod:`ehs_plant.runtime.contract` (a test checks that they agree); the message definitions
 and type hashes come from the rosbags Jazzy typestore (a test checks them against what
 the ROS graph advertises).
 """
@@ -205,7 +205,7 @@ def qos_profile(
     }
 
 
-#: What the ehs_ppc loop publishers offer (``ehs_plant.contract.LOOP_QOS``: reliable,
+#: What the ehs_ppc loop publishers offer (``ehs_plant.runtime.contract.LOOP_QOS``: reliable,
 #: volatile, keep-last 1000, default = infinite durations). A recorder records what the
 #: graph reports instead, like rosbag2 (Fast DDS does not propagate history and depth:
 #: ``unknown``, 0).

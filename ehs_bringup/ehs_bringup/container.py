@@ -12,7 +12,7 @@ constructed in this process, each with its own name (``plant``, ``estimator``, `
 The nodes are unchanged: they talk over the same topics and QoS as in separate processes
 (Fast DDS delivers inside the process without a transport), so the monitor, a recorder and
 any tool see the same graph. Only the spin loop differs: one
-:class:`~ehs_plant.node_runtime.Spinner` over all of them, ``Spinner(nodes, drain=True)``,
+:class:`~ehs_plant.runtime.node_runtime.Spinner` over all of them, ``Spinner(nodes, drain=True)``,
 waits on one rcl wait set over every node's entities and, after each wake-up, *drains*: it
 takes the messages of every subscription in the nodes' order (plant, estimator, planner,
 controller), pass after pass, until a pass finds nothing or its budget (5 ms) has elapsed. A
@@ -40,8 +40,8 @@ from ehs_controller.controller_node import ControllerNode
 from ehs_observers.estimator_node import EstimatorNode
 from ehs_planner.planner_node import PlannerNode
 from ehs_plant.errors import ConfigError, ParameterError
-from ehs_plant.node_runtime import Spinner, profiled
 from ehs_plant.plant_node import PlantNode
+from ehs_plant.runtime.node_runtime import Spinner, profiled
 
 __all__ = ['LOOP_FACTORIES', 'main', 'run_container']
 

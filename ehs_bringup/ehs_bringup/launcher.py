@@ -38,8 +38,8 @@ from ehs_bringup.report import format_study, study_meta
 from ehs_bringup.scenario import Scenario, load_scenario
 from ehs_bringup.setup_loop import variant
 from ehs_controller.variants import VARIANTS
-from ehs_plant.contract import NAMESPACE
 from ehs_plant.errors import EhsError
+from ehs_plant.runtime.contract import NAMESPACE
 
 __all__ = ['launch_env', 'main', 'node_command']
 

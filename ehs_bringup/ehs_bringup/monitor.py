@@ -25,9 +25,9 @@ from ehs_bringup.scenario import Scenario
 from ehs_bringup.setup_loop import paper_rho
 from ehs_controller.params import load_controller_params
 from ehs_controller.variants import VARIANTS
-from ehs_plant import contract
-from ehs_plant.diagnostics import unmatched_inputs
-from ehs_plant.node_runtime import make_spinner
+from ehs_plant.runtime import contract
+from ehs_plant.runtime.diagnostics import unmatched_inputs
+from ehs_plant.runtime.node_runtime import make_spinner
 
 __all__ = ['Monitor']
 

@@ -23,7 +23,7 @@ from ehs_bringup.setup_loop import (
     variant,
 )
 from ehs_plant.config import load_model
-from ehs_plant.contract import NAMESPACE
+from ehs_plant.runtime.contract import NAMESPACE
 
 __all__ = ['LOOP_NODES', 'node_parameters', 'write_params_file']
 

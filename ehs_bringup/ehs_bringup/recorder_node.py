@@ -4,8 +4,9 @@
 
 Node ``recorder`` in ``/ehs``, started by ``ehs_launch`` (``--no-record`` skips it), which
 waits for its subscriptions before time starts. It subscribes with raw callbacks (the CDR
-bytes are written as received, never deserialized) and :data:`~ehs_plant.contract.RECORDER_QOS`
-(reliable, keep-all), and writes a rosbag2 version-9 MCAP bag with
+bytes are written as received, never deserialized) and
+:data:`~ehs_plant.runtime.contract.RECORDER_QOS` (reliable, keep-all), and writes a rosbag2
+version-9 MCAP bag with
 :class:`~ehs_bringup.bag_writer.BagWriter` (layout: :mod:`ehs_bringup.bag_format`,
 docs/recording.md):
 
@@ -18,8 +19,8 @@ docs/recording.md):
 - ``custom_data``: scenario (name, file and text), controller, git revision, the nodes'
   parameters and the command that repeats the run; at the end also the recorder's figures.
 
-Per wake-up the :class:`~ehs_plant.node_runtime.Spinner` hands over every ready message; the
-callbacks only read the stamp and queue the bytes, and the batch is sorted by log time and
+Per wake-up the :class:`~ehs_plant.runtime.node_runtime.Spinner` hands over every ready message;
+the callbacks only read the stamp and queue the bytes, and the batch is sorted by log time and
 written after the wake-up. Every ``flush_period`` s of wall time the chunk in progress goes to
 the OS, which bounds what a SIGKILL loses (``ehs_bag_recover`` salvages the rest).
 
@@ -61,11 +62,11 @@ from ehs_bringup.bag_format import (
 )
 from ehs_bringup.bag_writer import COMPRESSIONS, BagWriter
 from ehs_bringup.report import git_revision
-from ehs_plant import contract
-from ehs_plant.diagnostics import OK, WARN, Diagnostics, RateMeter, Report
 from ehs_plant.errors import ConfigError, ParameterError
-from ehs_plant.node_runtime import Spinner
-from ehs_plant.ros_params import declare_value, from_parameters, unused_overrides
+from ehs_plant.runtime import contract
+from ehs_plant.runtime.diagnostics import OK, WARN, Diagnostics, RateMeter, Report
+from ehs_plant.runtime.node_runtime import Spinner
+from ehs_plant.runtime.ros_params import declare_value, from_parameters, unused_overrides
 from ehs_plant.timebase import NS_PER_S
 
 __all__ = ['DEFAULT_TOPICS', 'RecorderNode', 'RecorderSettings', 'main', 'offered_qos']

@@ -2,7 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """The controller as a ROS node: step 4 of the lockstep sequence of SPEC §6.
 
-Node ``controller``, run in the ``/ehs`` namespace; topic names from :mod:`ehs_plant.contract`.
+Node ``controller``, run in the ``/ehs`` namespace; topic names from
+:mod:`ehs_plant.runtime.contract`.
 The law is :class:`~ehs_controller.controller.BacksteppingController`, wired per
 :data:`~ehs_controller.variants.VARIANTS` exactly as the offline loop wires it:
 
@@ -25,8 +26,8 @@ on the log (throttled); funnel violations are counted and reported as diagnostic
 logged once).
 
 The inputs are read and ``valve/command`` is written as serialized CDR with
-:mod:`ehs_plant.wire`: rclpy's message conversion would be most of the per-message cost of this
-loop.
+:mod:`ehs_plant.runtime.wire`: rclpy's message conversion would be most of the per-message cost
+of this loop.
 """
 
 from __future__ import annotations
@@ -43,12 +44,12 @@ from trajectory_msgs.msg import JointTrajectory
 from ehs_controller.controller import BacksteppingController
 from ehs_controller.params import ControllerParams, load_controller_params
 from ehs_controller.variants import VARIANTS
-from ehs_plant import contract, wire
-from ehs_plant.diagnostics import ERROR, OK, WARN, Diagnostics, RateMeter, Report
+from ehs_plant.config import default_period
 from ehs_plant.errors import ParameterError
-from ehs_plant.node_runtime import run_node
-from ehs_plant.plant_node import load_plant_defaults
-from ehs_plant.ros_params import from_parameters, model_from_parameters, unused_overrides
+from ehs_plant.runtime import contract, wire
+from ehs_plant.runtime.diagnostics import ERROR, OK, WARN, Diagnostics, RateMeter, Report
+from ehs_plant.runtime.node_runtime import run_node
+from ehs_plant.runtime.ros_params import from_parameters, model_from_parameters, unused_overrides
 from ehs_plant.timebase import NS_PER_S, period_ns
 
 __all__ = ['MODES', 'ControllerNode', 'ControllerNodeSettings', 'main']
@@ -114,7 +115,7 @@ class ControllerNode(Node):
 
     def __init__(self) -> None:
         super().__init__('controller')
-        defaults = {'period': float(load_plant_defaults()['node']['period'])}
+        defaults = {'period': default_period()}
         self.settings = from_parameters(self, ControllerNodeSettings, defaults=defaults)
         name = self.settings.controller
         self.variant = VARIANTS[name]

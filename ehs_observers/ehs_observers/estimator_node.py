@@ -3,7 +3,8 @@
 """The estimator as a ROS node: step 3 of the lockstep sequence of SPEC §6.
 
 Node ``estimator``, run in the ``/ehs`` namespace; topic names are the relative names of
-:mod:`ehs_plant.contract`. The observers are :func:`~ehs_observers.estimators.make_estimator`
+:mod:`ehs_plant.runtime.contract`. The observers are
+:func:`~ehs_observers.estimators.make_estimator`
 (ESMO + LESO, DESO + LESO or SESO); this module only matches messages and converts units.
 
 Inputs, matched **by header stamp** (never by arrival order): ``encoder``, ``pressure/a`` and
@@ -23,7 +24,7 @@ the plant's watchdog makes the valve safe. Inputs stamped at or before the last 
 sample are stale: counted and ignored. Before the first step (a real-time graph starting
 while the plant already runs) incomplete samples are only a warning.
 
-Messages are read and written as serialized CDR with :mod:`ehs_plant.wire`: rclpy's message
+Messages are read and written as serialized CDR with :mod:`ehs_plant.runtime.wire`: rclpy's message
 conversion would be most of the per-message cost of this loop.
 """
 
@@ -39,13 +40,13 @@ from sensor_msgs.msg import FluidPressure, JointState
 
 from ehs_observers.estimators import ESTIMATOR_KINDS, make_estimator
 from ehs_observers.params import ObserverParams, load_observer_params
-from ehs_plant import contract, wire
-from ehs_plant.diagnostics import ERROR, OK, WARN, Diagnostics, RateMeter, Report
+from ehs_plant.config import default_period
 from ehs_plant.errors import ParameterError
 from ehs_plant.model import x3_from_pressures
-from ehs_plant.node_runtime import run_node
-from ehs_plant.plant_node import load_plant_defaults
-from ehs_plant.ros_params import from_parameters, model_from_parameters, unused_overrides
+from ehs_plant.runtime import contract, wire
+from ehs_plant.runtime.diagnostics import ERROR, OK, WARN, Diagnostics, RateMeter, Report
+from ehs_plant.runtime.node_runtime import run_node
+from ehs_plant.runtime.ros_params import from_parameters, model_from_parameters, unused_overrides
 from ehs_plant.timebase import NS_PER_S, period_ns
 
 __all__ = ['EstimatorNode', 'EstimatorNodeSettings', 'main']
@@ -99,18 +100,13 @@ class EstimatorNodeSettings:
             raise ParameterError(f'period {exc}') from None
 
 
-def _loop_period() -> float:
-    """The loop's period default: the plant's (ehs_plant/config/plant.yaml)."""
-    return float(load_plant_defaults()['node']['period'])
-
-
 class EstimatorNode(Node):
     """Matches the plant's sensors and applied command by stamp and publishes ``estimate``."""
 
     def __init__(self) -> None:
         super().__init__('estimator')
         self.settings = from_parameters(
-            self, EstimatorNodeSettings, defaults={'period': _loop_period()}
+            self, EstimatorNodeSettings, defaults={'period': default_period()}
         )
         self.params = from_parameters(
             self, ObserverParams, defaults=load_observer_params().as_dict()

@@ -44,7 +44,7 @@ def _meta(
     value_range: tuple[float, float] | None,
     constraints: str = '',
 ) -> dict[str, Any]:
-    """Field metadata read by ``ehs_plant.ros_params`` (descriptor text, unit, inclusive range)."""
+    """Field metadata read by ``ehs_plant.runtime.ros_params``: descriptor text, unit, range."""
     return {
         'description': description,
         'unit': unit,

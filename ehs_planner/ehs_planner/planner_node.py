@@ -2,7 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """The trajectory planner as a ROS node: step 2 of the lockstep sequence of SPEC §6.
 
-Node ``planner``, run in the ``/ehs`` namespace; topic names from :mod:`ehs_plant.contract`.
+Node ``planner``, run in the ``/ehs`` namespace; topic names from
+:mod:`ehs_plant.runtime.contract`.
 The filter is :class:`~ehs_planner.planner.TrajectoryPlanner`, the reference a
 :mod:`ehs_planner.references` signal; this module only owns the clock and the messages.
 
@@ -24,7 +25,7 @@ offline loop computes it (``sample_time(k, T)``), and ``T`` is the parameter ``p
 A ``setpoint`` message (std_msgs/Float64) switches the reference to a
 :class:`~ehs_planner.references.SetpointHold` at that value, which the planner then smooths.
 
-/clock is read and the references are written as serialized CDR with :mod:`ehs_plant.wire`:
+/clock is read and the references are written as serialized CDR with :mod:`ehs_plant.runtime.wire`:
 rclpy's message conversion would be most of the per-message cost of this loop.
 """
 
@@ -44,11 +45,11 @@ from trajectory_msgs.msg import JointTrajectory
 from ehs_planner.config import load_planner_params
 from ehs_planner.planner import PlannerParams, TrajectoryPlanner
 from ehs_planner.references import Reference, SetpointHold, reference_from_mapping
-from ehs_plant import contract, wire
-from ehs_plant.diagnostics import OK, WARN, Diagnostics, RateMeter, Report
 from ehs_plant.errors import EhsError, ParameterError
-from ehs_plant.node_runtime import run_node, steady_clock
-from ehs_plant.ros_params import from_parameters, model_from_parameters, unused_overrides
+from ehs_plant.runtime import contract, wire
+from ehs_plant.runtime.diagnostics import OK, WARN, Diagnostics, RateMeter, Report
+from ehs_plant.runtime.node_runtime import run_node, steady_clock
+from ehs_plant.runtime.ros_params import from_parameters, model_from_parameters, unused_overrides
 from ehs_plant.timebase import NS_PER_S, period_ns, sample_time
 
 __all__ = ['MODES', 'PlannerNode', 'PlannerNodeSettings', 'main', 'parse_reference']

@@ -21,7 +21,15 @@ import yaml
 from ehs_plant.errors import ConfigError
 from ehs_plant.model import ModelParams
 
-__all__ = ['config_dir', 'config_path', 'load_model', 'load_yaml', 'section']
+__all__ = [
+    'config_dir',
+    'config_path',
+    'default_period',
+    'load_model',
+    'load_plant_defaults',
+    'load_yaml',
+    'section',
+]
 
 
 def _candidates(package: str) -> list[Path]:
@@ -93,3 +101,18 @@ def load_model(path: str | Path | None = None) -> ModelParams:
     """The nominal model (Table 1) from ``ehs_plant/config/model.yaml`` or ``path``."""
     path = config_path('ehs_plant', 'model.yaml') if path is None else Path(path)
     return ModelParams.from_mapping(section(load_yaml(path), 'model', path))
+
+
+def load_plant_defaults(mode: str | None = None) -> dict[str, dict[str, Any]]:
+    """The sections of ``config/plant.yaml`` with the realtime defaults applied for ``mode``."""
+    path = config_path('ehs_plant', 'plant.yaml')
+    data = load_yaml(path)
+    out = {key: section(data, key, path) for key in ('node', 'plant', 'disturbance')}
+    if mode == 'realtime':
+        out['plant'].update(section(data, 'realtime', path))
+    return out
+
+
+def default_period() -> float:
+    """The control period T [s] every node defaults to (``node.period`` of plant.yaml)."""
+    return float(load_plant_defaults()['node']['period'])

@@ -51,7 +51,7 @@ def _check_positive_finite(name: str, value: float) -> None:
 
 
 def _meta(description: str, unit: str) -> dict[str, Any]:
-    """Field metadata read by ``ehs_plant.ros_params`` (descriptor text, unit, range)."""
+    """Field metadata read by ``ehs_plant.runtime.ros_params`` (descriptor text, unit, range)."""
     return {
         'description': description,
         'unit': unit,

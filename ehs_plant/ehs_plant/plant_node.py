@@ -3,7 +3,7 @@
 """The simulated actuator as a ROS node: its side of the node-graph contract (SPEC §6).
 
 Node ``plant``, run in the ``/ehs`` namespace (``--ros-args -r __ns:=/ehs``); every topic name
-is relative and comes from :mod:`ehs_plant.contract`. The physics is
+is relative and comes from :mod:`ehs_plant.runtime.contract`. The physics is
 :class:`~ehs_plant.simulator.PlantSimulator`; this module only owns the clock and the
 messages (docs/topic_contract.md is the reference a valve driver implements).
 
@@ -23,7 +23,7 @@ counted; saturated at ``valve_limit``; no fresh command for ``watchdog_timeout``
 diagnostics ERROR). Stamps are ``k·T`` from the start of the steady clock, so latency is
 ``now − command stamp`` on that same time base.
 
-Messages are written and valve/command is read as serialized CDR with :mod:`ehs_plant.wire`
+Messages are written and valve/command is read as serialized CDR with :mod:`ehs_plant.runtime.wire`
 (rclpy's message conversion would be most of the plant node's cost per sample). A
 valve/command that is not a valid JointState is counted (``malformed_commands``) and ignored.
 """
@@ -40,13 +40,13 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, JointState
 from std_srvs.srv import Trigger
 
-from ehs_plant import contract, wire
-from ehs_plant.config import config_path, load_yaml, section
-from ehs_plant.diagnostics import ERROR, OK, WARN, Diagnostics, RateMeter, Report
+from ehs_plant.config import load_plant_defaults
 from ehs_plant.errors import ParameterError
 from ehs_plant.model import ModelParams
-from ehs_plant.node_runtime import run_node, steady_clock
-from ehs_plant.ros_params import (
+from ehs_plant.runtime import contract, wire
+from ehs_plant.runtime.diagnostics import ERROR, OK, WARN, Diagnostics, RateMeter, Report
+from ehs_plant.runtime.node_runtime import run_node, steady_clock
+from ehs_plant.runtime.ros_params import (
     declare_overrides,
     from_parameters,
     model_from_parameters,
@@ -55,7 +55,7 @@ from ehs_plant.ros_params import (
 from ehs_plant.simulator import Disturbance, PlantConfig, PlantSimulator
 from ehs_plant.timebase import NS_PER_S, period_ns
 
-__all__ = ['MODES', 'PlantNode', 'PlantNodeSettings', 'load_plant_defaults', 'main']
+__all__ = ['MODES', 'PlantNode', 'PlantNodeSettings', 'main']
 
 MODES = ('lockstep', 'realtime')
 _HARDWARE_ID = 'ehs_sim'
@@ -164,16 +164,6 @@ class PlantNodeSettings:
         return round(self.duration / self.period)
 
 
-def load_plant_defaults(mode: str | None = None) -> dict[str, dict]:
-    """The sections of ``config/plant.yaml`` with the realtime defaults applied for ``mode``."""
-    path = config_path('ehs_plant', 'plant.yaml')
-    data = load_yaml(path)
-    out = {key: section(data, key, path) for key in ('node', 'plant', 'disturbance')}
-    if mode == 'realtime':
-        out['plant'].update(section(data, 'realtime', path))
-    return out
-
-
 class PlantNode(Node):
     """Simulated plant: publishes sensors and ground truth, applies valve commands."""
 
@@ -222,7 +212,7 @@ class PlantNode(Node):
         )
         self._srv_start = self.create_service(Trigger, contract.SERVICE_SIM_START, self._on_start)
 
-        # The payloads' CDR templates (ehs_plant.wire) and the raw publish functions.
+        # The payloads' CDR templates (ehs_plant.runtime.wire) and the raw publish functions.
         self._encode_applied = wire.JointStateEncoder([contract.VALVE_NAME], 'effort').encode
         self._encode_encoder = wire.JointStateEncoder([contract.JOINT_NAME], 'position').encode
         self._encode_pa = wire.FluidPressureEncoder(

@@ -1,12 +1,12 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The CDR codec of :mod:`ehs_plant.wire` against rclpy's own (de)serialization.
+"""The CDR codec of :mod:`ehs_plant.runtime.wire` against rclpy's own (de)serialization.
 
 Round trips both ways for random contents (large and negative stamps, negative numbers, NaN
 and infinities compared bit for bit, several names, empty arrays): what the encoders write
 deserializes through rclpy to the message rclpy builds, and what rclpy serializes reads back
 here. Malformed input (every truncation, a missing NUL, a count past the end, garbage) raises
-:class:`~ehs_plant.wire.MalformedMessageError`; non-plain CDR goes through rclpy.
+:class:`~ehs_plant.runtime.wire.MalformedMessageError`; non-plain CDR goes through rclpy.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from ehs_plant import contract, wire
+from ehs_plant.runtime import contract, wire
 from ehs_plant.timebase import NS_PER_S
 
 SEED = 20260

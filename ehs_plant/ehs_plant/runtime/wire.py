@@ -35,7 +35,7 @@ message and calling ``serialize_message`` (:attr:`JointStateEncoder.fast` is the
 slower, never wrong.
 
 Stamps are integer nanoseconds (``t_ns``), split into ``sec`` (int32) and ``nanosec`` as
-:func:`ehs_plant.contract.stamp_from_ns` does. Names come back as ``bytes`` (decoding them
+:func:`ehs_plant.runtime.contract.stamp_from_ns` does. Names come back as ``bytes`` (decoding them
 would cost more than the rest of a read); compare them with ``'name'.encode()``.
 
 Importing this module needs no ROS (the message types and rclpy's serialization are loaded

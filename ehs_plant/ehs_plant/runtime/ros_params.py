@@ -15,7 +15,7 @@ This module declares one ROS parameter per dataclass field, named ``<prefix><fie
 
 then reads the values back and constructs the dataclass. Any failure, rclpy's own
 exceptions included, becomes a :class:`~ehs_plant.errors.ParameterError` whose message is one
-line naming the parameter; :func:`ehs_plant.node_runtime.run_node` prints it and exits 2.
+line naming the parameter; :func:`ehs_plant.runtime.node_runtime.run_node` prints it and exits 2.
 
 Field metadata keys: ``description`` (str), ``unit`` (str), ``range`` ((low, high)),
 ``constraints`` (str: what the range cannot say, e.g. "> 0" or "a whole number of ns").

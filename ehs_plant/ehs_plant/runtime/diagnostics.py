@@ -29,8 +29,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from ehs_plant.contract import TOPIC_DIAGNOSTICS
-from ehs_plant.node_runtime import steady_clock
+from ehs_plant.runtime.contract import TOPIC_DIAGNOSTICS
+from ehs_plant.runtime.node_runtime import steady_clock
 
 __all__ = [
     'ERROR',
