@@ -90,6 +90,15 @@ def steady_clock() -> Clock:
     return Clock(clock_type=ClockType.STEADY_TIME)
 
 
+def _flatten(groups: tuple[tuple[Any, ...], ...]) -> tuple[Any, ...]:
+    """Every entity of ``groups`` in order, each group closed by a ``None`` separator."""
+    out: list[Any] = []
+    for group in groups:
+        out.extend(group)
+        out.append(None)
+    return tuple(out)
+
+
 def _run_to_completion(result: Any) -> None:
     """Run a coroutine returned by a callback; it must not really wait on anything."""
     if hasattr(result, 'send'):
@@ -153,7 +162,7 @@ class Spinner:
         self._sigint_gc = SignalHandlerGuardCondition(self.context)
         self._wake_gc = GuardCondition(None, None, context=self.context)
         self.context.on_shutdown(self._on_shutdown)
-        self._signature: tuple = ()
+        self._signature: tuple[Any, ...] = ()
         self._destroyed = False
         self._build()
 
@@ -171,9 +180,9 @@ class Spinner:
         return tuple(tuple(group) for group in groups)
 
     def _build(self) -> None:
-        subs, timers, guards, services, clients, waitables = self._entities()
-        self._signature = tuple(len(group) for group in (subs, timers, guards, services))
-        self._signature += (len(clients), len(waitables))
+        groups = self._entities()
+        subs, timers, guards, services, clients, waitables = groups
+        self._signature = _flatten(groups)
         self._subs = [
             (
                 s.handle.pointer,
@@ -214,11 +223,16 @@ class Spinner:
         )
 
     def refresh(self) -> None:
-        """Rebuild the wait set if the nodes gained or lost entities."""
-        subs, timers, guards, services, clients, waitables = self._entities()
-        signature = tuple(len(group) for group in (subs, timers, guards, services))
-        signature += (len(clients), len(waitables))
-        if signature != self._signature:
+        """Rebuild the wait set if the nodes' entities are not the very ones it was built on.
+
+        Compared by identity, not by count: an entity destroyed and another created between
+        two checks leaves the count unchanged but the old handle stale. The signature holds
+        the entity objects themselves, so none of them can be freed and its id reused.
+        """
+        signature = _flatten(self._entities())
+        if len(signature) != len(self._signature) or any(
+            new is not old for new, old in zip(signature, self._signature, strict=True)
+        ):
             self._build()
 
     def _on_shutdown(self) -> None:
