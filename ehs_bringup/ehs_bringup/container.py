@@ -32,16 +32,13 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable, Sequence
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from ehs_controller.controller_node import ControllerNode
 from ehs_observers.estimator_node import EstimatorNode
 from ehs_planner.planner_node import PlannerNode
-from ehs_plant.errors import ConfigError, ParameterError
 from ehs_plant.plant_node import PlantNode
-from ehs_plant.runtime.node_runtime import Spinner, profiled
+from ehs_plant.runtime.node_runtime import run_nodes
 
 __all__ = ['LOOP_FACTORIES', 'main', 'run_container']
 
@@ -54,10 +51,6 @@ LOOP_FACTORIES: tuple[tuple[str, Callable[[], Node]], ...] = (
 )
 
 
-def _one_line(exc: BaseException) -> str:
-    return ' '.join(str(exc).split())
-
-
 def run_container(
     args: Sequence[str] | None = None,
     factories: Sequence[tuple[str, Callable[[], Node]]] = LOOP_FACTORIES,
@@ -65,46 +58,9 @@ def run_container(
     """Construct the nodes, spin them together, return the exit code (see the module doc).
 
     Spinning stops when any node sets ``exit_code`` (the plant at the end of a lockstep run);
-    that code is returned.
+    that code is returned. The lifecycle is :func:`~ehs_plant.runtime.node_runtime.run_nodes`.
     """
-    argv = list(sys.argv if args is None else args)
-    try:
-        rclpy.init(args=argv)
-    except Exception as exc:  # noqa: BLE001 - rcl reports bad --ros-args as RCLError
-        print(f'container: invalid command-line arguments: {_one_line(exc)}', file=sys.stderr)
-        return 2
-    nodes: list[Node] = []
-    spinner: Spinner | None = None
-    label = 'container'
-    code = 0
-
-    def finished() -> bool:
-        return any(getattr(node, 'exit_code', None) is not None for node in nodes)
-
-    try:
-        for name, factory in factories:
-            label = name
-            nodes.append(factory())
-        label = 'container'
-        spinner = Spinner(nodes, drain=True)
-        profiled('container', lambda: spinner.spin(until=finished))
-        code = next(int(n.exit_code) for n in nodes if getattr(n, 'exit_code', None) is not None)
-    except (ParameterError, ConfigError) as exc:
-        print(f'{label}: {_one_line(exc)}', file=sys.stderr)
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        code = 0
-    finally:
-        for node in nodes:
-            safe_state = getattr(node, 'safe_state', None)
-            if safe_state is not None:
-                safe_state()
-        if spinner is not None:
-            spinner.shutdown()
-        for node in reversed(nodes):
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_nodes(factories, args, label='container', drain=True)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -33,7 +33,6 @@ writes ``metadata.yaml``, logs its figures (messages, messages/s, CPU per messag
 from __future__ import annotations
 
 import math
-import signal
 import struct
 import sys
 import time
@@ -42,11 +41,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import Float64
@@ -64,8 +61,8 @@ from ehs_bringup.bag_writer import COMPRESSIONS, BagWriter
 from ehs_bringup.report import git_revision
 from ehs_plant.errors import ConfigError, ParameterError
 from ehs_plant.runtime import contract
-from ehs_plant.runtime.diagnostics import OK, WARN, Diagnostics, RateMeter, Report
-from ehs_plant.runtime.node_runtime import Spinner
+from ehs_plant.runtime.diagnostics import Diagnostics, RateMeter, Report, StatusRule
+from ehs_plant.runtime.node_runtime import Spinner, run_nodes
 from ehs_plant.runtime.ros_params import declare_value, from_parameters, unused_overrides
 from ehs_plant.timebase import NS_PER_S
 
@@ -332,6 +329,7 @@ class RecorderNode(Node):
         self._dirty = False
         self._rate = RateMeter()
         self._cpu_window = (time.monotonic(), time.process_time())
+        self._status = StatusRule()
         self.diagnostics = Diagnostics(self, self._report, task='recorder', hardware_id='')
         try:  # last: nothing can fail after the bag exists (main() closes it)
             self.bag.open()
@@ -454,8 +452,8 @@ class RecorderNode(Node):
             self._dirty = False
             self._next_flush = now + self.settings.flush_period
 
-    def spin_until_stopped(self, spinner: Spinner, stopped: Callable[[], bool]) -> None:
-        """Record until ``stopped()`` (a signal), then drain and return."""
+    def spin_loop(self, spinner: Spinner, stopped: Callable[[], bool]) -> None:
+        """Record until ``stopped()`` (a signal), then drain and return (a run_nodes hook)."""
         pause = self.settings.batch_period
         while not stopped() and self.exit_code is None:
             spinner.spin_once()
@@ -481,6 +479,13 @@ class RecorderNode(Node):
                 quiet_since = time.monotonic()
             elif ran:
                 quiet_since = time.monotonic()
+
+    def safe_state(self) -> None:
+        """Close the bag on every exit (a run_nodes hook); a failure is a BagError."""
+        try:
+            self.close_bag()
+        except (OSError, BagError) as exc:
+            raise BagError(f'could not close the bag: {exc}') from exc
 
     def close_bag(self) -> dict[str, Any] | None:
         """Close the bag (idempotent); log and store the recorder's figures."""
@@ -540,15 +545,18 @@ class RecorderNode(Node):
             'topics_seen': sum(1 for c in self._channels if c),
             'max_batch': self._max_batch,
         }
+        warnings = []
         silent = [n for n, c in zip(self._names, self._channels, strict=True) if not c]
         if self.messages and any(n.endswith('/encoder') for n in silent):
-            return Report(WARN, 'no encoder messages', values)
+            warnings.append('no encoder messages')
         if not self._samples:  # unbounded run: gaps between first and last stamp
             missing = self.missing_samples()
             values['missing_samples'] = sum(missing.values())
             if missing:
-                return Report(WARN, f'samples missing on {len(missing)} topics', values)
-        return Report(OK, 'recording' if self.messages else 'waiting for messages', values)
+                warnings.append(f'samples missing on {len(missing)} topics')
+        return self._status.report(
+            values, 'recording' if self.messages else 'waiting for messages', warnings=warnings
+        )
 
 
 def _log_time(item: tuple[int, int, bytes]) -> int:
@@ -573,46 +581,18 @@ def _timing(plant: dict[str, Any]) -> tuple[int, int]:
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """Entry point ``recorder_node``: record until SIGINT/SIGTERM, then close the bag."""
-    argv = list(sys.argv if args is None else args)
-    try:
-        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:  # noqa: BLE001 - rcl reports bad --ros-args as RCLError
-        print(f'recorder: invalid command-line arguments: {exc}', file=sys.stderr)
-        return 2
-    stop: dict[str, int | None] = {'signal': None}
+    """Entry point ``recorder_node``: record until SIGINT/SIGTERM, then close the bag.
 
-    def on_signal(signum: int, _frame: Any) -> None:
-        stop['signal'] = signum
-
-    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-    node: RecorderNode | None = None
-    spinner: Spinner | None = None
-    code = 0
-    try:
-        node = RecorderNode()
-        spinner = Spinner(node)
-        node.spin_until_stopped(spinner, lambda: stop['signal'] is not None)
-    except (ParameterError, ConfigError, BagError) as exc:
-        print(f'recorder: {" ".join(str(exc).split())}', file=sys.stderr)
-        code = 2
-    except ExternalShutdownException:
-        code = 0
-    finally:
-        if node is not None:
-            try:
-                node.close_bag()
-            except (OSError, BagError) as exc:
-                print(f'recorder: could not close the bag: {exc}', file=sys.stderr)
-                code = code or 1
-        if spinner is not None:
-            spinner.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-    return code
+    The recorder takes the signals itself (``own_signals``): a stop only ends its loop, and
+    the context stays alive to drain what is still arriving before the bag is closed.
+    """
+    return run_nodes(
+        [('recorder', RecorderNode)],
+        args,
+        label='recorder',
+        own_signals=True,
+        start_errors=(BagError,),
+    )
 
 
 if __name__ == '__main__':

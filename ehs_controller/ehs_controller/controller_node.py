@@ -47,9 +47,15 @@ from ehs_controller.variants import VARIANTS
 from ehs_plant.config import default_period
 from ehs_plant.errors import ParameterError
 from ehs_plant.runtime import contract, wire
-from ehs_plant.runtime.diagnostics import ERROR, OK, WARN, Diagnostics, RateMeter, Report
+from ehs_plant.runtime.diagnostics import (
+    Diagnostics,
+    RateMeter,
+    Report,
+    StatusRule,
+)
 from ehs_plant.runtime.node_runtime import run_node
 from ehs_plant.runtime.ros_params import from_parameters, model_from_parameters, unused_overrides
+from ehs_plant.runtime.stamp_join import StampJoin
 from ehs_plant.timebase import NS_PER_S, period_ns
 
 __all__ = ['MODES', 'ControllerNode', 'ControllerNodeSettings', 'main']
@@ -60,6 +66,7 @@ _NAN = math.nan
 #: Unmatched samples beyond which the oldest are given up: twice the loop QoS depth, so a
 #: burst the middleware can deliver is never cut.
 _HOUSEKEEPING = 2 * contract.LOOP_QOS.depth
+_BOTH = 0b11  # estimate and reference of one sample
 _ESTIMATE_NAMES = [name.encode() for name in contract.ESTIMATE_NAMES]
 _MALFORMED = wire.MalformedMessageError
 _read_joint_state = wire.read_joint_state
@@ -152,13 +159,12 @@ class ControllerNode(Node):
             Float64, contract.TOPIC_SETPOINT, self._on_setpoint, qos, raw=True
         )
 
-        self._estimates: dict[int, tuple] = {}  # t_k -> (x1, x3, x2_hat, d1_hat, x3_hat, d2_hat)
-        self._references: dict[int, tuple[float, float]] = {}  # t_k -> (x1d, x1d_dot)
+        # Lockstep: t_k -> [estimate (x1, x3, x2_hat, d1_hat, x3_hat, d2_hat),
+        # reference (x1d, x1d_dot), mask]; .last: the last sample answered (both modes).
+        self._join = StampJoin(2, _HOUSEKEEPING, self._on_unmatched)
         self._latest_ref: tuple[int, float, float] | None = None  # realtime
-        self._last_t = -1
 
         self.commands = 0
-        self.stale_inputs = 0
         self.unmatched = 0
         self.bad_messages = 0
         self.no_reference = 0
@@ -167,7 +173,7 @@ class ControllerNode(Node):
         self._invalid_inputs_seen = 0
         self._violation_logged = False
         self._fault = ''
-        self._errors_reported = 0
+        self._status = StatusRule()
         self._ref_age_max = 0.0
         self._rate = RateMeter()
         self.diagnostics = Diagnostics(self, self._report, task='controller')
@@ -185,22 +191,19 @@ class ControllerNode(Node):
         except _MALFORMED:
             self.bad_messages += 1
             return
-        if t <= self._last_t:
-            self.stale_inputs += 1
-            return
         if names != _ESTIMATE_NAMES or len(position) != 6:
             values = self._by_name(names, position)
         else:
             values = position
+        join = self._join
         if self._lockstep:
-            ref = self._references.pop(t, None)
-            if ref is None:
-                estimates = self._estimates
-                estimates[t] = values
-                if len(estimates) > _HOUSEKEEPING:
-                    self._drop_unmatched()
-                return
-            self._command(t, ref[0], ref[1], values)
+            rec = join.put(t, 0, values)
+            if rec is not None and rec[2] == _BOTH:
+                join.take(t)
+                self._command(t, rec[1][0], rec[1][1], values)
+            return
+        if join.last is not None and t <= join.last:
+            join.stale += 1
             return
         latest = self._latest_ref
         if latest is None:
@@ -222,17 +225,11 @@ class ControllerNode(Node):
         if not self._lockstep:
             self._latest_ref = (t, xd, xd_dot)
             return
-        if t <= self._last_t:
-            self.stale_inputs += 1
-            return
-        values = self._estimates.pop(t, None)
-        if values is None:
-            references = self._references
-            references[t] = (xd, xd_dot)
-            if len(references) > _HOUSEKEEPING:
-                self._drop_unmatched()
-            return
-        self._command(t, xd, xd_dot, values)
+        join = self._join
+        rec = join.put(t, 1, (xd, xd_dot))
+        if rec is not None and rec[2] == _BOTH:
+            join.take(t)
+            self._command(t, xd, xd_dot, rec[0])
 
     def _on_setpoint(self, buf: bytes) -> None:
         try:
@@ -265,7 +262,7 @@ class ControllerNode(Node):
             d2_hat,
             self._dt,
         )
-        self._last_t = t
+        self._join.used(t)
         self._publish_raw(self._encode(t, u))
         self.commands += 1
         invalid = ctrl.invalid_inputs + ctrl.nonfinite_outputs
@@ -285,23 +282,15 @@ class ControllerNode(Node):
                 f'tracking error left the funnel at t = {t} ns (e1 = {ctrl.epsilon1:.3g} rad, '
                 f'rho = {ctrl.rho:.3g} rad); counted in diagnostics'
             )
-        if self._estimates or self._references:
-            self._drop_older(t)
 
-    def _drop_older(self, t: int) -> None:
-        """Buffered halves of samples before ``t`` will never be matched: drop them."""
-        for buffer in (self._estimates, self._references):
-            for s in [s for s in buffer if s < t]:
-                del buffer[s]
-                self.unmatched += 1
+    def _on_unmatched(self, _stamp: int, _rec: list) -> None:
+        """Half a sample that will never be matched (counted, in the diagnostics)."""
+        self.unmatched += 1
 
-    def _drop_unmatched(self) -> None:
-        """A buffer overflowed (one input stream stopped): keep only its newest entries."""
-        for buffer in (self._estimates, self._references):
-            if len(buffer) > _HOUSEKEEPING:
-                for s in sorted(buffer)[: -_HOUSEKEEPING // 2]:
-                    del buffer[s]
-                    self.unmatched += 1
+    @property
+    def stale_inputs(self) -> int:
+        """Inputs for a sample already answered (or older)."""
+        return self._join.stale
 
     def _error(self, message: str) -> None:
         self._fault = message
@@ -317,7 +306,7 @@ class ControllerNode(Node):
             'tracks': self.tracked_topic,
             'rate_hz': self._rate.rate(self.commands),
             'commands': self.commands,
-            'last_stamp_ns': self._last_t,
+            'last_stamp_ns': -1 if self._join.last is None else self._join.last,
             'funnel_violations': c.funnel_violations,
             'funnel_restarts': c.funnel_restarts,
             'funnel_restart_requests': self.funnel_restart_requests,
@@ -337,27 +326,19 @@ class ControllerNode(Node):
             values['no_reference'] = self.no_reference
             values['reference_age_max_s'] = self._ref_age_max
             self._ref_age_max = 0.0
-        errors = self._invalid_seen
-        new_errors = errors - self._errors_reported
-        self._errors_reported = errors
-        if self._fault or new_errors:
-            message = self._fault or f'{new_errors} samples with non-finite values: 0 V sent'
-            return Report(ERROR, message, values)
-        if not self.commands:
-            return Report(OK, 'waiting for the first sample', values)
-        anomalies = [
-            f'{count} {what}'
-            for count, what in (
+        return self._status.report(
+            values,
+            'running' if self.commands else 'waiting for the first sample',
+            fault=self._fault,
+            errors=self._invalid_seen,
+            error_message='{new} samples with non-finite values: 0 V sent',
+            anomalies=(
                 (c.funnel_violations, 'funnel violations'),
                 (self.stale_inputs, 'stale inputs'),
                 (self.unmatched, 'unmatched samples'),
                 (self.bad_messages, 'malformed messages'),
-            )
-            if count
-        ]
-        if anomalies:
-            return Report(WARN, 'running; ' + ', '.join(anomalies), values)
-        return Report(OK, 'running', values)
+            ),
+        )
 
 
 def main(args: list[str] | None = None) -> int:

@@ -44,9 +44,15 @@ from ehs_plant.config import default_period
 from ehs_plant.errors import ParameterError
 from ehs_plant.model import x3_from_pressures
 from ehs_plant.runtime import contract, wire
-from ehs_plant.runtime.diagnostics import ERROR, OK, WARN, Diagnostics, RateMeter, Report
+from ehs_plant.runtime.diagnostics import (
+    Diagnostics,
+    RateMeter,
+    Report,
+    StatusRule,
+)
 from ehs_plant.runtime.node_runtime import run_node
 from ehs_plant.runtime.ros_params import from_parameters, model_from_parameters, unused_overrides
+from ehs_plant.runtime.stamp_join import StampJoin
 from ehs_plant.timebase import NS_PER_S, period_ns
 
 __all__ = ['EstimatorNode', 'EstimatorNodeSettings', 'main']
@@ -59,8 +65,10 @@ _read_joint_state = wire.read_joint_state
 _read_fluid_pressure = wire.read_fluid_pressure
 _labelled = wire.labelled
 _isfinite = math.isfinite
-_COMPLETE = 0b111  # encoder, pressure/a and pressure/b at t_k held
-_INPUT_BITS = (('encoder', 0b001), ('pressure/a', 0b010), ('pressure/b', 0b100))
+#: The parts of sample k in the join: the sensors at t_k and the command applied from t_(k-1).
+_PARTS = ('encoder', 'pressure/a', 'pressure/b', 'valve/applied')
+_SENSORS = 0b0111  # what the first sample needs (the observers start from it)
+_COMPLETE = 0b1111  # what every later sample needs
 #: Buffered samples beyond which the oldest are given up: twice the loop QoS depth, so a
 #: burst the middleware can deliver is never cut (scanned only above this size).
 _HOUSEKEEPING = 2 * contract.LOOP_QOS.depth
@@ -132,14 +140,12 @@ class EstimatorNode(Node):
         ):
             self.create_subscription(msg_type, topic, callback, qos, raw=True)
 
-        self._pending: dict[int, list] = {}  # t_k -> [x1, p_a, p_b, mask]
-        self._applied: dict[int, float] = {}  # stamp -> u applied from stamp to stamp + T
-        self._last_t: int | None = None  # stamp of the last estimated sample
+        # t_k -> [x1, p_a, p_b, u applied from t_(k-1), mask]; .last: last estimated sample
+        self._join = StampJoin(len(_PARTS), _HOUSEKEEPING, self._on_drop)
+        self._need = _SENSORS
         self._last_wall_ns = 0
 
         self.estimates = 0
-        self.stale_inputs = 0
-        self.duplicate_inputs = 0
         self.malformed_inputs = 0
         self.missing_samples = 0
         self.startup_drops = 0  # incomplete samples before the first step (real-time start)
@@ -147,7 +153,7 @@ class EstimatorNode(Node):
         self.nonfinite_estimates = 0
         self.gaps = 0
         self._fault = ''  # the last fault; cleared by the next good estimate
-        self._errors_reported = 0
+        self._status = StatusRule()
         self._rate = RateMeter()
         self.diagnostics = Diagnostics(self, self._report, task='estimator')
         self.get_logger().info(
@@ -163,17 +169,8 @@ class EstimatorNode(Node):
         except _MALFORMED:
             self.malformed_inputs += 1
             return
-        last = self._last_t
-        if last is not None and t < last:
-            self.stale_inputs += 1
-            return
-        applied = self._applied
-        applied[t] = _labelled(names, effort, _VALVE)  # NaN when there is no valve effort
-        if len(applied) > _HOUSEKEEPING:
-            self._trim_applied()
-        rec = self._pending.get(t + self._T)
-        if rec is not None and rec[3] == _COMPLETE:
-            self._complete(t + self._T, rec)
+        # Applied from t to t + T: a part of sample t + T (NaN when there is no valve effort).
+        self._put(t + self._T, 3, _labelled(names, effort, _VALVE))
 
     def _on_encoder(self, buf: bytes) -> None:
         try:
@@ -181,7 +178,7 @@ class EstimatorNode(Node):
         except _MALFORMED:
             self.malformed_inputs += 1
             return
-        self._put(t, 0, 0b001, _labelled(names, position, _JOINT))
+        self._put(t, 0, _labelled(names, position, _JOINT))
 
     def _on_pa(self, buf: bytes) -> None:
         try:
@@ -189,7 +186,7 @@ class EstimatorNode(Node):
         except _MALFORMED:
             self.malformed_inputs += 1
             return
-        self._put(t, 1, 0b010, pressure)
+        self._put(t, 1, pressure)
 
     def _on_pb(self, buf: bytes) -> None:
         try:
@@ -197,44 +194,22 @@ class EstimatorNode(Node):
         except _MALFORMED:
             self.malformed_inputs += 1
             return
-        self._put(t, 2, 0b100, pressure)
+        self._put(t, 2, pressure)
 
-    def _put(self, t: int, index: int, bit: int, value: float) -> None:
-        last = self._last_t
-        if last is not None and t <= last:
-            self.stale_inputs += 1
-            return
-        pending = self._pending
-        rec = pending.get(t)
-        if rec is None:
-            rec = [_NAN, _NAN, _NAN, 0]
-            pending[t] = rec
-            if len(pending) > _HOUSEKEEPING:  # an input stream stopped: bound the buffer
-                self._drop_older(sorted(pending)[len(pending) // 2])
-        elif rec[3] & bit:
-            self.duplicate_inputs += 1
-        rec[index] = value
-        mask = rec[3] | bit
-        rec[3] = mask
-        if mask == _COMPLETE:
-            self._complete(t, rec)
+    def _put(self, t: int, index: int, value: float) -> None:
+        rec = self._join.put(t, index, value)
+        if rec is not None and rec[4] & self._need == self._need:
+            self._complete(t)
 
     # -- one sample ---------------------------------------------------------------------
 
-    def _complete(self, t: int, rec: list) -> None:
-        """Sample ``t`` has its sensors: estimate it once its applied command is there too."""
-        last = self._last_t
+    def _complete(self, t: int) -> None:
+        """Sample ``t`` has its sensors and (after the first) the command applied before it."""
+        join = self._join
+        last = join.last
+        x1, p_a, p_b, u, _mask = join.take(t)
         if last is None:
             u = 0.0
-        else:
-            u = self._applied.pop(t - self._T, None)
-            if u is None:
-                return  # valve/applied of t_(k-1) not yet here: it completes the sample
-        pending = self._pending
-        del pending[t]
-        if pending:
-            self._drop_older(t)
-        x1, p_a, p_b = rec[0], rec[1], rec[2]
         estimator = self.estimator
         try:
             x3 = x3_from_pressures(p_a, p_b, self.nominal)
@@ -260,43 +235,38 @@ class EstimatorNode(Node):
             self.nonfinite_estimates += 1
             self._error(f'non-finite estimate at t = {t} ns: {est!r}; not published')
             return
-        self._last_t = t
+        join.used(t)
+        self._need = _COMPLETE
         self._publish_raw(self._encode(t, x1, x3, x2_hat, d1_hat, x3_hat, d2_hat))
         self.estimates += 1
         self._last_wall_ns = time.monotonic_ns()
         if self._fault:
             self._fault = ''
 
-    def _drop_older(self, t: int) -> None:
-        """Samples before ``t`` that are still incomplete will never complete: drop them.
+    def _on_drop(self, s: int, rec: list) -> None:
+        """Sample ``s`` was incomplete when a later one completed: no estimate for it.
 
         Before the first step after the reset this is the start-up of a real-time graph (the
         plant runs before every topic is matched): a warning. Afterwards it is an error.
         """
-        pending = self._pending
-        for s in sorted(s for s in pending if s < t):
-            rec = pending.pop(s)
-            lacks = [n for n, bit in _INPUT_BITS if not rec[3] & bit] or ['valve/applied']
-            message = (
-                f'sample t = {s} ns incomplete (missing {", ".join(lacks)}) when t = {t} ns '
-                'completed: no estimate for it'
-            )
-            if self.estimates <= 1:
-                self.startup_drops += 1
-                self.get_logger().warning(f'start-up: {message}', throttle_duration_sec=1.0)
-            else:
-                self.missing_samples += 1
-                self._error(message)
-
-    def _trim_applied(self) -> None:
-        """Drop applied commands no sample can use any more (the buffer grew too large)."""
-        last = self._last_t
-        applied = self._applied
-        if last is None:
-            keep = sorted(applied)[-(_HOUSEKEEPING // 2) :]
+        lacks = [n for i, n in enumerate(_PARTS) if not rec[4] & (1 << i)]
+        message = f'sample t = {s} ns incomplete (missing {", ".join(lacks)}): no estimate for it'
+        if self.estimates <= 1:
+            self.startup_drops += 1
+            self.get_logger().warning(f'start-up: {message}', throttle_duration_sec=1.0)
         else:
-            keep = [s for s in applied if s >= last]
-        self._applied = {s: applied[s] for s in keep}
+            self.missing_samples += 1
+            self._error(message)
+
+    @property
+    def stale_inputs(self) -> int:
+        """Inputs for a sample already estimated (or older)."""
+        return self._join.stale
+
+    @property
+    def duplicate_inputs(self) -> int:
+        """Inputs that arrived twice for one sample (the later one is used)."""
+        return self._join.duplicates
 
     def _error(self, message: str) -> None:
         self._fault = message
@@ -310,7 +280,7 @@ class EstimatorNode(Node):
             'estimator': self.settings.estimator,
             'rate_hz': self._rate.rate(self.estimates),
             'estimates': self.estimates,
-            'last_stamp_ns': -1 if self._last_t is None else self._last_t,
+            'last_stamp_ns': -1 if self._join.last is None else self._join.last,
             'missing_samples': self.missing_samples,
             'startup_drops': self.startup_drops,
             'nonfinite_inputs': self.nonfinite_inputs,
@@ -319,30 +289,24 @@ class EstimatorNode(Node):
             'duplicate_inputs': self.duplicate_inputs,
             'malformed_inputs': self.malformed_inputs,
             'gaps': self.gaps,
-            'pending_samples': len(self._pending),
+            'pending_samples': len(self._join.pending),
             'g3_clamps': self.estimator.clamp_count,
         }
         if self._last_wall_ns:
             values['last_estimate_age_s'] = (time.monotonic_ns() - self._last_wall_ns) * 1e-9
-        new_errors = errors - self._errors_reported
-        self._errors_reported = errors
-        if self._fault or new_errors:
-            return Report(ERROR, self._fault or f'{new_errors} samples without estimate', values)
-        if self._last_t is None:
-            return Report(OK, 'waiting for the first sample', values)
-        anomalies = [
-            f'{count} {what}'
-            for count, what in (
+        return self._status.report(
+            values,
+            'waiting for the first sample' if self._join.last is None else 'running',
+            fault=self._fault,
+            errors=errors,
+            error_message='{new} samples without estimate',
+            anomalies=(
                 (self.stale_inputs, 'stale inputs'),
                 (self.duplicate_inputs, 'duplicate inputs'),
                 (self.malformed_inputs, 'malformed inputs'),
                 (self.gaps, 'sample gaps'),
-            )
-            if count
-        ]
-        if anomalies:
-            return Report(WARN, 'running; ' + ', '.join(anomalies), values)
-        return Report(OK, 'running', values)
+            ),
+        )
 
 
 def main(args: list[str] | None = None) -> int:

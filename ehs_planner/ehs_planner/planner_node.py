@@ -47,7 +47,7 @@ from ehs_planner.planner import PlannerParams, TrajectoryPlanner
 from ehs_planner.references import Reference, SetpointHold, reference_from_mapping
 from ehs_plant.errors import EhsError, ParameterError
 from ehs_plant.runtime import contract, wire
-from ehs_plant.runtime.diagnostics import OK, WARN, Diagnostics, RateMeter, Report
+from ehs_plant.runtime.diagnostics import Diagnostics, RateMeter, Report, StatusRule
 from ehs_plant.runtime.node_runtime import run_node, steady_clock
 from ehs_plant.runtime.ros_params import from_parameters, model_from_parameters, unused_overrides
 from ehs_plant.timebase import NS_PER_S, period_ns, sample_time
@@ -144,6 +144,7 @@ class PlannerNode(Node):
         self._last_t = -1
         self._k = -1  # realtime: the next sample index due (-1 before the first tick)
         self._rate = RateMeter()
+        self._status = StatusRule()
         self.diagnostics = Diagnostics(self, self._report, task='planner')
 
         if self._lockstep:
@@ -237,21 +238,17 @@ class PlannerNode(Node):
             values['malformed_clock'] = self.malformed_clock
         else:
             values['overruns'] = self.overruns
-        anomalies = [
-            f'{count} {what}'
-            for count, what in (
+        return self._status.report(
+            values,
+            'running' if self.steps else 'waiting for the first sample',
+            anomalies=(
                 (self.off_grid, 'off-grid /clock stamps'),
                 (self.stale_clock, 'stale /clock stamps'),
                 (self.malformed_clock, 'malformed /clock messages'),
                 (self.overruns, 'overruns'),
                 (self.rejected_setpoints, 'rejected setpoints'),
-            )
-            if count
-        ]
-        message = 'running' if self.steps else 'waiting for the first sample'
-        if anomalies:
-            return Report(WARN, f'{message}; {", ".join(anomalies)}', values)
-        return Report(OK, message, values)
+            ),
+        )
 
 
 def main(args: list[str] | None = None) -> int:

@@ -44,7 +44,12 @@ from ehs_plant.config import load_plant_defaults
 from ehs_plant.errors import ParameterError
 from ehs_plant.model import ModelParams
 from ehs_plant.runtime import contract, wire
-from ehs_plant.runtime.diagnostics import ERROR, OK, WARN, Diagnostics, RateMeter, Report
+from ehs_plant.runtime.diagnostics import (
+    Diagnostics,
+    RateMeter,
+    Report,
+    StatusRule,
+)
 from ehs_plant.runtime.node_runtime import run_node, steady_clock
 from ehs_plant.runtime.ros_params import (
     declare_overrides,
@@ -260,7 +265,7 @@ class PlantNode(Node):
         self._jit_sum = 0.0
         self._jit_n = 0
         self._rate = RateMeter()
-        self._reported_counts = (0, 0, 0)
+        self._status = StatusRule()
         self.diagnostics = Diagnostics(
             self, self._report, task='plant loop', hardware_id=_HARDWARE_ID
         )
@@ -526,16 +531,15 @@ class PlantNode(Node):
             'valve_saturations': sim.saturation_count,
             'sqrt_clamps': sim.clamp_count,
         }
-        level, message = OK, 'running'
+        state, fault = 'running', ''
         if self._lockstep:
             values['stalls'] = self.stalls
             if not self.started:
-                message = 'waiting for sim/start'
+                state = 'waiting for sim/start'
             elif self.finished:
-                message = 'run complete'
+                state = 'run complete'
             if self._stalled:
-                level = ERROR
-                message = f'no valve/command for sample {self.k}'
+                fault = f'no valve/command for sample {self.k}'
         else:
             values['overruns'] = self.overruns
             values['watchdog'] = 'tripped' if self._watchdog_tripped else 'ok'
@@ -552,26 +556,22 @@ class PlantNode(Node):
             self._jit_max = self._jit_sum = 0.0
             self._jit_n = 0
             if self._watchdog_tripped:
-                level = ERROR
-                message = (
+                fault = (
                     'watchdog: no valve/command yet, valve 0 V'
                     if self._cmd_rx_ns is None
                     else 'watchdog: no fresh valve/command, valve 0 V'
                 )
-        counts = (
-            (self.rejected_commands, 'rejected commands'),
-            (self.overruns, 'overruns'),
-            (self.stale_commands + self.future_commands, 'off-sample commands'),
-            (self.malformed_commands, 'malformed commands'),
+        return self._status.report(
+            values,
+            state,
+            fault=fault,
+            anomalies=(
+                (self.rejected_commands, 'rejected commands'),
+                (self.overruns, 'overruns'),
+                (self.stale_commands + self.future_commands, 'off-sample commands'),
+                (self.malformed_commands, 'malformed commands'),
+            ),
         )
-        anomalies = [f'{count} {what}' for count, what in counts if count]
-        if anomalies:
-            message = f'{message}; {", ".join(anomalies)}'
-        totals = tuple(count for count, _ in counts)
-        if level == OK and (totals != self._reported_counts or self.finished):
-            level = WARN if any(totals) else OK  # new anomalies since the last report
-        self._reported_counts = totals
-        return Report(level, message, values)
 
 
 def main(args: list[str] | None = None) -> int:

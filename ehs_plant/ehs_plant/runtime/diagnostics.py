@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -41,6 +41,7 @@ __all__ = [
     'Diagnostics',
     'RateMeter',
     'Report',
+    'StatusRule',
     'level_name',
     'unmatched_inputs',
 ]
@@ -85,6 +86,46 @@ class RateMeter:
         if last is None or elapsed <= 0.0:
             return 0.0
         return (count - last) / elapsed
+
+
+class StatusRule:
+    """The one rule by which every node turns its state and counters into a :class:`Report`.
+
+    - ERROR: a standing ``fault`` (its message), or ``errors`` counted since the previous
+      report (``error_message`` formatted with ``new``, the count since then);
+    - WARN: any anomaly counted so far (``anomalies``: ``(count, what)`` pairs, listed
+      when the count is not 0) or a ``warning`` that holds now;
+    - OK: otherwise, with the node's ``state`` as message ('running', 'waiting for ...').
+
+    The anomalies and warnings are appended to the message at every level, so an ERROR
+    still says what else was counted.
+    """
+
+    def __init__(self) -> None:
+        self._errors_seen = 0
+
+    def report(
+        self,
+        values: Mapping[str, Any],
+        state: str,
+        *,
+        fault: str = '',
+        errors: int = 0,
+        error_message: str = '{new} errors',
+        anomalies: Iterable[tuple[int, str]] = (),
+        warnings: Iterable[str] = (),
+    ) -> Report:
+        new = errors - self._errors_seen
+        self._errors_seen = errors
+        listed = [f'{count} {what}' for count, what in anomalies if count]
+        listed += list(warnings)
+        if fault or new:
+            message, level = fault or error_message.format(new=new), ERROR
+        else:
+            message, level = state, WARN if listed else OK
+        if listed:
+            message = f'{message}; {", ".join(listed)}'
+        return Report(level, message, values)
 
 
 def unmatched_inputs(node: Node, optional: tuple[str, ...] = OPTIONAL_INPUTS) -> list[str]:

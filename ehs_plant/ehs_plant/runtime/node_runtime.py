@@ -35,19 +35,23 @@ Callbacks must be plain functions (no ``await``): that is what every ehs_ppc nod
 Nodes that need futures of service clients can still use them, since responses are
 delivered to the futures; waiting on one is ``spin(until=future.done)``.
 
-:func:`run_node` is the ``main()`` of every node: init with the command-line arguments,
-construct the node, turn a :class:`~ehs_plant.errors.ParameterError` into a one-line
-message on stderr and exit code 2, spin, treat Ctrl-C / SIGTERM / an external shutdown as a
-normal stop, and always call the node's ``safe_state()``, ``destroy_node()`` and
-``rclpy.try_shutdown()``. With ``EHS_PROFILE=<folder>`` in the environment the spin loop
-runs under cProfile and its statistics go to ``<folder>/<node>.prof`` (:func:`profiled`;
-``bench/bench_lockstep.py`` reads them).
+:func:`run_nodes` is the one lifecycle of every process, one node (:func:`run_node`, the
+``main()`` of each node), the composed container or the recorder: ``--version``, init with
+the command-line arguments, construct the nodes, turn a bad parameter or configuration into
+a one-line message on stderr and exit code 2, spin (or run a node's own ``spin_loop``),
+treat Ctrl-C / SIGTERM / an external shutdown as a normal stop, and always call every node's
+``safe_state()``, then ``destroy_node()`` one after another, and ``rclpy.try_shutdown()``.
+With ``EHS_PROFILE=<folder>`` in the environment the spin loop runs under cProfile and its
+statistics go to ``<folder>/<label>.prof`` (:func:`profiled`; ``bench/bench_lockstep.py``
+reads them).
 """
 
 from __future__ import annotations
 
 import cProfile
+import importlib.metadata
 import os
+import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -59,12 +63,13 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerGuardCondition
+from rclpy.signals import SignalHandlerGuardCondition, SignalHandlerOptions
 from rclpy.subscription import Subscription
 
 from ehs_plant.errors import ConfigError, ParameterError
 
 __all__ = [
+    'NODE_HOOKS',
     'PROFILE_ENV',
     'SPIN_METHODS',
     'ExecutorSpinner',
@@ -72,6 +77,7 @@ __all__ = [
     'make_spinner',
     'profiled',
     'run_node',
+    'run_nodes',
     'steady_clock',
 ]
 
@@ -477,6 +483,18 @@ def profiled(label: str, spin: Callable[[], None]) -> None:
         profile.dump_stats(os.path.join(folder, f'{label}.prof'))
 
 
+#: What a node may define for :func:`run_nodes` (all optional):
+#:
+#: - ``exit_code``: ``None`` while running; the process stops once a node sets it, and
+#:   returns the first code set;
+#: - ``spin_loop(spinner, stopped)``: the node's own loop instead of ``spinner.spin`` (the
+#:   recorder drains its queue after a stop); it must return once ``stopped()`` is true;
+#: - ``safe_state()``: called on every exit, before any node is destroyed (the plant puts the
+#:   valve at 0 V, the recorder closes its bag); an exception in it is printed and makes the
+#:   exit code 1, and the other nodes still reach theirs.
+NODE_HOOKS = ('exit_code', 'spin_loop', 'safe_state')
+
+
 def run_node(
     factory: Callable[[], Node],
     args: Sequence[str] | None = None,
@@ -484,62 +502,130 @@ def run_node(
     name: str | None = None,
     spin_method: str | None = None,
 ) -> int:
-    """Run one node process and return its exit code (the body of every ``main()``).
+    """``main()`` of a one-node process: :func:`run_nodes` with ``[(name, factory)]``."""
+    label = _node_label(factory, name)
+    return run_nodes([(label, factory)], args, label=label, spin_method=spin_method)
+
+
+def run_nodes(
+    factories: Sequence[tuple[str, Callable[[], Node]]],
+    args: Sequence[str] | None = None,
+    *,
+    label: str,
+    drain: bool = False,
+    spin_method: str | None = None,
+    own_signals: bool = False,
+    start_errors: tuple[type[BaseException], ...] = (),
+) -> int:
+    """The one lifecycle of every ehs_ppc process: a node, or nodes composed in one process.
 
     Parameters
     ----------
-    factory : builds the node (after ``rclpy.init``); it declares its parameters in its
-        constructor and raises :class:`~ehs_plant.errors.ParameterError` when one is bad.
+    factories : ``(name, factory)`` pairs; each factory builds a node (after ``rclpy.init``),
+        declares its parameters and raises :class:`~ehs_plant.errors.ParameterError` (or
+        ``ConfigError``, or one of ``start_errors``) when one is bad.
     args : command-line arguments (``None``: ``sys.argv``).
-    name : label of the one-line error message (default: the factory's name).
-    spin_method : see :func:`make_spinner`.
+    label : the process's name in messages (``--version``, bad ``--ros-args``).
+    drain : spin all nodes on one :class:`Spinner` that drains (the composed container);
+        otherwise one node is spun by :func:`make_spinner` (``spin_method`` or ``$EHS_SPIN``).
+    own_signals : take SIGINT/SIGTERM from rclpy: they only set the ``stopped()`` flag that
+        a node's ``spin_loop`` watches (the recorder keeps its context alive to drain).
+    start_errors : further exception types that mean "bad configuration" (exit 2).
 
     Returns
     -------
     int
-        0 after a normal stop (Ctrl-C, SIGTERM, external shutdown, or the node setting
-        ``exit_code = 0``); 2 for a bad parameter or bad ``--ros-args``; the node's own
-        ``exit_code`` when it set one. Other exceptions propagate (exit 1 with a traceback)
-        after the clean-up.
+        0 after a normal stop (Ctrl-C, SIGTERM, external shutdown, or ``exit_code = 0``) and
+        for ``--version``; 2 for a bad parameter, configuration or ``--ros-args``, with one
+        line on stderr naming the node; the first ``exit_code`` a node set; 1 if a
+        ``safe_state()`` failed. Other exceptions propagate (exit 1 with a traceback) after
+        the clean-up. The hooks a node may define are :data:`NODE_HOOKS`.
 
-    The node may define ``exit_code`` (``None`` while running; spinning stops when it is set)
-    and ``safe_state()`` (called on every exit, before ``destroy_node``).
+    Nodes are constructed in order and destroyed one after another in reverse order (Fast
+    DDS has hung when several participants were destroyed at the same instant).
     """
-    label = _node_label(factory, name)
     argv = list(sys.argv if args is None else args)
+    own_args = argv[1 : argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
+    if '--version' in own_args:
+        print(f'{label} {_version_of(factories[0][1])}')
+        return 0
     try:
-        rclpy.init(args=argv)
+        if own_signals:
+            rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        else:
+            rclpy.init(args=argv)
     except Exception as exc:  # noqa: BLE001 - rcl reports bad --ros-args as RCLError
-        print(f'{label}: invalid command-line arguments: {exc}', file=sys.stderr)
+        print(f'{label}: invalid command-line arguments: {_one_line(exc)}', file=sys.stderr)
         return 2
-    node: Node | None = None
+    nodes: list[tuple[str, Node]] = []
     spinner: Spinner | ExecutorSpinner | None = None
+    stop = {'signal': 0}
+    previous: dict[int, Any] = {}
+    if own_signals:
+
+        def on_signal(signum: int, _frame: Any) -> None:
+            stop['signal'] = signum
+            if spinner is not None:
+                spinner.wake()
+
+        previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def stopped() -> bool:
+        return bool(stop['signal']) or any(
+            getattr(node, 'exit_code', None) is not None for _, node in nodes
+        )
+
+    current = label
     code = 0
     try:
-        node = factory()
-        spinner = make_spinner(node, spin_method)
-
-        def finished() -> bool:
-            return getattr(node, 'exit_code', None) is not None
-
-        profiled(label, lambda: spinner.spin(until=finished))
-        code = int(node.exit_code)
-    except (ParameterError, ConfigError) as exc:
-        print(f'{label}: {_one_line(exc)}', file=sys.stderr)
+        for name, factory in factories:
+            current = name
+            nodes.append((name, factory()))
+        current = label
+        if drain or len(nodes) > 1:
+            spinner = Spinner([node for _, node in nodes], drain=drain)
+        else:
+            spinner = make_spinner(nodes[0][1], spin_method)
+        loop = getattr(nodes[0][1], 'spin_loop', None) if len(nodes) == 1 else None
+        if loop is not None:
+            profiled(label, lambda: loop(spinner, stopped))
+        else:
+            profiled(label, lambda: spinner.spin(until=stopped))
+        code = next(
+            (int(n.exit_code) for _, n in nodes if getattr(n, 'exit_code', None) is not None), 0
+        )
+    except (ParameterError, ConfigError, *start_errors) as exc:
+        print(f'{current}: {_one_line(exc)}', file=sys.stderr)
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     finally:
-        if node is not None:
+        for name, node in nodes:
             safe_state = getattr(node, 'safe_state', None)
-            if safe_state is not None:
+            if safe_state is None:
+                continue
+            try:
                 safe_state()
+            except Exception as exc:  # noqa: BLE001 - every node must still reach its own
+                print(f'{name}: {_one_line(exc)}', file=sys.stderr)
+                code = code or 1
         if spinner is not None:
             spinner.shutdown()
-        if node is not None:
+        for _, node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return code
+
+
+def _version_of(factory: Callable[[], Node]) -> str:
+    """The installed version of the package that defines ``factory``."""
+    package = getattr(factory, '__module__', '').split('.')[0]
+    try:
+        return importlib.metadata.version(package)
+    except importlib.metadata.PackageNotFoundError:
+        return 'unknown'
 
 
 def _one_line(exc: BaseException) -> str:
