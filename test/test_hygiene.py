@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """Workspace hygiene: licence headers, ROS-free algorithm cores, complete package metadata.
 
-These replace the ament_copyright / ament_xmllint checks of a ROS build farm (STYLE.md): the
+These replace the ament_copyright / ament_xmllint checks of a ROS build farm: the
 wheels for those linters are not all on PyPI.
 """
 

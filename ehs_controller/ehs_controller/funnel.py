@@ -139,8 +139,8 @@ def saturate_lambda(lam: float, low: float, high: float) -> tuple[float, bool]:
     Returns
     -------
     tuple
-        The saturated λ and whether it was outside (a funnel violation, SPEC §4). A NaN λ is
-        reported as a violation and returned as 0 (the caller should not pass NaN).
+        The saturated λ and whether it was outside (a funnel violation, SPEC §4). A NaN
+        λ is reported as a violation and returned as 0 (the caller should not pass NaN).
     """
     if lam > high:
         return high, True

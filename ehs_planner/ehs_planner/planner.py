@@ -7,8 +7,8 @@ The planner is the second-order nonlinear filter of Zanasi, Guarino Lo Bianco an
 asymmetric velocity bounds ``v⁻ < 0 < v⁺`` and acceleration bounds ``a⁻ < 0 < a⁺``. It drives
 the double integrator of eq 31 from its state ``(p, q)`` onto the reference ``(r_k, ṙ_k)`` in
 minimum time without overshoot (law ``sat``), or with the paper's smooth law ``u = −A·tanh(C·σ)``
-of eq 32 (law ``tanh``). The paper's printed eq 33 is garbled; the algorithm below is SPEC §3,
-implemented step by step:
+of eq 32 (law ``tanh``). The paper's printed eq 33 is garbled; the algorithm below is
+SPEC §3, implemented step by step:
 
 1. ``y = p − r_k``, ``ẏ = q − ṙ_k``, ``w = y/T + ẏ/2``.
 2. ``b = a⁺`` if ``w > 0`` else ``|a⁻|``; ``z = w/(T·b)``.
@@ -72,8 +72,8 @@ class PlannerParams:
         Gain ``C`` of ``tanh(C·σ)`` in eq 32 [-] (unused by ``'sat'``).
     clamp_reference_velocity : bool
         Clip ``ṙ_k`` into ``[v⁻, v⁺]`` before step 1 (an addition to SPEC §3, see
-        :class:`TrajectoryPlanner`). Bit-identical to SPEC §3 whenever ``v⁻ ≤ ṙ_k ≤ v⁺``, which
-        holds for both paper scenarios.
+        :class:`TrajectoryPlanner`). Bit-identical to SPEC §3 whenever
+        ``v⁻ ≤ ṙ_k ≤ v⁺``, which holds for both paper scenarios.
 
     Raises
     ------
@@ -120,8 +120,8 @@ class PlannerParams:
     clamp_reference_velocity: bool = field(
         default=True,
         metadata=_meta(
-            'clip the reference velocity into [v_min, v_max] before the filter (beyond SPEC 3; '
-            'no effect while the reference velocity is inside the bounds)',
+            'clip the reference velocity into [v_min, v_max] before the filter (beyond '
+            'docs/spec.md §3.3; no effect while the reference velocity is inside the bounds)',
             '',
             (False, True),
         ),

@@ -65,7 +65,7 @@ def nominal() -> ModelParams:
     return ModelParams(**TABLE1)
 
 
-# --- derived constants: SPEC §1 "use as test expectations" -------------------------------------
+# --- derived constants: SPEC §1 "use as test expectations" -----------------------------
 
 
 def test_table1_gives_the_derived_constants_stated_in_spec():

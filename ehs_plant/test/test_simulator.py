@@ -3,8 +3,8 @@
 """The simulated plant (SPEC §1) against truths derived in this file.
 
 Steady states are solved here by bisection on the flow balance, the energy invariant is derived
-from eqs 1-2, and an independent RK4 of eqs 1-4 is written here from SPEC §1; the simulator is
-only the thing under test.
+from eqs 1-2, and an independent RK4 of eqs 1-4 is written here from SPEC §1; the simulator
+is only the thing under test.
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ def run(sim: PlantSimulator, u: float, seconds: float, dt: float = T) -> None:
         sim.step(u, dt)
 
 
-# --- independent references written from SPEC §1 ---------------------------------------------
+# --- independent references written from SPEC §1 -------------------------------------
 
 
 def steady_state(u: float, p: dict[str, float] = TABLE1) -> tuple[float, float]:
@@ -97,7 +97,7 @@ def steady_state(u: float, p: dict[str, float] = TABLE1) -> tuple[float, float]:
 
 
 def eqs_1_to_4(t: float, x: tuple[float, float, float], u: float) -> tuple[float, float, float]:
-    """SPEC §1 right-hand side with Table 1, eq-60 disturbances and the 1e3 Pa root floor."""
+    """SPEC §1 right-hand side: Table 1, eq-60 disturbances, the 1e3 Pa root floor."""
     _, x2, x3 = x
     d1 = 500.0 * math.sin(math.pi * t / 2)
     d2 = 5e5 * math.sin(math.pi * t / 2)

@@ -1,6 +1,6 @@
 # Case 2 of the paper (case2.yaml) with the original minimum-time planner law `sat` instead of the
 # paper's `tanh` (eq 32, C = 1e5), which is effectively bang-bang and chatters on the sine
-# (SPEC section 3). Everything else as case 2; docs/results.md compares the two.
+# (docs/spec.md §3.4). Everything else as case 2; docs/results.md compares the two.
 scenario:
   name: case2_sat
   description: (pi/4) sin(pi t/2), d1 = 500 sin(pi t/2), d2 = 5e5 sin(pi t/2), planner law sat

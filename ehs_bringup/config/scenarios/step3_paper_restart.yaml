@@ -1,6 +1,6 @@
 # Beyond the paper (docs/robustness.md): a 3 rad step with the paper's planner bounds
 # (+-30 rad/s, +-40 rad/s^2: the planner cruises at up to 11 rad/s, about twice the plant's top
-# speed, SPEC section 1), unsaturated valve as in the paper, funnel_policy restart.
+# speed, docs/spec.md §1.9), unsaturated valve as in the paper, funnel_policy restart.
 scenario:
   name: step3_paper_restart
   description: 3 rad step at 1 s, paper planner bounds, unsaturated valve, funnel restart
