@@ -47,7 +47,7 @@ pytestmark = pytest.mark.ros
 
 CONTROLLER = 'proposed'
 DURATION = 0.3  # [s]: 300 samples of case 1
-TOLERANCE = 1e-9  # [rad]: the lockstep exactness requirement
+TOLERANCE = 1e-9  # [rad]: the lockstep exactness requirement of docs/spec.md §6.4
 T_NS = 1_000_000
 T = 1.0e-3
 SAMPLES = 120

@@ -75,12 +75,14 @@ def test_capability_bounds_of_the_scenarios():
     assert plain.v_min == -plain.v_max
     assert plain.a_max == 40.0
     assert plain.a_min == -40.0
+    # eq C5 (docs/spec.md §3.8): 0.8·((Dm·Ps − B·v_max − Af)/J − 500) at v_max = 4.178 rad/s
     assert capability_bounds(model, 500.0)['a_max'] == pytest.approx(376.0, rel=1e-9)
     # A scenario's capability options update the installed ones key by key: u_max = 10 V
     # keeps d1_peak = 500 (2.70 rad/s; 3.12 rad/s if it were dropped).
     valve = planner_params(load_scenario('setpoints_valve10').planner, model)
     expected = capability_bounds(model, 500.0, u_max=10.0, a_limit=40.0)
     assert valve.v_max == pytest.approx(expected['v_max'], rel=1e-12)
+    # eqs C1-C2 solved by hand (bisection): v_top(10 V, d̄1 = 500) = 3.373 rad/s, × 0.8
     assert valve.v_max == pytest.approx(2.698, abs=1e-3)
     assert valve.a_max == 40.0
 

@@ -20,6 +20,7 @@ from ehs_controller.funnel import (
     zeta,
 )
 
+# Eq 34 with the paper's values (section 4.2): ρ = (π/4 − 0.002)·e^(−10t) + 0.002.
 PAPER = {'rho0': math.pi / 4.0, 'rho_inf': 0.002, 'phi': 10.0}
 BOUNDS = [(1.0, 1.0), (0.5, 2.0), (3.0, 0.25)]
 
@@ -32,10 +33,11 @@ def _grid(v_lower: float, v_upper: float, n: int = 201) -> list[float]:
 
 
 def test_rho_starts_at_pi_over_4():
-    assert rho(0.0, **PAPER) == pytest.approx(0.7853981633974483, rel=1e-15)
+    assert rho(0.0, **PAPER) == pytest.approx(0.7853981633974483, rel=1e-15)  # π/4, the paper
 
 
 def test_rho_tends_to_rho_inf():
+    # (π/4)·e^(−50) ≈ 1.5e-22 is far below the rounding of 0.002
     assert rho(5.0, **PAPER) == pytest.approx(0.002, rel=1e-15)
     assert rho(1e3, **PAPER) == 0.002
 

@@ -13,6 +13,7 @@ from ehs_controller.params import ControllerParams, load_controller_params
 from ehs_controller.variants import VARIANTS
 from ehs_plant.errors import ConfigError, ParameterError
 
+# The paper's section 4.1 (gains, Tf) and 4.2 (ρ(t), v̲, v̄), typed in from the paper.
 PAPER = {
     'k1': 350.0,
     'k2': 250.0,

@@ -23,7 +23,8 @@ def test_variant_table_is_read_only():
         VARIANTS['other'] = VARIANTS['proposed']  # type: ignore[index]
 
 
-# SPEC §5 in units of 1e-4 rad: (Me, mu, sigma).
+# The paper's Tables 2 (case1) and 3 (case2), typed in from the paper (restated in
+# docs/spec.md §5.6), in units of 1e-4 rad: (Me, mu, sigma).
 SPEC_TABLES = {
     'case1': {
         'proposed': (7.5795, 4.7642, 2.0903),

@@ -179,4 +179,6 @@ def test_esmo_estimates_velocity_better_than_the_deso_at_equal_bandwidth(
     for kind in ('esmo_leso', 'deso'):
         est = run(make_estimator(kind, model, PARAMS), recording)
         worst[kind] = max(abs(recording.truth[k].x2 - est[k].x2_hat) for k in window)
+    # the paper's claim (section 4.2, Figs 8-9): at equal bandwidth the ESMO estimates the
+    # velocity better than the linear ESO
     assert worst['esmo_leso'] < 0.5 * worst['deso']

@@ -7,8 +7,8 @@ error dynamics (eq 13) has the characteristic polynomial
 ``s³ + (L − a)·s² + L·(2ω1 − a)·s + ω1²·L`` with ``a = ∂f2/∂x2 ∈ [−5450, −450] 1/s``. Its
 fast pole (≈ −9000 1/s) lies far outside RK4's stability region for ``h = 1 ms``
 (``|R(hλ)| ≈ 180``) and inside it for the default 5 sub-steps (``h = 200 µs``). The runs use the
-brief's open-loop command ``u = 1 + 0.5·sin(2πt)`` V with the eq-60 disturbances, under which
-the speed crosses zero (the friction slope sweeps its whole range).
+open-loop command of docs/spec.md §2.6, ``u = 1 + 0.5·sin(2πt)`` V with the eq-60
+disturbances, under which the speed crosses zero (the friction slope sweeps its whole range).
 """
 
 from __future__ import annotations

@@ -30,6 +30,8 @@ def rms_velocity_error(model, recording, run, kind: str, interpolate: bool) -> f
     return math.sqrt(sum(e * e for e in errs) / len(errs))
 
 
+# Measured held/interpolated RMS ratios: 129, 6.7 and 4.2 (docs/spec.md §2.6); the factors
+# asserted are safely below them.
 @pytest.mark.parametrize(('kind', 'factor'), [('esmo_leso', 30.0), ('deso', 3.0), ('seso', 3.0)])
 def test_interpolated_measurements_beat_held_ones(kind, factor, model, open_loop, run):
     recording = open_loop(1.0, 10.0)

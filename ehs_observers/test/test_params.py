@@ -12,6 +12,8 @@ import pytest
 from ehs_observers.params import ObserverParams, load_observer_params
 from ehs_plant.errors import ParameterError
 
+# ω1, ω2 and the baselines' ω: the paper's section 4.1; ℓ1, δ (not in the paper): the
+# defaults of docs/spec.md §2.2.
 PAPER = {
     'omega1': 450.0,
     'ell1': 10.0,

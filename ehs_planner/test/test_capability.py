@@ -44,11 +44,13 @@ def test_top_speed_is_dm_ps_minus_af_over_b(model):
 
 def test_top_speed_against_the_peak_of_d1_is_about_5_2(model):
     cap = plant_capability(model, d1_peak=500.0)
+    # eq C3 (docs/spec.md §1.9): (Dm·Ps − Af − J·d̄1)/B
     assert cap.top_speed == pytest.approx((580.0 - 10.0 - 0.2 * 500.0) / 90.0, rel=1e-12)
     assert cap.top_speed == pytest.approx(5.2, abs=0.05)
 
 
 def test_peak_acceleration_is_dm_ps_over_j_minus_friction_and_disturbance(model):
+    # eq C4 (docs/spec.md §1.9): Dm·Ps/J = 2900, Af/J = 50 rad/s²
     assert plant_capability(model).peak_acceleration == pytest.approx(2900.0 - 50.0)
     assert plant_capability(model, 500.0).peak_acceleration == pytest.approx(2350.0)
 

@@ -155,6 +155,7 @@ def test_tanh_planner_tracks_the_paper_sine_but_chatters():
     ref = Sine(math.pi / 4, math.pi / 2)
     out, refs = _run(TrajectoryPlanner(PlannerParams(law='tanh')), ref, 4000)
     steady = slice(1000, None)
+    # within 6.6e-5 rad of the sine in the offline study (docs/results.md); 3× margin
     assert np.abs(out[steady, 0] - refs[steady, 0]).max() < 2e-4
     # effectively bang-bang: the planned acceleration swings over most of ±40 rad/s²
     assert np.abs(out[steady, 2] - refs[steady, 2]).max() > 20.0

@@ -11,6 +11,10 @@ import pytest
 
 from ehs_planner.planner import PlannerParams, TrajectoryPlanner
 
+# Every value below is derived in docs/spec.md §3.6: the sat vectors in closed form (bang-bang
+# and trapezoid, velocity and position balance of eq 31), the tanh limit cycle from its
+# four-sample relay pattern (A·T² peak to peak at 1/(4T)), the tanh overshoot measured on the
+# literal transcription of test_planner_literal_spec.py.
 T = 1.0e-3
 PI_8 = math.pi / 8.0
 

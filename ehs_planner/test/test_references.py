@@ -77,7 +77,7 @@ def test_step_switches_at_its_time():
     ref = Step(5.0, 0.3927, initial=0.1)
     assert ref.at(0.0) == ReferencePoint(0.1, 0.0, 0.0)
     assert ref.at(4.999).position == 0.1
-    assert ref.at(5.0).position == pytest.approx(0.4927)
+    assert ref.at(5.0).position == pytest.approx(0.4927)  # initial 0.1 + amplitude 0.3927
     assert ref.at(9.0).position == pytest.approx(0.4927)
 
 

@@ -133,6 +133,7 @@ def independent_rk4(x, t0: float, dt: float, n: int, u: float):
 
 
 def test_spec_steady_state_at_one_volt_is_0_60_rad_s_and_1_1_mpa():
+    # the figures of docs/spec.md §1.9, against the flow balance solved by bisection above
     w, load = steady_state(1.0)
     assert w == pytest.approx(0.60, rel=1e-2)
     assert load == pytest.approx(1.1e6, rel=1e-2)
@@ -162,7 +163,7 @@ def test_steady_state_is_independent_of_substeps(nominal):
 
 @pytest.mark.parametrize('u', [200.0, 500.0])
 def test_steady_speed_and_load_stay_below_spec_physical_limits(nominal, u):
-    top = (DM * PS - AF) / B
+    top = (DM * PS - AF) / B  # eq C3 without disturbance (docs/spec.md §1.9)
     assert top == pytest.approx(6.3, rel=1e-2)
     sim = PlantSimulator(nominal, None, PlantConfig())  # default 20 sub-steps (50 µs)
     run(sim, u, 0.25)
