@@ -67,7 +67,7 @@ class ControllerParams:
           λ is saturated just inside the funnel and the violation counted.
         - ``'restart'``: for large new setpoints (a raw step after ρ has shrunk to ρ∞).
           When the error would leave the funnel, or when the caller announces a new setpoint
-          (:meth:`BacksteppingController.restart_funnel`), ρ restarts at that time ``t_r``:
+          (:meth:`BacksteppingController.request_funnel_restart`), ρ restarts at that time ``t_r``:
           ``ρ(t) = (ρs − ρ∞)·e^(−φ(t − t_r)) + ρ∞`` with
           ``ρs = max(ρ0, |ε1|/(restart_fill·v))``, ``v = v̄`` for ``ε1 > 0`` else ``v̲``,
           so the error sits at ``restart_fill`` of the funnel and the prescribed convergence

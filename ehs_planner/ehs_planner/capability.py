@@ -7,7 +7,7 @@ Table 1 can reach: a planner asked to move faster than the plant drives the cont
 its funnel (SPEC §3). :func:`capability_bounds` gives bounds the plant can follow instead;
 ``config/planner.yaml`` selects them with ``bounds: capability``.
 
-Derivation (nominal model, eqs 1-4, SI units). In physical variables the mechanics (eq 2) read
+Derivation (nominal model, eqs 1-4, SI units). In physical variables the mechanics (eq 1) read
 ``J·θ'' = Dm·P_L − B·θ' − Af·S_f(θ') + J·d1``, with ``|S_f| ≤ 1``. Moving in the positive
 direction at speed ``v ≥ 0`` against a disturbance of peak ``d̄1`` (worst case, ``J·d1 = −J·d̄1``)
 and full Coulomb friction (``S_f = 1``, conservative), the acceleration available is
@@ -17,7 +17,7 @@ and full Coulomb friction (``S_f = 1``, conservative), the acceleration availabl
 where ``P_max(v)`` is the largest load pressure the valve can hold at speed ``v``:
 
 - pressure limit (Assumption 1, ``|P_L| < Ps``): ``P_max = Ps``;
-- flow limit, only if the valve saturates at ``u_max`` [V]: in steady flow (eq 3 with
+- flow limit, only if the valve saturates at ``u_max`` [V]: in steady flow (eqs 2-3 with
   ``P_L' = 0``) ``kt·u_max·sqrt(Ps − P_L) = Dm·v + Ct·P_L``. Squaring gives
   ``Ct²·P² + (2·Ct·Dm·v + k²)·P + (Dm²·v² − k²·Ps) = 0`` with ``k = kt·u_max``, whose
   admissible root, written without cancellation (``Ct²`` is 1e-24), is
