@@ -10,7 +10,7 @@ Modes (every node is a separate process, started with this interpreter and the s
 - ``graph``: the shape of the real loop with trivial cores: planner (on /clock → reference/raw
   and reference/planned), estimator (encoder, pressure/a, pressure/b at t_k and valve/applied
   at t_(k−1), matched by stamp → estimate), controller (estimate + reference/planned →
-  valve/command): 4 processes, the message pattern of SPEC §6;
+  valve/command): 4 processes, the message pattern of docs/spec.md §6;
 - ``pingpong``: two processes bouncing one JointState; prints the per-hop cost (half the
   round trip) of a spin method.
 

@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The loop nodes as real processes in their own ROS domain (SPEC §6).
+"""The loop nodes as real processes in their own ROS domain (docs/spec.md §6).
 
 - Lockstep exactness: plant, estimator, planner and controller, separate or composed in one
   process (``ehs_bringup.container``), run a shortened case 1 with the proposed controller from

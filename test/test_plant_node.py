@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The plant node as a real process against a test client in its own domain (SPEC §6)."""
+"""The plant node as a real process against a test client in its own domain (docs/spec.md §6)."""
 
 from __future__ import annotations
 

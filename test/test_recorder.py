@@ -4,7 +4,7 @@
 
 The plant runs in lockstep; the test's own client plays estimator, planner and controller
 (it publishes reference/raw, reference/planned, estimate and valve/command for every sample,
-and a few setpoints), so every topic of SPEC §6 carries traffic whose exact count is known.
+and a few setpoints), so every topic of docs/spec.md §6 carries traffic whose exact count is known.
 The bag is read back with rosbags (Jazzy typestore) and with the mcap reader, and checked
 against rosbag2's version-9 layout (:func:`ehs_bringup.bag_check.validate`).
 """

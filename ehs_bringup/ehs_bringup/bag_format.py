@@ -79,7 +79,7 @@ DURATION_INFINITE_NS = 2**63 - 1
 
 NAMESPACE = '/ehs'
 
-#: Every topic of SPEC §6 (relative names resolve under :data:`NAMESPACE`) and its type.
+#: Every topic of docs/spec.md §6 (relative names resolve under :data:`NAMESPACE`) and its type.
 TOPIC_TYPES: Mapping[str, str] = {
     'encoder': 'sensor_msgs/msg/JointState',
     'pressure/a': 'sensor_msgs/msg/FluidPressure',

@@ -3,7 +3,7 @@
 """Write an offline run as the bag the node graph would have recorded (no ROS needed).
 
 :func:`write_offline_bag` takes a :class:`~ehs_bringup.offline.RunRecord` and writes, for
-every sample k, the messages the nodes publish in the lockstep sequence of SPEC §6 —
+every sample k, the messages the nodes publish in the lockstep sequence of docs/spec.md §6 —
 ``valve/applied`` (stamp t_(k−1)), ``encoder``, ``pressure/a``, ``pressure/b``,
 ``sim/truth``, ``/clock``, ``reference/raw``, ``reference/planned``, ``estimate``,
 ``valve/command`` — serialized as CDR by the rosbags Jazzy typestore, with log time = header

@@ -10,7 +10,7 @@ What ``ros2 launch`` would do, in plain Python (the launch package is not availa
    in the ``/ehs`` namespace, each in its own process group, output prefixed ``[name]``;
    with ``--compose`` the loop nodes share one process and one executor instead;
 3. wait until every loop subscription is matched, then trigger the plant (``sim/start``):
-   time starts only then (SPEC §6);
+   time starts only then (docs/spec.md §6);
 4. follow the run (progress on stderr), stop everything when the plant has finished the
    scenario, on Ctrl-C, or when a node dies (SIGINT, then SIGTERM, then SIGKILL);
 5. print the run's metrics beside the paper's (``--json PATH`` writes the offline

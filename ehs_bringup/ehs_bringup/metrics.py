@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The paper's tracking metrics (eqs 61-63) and the extra figures of SPEC §5.
+"""The paper's tracking metrics (eqs 61-63) and the extra figures of docs/spec.md §5.
 
 On the samples (at the control period T) inside the steady-state windows:
 

@@ -71,7 +71,7 @@ from ehs_plant.timebase import NS_PER_S
 
 __all__ = ['DEFAULT_TOPICS', 'RecorderNode', 'RecorderSettings', 'main', 'offered_qos']
 
-#: What the recorder records by default: every topic of SPEC §6.
+#: What the recorder records by default: every topic of docs/spec.md §6.
 DEFAULT_TOPICS = (
     contract.TOPIC_ENCODER,
     contract.TOPIC_PRESSURE_A,

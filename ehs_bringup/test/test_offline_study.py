@@ -4,11 +4,11 @@
 
 ``ehs_offline`` runs once per module, in-process through :func:`ehs_bringup.offline.main` with
 ``--json``; every test reads that document (or the run records behind it). The expectations
-are the paper's qualitative results (SPEC §5), each checked on its own:
+are the paper's qualitative results (docs/spec.md §5), each checked on its own:
 
 - ordering Proposed < DESO-BC < SESO-BC in Me, μ and σ, in both cases;
 - the proposed controller never leaves its funnel;
-- absolute errors of the paper's order of magnitude (0.05× … 2× Tables 2 and 3: SPEC §5
+- absolute errors of the paper's order of magnitude (0.05× … 2× Tables 2 and 3: docs/spec.md §5
   reports an independent implementation several times below the paper);
 - ratios between controllers of the paper's order (within a factor 3).
 

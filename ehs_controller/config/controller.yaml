@@ -1,4 +1,4 @@
-# Command-filtered backstepping controller (paper section 3.3, eqs 34-58; SPEC §4).
+# Command-filtered backstepping controller (paper section 3.3, eqs 34-58; docs/spec.md §4).
 # `common` holds the paper's values; each variant section overrides it. Floats are written
 # with a dot and a signed exponent (PyYAML reads 1e-3 as a string).
 controller:

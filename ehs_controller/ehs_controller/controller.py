@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Command-filtered backstepping with prescribed performance (paper section 3.3, SPEC §4).
+"""Command-filtered backstepping with prescribed performance (paper section 3.3, docs/spec.md §4).
 
 One core serves the three controllers of the paper (:mod:`ehs_controller.variants`); only
 ``ControllerParams.ppc`` and what the caller feeds in differ. Per sample ``t_k``:
@@ -25,13 +25,13 @@ Discretisation: after computing ``u`` the states advance over ``[t_k, t_k + dt]`
 ``α1``, ``α2`` and ``ζ`` held, by the exact solution of the linear filter/compensator system
 (:mod:`ehs_controller.discretisation`): ``x_c ← α + (x_c − α)·e^(−dt/Tf)``, and the ξ's
 with the exponentially decaying filter errors as inputs. Forward Euler with ``Tf = dt`` would
-make each filter a one-sample delay (SPEC §4). ``x_c'`` in ``α2`` and ``N`` is the filter
+make each filter a one-sample delay (docs/spec.md §4). ``x_c'`` in ``α2`` and ``N`` is the filter
 equation evaluated at ``t_k``.
 
 Time origin: ``ρ(t)`` is evaluated at ``t − t_first``, ``t_first`` the time of the first step
 after reset (0 in the paper's scenarios), so wall-clock stamps work as well.
 
-Funnel (SPEC §4): λ is saturated ``lambda_margin·(v̲ + v̄)`` inside ``(−v̲, v̄)`` and each
+Funnel (docs/spec.md §4): λ is saturated ``lambda_margin·(v̲ + v̄)`` inside ``(−v̲, v̄)`` and each
 sample that needed it is counted in ``funnel_violations``. With PPC, ``ε1·ρ'/ρ`` in ``α1``
 uses the saturated ``λ·ρ'`` (the error as the saturated funnel sees it), so every PPC term is
 bounded. Policy ``'restart'`` (see :class:`~ehs_controller.params.ControllerParams`) restarts

@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The controller as a ROS node: step 4 of the lockstep sequence of SPEC §6.
+"""The controller as a ROS node: step 4 of the lockstep sequence of docs/spec.md §6.
 
 Node ``controller``, run in the ``/ehs`` namespace; topic names from
 :mod:`ehs_plant.runtime.contract`.

@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Exact sample-rate discretisation of the controller's own ODE states (SPEC §4).
+"""Exact sample-rate discretisation of the controller's own ODE states (docs/spec.md §4).
 
 The command filters and compensators of the command-filtered backstepping (eqs 43, 47 and the
 filters ``Tf·x_c' + x_c = α``) are linear ODEs driven by ``α1``, ``α2`` and ``ζ``. Over one

@@ -9,7 +9,7 @@
   ``λ = S(z1) = (v̄·e^z1 − v̲·e^−z1)/(e^z1 + e^−z1)``.
 - ``ζ = ∂z1/∂ε1 = (1/(2ρ))·(1/(v̄ − λ) + 1/(λ + v̲))`` (eq 41).
 
-SPEC §4: λ must never reach ``−v̲`` or ``v̄``. :func:`saturate_lambda` keeps it inside
+docs/spec.md §4: λ must never reach ``−v̲`` or ``v̄``. :func:`saturate_lambda` keeps it inside
 ``[−v̲ + m·w, v̄ − m·w]`` with ``w = v̲ + v̄`` the funnel width and ``m`` the margin, and says
 whether it had to, so that the controller can count the violation and keep controlling with
 finite numbers.
@@ -139,7 +139,7 @@ def saturate_lambda(lam: float, low: float, high: float) -> tuple[float, bool]:
     Returns
     -------
     tuple
-        The saturated λ and whether it was outside (a funnel violation, SPEC §4). A NaN
+        The saturated λ and whether it was outside (a funnel violation, docs/spec.md §4). A NaN
         λ is reported as a violation and returned as 0 (the caller should not pass NaN).
     """
     if lam > high:

@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Controller parameters (section 3.3, SPEC §4) and their YAML loader.
+"""Controller parameters (section 3.3, docs/spec.md §4) and their YAML loader.
 
 Each field carries dataclass metadata ``{'description', 'unit', 'range'}`` from which a ROS
 node declares its parameters:
@@ -57,7 +57,7 @@ class ControllerParams:
         Funnel ``−v̲·ρ < ε1 < v̄·ρ`` (eq 36) (paper: 1, 1).
     lambda_margin : float
         λ is saturated this fraction of the funnel width ``v̲ + v̄`` inside its bounds, so
-        that ``z1`` and ``ζ`` stay finite (SPEC §4); each saturation counts as a violation.
+        that ``z1`` and ``ζ`` stay finite (docs/spec.md §4); each saturation counts as a violation.
     u_limit : float
         Symmetric clip of the controller's output [V]; ``inf`` (the paper) = no clip.
     funnel_policy : str

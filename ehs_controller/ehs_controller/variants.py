@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The three controllers of the paper as data, and the paper's result tables (SPEC §5).
+"""The three controllers of the paper as data, and the paper's result tables (docs/spec.md §5).
 
 All three run the same :class:`~ehs_controller.controller.BacksteppingController`; a
 :class:`Variant` says how the caller wires it:
@@ -38,7 +38,7 @@ class Variant:
     Attributes
     ----------
     estimator : str
-        Estimator kind: ``'esmo_leso'``, ``'deso'`` or ``'seso'`` (SPEC §2).
+        Estimator kind: ``'esmo_leso'``, ``'deso'`` or ``'seso'`` (docs/spec.md §2).
     ppc : bool
         Prescribed performance on (the proposed controller) or off (the baselines).
     tracks : str

@@ -1,8 +1,8 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""BacksteppingController against SPEC §4, with expectations computed here by hand.
+"""BacksteppingController against docs/spec.md §4, with expectations computed here by hand.
 
-The model coefficients are rebuilt from Table 1 as printed (SPEC §1), never read from
+The model coefficients are rebuilt from Table 1 as printed (docs/spec.md §1), never read from
 ``ehs_plant``: the code under test only provides the outputs.
 """
 
@@ -38,7 +38,7 @@ def at_rest(ctrl: BacksteppingController, x1: float, x1d: float, t: float = 0.0)
     return ctrl.step(t, x1d, 0.0, x1, 0.0, 0.0, 0.0, 0.0, T)
 
 
-# --- hand computation (SPEC §4 formulas, Table 1 numbers) -------------------------------
+# --- hand computation (docs/spec.md §4 formulas, Table 1 numbers) -------------------------------
 
 
 def hand_f2(x2: float) -> float:
@@ -55,7 +55,7 @@ def hand_g3(x3: float, sign: float) -> float:
 
 
 def test_hand_model_matches_spec_derived_numbers():
-    """Guard on the hand helpers themselves (SPEC §1 derived values)."""
+    """Guard on the hand helpers themselves (docs/spec.md §1 derived values)."""
     assert 4 * BETA_E * DM**2 / (J * VT) == pytest.approx(4.06e5, rel=1e-3)
     assert 4 * BETA_E * CT / VT == pytest.approx(24.1, rel=3e-3)
     assert hand_g3(0.0, 1.0) == pytest.approx(2.649e5, rel=1e-3)
@@ -118,7 +118,7 @@ def test_second_command_uses_exactly_advanced_filters_and_compensators(ppc):
     x2c, x3c, xi1, xi2 = ctrl.state
     assert (x2c, x3c, xi1, xi2) == pytest.approx((alpha1, alpha2, 0.0, 0.0), abs=1e-12)
 
-    # Sample 1 with a new error: the hand computation of SPEC §4 on those states.
+    # Sample 1 with a new error: the hand computation of docs/spec.md §4 on those states.
     x1d, x1d_dot, x1, x2, x3, d1, d2 = INPUTS.values()
     x1 = x1 + 0.02
     eps1 = x1 - x1d

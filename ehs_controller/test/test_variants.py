@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The three controllers as data and the paper's Tables 2 and 3 (SPEC §5)."""
+"""The three controllers as data and the paper's Tables 2 and 3 (docs/spec.md §5)."""
 
 from __future__ import annotations
 

@@ -1,9 +1,9 @@
-# Observer parameters (paper section 3.1, SPEC §2), SI units. Loaded by
+# Observer parameters (paper section 3.1, docs/spec.md §2), SI units. Loaded by
 # ehs_observers.params.load_observer_params(); absent keys take the same defaults.
 # Exponents carry a sign: PyYAML reads 7.0e8 as a string, 7.0e+8 as a float.
 observers:
   omega1: 4.5e+2       # ESMO bandwidth omega1 [rad/s] (eq 12)
-  ell1: 1.0e+1         # ESMO sliding gain ell1 [rad/s] (not in the paper; SPEC §2)
+  ell1: 1.0e+1         # ESMO sliding gain ell1 [rad/s] (not in the paper; docs/spec.md §2)
   delta: 1.0e-3        # tanh boundary layer delta [rad] (Remark 1; not in the paper)
   omega2: 4.5e+2       # LESO bandwidth omega2 [rad/s] (eq 24)
   omega_deso: 4.5e+2   # DESO-BC mechanical third-order ESO bandwidth [rad/s]

@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""DESO-BC's mechanical observer: a standard linear third-order ESO (SPEC §2).
+"""DESO-BC's mechanical observer: a standard linear third-order ESO (docs/spec.md §2).
 
 It replaces the ESMO of eq 12 by linear injection of ``e = x1 − x̂1`` with the bandwidth
 parametrisation (error poles of the chain of integrators at −ω, triple):

@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The estimator as a ROS node: step 3 of the lockstep sequence of SPEC §6.
+"""The estimator as a ROS node: step 3 of the lockstep sequence of docs/spec.md §6.
 
 Node ``estimator``, run in the ``/ehs`` namespace; topic names are the relative names of
 :mod:`ehs_plant.runtime.contract`. The observers are

@@ -11,7 +11,7 @@ Every estimator is ``reset(x1, x3)`` once with the first sample ``y_0`` and then
 ``step(x1, x3, u_prev, dt)`` at each sample ``k ≥ 1`` with ``y_k`` and the command applied
 over ``[t_(k−1), t_k]``. It keeps ``y_(k−1)`` itself and integrates its observer ODEs over the
 interval with RK4 sub-steps (stiffness: see :mod:`ehs_observers.params`). With
-``interpolate`` (default, SPEC §2 convention) ``x1`` and ``x3`` are linear between
+``interpolate`` (default, docs/spec.md §2 convention) ``x1`` and ``x3`` are linear between
 ``y_(k−1)`` and ``y_k`` inside the interval; otherwise ``y_(k−1)`` is held. Measured on the
 true plant under ``u = 1 + 0.5·sin(2πt)`` V with the eq-60 disturbances (t in [1, 10] s),
 holding instead of interpolating multiplies the RMS velocity error by 129 (EsmoLeso:

@@ -9,7 +9,7 @@ With ``x3`` measured (from the chamber pressures) and ``x̂2`` from the mechanic
 
 ``x̂e2`` estimates ``d2``; ``u`` is the valve command actually applied over the interval
 (held, like the plant's zero-order hold). ``g3``'s root argument is clamped at the model's
-``sqrt_floor`` (SPEC §1); :attr:`Leso.clamp_count` counts the intervals in which that
+``sqrt_floor`` (docs/spec.md §1); :attr:`Leso.clamp_count` counts the intervals in which that
 happened.
 
 Discretisation. The LESO alone is not stiff (error poles at −ω2, double), but it is driven by

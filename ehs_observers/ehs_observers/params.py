@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Observer parameters (paper section 3.1, SPEC §2), validated at construction.
+"""Observer parameters (paper section 3.1, docs/spec.md §2), validated at construction.
 
 Every field carries ``metadata = {'description', 'unit', 'range'}`` so that a ROS node can
 declare it as a parameter with a descriptor and a range without restating anything; the
@@ -60,9 +60,9 @@ class ObserverParams:
     Parameters
     ----------
     omega1 : ESMO bandwidth ω1 (eq 12) [rad/s]; paper: 450.
-    ell1 : ESMO sliding gain ℓ1 (eq 12) [rad/s]; not in the paper, 10 (SPEC §2).
+    ell1 : ESMO sliding gain ℓ1 (eq 12) [rad/s]; not in the paper, 10 (docs/spec.md §2).
     delta : boundary layer δ of ``tanh((x1 − x̂1)/δ)`` replacing ``sign`` (Remark 1) [rad];
-        not in the paper, 1e-3 (SPEC §2).
+        not in the paper, 1e-3 (docs/spec.md §2).
     omega2 : LESO bandwidth ω2 (eq 24) [rad/s]; paper: 450.
     omega_deso : bandwidth of DESO-BC's third-order mechanical ESO [rad/s]; paper: 450.
     omega_seso : bandwidth of SESO-BC's fourth-order ESO [rad/s]; paper: 450.

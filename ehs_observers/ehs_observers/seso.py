@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""SESO-BC's observer: one fourth-order ESO from the encoder only (SPEC §2).
+"""SESO-BC's observer: one fourth-order ESO from the encoder only (docs/spec.md §2).
 
 With ``e = x1 − x̂1`` and the bandwidth parametrisation (chain-of-integrator error poles at
 −ω, quadruple):

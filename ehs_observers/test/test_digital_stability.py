@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Digital stability at 1 kHz: why the observer ODEs are sub-stepped (SPEC §2).
+"""Digital stability at 1 kHz: why the observer ODEs are sub-stepped (docs/spec.md §2).
 
 Linearised inside the boundary layer (``tanh(e1/δ) ≈ e1/δ``, ``L = ℓ1/δ = 1e4 1/s``), the ESMO
 error dynamics (eq 13) has the characteristic polynomial
@@ -44,7 +44,7 @@ def recording(open_loop):
 def test_rk4_amplifies_the_fast_esmo_error_pole_with_one_step_and_damps_it_with_the_default(a):
     default = ObserverParams()
     poles = esmo_error_poles(default, a)
-    assert min(poles.real) < -7000.0  # the boundary-layer pole of SPEC §2
+    assert min(poles.real) < -7000.0  # the boundary-layer pole of docs/spec.md §2
     one_step = max(rk4_amplification(T * p) for p in poles)
     sub_stepped = max(rk4_amplification(T / default.substeps * p) for p in poles)
     assert one_step > 100.0

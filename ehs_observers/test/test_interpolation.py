@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Interpolated versus held measurements inside the sample interval (SPEC §2 convention).
+"""Interpolated versus held measurements inside the sample interval (docs/spec.md §2 convention).
 
 Holding ``y_(k−1)`` over ``[t_(k−1), t_k]`` feeds the observer a staircase ``x1`` that lags by
 up to ``x2·T`` (≈ 2e-3 rad at 2 rad/s, twice δ). The ESMO's boundary-layer pole (≈ 9000 1/s,

@@ -1,10 +1,10 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Planner bounds derived from what the plant can do (SPEC §1, §3).
+"""Planner bounds derived from what the plant can do (docs/spec.md §1, §3).
 
 The paper's planner bounds (±30 rad/s, ±40 rad/s²) are five times the speed the actuator of
 Table 1 can reach: a planner asked to move faster than the plant drives the controller out of
-its funnel (SPEC §3). :func:`capability_bounds` gives bounds the plant can follow instead;
+its funnel (docs/spec.md §3). :func:`capability_bounds` gives bounds the plant can follow instead;
 ``config/planner.yaml`` selects them with ``bounds: capability``.
 
 Derivation (nominal model, eqs 1-4, SI units). In physical variables the mechanics (eq 1) read
@@ -32,7 +32,7 @@ alone it is closed-form,
 
     v_top = (Dm·Ps − Af − J·d̄1)/B                                                     (C3)
 
-≈ 6.33 rad/s without disturbance and ≈ 5.22 rad/s against d̄1 = 500 rad/s² (SPEC §1); with
+≈ 6.33 rad/s without disturbance and ≈ 5.22 rad/s against d̄1 = 500 rad/s² (docs/spec.md §1); with
 ``u_max`` it is found by bisection. The peak acceleration, at standstill, is
 
     a_peak = a_avail(0) = Dm·Ps/J − Af/J − d̄1                                          (C4)

@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Discrete-time minimum-time trajectory planner (paper section 3.2, eqs 31-33; SPEC §3).
+"""Discrete-time minimum-time trajectory planner (paper section 3.2, eqs 31-33; docs/spec.md §3).
 
 The planner is the second-order nonlinear filter of Zanasi, Guarino Lo Bianco and Tonielli
 ("Nonlinear filters for the generation of smooth trajectories", Automatica 36, 2000) with
@@ -8,7 +8,7 @@ asymmetric velocity bounds ``v⁻ < 0 < v⁺`` and acceleration bounds ``a⁻ < 
 the double integrator of eq 31 from its state ``(p, q)`` onto the reference ``(r_k, ṙ_k)`` in
 minimum time without overshoot (law ``sat``), or with the paper's smooth law ``u = −A·tanh(C·σ)``
 of eq 32 (law ``tanh``). The paper's printed eq 33 is garbled; the algorithm below is
-SPEC §3, implemented step by step:
+docs/spec.md §3, implemented step by step:
 
 1. ``y = p − r_k``, ``ẏ = q − ṙ_k``, ``w = y/T + ẏ/2``.
 2. ``b = a⁺`` if ``w > 0`` else ``|a⁻|``; ``z = w/(T·b)``.
@@ -50,7 +50,7 @@ def _meta(description: str, unit: str, value_range: tuple[Any, ...]) -> dict[str
 
 @dataclass(frozen=True)
 class PlannerParams:
-    """Parameters of the trajectory planner (SPEC §3; paper section 4 for the defaults).
+    """Parameters of the trajectory planner (docs/spec.md §3; paper section 4 for the defaults).
 
     Every field carries dataclass ``metadata`` with ``description``, ``unit`` and ``range``
     (a ROS node declares its parameters from it). For a numeric field ``range`` is the *open*
@@ -61,7 +61,7 @@ class PlannerParams:
     ----------
     period : float
         Nominal sample period ``T`` of eq 31 [s]; a whole number of nanoseconds (the stamps of
-        SPEC §6 are integer ns). The filter itself uses the ``dt`` passed to each ``step``.
+        docs/spec.md §6 are integer ns). The filter itself uses the ``dt`` passed to each ``step``.
     v_max, v_min : float
         Velocity bounds ``v⁺ > 0`` and ``v⁻ < 0`` of ``ẋ1d`` [rad/s].
     a_max, a_min : float
@@ -71,8 +71,8 @@ class PlannerParams:
     tanh_gain : float
         Gain ``C`` of ``tanh(C·σ)`` in eq 32 [-] (unused by ``'sat'``).
     clamp_reference_velocity : bool
-        Clip ``ṙ_k`` into ``[v⁻, v⁺]`` before step 1 (an addition to SPEC §3, see
-        :class:`TrajectoryPlanner`). Bit-identical to SPEC §3 whenever
+        Clip ``ṙ_k`` into ``[v⁻, v⁺]`` before step 1 (an addition to docs/spec.md §3, see
+        :class:`TrajectoryPlanner`). Bit-identical to docs/spec.md §3 whenever
         ``v⁻ ≤ ṙ_k ≤ v⁺``, which holds for both paper scenarios.
 
     Raises
@@ -203,7 +203,7 @@ class PlannedPoint(NamedTuple):
 
 
 class TrajectoryPlanner:
-    """The minimum-time second-order filter of SPEC §3 (eqs 31-33) as a stepping core.
+    """The minimum-time second-order filter of docs/spec.md §3 (eqs 31-33) as a stepping core.
 
     Parameters
     ----------
@@ -219,9 +219,9 @@ class TrajectoryPlanner:
     measured period, and the bounds still hold sample by sample. The ``dt``-dependent
     products ``T·a⁺``, ``T·|a⁻|`` are cached and recomputed only when ``dt`` changes; they are
     the same floats as the inline products, so the output is bit-identical to a literal
-    transcription of SPEC §3.
+    transcription of docs/spec.md §3.
 
-    Reference velocity outside the bounds: SPEC §3 clamps only the switching curve
+    Reference velocity outside the bounds: docs/spec.md §3 clamps only the switching curve
     (``c⁺, c⁻ ≥ 0`` in step 3), so with ``|ṙ_k|`` beyond ``v⁺`` or ``v⁻`` (a fast sine, or the
     backward difference of a jump: ``amplitude/T``) the literal algorithm lets ``ẋ1d`` leave
     the velocity bounds (by 2.65 rad/s for ``r = sin(10·t)`` against ``v⁻ = −7 rad/s``). With
@@ -301,7 +301,7 @@ class TrajectoryPlanner:
         self._T_amin = dt * self._a_min_abs
 
     def step(self, r: float, r_dot: float, dt: float) -> PlannedPoint:
-        """Advance the filter by one sample (SPEC §3 steps 1-7, eqs 31-33).
+        """Advance the filter by one sample (docs/spec.md §3 steps 1-7, eqs 31-33).
 
         Parameters
         ----------

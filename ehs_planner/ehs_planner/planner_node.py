@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The trajectory planner as a ROS node: step 2 of the lockstep sequence of SPEC §6.
+"""The trajectory planner as a ROS node: step 2 of the lockstep sequence of docs/spec.md §6.
 
 Node ``planner``, run in the ``/ehs`` namespace; topic names from
 :mod:`ehs_plant.runtime.contract`.
@@ -192,7 +192,7 @@ class PlannerNode(Node):
         self._sample(t_ns, sample_time(k, self._T), dt)
 
     def _sample(self, t_ns: int, t: float, dt: float) -> None:
-        """Reference and planned point at ``t_k``, published raw first (SPEC §6 step 2)."""
+        """Reference and planned point at ``t_k``, published raw first (docs/spec.md §6 step 2)."""
         ref = self.reference.at(t)
         plan = self.planner.step(ref.position, ref.velocity, dt)
         encode = self._encode

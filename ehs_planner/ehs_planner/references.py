@@ -1,10 +1,10 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Reference signals ``x_r(t)`` with analytic derivatives (planner input, SPEC §3, §5).
+"""Reference signals ``x_r(t)`` with analytic derivatives (planner input, docs/spec.md §3, §5).
 
 Each signal has ``at(t) -> ReferencePoint(position, velocity, acceleration)`` = ``(r, ṙ, r̈)``
-at time ``t`` [s]. The planner uses ``r`` and ``ṙ`` (SPEC §3: "the analytic derivative
-where known"); the baselines of SPEC §5 track ``r`` and ``ṙ`` directly.
+at time ``t`` [s]. The planner uses ``r`` and ``ṙ`` (docs/spec.md §3: "the analytic derivative
+where known"); the baselines of docs/spec.md §5 track ``r`` and ``ṙ`` directly.
 
 - :class:`Constant` – ``r = value``.
 - :class:`Step` – ``r = initial`` for ``t < time``, ``initial + amplitude`` from ``time`` on

@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Plant-capability bounds against the numbers of SPEC §1 (Table 1 worked by hand)."""
+"""Plant-capability bounds against the numbers of docs/spec.md §1 (Table 1 worked by hand)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from ehs_planner.planner import PlannerParams
 from ehs_plant.errors import ParameterError
 from ehs_plant.model import ModelParams
 
-# Table 1 (SPEC §1), written out here
+# Table 1 (docs/spec.md §1), written out here
 TABLE_1 = {
     'J': 0.2,
     'B': 90.0,
@@ -37,7 +37,7 @@ def model() -> ModelParams:
 
 
 def test_top_speed_is_dm_ps_minus_af_over_b(model):
-    # SPEC §1: (Dm·Ps − Af)/B ≈ 6.3 rad/s
+    # docs/spec.md §1: (Dm·Ps − Af)/B ≈ 6.3 rad/s
     assert plant_capability(model).top_speed == pytest.approx(570.0 / 90.0, rel=1e-12)
     assert plant_capability(model).top_speed == pytest.approx(6.3, abs=0.05)
 
@@ -56,7 +56,7 @@ def test_peak_acceleration_is_dm_ps_over_j_minus_friction_and_disturbance(model)
 
 
 def test_flow_limited_top_speed_at_1_volt_matches_spec(model):
-    # SPEC §1: with u = 1 V the speed settles near 0.60 rad/s at P_L ≈ 1.1 MPa
+    # docs/spec.md §1: with u = 1 V the speed settles near 0.60 rad/s at P_L ≈ 1.1 MPa
     cap = plant_capability(model, u_max=1.0)
     assert cap.top_speed == pytest.approx(0.60, abs=0.01)
     load = (90.0 * cap.top_speed + 10.0) / 5.8e-5

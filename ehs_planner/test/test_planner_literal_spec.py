@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The optimised step is bit-identical to a line-by-line transcription of SPEC §3."""
+"""The optimised step is bit-identical to a line-by-line transcription of docs/spec.md §3."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from ehs_planner.planner import PlannerParams, TrajectoryPlanner
 
 
 def _spec_step(p, q, r, r_dot, T, v_plus, v_minus, a_plus, a_minus, law, C):
-    """SPEC §3 steps 1-7, transcribed without rearrangement."""
+    """docs/spec.md §3 steps 1-7, transcribed without rearrangement."""
     y = p - r  # 1.
     y_dot = q - r_dot
     w = y / T + y_dot / 2
@@ -22,7 +22,7 @@ def _spec_step(p, q, r, r_dot, T, v_plus, v_minus, a_plus, a_minus, law, C):
     c_plus = max(0.0, (v_plus - r_dot) / (T * abs(a_minus)))  # 3.
     c_minus = max(0.0, (r_dot - v_minus) / (T * a_plus))
 
-    def Z(c):  # noqa: N802 - the symbol of SPEC §3
+    def Z(c):  # noqa: N802 - the symbol of docs/spec.md §3
         n = math.ceil(c)
         return n * (c - (n - 1) / 2)
 

@@ -13,7 +13,7 @@ from ehs_planner.config import load_planner_params, planner_params_from_mapping
 from ehs_planner.planner import PlannerParams, TrajectoryPlanner
 from ehs_plant.errors import ConfigError, ParameterError
 
-# The paper's planner (section 4) and SPEC §3, written out here.
+# The paper's planner (section 4) and docs/spec.md §3, written out here.
 PAPER = {
     'period': 1.0e-3,
     'v_max': 30.0,

@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The test vectors of SPEC §3 (π/8 and 40 rad steps, laws sat and tanh, paper bounds)."""
+"""The test vectors of docs/spec.md §3 (π/8 and 40 rad steps, laws sat and tanh, paper bounds)."""
 
 from __future__ import annotations
 

@@ -11,7 +11,7 @@ with ``P_L = P1 − P2`` the load pressure [Pa].
   ``f3 = −(4βe·Dm²/(J·Vt))·x2 − (4βe·Ct/Vt)·x3``
 - ``g3 = (4βe·Dm·kt/(J·Vt))·sqrt(Ps − sgn(u)·P_L)``
 
-``kt`` already contains ``1/sqrt(ρ)`` (SPEC §1), and the square-root argument is clamped at
+``kt`` already contains ``1/sqrt(ρ)`` (docs/spec.md §1), and the square-root argument is clamped at
 ``sqrt_floor`` so that ``g3`` stays real and positive when Assumption 1 (``|P_L| < Ps``) is
 violated. The Coulomb shape ``S_f`` is not given by the paper: ``tanh(friction_gain·x2)``.
 
@@ -208,7 +208,7 @@ def load_pressure(x3: float, p: ModelParams) -> float:
 def chamber_pressures(load: float, p: ModelParams) -> tuple[float, float]:
     """Chamber pressures ``(P1, P2) = ((Ps + P_L)/2, (Ps − P_L)/2)`` [Pa].
 
-    Symmetric actuator with tank pressure 0 (SPEC §1).
+    Symmetric actuator with tank pressure 0 (docs/spec.md §1).
     """
     return 0.5 * (p.Ps + load), 0.5 * (p.Ps - load)
 

@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The simulated actuator as a ROS node: its side of the node-graph contract (SPEC §6).
+"""The simulated actuator as a ROS node: its side of the node-graph contract (docs/spec.md §6).
 
 Node ``plant``, run in the ``/ehs`` namespace (``--ros-args -r __ns:=/ehs``); every topic name
 is relative and comes from :mod:`ehs_plant.runtime.contract`. The physics is

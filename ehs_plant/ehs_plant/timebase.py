@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Sample time as integer nanoseconds: the one helper every stamp comes from (SPEC §6).
+"""Sample time as integer nanoseconds: the one helper every stamp comes from (docs/spec.md §6).
 
 Sample ``k`` is at ``t_k = k·T``. Times are never accumulated in floats: the offline
 simulator and every node compute ``t_k`` from ``k`` with the same two functions, so their

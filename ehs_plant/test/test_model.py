@@ -1,9 +1,9 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The nominal model (SPEC §1, paper eqs 1-4, Table 1) against numbers written here.
+"""The nominal model (docs/spec.md §1, paper eqs 1-4, Table 1) against numbers written here.
 
 Every expectation is computed in this file from Table 1 as printed in the paper (and restated
-in SPEC §1), never read back from ``ehs_plant``: the code is only the thing under test.
+in docs/spec.md §1), never read back from ``ehs_plant``: the code is only the thing under test.
 """
 
 from __future__ import annotations
@@ -35,8 +35,8 @@ CT = 1.0e-12  # m³/(s·Pa)
 PS = 1.0e7  # Pa
 AF = 10.0  # N·m
 VT = 1.16e-4  # m³
-FRICTION_GAIN = 100.0  # S_f = tanh(100·x2), SPEC §1 default
-SQRT_FLOOR = 1.0e3  # Pa, SPEC §1 example floor
+FRICTION_GAIN = 100.0  # S_f = tanh(100·x2), docs/spec.md §1 default
+SQRT_FLOOR = 1.0e3  # Pa, docs/spec.md §1 example floor
 
 TABLE1 = {
     'J': J,
@@ -65,7 +65,7 @@ def nominal() -> ModelParams:
     return ModelParams(**TABLE1)
 
 
-# --- derived constants: SPEC §1 "use as test expectations" -----------------------------
+# --- derived constants: docs/spec.md §1 "use as test expectations" -----------------------------
 
 
 def test_table1_gives_the_derived_constants_stated_in_spec():

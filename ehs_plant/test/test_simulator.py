@@ -1,9 +1,9 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The simulated plant (SPEC §1) against truths derived in this file.
+"""The simulated plant (docs/spec.md §1) against truths derived in this file.
 
 Steady states are solved here by bisection on the flow balance, the energy invariant is derived
-from eqs 1-2, and an independent RK4 of eqs 1-4 is written here from SPEC §1; the simulator
+from eqs 1-2, and an independent RK4 of eqs 1-4 is written here from docs/spec.md §1; the simulator
 is only the thing under test.
 """
 
@@ -62,11 +62,11 @@ def run(sim: PlantSimulator, u: float, seconds: float, dt: float = T) -> None:
         sim.step(u, dt)
 
 
-# --- independent references written from SPEC §1 -------------------------------------
+# --- independent references written from docs/spec.md §1 -------------------------------------
 
 
 def steady_state(u: float, p: dict[str, float] = TABLE1) -> tuple[float, float]:
-    """Speed ω and load pressure P_L where the held command u balances flow (SPEC §1).
+    """Speed ω and load pressure P_L where the held command u balances flow (docs/spec.md §1).
 
     Solves kt·u·sqrt(Ps − sgn(u)·P_L) = Dm·ω + Ct·P_L with P_L = (B·ω + Af·tanh(100·ω))/Dm
     by bisection between rest and the speed at which P_L reaches ±Ps.
@@ -97,7 +97,7 @@ def steady_state(u: float, p: dict[str, float] = TABLE1) -> tuple[float, float]:
 
 
 def eqs_1_to_4(t: float, x: tuple[float, float, float], u: float) -> tuple[float, float, float]:
-    """SPEC §1 right-hand side: Table 1, eq-60 disturbances, the 1e3 Pa root floor."""
+    """docs/spec.md §1 right-hand side: Table 1, eq-60 disturbances, the 1e3 Pa root floor."""
     _, x2, x3 = x
     d1 = 500.0 * math.sin(math.pi * t / 2)
     d2 = 5e5 * math.sin(math.pi * t / 2)
@@ -141,7 +141,7 @@ def test_spec_steady_state_at_one_volt_is_0_60_rad_s_and_1_1_mpa():
 
 @pytest.mark.parametrize('u', [1.0, -2.5, 0.2, 50.0, 200.0, -200.0])
 def test_constant_command_settles_at_flow_balance(nominal, u):
-    # ±200 V: the raw-step baselines ask for hundreds of volts unsaturated (SPEC §1); the
+    # ±200 V: the raw-step baselines ask for hundreds of volts unsaturated (docs/spec.md §1); the
     # balance then sits 25 kPa below Ps, where sqrt(Ps − P_L) is stiff.
     w, load = steady_state(u)
     sim = PlantSimulator(nominal, None, PlantConfig())  # default 20 sub-steps (50 µs)

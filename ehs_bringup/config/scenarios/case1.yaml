@@ -13,4 +13,4 @@ scenario:
     d2_frequency: 1.5707963267948966
   plant: {substeps: 20}          # valve_limit: .inf (off), as the paper runs its baselines
   metrics:
-    windows: [[1.0, 3.0], [7.0, 9.0]]   # steady-state windows (Fig. 5 zooms; SPEC §5)
+    windows: [[1.0, 3.0], [7.0, 9.0]]   # steady-state windows (Fig. 5 zooms; docs/spec.md §5)

@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The node-graph contract of SPEC §6 in one module: topic names, QoS, stamps, joint names.
+"""The node-graph contract of docs/spec.md §6 in one module: topic names, QoS, stamps, joint names.
 
 Plant, valve driver, estimator, planner, controller and recorder all import from here, so a
 driver that implements this contract can replace the simulated plant unchanged.
@@ -73,7 +73,7 @@ ESTIMATE_NAMES = ('x1', 'x3', 'x2_hat', 'd1_hat', 'x3_hat', 'd2_hat')
 TRUTH_NAMES = ('x1', 'x2', 'x3', 'd1', 'd2')
 
 #: Every loop topic: reliable, volatile, deep enough that a lagging reader loses nothing
-#: (SPEC §6 asks depth ≥ 1000; 10 000 samples = 10 s at 1 kHz: a recorder frozen for 1 s
+#: (docs/spec.md §6 asks depth ≥ 1000; 10 000 samples = 10 s at 1 kHz: a recorder frozen for 1 s
 #: under load lost ~420 samples per topic at depth 1000).
 LOOP_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,

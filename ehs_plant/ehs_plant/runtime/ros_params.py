@@ -285,7 +285,7 @@ def declare_overrides(
 def model_from_parameters(node: Node, *, name: str = 'model_file') -> ModelParams:
     """Declare ``model_file`` (string, '' = the installed model.yaml) and load the model.
 
-    The one way every node gets the nominal model (SPEC §6: it lives once, in ehs_plant).
+    The one way every node gets the nominal model (docs/spec.md §6: it lives once, in ehs_plant).
     A missing file or an invalid model becomes a :class:`ParameterError` naming
     ``model_file`` and the offending field.
     """

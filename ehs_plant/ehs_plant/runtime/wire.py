@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Serialized CDR of the node-graph messages (SPEC §6), read and written directly.
+"""Serialized CDR of the node-graph messages (docs/spec.md §6), read and written directly.
 
 The loop nodes take their inputs raw (``create_subscription(..., raw=True)``) and publish
 bytes (``publisher.handle.publish_raw``): rclpy's message conversion runs the generated
