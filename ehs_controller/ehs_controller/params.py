@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Controller parameters (section 3.3, SPEC §4) and their YAML loader.
+"""Controller parameters (section 3.3, docs/spec.md §4) and their YAML loader.
 
 Each field carries dataclass metadata ``{'description', 'unit', 'range'}`` from which a ROS
 node declares its parameters:
@@ -57,7 +57,7 @@ class ControllerParams:
         Funnel ``−v̲·ρ < ε1 < v̄·ρ`` (eq 36) (paper: 1, 1).
     lambda_margin : float
         λ is saturated this fraction of the funnel width ``v̲ + v̄`` inside its bounds, so
-        that ``z1`` and ``ζ`` stay finite (SPEC §4); each saturation counts as a violation.
+        that ``z1`` and ``ζ`` stay finite (docs/spec.md §4); each saturation counts as a violation.
     u_limit : float
         Symmetric clip of the controller's output [V]; ``inf`` (the paper) = no clip.
     funnel_policy : str
@@ -67,7 +67,7 @@ class ControllerParams:
           λ is saturated just inside the funnel and the violation counted.
         - ``'restart'``: for large new setpoints (a raw step after ρ has shrunk to ρ∞).
           When the error would leave the funnel, or when the caller announces a new setpoint
-          (:meth:`BacksteppingController.restart_funnel`), ρ restarts at that time ``t_r``:
+          (:meth:`BacksteppingController.request_funnel_restart`), ρ restarts at that time ``t_r``:
           ``ρ(t) = (ρs − ρ∞)·e^(−φ(t − t_r)) + ρ∞`` with
           ``ρs = max(ρ0, |ε1|/(restart_fill·v))``, ``v = v̄`` for ``ε1 > 0`` else ``v̲``,
           so the error sits at ``restart_fill`` of the funnel and the prescribed convergence
