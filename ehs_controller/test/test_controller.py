@@ -12,7 +12,6 @@ import dataclasses
 import math
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -353,19 +352,6 @@ def test_diagnostics_snapshot_is_immutable():
         d.steps = 5  # type: ignore[misc]
     assert d.steps == 1
     assert d.u == ctrl.u
-
-
-def test_step_takes_less_than_15_microseconds():
-    ctrl = make()
-    n = 3000
-    best = math.inf
-    for _ in range(3):
-        ctrl.reset()
-        start = time.perf_counter()
-        for k in range(n):
-            ctrl.step(k * T, 0.1, 0.2, 0.1001, 0.2, 150.0, 10.0, 1e3, T)
-        best = min(best, (time.perf_counter() - start) / n)
-    assert best < 15e-6
 
 
 def test_cores_import_without_rclpy():

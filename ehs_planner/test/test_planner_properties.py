@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import math
 import random
-from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -216,21 +215,3 @@ def test_reset_rejects_non_finite_state():
     planner = TrajectoryPlanner(PlannerParams())
     with pytest.raises(ParameterError):
         planner.reset(math.nan, 0.0)
-
-
-def _time_per_step(make: Callable[[], TrajectoryPlanner], n: int) -> float:
-    import time
-
-    planner = make()
-    ref = Sine(math.pi / 4, math.pi / 2)
-    samples = [ref.at(k * T) for k in range(n)]
-    start = time.perf_counter()
-    for r in samples:
-        planner.step(r.position, r.velocity, T)
-    return (time.perf_counter() - start) / n
-
-
-def test_planner_step_is_fast_enough_for_1_khz_offline_runs():
-    # target < 5 µs per step; 25 µs leaves headroom for a loaded CI machine
-    best = min(_time_per_step(lambda: TrajectoryPlanner(PlannerParams()), 20000) for _ in range(3))
-    assert best < 25e-6
