@@ -58,7 +58,7 @@ def study_document(runs: Sequence[BagRun]) -> dict[str, Any]:
     order = {name: i for i, name in enumerate(VARIANTS)}
     doc: dict[str, Any] = {}
     bags: dict[str, dict[str, str]] = {}
-    scenarios = {}
+    scenarios: dict[str, Any] = {}
     for run in runs:
         name = run.scenario.name
         scenarios.setdefault(name, run.scenario)

@@ -135,7 +135,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     params_file = write_params_file(params, run_dir / 'params.yaml')
     env = launch_env()
     group = ProcessGroup()
-    stop_requested = {'signal': None}
+    stop_requested: dict[str, int | None] = {'signal': None}
 
     def on_signal(signum: int, _frame: Any) -> None:
         stop_requested['signal'] = signum

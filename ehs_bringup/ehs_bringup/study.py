@@ -263,7 +263,7 @@ def _finish(outcomes: list[RunOutcome], args: argparse.Namespace) -> int:
     code = EXIT_RUN_FAILED if failed else 0
     if good:
         try:
-            runs, doc = analyze([o.bag for o in good])
+            runs, doc = analyze([o.bag for o in good if o.bag is not None])
         except (BagError, EhsError) as exc:
             _log(f'analysis failed: {exc}')
             return EXIT_RUN_FAILED

@@ -315,4 +315,5 @@ def reference_from_mapping(values: Mapping[str, Any]) -> Reference:
             f'{kind} reference: unknown key(s) {", ".join(sorted(map(str, unknown)))} '
             f'(allowed: {", ".join(required + optional)})'
         )
-    return _CLASSES[kind](**{key: values[key] for key in given})
+    reference: Reference = _CLASSES[kind](**{key: values[key] for key in given})
+    return reference

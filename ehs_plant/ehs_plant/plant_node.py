@@ -300,13 +300,14 @@ class PlantNode(Node):
         pa = self._encode_pa(t_ns, y.p_a)
         pb = self._encode_pb(t_ns, y.p_b)
         truth = self._encode_truth(t_ns, x1, x2, x3, d1, d2)
-        clock = self._encode_clock(t_ns) if self._send_clock is not None else None
+        send_clock = self._send_clock
+        clock = self._encode_clock(t_ns) if send_clock is not None else None
         self._send_encoder(encoder)
         self._send_pa(pa)
         self._send_pb(pb)
         self._send_truth(truth)
-        if clock is not None:
-            self._send_clock(clock)
+        if send_clock is not None and clock is not None:
+            send_clock(clock)
 
     # -- lockstep -----------------------------------------------------------------------
 

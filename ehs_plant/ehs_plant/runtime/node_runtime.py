@@ -164,7 +164,10 @@ class Spinner:
         self._drain_ns = int(drain_budget * 1e9)
         self._slow_period_ns = int(slow_period * 1e9)
         self._next_slow_ns = 0
-        self._context_handle = self.context.handle
+        handle = self.context.handle
+        if handle is None:
+            raise ValueError("the nodes' context is not initialised")
+        self._context_handle = handle
         self._sigint_gc = SignalHandlerGuardCondition(self.context)
         self._wake_gc = GuardCondition(None, None, context=self.context)
         self.context.on_shutdown(self._on_shutdown)
@@ -461,7 +464,7 @@ def make_spinner(node: Node, method: str | None = None) -> Spinner | ExecutorSpi
 
 
 def _node_label(factory: Callable[[], Node], name: str | None) -> str:
-    return name or getattr(factory, '__name__', 'node')
+    return name or str(getattr(factory, '__name__', 'node'))
 
 
 def profiled(label: str, spin: Callable[[], None]) -> None:
@@ -575,6 +578,7 @@ def run_nodes(
             getattr(node, 'exit_code', None) is not None for _, node in nodes
         )
 
+    config_errors: tuple[type[BaseException], ...] = (ParameterError, ConfigError, *start_errors)
     current = label
     code = 0
     try:
@@ -591,10 +595,9 @@ def run_nodes(
             profiled(label, lambda: loop(spinner, stopped))
         else:
             profiled(label, lambda: spinner.spin(until=stopped))
-        code = next(
-            (int(n.exit_code) for _, n in nodes if getattr(n, 'exit_code', None) is not None), 0
-        )
-    except (ParameterError, ConfigError, *start_errors) as exc:
+        codes = (getattr(n, 'exit_code', None) for _, n in nodes)
+        code = next((int(c) for c in codes if c is not None), 0)
+    except config_errors as exc:
         print(f'{current}: {_one_line(exc)}', file=sys.stderr)
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any
 
 __all__ = ['StampJoin']
 
@@ -22,7 +23,7 @@ _NAN = math.nan
 
 #: Called with (stamp, record) for each incomplete sample given up; ``record[-1]`` is the
 #: bit mask of the parts it had.
-DropHandler = Callable[[int, list], None]
+DropHandler = Callable[[int, list[Any]], None]
 
 
 class StampJoin:
@@ -62,14 +63,14 @@ class StampJoin:
             raise ValueError('a join needs at least one part and a capacity of at least 1')
         self.parts = parts
         self.capacity = capacity
-        self.pending: dict[int, list] = {}
+        self.pending: dict[int, list[Any]] = {}
         self.last: int | None = None
         self.stale = 0
         self.duplicates = 0
         self.dropped = 0
         self._on_drop = on_drop
 
-    def put(self, t: int, index: int, value: float) -> list | None:
+    def put(self, t: int, index: int, value: Any) -> list[Any] | None:
         """Store part ``index`` of sample ``t``; its record, or ``None`` when ``t`` is stale."""
         last = self.last
         if last is not None and t <= last:
@@ -95,7 +96,7 @@ class StampJoin:
         rec = self.pending.get(t)
         return rec is not None and rec[-1] & need == need
 
-    def take(self, t: int) -> list:
+    def take(self, t: int) -> list[Any]:
         """Remove and return the record of ``t``, and give up the incomplete ones before it."""
         rec = self.pending.pop(t)
         if self.pending:

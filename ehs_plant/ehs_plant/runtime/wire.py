@@ -454,7 +454,7 @@ class _Encoder:
             if self._stamp_offset is not None:
                 sec, nanosec = divmod(t_ns, NS_PER_S)
                 _STAMP.pack_into(buf, self._stamp_offset, sec, nanosec)
-            if self._values is not None:
+            if self._values is not None and self._offset is not None:
                 self._values.pack_into(buf, self._offset, *values)
         except struct.error as exc:
             raise ValueError(f'cannot encode {self.type_name} at t = {t_ns} ns: {exc}') from None
@@ -615,6 +615,9 @@ class TrajectoryEncoder(_Encoder):
         b.doubles(0)  # effort
         b.time()  # time_from_start
         self._segments = [(o, _doubles(n)) for o in offsets if o is not None]
+        if stamp is None:
+            raise ValueError('a JointTrajectory template has a header stamp')
+        self._header_stamp: int = stamp
         super().__init__(b.buf, stamp, None)
 
     def _fill(self, t_ns: int, values: tuple[float, ...]) -> bytes:
@@ -624,7 +627,7 @@ class TrajectoryEncoder(_Encoder):
             raise ValueError(f'{self.type_name} takes {self.size} values, got {len(values)}')
         try:
             sec, nanosec = divmod(t_ns, NS_PER_S)
-            _STAMP.pack_into(buf, self._stamp_offset, sec, nanosec)
+            _STAMP.pack_into(buf, self._header_stamp, sec, nanosec)
             if n == 1:
                 (p, values_p), (v, values_v), (a, values_a) = self._segments
                 values_p.pack_into(buf, p, values[0])
