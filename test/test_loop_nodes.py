@@ -406,6 +406,9 @@ def test_planner_follows_a_setpoint_it_is_sent(launch, make_node):
         ('ehs_observers.estimator_node', ['-p', 'omega1:=0.0'], 'omega1'),
         ('ehs_observers.estimator_node', ['-p', 'estimator:=foo'], 'estimator'),
         ('ehs_planner.planner_node', ['-p', 'v_max:=-5.0'], 'v_max'),
+        # The open end of (0, inf): inside the closed ROS range, refused by the field's check.
+        ('ehs_planner.planner_node', ['-p', 'v_max:=0.0'], 'v_max'),
+        ('ehs_controller.controller_node', ['-p', 'k1:=0.0'], 'k1'),
         ('ehs_planner.planner_node', ['-p', "reference:='{type: bogus}'"], 'reference'),
     ],
 )

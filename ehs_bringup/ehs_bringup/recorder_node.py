@@ -38,9 +38,9 @@ import struct
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -63,6 +63,7 @@ from ehs_bringup.bag_format import (
 from ehs_bringup.bag_writer import COMPRESSIONS, BagWriter
 from ehs_bringup.report import git_revision
 from ehs_plant.errors import ConfigError, ParameterError
+from ehs_plant.params import FieldError, Params, param
 from ehs_plant.runtime import contract
 from ehs_plant.runtime.diagnostics import OK, WARN, Diagnostics, RateMeter, Report
 from ehs_plant.runtime.node_runtime import Spinner
@@ -103,100 +104,58 @@ _STAMP_LE = struct.Struct('<iI').unpack_from
 _STAMP_BE = struct.Struct('>iI').unpack_from
 
 
+def _plain_name(name: str, value: str) -> None:
+    if '/' in value or value in ('.', '..'):
+        raise FieldError(name, 'must be a plain folder name', value)
+
+
 @dataclass(frozen=True)
-class RecorderSettings:
+class RecorderSettings(Params):
     """Parameters of the recorder node (``topics`` is declared separately)."""
 
-    bag_dir: str = field(
-        default='bags', metadata={'description': 'folder that receives one bag folder per run'}
+    what: ClassVar[str] = 'recorder'
+
+    bag_dir: str = param('bags', 'folder that receives one bag folder per run')
+    bag_name: str = param(
+        '', "bag folder name; '' = <scenario>_<controller>_<time>", rule=_plain_name
     )
-    bag_name: str = field(
-        default='',
-        metadata={'description': "bag folder name; '' = <scenario>_<controller>_<time>"},
+    scenario: str = param('', 'scenario name (bag name and custom_data)')
+    controller: str = param('', 'controller name (bag name and custom_data)')
+    scenario_file: str = param('', 'scenario YAML, stored in the bag as text')
+    params_file: str = param('', "the nodes' --params-file, stored as text")
+    compression: str = param('zstd', 'MCAP chunk compression', choices=COMPRESSIONS)
+    chunk_size: int = param(1 << 20, 'uncompressed MCAP chunk size', unit='B', ge=1024, le=1 << 30)
+    flush_period: float = param(
+        1.0,
+        'wall time between flushes to the OS (bounds a crash loss)',
+        unit='s',
+        ge=0.01,
+        le=3600.0,
     )
-    scenario: str = field(
-        default='', metadata={'description': 'scenario name (bag name and custom_data)'}
+    log_time: str = param(
+        'stamp',
+        "bag log time: 'stamp' (header stamp, lockstep) or 'receive' (system time at reception)",
+        choices=_LOG_TIMES,
     )
-    controller: str = field(
-        default='', metadata={'description': 'controller name (bag name and custom_data)'}
+    batch_period: float = param(
+        0.01,
+        'after a wake-up with messages, wait this long before taking more (messages queue in '
+        'the reader, keep-all; fewer, larger batches cost less CPU per message); 0 = take at '
+        'once',
+        unit='s',
+        ge=0.0,
+        le=0.5,
     )
-    scenario_file: str = field(
-        default='', metadata={'description': 'scenario YAML, stored in the bag as text'}
+    drain_quiet: float = param(
+        0.3, 'on stop: close once no message arrived for this long', unit='s', ge=0.0, le=60.0
     )
-    params_file: str = field(
-        default='', metadata={'description': "the nodes' --params-file, stored as text"}
-    )
-    compression: str = field(
-        default='zstd',
-        metadata={
-            'description': 'MCAP chunk compression',
-            'constraints': ' | '.join(COMPRESSIONS),
-        },
-    )
-    chunk_size: int = field(
-        default=1 << 20,
-        metadata={
-            'description': 'uncompressed MCAP chunk size',
-            'unit': 'B',
-            'range': (1024, 1 << 30),
-        },
-    )
-    flush_period: float = field(
-        default=1.0,
-        metadata={
-            'description': 'wall time between flushes to the OS (bounds a crash loss)',
-            'unit': 's',
-            'range': (0.01, 3600.0),
-        },
-    )
-    log_time: str = field(
-        default='stamp',
-        metadata={
-            'description': "bag log time: 'stamp' (header stamp, lockstep) or 'receive' "
-            '(system time at reception)',
-            'constraints': 'stamp | receive',
-        },
-    )
-    batch_period: float = field(
-        default=0.01,
-        metadata={
-            'description': 'after a wake-up with messages, wait this long before taking '
-            'more (messages queue in the reader, keep-all; fewer, larger batches cost less '
-            'CPU per message); 0 = take at once',
-            'unit': 's',
-            'range': (0.0, 0.5),
-        },
-    )
-    drain_quiet: float = field(
-        default=0.3,
-        metadata={
-            'description': 'on stop: close once no message arrived for this long',
-            'unit': 's',
-            'range': (0.0, 60.0),
-        },
-    )
-    drain_timeout: float = field(
-        default=2.0,
-        metadata={
-            'description': 'on stop: close after this long at most',
-            'unit': 's',
-            'range': (0.0, 60.0),
-        },
+    drain_timeout: float = param(
+        2.0, 'on stop: close after this long at most', unit='s', ge=0.0, le=60.0
     )
 
-    def __post_init__(self) -> None:
-        if self.compression not in COMPRESSIONS:
-            raise ParameterError(
-                f'compression must be one of {", ".join(COMPRESSIONS)}, got {self.compression!r}'
-            )
-        if self.log_time not in _LOG_TIMES:
-            raise ParameterError(
-                f'log_time must be one of {", ".join(_LOG_TIMES)}, got {self.log_time!r}'
-            )
+    def validate(self) -> None:
         if not self.bag_dir:
-            raise ParameterError('bag_dir must not be empty')
-        if '/' in self.bag_name or self.bag_name in ('.', '..'):
-            raise ParameterError(f'bag_name must be a plain folder name, got {self.bag_name!r}')
+            raise FieldError('bag_dir', 'must not be empty', self.bag_dir)
 
 
 def _ns(duration: Any) -> int | None:

@@ -139,6 +139,10 @@ class BacksteppingController:
         if not isinstance(params, ControllerParams):
             raise ParameterError(f'params must be a ControllerParams, got {type(params).__name__}')
         self.model = model
+        self._configure(params)
+        self.reset()
+
+    def _configure(self, params: ControllerParams) -> None:
         self.params = params
         self._lam_low, self._lam_high = funnel_bounds(
             params.v_lower, params.v_upper, params.lambda_margin
@@ -149,7 +153,30 @@ class BacksteppingController:
         self._restart_high = min(self._lam_high, params.restart_threshold * params.v_upper)
         self._inv_tf = 1.0 / params.Tf
         self._coeff: CompensatorCoefficients | None = None
-        self.reset()
+
+    def set_params(self, params: ControllerParams) -> None:
+        """Use new gains from the next :meth:`step` on, keeping every state and counter.
+
+        Only the fields of :meth:`ControllerParams.runtime_fields` may differ (the gains,
+        ``Tf``, ``u_limit``, the restart fractions); the funnel and the policy are fixed for
+        a run. The filter states carry over, so the command stays continuous in them.
+
+        Raises
+        ------
+        ParameterError
+            If another field differs.
+        """
+        if not isinstance(params, ControllerParams):
+            raise ParameterError(f'params must be a ControllerParams, got {type(params).__name__}')
+        old = self.params.as_dict()
+        fixed = [
+            name
+            for name, value in params.as_dict().items()
+            if value != old[name] and name not in ControllerParams.runtime_fields()
+        ]
+        if fixed:
+            raise ParameterError(f'{", ".join(fixed)} cannot change while the controller runs')
+        self._configure(params)
 
     def reset(self) -> None:
         """Forget all state: the next :meth:`step` is sample 0 (ξ = 0, x_c = α, ρ = ρ0)."""

@@ -34,7 +34,8 @@ from __future__ import annotations
 
 import math
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import ClassVar
 
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -45,16 +46,19 @@ from ehs_controller.controller import BacksteppingController
 from ehs_controller.params import ControllerParams, load_controller_params
 from ehs_controller.variants import VARIANTS
 from ehs_plant.config import default_period
-from ehs_plant.errors import ParameterError
+from ehs_plant.params import Params, mode_param, param, period_param
 from ehs_plant.runtime import contract, wire
 from ehs_plant.runtime.diagnostics import ERROR, OK, WARN, Diagnostics, RateMeter, Report
 from ehs_plant.runtime.node_runtime import run_node
-from ehs_plant.runtime.ros_params import from_parameters, model_from_parameters, unused_overrides
-from ehs_plant.timebase import NS_PER_S, period_ns
+from ehs_plant.runtime.ros_params import (
+    RuntimeParameters,
+    from_parameters,
+    model_from_parameters,
+    unused_overrides,
+)
+from ehs_plant.timebase import NS_PER_S
 
-__all__ = ['MODES', 'ControllerNode', 'ControllerNodeSettings', 'main']
-
-MODES = ('lockstep', 'realtime')
+__all__ = ['ControllerNode', 'ControllerNodeSettings', 'main']
 
 _NAN = math.nan
 #: Unmatched samples beyond which the oldest are given up: twice the loop QoS depth, so a
@@ -67,47 +71,24 @@ _read_trajectory_point = wire.read_trajectory_point
 
 
 @dataclass(frozen=True)
-class ControllerNodeSettings:
+class ControllerNodeSettings(Params):
     """Which controller runs, how it is clocked (the gains are :class:`ControllerParams`)."""
 
-    controller: str = field(
-        default='proposed',
-        metadata={
-            'description': 'controller variant: proposed (PPC, tracks reference/planned), '
-            'deso_bc or seso_bc (no PPC, track reference/raw)',
-            'constraints': ' | '.join(VARIANTS),
-        },
-    )
-    mode: str = field(
-        default='lockstep',
-        metadata={
-            'description': "'lockstep' (estimate and reference matched by stamp) or 'realtime' "
-            '(each estimate answered with the latest reference)',
-            'constraints': 'lockstep | realtime',
-        },
-    )
-    period: float = field(
-        default=1.0e-3,
-        metadata={
-            'description': "control period T passed to the controller (must equal the plant's "
-            'period)',
-            'unit': 's',
-            'range': (1.0e-6, 1.0),
-            'constraints': 'a whole number of ns',
-        },
-    )
+    what: ClassVar[str] = 'controller node'
 
-    def __post_init__(self) -> None:
-        if self.controller not in VARIANTS:
-            raise ParameterError(
-                f'controller must be one of {", ".join(VARIANTS)}, got {self.controller!r}'
-            )
-        if self.mode not in MODES:
-            raise ParameterError(f'mode must be one of {", ".join(MODES)}, got {self.mode!r}')
-        try:
-            period_ns(self.period)
-        except ValueError as exc:
-            raise ParameterError(f'period {exc}') from None
+    controller: str = param(
+        'proposed',
+        'controller variant: proposed (PPC, tracks reference/planned), deso_bc or seso_bc '
+        '(no PPC, track reference/raw)',
+        choices=tuple(VARIANTS),
+    )
+    mode: str = mode_param(
+        "'lockstep' (estimate and reference matched by stamp) or 'realtime' (each estimate "
+        'answered with the latest reference)'
+    )
+    period: float = period_param(
+        "control period T passed to the controller (must equal the plant's period)"
+    )
 
 
 class ControllerNode(Node):
@@ -115,12 +96,16 @@ class ControllerNode(Node):
 
     def __init__(self) -> None:
         super().__init__('controller')
+        # The gains, Tf, u_limit and the restart fractions may change at run time.
+        self.live_params = RuntimeParameters(self)
         defaults = {'period': default_period()}
         self.settings = from_parameters(self, ControllerNodeSettings, defaults=defaults)
         name = self.settings.controller
         self.variant = VARIANTS[name]
-        self.params: ControllerParams = from_parameters(
-            self, ControllerParams, defaults=load_controller_params(name).as_dict()
+        self.params: ControllerParams = self.live_params.declare(
+            ControllerParams,
+            defaults=load_controller_params(name).as_dict(),
+            on_change=self._set_params,
         )
         self.nominal = model_from_parameters(self)
         for unused in unused_overrides(self):
@@ -253,6 +238,8 @@ class ControllerNode(Node):
 
     def _command(self, t: int, xd: float, xd_dot: float, values: tuple) -> None:
         x1, x3, x2_hat, d1_hat, x3_hat, d2_hat = values
+        if self.live_params.pending:
+            self.live_params.apply_pending()
         ctrl = self.controller
         u = ctrl.step(
             t / NS_PER_S,
@@ -287,6 +274,11 @@ class ControllerNode(Node):
             )
         if self._estimates or self._references:
             self._drop_older(t)
+
+    def _set_params(self, params: ControllerParams) -> None:
+        """A run-time change of the gains (at a sample boundary)."""
+        self.params = params
+        self.controller.set_params(params)
 
     def _drop_older(self, t: int) -> None:
         """Buffered halves of samples before ``t`` will never be matched: drop them."""

@@ -2,12 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """Controller parameters (section 3.3, SPEC §4) and their YAML loader.
 
-Each field carries dataclass metadata ``{'description', 'unit', 'range'}`` from which a ROS
-node declares its parameters:
-
-- numbers: ``range = (low, high)``; valid values satisfy ``low < value <= high`` (the low
-  bound is exclusive, every numeric parameter is strictly positive); ``high`` may be ``inf``.
-- strings and booleans: ``range`` is the tuple of allowed values.
+Every field is an :func:`ehs_plant.params.param`; every number is strictly positive, so the
+ranges are open at the low end (``k1 = 0`` is refused), closed at the high end.
 
 ``config/controller.yaml`` holds the paper's values under ``controller:``: a ``common:``
 section and one section per variant (``proposed``, ``deso_bc``, ``seso_bc``) that overrides
@@ -17,28 +13,28 @@ it; :func:`load_controller_params` merges them.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from ehs_plant.config import config_path, load_yaml, section
-from ehs_plant.errors import ConfigError, ParameterError
+from ehs_plant.errors import ConfigError
+from ehs_plant.params import FieldError, Params, param
 
 __all__ = ['FUNNEL_POLICIES', 'ControllerParams', 'load_controller_params']
 
 FUNNEL_POLICIES = ('fixed', 'restart')
 
 
-def _param(default: Any, description: str, unit: str, value_range: tuple[Any, ...]) -> Any:
-    return field(
-        default=default,
-        metadata={'description': description, 'unit': unit, 'range': value_range},
-    )
+def _positive(
+    default: float, description: str, unit: str, high: float, runtime: bool = False
+) -> Any:
+    """A number in ``(0, high]``."""
+    return param(default, description, unit=unit, gt=0.0, le=high, runtime=runtime)
 
 
 @dataclass(frozen=True)
-class ControllerParams:
+class ControllerParams(Params):
     """Gains and funnel of the command-filtered backstepping controller (eqs 34-58).
 
     Attributes
@@ -80,91 +76,55 @@ class ControllerParams:
         edge ``ζ ∝ 1/(v̄ − λ)`` and the command explode (a 3 rad step under the paper's
         ±30 rad/s planner bounds reached 1.2e5 V restarting at the saturation edge, 1.6e3 V
         with 0.9); must exceed ``restart_fill``.
+
+    The gains, ``Tf``, ``u_limit`` and the restart fractions may change while a controller
+    runs (:meth:`BacksteppingController.set_params`); the funnel ``ρ(t)`` and the policy are a
+    promise made at the start and do not.
     """
 
-    k1: float = _param(350.0, 'Backstepping gain of eq 45 (first step)', '1/s', (0.0, 1.0e6))
-    k2: float = _param(250.0, 'Backstepping gain of eq 51 (second step)', '1/s', (0.0, 1.0e6))
-    k3: float = _param(150.0, 'Backstepping gain of eq 58 (third step)', '1/s', (0.0, 1.0e6))
-    Tf: float = _param(1.0e-3, 'Command filter time constant Tf', 's', (0.0, 1.0))
-    ppc: bool = _param(
-        True, 'Prescribed performance (s1 = z1) instead of s1 = e1', '', (False, True)
+    what: ClassVar[str] = 'controller'
+
+    k1: float = _positive(350.0, 'Backstepping gain of eq 45 (first step)', '1/s', 1.0e6, True)
+    k2: float = _positive(250.0, 'Backstepping gain of eq 51 (second step)', '1/s', 1.0e6, True)
+    k3: float = _positive(150.0, 'Backstepping gain of eq 58 (third step)', '1/s', 1.0e6, True)
+    Tf: float = _positive(1.0e-3, 'Command filter time constant Tf', 's', 1.0, True)
+    ppc: bool = param(True, 'Prescribed performance (s1 = z1) instead of s1 = e1')
+    rho0: float = _positive(
+        math.pi / 4.0, 'Initial funnel half-width rho(0) of eq 34', 'rad', 100.0
     )
-    rho0: float = _param(
-        math.pi / 4.0, 'Initial funnel half-width rho(0) of eq 34', 'rad', (0.0, 100.0)
+    rho_inf: float = _positive(0.002, 'Final funnel half-width rho(inf) of eq 34', 'rad', 100.0)
+    phi: float = _positive(10.0, 'Funnel convergence rate phi of eq 34', '1/s', 1.0e4)
+    v_lower: float = _positive(1.0, 'Lower funnel factor: -v_lower*rho < e1 (eq 36)', '', 100.0)
+    v_upper: float = _positive(1.0, 'Upper funnel factor: e1 < v_upper*rho (eq 36)', '', 100.0)
+    lambda_margin: float = _positive(
+        1.0e-3, 'Saturation inset of lambda, fraction of the funnel width', '', 0.25
     )
-    rho_inf: float = _param(
-        0.002, 'Final funnel half-width rho(inf) of eq 34', 'rad', (0.0, 100.0)
+    u_limit: float = _positive(
+        math.inf, 'Clip of the output |u| (inf = none)', 'V', math.inf, runtime=True
     )
-    phi: float = _param(10.0, 'Funnel convergence rate phi of eq 34', '1/s', (0.0, 1.0e4))
-    v_lower: float = _param(
-        1.0, 'Lower funnel factor: -v_lower*rho < e1 (eq 36)', '', (0.0, 100.0)
+    funnel_policy: str = param(
+        'fixed', 'Funnel on a large error: fixed (paper) or restart', choices=FUNNEL_POLICIES
     )
-    v_upper: float = _param(1.0, 'Upper funnel factor: e1 < v_upper*rho (eq 36)', '', (0.0, 100.0))
-    lambda_margin: float = _param(
-        1.0e-3, 'Saturation inset of lambda, fraction of the funnel width', '', (0.0, 0.25)
+    restart_fill: float = _positive(
+        0.5, 'Funnel fraction the error fills after a restart', '', 0.99, runtime=True
     )
-    u_limit: float = _param(math.inf, 'Clip of the output |u| (inf = none)', 'V', (0.0, math.inf))
-    funnel_policy: str = _param(
-        'fixed', 'Funnel on a large error: fixed (paper) or restart', '', FUNNEL_POLICIES
-    )
-    restart_fill: float = _param(
-        0.5, 'Funnel fraction the error fills after a restart', '', (0.0, 0.99)
-    )
-    restart_threshold: float = _param(
-        0.9, 'Funnel fraction |lambda| at which the restart policy restarts rho', '', (0.0, 1.0)
+    restart_threshold: float = _positive(
+        0.9,
+        'Funnel fraction |lambda| at which the restart policy restarts rho',
+        '',
+        1.0,
+        runtime=True,
     )
 
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            allowed = f.metadata['range']
-            if f.type in ('bool', bool):
-                if not isinstance(value, bool):
-                    raise ParameterError(f'{f.name} must be true or false, got {value!r}')
-            elif f.type in ('str', str):
-                if value not in allowed:
-                    raise ParameterError(
-                        f'{f.name} must be one of {", ".join(allowed)}, got {value!r}'
-                    )
-            else:
-                if isinstance(value, bool) or not isinstance(value, (int, float)):
-                    raise ParameterError(f'{f.name} must be a number, got {value!r}')
-                low, high = allowed
-                if math.isnan(value) or not low < value <= high:
-                    raise ParameterError(
-                        f'{f.name} must satisfy {low} < {f.name} <= {high} '
-                        f'[{f.metadata["unit"] or "-"}], got {value!r}'
-                    )
-                object.__setattr__(self, f.name, float(value))
+    def validate(self) -> None:
         if not self.restart_threshold > self.restart_fill:
-            raise ParameterError(
-                f'restart_threshold ({self.restart_threshold}) must be greater than '
-                f'restart_fill ({self.restart_fill})'
+            raise FieldError(
+                'restart_threshold',
+                f'must be greater than restart_fill ({self.restart_fill})',
+                self.restart_threshold,
             )
         if not self.rho0 > self.rho_inf:
-            raise ParameterError(
-                f'rho0 ({self.rho0}) must be greater than rho_inf ({self.rho_inf}) (eq 35)'
-            )
-
-    @classmethod
-    def field_names(cls) -> tuple[str, ...]:
-        """Names of all parameters, in declaration order."""
-        return tuple(f.name for f in fields(cls))
-
-    @classmethod
-    def from_mapping(cls, values: Mapping[str, Any]) -> ControllerParams:
-        """Build from a mapping (a merged YAML section); unknown keys are an error.
-
-        Missing keys take the paper's defaults.
-        """
-        unknown = set(values) - set(cls.field_names())
-        if unknown:
-            raise ParameterError(f'unknown controller parameter(s): {", ".join(sorted(unknown))}')
-        return cls(**dict(values))
-
-    def as_dict(self) -> dict[str, Any]:
-        """All parameters as a plain dict."""
-        return {name: getattr(self, name) for name in self.field_names()}
+            raise FieldError('rho_inf', f'must be below rho0 ({self.rho0}) (eq 35)', self.rho_inf)
 
 
 def load_controller_params(variant: str, path: str | Path | None = None) -> ControllerParams:

@@ -1,16 +1,17 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""ControllerParams validation, metadata and the YAML loader."""
+"""ControllerParams validation, the YAML loader and run-time changes of the controller core."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import pytest
 
+from ehs_controller.controller import BacksteppingController
 from ehs_controller.params import ControllerParams, load_controller_params
 from ehs_controller.variants import VARIANTS
+from ehs_plant.config import load_model
 from ehs_plant.errors import ConfigError, ParameterError
 
 PAPER = {
@@ -50,25 +51,6 @@ def test_yaml_ppc_flag_agrees_with_variant_table(variant):
     assert load_controller_params(variant).ppc is VARIANTS[variant].ppc
 
 
-def test_every_field_has_description_unit_and_range():
-    for f in dataclasses.fields(ControllerParams):
-        assert set(f.metadata) == {'description', 'unit', 'range'}, f.name
-        assert len(f.metadata['description']) > 10, f.name
-        assert isinstance(f.metadata['unit'], str), f.name
-        assert isinstance(f.metadata['range'], tuple), f.name
-        assert len(f.metadata['range']) >= 2, f.name
-
-
-def test_default_values_lie_inside_declared_ranges():
-    p = ControllerParams()
-    for f in dataclasses.fields(ControllerParams):
-        value, allowed = getattr(p, f.name), f.metadata['range']
-        if isinstance(value, (bool, str)):
-            assert value in allowed, f.name
-        else:
-            assert allowed[0] < value <= allowed[1], f.name
-
-
 def test_integers_become_floats():
     p = ControllerParams(k1=300, phi=5)
     assert type(p.k1) is float
@@ -105,6 +87,14 @@ def test_bad_params_rejected_naming_field(field, value):
         ControllerParams(**{field: value})
 
 
+def test_the_low_end_is_open_and_named_with_the_range():
+    with pytest.raises(
+        ParameterError, match=r'^k1 must be a number in \(0, 1e\+06\] 1/s, got 0.0$'
+    ):
+        ControllerParams(k1=0.0)
+    assert ControllerParams(k1=1.0e6).k1 == 1.0e6  # the closed high end
+
+
 def test_rho_inf_must_be_below_rho0():
     with pytest.raises(ParameterError, match='rho_inf'):
         ControllerParams(rho0=0.002, rho_inf=0.002)
@@ -113,11 +103,6 @@ def test_rho_inf_must_be_below_rho0():
 def test_from_mapping_rejects_unknown_keys():
     with pytest.raises(ParameterError, match='k4'):
         ControllerParams.from_mapping({'k1': 350.0, 'k4': 1.0})
-
-
-def test_from_mapping_round_trips_as_dict():
-    p = ControllerParams(funnel_policy='restart', u_limit=10.0, ppc=False)
-    assert ControllerParams.from_mapping(p.as_dict()) == p
 
 
 def test_unknown_variant_is_a_config_error():
@@ -150,3 +135,38 @@ def test_unknown_key_in_yaml_is_rejected(tmp_path):
     path.write_text('controller:\n  common:\n    gain: 1.0\n  v: {}\n')
     with pytest.raises(ParameterError, match='gain'):
         load_controller_params('v', path)
+
+
+def _run(ctrl: BacksteppingController, steps: range, dt: float = 1.0e-3) -> list[float]:
+    """Track a 0.3 rad step from rest with a plant that never moves (large, known error)."""
+    return [ctrl.step(k * dt, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, dt) for k in steps]
+
+
+def test_set_params_takes_effect_at_the_next_step_and_keeps_the_state():
+    model = load_model()
+    ctrl = BacksteppingController(model, ControllerParams())
+    before = _run(ctrl, range(5))
+    assert max(abs(u) for u in before) > 1.0  # unclipped commands of several volts
+    state = ctrl.state
+    ctrl.set_params(ctrl.params.with_values({'u_limit': 0.5, 'k3': 100.0}))
+    assert ctrl.state == state  # the filters and compensators carry over
+    after = _run(ctrl, range(5, 10))
+    assert all(abs(u) <= 0.5 for u in after)
+    assert ctrl.output_clamps == sum(abs(u) == 0.5 for u in after) > 0
+    assert ctrl.steps == 10
+
+
+def test_set_params_refuses_the_funnel_and_the_policy():
+    ctrl = BacksteppingController(load_model(), ControllerParams())
+    for change in ({'rho0': 0.5}, {'funnel_policy': 'restart'}, {'ppc': False}):
+        with pytest.raises(ParameterError, match=f'{next(iter(change))} cannot change'):
+            ctrl.set_params(ctrl.params.with_values(change))
+    assert ControllerParams.runtime_fields() == {
+        'k1',
+        'k2',
+        'k3',
+        'Tf',
+        'u_limit',
+        'restart_fill',
+        'restart_threshold',
+    }

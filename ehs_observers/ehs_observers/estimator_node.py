@@ -33,7 +33,8 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import ClassVar
 
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
@@ -41,8 +42,8 @@ from sensor_msgs.msg import FluidPressure, JointState
 from ehs_observers.estimators import ESTIMATOR_KINDS, make_estimator
 from ehs_observers.params import ObserverParams, load_observer_params
 from ehs_plant.config import default_period
-from ehs_plant.errors import ParameterError
 from ehs_plant.model import x3_from_pressures
+from ehs_plant.params import Params, param, period_param
 from ehs_plant.runtime import contract, wire
 from ehs_plant.runtime.diagnostics import ERROR, OK, WARN, Diagnostics, RateMeter, Report
 from ehs_plant.runtime.node_runtime import run_node
@@ -67,37 +68,20 @@ _HOUSEKEEPING = 2 * contract.LOOP_QOS.depth
 
 
 @dataclass(frozen=True)
-class EstimatorNodeSettings:
+class EstimatorNodeSettings(Params):
     """Which estimator runs and at what period (the gains are :class:`ObserverParams`)."""
 
-    estimator: str = field(
-        default='esmo_leso',
-        metadata={
-            'description': 'estimator kind: esmo_leso (proposed), deso (DESO-BC) or seso '
-            '(SESO-BC)',
-            'constraints': ' | '.join(ESTIMATOR_KINDS),
-        },
-    )
-    period: float = field(
-        default=1.0e-3,
-        metadata={
-            'description': 'control period T; valve/applied at t_k - T completes sample k '
-            "(must equal the plant's period)",
-            'unit': 's',
-            'range': (1.0e-6, 1.0),
-            'constraints': 'a whole number of ns',
-        },
-    )
+    what: ClassVar[str] = 'estimator node'
 
-    def __post_init__(self) -> None:
-        if self.estimator not in ESTIMATOR_KINDS:
-            raise ParameterError(
-                f'estimator must be one of {", ".join(ESTIMATOR_KINDS)}, got {self.estimator!r}'
-            )
-        try:
-            period_ns(self.period)
-        except ValueError as exc:
-            raise ParameterError(f'period {exc}') from None
+    estimator: str = param(
+        'esmo_leso',
+        'estimator kind: esmo_leso (proposed), deso (DESO-BC) or seso (SESO-BC)',
+        choices=ESTIMATOR_KINDS,
+    )
+    period: float = period_param(
+        "control period T; valve/applied at t_k - T completes sample k (must equal the plant's "
+        'period)'
+    )
 
 
 class EstimatorNode(Node):

@@ -2,9 +2,9 @@
 # SPDX-License-Identifier: Apache-2.0
 """Observer parameters (paper section 3.1, SPEC §2), validated at construction.
 
-Every field carries ``metadata = {'description', 'unit', 'range'}`` so that a ROS node can
-declare it as a parameter with a descriptor and a range without restating anything; the
-paper's values live in ``ehs_observers/config/observers.yaml`` under ``observers:``.
+Every field is an :func:`ehs_plant.params.param` (description, unit, range), from which a ROS
+node declares its parameters without restating anything; the paper's values live in
+``ehs_observers/config/observers.yaml`` under ``observers:``.
 
 Default sub-steps (``substeps = 5``, i.e. ``h = 200 µs`` inside a 1 ms period)
 -----------------------------------------------------------------------------------
@@ -24,37 +24,22 @@ with ``ℓ1/δ`` (about ``dt·(ℓ1/δ + 450)/1.8``).
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from ehs_plant.config import config_path, load_yaml, section
-from ehs_plant.errors import ParameterError
+from ehs_plant.params import Params, param
 
 __all__ = ['ObserverParams', 'load_observer_params']
 
-_POSITIVE = '> 0 and finite'
 
-
-def _meta(
-    description: str,
-    unit: str,
-    value_range: tuple[float, float] | None,
-    constraints: str = '',
-) -> dict[str, Any]:
-    """Field metadata read by ``ehs_plant.runtime.ros_params``: descriptor text, unit, range."""
-    return {
-        'description': description,
-        'unit': unit,
-        'range': value_range,
-        'constraints': constraints,
-    }
+def _bandwidth(description: str) -> Any:
+    return param(450.0, description, unit='rad/s', ge=1.0, le=1.0e4)
 
 
 @dataclass(frozen=True)
-class ObserverParams:
+class ObserverParams(Params):
     """Gains and discretisation of the ESMO, LESO, DESO-BC and SESO-BC observers.
 
     Parameters
@@ -69,113 +54,39 @@ class ObserverParams:
     substeps : RK4 sub-steps of the observer ODEs per sample interval (5, see module doc).
     interpolate : integrate with ``x1``, ``x3`` linearly interpolated between ``y_(k−1)`` and
         ``y_k`` (True) or with ``y_(k−1)`` held over the interval (False).
+
+    None of them changes while an estimator runs: the gains and ``substeps`` together decide
+    the observers' digital stability (module doc), and their states were built under them.
     """
 
-    omega1: float = field(
-        default=450.0,
-        metadata=_meta('ESMO bandwidth omega1 (paper eq 12)', 'rad/s', (1.0, 1.0e4), _POSITIVE),
-    )
-    ell1: float = field(
-        default=10.0,
-        metadata=_meta(
-            'ESMO sliding gain ell1 (paper eq 12)', 'rad/s', (1.0e-3, 1.0e3), _POSITIVE
-        ),
-    )
-    delta: float = field(
-        default=1.0e-3,
-        metadata=_meta(
-            'ESMO tanh boundary layer delta replacing sign (paper Remark 1)',
-            'rad',
-            (1.0e-7, 1.0),
-            _POSITIVE,
-        ),
-    )
-    omega2: float = field(
-        default=450.0,
-        metadata=_meta('LESO bandwidth omega2 (paper eq 24)', 'rad/s', (1.0, 1.0e4), _POSITIVE),
-    )
-    omega_deso: float = field(
-        default=450.0,
-        metadata=_meta(
-            'DESO-BC mechanical linear ESO bandwidth (gains 3w, 3w^2, w^3)',
-            'rad/s',
-            (1.0, 1.0e4),
-            _POSITIVE,
-        ),
-    )
-    omega_seso: float = field(
-        default=450.0,
-        metadata=_meta(
-            'SESO-BC fourth-order ESO bandwidth (gains 4w, 6w^2, 4w^3, w^4)',
-            'rad/s',
-            (1.0, 1.0e4),
-            _POSITIVE,
-        ),
-    )
-    substeps: int = field(
-        default=5,
-        metadata=_meta(
-            'RK4 sub-steps of the observer ODEs per sample interval',
-            '',
-            (1, 1000),
-            'RK4 stability needs about dt*(ell1/delta + 450)/1.8 sub-steps',
-        ),
-    )
-    interpolate: bool = field(
-        default=True,
-        metadata=_meta(
-            'linearly interpolate x1 and x3 inside the interval (false: hold y_(k-1))', '', None
-        ),
-    )
+    what: ClassVar[str] = 'observer'
 
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name == 'interpolate':
-                if not isinstance(value, bool):
-                    raise ParameterError(f'interpolate must be true or false, got {value!r}')
-                continue
-            lo, hi = f.metadata['range']
-            if f.name == 'substeps':
-                if isinstance(value, bool) or not isinstance(value, int):
-                    raise ParameterError(f'substeps must be an integer, got {value!r}')
-                if not lo <= value <= hi:
-                    raise ParameterError(f'substeps must be in [{lo}, {hi}], got {value}')
-                continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ParameterError(f'{f.name} must be a number, got {value!r}')
-            if not math.isfinite(value):
-                raise ParameterError(f'{f.name} must be finite, got {value!r}')
-            if value <= 0.0:
-                raise ParameterError(f'{f.name} must be > 0, got {value!r}')
-            if not lo <= value <= hi:
-                raise ParameterError(
-                    f'{f.name} must be in [{lo:g}, {hi:g}] {f.metadata["unit"]}, got {value!r}'
-                )
-            object.__setattr__(self, f.name, float(value))
-
-    @classmethod
-    def field_names(cls) -> tuple[str, ...]:
-        """Names of the parameters, in declaration order."""
-        return tuple(f.name for f in fields(cls))
-
-    @classmethod
-    def from_mapping(cls, values: Mapping[str, Any]) -> ObserverParams:
-        """Build from a mapping (a YAML section); unknown keys are an error, absent ones default.
-
-        Raises
-        ------
-        ParameterError
-            On an unknown key or an invalid value.
-        """
-        unknown = set(values) - set(cls.field_names())
-        if unknown:
-            raise ParameterError(f'unknown observer parameter(s): {", ".join(sorted(unknown))}')
-        return cls(**dict(values))
-
-    def as_dict(self) -> dict[str, Any]:
-        """The parameters as a plain dict (for metadata, YAML and ROS parameters)."""
-        return asdict(self)
+    omega1: float = _bandwidth('ESMO bandwidth omega1 (paper eq 12)')
+    ell1: float = param(
+        10.0, 'ESMO sliding gain ell1 (paper eq 12)', unit='rad/s', ge=1.0e-3, le=1.0e3
+    )
+    delta: float = param(
+        1.0e-3,
+        'ESMO tanh boundary layer delta replacing sign (paper Remark 1)',
+        unit='rad',
+        ge=1.0e-7,
+        le=1.0,
+    )
+    omega2: float = _bandwidth('LESO bandwidth omega2 (paper eq 24)')
+    omega_deso: float = _bandwidth('DESO-BC mechanical linear ESO bandwidth (gains 3w, 3w^2, w^3)')
+    omega_seso: float = _bandwidth(
+        'SESO-BC fourth-order ESO bandwidth (gains 4w, 6w^2, 4w^3, w^4)'
+    )
+    substeps: int = param(
+        5,
+        'RK4 sub-steps of the observer ODEs per sample interval',
+        ge=1,
+        le=1000,
+        constraints='RK4 stability needs about dt*(ell1/delta + 450)/1.8 sub-steps',
+    )
+    interpolate: bool = param(
+        True, 'linearly interpolate x1 and x3 inside the interval (false: hold y_(k-1))'
+    )
 
 
 def load_observer_params(path: str | Path | None = None) -> ObserverParams:

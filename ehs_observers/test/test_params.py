@@ -1,11 +1,10 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""ObserverParams: the paper's values, the YAML, validation and the ROS-descriptor metadata."""
+"""ObserverParams: the paper's values, the YAML and validation."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import fields
 
 import pytest
 
@@ -48,17 +47,17 @@ def test_yaml_from_an_explicit_path(tmp_path):
 @pytest.mark.parametrize(
     ('name', 'value', 'match'),
     [
-        ('omega1', math.nan, 'finite'),
-        ('omega2', math.inf, 'finite'),
-        ('ell1', 0.0, '> 0'),
-        ('delta', -1.0e-3, '> 0'),
-        ('omega_deso', 1.0e9, 'in \\['),
-        ('omega_seso', '4.5e2', 'number'),
-        ('omega1', True, 'number'),
-        ('substeps', 0, 'substeps'),
-        ('substeps', 2.0, 'integer'),
-        ('substeps', True, 'integer'),
-        ('interpolate', 1, 'true or false'),
+        ('omega1', math.nan, r'omega1 must be a number in \[1, 10000\] rad/s, got nan'),
+        ('omega2', math.inf, r'omega2 .* got inf'),
+        ('ell1', 0.0, r'ell1 must be a number in \[0.001, 1000\] rad/s, got 0.0'),
+        ('delta', -1.0e-3, r'delta must be a number in \[1e-07, 1\] rad'),
+        ('omega_deso', 1.0e9, r'omega_deso .* got 1000000000.0'),
+        ('omega_seso', '4.5e2', 'omega_seso must be a number'),
+        ('omega1', True, 'omega1 must be a number'),
+        ('substeps', 0, r'substeps must be an integer in \[1, 1000\], got 0'),
+        ('substeps', 2.0, 'substeps must be an integer'),
+        ('substeps', True, 'substeps must be an integer'),
+        ('interpolate', 1, 'interpolate must be true or false'),
     ],
 )
 def test_bad_values_are_rejected(name, value, match):
@@ -76,23 +75,3 @@ def test_yaml_string_exponent_is_rejected(tmp_path):
     path.write_text('observers:\n  omega1: 4.5e2\n')  # PyYAML reads 4.5e2 as a string
     with pytest.raises(ParameterError, match='omega1 must be a number'):
         load_observer_params(path)
-
-
-def test_every_field_has_a_descriptor_and_its_default_lies_in_range():
-    p = ObserverParams()
-    for f in fields(ObserverParams):
-        meta = f.metadata
-        assert {'description', 'unit', 'range'} <= set(meta)
-        assert meta['description'].strip()
-        if f.name == 'interpolate':
-            assert meta['range'] is None
-            continue
-        lo, hi = meta['range']
-        assert type(lo) is type(hi) is type(getattr(p, f.name))
-        assert 0 < lo < hi
-        assert lo <= getattr(p, f.name) <= hi
-
-
-def test_as_dict_round_trips():
-    p = ObserverParams(omega1=300.0, substeps=7, interpolate=False)
-    assert ObserverParams.from_mapping(p.as_dict()) == p

@@ -64,9 +64,9 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from ehs_planner._numbers import as_finite
 from ehs_plant.errors import ParameterError
 from ehs_plant.model import ModelParams
+from ehs_plant.params import as_finite
 
 __all__ = ['PlantCapability', 'available_acceleration', 'capability_bounds', 'plant_capability']
 

@@ -28,13 +28,11 @@ offline simulator and the planner node alike, so both give the same numbers.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import MISSING, dataclass, field, fields
-from typing import Any, NamedTuple
+from dataclasses import dataclass
+from typing import ClassVar, NamedTuple
 
-from ehs_planner._numbers import as_finite
 from ehs_plant.errors import ParameterError
-from ehs_plant.timebase import period_ns
+from ehs_plant.params import Params, as_finite, check_period, param
 
 __all__ = ['LAWS', 'PlannedPoint', 'PlannerParams', 'TrajectoryPlanner']
 
@@ -44,18 +42,12 @@ LAWS: tuple[str, ...] = ('sat', 'tanh')
 _INF = math.inf
 
 
-def _meta(description: str, unit: str, value_range: tuple[Any, ...]) -> dict[str, Any]:
-    return {'description': description, 'unit': unit, 'range': value_range}
-
-
 @dataclass(frozen=True)
-class PlannerParams:
+class PlannerParams(Params):
     """Parameters of the trajectory planner (SPEC §3; paper section 4 for the defaults).
 
-    Every field carries dataclass ``metadata`` with ``description``, ``unit`` and ``range``
-    (a ROS node declares its parameters from it). For a numeric field ``range`` is the *open*
-    interval ``(low, high)`` (``±inf`` allowed) that ``__post_init__`` enforces; for the
-    ``str`` and ``bool`` fields it is the tuple of allowed values.
+    Every field is an :func:`ehs_plant.params.param`; the numeric ranges are open (a bound
+    itself is refused: ``v_max = 0`` is not a velocity bound).
 
     Parameters
     ----------
@@ -75,120 +67,68 @@ class PlannerParams:
         :class:`TrajectoryPlanner`). Bit-identical to SPEC §3 whenever ``v⁻ ≤ ṙ_k ≤ v⁺``, which
         holds for both paper scenarios.
 
+    Everything but ``period`` may change while a planner runs: the filter keeps its state
+    ``(p, q)`` and steers it under the new bounds from the next sample on.
+
     Raises
     ------
     ParameterError
         On a wrong type, a non-finite value or a value outside its range.
     """
 
-    period: float = field(
-        default=1.0e-3,
-        metadata=_meta('sample period T of the planner filter (eq 31)', 's', (0.0, _INF)),
-    )
-    v_max: float = field(
-        default=30.0,
-        metadata=_meta('upper velocity bound v+ of the planned trajectory', 'rad/s', (0.0, _INF)),
-    )
-    v_min: float = field(
-        default=-30.0,
-        metadata=_meta('lower velocity bound v- of the planned trajectory', 'rad/s', (-_INF, 0.0)),
-    )
-    a_max: float = field(
-        default=40.0,
-        metadata=_meta(
-            'upper acceleration bound a+ of the planned trajectory', 'rad/s^2', (0.0, _INF)
-        ),
-    )
-    a_min: float = field(
-        default=-40.0,
-        metadata=_meta(
-            'lower acceleration bound a- of the planned trajectory', 'rad/s^2', (-_INF, 0.0)
-        ),
-    )
-    law: str = field(
-        default='tanh',
-        metadata=_meta(
-            "control law: 'tanh' (eq 32, as published) or 'sat' (minimum-time original)",
-            '',
-            LAWS,
-        ),
-    )
-    tanh_gain: float = field(
-        default=1.0e5,
-        metadata=_meta('gain C of tanh(C*sigma) in eq 32 (law tanh only)', '1', (0.0, _INF)),
-    )
-    clamp_reference_velocity: bool = field(
-        default=True,
-        metadata=_meta(
-            'clip the reference velocity into [v_min, v_max] before the filter (beyond SPEC 3; '
-            'no effect while the reference velocity is inside the bounds)',
-            '',
-            (False, True),
-        ),
-    )
+    what: ClassVar[str] = 'planner'
 
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            allowed = f.metadata['range']
-            if isinstance(f.default, bool):
-                if not isinstance(value, bool):
-                    raise ParameterError(f'{f.name} must be true or false, got {value!r}')
-                continue
-            if isinstance(f.default, str):
-                if not isinstance(value, str) or value not in allowed:
-                    raise ParameterError(
-                        f'{f.name} must be one of {", ".join(map(repr, allowed))}, got {value!r}'
-                    )
-                continue
-            number = as_finite(f.name, value)
-            low, high = allowed
-            if not low < number < high:
-                unit = f' {f.metadata["unit"]}' if f.metadata['unit'] else ''
-                raise ParameterError(
-                    f'{f.name} must lie in the open interval ({low}, {high}){unit}, got {value!r}'
-                )
-            object.__setattr__(self, f.name, number)
-        try:
-            period_ns(self.period)
-        except ValueError as exc:
-            raise ParameterError(f'period: {exc}') from exc
-
-    @classmethod
-    def field_names(cls) -> tuple[str, ...]:
-        """Names of the parameters, in declaration order."""
-        return tuple(f.name for f in fields(cls))
-
-    @classmethod
-    def defaults(cls) -> dict[str, Any]:
-        """The default value of every parameter (the paper's values)."""
-        return {f.name: f.default for f in fields(cls) if f.default is not MISSING}
-
-    @classmethod
-    def from_mapping(cls, values: Mapping[str, Any]) -> PlannerParams:
-        """Build from a mapping such as the ``planner:`` section of ``config/planner.yaml``.
-
-        Missing keys take their defaults; an unknown key is an error (a typo must not
-        silently fall back to a default).
-
-        Raises
-        ------
-        ParameterError
-            On an unknown key or an invalid value.
-        """
-        if not isinstance(values, Mapping):
-            raise ParameterError(f'planner parameters must be a mapping, got {values!r}')
-        unknown = set(values) - set(cls.field_names())
-        if unknown:
-            raise ParameterError(
-                f'unknown planner parameter(s): {", ".join(sorted(map(str, unknown)))} '
-                f'(known: {", ".join(cls.field_names())})'
-            )
-        return cls(**dict(values))
-
-    def as_dict(self) -> dict[str, Any]:
-        """The parameters as a plain dict (for metadata and YAML)."""
-        return {name: getattr(self, name) for name in self.field_names()}
+    period: float = param(
+        1.0e-3,
+        'sample period T of the planner filter (eq 31)',
+        unit='s',
+        gt=0.0,
+        constraints='a whole number of ns',
+        rule=check_period,
+    )
+    v_max: float = param(
+        30.0,
+        'upper velocity bound v+ of the planned trajectory',
+        unit='rad/s',
+        gt=0.0,
+        runtime=True,
+    )
+    v_min: float = param(
+        -30.0,
+        'lower velocity bound v- of the planned trajectory',
+        unit='rad/s',
+        lt=0.0,
+        runtime=True,
+    )
+    a_max: float = param(
+        40.0,
+        'upper acceleration bound a+ of the planned trajectory',
+        unit='rad/s^2',
+        gt=0.0,
+        runtime=True,
+    )
+    a_min: float = param(
+        -40.0,
+        'lower acceleration bound a- of the planned trajectory',
+        unit='rad/s^2',
+        lt=0.0,
+        runtime=True,
+    )
+    law: str = param(
+        'tanh',
+        "control law: 'tanh' (eq 32, as published) or 'sat' (minimum-time original)",
+        choices=LAWS,
+        runtime=True,
+    )
+    tanh_gain: float = param(
+        1.0e5, 'gain C of tanh(C*sigma) in eq 32 (law tanh only)', unit='1', gt=0.0, runtime=True
+    )
+    clamp_reference_velocity: bool = param(
+        True,
+        'clip the reference velocity into [v_min, v_max] before the filter (beyond SPEC 3; '
+        'no effect while the reference velocity is inside the bounds)',
+        runtime=True,
+    )
 
 
 class PlannedPoint(NamedTuple):

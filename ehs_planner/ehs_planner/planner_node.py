@@ -34,7 +34,8 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import ClassVar
 
 import yaml
 from rclpy.node import Node
@@ -46,42 +47,45 @@ from ehs_planner.config import load_planner_params
 from ehs_planner.planner import PlannerParams, TrajectoryPlanner
 from ehs_planner.references import Reference, SetpointHold, reference_from_mapping
 from ehs_plant.errors import EhsError, ParameterError
+from ehs_plant.params import FieldError, Params, mode_param, param
 from ehs_plant.runtime import contract, wire
 from ehs_plant.runtime.diagnostics import OK, WARN, Diagnostics, RateMeter, Report
 from ehs_plant.runtime.node_runtime import run_node, steady_clock
-from ehs_plant.runtime.ros_params import from_parameters, model_from_parameters, unused_overrides
+from ehs_plant.runtime.ros_params import (
+    RuntimeParameters,
+    model_from_parameters,
+    unused_overrides,
+)
 from ehs_plant.timebase import NS_PER_S, period_ns, sample_time
 
-__all__ = ['MODES', 'PlannerNode', 'PlannerNodeSettings', 'main', 'parse_reference']
+__all__ = ['PlannerNode', 'PlannerNodeSettings', 'main', 'parse_reference']
 
-MODES = ('lockstep', 'realtime')
+
+def _check_reference(name: str, text: str) -> None:
+    try:
+        parse_reference(text)
+    except ParameterError as exc:
+        raise FieldError(name, f'must be a valid reference ({exc})', text) from None
 
 
 @dataclass(frozen=True)
-class PlannerNodeSettings:
+class PlannerNodeSettings(Params):
     """Clock source and reference of the planner node (the filter is :class:`PlannerParams`)."""
 
-    mode: str = field(
-        default='lockstep',
-        metadata={
-            'description': "'lockstep' (a sample per /clock message of the simulated plant) or "
-            "'realtime' (steady-clock timer at 1/period)",
-            'constraints': 'lockstep | realtime',
-        },
-    )
-    reference: str = field(
-        default='',
-        metadata={
-            'description': 'reference signal as a YAML flow mapping, e.g. "{type: step, time: '
-            '5.0, amplitude: 0.39}" (types: constant, step, sine, sequence, setpoint); empty = '
-            'setpoint mode starting at 0 (targets on the setpoint topic)',
-        },
-    )
+    what: ClassVar[str] = 'planner node'
 
-    def __post_init__(self) -> None:
-        if self.mode not in MODES:
-            raise ParameterError(f'mode must be one of {", ".join(MODES)}, got {self.mode!r}')
-        parse_reference(self.reference)
+    mode: str = mode_param(
+        "'lockstep' (a sample per /clock message of the simulated plant) or 'realtime' "
+        '(steady-clock timer at 1/period)'
+    )
+    reference: str = param(
+        '',
+        'reference signal as a YAML flow mapping, e.g. "{type: step, time: 5.0, amplitude: '
+        '0.39}" (types: constant, step, sine, sequence, setpoint); empty = setpoint mode '
+        'starting at 0 (targets on the setpoint topic)',
+        rule=_check_reference,
+        runtime=True,
+    )
 
 
 def parse_reference(text: str) -> Reference:
@@ -108,10 +112,14 @@ class PlannerNode(Node):
 
     def __init__(self) -> None:
         super().__init__('planner')
-        self.settings = from_parameters(self, PlannerNodeSettings)
+        # reference and the filter's bounds and law may change at run time (next sample).
+        self.live_params = RuntimeParameters(self)
+        self.settings = self.live_params.declare(PlannerNodeSettings, on_change=self._set_settings)
         self.nominal = model_from_parameters(self)
-        self.params: PlannerParams = from_parameters(
-            self, PlannerParams, defaults=load_planner_params(model=self.nominal).as_dict()
+        self.params: PlannerParams = self.live_params.declare(
+            PlannerParams,
+            defaults=load_planner_params(model=self.nominal).as_dict(),
+            on_change=self._set_params,
         )
         for name in unused_overrides(self):
             self.get_logger().warning(f'parameter {name!r} is not a parameter of the planner')
@@ -193,12 +201,26 @@ class PlannerNode(Node):
 
     def _sample(self, t_ns: int, t: float, dt: float) -> None:
         """Reference and planned point at ``t_k``, published raw first (SPEC §6 step 2)."""
+        if self.live_params.pending:
+            self.live_params.apply_pending()
         ref = self.reference.at(t)
         plan = self.planner.step(ref.position, ref.velocity, dt)
         encode = self._encode
         self._publish_raw_ref(encode(t_ns, ref.position, ref.velocity, ref.acceleration))
         self._publish_planned(encode(t_ns, plan.position, plan.velocity, plan.acceleration))
         self.steps += 1
+
+    def _set_settings(self, settings: PlannerNodeSettings) -> None:
+        """A run-time change of ``reference`` (at a sample boundary)."""
+        self.settings = settings
+        self.reference = parse_reference(settings.reference)
+
+    def _set_params(self, params: PlannerParams) -> None:
+        """New bounds or law (at a sample boundary): the filter keeps its state."""
+        position, velocity = self.planner.state
+        self.params = params
+        self.planner = TrajectoryPlanner(params)
+        self.planner.reset(position, velocity)
 
     def _on_setpoint(self, buf: bytes) -> None:
         try:

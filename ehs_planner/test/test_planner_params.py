@@ -4,7 +4,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import pytest
@@ -32,28 +31,6 @@ def test_defaults_are_the_paper_values():
     assert params.clamp_reference_velocity is True
 
 
-def test_every_field_declares_description_unit_and_range():
-    for f in dataclasses.fields(PlannerParams):
-        meta = f.metadata
-        assert set(meta) == {'description', 'unit', 'range'}, f.name
-        assert isinstance(meta['description'], str)
-        assert len(meta['description']) > 10, f.name
-        assert isinstance(meta['unit'], str)
-        assert isinstance(meta['range'], tuple)
-        assert len(meta['range']) >= 2, f.name
-        if isinstance(f.default, (bool, str)):
-            assert f.default in meta['range'], f.name
-        else:
-            low, high = meta['range']
-            assert low < f.default < high, f.name
-
-
-def test_defaults_mapping_round_trips():
-    params = PlannerParams()
-    assert PlannerParams.defaults() == params.as_dict()
-    assert PlannerParams.from_mapping(params.as_dict()) == params
-
-
 @pytest.mark.parametrize(
     ('key', 'value', 'message'),
     [
@@ -67,8 +44,9 @@ def test_defaults_mapping_round_trips():
         ('a_max', 0.0, 'a_max'),
         ('a_min', 1.0, 'a_min'),
         ('tanh_gain', 0.0, 'tanh_gain'),
-        ('v_max', math.nan, 'finite'),
-        ('a_max', math.inf, 'finite'),
+        ('v_max', math.nan, r'v_max must be a number in \(0, inf\) rad/s, got nan'),
+        ('a_max', math.inf, r'a_max must be a number in \(0, inf\) rad/s\^2, got inf'),
+        ('v_max', 0.0, r'v_max must be a number in \(0, inf\) rad/s, got 0.0'),
         ('v_max', True, 'number'),
         ('v_max', None, 'number'),
         ('tanh_gain', '1e5', 'signed exponent'),
@@ -97,11 +75,6 @@ def test_integers_are_accepted_as_floats():
     assert isinstance(params.v_max, float)
     assert params.v_max == 7.0
     assert params.a_min == -25.0
-
-
-def test_params_are_frozen():
-    with pytest.raises(dataclasses.FrozenInstanceError):
-        PlannerParams().v_max = 1.0  # type: ignore[misc]
 
 
 def test_planner_requires_planner_params():

@@ -23,10 +23,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields, replace
-from typing import Any
+from dataclasses import MISSING, dataclass, field
+from typing import Any, ClassVar
 
-from ehs_plant.errors import ParameterError
+from ehs_plant.params import FieldError, Params, param
 
 __all__ = [
     'ModelParams',
@@ -41,27 +41,13 @@ __all__ = [
 ]
 
 
-def _check_positive_finite(name: str, value: float) -> None:
-    if not isinstance(value, (int, float)) or isinstance(value, bool):
-        raise ParameterError(f'{name} must be a number, got {value!r}')
-    if not math.isfinite(value):
-        raise ParameterError(f'{name} must be finite, got {value!r}')
-    if value <= 0.0:
-        raise ParameterError(f'{name} must be > 0, got {value!r}')
-
-
-def _meta(description: str, unit: str) -> dict[str, Any]:
-    """Field metadata read by ``ehs_plant.runtime.ros_params`` (descriptor text, unit, range)."""
-    return {
-        'description': description,
-        'unit': unit,
-        'range': (0.0, math.inf),
-        'constraints': '> 0 and finite',
-    }
+def _positive(description: str, unit: str, default: Any = MISSING) -> Any:
+    """A physical parameter: > 0 and finite."""
+    return param(default, description, unit=unit, gt=0.0)
 
 
 @dataclass(frozen=True)
-class ModelParams:
+class ModelParams(Params):
     """Physical parameters of the actuator (Table 1), validated at construction.
 
     Parameters
@@ -82,21 +68,24 @@ class ModelParams:
     functions do no divisions on the hot path.
     """
 
-    J: float = field(metadata=_meta('load inertia', 'kg·m²'))
-    B: float = field(metadata=_meta('viscous friction coefficient', 'N·m·s/rad'))
-    Dm: float = field(metadata=_meta('radian displacement', 'm³/rad'))
-    beta_e: float = field(metadata=_meta('effective bulk modulus', 'Pa'))
-    kt: float = field(metadata=_meta('total flow gain, 1/sqrt(ρ) included', 'm³/(s·V·Pa^½)'))
-    Ct: float = field(metadata=_meta('internal leakage coefficient', 'm³/(s·Pa)'))
-    Ps: float = field(metadata=_meta('supply pressure', 'Pa'))
-    Af: float = field(metadata=_meta('Coulomb friction magnitude', 'N·m'))
-    Vt: float = field(metadata=_meta('total control volume', 'm³'))
-    friction_gain: float = field(
-        default=100.0, metadata=_meta('slope of S_f(x2) = tanh(friction_gain·x2)', 's/rad')
-    )
-    sqrt_floor: float = field(
-        default=1.0e3,
-        metadata=_meta('lower clamp of Ps − sgn(u)·P_L under the square root of g3', 'Pa'),
+    what: ClassVar[str] = 'model'
+
+    J: float = _positive('load inertia', 'kg·m²')
+    B: float = _positive('viscous friction coefficient', 'N·m·s/rad')
+    Dm: float = _positive('radian displacement', 'm³/rad')
+    beta_e: float = _positive('effective bulk modulus', 'Pa')
+    kt: float = _positive('total flow gain, 1/sqrt(ρ) included', 'm³/(s·V·Pa^½)')
+    Ct: float = _positive('internal leakage coefficient', 'm³/(s·Pa)')
+    Ps: float = _positive('supply pressure', 'Pa')
+    Af: float = _positive('Coulomb friction magnitude', 'N·m')
+    Vt: float = _positive('total control volume', 'm³')
+    friction_gain: float = _positive('slope of S_f(x2) = tanh(friction_gain·x2)', 's/rad', 100.0)
+    sqrt_floor: float = param(
+        1.0e3,
+        'lower clamp of Ps − sgn(u)·P_L under the square root of g3',
+        unit='Pa',
+        gt=0.0,
+        constraints='< Ps',
     )
 
     b_over_j: float = field(init=False, repr=False, compare=False)
@@ -107,13 +96,7 @@ class ModelParams:
     x3_per_pa: float = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            if f.init:
-                _check_positive_finite(f.name, getattr(self, f.name))
-        if self.sqrt_floor >= self.Ps:
-            raise ParameterError(
-                f'sqrt_floor ({self.sqrt_floor} Pa) must be below Ps ({self.Ps} Pa)'
-            )
+        super().__post_init__()
         derived = {
             'b_over_j': self.B / self.J,
             'af_over_j': self.Af / self.J,
@@ -125,47 +108,18 @@ class ModelParams:
         for name, value in derived.items():
             object.__setattr__(self, name, value)
 
-    @classmethod
-    def field_names(cls) -> tuple[str, ...]:
-        """Names of the physical (constructor) parameters."""
-        return tuple(f.name for f in fields(cls) if f.init)
-
-    @classmethod
-    def from_mapping(cls, values: Mapping[str, Any]) -> ModelParams:
-        """Build from a mapping (a YAML section); unknown keys are an error."""
-        unknown = set(values) - set(cls.field_names())
-        if unknown:
-            raise ParameterError(f'unknown model parameter(s): {", ".join(sorted(unknown))}')
-        missing = [
-            name
-            for name in cls.field_names()
-            if name not in values and name not in ('friction_gain', 'sqrt_floor')
-        ]
-        if missing:
-            raise ParameterError(f'missing model parameter(s): {", ".join(missing)}')
-        return cls(**{k: _as_float(k, v) for k, v in values.items()})
+    def validate(self) -> None:
+        if self.sqrt_floor >= self.Ps:
+            raise FieldError('sqrt_floor', f'must be below Ps ({self.Ps} Pa)', self.sqrt_floor)
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> ModelParams:
         """A copy with some parameters replaced (the true plant's ``true_*`` deviations)."""
-        unknown = set(overrides) - set(self.field_names())
-        if unknown:
-            raise ParameterError(f'unknown model parameter(s): {", ".join(sorted(unknown))}')
-        return replace(self, **{k: _as_float(k, v) for k, v in overrides.items()})
-
-    def as_dict(self) -> dict[str, float]:
-        """The constructor parameters as a plain dict (for metadata and YAML)."""
-        return {name: getattr(self, name) for name in self.field_names()}
+        return self.with_values(overrides)
 
     @property
     def hydraulic_natural_frequency(self) -> float:
         """``sqrt(4βe·Dm²/(J·Vt))`` [rad/s]."""
         return math.sqrt(self.f3_x2)
-
-
-def _as_float(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(f'{name} must be a number, got {value!r}')
-    return float(value)
 
 
 def friction_shape(x2: float, p: ModelParams) -> float:

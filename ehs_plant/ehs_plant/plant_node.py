@@ -32,7 +32,8 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import ClassVar
 
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -43,10 +44,12 @@ from std_srvs.srv import Trigger
 from ehs_plant.config import load_plant_defaults
 from ehs_plant.errors import ParameterError
 from ehs_plant.model import ModelParams
+from ehs_plant.params import FieldError, Params, mode_param, param, period_param
 from ehs_plant.runtime import contract, wire
 from ehs_plant.runtime.diagnostics import ERROR, OK, WARN, Diagnostics, RateMeter, Report
 from ehs_plant.runtime.node_runtime import run_node, steady_clock
 from ehs_plant.runtime.ros_params import (
+    RuntimeParameters,
     declare_overrides,
     from_parameters,
     model_from_parameters,
@@ -55,9 +58,8 @@ from ehs_plant.runtime.ros_params import (
 from ehs_plant.simulator import Disturbance, PlantConfig, PlantSimulator
 from ehs_plant.timebase import NS_PER_S, period_ns
 
-__all__ = ['MODES', 'PlantNode', 'PlantNodeSettings', 'main']
+__all__ = ['PlantNode', 'PlantNodeSettings', 'main']
 
-MODES = ('lockstep', 'realtime')
 _HARDWARE_ID = 'ehs_sim'
 #: Wall time the plant waits at the end of a lockstep run for every reader to acknowledge [s].
 FINAL_ACK_TIMEOUT = 10.0
@@ -66,7 +68,7 @@ _VALVE = contract.VALVE_NAME.encode()
 
 
 @dataclass(frozen=True)
-class PlantNodeSettings:
+class PlantNodeSettings(Params):
     """Clock and safety settings of the plant node (the physics is in the other dataclasses).
 
     Parameters
@@ -80,78 +82,47 @@ class PlantNodeSettings:
     lockstep_timeout : lockstep: no command for the current sample for this long [s] → ERROR.
     """
 
-    mode: str = field(
-        default='lockstep',
-        metadata={
-            'description': "'lockstep' (the plant is the time master) or 'realtime' "
-            '(steady clock at 1/period)',
-            'constraints': 'lockstep | realtime',
-        },
+    what: ClassVar[str] = 'plant node'
+
+    mode: str = mode_param(
+        "'lockstep' (the plant is the time master) or 'realtime' (steady clock at 1/period)"
     )
-    period: float = field(
-        default=1.0e-3,
-        metadata={
-            'description': 'control period T',
-            'unit': 's',
-            'range': (1.0e-6, 1.0),
-            'constraints': 'a whole number of ns',
-        },
+    period: float = period_param('control period T')
+    duration: float = param(
+        0.0,
+        'run length; 0 = until stopped (lockstep: exit 0 after the last sample)',
+        unit='s',
+        ge=0.0,
+        le=1.0e6,
+        constraints='a whole number of periods',
     )
-    duration: float = field(
-        default=0.0,
-        metadata={
-            'description': 'run length; 0 = until stopped (lockstep: exit 0 after the last '
-            'sample)',
-            'unit': 's',
-            'range': (0.0, 1.0e6),
-            'constraints': 'a whole number of periods',
-        },
+    autostart: bool = param(
+        False,
+        'lockstep: start without sim/start once valve/command has a publisher and encoder a '
+        'subscriber',
     )
-    autostart: bool = field(
-        default=False,
-        metadata={
-            'description': 'lockstep: start without sim/start once valve/command has a '
-            'publisher and encoder a subscriber'
-        },
+    watchdog_timeout: float = param(
+        0.1,
+        'realtime: no fresh command for this long -> valve 0, diagnostics ERROR',
+        unit='s',
+        ge=1.0e-6,
+        le=3600.0,
     )
-    watchdog_timeout: float = field(
-        default=0.1,
-        metadata={
-            'description': 'realtime: no fresh command for this long -> valve 0, diagnostics '
-            'ERROR',
-            'unit': 's',
-            'range': (1.0e-6, 3600.0),
-        },
-    )
-    lockstep_timeout: float = field(
-        default=2.0,
-        metadata={
-            'description': 'lockstep: no command for the current sample for this long -> '
-            'error logged, diagnostics ERROR (nothing is applied meanwhile)',
-            'unit': 's',
-            'range': (1.0e-3, 3600.0),
-        },
+    lockstep_timeout: float = param(
+        2.0,
+        'lockstep: no command for the current sample for this long -> error logged, '
+        'diagnostics ERROR (nothing is applied meanwhile)',
+        unit='s',
+        ge=1.0e-3,
+        le=3600.0,
     )
 
-    def __post_init__(self) -> None:
-        if self.mode not in MODES:
-            raise ParameterError(f'mode must be one of {", ".join(MODES)}, got {self.mode!r}')
-        try:
-            period_ns(self.period)
-        except ValueError as exc:
-            raise ParameterError(str(exc)) from None  # "period ... is not a whole number of ns"
-        if not (math.isfinite(self.duration) and self.duration >= 0.0):
-            raise ParameterError(f'duration must be >= 0 and finite, got {self.duration!r}')
+    def validate(self) -> None:
         n = round(self.duration / self.period)
         if abs(n * self.period - self.duration) > 1e-9 * max(1.0, self.duration):
-            raise ParameterError(
-                f'duration must be a whole number of periods ({self.period} s), '
-                f'got {self.duration!r}'
+            raise FieldError(
+                'duration', f'must be a whole number of periods ({self.period} s)', self.duration
             )
-        for name in ('watchdog_timeout', 'lockstep_timeout'):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ParameterError(f'{name} must be > 0 and finite, got {value!r}')
 
     @property
     def period_ns(self) -> int:
@@ -169,13 +140,18 @@ class PlantNode(Node):
 
     def __init__(self) -> None:
         super().__init__('plant')
+        # disturbance.* may change at run time (applied before the next integrated period).
+        self.live_params = RuntimeParameters(self)
         self.settings = from_parameters(
             self, PlantNodeSettings, defaults=load_plant_defaults()['node']
         )
         defaults = load_plant_defaults(self.settings.mode)  # valve_limit depends on the mode
         config = from_parameters(self, PlantConfig, defaults=defaults['plant'])
-        disturbance = from_parameters(
-            self, Disturbance, prefix='disturbance.', defaults=defaults['disturbance']
+        disturbance = self.live_params.declare(
+            Disturbance,
+            prefix='disturbance.',
+            defaults=defaults['disturbance'],
+            on_change=self._set_disturbance,
         )
         self.nominal = model_from_parameters(self)
         overrides = declare_overrides(
@@ -358,6 +334,8 @@ class PlantNode(Node):
                 f'rejected non-finite command {u!r} at t = {t_ns} ns: 0 V applied',
                 throttle_duration_sec=1.0,
             )
+        if self.live_params.pending:
+            self.live_params.apply_pending()
         u_applied = self.sim.step(u, self._dt)
         self.steps += 1
         if self._stalled:
@@ -472,6 +450,8 @@ class PlantNode(Node):
         if missed > 1000:  # suspended for over a second: do not replay it all
             self.k = k_new - 1
         u = self._u_hold
+        if self.live_params.pending:
+            self.live_params.apply_pending()
         while self.k < k_new:
             u_applied = self.sim.step(u, self._dt)
             self.steps += 1
@@ -503,6 +483,10 @@ class PlantNode(Node):
                 f'no fresh valve/command for {self.settings.watchdog_timeout} s: valve 0 V'
             )
         return 0.0
+
+    def _set_disturbance(self, disturbance: Disturbance) -> None:
+        """A run-time change of ``disturbance.*`` (at a sample boundary)."""
+        self.sim.disturbance = disturbance
 
     # -- safety and diagnostics ---------------------------------------------------------
 

@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import math
 import random
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, fields
-from typing import Any, NamedTuple
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import ClassVar, NamedTuple
 
-from ehs_plant.errors import ParameterError
 from ehs_plant.model import ModelParams, chamber_pressures
+from ehs_plant.params import Params, param
 
 __all__ = [
     'Disturbance',
@@ -56,24 +56,8 @@ class Truth(NamedTuple):
     d2: float
 
 
-def _finite(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(f'{name} must be a number, got {value!r}')
-    if not math.isfinite(value):
-        raise ParameterError(f'{name} must be finite, got {value!r}')
-    return float(value)
-
-
-def _dataclass_from_mapping(cls: type, values: Mapping[str, Any], what: str) -> Any:
-    names = {f.name for f in fields(cls) if f.init}
-    unknown = set(values) - names
-    if unknown:
-        raise ParameterError(f'unknown {what} parameter(s): {", ".join(sorted(unknown))}')
-    return cls(**dict(values))
-
-
 @dataclass(frozen=True)
-class Disturbance:
+class Disturbance(Params):
     """Lumped disturbances of eq 60: ``d1 = a1·sin(w1·t)``, ``d2 = a2·sin(w2·t)``.
 
     Parameters
@@ -83,40 +67,25 @@ class Disturbance:
     d1_frequency : its angular frequency [rad/s] (paper: π/2).
     d2_amplitude : matched disturbance amplitude [rad/s³] (paper: 5e5).
     d2_frequency : its angular frequency [rad/s] (paper: π/2).
+
+    All of them may change while a plant runs (a disturbance is an experiment's input).
     """
 
-    enabled: bool = field(
-        default=False, metadata={'description': 'inject the disturbances d1, d2 (eq 60)'}
-    )
-    d1_amplitude: float = field(
-        default=0.0,
-        metadata={
-            'description': 'mismatched disturbance amplitude (paper: 500)',
-            'unit': 'rad/s²',
-        },
-    )
-    d1_frequency: float = field(
-        default=0.0,
-        metadata={'description': 'angular frequency of d1 (paper: π/2)', 'unit': 'rad/s'},
-    )
-    d2_amplitude: float = field(
-        default=0.0,
-        metadata={'description': 'matched disturbance amplitude (paper: 5e5)', 'unit': 'rad/s³'},
-    )
-    d2_frequency: float = field(
-        default=0.0,
-        metadata={'description': 'angular frequency of d2 (paper: π/2)', 'unit': 'rad/s'},
-    )
+    what: ClassVar[str] = 'disturbance'
 
-    def __post_init__(self) -> None:
-        if not isinstance(self.enabled, bool):
-            raise ParameterError(f'disturbance enabled must be true/false, got {self.enabled!r}')
-        for name in ('d1_amplitude', 'd1_frequency', 'd2_amplitude', 'd2_frequency'):
-            object.__setattr__(self, name, _finite(name, getattr(self, name)))
-
-    @classmethod
-    def from_mapping(cls, values: Mapping[str, Any]) -> Disturbance:
-        return _dataclass_from_mapping(cls, values, 'disturbance')
+    enabled: bool = param(False, 'inject the disturbances d1, d2 (eq 60)', runtime=True)
+    d1_amplitude: float = param(
+        0.0, 'mismatched disturbance amplitude (paper: 500)', unit='rad/s²', runtime=True
+    )
+    d1_frequency: float = param(
+        0.0, 'angular frequency of d1 (paper: π/2)', unit='rad/s', runtime=True
+    )
+    d2_amplitude: float = param(
+        0.0, 'matched disturbance amplitude (paper: 5e5)', unit='rad/s³', runtime=True
+    )
+    d2_frequency: float = param(
+        0.0, 'angular frequency of d2 (paper: π/2)', unit='rad/s', runtime=True
+    )
 
     def at(self, t: float) -> tuple[float, float]:
         """``(d1(t), d2(t))``."""
@@ -129,7 +98,7 @@ class Disturbance:
 
 
 @dataclass(frozen=True)
-class PlantConfig:
+class PlantConfig(Params):
     """Simulation settings beyond the physical model (paper values by default).
 
     Parameters
@@ -141,64 +110,21 @@ class PlantConfig:
     seed : seed of the pressure noise.
     """
 
-    substeps: int = field(
-        default=20,
-        metadata={
-            'description': 'RK4 steps per control period (20: 50 µs inside 1 ms)',
-            'range': (1, 100_000),
-        },
-    )
-    valve_limit: float = field(
-        default=math.inf,
-        metadata={
-            'description': 'symmetric valve saturation; inf = off',
-            'unit': 'V',
-            'range': (0.0, math.inf),
-            'constraints': '> 0',
-        },
-    )
-    encoder_resolution: float = field(
-        default=0.0,
-        metadata={
-            'description': 'encoder quantum; 0 = ideal encoder',
-            'unit': 'rad',
-            'range': (0.0, math.inf),
-            'constraints': 'finite',
-        },
-    )
-    pressure_noise_std: float = field(
-        default=0.0,
-        metadata={
-            'description': 'standard deviation of the Gaussian noise on each chamber',
-            'unit': 'Pa',
-            'range': (0.0, math.inf),
-            'constraints': 'finite',
-        },
-    )
-    seed: int = field(default=0, metadata={'description': 'seed of the pressure noise'})
+    what: ClassVar[str] = 'plant'
 
-    def __post_init__(self) -> None:
-        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int):
-            raise ParameterError(f'substeps must be an integer, got {self.substeps!r}')
-        if self.substeps < 1:
-            raise ParameterError(f'substeps must be >= 1, got {self.substeps}')
-        if isinstance(self.valve_limit, bool) or not isinstance(self.valve_limit, (int, float)):
-            raise ParameterError(f'valve_limit must be a number, got {self.valve_limit!r}')
-        limit = float(self.valve_limit)
-        if math.isnan(limit) or limit <= 0.0:
-            raise ParameterError(f'valve_limit must be > 0 (inf = off), got {self.valve_limit!r}')
-        object.__setattr__(self, 'valve_limit', limit)
-        for name in ('encoder_resolution', 'pressure_noise_std'):
-            value = _finite(name, getattr(self, name))
-            if value < 0.0:
-                raise ParameterError(f'{name} must be >= 0, got {value}')
-            object.__setattr__(self, name, value)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
-            raise ParameterError(f'seed must be an integer, got {self.seed!r}')
-
-    @classmethod
-    def from_mapping(cls, values: Mapping[str, Any]) -> PlantConfig:
-        return _dataclass_from_mapping(cls, values, 'plant')
+    substeps: int = param(
+        20, 'RK4 steps per control period (20: 50 µs inside 1 ms)', ge=1, le=100_000
+    )
+    valve_limit: float = param(
+        math.inf, 'symmetric valve saturation; inf = off', unit='V', gt=0.0, le=math.inf
+    )
+    encoder_resolution: float = param(
+        0.0, 'encoder quantum; 0 = ideal encoder', unit='rad', ge=0.0
+    )
+    pressure_noise_std: float = param(
+        0.0, 'standard deviation of the Gaussian noise on each chamber', unit='Pa', ge=0.0
+    )
+    seed: int = param(0, 'seed of the pressure noise')
 
 
 def derivative(

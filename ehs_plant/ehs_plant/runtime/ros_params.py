@@ -1,43 +1,60 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""ROS parameters declared from frozen dataclasses: one schema, with descriptions and ranges.
+"""ROS parameters of every ehs_ppc node, from the fields of :mod:`ehs_plant.params`.
 
-Every ehs_ppc node keeps its settings in frozen dataclasses validated in ``__post_init__``.
-This module declares one ROS parameter per dataclass field, named ``<prefix><field>``, with
+Declaring (:func:`from_parameters`, :meth:`RuntimeParameters.declare`): one ROS parameter per
+field of a :class:`~ehs_plant.params.Params` class, named ``<prefix><field>``, with a
+``ParameterDescriptor`` built from the field's :class:`~ehs_plant.params.Spec`:
 
-- a ``ParameterDescriptor`` whose description is the field's ``metadata['description']``
-  followed by its ``metadata['unit']`` in brackets;
-- a ``FloatingPointRange`` / ``IntegerRange`` from ``metadata['range'] = (low, high)`` when
-  given (inclusive; rclpy then rejects an out-of-range value at declare time);
-- as default, the value of a ``defaults`` mapping (a section of the package's YAML) or else
-  the dataclass default; the type follows the field's annotation, so a YAML ``500`` declares
-  a double parameter 500.0;
+- ``description``: the field's description and ``[unit]``;
+- ``additional_constraints``: the range in interval notation (which shows an open end, a
+  thing ROS ranges cannot say), the allowed values and the field's own constraints;
+- ``floating_point_range`` / ``integer_range``: the range's ends. ROS ranges are closed: an
+  open float end is declared as the bound and the bound itself is refused by the field's
+  check (at start and in the on-set callback alike); an open integer end is the next integer;
+- ``read_only``: every parameter but the run-time ones of a :class:`RuntimeParameters` group;
+- the default: a ``defaults`` mapping (a section of the package's YAML) or else the field's
+  default, in the field's type (a YAML ``500`` declares the double 500.0).
 
-then reads the values back and constructs the dataclass. Any failure, rclpy's own
-exceptions included, becomes a :class:`~ehs_plant.errors.ParameterError` whose message is one
-line naming the parameter; :func:`ehs_plant.runtime.node_runtime.run_node` prints it and exits 2.
+The values read back are checked by the same :class:`~ehs_plant.params.Spec` and the class is
+constructed (its cross-field ``validate`` included). Any failure, rclpy's own exceptions
+included, becomes a :class:`~ehs_plant.errors.ParameterError` whose message is one line naming
+the parameter, the value and what is allowed: ``parameter 'v_max' must be a number in
+(0, inf) rad/s, got 0.0``; :func:`ehs_plant.runtime.node_runtime.run_node` prints it and exits 2.
 
-Field metadata keys: ``description`` (str), ``unit`` (str), ``range`` ((low, high)),
-``constraints`` (str: what the range cannot say, e.g. "> 0" or "a whole number of ns").
+Run time (:class:`RuntimeParameters`): one on-set callback per node checks a
+``set_parameters`` request with the same metadata and either refuses it with that reason
+(``SetParametersResult(successful=False, reason=...)``; rclpy itself refuses a read-only
+parameter, a wrong type or a value outside the closed ROS range) or accepts it and holds the
+new settings. The node calls :meth:`RuntimeParameters.apply_pending` at its next sample
+boundary (before it computes the sample, never during one), which hands the new settings to
+the node's ``on_change`` and logs what changed. The ROS parameter shows the new value from
+acceptance on; the node uses it from its next sample on.
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Iterable, Mapping
-from dataclasses import MISSING, Field, fields
+import dataclasses
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any, TypeVar
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from ehs_plant.config import load_model
 from ehs_plant.errors import ConfigError, ParameterError
 from ehs_plant.model import ModelParams
+from ehs_plant.params import KINDS, FieldError, Params, Spec, field_specs
 
 __all__ = [
-    'declare_dataclass',
+    'RuntimeParameters',
     'declare_overrides',
     'declare_value',
     'descriptor_for',
@@ -46,55 +63,60 @@ __all__ = [
     'unused_overrides',
 ]
 
-T = TypeVar('T')
+P = TypeVar('P', bound=Params)
 
 _INT64_MAX = 2**63 - 1
-_PY_TYPES = {'float': float, 'int': int, 'bool': bool, 'str': str}
+_TYPE_NAMES = {bool: 'bool', int: 'integer', float: 'double', str: 'string'}
+
+
+def _int_bound(value: float, open_end: bool, step: int) -> int:
+    if value != value or abs(value) == float('inf'):
+        return _INT64_MAX if value > 0 else -_INT64_MAX
+    return int(value) + (step if open_end else 0)
 
 
 def descriptor_for(
-    description: str = '',
-    unit: str = '',
-    value_range: tuple[Any, Any] | None = None,
-    constraints: str = '',
-    kind: type = float,
+    spec: Spec, kind: type | None, *, read_only: bool = True
 ) -> ParameterDescriptor:
-    """A ``ParameterDescriptor`` with description, unit and an inclusive range."""
-    text = description
-    if unit:
-        text = f'{text} [{unit}]' if text else f'[{unit}]'
-    descriptor = ParameterDescriptor(description=text, additional_constraints=constraints)
-    if value_range is not None:
-        low, high = value_range
-        if kind is int:
-            descriptor.integer_range = [
-                IntegerRange(
-                    from_value=int(max(low, -_INT64_MAX)),
-                    to_value=int(min(high, _INT64_MAX)),
-                    step=1,
-                )
-            ]
-        elif kind is float:
-            descriptor.floating_point_range = [
-                FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)
-            ]
+    """The ``ParameterDescriptor`` of a field (see the module docstring)."""
+    text = spec.description
+    if spec.unit:
+        text = f'{text} [{spec.unit}]' if text else f'[{spec.unit}]'
+    notes = []
+    if kind in (int, float) and spec.bounded:
+        notes.append(f'in {spec.interval(kind)}')
+    if spec.choices:
+        notes.append(' | '.join(map(str, spec.choices)))
+    if spec.constraints:
+        notes.append(spec.constraints)
+    descriptor = ParameterDescriptor(
+        description=text, additional_constraints='; '.join(notes), read_only=read_only
+    )
+    if spec.bounded and kind is int:
+        descriptor.integer_range = [
+            IntegerRange(
+                from_value=_int_bound(spec.low, spec.low_open, 1),
+                to_value=_int_bound(spec.high, spec.high_open, -1),
+                step=1,
+            )
+        ]
+    elif spec.bounded and kind is float:
+        descriptor.floating_point_range = [
+            FloatingPointRange(from_value=spec.low, to_value=spec.high, step=0.0)
+        ]
     return descriptor
 
 
 def _type_name(value: Any) -> str:
-    if isinstance(value, bool):
-        return 'bool'
-    if isinstance(value, int):
-        return 'integer'
-    if isinstance(value, float):
-        return 'double'
-    if isinstance(value, str):
-        return 'string'
-    return type(value).__name__
+    return _TYPE_NAMES.get(type(value), type(value).__name__)
 
 
-def _coerce(name: str, value: Any, kind: type) -> Any:
-    """The default value in the field's type (YAML writes 500 for 500.0, .inf for inf)."""
+def _field_message(name: str, exc: FieldError) -> str:
+    return f'parameter {name!r} {exc.requirement}, got {exc.value!r}'
+
+
+def _coerce(name: str, value: Any, kind: type | None) -> Any:
+    """A default in the field's type (YAML writes 500 for 500.0 and may leave '.inf')."""
     if kind is float and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     if kind is float and isinstance(value, str):
@@ -103,60 +125,11 @@ def _coerce(name: str, value: Any, kind: type) -> Any:
         except ValueError:
             pass
     wrong_bool = isinstance(value, bool) and kind is not bool
-    if wrong_bool or not isinstance(value, kind):
+    if kind is not None and (wrong_bool or not isinstance(value, kind)):
         raise ParameterError(
             f'default of parameter {name!r} must be a {kind.__name__}, got {value!r}'
         )
     return value
-
-
-def declare_value(
-    node: Node,
-    name: str,
-    default: Any,
-    *,
-    description: str = '',
-    unit: str = '',
-    value_range: tuple[Any, Any] | None = None,
-    constraints: str = '',
-) -> Any:
-    """Declare one parameter and return its effective value (the override or ``default``).
-
-    Raises :class:`ParameterError` naming the parameter for a wrong type, an out-of-range
-    value (rclpy checks the range at declare time) or a NaN where a range is given.
-    """
-    kind = type(default)
-    descriptor = descriptor_for(description, unit, value_range, constraints, kind)
-    try:
-        value = node.declare_parameter(name, default, descriptor).value
-    except ParameterException as exc:
-        raise _declare_error(node, name, default, value_range, exc) from None
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(f'parameter {name!r}: {exc}') from None
-    if value_range is not None and isinstance(value, (int, float)) and kind is not bool:
-        low, high = value_range
-        if not (low <= value <= high):  # also catches NaN
-            raise ParameterError(f'parameter {name!r} = {value!r} is out of range [{low}, {high}]')
-    return value
-
-
-def _declare_error(
-    node: Node, name: str, default: Any, value_range: tuple[Any, Any] | None, exc: Exception
-) -> ParameterError:
-    override = _override_value(node, name)
-    expected = _type_name(default)
-    if override is not None and _type_name(override) != expected:
-        hint = ''
-        if expected == 'double' and _type_name(override) == 'integer':
-            hint = f' (write {override}.0)'
-        return ParameterError(
-            f'parameter {name!r} must be a {expected}{hint}, got {_type_name(override)} '
-            f'{override!r}'
-        )
-    if value_range is not None:
-        low, high = value_range
-        return ParameterError(f'parameter {name!r} = {override!r} is out of range [{low}, {high}]')
-    return ParameterError(f'parameter {name!r}: {" ".join(str(exc).split())}')
 
 
 def _override_value(node: Node, name: str) -> Any:
@@ -164,95 +137,231 @@ def _override_value(node: Node, name: str) -> Any:
     return None if override is None else override.value
 
 
-def _field_kind(f: Field) -> type | None:
-    annotation = f.type if isinstance(f.type, str) else getattr(f.type, '__name__', '')
-    return _PY_TYPES.get(annotation.strip())
+def _declare_error(
+    node: Node, name: str, default: Any, kind: type | None, spec: Spec, exc: Exception
+) -> ParameterError:
+    """rclpy refused an override at declare time: say why in the field's terms."""
+    override = _override_value(node, name)
+    expected = _type_name(default)
+    if override is not None and _type_name(override) != expected:
+        hint = (
+            f' (write {override}.0)' if expected == 'double' and isinstance(override, int) else ''
+        )
+        return ParameterError(
+            f'parameter {name!r} must be a {expected}{hint}, got {_type_name(override)} '
+            f'{override!r}'
+        )
+    if kind is not None and override is not None:
+        try:
+            spec.check(name, override, kind)
+        except FieldError as error:
+            return ParameterError(_field_message(name, error))
+    return ParameterError(f'parameter {name!r}: {" ".join(str(exc).split())}')
 
 
-def _field_default(f: Field) -> Any:
-    if f.default is not MISSING:
-        return f.default
-    if f.default_factory is not MISSING:
-        return f.default_factory()
-    return MISSING
-
-
-def declare_dataclass(
+def declare_value(
     node: Node,
-    cls: type,
+    name: str,
+    default: Any,
+    spec: Spec | None = None,
     *,
-    prefix: str = '',
-    defaults: Mapping[str, Any] | None = None,
-    exclude: Iterable[str] = (),
-) -> dict[str, Any]:
-    """Declare ``<prefix><field>`` for each init field of ``cls``; return {field: value}.
+    description: str = '',
+    read_only: bool = True,
+) -> Any:
+    """Declare one parameter and return its checked value (the override or ``default``).
 
-    ``defaults`` (e.g. a YAML section) wins over the dataclass defaults; a field with
-    neither is an error. Unknown keys in ``defaults`` are an error too (a typo in YAML).
+    ``spec`` (default: only ``description``) gives the descriptor and the check; the type is
+    that of ``default`` (a list is declared as an array and not checked further).
     """
+    spec = spec if spec is not None else Spec(description)
+    kind = type(default) if type(default) in KINDS.values() else None
+    descriptor = descriptor_for(spec, kind, read_only=read_only)
+    try:
+        value = node.declare_parameter(name, default, descriptor).value
+    except ParameterException as exc:
+        raise _declare_error(node, name, default, kind, spec, exc) from None
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f'parameter {name!r}: {exc}') from None
+    if kind is None:
+        return value
+    try:
+        return spec.check(name, value, kind)
+    except FieldError as exc:
+        raise ParameterError(_field_message(name, exc)) from None
+
+
+def _defaults(cls: type) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        if f.default is not dataclasses.MISSING:
+            out[f.name] = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            out[f.name] = f.default_factory()
+    return out
+
+
+def _declare_fields(
+    node: Node,
+    cls: type[Params],
+    prefix: str,
+    defaults: Mapping[str, Any] | None,
+    exclude: Iterable[str],
+    writable: bool,
+) -> dict[str, Any]:
+    """Declare ``<prefix><field>`` for each field of ``cls``; return {field: value}."""
     excluded = set(exclude)
-    init_fields = [f for f in fields(cls) if f.init and f.name not in excluded]
     given = dict(defaults or {})
-    unknown = set(given) - {f.name for f in init_fields} - excluded
+    unknown = set(given) - set(cls.field_names()) - excluded
     if unknown:
         names = ', '.join(sorted(prefix + n for n in unknown))
-        raise ParameterError(f'unknown {cls.__name__} default(s): {names}')
+        raise ParameterError(f'unknown {cls.what} default(s): {names}')
+    own = _defaults(cls)
     values: dict[str, Any] = {}
-    for f in init_fields:
-        name = prefix + f.name
-        default = given.get(f.name, _field_default(f))
-        if default is MISSING:
-            raise ParameterError(f'parameter {name!r} has no default')
-        kind = _field_kind(f)
-        default = _coerce(name, default, kind) if kind is not None else default
-        meta = f.metadata
-        values[f.name] = declare_value(
-            node,
-            name,
-            default,
-            description=meta.get('description', ''),
-            unit=meta.get('unit', ''),
-            value_range=meta.get('range'),
-            constraints=meta.get('constraints', ''),
-        )
+    for name, kind, spec in field_specs(cls):
+        if name in excluded:
+            continue
+        full = prefix + name
+        if name not in given and name not in own:
+            raise ParameterError(f'parameter {full!r} has no default')
+        default = _coerce(full, given.get(name, own.get(name)), kind)
+        read_only = not (writable and spec.runtime)
+        values[name] = declare_value(node, full, default, spec, read_only=read_only)
     return values
 
 
-def _named_error(exc: Exception, names: Iterable[str], prefix: str, what: str) -> ParameterError:
-    """Name the parameter that the dataclass's message starts with (its field name)."""
-    message = ' '.join(str(exc).split())
-    for field_name in sorted(names, key=len, reverse=True):
-        if message.startswith(field_name + ' ') or message.startswith(f'{field_name}:'):
-            return ParameterError(f'parameter {prefix + field_name!r}: {message}')
-    return ParameterError(f'invalid {what} parameters: {message}')
+def _construct(cls: type[P], values: Mapping[str, Any], prefix: str) -> P:
+    try:
+        return cls(**values)
+    except FieldError as exc:
+        raise ParameterError(_field_message(prefix + exc.name, exc)) from None
+    except (ValueError, TypeError) as exc:
+        raise ParameterError(
+            f'invalid {cls.what} parameters: {" ".join(str(exc).split())}'
+        ) from None
 
 
 def from_parameters(
     node: Node,
-    cls: type[T],
+    cls: type[P],
     *,
     prefix: str = '',
     defaults: Mapping[str, Any] | None = None,
     exclude: Iterable[str] = (),
     extra: Mapping[str, Any] | None = None,
-) -> T:
-    """Declare the fields of ``cls`` (see :func:`declare_dataclass`) and construct it.
+) -> P:
+    """Declare the fields of ``cls`` as read-only parameters and construct it.
 
-    ``extra`` supplies values for ``exclude``d fields that are not ROS parameters.
-    The dataclass's own validation errors are re-raised as a :class:`ParameterError`
-    naming ``<prefix><field>``.
+    ``defaults`` (e.g. a YAML section) wins over the field defaults; an unknown key in it is
+    an error (a typo in YAML). ``extra`` supplies values for ``exclude``d fields that are not
+    ROS parameters.
     """
-    values = declare_dataclass(node, cls, prefix=prefix, defaults=defaults, exclude=exclude)
+    values = _declare_fields(node, cls, prefix, defaults, exclude, writable=False)
     values.update(extra or {})
-    try:
-        return cls(**values)
-    except (ValueError, TypeError) as exc:
-        raise _named_error(exc, values, prefix, cls.__name__) from None
+    return _construct(cls, values, prefix)
+
+
+class _Group:
+    """One Params instance a node runs with, and what it does with a new one."""
+
+    __slots__ = ('current', 'on_change', 'pending', 'prefix')
+
+    def __init__(self, prefix: str, current: Params, on_change: Callable[[Any], None]) -> None:
+        self.prefix = prefix
+        self.current = current
+        self.pending: Params | None = None
+        self.on_change = on_change
+
+
+class RuntimeParameters:
+    """The parameters a running node may change, through one on-set callback.
+
+    Parameters
+    ----------
+    node : the node; the callback is registered at once (before the node declares anything,
+        so it sees the declarations too and lets them through).
+
+    Attributes
+    ----------
+    pending : whether accepted changes wait for :meth:`apply_pending` (cheap to test in a
+        sample's hot path).
+    applied : how many changes were applied so far.
+    """
+
+    def __init__(self, node: Node) -> None:
+        self.node = node
+        self.pending = False
+        self.applied = 0
+        self._groups: list[_Group] = []
+        self._fields: dict[str, tuple[_Group, str]] = {}
+        node.add_on_set_parameters_callback(self._on_set)
+
+    def declare(
+        self,
+        cls: type[P],
+        *,
+        on_change: Callable[[P], None],
+        prefix: str = '',
+        defaults: Mapping[str, Any] | None = None,
+    ) -> P:
+        """Like :func:`from_parameters`, with the fields marked ``runtime`` writable.
+
+        ``on_change(new)`` receives the new settings at the sample boundary
+        (:meth:`apply_pending`); it must apply them and not fail.
+        """
+        values = _declare_fields(self.node, cls, prefix, defaults, (), writable=True)
+        instance = _construct(cls, values, prefix)
+        group = _Group(prefix, instance, on_change)
+        self._groups.append(group)
+        for name in cls.runtime_fields():
+            self._fields[prefix + name] = (group, name)
+        return instance
+
+    def _on_set(self, parameters: list[Parameter]) -> SetParametersResult:
+        changes: dict[_Group, dict[str, Any]] = {}
+        for parameter in parameters:
+            entry = self._fields.get(parameter.name)
+            if entry is not None:  # else being declared, or not ours (use_sim_time)
+                group, name = entry
+                changes.setdefault(group, {})[name] = parameter.value
+        staged = []
+        for group, values in changes.items():
+            base = group.pending if group.pending is not None else group.current
+            try:
+                staged.append((group, base.with_values(values)))
+            except FieldError as exc:
+                return SetParametersResult(
+                    successful=False, reason=_field_message(group.prefix + exc.name, exc)
+                )
+            except ParameterError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        for group, new in staged:
+            group.pending = new
+            self.pending = True
+        return SetParametersResult(successful=True)
+
+    def apply_pending(self) -> None:
+        """Hand every accepted change to its ``on_change``; call it at a sample boundary."""
+        self.pending = False
+        for group in self._groups:
+            new = group.pending
+            if new is None:
+                continue
+            old = group.current.as_dict()
+            changed = [
+                f'{group.prefix}{name} = {value!r}'
+                for name, value in new.as_dict().items()
+                if value != old[name]
+            ]
+            group.pending = None
+            group.current = new
+            group.on_change(new)
+            self.applied += 1
+            self.node.get_logger().info(f'parameters applied: {", ".join(changed) or "none"}')
 
 
 def declare_overrides(
     node: Node,
-    cls: type,
+    cls: type[Params],
     *,
     prefix: str,
     what: str = '',
@@ -260,41 +369,37 @@ def declare_overrides(
     """Declare ``<prefix><field> = 0.0`` for each float field of ``cls``; return the non-zero.
 
     The plant's ``true_*`` deviations: 0.0 keeps the nominal value, anything else replaces
-    it. The range is [0, inf] (every physical parameter is positive), so a negative or NaN
-    override is rejected at declare time with a message naming it.
+    it. The range is [0, inf) (every physical parameter is positive), so a negative, NaN or
+    infinite override is refused at declare time with a message naming it.
     """
     out: dict[str, float] = {}
-    for f in fields(cls):
-        if not f.init or _field_kind(f) is not float:
+    for name, kind, spec in field_specs(cls):
+        if kind is not float:
             continue
-        meta = f.metadata
-        description = meta.get('description', f.name)
-        value = declare_value(
-            node,
-            prefix + f.name,
-            0.0,
-            description=f'{what}{description}; 0 = nominal',
-            unit=meta.get('unit', ''),
-            value_range=(0.0, math.inf),
+        override = Spec(
+            f'{what}{spec.description}; 0 = nominal', unit=spec.unit, low=0.0, low_open=False
         )
+        value = declare_value(node, prefix + name, 0.0, override)
         if value != 0.0:
-            out[f.name] = value
+            out[name] = value
     return out
 
 
 def model_from_parameters(node: Node, *, name: str = 'model_file') -> ModelParams:
     """Declare ``model_file`` (string, '' = the installed model.yaml) and load the model.
 
-    The one way every node gets the nominal model (SPEC §6: it lives once, in ehs_plant).
-    A missing file or an invalid model becomes a :class:`ParameterError` naming
-    ``model_file`` and the offending field.
+    The one way every node gets the nominal model (it lives once, in ehs_plant). A missing
+    file or an invalid model becomes a :class:`ParameterError` naming ``model_file`` and the
+    offending field.
     """
     path = declare_value(
         node,
         name,
         '',
-        description='YAML file with the nominal model (section "model"); empty = the '
-        'installed ehs_plant/config/model.yaml',
+        Spec(
+            'YAML file with the nominal model (section "model"); empty = the installed '
+            'ehs_plant/config/model.yaml'
+        ),
     )
     try:
         return load_model(path or None)
