@@ -8,7 +8,8 @@ controller, recorder, monitor, composed container) stands on, and nothing else.
 - :mod:`~ehs_plant.runtime.wire`: the raw CDR codec of the contract's messages.
 - :mod:`~ehs_plant.runtime.node_runtime`: the reused wait set (``Spinner``), steady clock and
   the ``main()`` lifecycle of a node process or container.
-- :mod:`~ehs_plant.runtime.ros_params`: ROS parameters declared from dataclass metadata.
+- :mod:`~ehs_plant.runtime.ros_params`: ROS parameters declared and changed at run time from
+  the field specs of :mod:`ehs_plant.params`.
 - :mod:`~ehs_plant.runtime.diagnostics`: the ``/diagnostics`` reporter.
 
 It lives in ehs_plant because ehs_plant is the root of the package dependency graph; it holds
