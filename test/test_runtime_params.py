@@ -70,6 +70,24 @@ class ParamClient:
         response = self._call(self._get, GetParameters.Request(names=[name]))
         return parameter_value_to_python(response.values[0])
 
+    def assert_refused(self, refusals: dict) -> None:
+        """Each ``name: (value, words of the reason)`` is refused with that reason."""
+        for name, (value, reason) in refusals.items():
+            result = self.set(name, value)
+            assert not result.successful, name
+            assert reason in result.reason, (name, result.reason)
+
+    def change_between(self, send, received: dict, switch: int, samples: int, name, value):
+        """Send samples 0 … switch − 1, set ``name`` once they are answered, send the rest."""
+        for k in range(switch):
+            send(k)
+        spin_until(self.spinner, lambda: len(received) >= switch, 10.0, f'{switch} samples')
+        assert self.set(name, value).successful
+        assert self.get(name) == value
+        for k in range(switch, samples):
+            send(k)
+        spin_until(self.spinner, lambda: len(received) >= samples, 10.0, f'{samples} samples')
+
     def describe(self, name: str):
         return self._call(self._describe, DescribeParameters.Request(names=[name])).descriptors[0]
 
@@ -121,10 +139,7 @@ def test_planner_refuses_or_applies_a_change_at_the_next_sample(launch, make_nod
         'law': ('bang', "parameter 'law' must be one of sat, tanh, got 'bang'"),
         'reference': ('{type: bogus}', "parameter 'reference' must be a valid reference"),
     }
-    for name, (value, reason) in refused.items():
-        result = params.set(name, value)
-        assert not result.successful, name
-        assert reason in result.reason, (name, result.reason)
+    params.assert_refused(refused)
     result = params.set('v_min', 5.0)  # outside the closed ROS range: rclpy's own refusal
     assert not result.successful
     assert 'v_min' in result.reason
@@ -140,14 +155,7 @@ def test_planner_refuses_or_applies_a_change_at_the_next_sample(launch, make_nod
         pub_clock.publish(msg)
 
     switch, samples = 60, 200
-    for k in range(switch):
-        tick(k)
-    spin_until(spinner, lambda: len(planned) >= switch, 10.0, f'{switch} planned samples')
-    assert params.set('v_max', 0.5).successful
-    assert params.get('v_max') == 0.5
-    for k in range(switch, samples):
-        tick(k)
-    spin_until(spinner, lambda: len(planned) >= samples, 10.0, f'{samples} planned samples')
+    params.change_between(tick, planned, switch, samples, 'v_max', 0.5)
 
     # The paper's bounds until the switch, then v_max = 0.5 with the filter state carried.
     paper = load_planner_params()
@@ -199,10 +207,7 @@ def test_controller_refuses_or_applies_a_change_at_the_next_sample(launch, make_
         'k1': (0.0, "parameter 'k1' must be a number in (0, 1e+06] 1/s, got 0.0"),
         'restart_fill': (0.95, "parameter 'restart_threshold' must be greater than restart_fill"),
     }
-    for name, (value, reason) in refused.items():
-        result = params.set(name, value)
-        assert not result.successful, name
-        assert reason in result.reason, (name, result.reason)
+    params.assert_refused(refused)
     assert params.get('u_limit') == math.inf
 
     def send(k: int) -> None:
@@ -217,14 +222,7 @@ def test_controller_refuses_or_applies_a_change_at_the_next_sample(launch, make_
         pub_ref.publish(ref)
 
     switch, samples = 20, 40
-    for k in range(switch):
-        send(k)
-    spin_until(spinner, lambda: len(got) >= switch, 10.0, f'{switch} commands')
-    assert params.set('u_limit', 0.5).successful
-    assert params.get('u_limit') == 0.5
-    for k in range(switch, samples):
-        send(k)
-    spin_until(spinner, lambda: len(got) >= samples, 10.0, f'{samples} commands')
+    params.change_between(send, got, switch, samples, 'u_limit', 0.5)
 
     commands = [got[k * T_NS] for k in range(samples)]
     assert max(abs(u) for u in commands[:switch]) > 1.0  # unclipped before the change
@@ -283,10 +281,7 @@ def test_plant_takes_a_new_disturbance_from_the_next_period(launch, make_node):
             "parameter 'disturbance.d1_frequency' must be a number and finite, got nan",
         ),
     }
-    for name, (value, reason) in refused.items():
-        result = params.set(name, value)
-        assert not result.successful, name
-        assert reason in result.reason, (name, result.reason)
+    params.assert_refused(refused)
 
     spin_until(spinner, start.service_is_ready, 10.0, 'sim/start')
     future = start.call_async(Trigger.Request())

@@ -32,7 +32,7 @@ from typing import Any
 from ehs_plant.config import config_dir, load_yaml, section
 from ehs_plant.errors import ConfigError, ParameterError
 from ehs_plant.simulator import Disturbance, PlantConfig
-from ehs_plant.timebase import period_ns
+from ehs_plant.timebase import SampledRun, period_ns
 
 __all__ = ['BUILTIN_SCENARIOS', 'Scenario', 'load_scenario', 'scenario_path']
 
@@ -55,7 +55,7 @@ _KEYS = {
 
 
 @dataclass(frozen=True)
-class Scenario:
+class Scenario(SampledRun):
     """A validated scenario (see the module docstring for the YAML form)."""
 
     name: str
@@ -84,16 +84,6 @@ class Scenario:
         for lo, hi in self.windows:
             if not (0.0 <= lo < hi):
                 raise ParameterError(f'metrics window [{lo}, {hi}) is empty or negative')
-
-    @property
-    def period_ns(self) -> int:
-        """The control period as integer nanoseconds."""
-        return period_ns(self.period)
-
-    @property
-    def samples(self) -> int:
-        """Number of control samples k = 0 … samples − 1."""
-        return round(self.duration / self.period)
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], source: str = '<mapping>') -> Scenario:

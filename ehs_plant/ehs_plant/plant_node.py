@@ -56,7 +56,7 @@ from ehs_plant.runtime.ros_params import (
     unused_overrides,
 )
 from ehs_plant.simulator import Disturbance, PlantConfig, PlantSimulator
-from ehs_plant.timebase import NS_PER_S, period_ns
+from ehs_plant.timebase import NS_PER_S, SampledRun
 
 __all__ = ['PlantNode', 'PlantNodeSettings', 'main']
 
@@ -68,7 +68,7 @@ _VALVE = contract.VALVE_NAME.encode()
 
 
 @dataclass(frozen=True)
-class PlantNodeSettings(Params):
+class PlantNodeSettings(Params, SampledRun):
     """Clock and safety settings of the plant node (the physics is in the other dataclasses).
 
     Parameters
@@ -123,16 +123,6 @@ class PlantNodeSettings(Params):
             raise FieldError(
                 'duration', f'must be a whole number of periods ({self.period} s)', self.duration
             )
-
-    @property
-    def period_ns(self) -> int:
-        """T [ns]."""
-        return period_ns(self.period)
-
-    @property
-    def samples(self) -> int:
-        """Samples of the run (0 = unbounded)."""
-        return round(self.duration / self.period)
 
 
 class PlantNode(Node):

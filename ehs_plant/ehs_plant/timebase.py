@@ -9,7 +9,7 @@ numbers agree bit for bit.
 
 from __future__ import annotations
 
-__all__ = ['NS_PER_S', 'period_ns', 'sample_index', 'sample_ns', 'sample_time']
+__all__ = ['NS_PER_S', 'SampledRun', 'period_ns', 'sample_index', 'sample_ns', 'sample_time']
 
 NS_PER_S = 1_000_000_000
 
@@ -38,3 +38,20 @@ def sample_index(t_ns: int, period: int) -> int:
     if rest:
         raise ValueError(f'stamp {t_ns} ns is not on the {period} ns sample grid')
     return k
+
+
+class SampledRun:
+    """Mixin of the settings that have a ``period`` [s] and a ``duration`` [s] (a run)."""
+
+    period: float
+    duration: float
+
+    @property
+    def period_ns(self) -> int:
+        """The control period T [ns]."""
+        return period_ns(self.period)
+
+    @property
+    def samples(self) -> int:
+        """Samples k = 0 … samples − 1 of the run (0 for an unbounded one)."""
+        return round(self.duration / self.period)
