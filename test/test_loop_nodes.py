@@ -9,7 +9,8 @@
 - Each node against this test's own messages: the estimator matches its inputs by stamp
   whatever their arrival order and skips a sample with a NaN input (diagnostics ERROR); the
   controller answers a NaN input with 0 V; the planner switches to a setpoint it is sent.
-- Every node rejects a bad parameter at start: exit code 2, one line naming the parameter.
+- Every node rejects a bad parameter at start: exit code 2, one line naming the parameter
+  (the open end of a range too, which the closed ROS range lets through).
 """
 
 from __future__ import annotations
@@ -406,9 +407,7 @@ def test_planner_follows_a_setpoint_it_is_sent(launch, make_node):
         ('ehs_observers.estimator_node', ['-p', 'omega1:=0.0'], 'omega1'),
         ('ehs_observers.estimator_node', ['-p', 'estimator:=foo'], 'estimator'),
         ('ehs_planner.planner_node', ['-p', 'v_max:=-5.0'], 'v_max'),
-        # The open end of (0, inf): inside the closed ROS range, refused by the field's check.
-        ('ehs_planner.planner_node', ['-p', 'v_max:=0.0'], 'v_max'),
-        ('ehs_controller.controller_node', ['-p', 'k1:=0.0'], 'k1'),
+        ('ehs_controller.controller_node', ['-p', 'k1:=0.0'], 'k1'),  # open end of (0, 1e6]
         ('ehs_planner.planner_node', ['-p', "reference:='{type: bogus}'"], 'reference'),
     ],
 )
@@ -419,6 +418,15 @@ def test_bad_parameter_exits_2_with_one_line_naming_it(launch, module, args, nam
     assert len(lines) == 1, proc.output  # one clear line, no traceback
     assert f"'{name}'" in lines[0], lines[0]
     assert 'Traceback' not in proc.output
+
+
+def test_the_open_end_of_a_range_is_refused_at_start_naming_the_range(launch):
+    # v_max lies in (0, inf): 0 is inside the closed ROS range, and refused by the field.
+    proc = launch(node_command('ehs_planner.planner_node', '-p', 'v_max:=0.0'), 'planner')
+    assert proc.wait(timeout=20.0) == 2, proc.output
+    assert proc.output.strip() == (
+        "planner: parameter 'v_max' must be a number in (0, inf) rad/s, got 0.0"
+    )
 
 
 def test_container_names_the_node_and_parameter_of_a_bad_value(launch, tmp_path: Path):

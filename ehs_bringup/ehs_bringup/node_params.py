@@ -53,19 +53,14 @@ def node_parameters(
         'mode': mode,
         'period': scenario.period,
         'duration': scenario.duration,
+        **scenario.plant.as_dict(),
     }
-    plant['substeps'] = scenario.plant.substeps
-    if mode == 'lockstep' or math.isfinite(scenario.plant.valve_limit):
-        # Realtime keeps the plant's own ±10 V default unless the scenario sets a limit.
-        plant['valve_limit'] = scenario.plant.valve_limit
-    plant.update(
-        {
-            k: getattr(scenario.plant, k)
-            for k in ('encoder_resolution', 'pressure_noise_std', 'seed')
-        }
-    )
-    for key in ('enabled', 'd1_amplitude', 'd1_frequency', 'd2_amplitude', 'd2_frequency'):
-        plant[f'disturbance.{key}'] = getattr(scenario.disturbance, key)
+    if mode != 'lockstep' and not math.isfinite(scenario.plant.valve_limit):
+        del plant[
+            'valve_limit'
+        ]  # realtime keeps the plant's own ±10 V unless the scenario sets one
+    for key, value in scenario.disturbance.as_dict().items():
+        plant[f'disturbance.{key}'] = value
     for key, value in scenario.true_model.items():
         plant[f'true_{key}'] = float(value)
     estimator = {

@@ -121,7 +121,7 @@ class PlannerParams(Params):
         runtime=True,
     )
     tanh_gain: float = param(
-        1.0e5, 'gain C of tanh(C*sigma) in eq 32 (law tanh only)', unit='1', gt=0.0, runtime=True
+        1.0e5, 'gain C of tanh(C*sigma) in eq 32 (law tanh only)', gt=0.0, runtime=True
     )
     clamp_reference_velocity: bool = param(
         True,

@@ -35,6 +35,7 @@ acceptance on; the node uses it from its next sample on.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any, TypeVar
 
@@ -69,10 +70,11 @@ _INT64_MAX = 2**63 - 1
 _TYPE_NAMES = {bool: 'bool', int: 'integer', float: 'double', str: 'string'}
 
 
-def _int_bound(value: float, open_end: bool, step: int) -> int:
-    if value != value or abs(value) == float('inf'):
+def _int_bound(value: float, open_end: bool, inward: int) -> int:
+    """A range end as a closed int64 bound (an open end moves one ``inward``)."""
+    if math.isinf(value):
         return _INT64_MAX if value > 0 else -_INT64_MAX
-    return int(value) + (step if open_end else 0)
+    return int(value) + (inward if open_end else 0)
 
 
 def descriptor_for(
