@@ -28,6 +28,7 @@ from ehs_controller.variants import VARIANTS
 from ehs_plant.runtime import contract
 from ehs_plant.runtime.diagnostics import unmatched_inputs
 from ehs_plant.runtime.node_runtime import make_spinner
+from ehs_plant.timebase import aligned_stamps, stamp_time
 
 __all__ = ['Monitor']
 
@@ -49,10 +50,8 @@ class Monitor:
         self._last_rx = time.monotonic()
         self._first_sample_rx: float | None = None
         self._last_sample_rx = 0.0
-        tracked = (
-            contract.TOPIC_REFERENCE_PLANNED
-            if self.variant.tracks == 'planned'
-            else contract.TOPIC_REFERENCE_RAW
+        tracked = self.variant.tracked(
+            contract.TOPIC_REFERENCE_RAW, contract.TOPIC_REFERENCE_PLANNED
         )
         self._types: dict[str, type] = {contract.TOPIC_ENCODER: JointState}
         if collect:
@@ -116,16 +115,13 @@ class Monitor:
                 values = {kv.key: kv.value for kv in status.values}
                 self._nodes_matched[node] = values.get('inputs_matched') == 'true'
 
-    def _resolve(self, topic: str) -> str:
-        return topic if topic.startswith('/') else f'{contract.NAMESPACE}/{topic}'
-
     def missing(self) -> str:
         """Which topics still lack subscribers (for the error message)."""
         out = []
         for topic, want in self._expected.items():
-            have = self.node.count_subscribers(self._resolve(topic))
+            have = self.node.count_subscribers(contract.resolve(topic))
             if have < want:
-                out.append(f'{self._resolve(topic)} {have}/{want}')
+                out.append(f'{contract.resolve(topic)} {have}/{want}')
         if not self._start.service_is_ready():
             out.append('service sim/start')
         waiting = [name for name, ok in self._nodes_matched.items() if not ok]
@@ -193,8 +189,8 @@ class Monitor:
         if tracked is None:
             tracked = self._series(contract.TOPIC_REFERENCE_PLANNED)
         cmd = self._series(contract.TOPIC_VALVE_COMMAND)
-        stamps = sorted(set(enc) & set(raw) & set(tracked) & set(cmd))
-        t = np.array([s * 1e-9 for s in stamps])
+        stamps = aligned_stamps(enc, raw, tracked, cmd)
+        t = np.array([stamp_time(s) for s in stamps])
         x1 = np.array([enc[s].position[0] for s in stamps])
         r = np.array([raw[s].points[0].positions[0] for s in stamps])
         x1d = np.array([tracked[s].points[0].positions[0] for s in stamps])

@@ -99,8 +99,7 @@ def run_offline(scenario: Scenario, controller: str, parts: LoopParts | None = N
     )
     nominal = parts.nominal
     variant = VARIANTS[controller]
-    tracks_planned = variant.tracks == 'planned'
-    measured_x3 = variant.x3_source == 'measured'
+    tracked, x3_of = variant.tracked, variant.x3
     rho_paper = parts.paper_rho
     period = scenario.period_ns
     dt = scenario.period
@@ -118,11 +117,8 @@ def run_offline(scenario: Scenario, controller: str, parts: LoopParts | None = N
             est = estimator.step(y.theta, x3m, u_applied, dt)
         ref = reference.at(t)
         plan = planner.step(ref.position, ref.velocity, dt)
-        if tracks_planned:
-            xd, xd_dot, xd_ddot = plan.position, plan.velocity, plan.acceleration
-        else:
-            xd, xd_dot, xd_ddot = ref.position, ref.velocity, ref.acceleration
-        x3_used = x3m if measured_x3 else est.x3_hat
+        xd, xd_dot, xd_ddot = tracked(ref, plan)
+        x3_used = x3_of(x3m, est.x3_hat)
         u = ctrl.step(t, xd, xd_dot, y.theta, est.x2_hat, x3_used, est.d1_hat, est.d2_hat, dt)
         truth = plant.truth()
         u_applied = plant.step(u, dt)

@@ -129,11 +129,9 @@ class ControllerNode(Node):
         self.controller.reset()
         self._dt = self.settings.period
         self._lockstep = self.settings.mode == 'lockstep'
-        self._measured_x3 = self.variant.x3_source == 'measured'
-        self.tracked_topic = (
-            contract.TOPIC_REFERENCE_PLANNED
-            if self.variant.tracks == 'planned'
-            else contract.TOPIC_REFERENCE_RAW
+        self._x3 = self.variant.x3
+        self.tracked_topic = self.variant.tracked(
+            contract.TOPIC_REFERENCE_RAW, contract.TOPIC_REFERENCE_PLANNED
         )
 
         qos = contract.LOOP_QOS
@@ -260,7 +258,7 @@ class ControllerNode(Node):
             xd_dot,
             x1,
             x2_hat,
-            x3 if self._measured_x3 else x3_hat,
+            self._x3(x3, x3_hat),
             d1_hat,
             d2_hat,
             self._dt,

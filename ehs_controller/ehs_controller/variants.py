@@ -20,9 +20,11 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import NamedTuple
+from typing import NamedTuple, TypeVar
 
 from ehs_plant.errors import ParameterError
+
+_T = TypeVar('_T')
 
 __all__ = ['ESTIMATORS', 'PAPER_TABLES', 'VARIANTS', 'PaperMetrics', 'Variant']
 
@@ -67,6 +69,17 @@ class Variant:
             raise ParameterError(
                 f'x3_source must be one of {", ".join(_X3_SOURCES)}, got {self.x3_source!r}'
             )
+
+    # The one place that maps a variant to its inputs: the offline loop, the controller node,
+    # the launcher's monitor and the bag reader all pick with these two.
+
+    def tracked(self, raw: _T, planned: _T) -> _T:
+        """Of the raw reference and the planner output, the one this controller tracks (x1d)."""
+        return planned if self.tracks == 'planned' else raw
+
+    def x3(self, measured: _T, estimated: _T) -> _T:
+        """Of the measured ``x3`` and the estimator's ``x̂3``, the one this controller uses."""
+        return measured if self.x3_source == 'measured' else estimated
 
 
 VARIANTS: Mapping[str, Variant] = MappingProxyType(

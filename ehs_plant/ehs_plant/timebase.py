@@ -4,12 +4,24 @@
 
 Sample ``k`` is at ``t_k = k·T``. Times are never accumulated in floats: the offline
 simulator and every node compute ``t_k`` from ``k`` with the same two functions, so their
-numbers agree bit for bit.
+numbers agree bit for bit. A recorded run is aligned the same way: :func:`aligned_stamps`
+keeps the samples every signal holds (joined by header stamp), :func:`stamp_time` gives
+their times, equal to the offline simulator's ``t_k`` bit for bit.
 """
 
 from __future__ import annotations
 
-__all__ = ['NS_PER_S', 'period_ns', 'sample_index', 'sample_ns', 'sample_time']
+from collections.abc import Collection
+
+__all__ = [
+    'NS_PER_S',
+    'aligned_stamps',
+    'period_ns',
+    'sample_index',
+    'sample_ns',
+    'sample_time',
+    'stamp_time',
+]
 
 NS_PER_S = 1_000_000_000
 
@@ -29,7 +41,24 @@ def sample_ns(k: int, period: int) -> int:
 
 def sample_time(k: int, period: int) -> float:
     """``t_k`` [s] of sample ``k`` for a period of ``period`` ns."""
-    return (k * period) / NS_PER_S
+    return stamp_time(k * period)
+
+
+def stamp_time(t_ns: int) -> float:
+    """The time [s] of a stamp [ns] (for ``t_ns = k·T``: what :func:`sample_time` gives)."""
+    return t_ns / NS_PER_S
+
+
+def aligned_stamps(*series: Collection[int]) -> list[int]:
+    """The stamps [ns] present in every one of ``series``, ascending.
+
+    The samples of a recorded run that hold every signal: messages of one sample are joined
+    by their header stamp (SPEC §6), never by arrival order.
+    """
+    if not series:
+        return []
+    common = set(series[0]).intersection(*series[1:])
+    return sorted(common)
 
 
 def sample_index(t_ns: int, period: int) -> int:

@@ -2,29 +2,45 @@
 # SPDX-License-Identifier: Apache-2.0
 """The node-graph contract of SPEC §6 in one module: topic names, QoS, stamps, joint names.
 
-Plant, valve driver, estimator, planner, controller and recorder all import from here, so a
-driver that implements this contract can replace the simulated plant unchanged.
+Plant, valve driver, estimator, planner, controller, recorder and the bag tools all import
+from here, so a driver that implements this contract can replace the simulated plant unchanged.
 Topic names are relative: nodes run in the ``/ehs`` namespace and users may remap them.
+
+Importing this module needs no ROS: the QoS are given by policy name (:class:`QosPolicy`, the
+names rmw, rclpy and rosbag2 share), and the rclpy profiles :data:`LOOP_QOS`,
+:data:`RECORDER_QOS` and :data:`DIAGNOSTICS_QOS` are built from them on first use, so the
+ROS-free bag and analysis tools read the same table as the nodes.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
-
-from builtin_interfaces.msg import Time
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from collections.abc import Mapping
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from ehs_plant.timebase import NS_PER_S
+
+if TYPE_CHECKING:
+    from builtin_interfaces.msg import Time
+    from rclpy.qos import QoSProfile
+
+    LOOP_QOS: QoSProfile
+    RECORDER_QOS: QoSProfile
+    DIAGNOSTICS_QOS: QoSProfile
 
 __all__ = [
     'CHAMBER_A_FRAME',
     'CHAMBER_B_FRAME',
+    'DIAGNOSTICS_QOS',
+    'DIAGNOSTICS_QOS_POLICY',
     'ESTIMATE_NAMES',
     'JOINT_NAME',
     'LOOP_QOS',
+    'LOOP_QOS_POLICY',
     'NAMESPACE',
     'RECORDER_QOS',
+    'RECORDER_QOS_POLICY',
     'SERVICE_SIM_START',
     'TOPIC_CLOCK',
     'TOPIC_DIAGNOSTICS',
@@ -36,10 +52,14 @@ __all__ = [
     'TOPIC_REFERENCE_RAW',
     'TOPIC_SETPOINT',
     'TOPIC_SIM_TRUTH',
+    'TOPIC_TYPES',
     'TOPIC_VALVE_APPLIED',
     'TOPIC_VALVE_COMMAND',
     'TRUTH_NAMES',
     'VALVE_NAME',
+    'QosPolicy',
+    'qos_profile',
+    'resolve',
     'set_stamp',
     'stamp_from_ns',
     'stamp_to_ns',
@@ -72,27 +92,84 @@ CHAMBER_B_FRAME = 'chamber_b'
 ESTIMATE_NAMES = ('x1', 'x3', 'x2_hat', 'd1_hat', 'x3_hat', 'd2_hat')
 TRUTH_NAMES = ('x1', 'x2', 'x3', 'd1', 'd2')
 
+#: Every topic of SPEC §6 and its message type, in the order the recorder lists them.
+TOPIC_TYPES: Mapping[str, str] = MappingProxyType(
+    {
+        TOPIC_ENCODER: 'sensor_msgs/msg/JointState',
+        TOPIC_PRESSURE_A: 'sensor_msgs/msg/FluidPressure',
+        TOPIC_PRESSURE_B: 'sensor_msgs/msg/FluidPressure',
+        TOPIC_VALVE_COMMAND: 'sensor_msgs/msg/JointState',
+        TOPIC_VALVE_APPLIED: 'sensor_msgs/msg/JointState',
+        TOPIC_REFERENCE_RAW: 'trajectory_msgs/msg/JointTrajectory',
+        TOPIC_REFERENCE_PLANNED: 'trajectory_msgs/msg/JointTrajectory',
+        TOPIC_SETPOINT: 'std_msgs/msg/Float64',
+        TOPIC_ESTIMATE: 'sensor_msgs/msg/JointState',
+        TOPIC_SIM_TRUTH: 'sensor_msgs/msg/JointState',
+        TOPIC_CLOCK: 'rosgraph_msgs/msg/Clock',
+        TOPIC_DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+    }
+)
+
+
+class QosPolicy(NamedTuple):
+    """A QoS of the contract by rmw policy name (infinite deadline, lifespan and lease)."""
+
+    history: str
+    """``'keep_last'`` or ``'keep_all'``."""
+    depth: int
+    reliability: str = 'reliable'
+    durability: str = 'volatile'
+
+
 #: Every loop topic: reliable, volatile, deep enough that a lagging reader loses nothing
 #: (SPEC §6 asks depth ≥ 1000; 10 000 samples = 10 s at 1 kHz: a recorder frozen for 1 s
 #: under load lost ~420 samples per topic at depth 1000).
-LOOP_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10000,
-)
-
+LOOP_QOS_POLICY = QosPolicy('keep_last', 10000)
 #: The recorder's subscriptions: reliable and keep-all.
-RECORDER_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-    history=HistoryPolicy.KEEP_ALL,
-    depth=10000,
-)
+RECORDER_QOS_POLICY = QosPolicy('keep_all', 10000)
+#: ``/diagnostics``: rclpy's default profile of depth 10 (reliable, volatile, keep-last).
+DIAGNOSTICS_QOS_POLICY = QosPolicy('keep_last', 10)
+
+_PROFILES = {
+    'LOOP_QOS': LOOP_QOS_POLICY,
+    'RECORDER_QOS': RECORDER_QOS_POLICY,
+    'DIAGNOSTICS_QOS': DIAGNOSTICS_QOS_POLICY,
+}
+
+
+def qos_profile(policy: QosPolicy) -> QoSProfile:
+    """The rclpy ``QoSProfile`` of ``policy``."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(
+        history=HistoryPolicy[policy.history.upper()],
+        depth=policy.depth,
+        reliability=ReliabilityPolicy[policy.reliability.upper()],
+        durability=DurabilityPolicy[policy.durability.upper()],
+    )
+
+
+def __getattr__(name: str) -> Any:
+    """``LOOP_QOS``, ``RECORDER_QOS``, ``DIAGNOSTICS_QOS``: built (with rclpy) on first use."""
+    policy = _PROFILES.get(name)
+    if policy is None:
+        raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+    profile = qos_profile(policy)
+    globals()[name] = profile
+    return profile
+
+
+def resolve(topic: str, namespace: str = NAMESPACE) -> str:
+    """The absolute name of ``topic`` (relative names go under ``namespace``)."""
+    if topic.startswith('/'):
+        return topic
+    return f'{namespace.rstrip("/")}/{topic}'
 
 
 def stamp_from_ns(t_ns: int) -> Time:
     """A ``builtin_interfaces/Time`` from integer nanoseconds."""
+    from builtin_interfaces.msg import Time
+
     sec, nanosec = divmod(t_ns, NS_PER_S)
     return Time(sec=sec, nanosec=nanosec)
 
