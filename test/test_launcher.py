@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 import yaml
 
-from ehs_bringup.bag_reader import find_bags, load_run
+from ehs_bringup.bag.reader import find_bags, load_run
 from ehs_bringup.offline import run_offline
 from ehs_bringup.scenario import load_scenario, scenario_path
 

@@ -6,7 +6,7 @@ The plant runs in lockstep; the test's own client plays estimator, planner and c
 (it publishes reference/raw, reference/planned, estimate and valve/command for every sample,
 and a few setpoints), so every topic of SPEC §6 carries traffic whose exact count is known.
 The bag is read back with rosbags (Jazzy typestore) and with the mcap reader, and checked
-against rosbag2's version-9 layout (:func:`ehs_bringup.bag_check.validate`).
+against rosbag2's version-9 layout (:func:`bag_check.validate`, test/bag_check.py).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from bag_check import validate
 from diagnostic_msgs.msg import DiagnosticArray
 from mcap.reader import make_reader
 from rclpy.node import Node
@@ -31,10 +32,10 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from ehs_bringup.bag_check import validate
-from ehs_bringup.bag_format import TOPIC_TYPES, message_definition, resolve, typestore
-from ehs_bringup.bag_recover import recover, salvage
+from ehs_bringup.bag.format import message_definition, typestore
+from ehs_bringup.bag.recover import recover, salvage
 from ehs_plant.runtime import contract
+from ehs_plant.runtime.contract import TOPIC_TYPES, resolve
 from ehs_plant.runtime.node_runtime import Spinner
 
 pytestmark = pytest.mark.ros
@@ -328,7 +329,7 @@ def test_recorder_killed_then_ehs_bag_recover_salvages_the_flushed_part(
 
     found = salvage(bag)
     assert not found.complete
-    tool = launch([sys.executable, '-m', 'ehs_bringup.bag_recover', str(bag)], 'ehs_bag_recover')
+    tool = launch([sys.executable, '-m', 'ehs_bringup.bag.recover', str(bag)], 'ehs_bag_recover')
     assert tool.wait(timeout=60.0) == 0, tool.output
     saved = re.search(r'saved (\d+) messages', tool.output)
     assert saved, tool.output

@@ -6,7 +6,7 @@
 
     ehs_analyze bags/ --json results/from_bags.json --plots results/figures
 
-Each bag is read with rosbags (:func:`ehs_bringup.bag_reader.load_run`); its scenario and
+Each bag is read with rosbags (:func:`ehs_bringup.bag.reader.load_run`); its scenario and
 controller come from the bag's own ``custom_data``. The metrics are
 :func:`ehs_bringup.metrics.tracking_metrics` on the samples aligned by header stamp, exactly
 as the launcher computes them live and the offline simulator computes them from its arrays,
@@ -25,8 +25,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ehs_bringup.bag_errors import BagError, BagFormatError
-from ehs_bringup.bag_reader import BagRun, find_bags, load_run
+from ehs_bringup.bag.errors import BagError, BagFormatError
+from ehs_bringup.bag.reader import BagRun, find_bags, load_run
 from ehs_bringup.metrics import tracking_metrics
 from ehs_bringup.report import format_study, study_meta
 from ehs_controller.variants import VARIANTS
@@ -84,7 +84,7 @@ def analyze(
 ) -> tuple[list[BagRun], dict]:
     """Read the bags named by ``paths`` (bags or folders of bags); runs and study document.
 
-    A bag that cannot be read raises :class:`~ehs_bringup.bag_errors.BagFormatError`, or,
+    A bag that cannot be read raises :class:`~ehs_bringup.bag.errors.BagFormatError`, or,
     when an ``errors`` list is given, is reported there and skipped.
     """
     runs = []

@@ -270,7 +270,7 @@ def _follow(
 
 def _recorded_bag(bag_dir: Path, scenario: str, controller: str, since: float) -> Path | None:
     """The bag this run recorded: the newest ``<scenario>_<controller>_*`` made since."""
-    from ehs_bringup.bag_reader import find_bags
+    from ehs_bringup.bag.reader import find_bags
 
     prefix = f'{scenario}_{controller}_'
     bags = [
@@ -289,7 +289,7 @@ def _report(
 
     if bag_since is not None:
         from ehs_bringup.analyze import run_result
-        from ehs_bringup.bag_reader import load_run
+        from ehs_bringup.bag.reader import load_run
 
         bag = _recorded_bag(Path(args.bag_dir), scenario.name, args.controller, bag_since)
         if bag is None:

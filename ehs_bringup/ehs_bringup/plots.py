@@ -27,7 +27,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ehs_bringup.bag_reader import BagRun
+from ehs_bringup.bag.reader import BagRun
 
 __all__ = ['FIGURES', 'plot_runs']
 

@@ -7,7 +7,7 @@ waits for its subscriptions before time starts. It subscribes with raw callbacks
 bytes are written as received, never deserialized) and
 :data:`~ehs_plant.runtime.contract.RECORDER_QOS` (reliable, keep-all), and writes a rosbag2
 version-9 MCAP bag with
-:class:`~ehs_bringup.bag_writer.BagWriter` (layout: :mod:`ehs_bringup.bag_format`,
+:class:`~ehs_bringup.bag.writer.BagWriter` (layout: :mod:`ehs_bringup.bag.format`,
 docs/recording.md):
 
 - folder ``<bag_dir>/<scenario>_<controller>_<YYYYmmdd-HHMMSS>`` (``-2``, ``-3`` … if taken);
@@ -47,23 +47,24 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rosbags.interfaces import Qos
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 
-from ehs_bringup.bag_errors import BagError
-from ehs_bringup.bag_format import (
-    TOPIC_TYPES,
+from ehs_bringup.bag.errors import BagError
+from ehs_bringup.bag.format import (
     bag_name,
     plant_parameters,
     qos_profile,
     run_custom_data,
 )
-from ehs_bringup.bag_writer import COMPRESSIONS, BagWriter
+from ehs_bringup.bag.writer import COMPRESSIONS, BagWriter
 from ehs_bringup.report import git_revision
 from ehs_plant.errors import ConfigError, ParameterError
 from ehs_plant.runtime import contract
+from ehs_plant.runtime.contract import TOPIC_TYPES
 from ehs_plant.runtime.diagnostics import OK, WARN, Diagnostics, RateMeter, Report
 from ehs_plant.runtime.node_runtime import Spinner
 from ehs_plant.runtime.ros_params import declare_value, from_parameters, unused_overrides
@@ -72,20 +73,7 @@ from ehs_plant.timebase import NS_PER_S
 __all__ = ['DEFAULT_TOPICS', 'RecorderNode', 'RecorderSettings', 'main', 'offered_qos']
 
 #: What the recorder records by default: every topic of SPEC §6.
-DEFAULT_TOPICS = (
-    contract.TOPIC_ENCODER,
-    contract.TOPIC_PRESSURE_A,
-    contract.TOPIC_PRESSURE_B,
-    contract.TOPIC_VALVE_COMMAND,
-    contract.TOPIC_VALVE_APPLIED,
-    contract.TOPIC_REFERENCE_RAW,
-    contract.TOPIC_REFERENCE_PLANNED,
-    contract.TOPIC_SETPOINT,
-    contract.TOPIC_ESTIMATE,
-    contract.TOPIC_SIM_TRUTH,
-    contract.TOPIC_CLOCK,
-    contract.TOPIC_DIAGNOSTICS,
-)
+DEFAULT_TOPICS = tuple(TOPIC_TYPES)
 
 _MSG_CLASSES = {
     'sensor_msgs/msg/JointState': JointState,
@@ -205,8 +193,8 @@ def _ns(duration: Any) -> int | None:
     return None if ns >= 2**63 - 1 else ns
 
 
-def offered_qos(profile: Any) -> dict[str, Any]:
-    """An rclpy ``QoSProfile`` (as the graph reports a publisher's) in rosbag2's form."""
+def offered_qos(profile: Any) -> Qos:
+    """An rclpy ``QoSProfile`` (as the graph reports a publisher's) as rosbag2 records it."""
     return qos_profile(
         history=profile.history.name.lower(),
         depth=profile.depth,

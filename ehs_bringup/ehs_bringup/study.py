@@ -29,8 +29,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ehs_bringup.bag_errors import BagError
-from ehs_bringup.bag_format import METADATA_FILE
+from ehs_bringup.bag.errors import BagError
+from ehs_bringup.bag.format import METADATA_FILE
 from ehs_bringup.scenario import BUILTIN_SCENARIOS, load_scenario
 from ehs_controller.variants import VARIANTS
 from ehs_plant.errors import EhsError

@@ -3,7 +3,7 @@
 """ehs_analyze on bags of offline runs: the offline metrics, the figures, ehs_study's runs.
 
 An offline run (:func:`ehs_bringup.offline.run_offline`) is written as the bag the node
-graph would record (:func:`ehs_bringup.bag_offline.write_offline_bag`: the messages each node
+graph would record (:func:`ehs_bringup.bag.offline.write_offline_bag`: the messages each node
 publishes, CDR-serialized, log time = stamp); the analyzer reading that bag must find the
 offline run's signals and metrics. No ROS process is started.
 """
@@ -23,9 +23,9 @@ from matplotlib.image import imread
 from ehs_bringup import analyze as analyze_cli
 from ehs_bringup import study
 from ehs_bringup.analyze import study_document
-from ehs_bringup.bag_errors import BagFormatError
-from ehs_bringup.bag_offline import write_offline_bag
-from ehs_bringup.bag_reader import find_bags, load_run
+from ehs_bringup.bag.errors import BagFormatError
+from ehs_bringup.bag.offline import write_offline_bag
+from ehs_bringup.bag.reader import find_bags, load_run
 from ehs_bringup.metrics import METRIC_KEYS
 from ehs_bringup.offline import RUN_FIELDS, run_offline
 from ehs_bringup.plots import FIGURES, plot_runs
@@ -144,8 +144,8 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from ehs_bringup.bag_format import bag_name
-from ehs_bringup.bag_offline import write_offline_bag
+from ehs_bringup.bag.format import bag_name
+from ehs_bringup.bag.offline import write_offline_bag
 from ehs_bringup.offline import run_offline
 from ehs_bringup.scenario import load_scenario
 

@@ -15,26 +15,40 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from bag_check import INFO_KEYS, validate
 from mcap.reader import make_reader
 from rosbags.rosbag2 import Reader
 
-from ehs_bringup.bag_check import INFO_KEYS, validate
-from ehs_bringup.bag_errors import BagExistsError, BagFormatError, BagStateError
-from ehs_bringup.bag_format import (
+from ehs_bringup.bag.errors import BagExistsError, BagFormatError, BagStateError
+from ehs_bringup.bag.format import (
     LOOP_QOS_OFFER,
-    TOPIC_TYPES,
     message_definition,
     qos_from_yaml,
+    qos_profile,
     qos_to_yaml,
-    resolve,
     typestore,
 )
-from ehs_bringup.bag_reader import read_metadata
-from ehs_bringup.bag_recover import main as recover_main
-from ehs_bringup.bag_recover import recover, salvage
-from ehs_bringup.bag_writer import COMPRESSIONS, BagWriter
+from ehs_bringup.bag.reader import read_metadata
+from ehs_bringup.bag.recover import main as recover_main
+from ehs_bringup.bag.recover import recover, salvage
+from ehs_bringup.bag.writer import COMPRESSIONS, BagWriter
+from ehs_plant.runtime.contract import TOPIC_TYPES, resolve
 
 DOC = Path(__file__).resolve().parents[2] / 'docs' / 'recording.md'
+RMW_DURATION_INFINITE = {'sec': 9223372036, 'nsec': 854775807}
+#: What rosbag2 v9 writes for a publisher of the loop QoS (docs/topic_contract.md: reliable,
+#: volatile, keep-last 10 000, default durations).
+LOOP_OFFER_V9 = {
+    'history': 'keep_last',
+    'depth': 10000,
+    'reliability': 'reliable',
+    'durability': 'volatile',
+    'deadline': RMW_DURATION_INFINITE,
+    'lifespan': RMW_DURATION_INFINITE,
+    'liveliness': 'automatic',
+    'liveliness_lease_duration': RMW_DURATION_INFINITE,
+    'avoid_ros_namespace_conventions': False,
+}
 T_NS = 1_000_000
 MULTILINE = 'scenario:\n  name: demo\n  duration: 1.0\n'
 
@@ -185,15 +199,9 @@ def test_metadata_yaml_and_in_file_record_follow_rosbag2_version_9(tmp_path: Pat
             'type_description_hash',
         )
         assert meta['serialization_format'] == 'cdr'
-        assert meta['offered_qos_profiles'] == [LOOP_QOS_OFFER]
+        assert meta['offered_qos_profiles'] == [LOOP_OFFER_V9]
         assert re.fullmatch(r'RIHS01_[0-9a-f]{64}', meta['type_description_hash'])
         assert entry['message_count'] == 50
-    qos = info['topics_with_message_count'][0]['topic_metadata']['offered_qos_profiles'][0]
-    assert qos['history'] == 'keep_last'
-    assert qos['depth'] == 1000
-    assert qos['reliability'] == 'reliable'
-    assert qos['durability'] == 'volatile'
-    assert qos['deadline'] == {'sec': 9223372036, 'nsec': 854775807}  # RMW_DURATION_INFINITE
     with open(bag / 'demo_0.mcap', 'rb') as stream:
         records = {m.name: m.metadata for m in make_reader(stream).iter_metadata()}
     assert records['rosbag2']['ROS_DISTRO'] == 'jazzy'
@@ -201,18 +209,32 @@ def test_metadata_yaml_and_in_file_record_follow_rosbag2_version_9(tmp_path: Pat
     assert records['ehs_ppc'] == {'scenario': 'demo', 'scenario_yaml': MULTILINE}
 
 
-def test_qos_yaml_round_trips():
-    profiles = [LOOP_QOS_OFFER, {**LOOP_QOS_OFFER, 'history': 'unknown', 'depth': 0}]
-    assert qos_from_yaml(qos_to_yaml(profiles)) == profiles
+def test_channel_qos_text_round_trips_finite_and_unknown_policies():
+    profiles = [
+        LOOP_QOS_OFFER,
+        qos_profile(history='unknown', depth=0, deadline_ns=1_500_000_000, lifespan_ns=7),
+    ]
+    text = qos_to_yaml(profiles)
+    assert yaml.safe_load(text)[1]['deadline'] == {'sec': 1, 'nsec': 500_000_000}
+    assert yaml.safe_load(text)[1]['lifespan'] == {'sec': 0, 'nsec': 7}
+    assert qos_from_yaml(text) == profiles
     assert qos_to_yaml([]) == ''
     assert qos_from_yaml('') == []
+    with pytest.raises(ValueError, match='offered_qos_profiles'):
+        qos_from_yaml('just a string')
 
 
-def test_topic_table_agrees_with_the_contract_and_the_message_classes():
+def test_offline_bags_offer_what_the_loop_publishers_offer():
+    """The offer the offline bag writes is what the recorder makes of the nodes' profile."""
     pytest.importorskip('rclpy')
-    from ehs_bringup.recorder_node import _MSG_CLASSES, DEFAULT_TOPICS
+    from ehs_bringup.recorder_node import _MSG_CLASSES, offered_qos
+    from ehs_plant.runtime import contract
 
-    assert tuple(TOPIC_TYPES) == DEFAULT_TOPICS
+    # History, depth, reliability, durability (an rclpy profile's own durations are 0 =
+    # "default"; the graph reports them as infinite).
+    assert offered_qos(contract.LOOP_QOS)[:4] == LOOP_QOS_OFFER[:4]
+    # The recorder can subscribe to every topic of the contract with its message class.
+    assert set(_MSG_CLASSES) == set(TOPIC_TYPES.values())
     for msgtype, cls in _MSG_CLASSES.items():
         package = cls.__module__.split('.')[0]
         assert msgtype == f'{package}/msg/{cls.__name__}'
@@ -298,6 +320,31 @@ def test_bag_cut_short_is_salvaged_up_to_the_last_flush(tmp_path: Path, capsys):
     assert info2['message_count'] == kept
 
 
+def test_salvage_stops_at_a_chunk_whose_crc_is_wrong(tmp_path: Path):
+    store = typestore()
+    clock = 'rosgraph_msgs/msg/Clock'
+    with BagWriter(tmp_path / 'bad', compression='none', chunk_size=4096) as bag:
+        channel = bag.add_topic('/clock', clock, [LOOP_QOS_OFFER])
+        for k in range(1000):
+            bag.write(channel, k * T_NS, store.serialize_cdr(_message(clock, k * T_NS, k), clock))
+    mcap_file = tmp_path / 'bad' / 'bad_0.mcap'
+    with open(mcap_file, 'rb') as stream:
+        chunks = make_reader(stream).get_summary().chunk_indexes
+    assert len(chunks) > 3
+    second = chunks[1]
+    data = bytearray(mcap_file.read_bytes())
+    data[second.chunk_start_offset + second.chunk_length - 10] ^= 0xFF  # a message's bytes
+    mcap_file.write_bytes(bytes(data))
+    found = salvage(tmp_path / 'bad')
+    assert not found.complete
+    assert 'crc' in found.stop_reason
+    assert found.chunks == 1
+    assert found.good_bytes == second.chunk_start_offset
+    assert [m[1] for m in found.messages] == [
+        k * T_NS for k in range(chunks[0].message_end_time // T_NS + 1)
+    ]
+
+
 def test_recover_rejects_what_is_not_mcap(tmp_path: Path):
     (tmp_path / 'x').mkdir()
     (tmp_path / 'x' / 'x_0.mcap').write_bytes(b'not an mcap file at all')
@@ -309,7 +356,7 @@ def test_recover_rejects_what_is_not_mcap(tmp_path: Path):
 def test_recording_doc_examples_run(tmp_path: Path):
     from dataclasses import replace
 
-    from ehs_bringup.bag_offline import write_offline_bag
+    from ehs_bringup.bag.offline import write_offline_bag
     from ehs_bringup.offline import run_offline
     from ehs_bringup.scenario import load_scenario
 

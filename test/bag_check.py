@@ -6,9 +6,10 @@ No rosbag2 runs here, so this stands in for it: :func:`validate` reads the bag b
 independent readers (rosbags, which deserializes every message with its Jazzy typestore, and
 the ``mcap`` package, which checks the chunk CRCs) and compares ``metadata.yaml``, the MCAP
 summary and the in-file ``rosbag2`` record with the version-9 layout of
-:mod:`ehs_bringup.bag_format`. It returns the problems found (none for a good bag)::
+:mod:`ehs_bringup.bag.format`. It returns the problems found (none for a good bag). The tests
+import it (``test/`` is on their path); by hand::
 
-    python -m ehs_bringup.bag_check bags/case1_proposed_20260102-030405
+    .venv/bin/python test/bag_check.py bags/case1_proposed_20260102-030405
 """
 
 from __future__ import annotations
@@ -21,22 +22,21 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from rosbags.typesys import Stores, get_typestore
 
-from ehs_bringup.bag_errors import BagError
-from ehs_bringup.bag_format import (
-    BAG_VERSION,
-    MCAP_PROFILE,
-    MESSAGE_ENCODING,
-    ROS_DISTRO,
-    SCHEMA_ENCODING,
-    STORAGE_ID,
-    message_definition,
-    qos_from_yaml,
-    typestore,
-)
-from ehs_bringup.bag_reader import read_metadata
+from ehs_bringup.bag.errors import BagError
+from ehs_bringup.bag.reader import read_metadata
 
 __all__ = ['INFO_KEYS', 'QOS_KEYS', 'bag_summary', 'main', 'validate']
+
+# What ``ros2 bag record -s mcap`` writes on Jazzy (restated here, not imported from the code
+# under test).
+BAG_VERSION = 9
+STORAGE_ID = 'mcap'
+ROS_DISTRO = 'jazzy'
+MCAP_PROFILE = 'ros2'
+SCHEMA_ENCODING = 'ros2msg'
+MESSAGE_ENCODING = 'cdr'
 
 #: The keys of ``rosbag2_bagfile_information`` in version 9, in rosbag2's order.
 INFO_KEYS = (
@@ -170,9 +170,10 @@ def _check_mcap(info: dict[str, Any], mcap_path: Path) -> list[str]:
                 problems.append(f'{name}: empty message definition')
             if channel.message_encoding != MESSAGE_ENCODING:
                 problems.append(f'{name}: message encoding {channel.message_encoding!r}')
+            text = channel.metadata.get('offered_qos_profiles', '')
             try:
-                offered = qos_from_yaml(channel.metadata.get('offered_qos_profiles', ''))
-            except (ValueError, yaml.YAMLError) as exc:
+                offered = yaml.safe_load(text) if text.strip() else []
+            except yaml.YAMLError as exc:
                 problems.append(f'{name}: offered_qos_profiles channel metadata: {exc}')
                 offered = None
             if offered is not None and offered != meta['offered_qos_profiles']:
@@ -224,12 +225,13 @@ def _check_rosbags(info: dict[str, Any], bag: Path) -> list[str]:
     from rosbags.rosbag2 import Reader
 
     problems = []
-    store = typestore()
+    store = get_typestore(Stores.ROS2_JAZZY)
     with Reader(bag) as reader:
         if reader.message_count != info['message_count']:
             problems.append('rosbags: message count differs from metadata.yaml')
         for conn in reader.connections:
-            text, digest = message_definition(conn.msgtype)
+            text, _ = store.generate_msgdef(conn.msgtype, ros_version=2)
+            digest = store.hash_rihs01(conn.msgtype)
             if conn.digest != digest:
                 problems.append(f'{conn.topic}: type hash is not the Jazzy {conn.msgtype}')
             if conn.msgdef.data != text:
@@ -297,7 +299,7 @@ def bag_summary(path: str | Path) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog='python -m ehs_bringup.bag_check',
+        prog='test/bag_check.py',
         description="Print a bag's information and check it against rosbag2's Jazzy MCAP "
         'layout with the rosbags and mcap readers.',
     )

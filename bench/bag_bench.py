@@ -1,18 +1,24 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Per-message cost of the MCAP writers a recorder can use, on the recorder's workload.
+"""Per-message cost of the MCAP writers a recorder can use, and of reading a bag back.
 
-The workload is one lockstep sample's ten messages (the CDR bytes of the loop topics,
-52-156 B each), repeated for ``--samples`` samples, written with log time = stamp. Measured
-(CPU time, best of ``--repeat``):
+Writers. The workload is one lockstep sample's ten messages (the CDR bytes of the loop
+topics, 52-156 B each), repeated for ``--samples`` samples, written with log time = stamp.
+Measured (CPU time, best of ``--repeat``):
 
 - ``rosbags``: ``rosbags.rosbag2.Writer`` (version 9, MCAP storage, chunks uncompressed);
 - ``mcap-none`` / ``mcap-zstd`` / ``mcap-lz4``: ``mcap.writer.Writer`` with that chunk
   compression;
-- ``bag_writer``: :class:`ehs_bringup.bag_writer.BagWriter` (mcap, zstd), through the
-  recorder's path :meth:`~ehs_bringup.bag_writer.BagWriter.write_many`.
+- ``bag_writer``: :class:`ehs_bringup.bag.writer.BagWriter` (mcap, zstd), through the
+  recorder's path :meth:`~ehs_bringup.bag.writer.BagWriter.write_many`.
 
-Run ``python -m ehs_bringup.bag_bench``; docs/recording.md quotes a run.
+Reader. The bag of an offline run of case 1 with the proposed controller (10 s, ~100 000
+messages, :func:`ehs_bringup.bag.offline.write_offline_bag`), read by
+:func:`ehs_bringup.bag.reader.load_run` (CPU time, best of ``--repeat``), beside its parts:
+iterating the raw messages with rosbags, and decoding the loop topics with rosbags'
+deserializer or with :mod:`ehs_plant.runtime.wire` (what ``load_run`` uses).
+
+Run ``.venv/bin/python bench/bag_bench.py``; docs/recording.md quotes a run.
 """
 
 from __future__ import annotations
@@ -27,9 +33,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ehs_bringup.bag_format import LOOP_QOS_OFFER, TOPIC_TYPES, resolve, typestore
+from ehs_bringup.bag.format import LOOP_QOS_OFFER, typestore
+from ehs_plant.runtime.contract import TOPIC_TYPES, resolve
 
-__all__ = ['WRITERS', 'main', 'measure', 'workload']
+__all__ = ['WRITERS', 'main', 'measure', 'measure_reader', 'workload']
 
 
 def workload() -> list[tuple[str, str, bytes]]:
@@ -81,33 +88,18 @@ def workload() -> list[tuple[str, str, bytes]]:
 
 
 def _rosbags(folder: Path, items: list[tuple[str, str, bytes]], samples: int) -> float:
-    from rosbags.interfaces import (
-        Qos,
-        QosDurability,
-        QosHistory,
-        QosLiveliness,
-        QosReliability,
-        QosTime,
-    )
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    inf = QosTime(9223372036, 854775807)
-    qos = Qos(
-        QosHistory.KEEP_LAST,
-        1000,
-        QosReliability.RELIABLE,
-        QosDurability.VOLATILE,
-        inf,
-        inf,
-        QosLiveliness.AUTOMATIC,
-        inf,
-        False,
-    )
     writer = Writer(folder / 'rosbags', version=9, storage_plugin=StoragePlugin.MCAP)
     writer.open()
     store = typestore()
     conns = [
-        (writer.add_connection(topic, msgtype, typestore=store, offered_qos_profiles=[qos]), d)
+        (
+            writer.add_connection(
+                topic, msgtype, typestore=store, offered_qos_profiles=[LOOP_QOS_OFFER]
+            ),
+            d,
+        )
         for topic, msgtype, d in items
     ]
     write = writer.write
@@ -124,7 +116,7 @@ def _mcap(compression: str) -> Callable[[Path, list, int], float]:
     def run(folder: Path, items: list[tuple[str, str, bytes]], samples: int) -> float:
         from mcap.writer import Writer
 
-        from ehs_bringup.bag_writer import COMPRESSIONS
+        from ehs_bringup.bag.writer import COMPRESSIONS
 
         with open(folder / f'mcap_{compression}.mcap', 'wb') as stream:
             writer = Writer(stream, compression=COMPRESSIONS[compression])
@@ -148,7 +140,7 @@ def _mcap(compression: str) -> Callable[[Path, list, int], float]:
 
 
 def _bag_writer(folder: Path, items: list[tuple[str, str, bytes]], samples: int) -> float:
-    from ehs_bringup.bag_writer import BagWriter
+    from ehs_bringup.bag.writer import BagWriter
 
     bag = BagWriter(folder / 'bag_writer', custom_data={'bench': 'yes'}).open()
     chans = [(bag.add_topic(topic, msgtype, [LOOP_QOS_OFFER]), d) for topic, msgtype, d in items]
@@ -188,17 +180,87 @@ def measure(samples: int = 10_000, repeat: int = 5) -> dict[str, float]:
     return out
 
 
+def _best(run: Callable[[], object], repeat: int) -> float:
+    best = float('inf')
+    for _ in range(repeat):
+        t0 = time.process_time()
+        run()
+        best = min(best, time.process_time() - t0)
+    return best
+
+
+def measure_reader(repeat: int = 3) -> tuple[int, dict[str, float]]:
+    """Messages of the case-1 bag and the best-of-``repeat`` CPU µs per message of reading it."""
+    from rosbags.rosbag2 import Reader
+
+    from ehs_bringup.bag.offline import write_offline_bag
+    from ehs_bringup.bag.reader import load_run
+    from ehs_bringup.offline import run_offline
+    from ehs_bringup.scenario import load_scenario
+    from ehs_plant.runtime import wire
+
+    scenario = load_scenario('case1')
+    folder = Path(tempfile.mkdtemp(prefix='ehs_bag_bench_'))
+    try:
+        bag = folder / 'case1_proposed'
+        n = write_offline_bag(run_offline(scenario, 'proposed'), scenario, bag)['message_count']
+        store = typestore()
+        wire_readers = {
+            'sensor_msgs/msg/JointState': wire.read_joint_state,
+            'sensor_msgs/msg/FluidPressure': wire.read_fluid_pressure,
+            'trajectory_msgs/msg/JointTrajectory': wire.read_trajectory_point,
+            'rosgraph_msgs/msg/Clock': wire.read_clock,
+        }
+
+        def iterate() -> None:
+            with Reader(bag) as reader:
+                for _conn, _t, _raw in reader.messages():
+                    pass
+
+        def rosbags_decode() -> None:
+            with Reader(bag) as reader:
+                for conn, _t, raw in reader.messages():
+                    if conn.msgtype in wire_readers:
+                        store.deserialize_cdr(raw, conn.msgtype)
+
+        def wire_decode() -> None:
+            with Reader(bag) as reader:
+                for conn, _t, raw in reader.messages():
+                    read = wire_readers.get(conn.msgtype)
+                    if read is not None:
+                        read(raw)
+
+        runs = {
+            'load_run': lambda: load_run(bag),
+            'rosbags iterate': iterate,
+            '+ rosbags decode': rosbags_decode,
+            '+ wire decode': wire_decode,
+        }
+        return n, {name: 1e6 * _best(run, repeat) / n for name, run in runs.items()}
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog='python -m ehs_bringup.bag_bench', description=__doc__.split('\n\n')[0]
+        prog='bench/bag_bench.py', description=__doc__.split('\n\n')[0]
     )
     parser.add_argument('--samples', type=int, default=10_000, help='lockstep samples')
     parser.add_argument('--repeat', type=int, default=5, help='best of this many runs')
+    parser.add_argument('--no-write', action='store_true', help='skip the writers')
+    parser.add_argument('--no-read', action='store_true', help='skip the reader')
     args = parser.parse_args(argv)
-    sizes = [len(d) for _, _, d in workload()]
-    print(f'{args.samples} samples x {len(sizes)} messages ({min(sizes)}-{max(sizes)} B)')
-    for name, us in measure(args.samples, args.repeat).items():
-        print(f'{name:<12} {us:6.2f} us/message')
+    if not args.no_write:
+        sizes = [len(d) for _, _, d in workload()]
+        mix = f'{len(sizes)} messages ({min(sizes)}-{max(sizes)} B)'
+        print(f'writers: {args.samples} samples x {mix}')
+        for name, us in measure(args.samples, args.repeat).items():
+            print(f'  {name:<16} {us:6.2f} us/message')
+    if not args.no_read:
+        n, figures = measure_reader(max(1, min(args.repeat, 3)))
+        print(f'reader: offline bag of case1 / proposed, {n} messages')
+        for name, us in figures.items():
+            print(f'  {name:<16} {us:6.2f} us/message')
     return 0
 
 

@@ -3,9 +3,9 @@
 """Write a rosbag2 (Jazzy, version 9) MCAP bag from serialized CDR messages.
 
 The MCAP stream is written by the ``mcap`` package's writer, which was measured against
-rosbags' ``Writer`` for this workload (``python -m ehs_bringup.bag_bench``; both cost a
-few µs per message) and chosen because it lets the bag carry exactly what rosbag2 writes
-(:mod:`ehs_bringup.bag_format`): ``ros_distro: jazzy``, the ``topic_type_hash`` channel
+rosbags' ``Writer`` for this workload (``bench/bag_bench.py``; both cost a few µs per
+message) and chosen because it lets the bag carry exactly what rosbag2 writes
+(:mod:`ehs_bringup.bag.format`): ``ros_distro: jazzy``, the ``topic_type_hash`` channel
 metadata, the ``rosbag2`` metadata record, compressed chunks with CRCs, and an explicit
 :meth:`BagWriter.flush` that bounds what a SIGKILL can lose.
 
@@ -17,8 +17,8 @@ writes the summary, the ``rosbag2`` record and ``metadata.yaml`` (atomically, la
 
 Example::
 
-    from ehs_bringup.bag_format import LOOP_QOS_OFFER
-    from ehs_bringup.bag_writer import BagWriter
+    from ehs_bringup.bag.format import LOOP_QOS_OFFER
+    from ehs_bringup.bag.writer import BagWriter
 
     with BagWriter('bags/demo', custom_data={'scenario': 'case1'}) as bag:
         clock = bag.add_topic('/clock', 'rosgraph_msgs/msg/Clock', [LOOP_QOS_OFFER])
@@ -35,9 +35,10 @@ from typing import Any
 
 import mcap
 from mcap.writer import CompressionType, Writer
+from rosbags.interfaces import Qos
 
-from ehs_bringup.bag_errors import BagExistsError, BagStateError
-from ehs_bringup.bag_format import (
+from ehs_bringup.bag.errors import BagExistsError, BagStateError
+from ehs_bringup.bag.format import (
     CUSTOM_RECORD,
     MCAP_PROFILE,
     MESSAGE_ENCODING,
@@ -48,6 +49,7 @@ from ehs_bringup.bag_format import (
     dump_yaml,
     message_definition,
     qos_to_yaml,
+    qos_yaml_form,
 )
 
 __all__ = ['COMPRESSIONS', 'BagWriter', 'TopicInfo']
@@ -183,7 +185,7 @@ class BagWriter:
         self,
         name: str,
         msgtype: str,
-        offered_qos_profiles: Sequence[Mapping[str, Any]] = (),
+        offered_qos_profiles: Sequence[Qos] = (),
         *,
         type_hash: str | None = None,
         msgdef: str | None = None,
@@ -203,14 +205,16 @@ class BagWriter:
         if schema_id is None:
             schema_id = writer.register_schema(msgtype, SCHEMA_ENCODING, msgdef.encode())
             self._schemas[msgtype] = schema_id
-        profiles = [dict(p) for p in offered_qos_profiles]
         channel_id = writer.register_channel(
             name,
             MESSAGE_ENCODING,
             schema_id,
-            {'offered_qos_profiles': qos_to_yaml(profiles), 'topic_type_hash': type_hash},
+            {
+                'offered_qos_profiles': qos_to_yaml(offered_qos_profiles),
+                'topic_type_hash': type_hash,
+            },
         )
-        info = TopicInfo(name, msgtype, profiles, type_hash, channel_id)
+        info = TopicInfo(name, msgtype, qos_yaml_form(offered_qos_profiles), type_hash, channel_id)
         self.topics[name] = info
         self._by_channel[channel_id] = info
         return channel_id

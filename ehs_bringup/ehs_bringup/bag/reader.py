@@ -1,19 +1,22 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Read ehs_ppc bags back (rosbags, Jazzy typestore) into per-sample arrays.
+"""Read ehs_ppc bags back into per-sample arrays (no ROS needed).
 
 :func:`load_run` turns one bag into a :class:`BagRun`: the signals of
-:data:`ehs_bringup.offline.RUN_FIELDS` (plus the planner output ``planned``), aligned by
-header stamp on the samples that hold an encoder reading, both references and a valve
-command, exactly as the launcher's monitor aligns them; the scenario (rebuilt from the YAML
-text stored in the bag, so a user scenario needs no file); the controller; and the last
-counters the nodes reported on ``/diagnostics``.
+:data:`ehs_bringup.offline.RUN_FIELDS` (plus the planner output ``planned``) on the samples
+that hold an encoder reading, both references and a valve command, aligned by header stamp
+as the launcher's monitor aligns them (:func:`ehs_plant.timebase.aligned_stamps`); the
+scenario (rebuilt from the YAML text stored in the bag, so a user scenario needs no file);
+the controller; and the last counters the nodes reported on ``/diagnostics``.
+
+rosbags reads the MCAP file; the loop topics are decoded with the nodes' own CDR readers
+(:mod:`ehs_plant.runtime.wire`, ~3x faster than deserializing them with rosbags), and
+``/diagnostics`` with the rosbags Jazzy typestore.
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -21,20 +24,20 @@ from typing import Any
 import numpy as np
 import yaml
 
-from ehs_bringup.bag_errors import BagFormatError
-from ehs_bringup.bag_format import METADATA_FILE, NAMESPACE, plant_parameters, resolve, typestore
+from ehs_bringup.bag.errors import BagFormatError
+from ehs_bringup.bag.format import METADATA_FILE, plant_parameters, typestore
 from ehs_bringup.scenario import Scenario, load_scenario
 from ehs_bringup.setup_loop import paper_rho, variant
 from ehs_controller.params import load_controller_params
 from ehs_plant.errors import EhsError
-from ehs_plant.timebase import NS_PER_S
+from ehs_plant.runtime import contract, wire
+from ehs_plant.timebase import aligned_stamps, stamp_time
 
 __all__ = [
     'COUNTER_KEYS',
     'BagRun',
     'bag_mcap_file',
     'find_bags',
-    'iter_messages',
     'load_run',
     'read_metadata',
 ]
@@ -96,23 +99,16 @@ def read_metadata(path: str | Path) -> dict[str, Any]:
         raise BagFormatError(f'{meta}: not a rosbag2 metadata file ({exc})') from None
 
 
-def iter_messages(
-    path: str | Path, topics: Sequence[str] | None = None
-) -> Iterator[tuple[str, str, int, Any]]:
-    """``(topic, type, log time [ns], message)`` of a bag in log-time order (rosbags).
-
-    ``topics`` restricts the topics read (absolute names); messages are deserialized with
-    the rosbags Jazzy typestore.
-    """
+def _raw_messages(path: Path, topics: Sequence[str]) -> Iterator[tuple[str, str, bytes]]:
+    """``(topic, type, CDR bytes)`` of ``topics`` (absolute names) in log-time order."""
     from rosbags.rosbag2 import Reader
     from rosbags.rosbag2.errors import ReaderError
 
-    store = typestore()
     try:
-        with Reader(Path(path)) as reader:
-            conns = [c for c in reader.connections if topics is None or c.topic in topics]
-            for conn, t_ns, raw in reader.messages(connections=conns):
-                yield conn.topic, conn.msgtype, t_ns, store.deserialize_cdr(raw, conn.msgtype)
+        with Reader(path) as reader:
+            conns = [c for c in reader.connections if c.topic in topics]
+            for conn, _t, raw in reader.messages(connections=conns):
+                yield conn.topic, conn.msgtype, raw
     except (ReaderError, FileNotFoundError) as exc:
         raise BagFormatError(f'{path}: {exc}') from None
 
@@ -177,42 +173,63 @@ def _plant_duration(params_yaml: str) -> float | None:
     return float(value) if isinstance(value, (int, float)) and value > 0 else None
 
 
-def _stamp_ns(msg: Any) -> int:
-    stamp = msg.header.stamp
-    return stamp.sec * NS_PER_S + stamp.nanosec
+_NAN3 = (np.nan,) * 3
+_JOINT = contract.JOINT_NAME.encode()
+_VALVE = contract.VALVE_NAME.encode()
+_ESTIMATE = [name.encode() for name in contract.ESTIMATE_NAMES]
+_TRUTH = [name.encode() for name in contract.TRUTH_NAMES]
 
 
-def _named(msg: Any, names: Sequence[str], attr: str = 'position') -> tuple[float, ...]:
-    values = list(getattr(msg, attr))
-    index = {n: i for i, n in enumerate(msg.name)}
-    return tuple(
-        float(values[index[n]]) if n in index and index[n] < len(values) else math.nan
-        for n in names
-    )
+def _by_name(names: list[bytes], values: tuple[float, ...], labels: list[bytes]) -> tuple:
+    """``values`` in the order of ``labels`` (NaN for a label the message lacks)."""
+    if names == labels and len(values) == len(labels):
+        return values
+    lookup = dict(zip(names, values, strict=False))
+    return tuple(lookup.get(label, np.nan) for label in labels)
 
 
-def _effort(msg: Any) -> float:
-    effort = list(msg.effort)
-    if msg.name:
-        names = list(msg.name)
-        if 'servo_valve' in names and names.index('servo_valve') < len(effort):
-            return float(effort[names.index('servo_valve')])
-        return math.nan
-    return float(effort[0]) if effort else math.nan
+def _first(values: tuple[float, ...]) -> float:
+    return values[0] if values else np.nan
 
 
-def _point(msg: Any) -> tuple[float, float, float]:
-    if not msg.points:
-        return math.nan, math.nan, math.nan
-    p = msg.points[0]
-
-    def first(values: Any) -> float:
-        return float(values[0]) if len(values) else math.nan
-
-    return first(p.positions), first(p.velocities), first(p.accelerations)
+def _encoder(buf: bytes) -> tuple[int, Any]:
+    t_ns, names, position, _v, _e = wire.read_joint_state(buf)
+    return t_ns, wire.labelled(names, position, _JOINT)
 
 
-def load_run(path: str | Path, namespace: str = NAMESPACE) -> BagRun:
+def _valve(buf: bytes) -> tuple[int, Any]:
+    t_ns, names, _p, _v, effort = wire.read_joint_state(buf)
+    return t_ns, wire.labelled(names, effort, _VALVE)
+
+
+def _reference(buf: bytes) -> tuple[int, Any]:
+    t_ns, _names, p, v, a = wire.read_trajectory_point(buf)
+    return t_ns, (_first(p), _first(v), _first(a))
+
+
+def _estimate(buf: bytes) -> tuple[int, Any]:
+    t_ns, names, position, _v, _e = wire.read_joint_state(buf)
+    return t_ns, _by_name(names, position, _ESTIMATE)
+
+
+def _truth(buf: bytes) -> tuple[int, Any]:
+    t_ns, names, position, _v, _e = wire.read_joint_state(buf)
+    return t_ns, _by_name(names, position, _TRUTH)
+
+
+#: How each loop topic the analysis reads is decoded: ``buf -> (stamp [ns], value)``.
+_DECODERS: dict[str, Callable[[bytes], tuple[int, Any]]] = {
+    contract.TOPIC_ENCODER: _encoder,
+    contract.TOPIC_REFERENCE_RAW: _reference,
+    contract.TOPIC_REFERENCE_PLANNED: _reference,
+    contract.TOPIC_VALVE_COMMAND: _valve,
+    contract.TOPIC_VALVE_APPLIED: _valve,
+    contract.TOPIC_ESTIMATE: _estimate,
+    contract.TOPIC_SIM_TRUTH: _truth,
+}
+
+
+def load_run(path: str | Path, namespace: str = contract.NAMESPACE) -> BagRun:
     """Read one bag into a :class:`BagRun` (raises :class:`BagFormatError`)."""
     path = Path(path)
     meta = read_metadata(path)
@@ -220,57 +237,32 @@ def load_run(path: str | Path, namespace: str = NAMESPACE) -> BagRun:
     scenario = _scenario_of(custom, path)
     controller = custom.get('controller', '')
     try:
-        tracks_planned = variant(controller).tracks == 'planned'
+        controller_variant = variant(controller)
     except EhsError as exc:
         raise BagFormatError(f'{path}: custom_data controller: {exc}') from None
 
-    names = {
-        key: resolve(key, namespace)
-        for key in (
-            'encoder',
-            'reference/raw',
-            'reference/planned',
-            'valve/command',
-            'valve/applied',
-            'estimate',
-            'sim/truth',
-        )
-    }
-    by_topic = {v: k for k, v in names.items()}
-    series: dict[str, dict[int, Any]] = {key: {} for key in names}
+    by_topic = {contract.resolve(key, namespace): key for key in _DECODERS}
+    series: dict[str, dict[int, Any]] = {key: {} for key in _DECODERS}
     counters: dict[str, int] = {}
-    diag = resolve('/diagnostics', namespace)
-    wanted = [*names.values(), diag]
-    for topic, _msgtype, _t, msg in iter_messages(path, wanted):
+    diag = contract.resolve(contract.TOPIC_DIAGNOSTICS, namespace)
+    store = typestore()
+    for topic, msgtype, raw in _raw_messages(path, [*by_topic, diag]):
         if topic == diag:
-            for status in msg.status:
-                for kv in status.values:
-                    if kv.key in COUNTER_KEYS:
-                        try:
-                            counters[COUNTER_KEYS[kv.key]] = int(float(kv.value))
-                        except ValueError:
-                            continue
+            _count(store.deserialize_cdr(raw, msgtype), counters)
             continue
         key = by_topic[topic]
-        if key == 'encoder':
-            value: Any = float(msg.position[0]) if len(msg.position) else math.nan
-        elif key in ('reference/raw', 'reference/planned'):
-            value = _point(msg)
-        elif key in ('valve/command', 'valve/applied'):
-            value = _effort(msg)
-        elif key == 'estimate':
-            value = _named(msg, ('x1', 'x3', 'x2_hat', 'd1_hat', 'x3_hat', 'd2_hat'))
-        else:
-            value = _named(msg, ('x1', 'x2', 'x3', 'd1', 'd2'))
-        series[key][_stamp_ns(msg)] = value
+        if not wire.is_plain_cdr(raw):  # big-endian or XCDR2: re-encode for the reader
+            raw = store.serialize_cdr(store.deserialize_cdr(raw, msgtype), msgtype)
+        try:
+            t_ns, value = _DECODERS[key](raw)
+        except wire.MalformedMessageError as exc:
+            raise BagFormatError(f'{path}: a {topic} message is malformed: {exc}') from None
+        series[key][t_ns] = value
 
-    tracked = series['reference/planned'] if tracks_planned else series['reference/raw']
-    stamps = sorted(
-        set(series['encoder'])
-        & set(series['reference/raw'])
-        & set(tracked)
-        & set(series['valve/command'])
-    )
+    raw_ref = series[contract.TOPIC_REFERENCE_RAW]
+    tracked = controller_variant.tracked(raw_ref, series[contract.TOPIC_REFERENCE_PLANNED])
+    encoder, command = series[contract.TOPIC_ENCODER], series[contract.TOPIC_VALVE_COMMAND]
+    stamps = aligned_stamps(encoder, raw_ref, tracked, command)
     if not stamps:
         raise BagFormatError(
             f'{path}: no sample holds encoder, references and valve/command together'
@@ -292,28 +284,39 @@ def load_run(path: str | Path, namespace: str = NAMESPACE) -> BagRun:
     )
 
 
+def _count(array: Any, counters: dict[str, int]) -> None:
+    """Update ``counters`` with the :data:`COUNTER_KEYS` of a DiagnosticArray."""
+    for status in array.status:
+        for kv in status.values:
+            if kv.key in COUNTER_KEYS:
+                try:
+                    counters[COUNTER_KEYS[kv.key]] = int(float(kv.value))
+                except ValueError:
+                    continue
+
+
 def _signals(
     stamps: list[int], series: dict[str, dict[int, Any]], tracked: dict[int, Any]
 ) -> dict[str, np.ndarray]:
-    nan3 = (math.nan, math.nan, math.nan)
-    nan5 = (math.nan,) * 5
-    nan6 = (math.nan,) * 6
-    raw = [series['reference/raw'][s] for s in stamps]
+    nan5 = (np.nan,) * 5
+    nan6 = (np.nan,) * 6
+    raw = [series[contract.TOPIC_REFERENCE_RAW][s] for s in stamps]
     trk = [tracked[s] for s in stamps]
-    planned = [series['reference/planned'].get(s, nan3) for s in stamps]
-    truth = [series['sim/truth'].get(s, nan5) for s in stamps]
-    est = [series['estimate'].get(s, nan6) for s in stamps]
-    applied = series['valve/applied']
+    planned = [series[contract.TOPIC_REFERENCE_PLANNED].get(s, _NAN3) for s in stamps]
+    truth = [series[contract.TOPIC_SIM_TRUTH].get(s, nan5) for s in stamps]
+    est = [series[contract.TOPIC_ESTIMATE].get(s, nan6) for s in stamps]
+    encoder = series[contract.TOPIC_ENCODER]
+    command = series[contract.TOPIC_VALVE_COMMAND]
+    applied = series[contract.TOPIC_VALVE_APPLIED]
 
     def col(rows: list[tuple[float, ...]], i: int) -> np.ndarray:
         return np.array([row[i] for row in rows], dtype=float)
 
-    # t exactly as ehs_plant.timebase.sample_time computes it: (k·T) / 1e9.
-    t = np.array([s / NS_PER_S for s in stamps], dtype=float)
+    t = np.array([stamp_time(s) for s in stamps], dtype=float)
     rho_of_t = paper_rho(load_controller_params('proposed'))
     return {
         't': t,
-        'x1': np.array([series['encoder'][s] for s in stamps], dtype=float),
+        'x1': np.array([encoder[s] for s in stamps], dtype=float),
         'x2': col(truth, 1),
         'x3': col(truth, 2),
         'd1': col(truth, 3),
@@ -328,8 +331,8 @@ def _signals(
         'd1_hat': col(est, 3),
         'x3_hat': col(est, 4),
         'd2_hat': col(est, 5),
-        'u': np.array([series['valve/command'][s] for s in stamps], dtype=float),
-        'u_applied': np.array([applied.get(s, math.nan) for s in stamps], dtype=float),
+        'u': np.array([command[s] for s in stamps], dtype=float),
+        'u_applied': np.array([applied.get(s, np.nan) for s in stamps], dtype=float),
         'rho_paper': np.array([rho_of_t(ti) for ti in t], dtype=float),
         'planned': col(planned, 0),
     }

@@ -15,30 +15,31 @@ scenario's reference.
 Such a bag is the reference a recorded node-graph run is compared with (in Foxglove or
 with ``ehs_analyze``), and what the analysis tests read::
 
-    python -m ehs_bringup.bag_offline --scenario case1 --controller proposed --bag-dir bags
+    python -m ehs_bringup.bag.offline --scenario case1 --controller proposed --bag-dir bags
 """
 
 from __future__ import annotations
 
 import argparse
+import io
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
-from ehs_bringup.bag_errors import BagError
-from ehs_bringup.bag_format import (
+from ehs_bringup.bag.errors import BagError
+from ehs_bringup.bag.format import (
+    DIAGNOSTICS_QOS_OFFER,
     LOOP_QOS_OFFER,
-    TOPIC_TYPES,
     bag_name,
-    qos_profile,
-    resolve,
     run_custom_data,
     typestore,
 )
-from ehs_bringup.bag_writer import BagWriter
+from ehs_bringup.bag.writer import BagWriter
+from ehs_bringup.node_params import _ParamsDumper, node_parameters
 from ehs_bringup.offline import RunRecord, run_offline
 from ehs_bringup.report import git_revision
 from ehs_bringup.scenario import Scenario, load_scenario
@@ -46,24 +47,29 @@ from ehs_bringup.setup_loop import build_loop
 from ehs_plant.config import load_model
 from ehs_plant.errors import EhsError
 from ehs_plant.model import chamber_pressures, load_pressure
+from ehs_plant.runtime import contract
+from ehs_plant.runtime.contract import (
+    CHAMBER_A_FRAME,
+    CHAMBER_B_FRAME,
+    ESTIMATE_NAMES,
+    JOINT_NAME,
+    TOPIC_TYPES,
+    TRUTH_NAMES,
+    VALVE_NAME,
+    resolve,
+)
+from ehs_plant.timebase import NS_PER_S
 
 __all__ = ['main', 'write_offline_bag']
 
-_DIAGNOSTICS_QOS = qos_profile(depth=10)
-
 
 def _params_yaml(scenario: Scenario, controller: str) -> str:
-    """The nodes' parameters of this run as ``ehs_launch`` would write them ('' without ROS)."""
-    try:
-        import io
-
-        import yaml
-
-        from ehs_bringup.node_params import _ParamsDumper, node_parameters
-    except ImportError:  # node_params needs rclpy (for the namespace constant)
-        return ''
+    """The nodes' parameters of this run as ``ehs_launch`` would write them."""
     params = node_parameters(scenario, controller)
-    doc = {f'/ehs/{node}': {'ros__parameters': values} for node, values in params.items()}
+    doc = {
+        f'{contract.NAMESPACE}/{node}': {'ros__parameters': values}
+        for node, values in params.items()
+    }
     stream = io.StringIO()
     yaml.dump(doc, stream, Dumper=_ParamsDumper, sort_keys=False, default_flow_style=False)
     return stream.getvalue()
@@ -92,7 +98,7 @@ def write_offline_bag(
     scenario: Scenario,
     path: str | Path,
     *,
-    namespace: str = '/ehs',
+    namespace: str = contract.NAMESPACE,
     compression: str = 'zstd',
 ) -> dict[str, Any]:
     """Write ``record`` (a run of ``scenario``) as a bag at ``path``; return its information."""
@@ -118,7 +124,7 @@ def write_offline_bag(
     refs = _planner_and_reference(scenario, record.controller, s['t'])
 
     def header(t_ns: int, frame: str = '') -> Any:
-        sec, nsec = divmod(t_ns, 1_000_000_000)
+        sec, nsec = divmod(t_ns, NS_PER_S)
         return Header(stamp=Time(sec=sec, nanosec=nsec), frame_id=frame)
 
     def joint(t_ns: int, names: Sequence[str], position: Any = empty, effort: Any = empty) -> Any:
@@ -138,7 +144,7 @@ def write_offline_bag(
             effort=empty,
             time_from_start=Duration(sec=0, nanosec=0),
         )
-        return JointTrajectory(header=header(t_ns), joint_names=['hra_joint'], points=[point])
+        return JointTrajectory(header=header(t_ns), joint_names=[JOINT_NAME], points=[point])
 
     source = scenario.source
     text = Path(source).read_text(encoding='utf-8') if source and Path(source).is_file() else ''
@@ -154,47 +160,49 @@ def write_offline_bag(
     with BagWriter(path, compression=compression, custom_data=custom) as bag:
         ch = {}
         for topic, msgtype in TOPIC_TYPES.items():
-            if topic == 'setpoint':
+            if topic == contract.TOPIC_SETPOINT:
                 continue
-            offer = _DIAGNOSTICS_QOS if topic == '/diagnostics' else LOOP_QOS_OFFER
+            offer = (
+                DIAGNOSTICS_QOS_OFFER if topic == contract.TOPIC_DIAGNOSTICS else LOOP_QOS_OFFER
+            )
             ch[topic] = bag.add_topic(resolve(topic, namespace), msgtype, [offer])
         for k in range(n):
             t_ns = k * period
             if k > 0:
                 prev = t_ns - period
-                msg = joint(prev, ['servo_valve'], effort=[s['u_applied'][k - 1]])
-                bag.write(ch['valve/applied'], prev, ser(msg, JointState.__msgtype__))
+                msg = joint(prev, [VALVE_NAME], effort=[s['u_applied'][k - 1]])
+                bag.write(ch[contract.TOPIC_VALVE_APPLIED], prev, ser(msg, JointState.__msgtype__))
             p1, p2 = chamber_pressures(load_pressure(float(s['x3_meas'][k]), nominal), nominal)
             items = [
-                ('encoder', joint(t_ns, ['hra_joint'], [s['x1'][k]])),
+                (contract.TOPIC_ENCODER, joint(t_ns, [JOINT_NAME], [s['x1'][k]])),
                 (
-                    'pressure/a',
+                    contract.TOPIC_PRESSURE_A,
                     FluidPressure(
-                        header=header(t_ns, 'chamber_a'), fluid_pressure=p1, variance=0.0
+                        header=header(t_ns, CHAMBER_A_FRAME), fluid_pressure=p1, variance=0.0
                     ),
                 ),
                 (
-                    'pressure/b',
+                    contract.TOPIC_PRESSURE_B,
                     FluidPressure(
-                        header=header(t_ns, 'chamber_b'), fluid_pressure=p2, variance=0.0
+                        header=header(t_ns, CHAMBER_B_FRAME), fluid_pressure=p2, variance=0.0
                     ),
                 ),
                 (
-                    'sim/truth',
+                    contract.TOPIC_SIM_TRUTH,
                     joint(
                         t_ns,
-                        ['x1', 'x2', 'x3', 'd1', 'd2'],
+                        TRUTH_NAMES,
                         [s['x1'][k], s['x2'][k], s['x3'][k], s['d1'][k], s['d2'][k]],
                     ),
                 ),
-                ('/clock', Clock(clock=header(t_ns).stamp)),
-                ('reference/raw', trajectory(t_ns, *refs[k, 0:3])),
-                ('reference/planned', trajectory(t_ns, *refs[k, 3:6])),
+                (contract.TOPIC_CLOCK, Clock(clock=header(t_ns).stamp)),
+                (contract.TOPIC_REFERENCE_RAW, trajectory(t_ns, *refs[k, 0:3])),
+                (contract.TOPIC_REFERENCE_PLANNED, trajectory(t_ns, *refs[k, 3:6])),
                 (
-                    'estimate',
+                    contract.TOPIC_ESTIMATE,
                     joint(
                         t_ns,
-                        ['x1', 'x3', 'x2_hat', 'd1_hat', 'x3_hat', 'd2_hat'],
+                        ESTIMATE_NAMES,
                         [
                             s['x1'][k],
                             s['x3_meas'][k],
@@ -205,13 +213,13 @@ def write_offline_bag(
                         ],
                     ),
                 ),
-                ('valve/command', joint(t_ns, ['servo_valve'], effort=[s['u'][k]])),
+                (contract.TOPIC_VALVE_COMMAND, joint(t_ns, [VALVE_NAME], effort=[s['u'][k]])),
             ]
             for topic, msg in items:
                 bag.write(ch[topic], t_ns, ser(msg, msg.__msgtype__))
         last = (n - 1) * period
-        msg = joint(last, ['servo_valve'], effort=[s['u_applied'][n - 1]])
-        bag.write(ch['valve/applied'], last, ser(msg, JointState.__msgtype__))
+        msg = joint(last, [VALVE_NAME], effort=[s['u_applied'][n - 1]])
+        bag.write(ch[contract.TOPIC_VALVE_APPLIED], last, ser(msg, JointState.__msgtype__))
         counters = record.counters
         statuses = [
             DiagnosticStatus(
@@ -236,14 +244,14 @@ def write_offline_bag(
             )
         ]
         array = DiagnosticArray(header=header(last), status=statuses)
-        bag.write(ch['/diagnostics'], last, ser(array, DiagnosticArray.__msgtype__))
+        bag.write(ch[contract.TOPIC_DIAGNOSTICS], last, ser(array, DiagnosticArray.__msgtype__))
         bag.set_custom_data('samples', str(n))
     return bag.info()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog='python -m ehs_bringup.bag_offline',
+        prog='python -m ehs_bringup.bag.offline',
         description='Run one scenario offline (single process, no ROS) and write the bag the '
         'node graph would record.',
     )

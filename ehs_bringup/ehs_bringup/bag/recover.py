@@ -4,10 +4,10 @@
 
 Such a bag has no ``metadata.yaml`` and its MCAP file stops mid-stream: no summary, no
 footer, usually a chunk cut short. This tool reads the file record by record with the
-``mcap`` package's record parsers, keeps every complete record (the header, the run's
-``ehs_ppc`` metadata record, and every chunk whose length and CRC check out, with the
-schemas, channels and messages inside), stops at the first damaged or missing byte, and
-writes what it found as a new, complete bag (:class:`~ehs_bringup.bag_writer.BagWriter`)::
+``mcap`` package's stream reader, keeps every complete record (the header, the run's
+``ehs_ppc`` metadata record, and every chunk that is complete and whose CRC checks out, with
+the schemas, channels and messages inside), stops at the first damaged or missing byte, and
+writes what it found as a new, complete bag (:class:`~ehs_bringup.bag.writer.BagWriter`)::
 
     ehs_bag_recover bags/case1_proposed_20260102-030405
     # -> bags/case1_proposed_20260102-030405_recovered, and a report of what was saved
@@ -23,25 +23,25 @@ import struct
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from io import BytesIO
 from pathlib import Path
 from typing import Any
 
-from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
-from mcap.opcode import Opcode
-from mcap.records import Channel, Chunk, Header, Message, Metadata, Schema
-from mcap.stream_reader import breakup_chunk
+from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
+from zstandard import ZstdError
 
-from ehs_bringup.bag_errors import BagError, BagFormatError
-from ehs_bringup.bag_format import CUSTOM_RECORD, MCAP_PROFILE, qos_from_yaml
-from ehs_bringup.bag_reader import bag_mcap_file
-from ehs_bringup.bag_writer import BagWriter
+from ehs_bringup.bag.errors import BagError, BagFormatError
+from ehs_bringup.bag.format import CUSTOM_RECORD, MCAP_PROFILE, qos_from_yaml
+from ehs_bringup.bag.reader import bag_mcap_file
+from ehs_bringup.bag.writer import BagWriter
 
 __all__ = ['Salvage', 'default_output', 'main', 'recover', 'salvage']
 
 _MAGIC = b'\x89MCAP0\r\n'
-_RECORD_HEAD = struct.Struct('<BQ')
+#: What reading a damaged record raises: mcap (cut short, bad CRC: a ValueError), the record
+#: parsers (struct.error, UnicodeDecodeError), zstandard and lz4 (a damaged chunk).
+_DAMAGED = (McapError, ValueError, struct.error, UnicodeDecodeError, ZstdError, RuntimeError)
 
 
 @dataclass
@@ -82,21 +82,28 @@ class Salvage:
         return counts
 
 
-def _parse(opcode: int, body: bytes) -> Any:
-    stream = ReadDataStream(BytesIO(body))
-    if opcode == Opcode.HEADER:
-        return Header.read(stream)
-    if opcode == Opcode.SCHEMA:
-        return Schema.read(stream)
-    if opcode == Opcode.CHANNEL:
-        return Channel.read(stream)
-    if opcode == Opcode.MESSAGE:
-        return Message.read(stream, len(body))
-    if opcode == Opcode.CHUNK:
-        return Chunk.read(stream)
-    if opcode == Opcode.METADATA:
-        return Metadata.read(stream)
-    return None
+class _CutShortError(McapError):
+    """The file ends inside a record."""
+
+
+class _Exact:
+    """The file's bytes for :class:`~mcap.stream_reader.StreamReader`, read exactly.
+
+    A read past the end raises :class:`_CutShortError` (a plain file would return fewer bytes,
+    which the mcap record parsers take for a short field); :attr:`pos` is where reading is.
+    """
+
+    def __init__(self, data: bytes) -> None:
+        self._data = memoryview(data)
+        self.pos = 0
+
+    def read(self, n: int = -1) -> bytes:
+        end = len(self._data) if n < 0 else self.pos + n
+        if end > len(self._data):
+            raise _CutShortError(f'record cut short (the file ends at byte {len(self._data)})')
+        out = bytes(self._data[self.pos : end])
+        self.pos = end
+        return out
 
 
 def salvage(path: str | Path) -> Salvage:
@@ -106,58 +113,42 @@ def salvage(path: str | Path) -> Salvage:
     out = Salvage(path=path, size=len(data))
     if data[:8] != _MAGIC:
         raise BagFormatError(f'{path}: not an MCAP file (bad magic)')
-    pos = 8
-    out.good_bytes = pos
-    while True:
-        if pos + _RECORD_HEAD.size > len(data):
-            out.stop_reason = 'end of data' if pos == len(data) else 'record header cut short'
-            break
-        opcode, length = _RECORD_HEAD.unpack_from(data, pos)
-        start = pos + _RECORD_HEAD.size
-        end = start + length
-        if end > len(data):
-            out.stop_reason = (
-                f'{_opcode_name(opcode)} record cut short ({len(data) - start} of {length} B)'
-            )
-            break
-        body = data[start:end]
-        try:
-            record = _parse(opcode, body)
+    source = _Exact(data)
+    out.good_bytes = len(_MAGIC)
+    # Chunks are taken whole and checked here, so a damaged one is dropped with all it holds.
+    records = StreamReader(source, emit_chunks=True, validate_crcs=True).records
+    try:
+        for record in records:
             if isinstance(record, Chunk):
-                inner = breakup_chunk(record, validate_crc=True)
+                items = breakup_chunk(record, validate_crc=True)
+                out.chunks += 1
             else:
-                inner = [record] if record is not None else []
-        except (McapError, ValueError, struct.error, UnicodeDecodeError) as exc:
-            out.stop_reason = f'damaged record at byte {pos}: {exc}'
-            break
-        if opcode == Opcode.CHUNK:
-            out.chunks += 1
-        for item in inner:
-            if isinstance(item, Header):
-                out.profile = item.profile
-            elif isinstance(item, Schema):
-                out.schemas[item.id] = item
-            elif isinstance(item, Channel):
-                out.channels[item.id] = item
-            elif isinstance(item, Message):
-                out.messages.append((item.channel_id, item.log_time, item.publish_time, item.data))
-            elif isinstance(item, Metadata):
-                if item.name == CUSTOM_RECORD or (item.name == 'rosbag2' and not out.custom_data):
-                    out.custom_data.update(_custom_of(item))
-        pos = end
-        out.good_bytes = pos
-        if opcode in (Opcode.DATA_END, Opcode.FOOTER):
-            out.complete = True
-            out.stop_reason = 'complete file (summary and footer present)'
-            break
+                items = [record]
+            for item in items:
+                _keep(item, out)
+            out.good_bytes = source.pos
+            if isinstance(record, (DataEnd, Footer)):
+                out.complete = True
+                out.stop_reason = 'complete file (summary and footer present)'
+                break
+    except _DAMAGED as exc:
+        at_end = out.good_bytes == out.size
+        out.stop_reason = 'end of data' if at_end else f'after byte {out.good_bytes}: {exc}'
     return out
 
 
-def _opcode_name(opcode: int) -> str:
-    try:
-        return Opcode(opcode).name.lower()
-    except ValueError:
-        return f'opcode {opcode:#x}'
+def _keep(item: Any, out: Salvage) -> None:
+    if isinstance(item, Header):
+        out.profile = item.profile
+    elif isinstance(item, Schema):
+        out.schemas[item.id] = item
+    elif isinstance(item, Channel):
+        out.channels[item.id] = item
+    elif isinstance(item, Message):
+        out.messages.append((item.channel_id, item.log_time, item.publish_time, item.data))
+    elif isinstance(item, Metadata):
+        if item.name == CUSTOM_RECORD or (item.name == 'rosbag2' and not out.custom_data):
+            out.custom_data.update(_custom_of(item))
 
 
 def _custom_of(record: Metadata) -> dict[str, str]:
@@ -202,10 +193,14 @@ def recover(
             if schema is None:
                 continue
             meta = channel.metadata
+            try:
+                offered = qos_from_yaml(meta.get('offered_qos_profiles', ''))
+            except ValueError:
+                offered = []  # a damaged QoS text: the topic is kept without it
             ids[channel.id] = bag.add_topic(
                 channel.topic,
                 schema.name,
-                qos_from_yaml(meta.get('offered_qos_profiles', '')),
+                offered,
                 type_hash=meta.get('topic_type_hash', ''),
                 msgdef=schema.data.decode(),
             )

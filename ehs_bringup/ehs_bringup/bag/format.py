@@ -20,10 +20,11 @@ What ``ros2 bag record -s mcap`` writes on Jazzy, and therefore what ``ros2 bag 
   ``compression_format``, ``compression_mode``, ``relative_file_paths``, ``files``,
   ``custom_data`` (string → string) and ``ros_distro: jazzy``.
 
-This module is ROS-free (the analysis and recovery tools need no rclpy). The topic names
-restate :mod:`ehs_plant.runtime.contract` (a test checks that they agree); the message definitions
-and type hashes come from the rosbags Jazzy typestore (a test checks them against what
-the ROS graph advertises).
+This module is ROS-free (the analysis and recovery tools need no rclpy). Topic names, types
+and QoS are :mod:`ehs_plant.runtime.contract`'s; the message definitions and type hashes come
+from the rosbags Jazzy typestore (a test checks them against what the ROS graph advertises);
+offered QoS are rosbags ``Qos`` values, written and parsed in rosbag2's version-9 form by
+rosbags (``dump_qos_v9``, ``parse_qos``).
 """
 
 from __future__ import annotations
@@ -35,29 +36,40 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import yaml
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+from rosbags.rosbag2.errors import ReaderError
+from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
+
+from ehs_plant.runtime.contract import DIAGNOSTICS_QOS_POLICY, LOOP_QOS_POLICY, QosPolicy
 
 __all__ = [
     'BAG_VERSION',
     'CUSTOM_RECORD',
-    'DURATION_INFINITE_NS',
+    'DIAGNOSTICS_QOS_OFFER',
     'LOOP_QOS_OFFER',
     'MCAP_PROFILE',
     'MESSAGE_ENCODING',
     'METADATA_FILE',
-    'NAMESPACE',
     'ROS_DISTRO',
     'SCHEMA_ENCODING',
     'STORAGE_ID',
-    'TOPIC_TYPES',
     'bag_info',
     'bag_name',
     'dump_yaml',
     'message_definition',
+    'offer',
     'plant_parameters',
     'qos_from_yaml',
     'qos_profile',
     'qos_to_yaml',
-    'resolve',
+    'qos_yaml_form',
     'run_custom_data',
     'typestore',
 ]
@@ -74,35 +86,7 @@ METADATA_FILE = 'metadata.yaml'
 #: so that a bag cut short by SIGKILL still says what it recorded).
 CUSTOM_RECORD = 'ehs_ppc'
 
-#: RMW_DURATION_INFINITE as rosbag2 writes it (sec 9223372036, nsec 854775807).
-DURATION_INFINITE_NS = 2**63 - 1
-
-NAMESPACE = '/ehs'
-
-#: Every topic of SPEC §6 (relative names resolve under :data:`NAMESPACE`) and its type.
-TOPIC_TYPES: Mapping[str, str] = {
-    'encoder': 'sensor_msgs/msg/JointState',
-    'pressure/a': 'sensor_msgs/msg/FluidPressure',
-    'pressure/b': 'sensor_msgs/msg/FluidPressure',
-    'valve/command': 'sensor_msgs/msg/JointState',
-    'valve/applied': 'sensor_msgs/msg/JointState',
-    'reference/raw': 'trajectory_msgs/msg/JointTrajectory',
-    'reference/planned': 'trajectory_msgs/msg/JointTrajectory',
-    'setpoint': 'std_msgs/msg/Float64',
-    'estimate': 'sensor_msgs/msg/JointState',
-    'sim/truth': 'sensor_msgs/msg/JointState',
-    '/clock': 'rosgraph_msgs/msg/Clock',
-    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
-}
-
 _NAME_RE = re.compile(r'[^A-Za-z0-9_.-]+')
-
-
-def resolve(topic: str, namespace: str = NAMESPACE) -> str:
-    """The absolute name of ``topic`` (relative names go under ``namespace``)."""
-    if topic.startswith('/'):
-        return topic
-    return f'{namespace.rstrip("/")}/{topic}'
 
 
 def bag_name(scenario: str, controller: str, when: _dt.datetime | None = None) -> str:
@@ -165,13 +149,14 @@ def plant_parameters(params_yaml: str) -> dict[str, Any]:
     return {}
 
 
-# -- QoS in rosbag2's YAML form ---------------------------------------------------------
+# -- offered QoS ------------------------------------------------------------------------
+
+#: RMW_DURATION_INFINITE as rosbag2 writes it (sec 9223372036, nsec 854775807).
+_INFINITE = QosTime(*divmod(2**63 - 1, 1_000_000_000))
 
 
-def _time(ns: int | None) -> dict[str, int]:
-    value = DURATION_INFINITE_NS if ns is None else int(ns)
-    sec, nsec = divmod(value, 1_000_000_000)
-    return {'sec': sec, 'nsec': nsec}
+def _time(ns: int | None) -> QosTime:
+    return _INFINITE if ns is None else QosTime(*divmod(int(ns), 1_000_000_000))
 
 
 def qos_profile(
@@ -185,31 +170,51 @@ def qos_profile(
     liveliness: str = 'automatic',
     liveliness_lease_duration_ns: int | None = None,
     avoid_ros_namespace_conventions: bool = False,
-) -> dict[str, Any]:
-    """One offered QoS profile as rosbag2 v9 writes it (policies by name, ``None`` = ∞).
+) -> Qos:
+    """One offered QoS profile (policies by rmw name, ``None`` = infinite duration).
 
-    Policy names are rmw's: history ``keep_last``/``keep_all``/``system_default``/
-    ``unknown``, reliability ``reliable``/``best_effort``/…, durability ``volatile``/
-    ``transient_local``/…, liveliness ``automatic``/``manual_by_topic``/….
+    History ``keep_last``/``keep_all``/``system_default``/``unknown``, reliability
+    ``reliable``/``best_effort``/…, durability ``volatile``/``transient_local``/…, liveliness
+    ``automatic``/``manual_by_topic``/…; a name rosbag2 does not know becomes ``unknown``.
     """
-    return {
-        'history': history,
-        'depth': int(depth),
-        'reliability': reliability,
-        'durability': durability,
-        'deadline': _time(deadline_ns),
-        'lifespan': _time(lifespan_ns),
-        'liveliness': liveliness,
-        'liveliness_lease_duration': _time(liveliness_lease_duration_ns),
-        'avoid_ros_namespace_conventions': bool(avoid_ros_namespace_conventions),
-    }
+
+    def policy(kind: Any, name: str) -> Any:
+        return kind.__members__.get(name.upper(), kind.UNKNOWN)
+
+    return Qos(
+        policy(QosHistory, history),
+        int(depth),
+        policy(QosReliability, reliability),
+        policy(QosDurability, durability),
+        _time(deadline_ns),
+        _time(lifespan_ns),
+        policy(QosLiveliness, liveliness),
+        _time(liveliness_lease_duration_ns),
+        bool(avoid_ros_namespace_conventions),
+    )
 
 
-#: What the ehs_ppc loop publishers offer (``ehs_plant.runtime.contract.LOOP_QOS``: reliable,
-#: volatile, keep-last 1000, default = infinite durations). A recorder records what the
-#: graph reports instead, like rosbag2 (Fast DDS does not propagate history and depth:
-#: ``unknown``, 0).
-LOOP_QOS_OFFER = qos_profile(depth=1000)
+def offer(policy: QosPolicy) -> Qos:
+    """What a publisher created with the contract's ``policy`` offers."""
+    return qos_profile(
+        history=policy.history,
+        depth=policy.depth,
+        reliability=policy.reliability,
+        durability=policy.durability,
+    )
+
+
+#: What the ehs_ppc loop publishers offer (:data:`ehs_plant.runtime.contract.LOOP_QOS`). A
+#: recorder records what the graph reports instead, like rosbag2 (Fast DDS does not
+#: propagate history and depth: ``unknown``, 0).
+LOOP_QOS_OFFER = offer(LOOP_QOS_POLICY)
+#: What the ``/diagnostics`` publishers offer.
+DIAGNOSTICS_QOS_OFFER = offer(DIAGNOSTICS_QOS_POLICY)
+
+
+def qos_yaml_form(profiles: Sequence[Qos]) -> list[dict[str, Any]]:
+    """The profiles as ``metadata.yaml`` lists them (version 9: policies by name)."""
+    return [dict(p) for p in dump_qos_v9(list(profiles))]
 
 
 class _Dumper(yaml.SafeDumper):
@@ -242,21 +247,25 @@ def dump_yaml(data: Any) -> str:
     )
 
 
-def qos_to_yaml(profiles: Sequence[Mapping[str, Any]]) -> str:
+def qos_to_yaml(profiles: Sequence[Qos]) -> str:
     """The ``offered_qos_profiles`` channel metadata: the profiles as one YAML string."""
     if not profiles:
         return ''
-    return dump_yaml([dict(p) for p in profiles]).rstrip('\n')
+    return dump_yaml(qos_yaml_form(profiles)).rstrip('\n')
 
 
-def qos_from_yaml(text: str) -> list[dict[str, Any]]:
-    """Parse ``offered_qos_profiles`` channel metadata (empty string = no profiles)."""
+def qos_from_yaml(text: str) -> list[Qos]:
+    """Parse ``offered_qos_profiles`` channel metadata (empty string = no profiles).
+
+    Raises ``ValueError`` when it is not a YAML sequence of QoS profiles.
+    """
     if not text.strip():
         return []
-    data = yaml.safe_load(text)
-    if not isinstance(data, list):
-        raise ValueError('offered_qos_profiles must be a YAML sequence')
-    return data
+    try:
+        profiles = parse_qos(text)
+    except (ReaderError, TypeError, KeyError) as exc:
+        raise ValueError(f'offered_qos_profiles is not a list of QoS profiles ({exc})') from None
+    return profiles
 
 
 # -- message definitions ----------------------------------------------------------------
