@@ -353,6 +353,48 @@ def test_recover_rejects_what_is_not_mcap(tmp_path: Path):
     assert recover_main([str(tmp_path / 'x')]) == 2
 
 
+def test_reader_takes_big_endian_cdr_and_names_a_malformed_message(tmp_path: Path):
+    """The bag reader decodes with the nodes' little-endian CDR readers; other encodings
+    (a big-endian publisher) give the same signals, and a truncated message is an error."""
+    from dataclasses import replace
+
+    from ehs_bringup.bag.offline import write_offline_bag
+    from ehs_bringup.bag.reader import load_run
+    from ehs_bringup.offline import run_offline
+    from ehs_bringup.scenario import load_scenario
+
+    scenario = replace(load_scenario('case1'), duration=0.05)
+    little = tmp_path / 'little'
+    write_offline_bag(run_offline(scenario, 'seso_bc'), scenario, little)
+    store = typestore()
+
+    def rewrite(target: Path, change) -> Path:
+        custom = read_metadata(little)['custom_data']
+        with BagWriter(target, custom_data=custom) as bag, Reader(little) as reader:
+            ids = {c.id: bag.add_topic(c.topic, c.msgtype) for c in reader.connections}
+            for conn, t_ns, raw in reader.messages():
+                bag.write(ids[conn.id], t_ns, change(conn, t_ns, raw))
+        return target
+
+    def big_endian(conn, _t_ns, raw):
+        msg = store.deserialize_cdr(raw, conn.msgtype)
+        return store.serialize_cdr(msg, conn.msgtype, little_endian=False)
+
+    big = rewrite(tmp_path / 'big', big_endian)
+    with Reader(big) as reader:
+        assert all(raw[1] == 0 for _c, _t, raw in reader.messages())  # CDR_BE headers
+    expected, got = load_run(little).signals, load_run(big).signals
+    assert set(got) == set(expected)
+    for name, values in expected.items():
+        assert got[name].tobytes() == values.tobytes(), name
+
+    def cut_encoder(conn, t_ns, raw):
+        return raw[:-5] if conn.topic == '/ehs/encoder' and t_ns == 3_000_000 else raw
+
+    with pytest.raises(BagFormatError, match='/ehs/encoder message is malformed'):
+        load_run(rewrite(tmp_path / 'cut', cut_encoder))
+
+
 def test_recording_doc_examples_run(tmp_path: Path):
     from dataclasses import replace
 

@@ -252,7 +252,7 @@ def load_run(path: str | Path, namespace: str = contract.NAMESPACE) -> BagRun:
             continue
         key = by_topic[topic]
         if not wire.is_plain_cdr(raw):  # big-endian or XCDR2: re-encode for the reader
-            raw = store.serialize_cdr(store.deserialize_cdr(raw, msgtype), msgtype)
+            raw = bytes(store.serialize_cdr(store.deserialize_cdr(raw, msgtype), msgtype))
         try:
             t_ns, value = _DECODERS[key](raw)
         except wire.MalformedMessageError as exc:

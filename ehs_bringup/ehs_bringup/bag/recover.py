@@ -19,7 +19,6 @@ wall time (1 s by default) before the kill. ``custom_data`` gains ``recovered_fr
 from __future__ import annotations
 
 import argparse
-import struct
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -29,7 +28,6 @@ from typing import Any
 from mcap.exceptions import McapError
 from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
-from zstandard import ZstdError
 
 from ehs_bringup.bag.errors import BagError, BagFormatError
 from ehs_bringup.bag.format import CUSTOM_RECORD, MCAP_PROFILE, qos_from_yaml
@@ -39,9 +37,6 @@ from ehs_bringup.bag.writer import BagWriter
 __all__ = ['Salvage', 'default_output', 'main', 'recover', 'salvage']
 
 _MAGIC = b'\x89MCAP0\r\n'
-#: What reading a damaged record raises: mcap (cut short, bad CRC: a ValueError), the record
-#: parsers (struct.error, UnicodeDecodeError), zstandard and lz4 (a damaged chunk).
-_DAMAGED = (McapError, ValueError, struct.error, UnicodeDecodeError, ZstdError, RuntimeError)
 
 
 @dataclass
@@ -116,25 +111,24 @@ def salvage(path: str | Path) -> Salvage:
     source = _Exact(data)
     out.good_bytes = len(_MAGIC)
     # Chunks are taken whole and checked here, so a damaged one is dropped with all it holds.
-    records = StreamReader(source, emit_chunks=True, validate_crcs=True).records
-    try:
-        for record in records:
-            if isinstance(record, Chunk):
-                items = breakup_chunk(record, validate_crc=True)
-                out.chunks += 1
-            else:
-                items = [record]
-            for item in items:
-                _keep(item, out)
-            out.good_bytes = source.pos
-            if isinstance(record, (DataEnd, Footer)):
-                out.complete = True
-                out.stop_reason = 'complete file (summary and footer present)'
-                break
-    except _DAMAGED as exc:
-        at_end = out.good_bytes == out.size
-        out.stop_reason = 'end of data' if at_end else f'after byte {out.good_bytes}: {exc}'
-    return out
+    records = iter(StreamReader(source, emit_chunks=True, validate_crcs=True).records)
+    while True:
+        try:
+            record = next(records)
+            chunk = isinstance(record, Chunk)
+            items = breakup_chunk(record, validate_crc=True) if chunk else [record]
+        except Exception as exc:  # noqa: BLE001 - what damaged bytes raise: mcap, struct, zstd, lz4
+            at_end = out.good_bytes == out.size
+            out.stop_reason = 'end of data' if at_end else f'after byte {out.good_bytes}: {exc}'
+            return out
+        out.chunks += chunk
+        for item in items:
+            _keep(item, out)
+        out.good_bytes = source.pos
+        if isinstance(record, (DataEnd, Footer)):
+            out.complete = True
+            out.stop_reason = 'complete file (summary and footer present)'
+            return out
 
 
 def _keep(item: Any, out: Salvage) -> None:
