@@ -46,7 +46,7 @@ setup(
             'ehs_offline = ehs_bringup.offline:main',
             'ehs_launch = ehs_bringup.launcher:main',
             'ehs_analyze = ehs_bringup.analyze:main',
-            'ehs_bag_recover = ehs_bringup.bag_recover:main',
+            'ehs_bag_recover = ehs_bringup.version:bag_recover_main',
             'recorder_node = ehs_bringup.recorder_node:main',
             'ehs_study = ehs_bringup.study:main',
         ],

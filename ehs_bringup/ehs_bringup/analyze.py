@@ -29,6 +29,7 @@ from ehs_bringup.bag_errors import BagError, BagFormatError
 from ehs_bringup.bag_reader import BagRun, find_bags, load_run
 from ehs_bringup.metrics import tracking_metrics
 from ehs_bringup.report import format_study, study_meta
+from ehs_bringup.version import add_version_argument
 from ehs_controller.variants import VARIANTS
 from ehs_plant.errors import EhsError
 
@@ -105,8 +106,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog='ehs_analyze',
         description='Read recorded bags and print the paper tables (Me, mu, sigma per '
         'controller beside the paper values and the ratio); optionally write the metrics '
-        'as JSON and draw the paper figures as PNG.',
+        'as JSON and draw the paper figures (PDF, SVG and 300-dpi PNG).',
     )
+    add_version_argument(parser)
     parser.add_argument('bags', nargs='+', metavar='BAG', help='bag folders, or folders of bags')
     parser.add_argument('--json', metavar='PATH', help='write the metrics (offline study schema)')
     parser.add_argument('--plots', metavar='DIR', help='draw the figures into this folder')
@@ -132,7 +134,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         from ehs_bringup.plots import plot_runs
 
         files = plot_runs(runs, args.plots)
-        _log(f'drew {len(files)} figures in {args.plots}')
+        _log(f'drew {len(files)} figure files (PDF, SVG, PNG) in {args.plots}')
     if errors:
         _log(f'{len(errors)} bag(s) skipped (see above)')
     return 1 if errors else 0

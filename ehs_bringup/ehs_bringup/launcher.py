@@ -37,6 +37,7 @@ from ehs_bringup.processes import Child, ProcessGroup
 from ehs_bringup.report import format_study, study_meta
 from ehs_bringup.scenario import Scenario, load_scenario
 from ehs_bringup.setup_loop import variant
+from ehs_bringup.version import add_version_argument
 from ehs_controller.variants import VARIANTS
 from ehs_plant.errors import EhsError
 from ehs_plant.runtime.contract import NAMESPACE
@@ -82,7 +83,12 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
         'separate processes over Fast DDS for one scenario, run it in lockstep, and print '
         'the paper metrics.',
     )
-    parser.add_argument('--scenario', default='case1', help='case1, case2 or a scenario YAML')
+    add_version_argument(parser)
+    parser.add_argument(
+        '--scenario',
+        default='case1',
+        help='a shipped scenario (ehs_offline --list) or a scenario YAML (default case1)',
+    )
     parser.add_argument(
         '--controller', default='proposed', choices=tuple(VARIANTS), help='which controller'
     )

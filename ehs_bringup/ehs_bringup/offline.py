@@ -27,8 +27,15 @@ import numpy as np
 
 from ehs_bringup.metrics import tracking_metrics
 from ehs_bringup.report import format_study, study_meta
-from ehs_bringup.scenario import BUILTIN_SCENARIOS, Scenario, load_scenario
+from ehs_bringup.scenario import (
+    BUILTIN_SCENARIOS,
+    Scenario,
+    load_scenario,
+    scenarios_dir,
+    shipped_scenarios,
+)
 from ehs_bringup.setup_loop import LoopParts, build_loop
+from ehs_bringup.version import add_version_argument
 from ehs_controller.variants import VARIANTS
 from ehs_plant.errors import EhsError
 from ehs_plant.model import x3_from_pressures
@@ -213,17 +220,33 @@ def write_json(doc: dict[str, Any], path: str | Path) -> None:
     path.write_text(text + '\n', encoding='utf-8')
 
 
+def _list_scenarios() -> int:
+    """Print the shipped scenarios: name, duration and description, and where they are."""
+    print(f'shipped scenarios (in {scenarios_dir()}; "all" = {", ".join(BUILTIN_SCENARIOS)}):')
+    for name in shipped_scenarios():
+        try:
+            scenario = load_scenario(name)
+        except EhsError as exc:
+            print(f'  {name:<22} (invalid: {exc})')
+            continue
+        print(f'  {name:<22} {scenario.duration:5.1f} s  {scenario.description}')
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog='ehs_offline',
         description='Run the closed loop (plant + estimator + planner + controller) in one '
         'process and print the paper metrics beside the paper tables.',
     )
+    add_version_argument(parser)
     parser.add_argument(
         '--scenario',
         action='append',
-        help='case1, case2, a scenario YAML path, or all (repeatable; default all)',
+        help=f'a shipped scenario (see --list), a scenario YAML path, or all (= '
+        f'{", ".join(BUILTIN_SCENARIOS)}; repeatable; default all)',
     )
+    parser.add_argument('--list', action='store_true', help='list the shipped scenarios and exit')
     parser.add_argument(
         '--controller',
         action='append',
@@ -232,6 +255,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--json', metavar='PATH', help='write the results as JSON')
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
     args = parser.parse_args(argv)
+    if args.list:
+        return _list_scenarios()
     try:
         names = _expand(args.scenario, BUILTIN_SCENARIOS)
         controllers = _expand(args.controller, tuple(VARIANTS))

@@ -18,7 +18,9 @@ A scenario is a YAML mapping under the key ``scenario``::
       controller: {}                   # overrides of ehs_controller/config/controller.yaml
       metrics: {windows: [[1.0, 3.0], [7.0, 9.0]]}           # steady-state windows [s]
 
-The paper's two case studies ship as ``config/scenarios/case1.yaml`` and ``case2.yaml``.
+The paper's two case studies ship as ``config/scenarios/case1.yaml`` and ``case2.yaml``
+(:data:`BUILTIN_SCENARIOS`, what ``all`` runs); every YAML in that folder is a shipped
+scenario, named by its file name (:func:`shipped_scenarios`, ``ehs_offline --list``).
 """
 
 from __future__ import annotations
@@ -34,7 +36,14 @@ from ehs_plant.errors import ConfigError, ParameterError
 from ehs_plant.simulator import Disturbance, PlantConfig
 from ehs_plant.timebase import period_ns
 
-__all__ = ['BUILTIN_SCENARIOS', 'Scenario', 'load_scenario', 'scenario_path']
+__all__ = [
+    'BUILTIN_SCENARIOS',
+    'Scenario',
+    'load_scenario',
+    'scenario_path',
+    'scenarios_dir',
+    'shipped_scenarios',
+]
 
 BUILTIN_SCENARIOS = ('case1', 'case2')
 
@@ -127,18 +136,28 @@ class Scenario:
             raise ParameterError(f'{source}: {exc}') from exc
 
 
+def scenarios_dir() -> Path:
+    """The installed folder of the shipped scenario YAML files."""
+    return config_dir('ehs_bringup') / 'scenarios'
+
+
+def shipped_scenarios() -> tuple[str, ...]:
+    """Names of the shipped scenarios (the YAML files of :func:`scenarios_dir`), sorted."""
+    return tuple(sorted(p.stem for p in scenarios_dir().glob('*.yaml')))
+
+
 def scenario_path(name_or_path: str | Path) -> Path:
-    """A built-in scenario name (``case1``) or a path to a scenario YAML."""
+    """A shipped scenario name (``case1``) or a path to a scenario YAML."""
     path = Path(name_or_path)
     if path.suffix in ('.yaml', '.yml'):
         if not path.is_file():
             raise ConfigError(f'scenario file {path} not found')
         return path
-    builtin = config_dir('ehs_bringup') / 'scenarios' / f'{name_or_path}.yaml'
+    builtin = scenarios_dir() / f'{name_or_path}.yaml'
     if not builtin.is_file():
         raise ConfigError(
-            f'unknown scenario {name_or_path!r}: give a YAML path or one of '
-            f'{", ".join(BUILTIN_SCENARIOS)}'
+            f'unknown scenario {name_or_path!r}: give a YAML path or one of the shipped '
+            f'scenarios: {", ".join(shipped_scenarios())}'
         )
     return builtin
 

@@ -32,6 +32,7 @@ from pathlib import Path
 from ehs_bringup.bag_errors import BagError
 from ehs_bringup.bag_format import METADATA_FILE
 from ehs_bringup.scenario import BUILTIN_SCENARIOS, load_scenario
+from ehs_bringup.version import add_version_argument
 from ehs_controller.variants import VARIANTS
 from ehs_plant.errors import EhsError
 
@@ -177,6 +178,7 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
         'node graph (ehs_launch), record one bag per run, then print the tables and draw the '
         'figures from the bags.',
     )
+    add_version_argument(parser)
     parser.add_argument('--bag-dir', default='bags', help='folder of the bags (default bags/)')
     parser.add_argument(
         '--plots', default='results/figures', help='folder of the figures (default %(default)s)'
@@ -188,7 +190,8 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument(
         '--scenario',
         action='append',
-        help=f'{", ".join(BUILTIN_SCENARIOS)}, a scenario YAML or all (repeatable; default all)',
+        help=f'a shipped scenario (ehs_offline --list), a scenario YAML, or all (= '
+        f'{", ".join(BUILTIN_SCENARIOS)}; repeatable; default all)',
     )
     parser.add_argument(
         '--controller',
@@ -277,7 +280,7 @@ def _finish(outcomes: list[RunOutcome], args: argparse.Namespace) -> int:
         write_json(doc, args.json)
         _log(f'wrote {args.json}')
         files = plot_runs(runs, args.plots)
-        _log(f'drew {len(files)} figures in {args.plots}')
+        _log(f'drew {len(files)} figure files (PDF, SVG, PNG) in {args.plots}')
     _log('runs:')
     for o in outcomes:
         status = 'ok' if o.ok else f'FAILED: {o.problem}'

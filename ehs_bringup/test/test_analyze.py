@@ -28,7 +28,7 @@ from ehs_bringup.bag_offline import write_offline_bag
 from ehs_bringup.bag_reader import find_bags, load_run
 from ehs_bringup.metrics import METRIC_KEYS
 from ehs_bringup.offline import RUN_FIELDS, run_offline
-from ehs_bringup.plots import FIGURES, plot_runs
+from ehs_bringup.plots import FIGURES, FORMATS, plot_runs
 from ehs_bringup.scenario import load_scenario
 
 RUNS = (('case1', 'proposed'), ('case1', 'deso_bc'), ('case1', 'seso_bc'), ('case2', 'proposed'))
@@ -99,9 +99,14 @@ def test_cli_prints_the_paper_tables_and_writes_the_offline_schema(
 
 def test_figures_exist_and_are_not_blank(runs, tmp_path: Path):
     files = plot_runs(list(runs.values()), tmp_path / 'figures')
-    expected = {f'{name}_{kind}.png' for name in ('case1', 'case2') for kind in FIGURES}
+    expected = {
+        f'{name}_{kind}.{fmt}'
+        for name in ('case1', 'case2')
+        for kind in FIGURES
+        for fmt in FORMATS
+    }
     assert {f.name for f in files} == expected
-    for path in files:
+    for path in (f for f in files if f.suffix == '.png'):
         assert path.stat().st_size > 20_000, path
         image = imread(path)
         assert image.ndim == 3
@@ -205,5 +210,6 @@ def test_study_runs_every_case_reports_the_failed_one_and_analyses_the_rest(
     assert doc['case1']['proposed']['samples_missing'] == 0
     failed = {(f['scenario'], f['controller']) for f in doc['meta']['failed_runs']}
     assert failed == {('case1', 'seso_bc'), ('case2', 'seso_bc')}
-    assert len(list((tmp_path / 'figures').glob('*.png'))) == 2 * len(FIGURES)
+    for fmt in FORMATS:
+        assert len(list((tmp_path / 'figures').glob(f'*.{fmt}'))) == 2 * len(FIGURES), fmt
     assert len(list((tmp_path / 'bags').iterdir())) == 4
