@@ -295,7 +295,7 @@ def _units_on_ticks(ax: Axes, x_unit: str, y_unit: str) -> None:
         ax.yaxis.set_major_formatter(StrMethodFormatter('{x:g} ' + y_unit))
     ax.xaxis.set_major_locator(MaxNLocator(3))
     ax.yaxis.set_major_locator(MaxNLocator(4))
-    ax.tick_params(labelsize=5.5, length=1.5, pad=1.0)
+    ax.tick_params(labelsize=6.0, length=1.5, pad=1.0)
     ax.grid(True, alpha=0.3)
 
 
@@ -473,7 +473,7 @@ def _excursion_inset(ax: Axes, runs, styles, beyond, edge: float) -> None:
         textcoords='axes fraction',
         ha='right',
         va='bottom' if u_peak > 0 else 'top',
-        fontsize=5.5,
+        fontsize=6,
         arrowprops={'arrowstyle': '->', 'lw': 0.5, 'color': '0.2'},
         gid='peak-annotation',
     )
