@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Set up .venv (with test tools) and run the whole test suite: lint, format check, pytest.
+# Set up .venv (with test tools) and run the whole test suite: lint, format check, type
+# check, pytest.
 # Every ROS test isolates itself (own ROS_DOMAIN_ID, localhost-only discovery, own log dir).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -11,5 +12,7 @@ echo "[test] ruff check"
 .venv/bin/ruff check .
 echo "[test] ruff format --check"
 .venv/bin/ruff format --check .
+echo "[test] mypy (strict on the ROS-free cores; pyproject.toml)"
+.venv/bin/mypy -p ehs_plant -p ehs_observers -p ehs_planner -p ehs_controller -p ehs_bringup
 echo "[test] pytest"
 .venv/bin/python -m pytest "$@"

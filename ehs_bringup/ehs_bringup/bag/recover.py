@@ -33,6 +33,7 @@ from ehs_bringup.bag.errors import BagError, BagFormatError
 from ehs_bringup.bag.format import CUSTOM_RECORD, MCAP_PROFILE, qos_from_yaml
 from ehs_bringup.bag.reader import bag_mcap_file
 from ehs_bringup.bag.writer import BagWriter
+from ehs_bringup.version import add_version_argument
 
 __all__ = ['Salvage', 'default_output', 'main', 'recover', 'salvage']
 
@@ -241,6 +242,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         '--force', action='store_true', help='rewrite a complete bag too (default: leave it)'
     )
+    add_version_argument(parser)
     args = parser.parse_args(argv)
     try:
         found = salvage(args.bag)

@@ -49,7 +49,6 @@ reads them).
 from __future__ import annotations
 
 import cProfile
-import importlib.metadata
 import os
 import signal
 import sys
@@ -67,6 +66,7 @@ from rclpy.signals import SignalHandlerGuardCondition, SignalHandlerOptions
 from rclpy.subscription import Subscription
 
 from ehs_plant.errors import ConfigError, ParameterError
+from ehs_plant.version import package_version
 
 __all__ = [
     'NODE_HOOKS',
@@ -624,11 +624,7 @@ def run_nodes(
 
 def _version_of(factory: Callable[[], Node]) -> str:
     """The installed version of the package that defines ``factory``."""
-    package = getattr(factory, '__module__', '').split('.')[0]
-    try:
-        return importlib.metadata.version(package)
-    except importlib.metadata.PackageNotFoundError:
-        return 'unknown'
+    return package_version(getattr(factory, '__module__', '').split('.')[0])
 
 
 def _one_line(exc: BaseException) -> str:

@@ -1,0 +1,22 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""``--version`` of the ehs_bringup console scripts: the installed package's version.
+
+The version comes from the package metadata (:func:`ehs_plant.version.package_version`); the
+nodes answer ``--version`` in :func:`ehs_plant.runtime.node_runtime.run_nodes` the same way.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from ehs_plant.version import package_version
+
+__all__ = ['add_version_argument']
+
+
+def add_version_argument(parser: argparse.ArgumentParser, package: str = 'ehs_bringup') -> None:
+    """Add ``--version`` (prints ``<prog> <version>`` and exits 0) to ``parser``."""
+    parser.add_argument(
+        '--version', action='version', version=f'%(prog)s {package_version(package)}'
+    )
