@@ -1,0 +1,557 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""``ehs_board_emulator``: the I/O board as a separate process, over real UDP.
+
+It runs the plant physics with the same :class:`~ehs_plant.simulator.PlantSimulator` as the
+simulated actuator (nominal or deviated model, eq-60 disturbances, encoder quantisation,
+pressure noise) plus a valve null offset, on a steady wall clock (``time.monotonic_ns``;
+sample k is due at ``boot + k·T``, so it never drifts), and runs the firmware logic of
+:mod:`ehs_plant.board.board_state` (command acceptance, arming, latched faults, its own
+watchdog, ``dac_update`` rule). It speaks the protocol of :mod:`ehs_plant.board.protocol`.
+
+Sensor frames go to the sender of the latest frame that decoded (a HELLO does); until one
+arrives the board samples but sends nothing. Faults are injected on request
+(:mod:`ehs_plant.board.faults`). On SIGINT/SIGTERM or after ``--duration`` it writes the
+per-sample record (``--record``: ``.npz`` or ``.csv``; sensor→command latency of every sample,
+applied DAC, status) and exits 0. Bad arguments: one line on stderr, exit 2.
+
+Usage::
+
+    ehs_board_emulator --port 0 --scenario case1 --dac-update next_tick --record run.npz
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import heapq
+import math
+import selectors
+import signal
+import socket
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, NoReturn
+
+from ehs_plant.board.board_state import BoardState, DacEvent
+from ehs_plant.board.calibration import BoardCalibration, load_calibration
+from ehs_plant.board.faults import FaultPlan, load_fault_plan
+from ehs_plant.board.protocol import CommandFrame, decode_command, encode_sensor
+from ehs_plant.board.settings import BoardSettings, DacUpdate, load_board_settings
+from ehs_plant.config import config_dir, load_model, load_plant_defaults, load_yaml, section
+from ehs_plant.errors import ConfigError, EhsError
+from ehs_plant.simulator import Disturbance, PlantConfig, PlantSimulator
+from ehs_plant.timebase import period_ns
+from ehs_plant.valve_segments import step_piecewise
+
+__all__ = ['EmulatedBoard', 'Plant', 'main']
+
+_NAME = 'ehs_board_emulator'
+_I32 = (-(1 << 31), (1 << 31) - 1)
+#: Behind by more than this many periods, the emulator skips samples instead of catching up.
+_MAX_CATCH_UP = 100
+
+
+@dataclass
+class Plant:
+    """What the board is wired to: the simulated actuator and its valve's null offset."""
+
+    sim: PlantSimulator
+    null_offset: float  # [V] input at which the valve is hydraulically centred (truth)
+
+    def valve_input(self, cal: BoardCalibration, dac: int, amp_enabled: bool) -> float:
+        """Valve input relative to the hydraulic null [V]: coil off is 0 V at the input."""
+        volts = cal.valve.to_volts(dac) if amp_enabled else 0.0
+        return volts - self.null_offset
+
+
+@dataclass
+class Record:
+    """One row per sample taken (sent or not)."""
+
+    columns: dict[str, list[float]] = field(
+        default_factory=lambda: {
+            name: []
+            for name in (
+                'boot_id',
+                'seq',
+                'board_time_us',
+                'sent',
+                'send_late_us',
+                'latency_us',
+                'status',
+                'faults',
+                'dac_applied',
+                'applied_seq',
+                'switch_time_us',
+                'theta',
+                'u_valve',
+            )
+        }
+    )
+
+    def add(self, **values: float) -> int:
+        for name, column in self.columns.items():
+            column.append(values[name])
+        return len(self.columns['seq']) - 1
+
+    def write(self, path: Path, summary: dict[str, float]) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.suffix == '.csv':
+            with open(path, 'w', newline='', encoding='utf-8') as stream:
+                writer = csv.writer(stream)
+                writer.writerow(list(self.columns))
+                writer.writerows(zip(*self.columns.values(), strict=True))
+            with open(path.with_suffix('.summary.csv'), 'w', encoding='utf-8') as stream:
+                stream.writelines(f'{k},{v}\n' for k, v in summary.items())
+            return
+        import numpy as np
+
+        arrays = {k: np.asarray(v, dtype=float) for k, v in self.columns.items()}
+        arrays.update({f'summary_{k}': np.asarray(v, dtype=float) for k, v in summary.items()})
+        np.savez(path, **arrays)
+
+
+class EmulatedBoard:
+    """The board's loop: sample, integrate, judge commands, send frames, inject faults."""
+
+    def __init__(
+        self,
+        sock: socket.socket,
+        settings: BoardSettings,
+        calibration: BoardCalibration,
+        plant: Plant,
+        period: int,
+        faults: FaultPlan,
+    ) -> None:
+        self.sock = sock
+        self.settings = settings
+        self.cal = calibration
+        self.plant = plant
+        self.period = period  # [ns], a whole number of µs
+        self.faults = faults
+        self.rng = faults.rng()
+        self.record = Record()
+        self.stop = False
+        self.peer: tuple[str, int] | None = None
+        self.boot_count = 0
+        self.state = self._new_state()
+        self.delayed: list[tuple[int, int, bytes]] = []
+        self.last_bytes: bytes | None = None
+        self.sent_index: dict[tuple[int, int], tuple[int, int]] = {}
+        self.counts = {
+            name: 0
+            for name in (
+                'samples',
+                'frames_sent',
+                'dropped',
+                'duplicated',
+                'delayed',
+                'corrupted',
+                'frozen_resends',
+                'silent',
+                'no_peer',
+                'commands_lost',
+                'datagrams_rejected',
+                'hellos',
+                'commands_accepted',
+                'commands_rejected',
+                'overruns',
+                'skipped_samples',
+                'reboots',
+            )
+        }
+        self.trips: list[tuple[int, int]] = []
+
+    def _new_state(self) -> BoardState:
+        self.boot_count += 1
+        v = self.cal.valve
+        return BoardState(
+            zero_code=v.zero_volt_code,
+            dac_min=v.dac_min,
+            dac_max=v.dac_max,
+            watchdog_us=round(self.settings.watchdog_ms * 1000.0),
+            max_command_age=self.settings.max_command_age,
+            dac_update=self.settings.dac_update,
+            boot_id=(0x5EED0000 + self.boot_count) & 0xFFFFFFFF,
+        )
+
+    # -- I/O ------------------------------------------------------------------------------
+    def _send(self, data: bytes) -> None:
+        if self.peer is None:
+            return
+        try:
+            self.sock.sendto(data, self.peer)
+            self.counts['frames_sent'] += 1
+        except OSError:
+            pass  # the peer went away: keep sampling, the next HELLO brings it back
+
+    def _chance(self, percent: float) -> bool:
+        return percent > 0.0 and self.rng.random() * 100.0 < percent
+
+    def _receive(self, boot_ns: int) -> None:
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(2048)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                return
+            now_ns = time.monotonic_ns()
+            if self._chance(self.faults.drop_commands):
+                self.counts['commands_lost'] += 1
+                continue
+            cmd = decode_command(data)
+            if not isinstance(cmd, CommandFrame):
+                self.counts['datagrams_rejected'] += 1
+                self.state.rejected += 1
+                continue
+            self.peer = addr
+            outcome = self.state.on_command(cmd, (now_ns - boot_ns) // 1000)
+            if outcome == 'hello':
+                self.counts['hellos'] += 1
+            elif outcome in ('accepted', 'arm_refused'):
+                self.counts['commands_accepted'] += 1
+                self._note_latency(cmd, now_ns)
+            else:
+                self.counts['commands_rejected'] += 1
+
+    def _note_latency(self, cmd: CommandFrame, now_ns: int) -> None:
+        hit = self.sent_index.pop((cmd.boot_id, cmd.answers_seq), None)
+        if hit is not None:
+            row, sent_ns = hit
+            self.record.columns['latency_us'][row] = (now_ns - sent_ns) / 1000.0
+
+    def _flush_delayed(self, now_ns: int) -> None:
+        while self.delayed and self.delayed[0][0] <= now_ns:
+            _, _, data = heapq.heappop(self.delayed)
+            self._send(data)
+
+    def _wait_until(self, due_ns: int, boot_ns: int, selector: selectors.BaseSelector) -> None:
+        while not self.stop:
+            now = time.monotonic_ns()
+            self._flush_delayed(now)
+            if now >= due_ns:
+                return
+            wake = min(due_ns, self.delayed[0][0]) if self.delayed else due_ns
+            if selector.select(max(0.0, (wake - now) / 1e9)):
+                self._receive(boot_ns)
+
+    # -- one sample -----------------------------------------------------------------------
+    def _integrate(self, start_us: int, end_us: int, u_start: float) -> float:
+        """Integrate the board period [start, end] with the DAC changes inside it."""
+        keep: list[DacEvent] = []
+        switches: list[tuple[float, float]] = []
+        for ev in sorted(self.state.events, key=lambda e: e.time_us):
+            if ev.time_us >= end_us:
+                keep.append(ev)
+                continue
+            offset = max(0, ev.time_us - start_us) * 1e-6
+            if switches and switches[-1][0] == offset:
+                switches.pop()
+            switches.append((offset, self.plant.valve_input(self.cal, ev.dac, ev.amp_enabled)))
+        self.state.events = keep
+        return step_piecewise(self.plant.sim, (end_us - start_us) * 1e-6, u_start, switches)
+
+    def _sample(self, t_us: int, wall_s: float, late_ns: int, u_held: float) -> float:
+        """Sample instant ``t_us``: firmware tick, sensors, frame; returns the input held
+        from now on (a change at the instant itself, safe state or next_tick, included)."""
+        st = self.state
+        st.tick(t_us, self.faults.estop(wall_s))
+        u_now = self._advance(u_held, t_us)
+        m = self.plant.sim.measure()
+        enc = self.cal.encoder.to_counts(m.theta)
+        adc_a = self.cal.pressure_a.to_adc(m.p_a)
+        adc_b = self.cal.pressure_b.to_adc(m.p_b)
+        frame = st.frame(t_us, *(min(max(c, _I32[0]), _I32[1]) for c in (enc, adc_a, adc_b)))
+        data = encode_sensor(frame)
+        send_ns = time.monotonic_ns()
+        sent = self._emit(data, wall_s)
+        row = self.record.add(
+            boot_id=frame.boot_id,
+            seq=frame.seq,
+            board_time_us=t_us,
+            sent=float(sent),
+            send_late_us=late_ns / 1000.0,
+            latency_us=math.nan,
+            status=int(frame.status),
+            faults=int(frame.faults),
+            dac_applied=frame.dac_applied,
+            applied_seq=frame.applied_seq,
+            switch_time_us=frame.switch_time_us,
+            theta=m.theta,
+            u_valve=u_now,
+        )
+        if sent:
+            self.sent_index[(frame.boot_id, frame.seq)] = (row, send_ns)
+            if len(self.sent_index) > 4096:
+                self.sent_index.pop(next(iter(self.sent_index)))
+        self.counts['samples'] += 1
+        return u_now
+
+    def _advance(self, u: float, t_us: int) -> float:
+        """The input held from ``t_us`` on: ``u`` updated by the DAC changes up to ``t_us``."""
+        keep: list[DacEvent] = []
+        for ev in sorted(self.state.events, key=lambda e: e.time_us):
+            if ev.time_us <= t_us:
+                u = self.plant.valve_input(self.cal, ev.dac, ev.amp_enabled)
+            else:
+                keep.append(ev)
+        self.state.events = keep
+        return u
+
+    def _emit(self, data: bytes, wall_s: float) -> bool:
+        """Send one new sensor frame through the fault injection; whether it went out."""
+        f = self.faults
+        if f.silent(wall_s):
+            self.counts['silent'] += 1
+            return False
+        if f.frozen(wall_s) and self.last_bytes is not None:
+            self.counts['frozen_resends'] += 1
+            self._send(self.last_bytes)
+            return False
+        self.last_bytes = data
+        if self.peer is None:
+            self.counts['no_peer'] += 1
+            return False
+        if self._chance(f.drop):
+            self.counts['dropped'] += 1
+            return False
+        if self._chance(f.corrupt):
+            self.counts['corrupted'] += 1
+            i = 8 + self.rng.randrange(len(data) - 12)
+            data = data[:i] + bytes([data[i] ^ 0x5A]) + data[i + 1 :]
+        if self._chance(f.delay):
+            self.counts['delayed'] += 1
+            due = time.monotonic_ns() + round(f.delay_ms * 1e6)
+            heapq.heappush(self.delayed, (due, self.counts['delayed'], data))
+            return True
+        self._send(data)
+        if self._chance(f.duplicate):
+            self.counts['duplicated'] += 1
+            self._send(data)
+        return True
+
+    # -- the loop -------------------------------------------------------------------------
+    def run(self, duration: float = 0.0) -> None:
+        """Run until :attr:`stop` is set or ``duration`` [s] of wall time (0 = forever)."""
+        selector = selectors.DefaultSelector()
+        selector.register(self.sock, selectors.EVENT_READ)
+        start_ns = time.monotonic_ns()
+        boot_ns = start_ns
+        end_ns = start_ns + round(duration * 1e9) if duration > 0.0 else None
+        rebooted = False
+        k = 0
+        u_held = self.plant.valve_input(self.cal, self.state.dac, self.state.amp)
+        try:
+            while not self.stop:
+                due = boot_ns + k * self.period
+                if end_ns is not None and due > end_ns:
+                    break
+                self._wait_until(due, boot_ns, selector)
+                if self.stop:
+                    break
+                now = time.monotonic_ns()
+                late = now - due
+                if late > _MAX_CATCH_UP * self.period:
+                    missed = late // self.period
+                    self.counts['skipped_samples'] += missed
+                    for _ in range(missed):
+                        u_held = self._integrate(
+                            (k * self.period) // 1000, ((k + 1) * self.period) // 1000, u_held
+                        )
+                        k += 1
+                        self.state.tick((k * self.period) // 1000, False)
+                        u_held = self._advance(u_held, (k * self.period) // 1000)
+                    continue
+                if late > self.period:
+                    self.counts['overruns'] += 1
+                t_us = (k * self.period) // 1000
+                if k > 0:
+                    u_held = self._integrate(((k - 1) * self.period) // 1000, t_us, u_held)
+                wall_s = (due - start_ns) / 1e9
+                if not rebooted and wall_s >= self.faults.reboot_at:
+                    rebooted = True
+                    self.trips.extend(self.state.watchdog_trips)
+                    self.state = self._new_state()
+                    self.peer = None
+                    self.last_bytes = None
+                    self.counts['reboots'] += 1
+                    boot_ns, k, t_us = due, 0, 0
+                    u_held = self.plant.valve_input(self.cal, self.state.dac, False)
+                u_held = self._sample(t_us, wall_s, late, u_held)
+                k += 1
+        finally:
+            selector.close()
+            self.trips.extend(self.state.watchdog_trips)
+
+    def summary(self) -> dict[str, float]:
+        out: dict[str, float] = {k: float(v) for k, v in self.counts.items()}
+        out['period_s'] = self.period / 1e9
+        out['watchdog_ms'] = self.settings.watchdog_ms
+        out['dac_update_next_tick'] = float(self.settings.dac_update is DacUpdate.NEXT_TICK)
+        trips = [(trip - last) / 1000.0 for trip, last in self.trips]
+        out['watchdog_trips'] = float(len(trips))
+        out['watchdog_trip_ms_max'] = max(trips) if trips else math.nan
+        out['watchdog_trip_ms_min'] = min(trips) if trips else math.nan
+        return out
+
+
+# -- command line -------------------------------------------------------------------------
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        print(f'{_NAME}: error: {message}', file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog=_NAME, description=__doc__.split('\n\n')[0])
+    p.add_argument('--host', help='address to bind (default: board.host of the config)')
+    p.add_argument('--port', type=int, help='UDP port (0: a free one, printed on stdout)')
+    p.add_argument('--config', help='board YAML (default: the installed board.yaml)')
+    p.add_argument('--scenario', help='scenario name or YAML: period, plant, disturbance')
+    p.add_argument('--model', help='nominal model YAML (default: the installed model.yaml)')
+    p.add_argument(
+        '--true',
+        action='append',
+        default=[],
+        metavar='NAME=VALUE',
+        help='true-plant deviation of a model parameter (repeatable)',
+    )
+    p.add_argument('--period', type=float, help='sample period T [s] (overrides the scenario)')
+    p.add_argument('--dac-update', choices=[m.value for m in DacUpdate])
+    p.add_argument('--watchdog-ms', type=float, help='board watchdog [ms]')
+    p.add_argument('--null-offset', type=float, help='true valve null offset [V]')
+    p.add_argument('--no-disturbance', action='store_true', help='switch eq-60 off')
+    p.add_argument('--theta0', type=float, default=0.0, help='initial angle, at rest [rad]')
+    p.add_argument('--duration', type=float, default=0.0, help='run length [s]; 0 = forever')
+    p.add_argument('--record', help='write the per-sample record here on exit (.npz|.csv)')
+    p.add_argument('--faults', help='fault YAML (flags below override it)')
+    for f in fields(FaultPlan):
+        kind = int if f.name == 'seed' else float
+        p.add_argument(f'--{f.name.replace("_", "-")}', type=kind, dest=f'fault_{f.name}')
+    return p
+
+
+def _scenario_sections(name: str) -> dict[str, Any]:
+    path = Path(name)
+    if path.suffix not in ('.yaml', '.yml'):
+        path = config_dir('ehs_bringup') / 'scenarios' / f'{name}.yaml'
+    if not path.is_file():
+        raise ConfigError(f'scenario {name!r} not found')
+    return section(load_yaml(path), 'scenario', path)
+
+
+def _build(args: argparse.Namespace) -> tuple[EmulatedBoard, float]:
+    settings = load_board_settings(args.config)
+    overrides: dict[str, Any] = {}
+    for key in ('host', 'port', 'dac_update', 'watchdog_ms'):
+        value = getattr(args, key)
+        if value is not None:
+            overrides[key] = value
+    settings = BoardSettings.from_mapping(
+        {**{f.name: getattr(settings, f.name) for f in fields(settings)}, **overrides}
+        | {'dac_update': overrides.get('dac_update', settings.dac_update.value)},
+        'arguments',
+    )
+    calibration = load_calibration(args.config)
+    defaults = load_plant_defaults('realtime')
+    plant_cfg, dist_cfg = defaults['plant'], defaults['disturbance']
+    period_s = float(defaults['node']['period'])
+    true_model: dict[str, Any] = {}
+    if args.scenario:
+        scen = _scenario_sections(args.scenario)
+        plant_cfg.update(section(scen, 'plant'))
+        dist_cfg = section(scen, 'disturbance')  # as a scenario: absent = off
+        period_s = float(scen.get('period', period_s))
+        true_model = section(scen, 'true_model')
+    for item in args.true:
+        name, sep, value = item.partition('=')
+        try:
+            true_model[name] = float(value)
+        except ValueError:
+            sep = ''
+        if not sep:
+            raise ConfigError(f'--true expects NAME=VALUE, got {item!r}')
+    if args.period is not None:
+        period_s = args.period
+    if args.no_disturbance:
+        dist_cfg = {**dist_cfg, 'enabled': False}
+    try:
+        period = period_ns(period_s)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    if period % 1000:
+        raise ConfigError(f'period {period_s} s is not a whole number of microseconds')
+    params = load_model(args.model).with_overrides(true_model)
+    sim = PlantSimulator(
+        params, Disturbance.from_mapping(dist_cfg), PlantConfig.from_mapping(plant_cfg)
+    )
+    sim.reset((args.theta0, 0.0, 0.0))
+    null = calibration.valve.null_offset if args.null_offset is None else args.null_offset
+    if not math.isfinite(null):
+        raise ConfigError(f'--null-offset must be finite, got {null}')
+    fault_flags = {
+        f.name: getattr(args, f'fault_{f.name}')
+        for f in fields(FaultPlan)
+        if getattr(args, f'fault_{f.name}') is not None
+    }
+    faults = (
+        load_fault_plan(args.faults, fault_flags)
+        if args.faults
+        else FaultPlan.from_mapping(fault_flags, 'arguments')
+    )
+    if not (math.isfinite(args.duration) and args.duration >= 0.0):
+        raise ConfigError(f'--duration must be >= 0, got {args.duration}')
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind((settings.host, settings.port))
+    except OSError as exc:
+        sock.close()
+        raise ConfigError(f'cannot bind udp {settings.host}:{settings.port}: {exc}') from None
+    sock.setblocking(False)
+    board = EmulatedBoard(sock, settings, calibration, Plant(sim, null), period, faults)
+    return board, args.duration
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        board, duration = _build(args)
+    except (EhsError, ValueError, TypeError) as exc:
+        print(f'{_NAME}: error: {exc}', file=sys.stderr)
+        return 2
+
+    def _stop(_signum: int, _frame: object) -> None:
+        board.stop = True
+
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGTERM, _stop)
+    host, port = board.sock.getsockname()
+    s = board.settings
+    print(
+        f'{_NAME}: listening on udp {host}:{port} period_s={board.period / 1e9} '
+        f'dac_update={s.dac_update.value} watchdog_ms={s.watchdog_ms}',
+        flush=True,
+    )
+    try:
+        board.run(duration)
+    finally:
+        board.sock.close()
+        summary = board.summary()
+        if args.record:
+            board.record.write(Path(args.record), summary)
+        print(
+            f'{_NAME}: stopped: '
+            + ' '.join(f'{k}={v:g}' for k, v in summary.items() if v == v and v),
+            file=sys.stderr,
+            flush=True,
+        )
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

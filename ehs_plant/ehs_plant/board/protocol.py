@@ -1,0 +1,285 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The I/O-board protocol over UDP, version 1 (docs/hardware.md is its reference).
+
+Two frames, both little-endian ``struct`` layouts ending in a CRC-32:
+
+- the **sensor frame** (board → driver, one per sample, 72 bytes): boot id, sample sequence,
+  board time [µs], encoder counts, two pressure ADC codes, the DAC code applied, the command
+  sequence it came from and when it switched, status and latched fault bits, the board's
+  command counters;
+- the **command frame** (driver → board, 28 bytes): the boot id and sensor sequence it
+  answers, its own sequence, the DAC code and the arm flag.
+
+CRC: CRC-32/ISO-HDLC as computed by :func:`zlib.crc32` (polynomial 0x04C11DB7, reflected
+input and output, init 0xFFFFFFFF, final xor 0xFFFFFFFF; check value 0xCBF43926 for the
+ASCII bytes ``123456789``), over every byte of the frame before the CRC field, stored as a
+little-endian u32 in the last four bytes.
+
+Sequences are u32 serial numbers (RFC 1982 arithmetic, :func:`seq_diff`): they wrap from
+2³² − 1 to 0 and are compared by signed distance, never with ``<``.
+
+:func:`decode_sensor` and :func:`decode_command` return either the typed frame or a
+:class:`Rejected` with the :class:`Reject` reason; they never raise on bad bytes.
+"""
+
+from __future__ import annotations
+
+import enum
+import struct
+import zlib
+from dataclasses import dataclass
+
+__all__ = [
+    'COMMAND_FORMAT',
+    'COMMAND_MAGIC',
+    'COMMAND_SIZE',
+    'FLAG_ARM',
+    'HELLO_BOOT_ID',
+    'PROTOCOL_VERSION',
+    'SENSOR_FORMAT',
+    'SENSOR_MAGIC',
+    'SENSOR_SIZE',
+    'SEQ_MODULUS',
+    'CommandFrame',
+    'Fault',
+    'Reject',
+    'Rejected',
+    'SensorFrame',
+    'Status',
+    'crc32',
+    'decode_command',
+    'decode_sensor',
+    'encode_command',
+    'encode_sensor',
+    'seq_add',
+    'seq_diff',
+]
+
+PROTOCOL_VERSION = 1
+SENSOR_MAGIC = b'EHSS'
+COMMAND_MAGIC = b'EHSC'
+#: Sequences and the board's command counters wrap at these moduli.
+SEQ_MODULUS = 1 << 32
+COUNTER_MODULUS = 1 << 16
+#: A command frame with this boot id is a HELLO: it registers its sender as the board's peer
+#: and is never a command (a board never boots with id 0).
+HELLO_BOOT_ID = 0
+#: Bit 0 of the command frame's flags byte: amplifier enable requested.
+FLAG_ARM = 0x01
+
+# magic, version, flags, length, boot_id, seq, board_time_us, encoder, adc_a, adc_b,
+# dac_applied, rx_command_seq, applied_seq, switch_time_us, status, faults,
+# commands_accepted, commands_rejected, (crc)
+SENSOR_FORMAT = '<4sBBHIIQiiiiIIQIIHHI'
+# magic, version, flags, length, boot_id, seq, answers_seq, dac, (crc)
+COMMAND_FORMAT = '<4sBBHIIIiI'
+SENSOR_SIZE = struct.calcsize(SENSOR_FORMAT)
+COMMAND_SIZE = struct.calcsize(COMMAND_FORMAT)
+_SENSOR = struct.Struct(SENSOR_FORMAT)
+_COMMAND = struct.Struct(COMMAND_FORMAT)
+_HEADER = struct.Struct('<4sBBH')
+
+_U16 = (0, (1 << 16) - 1)
+_U32 = (0, (1 << 32) - 1)
+_U64 = (0, (1 << 64) - 1)
+_I32 = (-(1 << 31), (1 << 31) - 1)
+
+
+class Status(enum.IntFlag):
+    """Status bits of the sensor frame (the state at the sampling instant)."""
+
+    AMP_ENABLED = 1 << 0  # amplifier enable output is high
+    ARMED = 1 << 1  # the board accepted an arm request and holds no latched fault
+    ESTOP = 1 << 2  # E-stop input pressed (loop open) right now
+    WATCHDOG = 1 << 3  # no valid command for the watchdog time (or none since boot)
+    DAC_FROM_COMMAND = 1 << 4  # the DAC holds the value of command `applied_seq`
+    DAC_CLAMPED = 1 << 5  # that command's DAC code was clamped to the board's DAC range
+    NEXT_TICK = 1 << 6  # the board applies commands at the next sample (else on arrival)
+
+
+class Fault(enum.IntFlag):
+    """Latched fault bits: set by the cause, cleared only by a disarmed command once the
+    cause is gone. Any latched fault keeps the amplifier disabled and the DAC at 0 V."""
+
+    ESTOP = 1 << 0  # the E-stop was pressed
+    WATCHDOG = 1 << 1  # the board watchdog tripped while armed
+    BOOT = 1 << 2  # the board (re)started; set at power-up
+    ENCODER = 1 << 3  # encoder signal error (firmware: A/B illegal transition, line break)
+    ADC = 1 << 4  # a pressure transducer out of its live range (4-20 mA: below 3.6 mA)
+    AMPLIFIER = 1 << 5  # the amplifier's fault output is active
+
+
+class Reject(enum.Enum):
+    """Why a datagram is not a frame."""
+
+    LENGTH = 'length'
+    MAGIC = 'magic'
+    VERSION = 'version'
+    CRC = 'crc'
+
+
+@dataclass(frozen=True)
+class Rejected:
+    """A datagram that is not a valid frame, and why."""
+
+    reason: Reject
+    detail: str
+
+
+@dataclass(frozen=True)
+class SensorFrame:
+    """One sample as the board reports it (raw codes; calibration makes SI of them)."""
+
+    boot_id: int
+    seq: int
+    board_time_us: int
+    encoder_counts: int
+    adc_a: int
+    adc_b: int
+    dac_applied: int
+    rx_command_seq: int
+    applied_seq: int
+    switch_time_us: int
+    status: Status
+    faults: Fault
+    commands_accepted: int = 0
+    commands_rejected: int = 0
+
+
+@dataclass(frozen=True)
+class CommandFrame:
+    """One valve command as the driver sends it."""
+
+    boot_id: int
+    seq: int
+    answers_seq: int
+    dac: int
+    arm: bool
+
+    @property
+    def is_hello(self) -> bool:
+        return self.boot_id == HELLO_BOOT_ID
+
+
+def crc32(data: bytes) -> int:
+    """CRC-32/ISO-HDLC of ``data`` (zlib's CRC-32; see the module docstring)."""
+    return zlib.crc32(data) & 0xFFFFFFFF
+
+
+def seq_diff(a: int, b: int) -> int:
+    """Signed serial distance ``a − b`` of two u32 sequences, in [−2³¹, 2³¹).
+
+    Positive: ``a`` is newer than ``b``. Correct across the wrap from 2³² − 1 to 0 as long
+    as the two are less than 2³¹ apart (RFC 1982).
+    """
+    return ((a - b + (1 << 31)) % SEQ_MODULUS) - (1 << 31)
+
+
+def seq_add(a: int, n: int) -> int:
+    """``a + n`` modulo 2³²."""
+    return (a + n) % SEQ_MODULUS
+
+
+def _check(name: str, value: int, bounds: tuple[int, int]) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise TypeError(f'{name} must be an integer, got {value!r}')
+    if not bounds[0] <= value <= bounds[1]:
+        raise ValueError(f'{name} = {value} does not fit [{bounds[0]}, {bounds[1]}]')
+    return value
+
+
+def encode_sensor(frame: SensorFrame) -> bytes:
+    """The wire bytes of a sensor frame (raises on a field that does not fit its width)."""
+    f = frame
+    body = _SENSOR.pack(
+        SENSOR_MAGIC,
+        PROTOCOL_VERSION,
+        0,
+        SENSOR_SIZE,
+        _check('boot_id', f.boot_id, _U32),
+        _check('seq', f.seq, _U32),
+        _check('board_time_us', f.board_time_us, _U64),
+        _check('encoder_counts', f.encoder_counts, _I32),
+        _check('adc_a', f.adc_a, _I32),
+        _check('adc_b', f.adc_b, _I32),
+        _check('dac_applied', f.dac_applied, _I32),
+        _check('rx_command_seq', f.rx_command_seq, _U32),
+        _check('applied_seq', f.applied_seq, _U32),
+        _check('switch_time_us', f.switch_time_us, _U64),
+        _check('status', int(f.status), _U32),
+        _check('faults', int(f.faults), _U32),
+        _check('commands_accepted', f.commands_accepted, _U16),
+        _check('commands_rejected', f.commands_rejected, _U16),
+        0,
+    )
+    return body[:-4] + struct.pack('<I', crc32(body[:-4]))
+
+
+def encode_command(frame: CommandFrame) -> bytes:
+    """The wire bytes of a command frame (raises on a field that does not fit its width)."""
+    f = frame
+    body = _COMMAND.pack(
+        COMMAND_MAGIC,
+        PROTOCOL_VERSION,
+        FLAG_ARM if f.arm else 0,
+        COMMAND_SIZE,
+        _check('boot_id', f.boot_id, _U32),
+        _check('seq', f.seq, _U32),
+        _check('answers_seq', f.answers_seq, _U32),
+        _check('dac', f.dac, _I32),
+        0,
+    )
+    return body[:-4] + struct.pack('<I', crc32(body[:-4]))
+
+
+def _validate(data: bytes, magic: bytes, size: int) -> Rejected | None:
+    if len(data) < _HEADER.size:
+        return Rejected(Reject.LENGTH, f'{len(data)} bytes, shorter than the 8-byte header')
+    got_magic, version, _flags, length = _HEADER.unpack_from(data)
+    if got_magic != magic:
+        return Rejected(Reject.MAGIC, f'magic {got_magic!r}, expected {magic!r}')
+    if version != PROTOCOL_VERSION:
+        return Rejected(Reject.VERSION, f'version {version}, expected {PROTOCOL_VERSION}')
+    if length != size or len(data) != size:
+        return Rejected(
+            Reject.LENGTH, f'{len(data)} bytes, length field {length}, expected {size}'
+        )
+    (stored,) = struct.unpack_from('<I', data, size - 4)
+    computed = crc32(data[: size - 4])
+    if stored != computed:
+        return Rejected(Reject.CRC, f'crc 0x{stored:08x}, computed 0x{computed:08x}')
+    return None
+
+
+def decode_sensor(data: bytes) -> SensorFrame | Rejected:
+    """A sensor frame from its wire bytes, or why they are not one."""
+    bad = _validate(data, SENSOR_MAGIC, SENSOR_SIZE)
+    if bad is not None:
+        return bad
+    v = _SENSOR.unpack(data)
+    return SensorFrame(
+        boot_id=v[4],
+        seq=v[5],
+        board_time_us=v[6],
+        encoder_counts=v[7],
+        adc_a=v[8],
+        adc_b=v[9],
+        dac_applied=v[10],
+        rx_command_seq=v[11],
+        applied_seq=v[12],
+        switch_time_us=v[13],
+        status=Status(v[14]),
+        faults=Fault(v[15]),
+        commands_accepted=v[16],
+        commands_rejected=v[17],
+    )
+
+
+def decode_command(data: bytes) -> CommandFrame | Rejected:
+    """A command frame from its wire bytes, or why they are not one."""
+    bad = _validate(data, COMMAND_MAGIC, COMMAND_SIZE)
+    if bad is not None:
+        return bad
+    v = _COMMAND.unpack(data)
+    return CommandFrame(boot_id=v[4], seq=v[5], answers_seq=v[6], dac=v[7], arm=bool(v[2] & 1))
