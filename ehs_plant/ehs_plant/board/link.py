@@ -148,10 +148,10 @@ class BoardLink:
         if self._send(encode_command(CommandFrame(HELLO_BOOT_ID, 0, 0, 0, False))):
             self.counters.hellos_sent += 1
 
-    def send_command(self, dac: int, arm: bool, answers: SensorFrame) -> CommandFrame:
-        """Send a command answering the sensor frame ``answers``; returns what was sent."""
+    def send_command(self, dac: int, arm: bool, boot_id: int, answers_seq: int) -> CommandFrame:
+        """Send a command answering sample ``answers_seq`` of boot ``boot_id``; returns it."""
         self._seq = seq_add(self._seq, 1)
-        cmd = CommandFrame(answers.boot_id, self._seq, answers.seq, int(dac), bool(arm))
+        cmd = CommandFrame(boot_id, self._seq, answers_seq, int(dac), bool(arm))
         if self._send(encode_command(cmd)):
             self.counters.commands_sent += 1
         return cmd

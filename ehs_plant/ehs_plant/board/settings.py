@@ -71,7 +71,9 @@ class BoardSettings:
         return cls(
             host=host,
             port=port,
-            dac_update=DacUpdate.parse(values.get('dac_update', d.dac_update.value), where),
+            dac_update=DacUpdate.parse(
+                values.get('dac_update', d.dac_update.value), f'{where}.dac_update'
+            ),
             watchdog_ms=float(watchdog),
             max_command_age=age,
         )

@@ -1,0 +1,172 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The simulated plant as an actuator backend, in lockstep (virtual time, ROS-free).
+
+:meth:`SimulatedBackend.read` returns sample k = 0, 1, …; each call after the first first
+integrates the period ``[t_k, t_(k+1)]`` with what the valve had over it. A command written
+for sample k switches the valve at ``t_k + latency`` (``immediate``; ``latency = 0`` is the
+lockstep plant of docs/topic_contract.md, bit for bit the offline run) or at ``t_(k+1)``
+(``next_tick``). The applied report is the same as the board's: value, the command sequence
+it came from, and when it switched.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+from ehs_plant.actuator.backend import (
+    OK,
+    WARN,
+    ActuatorBackend,
+    AppliedReport,
+    CommandReport,
+    Health,
+    SensorReading,
+)
+from ehs_plant.board.settings import DacUpdate
+from ehs_plant.errors import ParameterError
+from ehs_plant.simulator import PlantSimulator
+from ehs_plant.timebase import period_ns
+from ehs_plant.valve_segments import step_piecewise
+
+__all__ = ['SimulatedBackend']
+
+_BOOT_ID = 1
+
+
+class SimulatedBackend(ActuatorBackend):
+    """Drive a :class:`PlantSimulator` one sample at a time.
+
+    Parameters
+    ----------
+    sim : the simulated actuator (its state and time are where the run starts).
+    period : T [s], a whole number of ns.
+    dac_update : when a command reaches the valve.
+    valve_limit : symmetric saturation of ``u`` [V] (``inf`` = off, as in the paper's runs).
+    latency : ``immediate`` only: the switch lies this far after the sample it answers [s],
+        in ``[0, period)``.
+    """
+
+    hardware_id = 'ehs_sim'
+
+    def __init__(
+        self,
+        sim: PlantSimulator,
+        period: float,
+        dac_update: DacUpdate = DacUpdate.IMMEDIATE,
+        *,
+        valve_limit: float = math.inf,
+        latency: float = 0.0,
+    ) -> None:
+        self.period_ns = period_ns(period)
+        self.period = period
+        if math.isnan(valve_limit) or valve_limit <= 0.0:
+            raise ParameterError(f'valve_limit must be > 0 V (inf = off), got {valve_limit!r}')
+        if not 0.0 <= latency < period:
+            raise ParameterError(f'latency must lie in [0, period), got {latency!r}')
+        self.sim = sim
+        self.dac_update = DacUpdate(dac_update)
+        self.valve_limit = float(valve_limit)
+        self.latency = float(latency)
+        self._k = -1
+        self._seq = 0
+        self._u = 0.0
+        self._switches: list[tuple[float, float]] = []
+        self._pending: tuple[float, int, bool] | None = None
+        self._applied = AppliedReport(0.0, 0.0, None, None, 0, False)
+        self._next_applied: AppliedReport | None = None
+        self.rejected_commands = 0
+        self.saturations = 0
+        self.stale_commands = 0
+        self._reported = (0, 0, 0)
+
+    def open(self) -> None:
+        self._k = -1
+
+    def close(self) -> None:
+        self.safe()
+
+    def safe(self) -> None:
+        self._pending = None
+        self._switches = []
+        self._next_applied = None
+        self._u = 0.0
+        if self._applied.amplifier_enabled or self._applied.u != 0.0:
+            self._applied = AppliedReport(0.0, 0.0, None, None, self._now_ns(), False)
+
+    def _now_ns(self) -> int:
+        return max(self._k, 0) * self.period_ns
+
+    def read(self, timeout: float) -> SensorReading | None:
+        if self._k >= 0:
+            self._u = step_piecewise(self.sim, self.period_ns * 1e-9, self._u, self._switches)
+            self._switches = []
+            if self._next_applied is not None:
+                self._applied = self._next_applied
+                self._next_applied = None
+            self._k += 1
+            if self._pending is not None:
+                u, seq, arm = self._pending
+                self._pending = None
+                self._u = u
+                origin = seq if arm else None
+                self._applied = AppliedReport(u, u, None, origin, self._now_ns(), arm)
+        else:
+            self._k = 0
+        m = self.sim.measure()
+        return SensorReading(
+            seq=self._k,
+            boot_id=_BOOT_ID,
+            time_ns=self._k * self.period_ns,
+            received_ns=time.monotonic_ns(),
+            theta=m.theta,
+            p_a=m.p_a,
+            p_b=m.p_b,
+            applied=self._applied,
+            armed=self._applied.amplifier_enabled,
+        )
+
+    def write(self, u: float, *, arm: bool, answers: SensorReading) -> CommandReport:
+        self._seq += 1
+        if answers.seq != self._k or answers.boot_id != _BOOT_ID:
+            self.stale_commands += 1
+            return CommandReport(self._seq, 0.0, None, False, rejected=True)
+        rejected = not (isinstance(u, (int, float)) and math.isfinite(u))
+        if rejected:
+            self.rejected_commands += 1
+            arm, value = False, 0.0
+        else:
+            value = min(max(float(u), -self.valve_limit), self.valve_limit)
+            if value != u:
+                self.saturations += 1
+        if not arm:
+            value = 0.0
+        if self.dac_update is DacUpdate.NEXT_TICK:
+            self._pending = (value, self._seq, arm)
+        else:
+            switch_ns = self._k * self.period_ns + round(self.latency * 1e9)
+            self._switches = [s for s in self._switches if s[0] < self.latency]
+            self._switches.append((self.latency, value))
+            report = AppliedReport(value, value, None, self._seq if arm else None, switch_ns, arm)
+            if self.latency == 0.0:
+                self._applied = report  # switched at the sampling instant itself
+            else:
+                self._next_applied = report
+        return CommandReport(
+            self._seq, value, None, arm, saturated=not rejected and value != u, rejected=rejected
+        )
+
+    def health(self) -> Health:
+        counts = (self.rejected_commands, self.saturations, self.stale_commands)
+        values = {
+            'rejected_commands': counts[0],
+            'valve_saturations': counts[1],
+            'stale_commands': counts[2],
+            'sqrt_clamps': self.sim.clamp_count,
+        }
+        new = counts != self._reported
+        self._reported = counts
+        if new:
+            return Health(WARN, 'new rejected, saturated or stale commands', values)
+        return Health(OK, 'ok', values)
