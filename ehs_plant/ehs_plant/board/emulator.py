@@ -140,6 +140,7 @@ class EmulatedBoard:
         self.boot_count = 0
         self.state = self._new_state()
         self.delayed: list[tuple[int, int, bytes]] = []
+        self.backlog: list[tuple[bytes, tuple[str, int], int]] = []
         self.last_bytes: bytes | None = None
         self.sent_index: dict[tuple[int, int], tuple[int, int]] = {}
         self.counts = {
@@ -192,7 +193,8 @@ class EmulatedBoard:
     def _chance(self, percent: float) -> bool:
         return percent > 0.0 and self.rng.random() * 100.0 < percent
 
-    def _receive(self, boot_ns: int) -> None:
+    def _receive(self, boot_ns: int, due_ns: int) -> None:
+        """Read the waiting datagrams; one read at or after the due sample waits for it."""
         while True:
             try:
                 data, addr = self.sock.recvfrom(2048)
@@ -201,23 +203,43 @@ class EmulatedBoard:
             except OSError:
                 return
             now_ns = time.monotonic_ns()
-            if self._chance(self.faults.drop_commands):
-                self.counts['commands_lost'] += 1
-                continue
-            cmd = decode_command(data)
-            if not isinstance(cmd, CommandFrame):
-                self.counts['datagrams_rejected'] += 1
-                self.state.rejected += 1
-                continue
-            self.peer = addr
-            outcome = self.state.on_command(cmd, (now_ns - boot_ns) // 1000)
-            if outcome == 'hello':
-                self.counts['hellos'] += 1
-            elif outcome in ('accepted', 'arm_refused'):
-                self.counts['commands_accepted'] += 1
-                self._note_latency(cmd, now_ns)
+            if now_ns >= due_ns:
+                # the sample is due: it is taken first, as a board's timer interrupt would
+                self.backlog.append((data, addr, now_ns))
+                return
+            self._datagram(data, addr, now_ns, boot_ns)
+
+    def _take_backlog(self, due_ns: int, boot_ns: int) -> None:
+        """Judge the datagrams read late that arrived before the sample due at ``due_ns``
+        (a late emulator keeps the board's order of events: sample, then what came after)."""
+        keep = []
+        for item in self.backlog:
+            if item[2] < due_ns:
+                self._datagram(item[0], item[1], item[2], boot_ns)
             else:
-                self.counts['commands_rejected'] += 1
+                keep.append(item)
+        self.backlog = keep
+
+    def _datagram(self, data: bytes, addr: tuple[str, int], now_ns: int, boot_ns: int) -> None:
+        if self._chance(self.faults.drop_commands):
+            self.counts['commands_lost'] += 1
+            return
+        cmd = decode_command(data)
+        if not isinstance(cmd, CommandFrame):
+            self.counts['datagrams_rejected'] += 1
+            self.state.rejected += 1
+            return
+        self.peer = addr
+        outcome = self.state.on_command(cmd, (now_ns - boot_ns) // 1000)
+        if outcome == 'hello':
+            self.counts['hellos'] += 1
+        elif outcome in ('accepted', 'arm_refused'):
+            self.counts['commands_accepted'] += 1
+            self._note_latency(cmd, now_ns)
+        else:
+            self.counts['commands_rejected'] += 1
+            key = f'rejected_{outcome}'
+            self.counts[key] = self.counts.get(key, 0) + 1
 
     def _note_latency(self, cmd: CommandFrame, now_ns: int) -> None:
         hit = self.sent_index.pop((cmd.boot_id, cmd.answers_seq), None)
@@ -238,7 +260,7 @@ class EmulatedBoard:
                 return
             wake = min(due_ns, self.delayed[0][0]) if self.delayed else due_ns
             if selector.select(max(0.0, (wake - now) / 1e9)):
-                self._receive(boot_ns)
+                self._receive(boot_ns, due_ns)
 
     # -- one sample -----------------------------------------------------------------------
     def _integrate(self, start_us: int, end_us: int, u_start: float) -> float:
@@ -351,9 +373,11 @@ class EmulatedBoard:
                 due = boot_ns + k * self.period
                 if end_ns is not None and due > end_ns:
                     break
+                self._take_backlog(due, boot_ns)
                 self._wait_until(due, boot_ns, selector)
                 if self.stop:
                     break
+                self._take_backlog(due, boot_ns)
                 now = time.monotonic_ns()
                 late = now - due
                 if late > _MAX_CATCH_UP * self.period:

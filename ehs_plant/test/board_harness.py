@@ -1,0 +1,153 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Start ``ehs_board_emulator`` as a real process on 127.0.0.1 and drive it over UDP."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from ehs_plant.board.link import BoardLink
+from ehs_plant.board.protocol import SensorFrame
+
+PORT_LINE = re.compile(r'listening on udp ([\d.]+):(\d+)')
+
+#: A non-identity calibration: offsets, direction -1, unequal gains, inverted DAC.
+CALIBRATION: dict[str, Any] = {
+    'encoder': {'resolution': 1.0e-4, 'zero_count': 5000, 'direction': -1},
+    'pressure_a': {'gain': 400.0, 'offset': -2.0e5},
+    'pressure_b': {'gain': 300.0, 'offset': 1.0e5},
+    'valve': {
+        'dac_per_volt': -3000.0,
+        'dac_offset': 100.0,
+        'dac_min': -32768,
+        'dac_max': 32767,
+        'volt_min': -10.0,
+        'volt_max': 10.0,
+        'null_offset': 0.0,
+    },
+}
+
+
+def write_board_yaml(path: Path, calibration: dict[str, Any] | None = None, **board: Any) -> Path:
+    data = {
+        # max_command_age 50: the emulator on a loaded machine runs late in bursts; the
+        # tests judge the firmware rules, not the machine
+        'board': {
+            'host': '127.0.0.1',
+            'port': 0,
+            'watchdog_ms': 30.0,
+            'max_command_age': 50,
+            **board,
+        },
+        'calibration': calibration or CALIBRATION,
+    }
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@dataclass
+class Emulator:
+    proc: subprocess.Popen[str]
+    port: int
+    record_path: Path
+    stderr: str = ''
+    record: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def summary(self) -> dict[str, float]:
+        return {
+            k.removeprefix('summary_'): float(v)
+            for k, v in self.record.items()
+            if k.startswith('summary_')
+        }
+
+
+@contextmanager
+def emulator(
+    args: Sequence[str], tmp_path: Path, stop: int = signal.SIGTERM
+) -> Iterator[Emulator]:
+    """The emulator with ``args`` (plus ``--port 0 --record``); stopped with ``stop`` on
+    exit, which must end it with code 0 and a record."""
+    record = tmp_path / f'record_{time.monotonic_ns()}.npz'
+    env = dict(os.environ, PYTHONUNBUFFERED='1')
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            '-m',
+            'ehs_plant.board.emulator',
+            '--port',
+            '0',
+            '--record',
+            str(record),
+            *args,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    try:
+        line = proc.stdout.readline() if proc.stdout else ''
+        match = PORT_LINE.search(line)
+        if match is None:
+            proc.kill()
+            raise AssertionError(f'no port line: {line!r} {proc.communicate()[1]!r}')
+        emu = Emulator(proc, int(match.group(2)), record)
+        yield emu
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(stop)
+        try:
+            _out, err = proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            raise
+    emu.stderr = err
+    assert proc.returncode == 0, err
+    with np.load(record) as data:
+        emu.record = {k: data[k] for k in data.files}
+
+
+Decide = Callable[[SensorFrame], 'tuple[int, bool] | None']
+
+
+def drive(link: BoardLink, seconds: float, decide: Decide | None = None) -> list[SensorFrame]:
+    """Answer every new frame for ``seconds`` with ``decide(frame)`` = (dac, arm) or None."""
+    frames: list[SensorFrame] = []
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        f = link.poll(0.01)
+        if f is None:
+            continue
+        frames.append(f)
+        if decide is not None and (cmd := decide(f)) is not None:
+            link.send_command(cmd[0], cmd[1], f.boot_id, f.seq)
+    return frames
+
+
+def until(
+    link: BoardLink, test: Callable[[SensorFrame], bool], decide: Decide | None, limit: float
+) -> SensorFrame:
+    """Drive until a frame satisfies ``test``; fail after ``limit`` seconds."""
+    end = time.monotonic() + limit
+    while time.monotonic() < end:
+        f = link.poll(0.01)
+        if f is None:
+            continue
+        if test(f):
+            return f
+        if decide is not None and (cmd := decide(f)) is not None:
+            link.send_command(cmd[0], cmd[1], f.boot_id, f.seq)
+    raise AssertionError(f'no frame satisfied the condition within {limit} s')

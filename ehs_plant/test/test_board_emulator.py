@@ -1,0 +1,279 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""``ehs_board_emulator`` as a real process over real UDP on 127.0.0.1.
+
+Expectations come from outside the emulator: the plant at rest stays at rest (eq 4 has an
+equilibrium at x = 0, u = 0), readings through the hand-worked calibration of
+board_harness.CALIBRATION, the firmware rules of docs/hardware.md (what is applied, when,
+and with which sequence; latched faults; the watchdog). Times are only printed, never
+asserted.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from board_harness import drive, emulator, until, write_board_yaml
+
+from ehs_plant.board.link import BoardLink
+from ehs_plant.board.protocol import Fault, SensorFrame, Status
+
+PS = 1.0e7  # Table 1 supply pressure [Pa]: at rest each chamber holds Ps / 2
+ZERO_CODE = 100  # dac_offset of the test calibration: the code of 0 V
+QUIET = ['--no-disturbance', '--duration', '20']
+
+
+def code_of(u: float) -> int:
+    """DAC code of u [V] by the test calibration: floor(100 - 3000 u + 0.5)."""
+    return math.floor(100 - 3000 * u + 0.5)
+
+
+def standby(_f: SensorFrame) -> tuple[int, bool]:
+    return ZERO_CODE, False
+
+
+def clear_boot(link: BoardLink) -> SensorFrame:
+    """Disarmed commands until the board's power-up latch (BOOT) is cleared."""
+    return until(link, lambda f: f.faults == Fault(0), standby, 5.0)
+
+
+@pytest.fixture
+def board_yaml(tmp_path: Path) -> Path:
+    return write_board_yaml(tmp_path / 'board.yaml')
+
+
+def test_streams_on_the_period_grid_and_rests_at_zero_volts(
+    tmp_path: Path, board_yaml: Path
+) -> None:
+    args = ['--config', str(board_yaml), '--theta0', '0.3', *QUIET]
+    with emulator(args, tmp_path) as emu, BoardLink('127.0.0.1', emu.port) as link:
+        frames = drive(link, 0.4, standby)
+    assert len(frames) > 50
+    for f in frames:
+        assert f.board_time_us == 1000 * f.seq  # board time on the 1 ms grid of the period
+        # at rest at 0.3 rad: counts = 5000 - round(0.3 / 1e-4) = 2000
+        assert f.encoder_counts == 2000
+        assert f.adc_a == 13000  # (5e6 + 2e5) / 400
+        assert f.adc_b == 16333  # round((5e6 - 1e5) / 300)
+        assert f.dac_applied == ZERO_CODE
+        assert Status.AMP_ENABLED not in f.status
+    assert Fault.BOOT in frames[0].faults  # latched at power-up
+    assert frames[-1].faults == Fault(0)  # cleared by the first disarmed command
+    assert link.counters.reboots == 0
+    seqs = emu.record['seq']
+    assert np.all(np.diff(seqs) >= 1)
+    assert np.array_equal(emu.record['board_time_us'], 1000 * seqs)
+    # one row per sample taken; samples skipped after a stall of the process are counted
+    assert len(seqs) + emu.summary()['skipped_samples'] == seqs[-1] + 1
+    lat = emu.record['latency_us']
+    answered = lat[np.isfinite(lat)]
+    assert len(answered) >= len(frames) // 2
+    assert np.all(answered > 0.0)
+    print(
+        f'\nsensor->command latency over loopback: median {np.median(answered):.0f} us, '
+        f'max {answered.max():.0f} us ({len(answered)} samples)'
+    )
+
+
+@pytest.mark.parametrize('rule', ['immediate', 'next_tick'])
+def test_dac_update_rules_report_value_sequence_and_switch_time(
+    tmp_path: Path, board_yaml: Path, rule: str
+) -> None:
+    args = ['--config', str(board_yaml), '--dac-update', rule, *QUIET]
+    sent: dict[int, tuple[int, int]] = {}  # command seq -> (answered board time, dac)
+
+    with emulator(args, tmp_path) as emu, BoardLink('127.0.0.1', emu.port) as link:
+        clear_boot(link)
+        frames: list[SensorFrame] = []
+
+        def step(f: SensorFrame) -> None:
+            frames.append(f)
+            dac = code_of(0.5 if f.seq % 2 else -0.5)
+            cmd = link.send_command(dac, True, f.boot_id, f.seq)
+            sent[cmd.seq] = (f.board_time_us, dac)
+
+        end = len(frames) + 200
+        while len(frames) < end:
+            f = link.poll(0.05)
+            if f is not None:
+                step(f)
+    print(f'\n{rule}: {emu.summary()}')
+    reports = [f for f in frames if Status.DAC_FROM_COMMAND in f.status]
+    assert len(reports) > 20
+    next_tick = rule == 'next_tick'
+    for f in reports:
+        assert Status.AMP_ENABLED in f.status
+        assert (Status.NEXT_TICK in f.status) == next_tick
+        answered_us, dac = sent[f.applied_seq]
+        assert f.dac_applied == dac  # exactly the value of the command it names
+        assert answered_us < f.switch_time_us <= f.board_time_us
+        if next_tick:
+            assert f.switch_time_us % 1000 == 0  # at a sample instant
+    if next_tick:
+        # the sample at which a command switched reports it with that very time
+        switched_at = {f.switch_time_us for f in reports}
+        assert switched_at & {f.board_time_us for f in reports}
+    else:
+        off_grid = [f for f in reports if f.switch_time_us % 1000]
+        assert off_grid  # on arrival: between samples
+    assert emu.summary()['commands_accepted'] > 20
+
+
+def test_watchdog_trips_to_zero_volts_and_latches(tmp_path: Path, board_yaml: Path) -> None:
+    args = ['--config', str(board_yaml), *QUIET]  # watchdog 30 ms (board_harness)
+    with emulator(args, tmp_path) as emu, BoardLink('127.0.0.1', emu.port) as link:
+        clear_boot(link)
+        armed = until(
+            link,
+            lambda f: Status.AMP_ENABLED in f.status,
+            lambda f: (code_of(0.2), True),
+            2.0,
+        )
+        assert armed.dac_applied == code_of(0.2)
+        last_command_us = armed.switch_time_us
+        tripped = until(link, lambda f: Status.AMP_ENABLED not in f.status, None, 2.0)
+        assert Status.WATCHDOG in tripped.status
+        assert Fault.WATCHDOG in tripped.faults
+        assert tripped.dac_applied == ZERO_CODE
+        assert Status.DAC_FROM_COMMAND not in tripped.status
+        trip_ms = (tripped.switch_time_us - last_command_us) / 1000.0
+        # streaming arm=1 again does not re-arm: the fault is latched
+        after = drive(link, 0.1, lambda f: (code_of(0.2), True))
+        assert all(Status.AMP_ENABLED not in f.status for f in after)
+        assert all(Fault.WATCHDOG in f.faults for f in after)
+        # explicit re-arm: a disarmed command clears the latch, then arm
+        until(link, lambda f: f.faults == Fault(0), standby, 2.0)
+        rearmed = until(
+            link, lambda f: Status.AMP_ENABLED in f.status, lambda f: (code_of(0.1), True), 2.0
+        )
+        assert rearmed.dac_applied == code_of(0.1)
+    s = emu.summary()
+    assert s['watchdog_trips'] == 1
+    print(
+        f'\nboard watchdog 30 ms: tripped {trip_ms:.3f} ms after the last command switch '
+        f'(emulator: {s["watchdog_trip_ms_max"]:.3f} ms after the last valid command)'
+    )
+
+
+def test_estop_disables_and_latches_until_released_and_disarmed(
+    tmp_path: Path, board_yaml: Path
+) -> None:
+    args = ['--config', str(board_yaml), '--estop-at', '1.0', '--estop-for', '0.3', *QUIET]
+    arm = lambda f: (code_of(0.3), True)  # noqa: E731
+    with emulator(args, tmp_path) as emu, BoardLink('127.0.0.1', emu.port) as link:
+        until(
+            link,
+            lambda f: Status.AMP_ENABLED in f.status,
+            lambda f: (ZERO_CODE, False) if Fault.BOOT in f.faults else (code_of(0.3), True),
+            2.0,
+        )
+        pressed = until(link, lambda f: Status.ESTOP in f.status, arm, 3.0)
+        assert Fault.ESTOP in pressed.faults
+        assert Status.AMP_ENABLED not in pressed.status
+        assert pressed.dac_applied == ZERO_CODE
+        during = drive(link, 0.1, standby)  # disarmed commands while pressed: still latched
+        assert all(Fault.ESTOP in f.faults for f in during if Status.ESTOP in f.status)
+        released = until(link, lambda f: Status.ESTOP not in f.status, standby, 2.0)
+        cleared = until(link, lambda f: f.faults == Fault(0), standby, 2.0)
+        assert cleared.seq >= released.seq
+        until(link, lambda f: Status.AMP_ENABLED in f.status, arm, 2.0)
+    assert emu.proc.returncode == 0
+
+
+def test_injected_link_faults_show_in_the_link_counters(tmp_path: Path, board_yaml: Path) -> None:
+    faults = tmp_path / 'faults.yaml'
+    faults.write_text('faults: {drop: 10, duplicate: 10, corrupt: 10, delay: 10, delay_ms: 3}\n')
+    args = ['--config', str(board_yaml), '--faults', str(faults), '--seed', '7', *QUIET]
+    with emulator(args, tmp_path) as emu, BoardLink('127.0.0.1', emu.port) as link:
+        frames = drive(link, 0.6, standby)
+    c = link.counters
+    s = emu.summary()
+    for injected in ('dropped', 'duplicated', 'corrupted', 'delayed'):
+        assert s[injected] > 0
+    assert c.rejected_crc >= 1
+    assert c.duplicates >= 1
+    assert c.reordered >= 1
+    assert c.lost >= 1
+    assert len({(f.boot_id, f.seq) for f in frames}) == len(frames)  # nothing handed out twice
+    print(f'\ninjected {s}\nlink {c}')
+
+
+def test_freeze_silence_and_reboot(tmp_path: Path, board_yaml: Path) -> None:
+    args = [
+        '--config',
+        str(board_yaml),
+        '--freeze-at',
+        '0.5',
+        '--freeze-for',
+        '0.1',
+        '--silent-at',
+        '0.8',
+        '--silent-for',
+        '0.15',
+        '--reboot-at',
+        '1.1',
+        *QUIET,
+    ]
+
+    def decide(f: SensorFrame) -> tuple[int, bool]:
+        return (ZERO_CODE, False) if Fault.BOOT in f.faults else (code_of(0.0), True)
+
+    with emulator(args, tmp_path) as emu, BoardLink('127.0.0.1', emu.port) as link:
+        before = until(link, lambda f: Status.AMP_ENABLED in f.status, decide, 2.0)
+        frames = drive(link, 1.5, lambda f: (code_of(0.0), True))  # never re-arms by itself
+        c = link.counters
+    boots = sorted({f.boot_id for f in frames} | {before.boot_id})
+    assert len(boots) == 2
+    assert c.reboots == 1
+    print(f'\n{emu.summary()}\n{c}')
+    assert emu.summary()['frozen_resends'] >= 1
+    assert c.duplicates >= emu.summary()['frozen_resends']  # each resend is a duplicate
+    assert c.silences >= 1
+    after = [f for f in frames if f.boot_id != before.boot_id]
+    old = [f for f in frames if f.boot_id == before.boot_id]
+    assert after
+    assert after[0].seq < old[-1].seq  # the sequence restarted
+    assert after[0].board_time_us < old[-1].board_time_us  # and the board time
+    assert all(Fault.BOOT in f.faults for f in after)
+    assert all(Status.AMP_ENABLED not in f.status for f in after)
+    assert emu.summary()['reboots'] == 1
+
+
+def test_sigint_ends_cleanly_with_the_record(tmp_path: Path, board_yaml: Path) -> None:
+    with emulator(['--config', str(board_yaml), *QUIET], tmp_path, stop=signal.SIGINT) as emu:
+        with BoardLink('127.0.0.1', emu.port) as link:
+            drive(link, 0.1, standby)
+    assert emu.record['seq'].size > 0
+    assert 'stopped' in emu.stderr
+
+
+@pytest.mark.parametrize(
+    ('args', 'message'),
+    [
+        (['--port', '70000'], 'port must be an integer in [0, 65535]'),
+        (['--drop', '150'], 'fault drop is a percentage in [0, 100]'),
+        (['--dac-update', 'sometimes'], "invalid choice: 'sometimes'"),
+        (['--period', '0.0010005'], 'not a whole number of microseconds'),
+        (['--true', 'J'], 'expects NAME=VALUE'),
+        (['--scenario', 'no_such_case'], "scenario 'no_such_case' not found"),
+        (['--watchdog-ms', '-1'], 'watchdog_ms must be in'),
+    ],
+)
+def test_bad_arguments_exit_2_with_one_line(args: list[str], message: str) -> None:
+    out = subprocess.run(
+        [sys.executable, '-m', 'ehs_plant.board.emulator', *args],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1, out.stderr
+    assert lines[0].startswith('ehs_board_emulator: error: ')
+    assert message in lines[0]
