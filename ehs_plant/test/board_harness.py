@@ -43,12 +43,12 @@ CALIBRATION: dict[str, Any] = {
 
 def write_board_yaml(path: Path, calibration: dict[str, Any] | None = None, **board: Any) -> Path:
     data = {
-        # max_command_age 50: the emulator on a loaded machine runs late in bursts; the
-        # tests judge the firmware rules, not the machine
+        # max_command_age 50 and a 100 ms watchdog: on a loaded machine the emulator and the
+        # test's driver loop run late in bursts; the tests judge the rules, not the machine
         'board': {
             'host': '127.0.0.1',
             'port': 0,
-            'watchdog_ms': 30.0,
+            'watchdog_ms': 100.0,
             'max_command_age': 50,
             **board,
         },

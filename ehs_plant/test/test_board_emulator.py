@@ -126,7 +126,7 @@ def test_dac_update_rules_report_value_sequence_and_switch_time(
 
 
 def test_watchdog_trips_to_zero_volts_and_latches(tmp_path: Path, board_yaml: Path) -> None:
-    args = ['--config', str(board_yaml), *QUIET]  # watchdog 30 ms (board_harness)
+    args = ['--config', str(board_yaml), '--watchdog-ms', '50', *QUIET]
     with emulator(args, tmp_path) as emu, BoardLink('127.0.0.1', emu.port) as link:
         clear_boot(link)
         armed = until(
@@ -156,7 +156,7 @@ def test_watchdog_trips_to_zero_volts_and_latches(tmp_path: Path, board_yaml: Pa
     s = emu.summary()
     assert s['watchdog_trips'] == 1
     print(
-        f'\nboard watchdog 30 ms: tripped {trip_ms:.3f} ms after the last command switch '
+        f'\nboard watchdog 50 ms: tripped {trip_ms:.3f} ms after the last command switch '
         f'(emulator: {s["watchdog_trip_ms_max"]:.3f} ms after the last valid command)'
     )
 

@@ -215,3 +215,14 @@ def test_the_link_sends_nothing_but_hellos_and_commands_for_handed_out_frames(
     assert [c.answers_seq for c in commands] == [0, 2, 3]
     assert [c.seq for c in commands] == [1, 2, 3]
     assert commands == answered
+
+
+def test_a_late_frame_of_the_previous_boot_does_not_switch_back(
+    pair: tuple[FakeBoard, BoardLink],
+) -> None:
+    board, link = pair
+    assert send_each(board, link, frame(10), frame(11)) == [10, 11]
+    assert send_each(board, link, frame(0, boot=BOOT + 1)) == [0]
+    assert send_each(board, link, frame(12), frame(1, boot=BOOT + 1)) == [1]
+    c = link.counters
+    assert (c.reboots, c.stale_boot, c.lost) == (1, 1, 0)

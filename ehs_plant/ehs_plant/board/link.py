@@ -12,7 +12,8 @@ frame of a previous boot, can ever be answered with a command:
   before, it is taken off ``lost``: it was late, not lost);
 - a gap in the sequence: ``lost`` (the missing ones);
 - a new boot id, a sequence far behind (more than ``reorder_window``) or a newer sequence
-  with an older board time: ``reboots`` (the board restarted; tracking starts over);
+  with an older board time: ``reboots`` (the board restarted; tracking starts over); a late
+  frame of a boot already left behind: ``stale_boot`` (it does not switch back);
 - several new frames waiting at once: all but the newest are ``superseded``;
 - no frame for ``silence_timeout``: :attr:`BoardLink.silent`, ``silences`` counts the
   transitions; a HELLO is sent every ``hello_interval`` while silent, so the board (which
@@ -26,7 +27,7 @@ from __future__ import annotations
 import selectors
 import socket
 import time
-from collections import OrderedDict
+from collections import OrderedDict, deque
 from dataclasses import asdict, dataclass
 
 from ehs_plant.board.protocol import (
@@ -59,6 +60,7 @@ class LinkCounters:
     lost: int = 0
     superseded: int = 0
     reboots: int = 0
+    stale_boot: int = 0
     silences: int = 0
     unreachable: int = 0  # ICMP port unreachable: nothing listens at the board's address
     commands_sent: int = 0
@@ -102,6 +104,7 @@ class BoardLink:
         self._sock: socket.socket | None = None
         self._selector: selectors.BaseSelector | None = None
         self._missing: OrderedDict[int, None] = OrderedDict()
+        self._retired: deque[int] = deque(maxlen=8)  # boot ids left behind
         self._seq = 0
         self._was_silent = True
         self._hello_ns = 0
@@ -228,7 +231,12 @@ class BoardLink:
                 self._note_board_counters(f, last)
                 return self._take(f)
         if last is not None:
+            if f.boot_id != last.boot_id and f.boot_id in self._retired:
+                c.stale_boot += 1
+                return False
             c.reboots += 1  # new boot id, sequence reset or board time gone back
+            if f.boot_id != last.boot_id:
+                self._retired.append(last.boot_id)
             self._missing.clear()
         self._note_board_counters(f, None)
         return self._take(f)
