@@ -161,9 +161,13 @@ def test_board_backend_reads_si_and_reports_what_was_applied(tmp_path: Path) -> 
         assert r.theta > 0.3  # positive command turns positive in SI, through direction -1
         report = backend.write(math.nan, arm=True, answers=r)
         assert report.rejected
-        r = _read(backend)
+        end = time.monotonic() + 2.0
+        while r.applied.amplifier_enabled and time.monotonic() < end:
+            r = _read(backend)  # frames sampled before the board got the NaN's replacement
         assert not r.applied.amplifier_enabled  # the NaN went out as a disarmed 0 V command
+        assert r.faults == ()  # a disarm, not the board watchdog (which would latch)
         assert r.applied.dac == 100
+        assert r.applied.command_seq is None
         r = _stream(backend, 0.2, True, 0.05)
         assert r.applied.amplifier_enabled
         h = backend.health()
