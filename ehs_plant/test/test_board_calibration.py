@@ -145,3 +145,32 @@ def test_yaml_file_errors(tmp_path: Path) -> None:
     ):
         with pytest.raises(ConfigError, match=message):
             BoardSettings.from_mapping(values)
+
+
+def test_the_worked_example_of_docs_hardware() -> None:
+    """docs/hardware.md §4, the numbers as the page prints them."""
+    cal = BoardCalibration.from_mapping(
+        {
+            'encoder': {'resolution': 2 * math.pi / 40960, 'zero_count': 12345, 'direction': -1},
+            'pressure_a': {'gain': 25e6 * 3.3 / (2.4 * 65536), 'offset': -6.25e6},
+            'pressure_b': {'gain': 524.0, 'offset': -6.2e6},
+            'valve': {
+                'dac_per_volt': 3276.0,
+                'dac_offset': 3.0,
+                'dac_min': -32768,
+                'dac_max': 32767,
+                'volt_min': -10.0,
+                'volt_max': 10.0,
+                'null_offset': 0.12,
+            },
+        }
+    )
+    assert cal.encoder.to_rad(10297) == pytest.approx(math.pi / 10, rel=1e-15)
+    assert cal.pressure_a.gain == 524.5208740234375
+    assert cal.pressure_a.to_pa(25000) == pytest.approx(6_863_021.85, abs=0.01)
+    assert cal.pressure_b.to_pa(25000) == pytest.approx(6.9e6, abs=1e-6)
+    assert cal.valve.to_dac(1.5) == (5310, False)
+    assert cal.valve.to_command(5310) == pytest.approx(1.499963, abs=1e-6)
+    assert cal.valve.to_dac(0.0) == (396, False)
+    assert cal.valve.zero_volt_code == 3
+    assert cal.valve.to_dac(12.0) == (32763, True)

@@ -277,3 +277,43 @@ def test_bad_arguments_exit_2_with_one_line(args: list[str], message: str) -> No
     assert len(lines) == 1, out.stderr
     assert lines[0].startswith('ehs_board_emulator: error: ')
     assert message in lines[0]
+
+
+def test_scenario_period_deviated_model_and_csv_record(tmp_path: Path, board_yaml: Path) -> None:
+    scenario = tmp_path / 'slow.yaml'
+    scenario.write_text(
+        'scenario:\n  name: slow\n  period: 2.0e-3\n  reference: {type: step}\n'
+        '  true_model: {J: 0.22}\n  plant: {substeps: 10}\n'
+    )
+    record = tmp_path / 'run.csv'
+    out = subprocess.Popen(
+        [
+            sys.executable,
+            '-m',
+            'ehs_plant.board.emulator',
+            '--port',
+            '0',
+            '--config',
+            str(board_yaml),
+            '--scenario',
+            str(scenario),
+            '--duration',
+            '0.3',
+            '--record',
+            str(record),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert out.stdout is not None
+    assert 'period_s=0.002' in out.stdout.readline()
+    _stdout, stderr = out.communicate(timeout=20)
+    assert out.returncode == 0, stderr  # --duration ends it by itself
+    rows = np.genfromtxt(record, delimiter=',', names=True)
+    assert rows.size >= 100  # 0.3 s at 2 ms
+    assert np.array_equal(rows['board_time_us'], 2000 * rows['seq'])
+    summary = dict(
+        line.split(',') for line in record.with_suffix('.summary.csv').read_text().split()
+    )
+    assert float(summary['period_s']) == 0.002

@@ -31,6 +31,7 @@ import signal
 import socket
 import sys
 import time
+from array import array
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -70,11 +71,11 @@ class Plant:
 
 @dataclass
 class Record:
-    """One row per sample taken (sent or not)."""
+    """One row per sample taken (sent or not); 8 bytes per value (~100 bytes per sample)."""
 
-    columns: dict[str, list[float]] = field(
+    columns: dict[str, array[float]] = field(
         default_factory=lambda: {
-            name: []
+            name: array('d')
             for name in (
                 'boot_id',
                 'seq',
@@ -110,7 +111,7 @@ class Record:
             return
         import numpy as np
 
-        arrays = {k: np.asarray(v, dtype=float) for k, v in self.columns.items()}
+        arrays = {k: np.frombuffer(v, dtype=float) for k, v in self.columns.items()}
         arrays.update({f'summary_{k}': np.asarray(v, dtype=float) for k, v in summary.items()})
         np.savez(path, **arrays)
 
