@@ -25,28 +25,13 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
 from ehs_plant.board.calibration import load_calibration
 from ehs_plant.board.link import BoardLink
-from ehs_plant.board.protocol import Fault, SensorFrame, Status
-
-
-def _until(link: BoardLink, test, decide, limit: float = 5.0) -> SensorFrame:
-    end = time.monotonic() + limit
-    while time.monotonic() < end:
-        f = link.poll(0.01)
-        if f is None:
-            continue
-        if test(f):
-            return f
-        if decide is not None:
-            dac, arm = decide(f)
-            link.send_command(dac, arm, f.boot_id, f.seq)
-    raise RuntimeError('the board did not reach the expected state')
+from ehs_plant.board.protocol import Fault, Status
 
 
 def main() -> int:
@@ -68,21 +53,17 @@ def main() -> int:
         trips = []
         with BoardLink('127.0.0.1', port) as link:
             for _ in range(args.repeat):
-                _until(link, lambda f: f.faults == Fault(0), lambda f: (zero, False))
-                armed = _until(
-                    link, lambda f: Status.AMP_ENABLED in f.status, lambda f: (small, True)
+                link.serve(lambda f: (zero, False), 5.0, until=lambda f: f.faults == Fault(0))
+                link.serve(
+                    lambda f: (small, True), 5.0, until=lambda f: Status.AMP_ENABLED in f.status
                 )
-                end = time.monotonic() + 0.2
-                last = armed
-                while time.monotonic() < end:
-                    f = link.poll(0.01)
-                    if f is not None:
-                        last = f
-                        link.send_command(small, True, f.boot_id, f.seq)
-                tripped = _until(link, lambda f: Status.AMP_ENABLED not in f.status, None)
+                last = link.serve(lambda f: (small, True), 0.2)[-1]
+                # the last command answered `last`; the frames after it show its switch
+                waited = link.serve(None, 5.0, until=lambda f: Status.AMP_ENABLED not in f.status)
+                tripped = waited[-1]
+                before = waited[-2] if len(waited) > 1 else last
                 if Fault.WATCHDOG in tripped.faults:
-                    last = _last_applied(last, tripped)
-                    trips.append((tripped.switch_time_us - last) / 1000.0)
+                    trips.append((tripped.switch_time_us - before.switch_time_us) / 1000.0)
         proc.send_signal(signal.SIGINT)
         proc.communicate(timeout=10)
         with np.load(record) as data:
@@ -102,11 +83,6 @@ def main() -> int:
     )
     print(f'  emulator ticks late by more than a period: {int(overruns)} of {int(samples)}')
     return 0
-
-
-def _last_applied(last: SensorFrame, tripped: SensorFrame) -> int:
-    """Board time of the last command switch before the trip."""
-    return last.switch_time_us if tripped.applied_seq == 0 else tripped.switch_time_us
 
 
 if __name__ == '__main__':

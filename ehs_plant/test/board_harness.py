@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from ehs_plant.board.link import BoardLink
+from ehs_plant.board.link import Answer, BoardLink
 from ehs_plant.board.protocol import SensorFrame
 
 PORT_LINE = re.compile(r'listening on udp ([\d.]+):(\d+)')
@@ -120,34 +120,13 @@ def emulator(
         emu.record = {k: data[k] for k in data.files}
 
 
-Decide = Callable[[SensorFrame], 'tuple[int, bool] | None']
-
-
-def drive(link: BoardLink, seconds: float, decide: Decide | None = None) -> list[SensorFrame]:
+def drive(link: BoardLink, seconds: float, decide: Answer | None = None) -> list[SensorFrame]:
     """Answer every new frame for ``seconds`` with ``decide(frame)`` = (dac, arm) or None."""
-    frames: list[SensorFrame] = []
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        f = link.poll(0.01)
-        if f is None:
-            continue
-        frames.append(f)
-        if decide is not None and (cmd := decide(f)) is not None:
-            link.send_command(cmd[0], cmd[1], f.boot_id, f.seq)
-    return frames
+    return link.serve(decide, seconds)
 
 
 def until(
-    link: BoardLink, test: Callable[[SensorFrame], bool], decide: Decide | None, limit: float
+    link: BoardLink, test: Callable[[SensorFrame], bool], decide: Answer | None, limit: float
 ) -> SensorFrame:
     """Drive until a frame satisfies ``test``; fail after ``limit`` seconds."""
-    end = time.monotonic() + limit
-    while time.monotonic() < end:
-        f = link.poll(0.01)
-        if f is None:
-            continue
-        if test(f):
-            return f
-        if decide is not None and (cmd := decide(f)) is not None:
-            link.send_command(cmd[0], cmd[1], f.boot_id, f.seq)
-    raise AssertionError(f'no frame satisfied the condition within {limit} s')
+    return link.serve(decide, limit, until=test)[-1]

@@ -28,6 +28,7 @@ import selectors
 import socket
 import time
 from collections import OrderedDict, deque
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 from ehs_plant.board.protocol import (
@@ -42,7 +43,10 @@ from ehs_plant.board.protocol import (
     seq_diff,
 )
 
-__all__ = ['BoardLink', 'LinkCounters']
+__all__ = ['Answer', 'BoardLink', 'LinkCounters']
+
+#: What to answer a sensor frame with: ``(dac, arm)``, or None to send nothing.
+Answer = Callable[[SensorFrame], 'tuple[int, bool] | None']
 
 
 @dataclass
@@ -184,6 +188,30 @@ class BoardLink:
             self._selector.select((deadline - now) / 1e9)
         self._watch_silence()
         return newest
+
+    def serve(
+        self,
+        answer: Answer | None,
+        timeout: float,
+        until: Callable[[SensorFrame], bool] | None = None,
+    ) -> list[SensorFrame]:
+        """Answer every new frame with ``answer(frame)`` for ``timeout`` [s], or until a
+        frame satisfies ``until`` (that frame is the last one returned and is not answered);
+        returns the frames seen. With ``until`` given, not meeting it is a TimeoutError."""
+        frames: list[SensorFrame] = []
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            f = self.poll(min(0.01, max(0.0, end - time.monotonic())))
+            if f is None:
+                continue
+            frames.append(f)
+            if until is not None and until(f):
+                return frames
+            if answer is not None and (cmd := answer(f)) is not None:
+                self.send_command(cmd[0], cmd[1], f.boot_id, f.seq)
+        if until is not None:
+            raise TimeoutError(f'no sensor frame met the condition within {timeout} s')
+        return frames
 
     def _watch_silence(self) -> None:
         silent = self.silent
