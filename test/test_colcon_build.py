@@ -183,3 +183,25 @@ def test_installed_plant_node_refuses_negative_inertia(workspace):
     assert proc.returncode != 0, output
     assert 'true_J' in output, output
     assert 'Traceback' not in output, output  # a clear message, not a crash
+
+
+def test_installed_board_emulator_streams_and_exits(workspace):
+    """The colcon-installed ehs_board_emulator finds its installed board.yaml, binds a free
+    port, runs its sample loop and ends by itself after --duration."""
+    import domain_coordinator
+
+    exe = workspace / 'ehs_plant' / 'lib' / 'ehs_plant' / 'ehs_board_emulator'
+    assert (workspace / 'ehs_plant' / 'share' / 'ehs_plant' / 'config' / 'board.yaml').is_file()
+    with domain_coordinator.domain_id() as domain:
+        proc = subprocess.run(
+            [str(exe), '--port', '0', '--duration', '0.2', '--no-disturbance'],
+            env=installed_env(workspace, domain),
+            cwd=workspace.parent,
+            capture_output=True,
+            text=True,
+            timeout=60,
+            check=False,
+        )
+    assert proc.returncode == 0, proc.stderr
+    assert 'listening on udp 127.0.0.1:' in proc.stdout, proc.stdout
+    assert 'samples=' in proc.stderr, proc.stderr

@@ -449,6 +449,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--period', type=float, help='sample period T [s] (overrides the scenario)')
     p.add_argument('--dac-update', choices=[m.value for m in DacUpdate])
     p.add_argument('--watchdog-ms', type=float, help='board watchdog [ms]')
+    p.add_argument(
+        '--max-command-age', type=int, help='a command must answer one of the last N+1 samples'
+    )
     p.add_argument('--null-offset', type=float, help='true valve null offset [V]')
     p.add_argument('--no-disturbance', action='store_true', help='switch eq-60 off')
     p.add_argument('--theta0', type=float, default=0.0, help='initial angle, at rest [rad]')
@@ -471,17 +474,13 @@ def _scenario_sections(name: str) -> dict[str, Any]:
 
 
 def _build(args: argparse.Namespace) -> tuple[EmulatedBoard, float]:
-    settings = load_board_settings(args.config)
-    overrides: dict[str, Any] = {}
-    for key in ('host', 'port', 'dac_update', 'watchdog_ms'):
-        value = getattr(args, key)
-        if value is not None:
-            overrides[key] = value
-    settings = BoardSettings.from_mapping(
-        {**{f.name: getattr(settings, f.name) for f in fields(settings)}, **overrides}
-        | {'dac_update': overrides.get('dac_update', settings.dac_update.value)},
-        'arguments',
-    )
+    base = load_board_settings(args.config)
+    values: dict[str, Any] = {f.name: getattr(base, f.name) for f in fields(base)}
+    values['dac_update'] = base.dac_update.value
+    for key in ('host', 'port', 'dac_update', 'watchdog_ms', 'max_command_age'):
+        if getattr(args, key) is not None:
+            values[key] = getattr(args, key)
+    settings = BoardSettings.from_mapping(values, 'arguments')
     calibration = load_calibration(args.config)
     defaults = load_plant_defaults('realtime')
     plant_cfg, dist_cfg = defaults['plant'], defaults['disturbance']
