@@ -67,10 +67,10 @@ def test_streams_on_the_period_grid_and_rests_at_zero_volts(
     assert frames[-1].faults == Fault(0)  # cleared by the first disarmed command
     assert link.counters.reboots == 0
     seqs = emu.record['seq']
-    assert np.all(np.diff(seqs) >= 1)
+    assert np.array_equal(seqs, np.arange(len(seqs)))  # one row per sample
     assert np.array_equal(emu.record['board_time_us'], 1000 * seqs)
-    # one row per sample taken; samples skipped after a stall of the process are counted
-    assert len(seqs) + emu.summary()['skipped_samples'] == seqs[-1] + 1
+    # samples skipped after a stall of the process are taken but not sent
+    assert np.sum(emu.record['sent'] == 0) >= emu.summary()['skipped_samples']
     lat = emu.record['latency_us']
     answered = lat[np.isfinite(lat)]
     assert len(answered) >= len(frames) // 2

@@ -29,6 +29,7 @@ import math
 import selectors
 import signal
 import socket
+import struct
 import sys
 import time
 from array import array
@@ -54,6 +55,50 @@ _NAME = 'ehs_board_emulator'
 _I32 = (-(1 << 31), (1 << 31) - 1)
 #: Behind by more than this many periods, the emulator skips samples instead of catching up.
 _MAX_CATCH_UP = 100
+
+
+#: Linux ``SO_TIMESTAMPNS`` / ``SCM_TIMESTAMPNS`` (absent from Python's socket module):
+#: the kernel stamps each datagram with its arrival time.
+_SO_TIMESTAMPNS = 35
+_ANC_SIZE = socket.CMSG_SPACE(16)
+
+
+class ArrivalClock:
+    """Arrival times of datagrams on the monotonic clock.
+
+    With kernel timestamps (Linux) a datagram's time is when it reached the host, not when
+    the emulator got round to reading it, so a late emulator still switches the valve, feeds
+    its watchdog and measures latency at the true arrival. Kernel stamps are CLOCK_REALTIME;
+    they are mapped with the offset to the monotonic clock measured at start, and never
+    later than now nor earlier than the previous datagram.
+    """
+
+    def __init__(self, sock: socket.socket) -> None:
+        self.kernel = False
+        if sys.platform.startswith('linux'):
+            try:
+                sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
+                self.kernel = True
+            except OSError:
+                pass
+        best = None
+        for _ in range(5):  # the realtime read bracketed most tightly by two monotonic ones
+            m1, real, m2 = time.monotonic_ns(), time.time_ns(), time.monotonic_ns()
+            if best is None or m2 - m1 < best[0]:
+                best = (m2 - m1, real - (m1 + m2) // 2)
+        self._offset = best[1]
+        self._last = 0
+
+    def arrival_ns(self, ancillary: list[tuple[int, int, bytes]]) -> int:
+        now = time.monotonic_ns()
+        t = now
+        for level, kind, data in ancillary:
+            if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(data) >= 16:
+                sec, nsec = struct.unpack_from('qq', data)
+                t = min(now, sec * 1_000_000_000 + nsec - self._offset)
+        t = max(t, self._last)
+        self._last = t
+        return t
 
 
 @dataclass
@@ -142,6 +187,7 @@ class EmulatedBoard:
         self.state = self._new_state()
         self.delayed: list[tuple[int, int, bytes]] = []
         self.backlog: list[tuple[bytes, tuple[str, int], int]] = []
+        self.clock = ArrivalClock(sock)
         self.last_bytes: bytes | None = None
         self.sent_index: dict[tuple[int, int], tuple[int, int]] = {}
         self.counts = {
@@ -195,20 +241,26 @@ class EmulatedBoard:
         return percent > 0.0 and self.rng.random() * 100.0 < percent
 
     def _receive(self, boot_ns: int, due_ns: int) -> None:
-        """Read the waiting datagrams; one read at or after the due sample waits for it."""
+        """Read every waiting datagram with its arrival time; one that arrived before the
+        sample due at ``due_ns`` is judged now, the others after that sample (as a board's
+        timer interrupt would order them)."""
         while True:
             try:
-                data, addr = self.sock.recvfrom(2048)
+                data, anc, _flags, addr = self.sock.recvmsg(2048, _ANC_SIZE)
             except (BlockingIOError, InterruptedError):
                 return
             except OSError:
                 return
-            now_ns = time.monotonic_ns()
-            if now_ns >= due_ns:
-                # the sample is due: it is taken first, as a board's timer interrupt would
-                self.backlog.append((data, addr, now_ns))
-                return
-            self._datagram(data, addr, now_ns, boot_ns)
+            arrived = self.clock.arrival_ns(anc)
+            if arrived < due_ns and not self.backlog:
+                self._datagram(data, addr, arrived, boot_ns)
+            else:
+                self.backlog.append((data, addr, arrived))
+
+    def _catch_up_input(self, due_ns: int, boot_ns: int) -> None:
+        """Before the sample due at ``due_ns``: everything that arrived before it."""
+        self._receive(boot_ns, due_ns)
+        self._take_backlog(due_ns, boot_ns)
 
     def _take_backlog(self, due_ns: int, boot_ns: int) -> None:
         """Judge the datagrams read late that arrived before the sample due at ``due_ns``
@@ -231,7 +283,7 @@ class EmulatedBoard:
             self.state.rejected += 1
             return
         self.peer = addr
-        outcome = self.state.on_command(cmd, (now_ns - boot_ns) // 1000)
+        outcome = self.state.on_command(cmd, max(0, now_ns - boot_ns) // 1000)
         if outcome == 'hello':
             self.counts['hellos'] += 1
         elif outcome in ('accepted', 'arm_refused'):
@@ -279,7 +331,9 @@ class EmulatedBoard:
         self.state.events = keep
         return step_piecewise(self.plant.sim, (end_us - start_us) * 1e-6, u_start, switches)
 
-    def _sample(self, t_us: int, wall_s: float, late_ns: int, u_held: float) -> float:
+    def _sample(
+        self, t_us: int, wall_s: float, late_ns: int, u_held: float, emit: bool = True
+    ) -> float:
         """Sample instant ``t_us``: firmware tick, sensors, frame; returns the input held
         from now on (a change at the instant itself, safe state or next_tick, included)."""
         st = self.state
@@ -292,7 +346,7 @@ class EmulatedBoard:
         frame = st.frame(t_us, *(min(max(c, _I32[0]), _I32[1]) for c in (enc, adc_a, adc_b)))
         data = encode_sensor(frame)
         send_ns = time.monotonic_ns()
-        sent = self._emit(data, wall_s)
+        sent = self._emit(data, wall_s) if emit else False
         row = self.record.add(
             boot_id=frame.boot_id,
             seq=frame.seq,
@@ -378,19 +432,22 @@ class EmulatedBoard:
                 self._wait_until(due, boot_ns, selector)
                 if self.stop:
                     break
-                self._take_backlog(due, boot_ns)
+                self._catch_up_input(due, boot_ns)
                 now = time.monotonic_ns()
                 late = now - due
                 if late > _MAX_CATCH_UP * self.period:
+                    # a stall: take the missed samples without sending them (counted; they
+                    # are in the record with sent = 0)
                     missed = late // self.period
                     self.counts['skipped_samples'] += missed
                     for _ in range(missed):
-                        u_held = self._integrate(
-                            (k * self.period) // 1000, ((k + 1) * self.period) // 1000, u_held
-                        )
+                        t_us = (k * self.period) // 1000
+                        if k > 0:
+                            u_held = self._integrate(((k - 1) * self.period) // 1000, t_us, u_held)
+                        self._catch_up_input(boot_ns + k * self.period, boot_ns)
+                        wall_s = (boot_ns + k * self.period - start_ns) / 1e9
+                        u_held = self._sample(t_us, wall_s, late, u_held, emit=False)
                         k += 1
-                        self.state.tick((k * self.period) // 1000, False)
-                        u_held = self._advance(u_held, (k * self.period) // 1000)
                     continue
                 if late > self.period:
                     self.counts['overruns'] += 1
