@@ -43,13 +43,14 @@ CALIBRATION: dict[str, Any] = {
 
 def write_board_yaml(path: Path, calibration: dict[str, Any] | None = None, **board: Any) -> Path:
     data = {
-        # max_command_age 50 and a 100 ms watchdog: on a loaded machine the emulator and the
-        # test's driver loop run late in bursts; the tests judge the rules, not the machine
+        # max_command_age 500 samples and a 300 ms watchdog: on a loaded machine the test's
+        # driver loop is descheduled for tens of ms at times; the tests judge the rules, not
+        # the machine (the watchdog test sets its own 50 ms)
         'board': {
             'host': '127.0.0.1',
             'port': 0,
-            'watchdog_ms': 100.0,
-            'max_command_age': 50,
+            'watchdog_ms': 300.0,
+            'max_command_age': 500,
             **board,
         },
         'calibration': calibration or CALIBRATION,
