@@ -51,6 +51,7 @@ def main() -> int:
         assert proc.stdout is not None
         port = int(re.search(r'udp [\d.]+:(\d+)', proc.stdout.readline()).group(1))  # type: ignore[union-attr]
         trips = []
+        early = 0
         with BoardLink('127.0.0.1', port) as link:
             for _ in range(args.repeat):
                 link.serve(lambda f: (zero, False), 5.0, until=lambda f: f.faults == Fault(0))
@@ -62,7 +63,9 @@ def main() -> int:
                 waited = link.serve(None, 5.0, until=lambda f: Status.AMP_ENABLED not in f.status)
                 tripped = waited[-1]
                 before = waited[-2] if len(waited) > 1 else last
-                if Fault.WATCHDOG in tripped.faults:
+                if Status.AMP_ENABLED not in before.status:
+                    early += 1  # tripped while streaming: this process stalled > watchdog
+                elif Fault.WATCHDOG in tripped.faults:
                     trips.append((tripped.switch_time_us - before.switch_time_us) / 1000.0)
         proc.send_signal(signal.SIGINT)
         proc.communicate(timeout=10)
@@ -76,6 +79,8 @@ def main() -> int:
             f'  trip after the last applied command (board clock): min {min(trips):.3f} '
             f'median {statistics.median(trips):.3f} max {max(trips):.3f} ms over {len(trips)}'
         )
+    if early:
+        print(f'  {early} trip(s) while still streaming (the bench process stalled), not timed')
     print(f'  emulator: last trip {float(board_trip):.3f} ms after the last valid command')
     print(
         f'  sensor->command latency over loopback: median {np.median(lat):.0f} us, '
