@@ -188,14 +188,21 @@ def test_estop_disables_and_latches_until_released_and_disarmed(
 
 def test_injected_link_faults_show_in_the_link_counters(tmp_path: Path, board_yaml: Path) -> None:
     faults = tmp_path / 'faults.yaml'
-    faults.write_text('faults: {drop: 10, duplicate: 10, corrupt: 10, delay: 10, delay_ms: 3}\n')
+    faults.write_text(
+        'faults: {drop: 10, duplicate: 10, corrupt: 10, delay: 10, delay_ms: 3,'
+        ' drop_commands: 10}\n'
+    )
     args = ['--config', str(board_yaml), '--faults', str(faults), '--seed', '7', *QUIET]
     with emulator(args, tmp_path) as emu, BoardLink('127.0.0.1', emu.port) as link:
         frames = drive(link, 0.6, standby)
     c = link.counters
     s = emu.summary()
-    for injected in ('dropped', 'duplicated', 'corrupted', 'delayed'):
+    for injected in ('dropped', 'duplicated', 'corrupted', 'delayed', 'commands_lost'):
         assert s[injected] > 0
+    # every command sent arrived and was judged, or was lost on the way in (loopback)
+    assert s['commands_accepted'] + s['commands_rejected'] + s['commands_lost'] <= (
+        c.commands_sent + c.hellos_sent
+    )
     assert c.rejected_crc >= 1
     assert c.duplicates >= 1
     assert c.reordered >= 1
@@ -317,3 +324,15 @@ def test_scenario_period_deviated_model_and_csv_record(tmp_path: Path, board_yam
         line.split(',') for line in record.with_suffix('.summary.csv').read_text().split()
     )
     assert float(summary['period_s']) == 0.002
+
+
+def test_help_lists_every_fault_flag() -> None:
+    out = subprocess.run(
+        [sys.executable, '-m', 'ehs_plant.board.emulator', '--help'],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert out.returncode == 0, out.stderr
+    for flag in ('--drop-commands', '--freeze-at', '--reboot-at', '--silent-for', '--estop-at'):
+        assert flag in out.stdout

@@ -517,7 +517,20 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--faults', help='fault YAML (flags below override it)')
     for f in fields(FaultPlan):
         kind = int if f.name == 'seed' else float
-        p.add_argument(f'--{f.name.replace("_", "-")}', type=kind, dest=f'fault_{f.name}')
+        if f.name == 'seed':
+            unit = ''
+        elif f.name == 'delay_ms':
+            unit = ' [ms]'
+        elif f.name.endswith(('_at', '_for')):
+            unit = ' [s since start]'
+        else:
+            unit = ' [%% of frames]'  # argparse %-formats help strings
+        p.add_argument(
+            f'--{f.name.replace("_", "-")}',
+            type=kind,
+            dest=f'fault_{f.name}',
+            help=f'fault injection: {f.name}{unit} (docs/hardware.md section 2)',
+        )
     return p
 
 
