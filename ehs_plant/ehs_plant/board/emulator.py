@@ -26,6 +26,7 @@ import argparse
 import csv
 import heapq
 import math
+import random
 import selectors
 import signal
 import socket
@@ -53,6 +54,7 @@ __all__ = ['EmulatedBoard', 'Plant', 'main']
 
 _NAME = 'ehs_board_emulator'
 _I32 = (-(1 << 31), (1 << 31) - 1)
+_SYSTEM_RANDOM = random.SystemRandom()
 #: Behind by more than this many periods, the emulator skips samples instead of catching up.
 _MAX_CATCH_UP = 100
 
@@ -183,7 +185,6 @@ class EmulatedBoard:
         self.record = Record()
         self.stop = False
         self.peer: tuple[str, int] | None = None
-        self.boot_count = 0
         self.state = self._new_state()
         self.delayed: list[tuple[int, int, bytes]] = []
         self.backlog: list[tuple[bytes, tuple[str, int], int]] = []
@@ -215,7 +216,6 @@ class EmulatedBoard:
         self.trips: list[tuple[int, int]] = []
 
     def _new_state(self) -> BoardState:
-        self.boot_count += 1
         v = self.cal.valve
         return BoardState(
             zero_code=v.zero_volt_code,
@@ -224,8 +224,16 @@ class EmulatedBoard:
             watchdog_us=round(self.settings.watchdog_ms * 1000.0),
             max_command_age=self.settings.max_command_age,
             dac_update=self.settings.dac_update,
-            boot_id=(0x5EED0000 + self.boot_count) & 0xFFFFFFFF,
+            boot_id=self._boot_id(),
         )
+
+    def _boot_id(self) -> int:
+        """A random non-zero id, never the previous boot's (a restarted process too)."""
+        previous = getattr(self, 'state', None)
+        while True:
+            boot_id = _SYSTEM_RANDOM.randrange(1, 1 << 32)
+            if previous is None or boot_id != previous.boot_id:
+                return boot_id
 
     # -- I/O ------------------------------------------------------------------------------
     def _send(self, data: bytes) -> None:
