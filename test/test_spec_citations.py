@@ -4,7 +4,7 @@
 
 - No file cites a document outside the repository (the project's former external spec, a
   shared folder, the style notes): a reader must find every reference here.
-- Every ``§N`` cited anywhere is a numbered heading of docs/spec.md.
+- Every ``docs/<name>.md §N`` cited anywhere is a numbered heading of that document.
 - Every entry of the equation table (docs/spec.md §8) names an importable object and an
   existing test function, and the table covers every equation the package code cites.
 """
@@ -108,30 +108,59 @@ def test_no_citation_points_outside_the_repository():
     assert not bad, 'citations of files outside the repository:\n' + '\n'.join(bad)
 
 
-def test_every_cited_section_is_a_heading_of_the_spec():
-    sections = _spec_sections()
-    bad = []
-    for path in _repo_files():
-        for lineno, line in enumerate(_read(path).splitlines(), 1):
-            for number in _SECTION.findall(line):
-                if number not in sections:
-                    bad.append(f'{path.relative_to(REPO)}:{lineno}: §{number}')
-    assert not bad, 'sections cited but not in docs/spec.md:\n' + '\n'.join(bad)
+_CITED_DOC = re.compile(r'docs/(\w+)\.md\W{0,3}$')
+_LIST_SEPARATOR = re.compile(r'[\s,;–-]*(?:and|or|to)?[\s,;–-]*')
 
 
-def test_section_citations_name_the_spec_file():
-    """Outside docs/spec.md, a citation says which file it cites: ``docs/spec.md §N``."""
+def _doc_sections(name: str) -> set[str] | None:
+    path = REPO / 'docs' / f'{name}.md'
+    return set(_HEADING.findall(_read(path))) if path.is_file() else None
+
+
+def _citations(path: Path) -> list[tuple[int, str, str | None]]:
+    """``(line, section, cited doc)`` of every ``§N`` of ``path``; the doc is the
+    ``docs/<name>.md`` written just before the ``§`` (on the same or the previous line)."""
+    out: list[tuple[int, str, str | None]] = []
+    previous = ''
+    for lineno, line in enumerate(_read(path).splitlines(), 1):
+        end, last = 0, None
+        for match in _SECTION.finditer(line):
+            between = line[end : match.start()]
+            before = line[: match.start()]
+            if not before.strip():
+                before = previous
+            found = _CITED_DOC.search(before.rstrip()[-40:] + ' ')
+            doc = found.group(1) if found else None
+            if doc is None and last is not None and _LIST_SEPARATOR.fullmatch(between):
+                doc = last  # a list after one file name cites that file throughout
+            out.append((lineno, match.group(1), doc))
+            end, last = match.end(), doc
+        previous = line
+    return out
+
+
+def test_every_cited_section_is_a_heading_of_the_cited_document():
+    """``docs/<name>.md §N`` cites a numbered heading of that document (docs/spec.md most)."""
     bad = []
     for path in _repo_files():
-        if path == SPEC_MD:
+        own = path.stem if path.parent == REPO / 'docs' else None
+        for lineno, number, doc in _citations(path):
+            sections = _doc_sections(doc or own or 'spec')
+            if sections is None or number not in sections:
+                bad.append(f'{path.relative_to(REPO)}:{lineno}: docs/{doc or own}.md §{number}')
+    assert not bad, 'sections cited but not in the cited document:\n' + '\n'.join(bad)
+
+
+def test_section_citations_name_the_document():
+    """Outside a document's own text, a citation names its file: ``docs/spec.md §N``."""
+    bad = []
+    for path in _repo_files():
+        if path.parent == REPO / 'docs':
             continue
-        previous = ''
-        for lineno, line in enumerate(_read(path).splitlines(), 1):
-            # a citation may wrap: the file name on the line before is enough
-            if _SECTION.search(line) and 'spec.md' not in line and 'spec.md' not in previous:
-                bad.append(f'{path.relative_to(REPO)}:{lineno}: {line.strip()}')
-            previous = line
-    assert not bad, '§ without docs/spec.md:\n' + '\n'.join(bad)
+        for lineno, number, doc in _citations(path):
+            if doc is None:
+                bad.append(f'{path.relative_to(REPO)}:{lineno}: §{number}')
+    assert not bad, '§ without the document it cites:\n' + '\n'.join(bad)
 
 
 def test_equation_table_is_not_empty():
