@@ -15,7 +15,7 @@ pip=(.venv/bin/python -m pip --disable-pip-version-check -q)
 stamp=.venv/.ehs_requirements
 want="$(cat requirements.txt requirements-dev.txt | sha256sum | cut -c1-16)${1:-}"
 if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
-  echo "[setup] installing pinned dependencies (ROS 2 Jazzy wheels, numpy, mcap, rosbags, matplotlib)"
+  echo "[setup] installing pinned dependencies (ROS 2 Jazzy wheels, numpy, mcap, rosbags, matplotlib, scipy, pyarrow, tqdm, dask)"
   "${pip[@]}" install "setuptools>=69,<80" wheel -r requirements.txt
   if [ "${1:-}" = "--dev" ]; then
     "${pip[@]}" install -r requirements-dev.txt
