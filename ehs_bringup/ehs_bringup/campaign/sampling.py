@@ -21,7 +21,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.stats import qmc
 
 from ehs_bringup.campaign.spec import FACTORS, Campaign
 from ehs_bringup.scenario import Scenario
@@ -40,6 +39,8 @@ class Draw:
 
 def unit_points(method: str, dimensions: int, samples: int, seed: int) -> np.ndarray:
     """``samples × dimensions`` points in ``[0, 1)`` (``lhs`` or ``sobol``)."""
+    from scipy.stats import qmc  # here: the run workers import this module, not scipy
+
     if method == 'lhs':
         engine = qmc.LatinHypercube(d=dimensions, rng=np.random.default_rng(seed))
         return engine.random(samples)

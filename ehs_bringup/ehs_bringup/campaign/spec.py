@@ -41,7 +41,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from ehs_bringup.scenario import Scenario, load_scenario, scenario_path
 from ehs_controller.variants import VARIANTS
@@ -171,6 +170,8 @@ class Factor:
         if self.kind == 'uniform':
             return self.low + u * (self.high - self.low)
         if self.kind == 'normal':
+            from scipy import stats  # here: the run workers never import scipy (seconds)
+
             a = (self.low - self.mean) / self.std
             b = (self.high - self.mean) / self.std
             return stats.truncnorm.ppf(u, a, b, loc=self.mean, scale=self.std)
@@ -350,6 +351,8 @@ def _normal(target: FactorTarget, data: Mapping[str, Any], base: float, where: s
     high = _number(f'{where}.high', data.get('high', math.inf))
     if math.isnan(low) or math.isnan(high) or not low < high:
         raise ParameterError(f'{where}: the truncation needs low < high, got [{low}, {high}]')
+    from scipy import stats
+
     mass = stats.norm.cdf(high, mean, std) - stats.norm.cdf(low, mean, std)
     if mass < 1e-9:
         raise ParameterError(

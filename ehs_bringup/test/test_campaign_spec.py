@@ -1,0 +1,272 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Campaign files, draws, run outcomes and report statistics (no process pool, ~5 s).
+
+The end-to-end runs (local pool, Dask, resume, a killed worker) are in test_campaign_runs.py.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+import yaml
+
+from ehs_bringup.campaign.execute import make_tasks, run_task
+from ehs_bringup.campaign.report import summarize, wilson
+from ehs_bringup.campaign.sampling import apply_draw, draws
+from ehs_bringup.campaign.spec import load_campaign
+from ehs_bringup.campaign.store import row_schema
+from ehs_plant.config import load_model
+from ehs_plant.errors import ParameterError
+
+NOMINAL = load_model()
+SHORT = {
+    'scenario': {
+        'name': 'case2_short',
+        'duration': 0.3,
+        'period': 1.0e-3,
+        'reference': {'type': 'sine', 'amplitude': 0.7853981633974483, 'frequency': 1.5708},
+        'disturbance': {
+            'enabled': True,
+            'd1_amplitude': 500.0,
+            'd1_frequency': 1.5708,
+            'd2_amplitude': 5.0e5,
+            'd2_frequency': 1.5708,
+        },
+        'metrics': {'windows': [[0.1, 0.3]]},
+    }
+}
+
+
+def write_campaign(folder: Path, **overrides: object) -> Path:
+    (folder / 'short.yaml').write_text(yaml.safe_dump(SHORT))
+    doc = {
+        'name': 'unit',
+        'scenario': 'short.yaml',
+        'controllers': ['proposed', 'deso_bc', 'seso_bc'],
+        'sampling': {'method': 'lhs', 'samples': 10, 'seed': 3},
+        'factors': {'J': {'dist': 'uniform', 'percent': 20}},
+    }
+    doc.update(overrides)
+    path = folder / 'c.yaml'
+    path.write_text(yaml.safe_dump({'campaign': doc}))
+    return path
+
+
+@pytest.mark.parametrize(
+    ('overrides', 'message'),
+    [
+        ({'colour': 'red'}, 'unknown key(s) colour'),
+        (
+            {'factors': {'latency': {'dist': 'uniform', 'low': 0.0, 'high': 1e-3}}},
+            'offline latency model',
+        ),
+        ({'factors': {'mass': {'dist': 'uniform', 'percent': 5}}}, "unknown factor 'mass'"),
+        ({'factors': {'J': {'dist': 'uniform', 'percent': 120}}}, 'reaches J = -0.04'),
+        ({'factors': {'J': {'dist': 'uniform', 'low': 0.3, 'high': 0.2}}}, 'finite low < high'),
+        ({'factors': {'J': {'dist': 'uniform', 'percent': 5, 'step': 1}}}, 'unknown key(s) step'),
+        ({'factors': {'B': {'dist': 'normal', 'std': 10.0}}}, 'reaches B = -inf'),
+        ({'factors': {'B': {'dist': 'normal', 'std': -1.0, 'low': 0.0}}}, 'must be > 0'),
+        (
+            {'factors': {'B': {'dist': 'normal', 'mean': 90.0, 'std': 1.0, 'low': 200.0}}},
+            'holds no probability',
+        ),
+        ({'factors': {'valve_limit': {'dist': 'values', 'values': []}}}, 'non-empty list'),
+        (
+            {'factors': {'valve_limit': {'dist': 'values', 'values': [10.0, 0.0]}}},
+            'reaches valve_limit = 0',
+        ),
+        (
+            {'factors': {'encoder_resolution': {'dist': 'uniform', 'percent': 10}}},
+            'non-zero base value',
+        ),
+        ({'factors': {}}, 'no factors'),
+        ({'controllers': ['proposed', 'pid']}, "unknown controller 'pid'"),
+        ({'sampling': {'method': 'sobol', 'samples': 12}}, 'power-of-two'),
+        ({'sampling': {'method': 'grid'}}, 'sampling.method'),
+        ({'outcome': {'divergence_bound': 0.0}}, 'divergence_bound must be > 0'),
+    ],
+)
+def test_bad_campaigns_are_refused_at_load(tmp_path: Path, overrides, message: str) -> None:
+    with pytest.raises(ParameterError, match=None) as info:
+        load_campaign(write_campaign(tmp_path, **overrides))
+    assert message in str(info.value)
+
+
+def test_disturbance_factor_needs_an_enabled_disturbance(tmp_path: Path) -> None:
+    path = write_campaign(tmp_path, factors={'d1_amplitude': {'dist': 'uniform', 'percent': 10}})
+    text = (tmp_path / 'short.yaml').read_text().replace('enabled: true', 'enabled: false')
+    (tmp_path / 'short.yaml').write_text(text)
+    with pytest.raises(ParameterError, match='disturbance disabled'):
+        load_campaign(path)
+
+
+def test_latin_hypercube_is_stratified_bounded_and_reproducible(tmp_path: Path) -> None:
+    factors = {
+        'J': {'dist': 'uniform', 'percent': 20},
+        'beta_e': {'dist': 'uniform', 'low': 5.0e8, 'high': 9.0e8},
+    }
+    campaign = load_campaign(write_campaign(tmp_path, factors=factors), samples=25)
+    first, again = draws(campaign), draws(load_campaign(tmp_path / 'c.yaml', samples=25))
+    assert [d.values for d in first] == [d.values for d in again]
+    for name, lo, hi in (('J', 0.16, 0.24), ('beta_e', 5.0e8, 9.0e8)):
+        v = np.array([d.values[name] for d in first])
+        assert lo <= v.min()
+        assert v.max() <= hi
+        # Latin hypercube: exactly one draw in each of the 25 equal strata of the range.
+        strata = np.floor((v - lo) / (hi - lo) * 25).astype(int)
+        assert sorted(strata) == list(range(25))
+    other = replace(campaign, seed=4)
+    assert [d.values for d in draws(other)] != [d.values for d in first]
+
+
+def test_values_and_truncated_normal_draws(tmp_path: Path) -> None:
+    factors = {
+        'valve_limit': {'dist': 'values', 'values': [math.inf, 10.0]},
+        'pressure_noise_std': {'dist': 'normal', 'mean': 1.0e4, 'std': 2.0e4, 'low': 0.0},
+    }
+    campaign = load_campaign(write_campaign(tmp_path, factors=factors), samples=40)
+    ds = draws(campaign)
+    limits = [d.values['valve_limit'] for d in ds]
+    assert limits.count(math.inf) == 20  # LHS: balanced
+    assert limits.count(10.0) == 20
+    noise = np.array([d.values['pressure_noise_std'] for d in ds])
+    assert noise.min() >= 0.0
+    # Half-normal mass above the mean of N(1e4, 2e4²) truncated at 0: P(X > 1e4 | X > 0).
+    above = 0.5 / (1.0 - 0.5 * math.erfc(0.5 / math.sqrt(2.0)))
+    assert abs(np.mean(noise > 1.0e4) - above) < 1.5 / 40
+
+
+def test_one_at_a_time_holds_the_others_at_base(tmp_path: Path) -> None:
+    factors = {
+        'J': {'dist': 'uniform', 'percent': 20},
+        'kt': {'dist': 'uniform', 'percent': 10},
+        'valve_limit': {'dist': 'values', 'values': [5.0, 10.0]},
+    }
+    sampling = {'method': 'oat', 'levels': 3}
+    campaign = load_campaign(write_campaign(tmp_path, factors=factors, sampling=sampling))
+    ds = draws(campaign)
+    assert len(ds) == 1 + 3 + 3 + 2
+    assert ds[0].values == {'J': NOMINAL.J, 'kt': NOMINAL.kt, 'valve_limit': math.inf}
+    j_levels = [d.values['J'] for d in ds if d.oat_factor == 'J']
+    assert j_levels == pytest.approx([0.16, 0.2, 0.24])
+    for d in ds[1:]:
+        others = {k: v for k, v in d.values.items() if k != d.oat_factor}
+        assert others == {k: v for k, v in ds[0].values.items() if k != d.oat_factor}
+
+
+def test_every_controller_of_a_draw_gets_the_same_plant(tmp_path: Path) -> None:
+    factors = {
+        'J': {'dist': 'uniform', 'percent': 20},
+        'pressure_noise_std': {'dist': 'uniform', 'low': 1.0e3, 'high': 1.0e4},
+    }
+    campaign = load_campaign(write_campaign(tmp_path, factors=factors), samples=3)
+    tasks = make_tasks(campaign, draws(campaign))
+    assert [(t.draw, t.controller) for t in tasks][:3] == [
+        (0, 'proposed'),
+        (0, 'deso_bc'),
+        (0, 'seso_bc'),
+    ]
+    for d in range(3):
+        mine = [t for t in tasks if t.draw == d]
+        plants = {
+            (dict(t.values)['J'], t.noise_seed, dict(t.values)['pressure_noise_std']) for t in mine
+        }
+        assert len(plants) == 1
+    seeds = {t.noise_seed for t in tasks}
+    assert len(seeds) == 3  # each draw its own noise
+    scenario = apply_draw(campaign.scenario, dict(tasks[0].values), tasks[0].noise_seed)
+    assert scenario.true_model['J'] == dict(tasks[0].values)['J']
+    assert scenario.plant.pressure_noise_std == dict(tasks[0].values)['pressure_noise_std']
+    assert scenario.plant.seed == tasks[0].noise_seed
+    assert scenario.disturbance == campaign.scenario.disturbance
+
+
+def _task(tmp_path: Path, controller: str, values: dict, bound: float = 0.5):
+    factors = {name: {'dist': 'values', 'values': [v]} for name, v in values.items()}
+    campaign = load_campaign(
+        write_campaign(tmp_path, factors=factors, outcome={'divergence_bound': bound}),
+        samples=1,
+    )
+    return next(t for t in make_tasks(campaign, draws(campaign)) if t.controller == controller)
+
+
+def test_a_raising_run_is_recorded_as_raised(tmp_path: Path) -> None:
+    # Ps = 500 Pa is positive but below the model's square-root floor (1 kPa): the true
+    # plant cannot be built.
+    row = run_task(_task(tmp_path, 'proposed', {'Ps': 500.0}))
+    assert row['outcome'] == 'raised'
+    assert row['failed']
+    assert 'sqrt_floor' in row['error']
+    assert math.isnan(row['mu'])
+    pa.Table.from_pylist([row], schema=row_schema(['Ps']))  # the row fits the schema
+
+
+def test_diverged_left_funnel_and_ok_outcomes(tmp_path: Path) -> None:
+    # A 0.05 V valve cannot follow the 0.79 rad sine: |ε1| grows past any small bound.
+    row = run_task(_task(tmp_path, 'deso_bc', {'valve_limit': 0.05}, bound=0.05))
+    assert row['outcome'] == 'diverged'
+    assert row['max_abs_eps1'] > 0.05
+    row = run_task(_task(tmp_path, 'proposed', {'valve_limit': 0.05}, bound=10.0))
+    assert row['outcome'] == 'left_funnel'
+    assert row['funnel_violations'] > 0
+    row = run_task(_task(tmp_path, 'seso_bc', {'valve_limit': 0.05}, bound=10.0))
+    assert row['outcome'] == 'ok'  # a baseline has no funnel to leave
+    assert row['funnel_violations'] > 0
+    assert not row['failed']
+
+
+def test_wilson_interval_against_the_formula() -> None:
+    z = 1.959963984540054
+    for k, n in ((0, 4), (5, 20), (20, 20)):
+        p = k / n
+        centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+        half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+        assert wilson(k, n) == pytest.approx((centre - half, centre + half), abs=1e-12)
+
+
+def test_claim_fraction_on_paired_draws() -> None:
+    # Draw 0 and 2 hold Proposed < DESO-BC < SESO-BC; draw 1 swaps DESO and SESO; draw 3
+    # has a raised (NaN) run: it does not hold.
+    mus = [(1.0, 2.0, 3.0), (1.0, 3.0, 2.0), (0.5, 0.6, 0.7), (1.0, math.nan, 3.0)]
+    controllers = ('proposed', 'deso_bc', 'seso_bc')
+    rows = []
+    for d, triple in enumerate(mus):
+        for c, mu in zip(controllers, triple, strict=True):
+            rows.append(
+                {
+                    'campaign': 'h',
+                    'draw': d,
+                    'controller': c,
+                    'oat_factor': '',
+                    'J': 0.2 + 0.01 * d,
+                    'mu': mu,
+                    'Me': 2 * mu,
+                    'funnel_max_ratio': 0.1,
+                    'outcome': 'ok',
+                    'failed': False,
+                }
+            )
+    table = pa.Table.from_pylist(rows, schema=row_schema(['J']))
+    meta = {
+        'name': 'synthetic',
+        'hash': 'h',
+        'scenario': 's',
+        'method': 'lhs',
+        'controllers': list(controllers),
+        'draws': [{}] * 4,
+        'divergence_bound': 0.5,
+        'factor_names': ['J'],
+        'factors': {'J': {'label': 'J', 'unit': 'kg m²'}},
+    }
+    claim = summarize(table, meta)['claim']['mu']
+    assert (claim['order']['holds'], claim['order']['draws']) == (2, 4)
+    assert claim['order']['nonfinite_draws'] == 1
+    assert claim['proposed<deso_bc']['holds'] == 3
+    assert claim['deso_bc<seso_bc']['holds'] == 2
+    assert claim['proposed<seso_bc']['holds'] == 4
