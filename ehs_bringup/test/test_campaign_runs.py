@@ -165,6 +165,29 @@ def test_resume_after_the_campaign_is_killed(
     assert _content(out) == _content(local_out)
 
 
+def test_a_killed_local_worker_costs_only_its_runs(
+    campaign_file: Path, local_out: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / 'worker_killed'
+    cmd = _cli('run', str(campaign_file), '--out', str(out), '--workers', '2')
+    proc = _start(cmd, tmp_path / 'run.log')
+    try:
+        parts = _wait_parts(out, 1, proc)
+        first = read_rows(out).to_pylist()[0]
+        victim = int(first['worker'].rsplit(':', 1)[1])  # a pool worker of the campaign
+        os.kill(victim, signal.SIGKILL)
+        assert parts < RUNS
+        assert proc.wait(300) == 0, (tmp_path / 'run.log').read_text()
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    rows = read_rows(out).to_pylist()
+    assert all(r['outcome'] == 'ok' for r in rows)
+    # The broken pool was replaced: the victim, then two fresh workers ran the rest.
+    assert len({r['worker'] for r in rows}) >= 3
+    assert _content(out) == _content(local_out)
+
+
 @pytest.fixture
 def dask_cluster(tmp_path: Path) -> Iterator[tuple[str, list[subprocess.Popen]]]:
     """A Dask scheduler and two single-threaded workers (no nanny) on 127.0.0.1."""
