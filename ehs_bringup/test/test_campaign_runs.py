@@ -28,26 +28,10 @@ RUNS = DRAWS * len(CONTROLLERS)
 #: Columns that depend on where and when a run ran, not on what it computed.
 _PLACE = {'wall_s', 'worker'}
 
-SCENARIO = {
-    'scenario': {
-        'name': 'case2_1s',
-        'duration': 1.0,
-        'period': 1.0e-3,
-        'reference': {'type': 'sine', 'amplitude': 0.7853981633974483, 'frequency': 1.5708},
-        'disturbance': {
-            'enabled': True,
-            'd1_amplitude': 500.0,
-            'd1_frequency': 1.5708,
-            'd2_amplitude': 5.0e5,
-            'd2_frequency': 1.5708,
-        },
-        'metrics': {'windows': [[0.5, 1.0]]},
-    }
-}
 CAMPAIGN = {
     'campaign': {
         'name': 'small',
-        'scenario': 'case2_1s.yaml',
+        'scenario': 'case2_short.yaml',
         'controllers': list(CONTROLLERS),
         'sampling': {'method': 'lhs', 'samples': DRAWS, 'seed': 11},
         'factors': {
@@ -85,15 +69,29 @@ def _wait_parts(out: Path, count: int, proc: subprocess.Popen, timeout: float = 
     raise AssertionError(f'no {count} runs in {out} within {timeout} s')
 
 
+def _run_until(
+    campaign_file: Path, out: Path, count: int, *args: str
+) -> tuple[subprocess.Popen, int, list[str]]:
+    """Start ``ehs_campaign run`` into ``out`` (log: ``out``.log); once ``count`` runs are on
+    disk, return the process, its runs on disk and its command."""
+    cmd = _cli('run', str(campaign_file), '--out', str(out), *args)
+    proc = _start(cmd, out.with_suffix('.log'))
+    try:
+        return proc, _wait_parts(out, count, proc), cmd
+    except BaseException:
+        os.killpg(proc.pid, signal.SIGKILL)
+        raise
+
+
 def _content(out: Path) -> list[dict]:
     rows = read_rows(out).to_pylist()
     return [{k: v for k, v in r.items() if k not in _PLACE} for r in rows]
 
 
 @pytest.fixture(scope='module')
-def campaign_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def campaign_file(tmp_path_factory: pytest.TempPathFactory, short_case2) -> Path:
     folder = tmp_path_factory.mktemp('campaign')
-    (folder / 'case2_1s.yaml').write_text(yaml.safe_dump(SCENARIO))
+    short_case2(folder, 1.0, (0.5, 1.0))
     path = folder / 'small.yaml'
     path.write_text(yaml.safe_dump(CAMPAIGN))
     return path
@@ -144,14 +142,10 @@ def test_resume_after_the_campaign_is_killed(
     campaign_file: Path, local_out: Path, tmp_path: Path
 ) -> None:
     out = tmp_path / 'killed'
-    cmd = _cli('run', str(campaign_file), '--out', str(out), '--workers', '1')
-    proc = _start(cmd, tmp_path / 'first.log')
-    try:
-        parts = _wait_parts(out, 4, proc)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)  # the campaign, its forkserver and its worker
-        proc.wait(10)
-    assert 4 <= parts < RUNS, (tmp_path / 'first.log').read_text()
+    proc, parts, cmd = _run_until(campaign_file, out, 4, '--workers', '1')
+    os.killpg(proc.pid, signal.SIGKILL)  # the campaign, its forkserver and its worker
+    proc.wait(10)
+    assert 4 <= parts < RUNS, out.with_suffix('.log').read_text()
     before = {(r['draw'], r['controller']): r['wall_s'] for r in read_rows(out).to_pylist()}
     assert len(before) >= 4
     done = subprocess.run([*cmd, '--resume'], capture_output=True, text=True, timeout=300)
@@ -169,15 +163,13 @@ def test_a_killed_local_worker_costs_only_its_runs(
     campaign_file: Path, local_out: Path, tmp_path: Path
 ) -> None:
     out = tmp_path / 'worker_killed'
-    cmd = _cli('run', str(campaign_file), '--out', str(out), '--workers', '2')
-    proc = _start(cmd, tmp_path / 'run.log')
+    proc, parts, _cmd = _run_until(campaign_file, out, 1, '--workers', '2')
     try:
-        parts = _wait_parts(out, 1, proc)
         first = read_rows(out).to_pylist()[0]
         victim = int(first['worker'].rsplit(':', 1)[1])  # a pool worker of the campaign
         os.kill(victim, signal.SIGKILL)
         assert parts < RUNS
-        assert proc.wait(300) == 0, (tmp_path / 'run.log').read_text()
+        assert proc.wait(300) == 0, out.with_suffix('.log').read_text()
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
@@ -192,47 +184,30 @@ def test_a_killed_local_worker_costs_only_its_runs(
 def dask_cluster(tmp_path: Path) -> Iterator[tuple[str, list[subprocess.Popen]]]:
     """A Dask scheduler and two single-threaded workers (no nanny) on 127.0.0.1."""
     file = tmp_path / 'scheduler.json'
-    procs = [
-        subprocess.Popen(
-            [
-                sys.executable,
-                '-m',
-                'distributed.cli.dask_scheduler',
-                '--host',
-                '127.0.0.1',
-                '--port',
-                '0',
-                '--no-dashboard',
-                '--scheduler-file',
-                str(file),
-            ],
-            stdout=subprocess.DEVNULL,
-            stderr=open(tmp_path / 'scheduler.log', 'w'),
-        )
-    ]
+
+    def dask(what: str, log_name: str, *args: str) -> subprocess.Popen:
+        module = f'distributed.cli.dask_{what}'
+        with open(tmp_path / f'{log_name}.log', 'w') as log:
+            return subprocess.Popen(
+                [sys.executable, '-m', module, '--host', '127.0.0.1', '--no-dashboard', *args],
+                stdout=subprocess.DEVNULL,
+                stderr=log,
+            )
+
+    procs = [dask('scheduler', 'scheduler', '--port', '0', '--scheduler-file', str(file))]
     deadline = time.monotonic() + 60
     while not file.is_file() and time.monotonic() < deadline:
         time.sleep(0.1)
     for i in range(2):
         procs.append(
-            subprocess.Popen(
-                [
-                    sys.executable,
-                    '-m',
-                    'distributed.cli.dask_worker',
-                    '--scheduler-file',
-                    str(file),
-                    '--host',
-                    '127.0.0.1',
-                    '--nthreads',
-                    '1',
-                    '--no-nanny',
-                    '--no-dashboard',
-                    '--name',
-                    f'w{i}',
-                ],
-                stdout=subprocess.DEVNULL,
-                stderr=open(tmp_path / f'worker{i}.log', 'w'),
+            dask(
+                'worker',
+                f'worker{i}',
+                '--scheduler-file',
+                str(file),
+                '--nthreads',
+                '1',
+                '--no-nanny',
             )
         )
     from distributed import Client
@@ -254,20 +229,16 @@ def test_dask_cluster_with_a_killed_worker_gives_the_local_rows(
     address, workers = dask_cluster
     assert address.startswith('tcp://127.0.0.1:')
     out = tmp_path / 'dask'
-    proc = _start(
-        _cli('run', str(campaign_file), '--out', str(out), '--scheduler', address),
-        tmp_path / 'dask.log',
-    )
+    proc, parts, _cmd = _run_until(campaign_file, out, 1, '--scheduler', address)
     try:
-        parts = _wait_parts(out, 1, proc)
         workers[0].kill()  # SIGKILL mid-campaign: its runs in flight are lost and retried
         workers[0].wait(10)
         assert parts < RUNS
-        assert proc.wait(300) == 0, (tmp_path / 'dask.log').read_text()
+        assert proc.wait(300) == 0, out.with_suffix('.log').read_text()
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
-    log = (tmp_path / 'dask.log').read_text()
+    log = out.with_suffix('.log').read_text()
     assert '2 Dask workers' in log
     rows = read_rows(out).to_pylist()
     assert len(rows) == RUNS

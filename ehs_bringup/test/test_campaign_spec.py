@@ -25,29 +25,23 @@ from ehs_plant.config import load_model
 from ehs_plant.errors import ParameterError
 
 NOMINAL = load_model()
-SHORT = {
-    'scenario': {
-        'name': 'case2_short',
-        'duration': 0.3,
-        'period': 1.0e-3,
-        'reference': {'type': 'sine', 'amplitude': 0.7853981633974483, 'frequency': 1.5708},
-        'disturbance': {
-            'enabled': True,
-            'd1_amplitude': 500.0,
-            'd1_frequency': 1.5708,
-            'd2_amplitude': 5.0e5,
-            'd2_frequency': 1.5708,
-        },
-        'metrics': {'windows': [[0.1, 0.3]]},
-    }
-}
 
 
-def write_campaign(folder: Path, **overrides: object) -> Path:
-    (folder / 'short.yaml').write_text(yaml.safe_dump(SHORT))
+@pytest.fixture
+def write_campaign(short_case2):
+    """``write_campaign(folder, **campaign keys)``: a campaign on a 0.3 s case 2."""
+
+    def write(folder: Path, **overrides: object) -> Path:
+        short_case2(folder, 0.3, (0.1, 0.3))
+        return _campaign_file(folder, overrides)
+
+    return write
+
+
+def _campaign_file(folder: Path, overrides: dict) -> Path:
     doc = {
         'name': 'unit',
-        'scenario': 'short.yaml',
+        'scenario': 'case2_short.yaml',
         'controllers': ['proposed', 'deso_bc', 'seso_bc'],
         'sampling': {'method': 'lhs', 'samples': 10, 'seed': 3},
         'factors': {'J': {'dist': 'uniform', 'percent': 20}},
@@ -92,21 +86,25 @@ def write_campaign(folder: Path, **overrides: object) -> Path:
         ({'outcome': {'divergence_bound': 0.0}}, 'divergence_bound must be > 0'),
     ],
 )
-def test_bad_campaigns_are_refused_at_load(tmp_path: Path, overrides, message: str) -> None:
+def test_bad_campaigns_are_refused_at_load(
+    write_campaign, tmp_path: Path, overrides, message: str
+) -> None:
     with pytest.raises(ParameterError, match=None) as info:
         load_campaign(write_campaign(tmp_path, **overrides))
     assert message in str(info.value)
 
 
-def test_disturbance_factor_needs_an_enabled_disturbance(tmp_path: Path) -> None:
+def test_disturbance_factor_needs_an_enabled_disturbance(write_campaign, tmp_path: Path) -> None:
     path = write_campaign(tmp_path, factors={'d1_amplitude': {'dist': 'uniform', 'percent': 10}})
-    text = (tmp_path / 'short.yaml').read_text().replace('enabled: true', 'enabled: false')
-    (tmp_path / 'short.yaml').write_text(text)
+    text = (tmp_path / 'case2_short.yaml').read_text().replace('enabled: true', 'enabled: false')
+    (tmp_path / 'case2_short.yaml').write_text(text)
     with pytest.raises(ParameterError, match='disturbance disabled'):
         load_campaign(path)
 
 
-def test_latin_hypercube_is_stratified_bounded_and_reproducible(tmp_path: Path) -> None:
+def test_latin_hypercube_is_stratified_bounded_and_reproducible(
+    write_campaign, tmp_path: Path
+) -> None:
     factors = {
         'J': {'dist': 'uniform', 'percent': 20},
         'beta_e': {'dist': 'uniform', 'low': 5.0e8, 'high': 9.0e8},
@@ -125,7 +123,7 @@ def test_latin_hypercube_is_stratified_bounded_and_reproducible(tmp_path: Path) 
     assert [d.values for d in draws(other)] != [d.values for d in first]
 
 
-def test_values_and_truncated_normal_draws(tmp_path: Path) -> None:
+def test_values_and_truncated_normal_draws(write_campaign, tmp_path: Path) -> None:
     factors = {
         'valve_limit': {'dist': 'values', 'values': [math.inf, 10.0]},
         'pressure_noise_std': {'dist': 'normal', 'mean': 1.0e4, 'std': 2.0e4, 'low': 0.0},
@@ -142,7 +140,7 @@ def test_values_and_truncated_normal_draws(tmp_path: Path) -> None:
     assert abs(np.mean(noise > 1.0e4) - above) < 1.5 / 40
 
 
-def test_one_at_a_time_holds_the_others_at_base(tmp_path: Path) -> None:
+def test_one_at_a_time_holds_the_others_at_base(write_campaign, tmp_path: Path) -> None:
     factors = {
         'J': {'dist': 'uniform', 'percent': 20},
         'kt': {'dist': 'uniform', 'percent': 10},
@@ -160,7 +158,7 @@ def test_one_at_a_time_holds_the_others_at_base(tmp_path: Path) -> None:
         assert others == {k: v for k, v in ds[0].values.items() if k != d.oat_factor}
 
 
-def test_every_controller_of_a_draw_gets_the_same_plant(tmp_path: Path) -> None:
+def test_every_controller_of_a_draw_gets_the_same_plant(write_campaign, tmp_path: Path) -> None:
     factors = {
         'J': {'dist': 'uniform', 'percent': 20},
         'pressure_noise_std': {'dist': 'uniform', 'low': 1.0e3, 'high': 1.0e4},
@@ -187,7 +185,7 @@ def test_every_controller_of_a_draw_gets_the_same_plant(tmp_path: Path) -> None:
     assert scenario.disturbance == campaign.scenario.disturbance
 
 
-def _task(tmp_path: Path, controller: str, values: dict, bound: float = 0.5):
+def _task(write_campaign, tmp_path: Path, controller: str, values: dict, bound: float = 0.5):
     factors = {name: {'dist': 'values', 'values': [v]} for name, v in values.items()}
     campaign = load_campaign(
         write_campaign(tmp_path, factors=factors, outcome={'divergence_bound': bound}),
@@ -196,10 +194,10 @@ def _task(tmp_path: Path, controller: str, values: dict, bound: float = 0.5):
     return next(t for t in make_tasks(campaign, draws(campaign)) if t.controller == controller)
 
 
-def test_a_raising_run_is_recorded_as_raised(tmp_path: Path) -> None:
+def test_a_raising_run_is_recorded_as_raised(write_campaign, tmp_path: Path) -> None:
     # Ps = 500 Pa is positive but below the model's square-root floor (1 kPa): the true
     # plant cannot be built.
-    row = run_task(_task(tmp_path, 'proposed', {'Ps': 500.0}))
+    row = run_task(_task(write_campaign, tmp_path, 'proposed', {'Ps': 500.0}))
     assert row['outcome'] == 'raised'
     assert row['failed']
     assert 'sqrt_floor' in row['error']
@@ -207,15 +205,15 @@ def test_a_raising_run_is_recorded_as_raised(tmp_path: Path) -> None:
     pa.Table.from_pylist([row], schema=row_schema(['Ps']))  # the row fits the schema
 
 
-def test_diverged_left_funnel_and_ok_outcomes(tmp_path: Path) -> None:
+def test_diverged_left_funnel_and_ok_outcomes(write_campaign, tmp_path: Path) -> None:
     # A 0.05 V valve cannot follow the 0.79 rad sine: |ε1| grows past any small bound.
-    row = run_task(_task(tmp_path, 'deso_bc', {'valve_limit': 0.05}, bound=0.05))
+    row = run_task(_task(write_campaign, tmp_path, 'deso_bc', {'valve_limit': 0.05}, bound=0.05))
     assert row['outcome'] == 'diverged'
     assert row['max_abs_eps1'] > 0.05
-    row = run_task(_task(tmp_path, 'proposed', {'valve_limit': 0.05}, bound=10.0))
+    row = run_task(_task(write_campaign, tmp_path, 'proposed', {'valve_limit': 0.05}, bound=10.0))
     assert row['outcome'] == 'left_funnel'
     assert row['funnel_violations'] > 0
-    row = run_task(_task(tmp_path, 'seso_bc', {'valve_limit': 0.05}, bound=10.0))
+    row = run_task(_task(write_campaign, tmp_path, 'seso_bc', {'valve_limit': 0.05}, bound=10.0))
     assert row['outcome'] == 'ok'  # a baseline has no funnel to leave
     assert row['funnel_violations'] > 0
     assert not row['failed']

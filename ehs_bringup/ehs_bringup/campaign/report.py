@@ -395,42 +395,42 @@ def _sensitivity_figure(doc, meta, folder: Path) -> list[Path]:
         ax.grid(True, axis='y', alpha=0.3)
         ax.legend(fontsize='small')
         return _save(fig, folder, 'sensitivity')
-    ncols = min(3, len(names))
-    nrows = math.ceil(len(names) / ncols)
-    fig, axes = _figure(nrows, ncols, 3.8 * ncols, 3.0 * nrows)
-    for k, ax in enumerate(axes.flat):
-        if k >= len(names):
-            ax.set_visible(False)
-            continue
-        f = meta['factors'][names[k]]
+    fig, panels = _factor_grid(meta)
+    for ax, name in panels:
         for i, c in enumerate(controllers):
-            e = sens[c][names[k]]
+            e = sens[c][name]
             ax.plot(
                 e['levels'], 1e3 * np.asarray(e['mu']), 'o-', color=_color(c, i), label=_label(c)
             )
-        ax.set_yscale('log')
-        ax.set_xlabel(f'{f["label"]} [{f["unit"]}]')
-        ax.set_ylabel('μ [mrad]')
-        ax.grid(True, which='both', alpha=0.3)
-    axes.flat[0].legend(fontsize='small')
+    panels[0][0].legend(fontsize='small')
     fig.suptitle(f'{meta["name"]}: μ, one factor at a time')
     return _save(fig, folder, 'sensitivity')
 
 
-def _mu_vs_factors(cols, meta, folder: Path) -> list[Path]:
+def _factor_grid(meta: Mapping[str, Any]) -> tuple[Figure, list[tuple[Any, str]]]:
+    """One panel per factor (3 a row; x: the factor, y: μ on a log scale), spares hidden."""
     names = meta['factor_names']
     ncols = min(3, len(names))
     nrows = math.ceil(len(names) / ncols)
     fig, axes = _figure(nrows, ncols, 3.8 * ncols, 3.0 * nrows)
-    for k, ax in enumerate(axes.flat):
-        if k >= len(names):
-            ax.set_visible(False)
-            continue
-        f = meta['factors'][names[k]]
+    for ax in axes.flat[len(names) :]:
+        ax.set_visible(False)
+    for ax, name in zip(axes.flat, names, strict=False):
+        f = meta['factors'][name]
+        ax.set_yscale('log')
+        ax.set_xlabel(f'{f["label"]} [{f["unit"]}]')
+        ax.set_ylabel('μ [mrad]')
+        ax.grid(True, which='both', alpha=0.3)
+    return fig, list(zip(axes.flat, names, strict=False))
+
+
+def _mu_vs_factors(cols, meta, folder: Path) -> list[Path]:
+    fig, panels = _factor_grid(meta)
+    for ax, name in panels:
         for i, c in enumerate(meta['controllers']):
             sel = (cols['controller'] == c) & np.isfinite(cols['mu'])
             ax.scatter(
-                cols[names[k]][sel],
+                cols[name][sel],
                 1e3 * cols['mu'][sel],
                 s=5,
                 color=_color(c, i),
@@ -438,11 +438,7 @@ def _mu_vs_factors(cols, meta, folder: Path) -> list[Path]:
                 alpha=0.6,
                 rasterized=True,
             )
-        ax.set_yscale('log')
-        ax.set_xlabel(f'{f["label"]} [{f["unit"]}]')
-        ax.set_ylabel('μ [mrad]')
-        ax.grid(True, which='both', alpha=0.3)
-    axes.flat[0].legend(fontsize='small', markerscale=2)
+    panels[0][0].legend(fontsize='small', markerscale=2)
     fig.suptitle(f'{meta["name"]}: μ against each drawn factor')
     return _save(fig, folder, 'mu_vs_factors')
 
