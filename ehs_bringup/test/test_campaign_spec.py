@@ -22,7 +22,7 @@ from ehs_bringup.campaign.sampling import apply_draw, draws
 from ehs_bringup.campaign.spec import load_campaign
 from ehs_bringup.campaign.store import row_schema
 from ehs_plant.config import load_model
-from ehs_plant.errors import ParameterError
+from ehs_plant.errors import ConfigError, ParameterError
 
 NOMINAL = load_model()
 
@@ -268,3 +268,23 @@ def test_claim_fraction_on_paired_draws() -> None:
     assert claim['proposed<deso_bc']['holds'] == 3
     assert claim['deso_bc<seso_bc']['holds'] == 2
     assert claim['proposed<seso_bc']['holds'] == 4
+
+
+def test_the_shipped_paper_campaign() -> None:
+    campaign = load_campaign('paper_robustness')
+    assert campaign.scenario.name == 'case2'
+    assert campaign.controllers == ('proposed', 'deso_bc', 'seso_bc')
+    assert (campaign.method, campaign.samples) == ('lhs', 200)
+    assert [f.name for f in campaign.factors] == ['J', 'B', 'beta_e', 'kt', 'Af']
+    for f in campaign.factors:
+        nominal = getattr(NOMINAL, f.name)
+        assert (f.kind, f.low, f.high) == (
+            'uniform',
+            pytest.approx(0.8 * nominal),
+            pytest.approx(1.2 * nominal),
+        )
+    restart = load_campaign('paper_robustness_restart')
+    assert restart.scenario.controller == {'funnel_policy': 'restart'}
+    assert [d.values for d in draws(restart)] == [d.values for d in draws(campaign)]
+    with pytest.raises(ConfigError, match='paper_robustness_restart'):
+        load_campaign('paper_robustnes')

@@ -141,7 +141,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest='command', required=True)
     run = sub.add_parser('run', help='run (or --resume) a campaign')
-    run.add_argument('campaign', help='campaign YAML')
+    run.add_argument(
+        'campaign', help='campaign YAML, or an installed campaign name (paper_robustness)'
+    )
     run.add_argument('--out', required=True, help='results folder')
     run.add_argument(
         '--samples', type=_positive, help='override sampling.samples (oat: sampling.levels)'

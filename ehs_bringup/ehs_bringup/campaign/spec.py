@@ -44,7 +44,7 @@ import numpy as np
 
 from ehs_bringup.scenario import Scenario, load_scenario, scenario_path
 from ehs_controller.variants import VARIANTS
-from ehs_plant.config import load_model, load_yaml, section
+from ehs_plant.config import config_dir, load_model, load_yaml, section
 from ehs_plant.errors import ConfigError, ParameterError
 
 __all__ = [
@@ -54,6 +54,7 @@ __all__ = [
     'Campaign',
     'Factor',
     'FactorTarget',
+    'campaign_path',
     'load_campaign',
 ]
 
@@ -369,10 +370,27 @@ def _resolve_scenario(value: Any, folder: Path) -> Path:
     return scenario_path(value)
 
 
+def campaign_path(name_or_path: str | Path) -> Path:
+    """A campaign YAML path, or the name of an installed one (``paper_robustness``)."""
+    path = Path(name_or_path)
+    if path.suffix in ('.yaml', '.yml'):
+        return path
+    installed = config_dir('ehs_bringup') / 'campaigns' / f'{name_or_path}.yaml'
+    if not installed.is_file():
+        names = sorted(
+            p.stem for p in installed.parent.glob('*.yaml') if 'campaign' in load_yaml(p)
+        )
+        raise ConfigError(
+            f'unknown campaign {name_or_path!r}: give a YAML path or one of {", ".join(names)}'
+        )
+    return installed
+
+
 def load_campaign(path: str | Path, samples: int | None = None) -> Campaign:
-    """Load and validate a campaign file; ``samples`` overrides ``sampling.samples``
-    (``sampling.levels`` in the one-factor-at-a-time mode)."""
-    path = Path(path)
+    """Load and validate a campaign file (a path or an installed name, see
+    :func:`campaign_path`); ``samples`` overrides ``sampling.samples`` (``sampling.levels``
+    in the one-factor-at-a-time mode)."""
+    path = campaign_path(path)
     doc = load_yaml(path)
     if set(doc) != {'campaign'}:
         raise ConfigError(f'{path}: the only top-level key must be `campaign:`')
