@@ -16,6 +16,7 @@ import pyarrow as pa
 import pytest
 import yaml
 
+from ehs_bringup.campaign.cluster import ClusterError, check_cluster, package_fingerprint
 from ehs_bringup.campaign.execute import make_tasks, run_task
 from ehs_bringup.campaign.report import summarize, wilson
 from ehs_bringup.campaign.sampling import apply_draw, draws
@@ -288,3 +289,32 @@ def test_the_shipped_paper_campaign() -> None:
     assert [d.values for d in draws(restart)] == [d.values for d in draws(campaign)]
     with pytest.raises(ConfigError, match='paper_robustness_restart'):
         load_campaign('paper_robustnes')
+
+
+class _FakeClient:
+    """The calls of distributed.Client that check_cluster makes, with one stale worker."""
+
+    def __init__(self, theirs: dict[str, dict[str, str]]) -> None:
+        self.theirs = theirs
+
+    def wait_for_workers(self, n: int, timeout: float) -> None:
+        assert n == 1
+
+    def get_versions(self, check: bool) -> None:
+        assert check
+
+    def run(self, function):
+        return self.theirs
+
+    def scheduler_info(self) -> dict:
+        return {'workers': dict.fromkeys(self.theirs)}
+
+
+def test_a_worker_with_other_packages_is_refused() -> None:
+    here = package_fingerprint()
+    assert set(here) >= {'python', 'numpy', 'scipy', 'ehs_controller', 'ehs_bringup'}
+    stale = {**here, 'ehs_controller': '0.1.0+000000000000'}
+    good = _FakeClient({'tcp://127.0.0.1:1': here, 'tcp://127.0.0.1:2': here})
+    assert check_cluster(good) == 2
+    with pytest.raises(ClusterError, match=r'tcp://127.0.0.1:2: ehs_controller 0.1.0\+0{12}'):
+        check_cluster(_FakeClient({'tcp://127.0.0.1:1': here, 'tcp://127.0.0.1:2': stale}))
