@@ -231,8 +231,15 @@ def test_wilson_interval_against_the_formula() -> None:
 
 def test_claim_fraction_on_paired_draws() -> None:
     # Draw 0 and 2 hold Proposed < DESO-BC < SESO-BC; draw 1 swaps DESO and SESO; draw 3
-    # has a raised (NaN) run: it does not hold.
-    mus = [(1.0, 2.0, 3.0), (1.0, 3.0, 2.0), (0.5, 0.6, 0.7), (1.0, math.nan, 3.0)]
+    # has a raised (NaN) run and draw 4 a diverged DESO-BC (its huge μ is no tracking
+    # figure): they do not hold.
+    mus = [
+        (1.0, 2.0, 3.0),
+        (1.0, 3.0, 2.0),
+        (0.5, 0.6, 0.7),
+        (1.0, math.nan, 3.0),
+        (1.0, 1e300, 3.0),
+    ]
     controllers = ('proposed', 'deso_bc', 'seso_bc')
     rows = []
     for d, triple in enumerate(mus):
@@ -247,8 +254,8 @@ def test_claim_fraction_on_paired_draws() -> None:
                     'mu': mu,
                     'Me': 2 * mu,
                     'funnel_max_ratio': 0.1,
-                    'outcome': 'ok',
-                    'failed': False,
+                    'outcome': 'diverged' if mu == 1e300 else 'ok',
+                    'failed': mu == 1e300,
                 }
             )
     table = pa.Table.from_pylist(rows, schema=row_schema(['J']))
@@ -258,17 +265,22 @@ def test_claim_fraction_on_paired_draws() -> None:
         'scenario': 's',
         'method': 'lhs',
         'controllers': list(controllers),
-        'draws': [{}] * 4,
+        'draws': [{}] * 5,
         'divergence_bound': 0.5,
         'factor_names': ['J'],
         'factors': {'J': {'label': 'J', 'unit': 'kg m²'}},
     }
-    claim = summarize(table, meta)['claim']['mu']
-    assert (claim['order']['holds'], claim['order']['draws']) == (2, 4)
-    assert claim['order']['nonfinite_draws'] == 1
+    doc = summarize(table, meta)
+    claim = doc['claim']['mu']
+    assert (claim['order']['holds'], claim['order']['draws']) == (2, 5)
+    assert claim['order']['draws_without_mu'] == 2
     assert claim['proposed<deso_bc']['holds'] == 3
     assert claim['deso_bc<seso_bc']['holds'] == 2
-    assert claim['proposed<seso_bc']['holds'] == 4
+    assert claim['proposed<seso_bc']['holds'] == 5
+    deso = doc['controllers']['deso_bc']
+    assert (deso['failures'], deso['outcomes']) == (1, {'ok': 4, 'diverged': 1})
+    assert deso['mu']['max'] == 3.0  # the diverged run is left out
+    assert deso['mu']['median'] == 2.0  # of 2, 3 and 0.6
 
 
 def test_the_shipped_paper_campaign() -> None:

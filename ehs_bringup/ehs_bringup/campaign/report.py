@@ -4,11 +4,12 @@
 
 - per controller: runs, outcomes, the failure rate with its 95 % Wilson score interval, and
   the distribution (median, 5th/95th percentile, maximum) of Me, μ (eqs 61-62) and the funnel
-  ratio max |ε1|/ρ;
+  ratio max |ε1|/ρ over the runs that neither diverged nor raised (a diverged run's figures
+  are no tracking figures; its outcome is counted instead);
 - the paper's claim on paired draws: the fraction of draws (same plant for all three) where
   μ(Proposed) < μ(DESO-BC) < μ(SESO-BC) holds, with its Wilson interval, the same for Me, each
   pair on its own, and the paired ratios μ(DESO-BC)/μ(Proposed), μ(SESO-BC)/μ(DESO-BC). A draw
-  where a run has no finite μ counts as not holding;
+  where a run diverged or raised (no μ) counts as not holding;
 - sensitivity of μ to each factor: Spearman's rank correlation over the draws (Monte Carlo),
   or μ at each level of the factor with the others at base (one at a time), with the swing
   ``(max − min)/μ(base)``.
@@ -29,7 +30,10 @@ import numpy as np
 import pyarrow as pa
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullFormatter
 from scipy import stats
+
+from ehs_bringup.metrics import METRIC_KEYS
 
 __all__ = ['FIGURE_NAMES', 'draw_figures', 'format_summary', 'summarize', 'wilson']
 
@@ -44,6 +48,8 @@ _METRICS = (
     ('funnel_max_ratio', 'max |ε1|/ρ [–]', 1.0),
 )
 _DPI = 100
+#: Outcomes whose metrics are left out of the statistics.
+_BROKEN = ('diverged', 'raised', 'lost')
 
 
 def wilson(successes: int, trials: int, level: float = 0.95) -> tuple[float, float]:
@@ -63,6 +69,8 @@ def _color(controller: str, i: int) -> str:
 
 
 def _columns(table: pa.Table) -> dict[str, np.ndarray]:
+    """The table as numpy columns; the metrics of runs that diverged, raised or were lost
+    are NaN (what they computed is no tracking figure), so every statistic skips them."""
     out = {}
     for name in table.column_names:
         col = table[name]
@@ -72,6 +80,9 @@ def _columns(table: pa.Table) -> dict[str, np.ndarray]:
             out[name] = col.to_numpy(zero_copy_only=False)
         else:
             out[name] = np.asarray(col.to_pylist(), dtype=object)
+    broken = np.isin(out['outcome'], _BROKEN)
+    for name in (*METRIC_KEYS, 'max_abs_eps1'):
+        out[name] = np.where(broken, np.nan, out[name].astype(float))
     return out
 
 
@@ -108,7 +119,7 @@ def _claim(values: np.ndarray) -> dict[str, Any]:
         'holds': k,
         'fraction': k / n if n else math.nan,
         'ci95': [low, high],
-        'nonfinite_draws': int((~finite).sum()),
+        'draws_without_mu': int((~finite).sum()),
     }
 
 
@@ -227,7 +238,7 @@ def format_summary(doc: Mapping[str, Any]) -> str:
             f'[{_pct(lo)}, {_pct(hi)}] | {outcomes} | '
             f'{1e3 * mu["median"]:.3f} [{1e3 * mu["p05"]:.3f}, {1e3 * mu["p95"]:.3f}] | '
             f'{1e3 * me["median"]:.3f} [{1e3 * me["p05"]:.3f}, {1e3 * me["p95"]:.3f}] | '
-            f'{fr["max"]:.3f} |'
+            f'{fr["max"]:.3g} |'
         )
     claim = doc['claim']
     if claim:
@@ -334,19 +345,22 @@ def _distributions(cols, meta, folder: Path) -> list[Path]:
 
 
 def _ecdf(cols, meta, folder: Path) -> list[Path]:
+    """ECDFs over every run of a controller: a run that diverged or raised never arrives, so
+    its curve tops out below 1 by the share of such runs."""
     fig, axes = _figure(1, len(_METRICS), 11.0, 3.6)
     for ax, (metric, label, scale) in zip(axes[0], _METRICS, strict=True):
         for i, c, v in _by_controller(cols, meta, metric):
             if v.size:
                 x = np.sort(v * scale)
-                y = np.arange(1, x.size + 1) / x.size
+                y = np.arange(1, x.size + 1) / np.sum(cols['controller'] == c)
                 ax.step(x, y, where='post', color=_color(c, i), label=_label(c))
         ax.set_xscale('log')
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel(label)
-        ax.set_ylabel('fraction of runs [–]')
+        ax.set_ylabel('fraction of all runs [–]')
         ax.grid(True, which='both', alpha=0.3)
         ax.legend(fontsize='small')
-    fig.suptitle(f'{meta["name"]}: empirical CDFs')
+    fig.suptitle(f'{meta["name"]}: empirical CDFs (diverged runs never arrive)')
     return _save(fig, folder, 'ecdf')
 
 
