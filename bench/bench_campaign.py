@@ -107,12 +107,12 @@ def main(argv: list[str] | None = None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         path = write_campaign(folder, args.draws, args.duration)
-        results: list[tuple[str, float, float, float]] = []
+        results: list[tuple[str, int, float, float, float]] = []
         sim, wall = bare(path)
-        results.append(('bare run_offline, sequential', sim, wall, wall))
+        results.append(('bare run_offline, sequential', 1, sim, wall, wall))
         for n in (1, 2):
             sim, wall, inrun = campaign(path, folder / f'local{n}', ['--workers', str(n)])
-            results.append((f'campaign, {n} local worker(s)', sim, wall, inrun))
+            results.append((f'campaign, {n} local worker(s)', n, sim, wall, inrun))
         from distributed import LocalCluster
 
         with LocalCluster(
@@ -125,11 +125,21 @@ def main(argv: list[str] | None = None) -> None:
             sim, wall, inrun = campaign(
                 path, folder / 'dask', ['--scheduler', cluster.scheduler_address]
             )
-            results.append(('campaign, local Dask cluster (2 workers)', sim, wall, inrun))
-    print(f'{"how":<42} {"sim [s]":>8} {"wall [s]":>9} {"sim s/wall s":>12} {"in runs [s]":>11}')
-    for name, sim, wall, inrun in results:
-        print(f'{name:<42} {sim:8.1f} {wall:9.2f} {sim / wall:12.2f} {inrun:11.2f}')
-    rate = {name: sim / wall for name, sim, wall, _ in results}
+            results.append(('campaign, local Dask cluster (2 workers)', 2, sim, wall, inrun))
+    print(
+        f'{"how":<42} {"sim [s]":>8} {"wall [s]":>9} {"sim s/wall s":>12} {"in runs [s]":>11} '
+        f'{"busy":>5}'
+    )
+    for name, n, sim, wall, inrun in results:
+        print(
+            f'{name:<42} {sim:8.1f} {wall:9.2f} {sim / wall:12.2f} {inrun:11.2f} '
+            f'{100 * inrun / (n * wall):4.0f}%'
+        )
+    print(
+        "in runs: the runs' own wall time, summed (a run is slower when the cores are shared); "
+        'busy: in runs / (workers x wall), the share of the time the workers were running'
+    )
+    rate = {name: sim / wall for name, _n, sim, wall, _ in results}
     names = [r[0] for r in results]
     overhead = 1.0 - rate[names[1]] / rate[names[0]]
     speedup = rate[names[2]] / rate[names[1]]
