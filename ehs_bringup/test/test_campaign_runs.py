@@ -8,6 +8,7 @@ campaign killed with SIGKILL then resumed. The same 24 runs (8 draws x 3 control
 
 from __future__ import annotations
 
+import fcntl
 import os
 import signal
 import subprocess
@@ -136,6 +137,15 @@ def test_same_out_without_resume_is_refused(
 ) -> None:
     assert main(['run', str(campaign_file), '--out', str(local_out)]) == 2
     assert 'add --resume' in capsys.readouterr().err
+
+
+def test_a_folder_in_use_is_refused(
+    campaign_file: Path, local_out: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with open(local_out / '.lock', 'w') as held:  # what a running campaign holds
+        fcntl.flock(held, fcntl.LOCK_EX)
+        assert main(['run', str(campaign_file), '--out', str(local_out), '--resume']) == 2
+    assert 'in use by another ehs_campaign run' in capsys.readouterr().err
 
 
 def test_resume_after_the_campaign_is_killed(

@@ -28,6 +28,7 @@ import sys
 from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from ehs_plant.errors import EhsError
 
@@ -55,18 +56,30 @@ def _positive(text: str) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
-    from ehs_bringup.campaign.cluster import package_fingerprint, run_dask
-    from ehs_bringup.campaign.execute import make_tasks, run_local
+    from ehs_bringup.campaign.cluster import package_fingerprint
     from ehs_bringup.campaign.sampling import draws
     from ehs_bringup.campaign.spec import load_campaign
-    from ehs_bringup.campaign.store import ResultStore, read_rows
+    from ehs_bringup.campaign.store import ResultStore
 
     campaign = load_campaign(args.campaign, samples=args.samples)
     all_draws = draws(campaign)
     store = ResultStore(args.out, campaign, all_draws)
     done = store.open(args.resume, package_fingerprint())
+    try:
+        return _execute(args, store, done)
+    finally:
+        store.close()
+
+
+def _execute(args: argparse.Namespace, store: Any, done: set) -> int:
+    """Run what ``store`` has not recorded yet, with a progress bar."""
+    from tqdm import tqdm
+
+    from ehs_bringup.campaign.cluster import run_dask
+    from ehs_bringup.campaign.execute import make_tasks, run_local
+    from ehs_bringup.campaign.store import read_rows
+
+    campaign, all_draws = store.campaign, store.draws
     tasks = make_tasks(campaign, all_draws, done)
     total = len(all_draws) * len(campaign.controllers)
     outcomes: Counter[str] = Counter()

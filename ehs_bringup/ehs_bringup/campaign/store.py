@@ -8,15 +8,18 @@
                               (units, labels), every draw's values, the package versions
     DIR/parts/*.parquet       one file per finished run, written (atomically) as it finishes
     DIR/runs.parquet          every run, once the campaign is complete (parts merged)
+    DIR/.lock                 held (flock) by the run writing into the folder
 
 A row is keyed by (campaign hash, draw index, controller). ``--resume`` reads the rows
 already there and runs only the missing keys; a folder holding another campaign (another
-hash) is refused, and so is a non-empty folder of the same campaign without ``--resume``.
+hash) is refused, and so is a non-empty folder of the same campaign without ``--resume``,
+and a folder another run is writing into.
 A run killed mid-way costs only the runs in flight: every finished run is on disk already.
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import time
@@ -38,6 +41,7 @@ __all__ = ['META_FILE', 'RUNS_FILE', 'ResultStore', 'StoreError', 'read_meta', '
 META_FILE = 'campaign.json'
 RUNS_FILE = 'runs.parquet'
 PARTS_DIR = 'parts'
+LOCK_FILE = '.lock'
 
 Key = tuple[str, int, str]
 
@@ -123,9 +127,45 @@ class ResultStore:
         self.draws = draws
         self.schema = row_schema(campaign.factor_names)
         self._parts = self.folder / PARTS_DIR
+        self._lock_fd: int | None = None
 
     def open(self, resume: bool, versions: dict[str, str]) -> set[Key]:
-        """Prepare the folder; returns the keys already recorded (to skip)."""
+        """Lock and prepare the folder; returns the keys already recorded (to skip)."""
+        self._lock()
+        try:
+            return self._prepare(resume, versions)
+        except BaseException:
+            self.close()
+            raise
+
+    def _lock(self) -> None:
+        """Hold ``DIR/.lock`` (flock) while this process runs: one campaign per folder.
+
+        The kernel drops the lock when the process ends, however it ends, so a killed campaign
+        never blocks its ``--resume``.
+        """
+        self.folder.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.folder / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 32).decode(errors='replace').strip() or '?'
+            os.close(fd)
+            raise StoreError(
+                f'{self.folder} is in use by another ehs_campaign run (pid {holder}): let it '
+                'finish or stop it first'
+            ) from None
+        os.ftruncate(fd, 0)
+        os.write(fd, str(os.getpid()).encode())
+        self._lock_fd = fd
+
+    def close(self) -> None:
+        """Release the folder's lock."""
+        if self._lock_fd is not None:
+            os.close(self._lock_fd)
+            self._lock_fd = None
+
+    def _prepare(self, resume: bool, versions: dict[str, str]) -> set[Key]:
         meta_path = self.folder / META_FILE
         h = self.campaign.hash
         if meta_path.is_file():
@@ -142,9 +182,8 @@ class ResultStore:
                     'add --resume to continue it, or choose another --out'
                 )
             return done
-        if self.folder.exists() and any(self.folder.iterdir()):
+        if any(p.name != LOCK_FILE for p in self.folder.iterdir()):
             raise StoreError(f'{self.folder} is not empty and holds no campaign')
-        self.folder.mkdir(parents=True, exist_ok=True)
         _write_json(meta_path, self._meta(versions))
         return set()
 
@@ -192,5 +231,5 @@ class ResultStore:
         pq.write_table(table, tmp)
         os.replace(tmp, self.folder / RUNS_FILE)
         for path in self._parts.glob('*.parquet'):
-            path.unlink()
+            path.unlink(missing_ok=True)
         return self.folder / RUNS_FILE
