@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +48,8 @@ _METRICS = (
     ('funnel_max_ratio', 'max |ε1|/ρ [–]', 1.0),
 )
 _DPI = 100
+Columns = dict[str, np.ndarray]
+Meta = Mapping[str, Any]
 #: Outcomes whose metrics are left out of the statistics.
 _BROKEN = ('diverged', 'raised', 'lost')
 
@@ -313,13 +315,16 @@ def _save(fig: Figure, folder: Path, name: str) -> list[Path]:
     return out
 
 
-def _by_controller(cols: dict[str, np.ndarray], meta: Mapping[str, Any], metric: str):
+def _by_controller(
+    cols: Columns, meta: Meta, metric: str
+) -> Iterator[tuple[int, str, np.ndarray]]:
+    """(index, controller, its positive finite values of ``metric``) per controller."""
     for i, c in enumerate(meta['controllers']):
         v = cols[metric][cols['controller'] == c]
         yield i, c, v[np.isfinite(v) & (v > 0)]
 
 
-def _distributions(cols, meta, folder: Path) -> list[Path]:
+def _distributions(cols: Columns, meta: Meta, folder: Path) -> list[Path]:
     fig, axes = _figure(1, len(_METRICS), 11.0, 3.8)
     for ax, (metric, label, scale) in zip(axes[0], _METRICS, strict=True):
         data, names, colors = [], [], []
@@ -344,7 +349,7 @@ def _distributions(cols, meta, folder: Path) -> list[Path]:
     return _save(fig, folder, 'distributions')
 
 
-def _ecdf(cols, meta, folder: Path) -> list[Path]:
+def _ecdf(cols: Columns, meta: Meta, folder: Path) -> list[Path]:
     """ECDFs over every run of a controller: a run that diverged or raised never arrives, so
     its curve tops out below 1 by the share of such runs."""
     fig, axes = _figure(1, len(_METRICS), 11.0, 3.6)
@@ -364,7 +369,7 @@ def _ecdf(cols, meta, folder: Path) -> list[Path]:
     return _save(fig, folder, 'ecdf')
 
 
-def _failure_rate(doc, meta, folder: Path) -> list[Path]:
+def _failure_rate(doc: Meta, meta: Meta, folder: Path) -> list[Path]:
     fig, axes = _figure(1, 1, 5.0, 3.4)
     ax = axes[0, 0]
     for i, c in enumerate(meta['controllers']):
@@ -383,7 +388,7 @@ def _failure_rate(doc, meta, folder: Path) -> list[Path]:
     return _save(fig, folder, 'failure_rate')
 
 
-def _sensitivity_figure(doc, meta, folder: Path) -> list[Path]:
+def _sensitivity_figure(doc: Meta, meta: Meta, folder: Path) -> list[Path]:
     names = meta['factor_names']
     controllers = meta['controllers']
     sens = doc['sensitivity']
@@ -438,7 +443,7 @@ def _factor_grid(meta: Mapping[str, Any]) -> tuple[Figure, list[tuple[Any, str]]
     return fig, list(zip(axes.flat, names, strict=False))
 
 
-def _mu_vs_factors(cols, meta, folder: Path) -> list[Path]:
+def _mu_vs_factors(cols: Columns, meta: Meta, folder: Path) -> list[Path]:
     fig, panels = _factor_grid(meta)
     for ax, name in panels:
         for i, c in enumerate(meta['controllers']):
