@@ -364,7 +364,7 @@ def _ecdf(cols: Columns, meta: Meta, folder: Path) -> list[Path]:
         ax.set_xlabel(label)
         ax.set_ylabel('fraction of all runs [–]')
         ax.grid(True, which='both', alpha=0.3)
-        ax.legend(fontsize='small')
+        ax.legend(fontsize='small', loc='lower right')
     fig.suptitle(f'{meta["name"]}: empirical CDFs (diverged runs never arrive)')
     return _save(fig, folder, 'ecdf')
 
