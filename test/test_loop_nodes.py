@@ -72,7 +72,17 @@ class LoopClient:
             ),
         ]
         self.start = node.create_client(Trigger, contract.SERVICE_SIM_START)
+        # Each node reports on /diagnostics when its inputs are matched at the DDS level (the
+        # graph lists an endpoint before the match that decides whether a sample arrives).
+        self.matched: dict[str, bool] = {}
+        node.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, self._status, 50)
         self.spinner = Spinner(node)
+
+    def _status(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            if 'inputs_matched' in values:
+                self.matched[status.name.split(':')[0]] = values['inputs_matched'] == 'true'
 
     @staticmethod
     def _keep(store: dict[int, float], field: str):
@@ -102,13 +112,11 @@ class LoopClient:
             return (
                 all(self._subscribers(t) >= n for t, n in expected.items())
                 and all(s.get_publisher_count() > 0 for s in self.subs)
+                and all(self.matched.get(n) for n in LOOP_NODES)
                 and self.start.service_is_ready()
             )
 
         spin_until(self.spinner, connected, timeout, 'the loop graph to connect')
-        settle = time.monotonic() + 0.5  # discovery reports endpoints before DDS matches them
-        while time.monotonic() < settle:
-            self.spinner.spin_once(0.05)
 
     def trigger_start(self, timeout: float = 10.0) -> Trigger.Response:
         future = self.start.call_async(Trigger.Request())

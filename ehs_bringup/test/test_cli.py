@@ -4,7 +4,9 @@
 
 from __future__ import annotations
 
+import re
 from importlib.metadata import distribution, entry_points
+from pathlib import Path
 
 import pytest
 
@@ -12,7 +14,7 @@ from ehs_bringup import offline
 from ehs_bringup.scenario import load_scenario, scenarios_dir
 
 #: Console scripts that are ROS nodes (their --version is the nodes' own).
-NODES = {'recorder_node'}
+NODES = {'recorder_node', 'live_view_node'}
 
 
 def _commands() -> dict[str, object]:
@@ -20,19 +22,22 @@ def _commands() -> dict[str, object]:
     return {ep.name: ep for ep in scripts if ep.dist and ep.dist.name == 'ehs_bringup'}
 
 
+def _documented() -> set[str]:
+    """The ehs_bringup executables of the README's package table."""
+    readme = (Path(__file__).resolve().parents[2] / 'README.md').read_text(encoding='utf-8')
+    row = next(line for line in readme.splitlines() if line.startswith('| `ehs_bringup` |'))
+    return set(re.findall(r'`([a-z_]+)`', row.split('|')[3]))
+
+
+COMMANDS = sorted(_documented() - NODES)
+
+
 def test_the_installed_commands_are_the_documented_ones():
-    assert set(_commands()) - NODES == {
-        'ehs_offline',
-        'ehs_launch',
-        'ehs_study',
-        'ehs_analyze',
-        'ehs_bag_recover',
-    }
+    assert set(_commands()) == _documented()
+    assert 'ehs_offline' in COMMANDS  # the table was found
 
 
-@pytest.mark.parametrize(
-    'name', ['ehs_offline', 'ehs_launch', 'ehs_study', 'ehs_analyze', 'ehs_bag_recover']
-)
+@pytest.mark.parametrize('name', COMMANDS)
 def test_every_command_prints_the_installed_version(name: str, capsys):
     main = _commands()[name].load()
     try:

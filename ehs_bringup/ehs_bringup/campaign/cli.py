@@ -30,6 +30,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from ehs_bringup.version import add_version_argument
 from ehs_plant.errors import EhsError
 
 __all__ = ['main']
@@ -152,6 +153,7 @@ def _parser() -> argparse.ArgumentParser:
         description='Monte Carlo and one-factor-at-a-time robustness campaigns: every '
         'controller on the same drawn plants, on all local cores or a Dask cluster.',
     )
+    add_version_argument(parser)
     sub = parser.add_subparsers(dest='command', required=True)
     run = sub.add_parser('run', help='run (or --resume) a campaign')
     run.add_argument(
