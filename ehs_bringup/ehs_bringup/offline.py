@@ -41,7 +41,7 @@ from ehs_plant.errors import EhsError
 from ehs_plant.model import x3_from_pressures
 from ehs_plant.timebase import sample_time
 
-__all__ = ['RUN_FIELDS', 'RunRecord', 'main', 'run_offline', 'run_study']
+__all__ = ['RUN_FIELDS', 'RunRecord', 'expand_choices', 'main', 'run_offline', 'run_study']
 
 #: The per-sample signals a run records, all at t_k (u and u_applied: from t_k on).
 RUN_FIELDS = (
@@ -193,7 +193,9 @@ def run_study(
     return records, doc
 
 
-def _expand(values: Sequence[str] | None, everything: Sequence[str]) -> list[str]:
+def expand_choices(values: Sequence[str] | None, everything: Sequence[str]) -> list[str]:
+    """The repeated ``--scenario`` / ``--controller`` values in order, ``all`` expanded and
+    duplicates dropped (no value: ``all``)."""
     out: list[str] = []
     for value in values or ['all']:
         for item in everything if value == 'all' else [value]:
@@ -254,8 +256,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.list:
         return _list_scenarios()
     try:
-        names = _expand(args.scenario, BUILTIN_SCENARIOS)
-        controllers = _expand(args.controller, tuple(VARIANTS))
+        names = expand_choices(args.scenario, BUILTIN_SCENARIOS)
+        controllers = expand_choices(args.controller, tuple(VARIANTS))
         for c in controllers:
             if c not in VARIANTS:
                 parser.error(f'unknown controller {c!r}: choose from {", ".join(VARIANTS)}, all')

@@ -31,6 +31,7 @@ from pathlib import Path
 
 from ehs_bringup.bag.errors import BagError
 from ehs_bringup.bag.format import METADATA_FILE
+from ehs_bringup.offline import expand_choices
 from ehs_bringup.scenario import BUILTIN_SCENARIOS, load_scenario
 from ehs_bringup.version import add_version_argument
 from ehs_controller.variants import VARIANTS
@@ -162,15 +163,6 @@ def _stop(proc: subprocess.Popen) -> None:
             continue
 
 
-def _expand(values: Sequence[str] | None, everything: Sequence[str]) -> list[str]:
-    out: list[str] = []
-    for value in values or ['all']:
-        for item in everything if value == 'all' else [value]:
-            if item not in out:
-                out.append(item)
-    return out
-
-
 def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         prog='ehs_study',
@@ -213,8 +205,8 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parse(argv)
     try:
-        scenarios = [load_scenario(s) for s in _expand(args.scenario, BUILTIN_SCENARIOS)]
-        controllers = _expand(args.controller, tuple(VARIANTS))
+        scenarios = [load_scenario(s) for s in expand_choices(args.scenario, BUILTIN_SCENARIOS)]
+        controllers = expand_choices(args.controller, tuple(VARIANTS))
         unknown = [c for c in controllers if c not in VARIANTS]
         if unknown:
             raise EhsError(

@@ -28,7 +28,20 @@ from collections.abc import Sequence
 from ehs_observers.params import ObserverParams
 from ehs_plant.model import ModelParams
 
-__all__ = ['Leso']
+__all__ = ['Leso', 'pressure_terms']
+
+
+def pressure_terms(model: ModelParams) -> tuple[float, float, float, float, float, float]:
+    """The constants of the pressure dynamics (eqs 3-4) the observers' RK4 loops read:
+    ``(∂f3/∂x2, ∂f3/∂x3, g3 gain, 1/(x3 per Pa), Ps, square-root floor)``."""
+    return (
+        model.f3_x2,
+        model.f3_x3,
+        model.g3_gain,
+        1.0 / model.x3_per_pa,
+        model.Ps,
+        model.sqrt_floor,
+    )
 
 
 class Leso:
@@ -65,12 +78,7 @@ class Leso:
         w = params.omega2
         self._l1 = 2.0 * w
         self._l2 = w * w
-        self._c2 = model.f3_x2
-        self._c3 = model.f3_x3
-        self._g3 = model.g3_gain
-        self._inv_c = 1.0 / model.x3_per_pa
-        self._ps = model.Ps
-        self._floor = model.sqrt_floor
+        self._c2, self._c3, self._g3, self._inv_c, self._ps, self._floor = pressure_terms(model)
         self._n = params.substeps
         self.x3_hat = 0.0
         self.xe2_hat = 0.0

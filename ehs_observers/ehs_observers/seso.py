@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 
+from ehs_observers.leso import pressure_terms
 from ehs_observers.params import ObserverParams
 from ehs_plant.model import ModelParams
 
@@ -77,12 +78,7 @@ class Seso:
         self._bj = model.b_over_j
         self._afj = model.af_over_j
         self._fg = model.friction_gain
-        self._c2 = model.f3_x2
-        self._c3 = model.f3_x3
-        self._g3 = model.g3_gain
-        self._inv_c = 1.0 / model.x3_per_pa
-        self._ps = model.Ps
-        self._floor = model.sqrt_floor
+        self._c2, self._c3, self._g3, self._inv_c, self._ps, self._floor = pressure_terms(model)
         self._n = params.substeps
         self.x1_hat = 0.0
         self.x2_hat = 0.0
