@@ -16,6 +16,8 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- foxglove-sdk (PyPI, pinned in requirements.txt): the live view's WebSocket server -->
+  <exec_depend>foxglove-sdk</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

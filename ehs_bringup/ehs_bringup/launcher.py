@@ -32,6 +32,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from ehs_bringup import live_view
 from ehs_bringup.node_params import LOOP_NODES, node_parameters, write_params_file
 from ehs_bringup.processes import Child, ProcessGroup
 from ehs_bringup.report import format_study, study_meta
@@ -110,6 +111,7 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
         default=0.0,
         help='stop with an error after this wall time [s] (0: 60 s + 10x the scenario)',
     )
+    live_view.add_arguments(parser)
     return parser.parse_args(argv)
 
 
@@ -127,6 +129,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         scenario = _with_duration(load_scenario(args.scenario), args.duration)
         variant(args.controller)
         params = node_parameters(scenario, args.controller)
+        viewer = live_view.launch_command(args, LOOP_NODES['plant'])
     except EhsError as exc:
         print(f'ehs_launch: error: {exc}', file=sys.stderr)
         return 2
@@ -172,6 +175,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             for name, module in LOOP_NODES.items():
                 group.add(Child(name, node_command(module, params_file), env))
+        if viewer is not None:
+            group.add(Child('live_view', viewer, env))
         recording = not args.no_record
         if recording:
             group.add(

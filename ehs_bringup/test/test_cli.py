@@ -12,7 +12,7 @@ from ehs_bringup import offline
 from ehs_bringup.scenario import load_scenario, scenarios_dir
 
 #: Console scripts that are ROS nodes (their --version is the nodes' own).
-NODES = {'recorder_node'}
+NODES = {'recorder_node', 'live_view_node'}
 
 
 def _commands() -> dict[str, object]:

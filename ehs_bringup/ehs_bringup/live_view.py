@@ -1,0 +1,179 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The ROS-free side of the live view: channels, setpoint checks, parameters, launcher hook.
+
+The live view node (:mod:`ehs_bringup.live_view_node`) serves the run over the Foxglove
+WebSocket protocol with the ``foxglove-sdk`` package. What it serves is what a bag holds
+(docs/recording.md): one channel per topic of :data:`ehs_plant.runtime.contract.TOPIC_TYPES`,
+message encoding ``cdr`` (the bytes as received), schema encoding ``ros2msg`` with the full
+message definition of :func:`ehs_bringup.bag.format.message_definition`, so the Foxglove app
+decodes a live run and a recorded bag the same way and one layout serves both
+(``config/foxglove/ehs_layout.json``, docs/visualisation.md).
+
+This module also holds what the launcher needs (:func:`add_arguments`, :func:`live_view_child`)
+so that ``ehs_bringup.launcher`` only calls it, and the rule that keeps control from Foxglove
+away from hardware (:func:`actuator_kind`, :func:`check_control`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from ehs_bringup.bag.format import MESSAGE_ENCODING, message_definition
+from ehs_plant.errors import ParameterError
+from ehs_plant.runtime import contract, wire
+
+__all__ = [
+    'DEFAULT_PORT',
+    'SIM_PLANTS',
+    'actuator_kind',
+    'add_arguments',
+    'channel_specs',
+    'check_control',
+    'check_setpoint',
+    'decode_setpoint',
+    'launch_command',
+    'layout_path',
+    'live_view_command',
+]
+
+#: The port of ``ehs_launch --foxglove`` without a value (the Foxglove app's default).
+DEFAULT_PORT = 8765
+#: Plant modules the launcher may start that simulate the actuator; any other is hardware.
+SIM_PLANTS = ('ehs_plant.plant_node',)
+#: Values of ``--foxglove-control``: ``sim`` (simulated plant only) or ``hardware`` (also
+#: with a hardware actuator: the explicit opt-in).
+CONTROL_CHOICES = ('sim', 'hardware')
+
+
+def channel_specs() -> list[tuple[str, str, str]]:
+    """``(absolute topic, message type, ros2msg text)`` of every topic the live view serves."""
+    return [
+        (contract.resolve(topic), msgtype, message_definition(msgtype)[0])
+        for topic, msgtype in contract.TOPIC_TYPES.items()
+    ]
+
+
+def decode_setpoint(data: bytes, encoding: str) -> float:
+    """The value of a std_msgs/Float64 a client sent as ``cdr`` or ``json`` ``{"data": x}``.
+
+    Raises ``ValueError`` when it is neither.
+    """
+    if encoding == MESSAGE_ENCODING:
+        return wire.read_float64(data)
+    if encoding == 'json':
+        try:
+            doc = json.loads(data)
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ValueError(f'not JSON: {exc}') from None
+        value = doc.get('data') if isinstance(doc, dict) else None
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f'a std_msgs/Float64 in JSON is {{"data": <number>}}, got {doc!r}')
+        return float(value)
+    raise ValueError(f'encoding {encoding!r} is not supported (cdr or json)')
+
+
+def check_setpoint(value: float, low: float, high: float) -> str:
+    """Why the setpoint ``value`` [rad] is refused ('' if it is inside ``[low, high]``)."""
+    if not math.isfinite(value):
+        return f'setpoint {value!r} is not a finite number'
+    if not low <= value <= high:
+        return (
+            f'setpoint {value:g} rad is outside the soft position limits [{low:g}, {high:g}] '
+            'rad (parameters setpoint_min, setpoint_max)'
+        )
+    return ''
+
+
+def actuator_kind(plant_module: str) -> str:
+    """``'sim'`` for a plant module that simulates the actuator, else ``'hardware'``."""
+    return 'sim' if plant_module in SIM_PLANTS else 'hardware'
+
+
+def check_control(control: str, actuator: str) -> None:
+    """Refuse control from Foxglove with a hardware actuator unless asked for explicitly.
+
+    ``control``: '' (off), 'sim' or 'hardware' (``--foxglove-control [sim|hardware]``);
+    ``actuator``: what :func:`actuator_kind` says. Raises :class:`ParameterError`.
+    """
+    if control and control not in CONTROL_CHOICES:
+        raise ParameterError(
+            f'control must be one of {", ".join(CONTROL_CHOICES)}, got {control!r}'
+        )
+    if control == 'sim' and actuator != 'sim':
+        raise ParameterError(
+            'control from Foxglove is refused with a hardware actuator: give '
+            '--foxglove-control hardware to allow it explicitly'
+        )
+
+
+# -- launcher hook ------------------------------------------------------------------------
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--foxglove [PORT]``, ``--foxglove-host`` and ``--foxglove-control [sim|hardware]``."""
+    parser.add_argument(
+        '--foxglove',
+        metavar='PORT',
+        type=int,
+        nargs='?',
+        const=DEFAULT_PORT,
+        help=f'serve the run to the Foxglove app on ws://localhost:PORT (default {DEFAULT_PORT}; '
+        '0 = a free port, printed)',
+    )
+    parser.add_argument(
+        '--foxglove-host',
+        default='127.0.0.1',
+        help='address the live view binds to (default 127.0.0.1: this machine only)',
+    )
+    parser.add_argument(
+        '--foxglove-control',
+        nargs='?',
+        const='sim',
+        default='',
+        choices=CONTROL_CHOICES,
+        help="let Foxglove clients send /ehs/setpoint and set the loop nodes' run-time "
+        "parameters (off by default; 'sim' refuses a hardware actuator, 'hardware' allows it)",
+    )
+
+
+def live_view_command(
+    *, port: int, host: str, control: str, actuator: str, namespace: str = contract.NAMESPACE
+) -> list[str]:
+    """``python -m ehs_bringup.live_view_node --ros-args ...`` for one run."""
+    argv = [sys.executable, '-m', 'ehs_bringup.live_view_node', '--ros-args']
+    argv += ['-r', f'__ns:={namespace}', '-p', f'port:={port}', '-p', f'host:={host}']
+    argv += ['-p', f'control:={control or "off"}', '-p', f'actuator:={actuator}']
+    return argv
+
+
+def launch_command(args: argparse.Namespace, plant_module: str) -> list[str] | None:
+    """The live view's command for ``ehs_launch`` (``None`` without ``--foxglove``).
+
+    ``plant_module``: the module the launcher starts as the plant; its actuator kind decides
+    whether ``--foxglove-control`` needs ``hardware``. Raises :class:`ParameterError` for a
+    refused combination, before any process is started.
+    """
+    control = args.foxglove_control or ''
+    if args.foxglove is None:
+        if control:
+            raise ParameterError('--foxglove-control needs --foxglove')
+        return None
+    if not 0 <= args.foxglove <= 65535:
+        raise ParameterError(f'--foxglove port must be in [0, 65535], got {args.foxglove}')
+    actuator = actuator_kind(plant_module)
+    check_control(control, actuator)
+    return live_view_command(
+        port=args.foxglove, host=args.foxglove_host, control=control, actuator=actuator
+    )
+
+
+def layout_path() -> Path:
+    """The shipped Foxglove layout (``config/foxglove/ehs_layout.json``)."""
+    from ehs_plant.config import config_path
+
+    return config_path('ehs_bringup', 'foxglove/ehs_layout.json')

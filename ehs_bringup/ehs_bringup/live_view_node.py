@@ -1,0 +1,552 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The live view node: the run served to the Foxglove app over its WebSocket protocol.
+
+Node ``live_view`` in ``/ehs``, started by ``ehs_launch --foxglove [PORT]``
+(docs/visualisation.md). It runs a ``foxglove-sdk`` WebSocket server (``ws://127.0.0.1:8765``
+by default; parameter ``host`` to bind elsewhere) that advertises one channel per topic of
+the contract (:func:`ehs_bringup.live_view.channel_specs`: every ``/ehs`` topic, ``/clock`` and
+``/diagnostics``; ``cdr`` messages with ``ros2msg`` schemas, as in the bags).
+
+- **Lazy, best-effort subscriptions.** A ROS subscription exists only while a client
+  subscribes to its channel, so an idle live view costs the loop nothing. It is best-effort,
+  KEEP_LAST ``depth``, with a raw callback: the CDR bytes are forwarded as received, never
+  deserialized. A best-effort reader never holds a publisher back (no acknowledgements).
+- **Log time** = the recorder's (docs/recording.md): the header stamp (``/clock``: its
+  clock), and for ``/diagnostics`` and ``setpoint`` the newest sample time seen; with the
+  ``time`` capability the server tells clients that sample time, so a live run and its bag
+  show the same time axis.
+- **Decimation.** ``max_rate`` > 0 forwards, per topic, the first message of each
+  ``1/max_rate`` window of sample time (the same samples on every topic); 0 forwards all.
+- **Control** (``control: sim|hardware``, off by default; refused at start with a hardware
+  actuator unless ``hardware`` is given, :func:`ehs_bringup.live_view.check_control`):
+  client-publish on ``/ehs/setpoint`` (std_msgs/Float64, ``cdr`` or ``json``), checked against
+  ``[setpoint_min, setpoint_max]`` and refused with a logged reason beyond them; and the
+  parameter capability: parameters ``/ehs/<node>.<name>`` of the loop nodes' run-time
+  parameters, read and set with the ROS parameter services (``get_parameters`` /
+  ``set_parameters``), so a change goes through the node's own validated on-set callback
+  (:class:`ehs_plant.runtime.ros_params.RuntimeParameters`). A refusal's reason goes back to
+  the clients as a Foxglove status message (level error) and into the log.
+
+Threads: the SDK calls the listener on its own threads; everything that touches ROS is posted
+to the node's spin loop (a job queue and :meth:`Spinner.wake`), and the parameter requests
+wait there for the services' answers (at most ``service_timeout``).
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import queue
+import struct
+import sys
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import foxglove
+from foxglove.websocket import Capability, ChannelView, Client, ClientChannel, ServerListener
+from rclpy.node import Node
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from std_msgs.msg import Float64
+
+from ehs_bringup.bag.format import MESSAGE_ENCODING, SCHEMA_ENCODING
+from ehs_bringup.live_view import channel_specs, check_control, check_setpoint, decode_setpoint
+from ehs_bringup.node_params import LOOP_NODES
+from ehs_plant.config import config_path, load_yaml, section
+from ehs_plant.errors import ParameterError
+from ehs_plant.params import FieldError, Params, param
+from ehs_plant.runtime import contract, wire
+from ehs_plant.runtime.diagnostics import Diagnostics, Report, StatusRule
+from ehs_plant.runtime.node_runtime import run_nodes, steady_clock
+from ehs_plant.runtime.ros_params import declare_value, from_parameters, unused_overrides
+from ehs_plant.timebase import NS_PER_S
+
+__all__ = ['LiveViewNode', 'LiveViewSettings', 'main']
+
+
+_STAMP_LE = struct.Struct('<4xiI').unpack_from  # encapsulation, stamp.sec, stamp.nanosec
+_STAMP_BE = struct.Struct('>4xiI').unpack_from
+_UNSTAMPED = (contract.resolve(contract.TOPIC_SETPOINT), contract.TOPIC_DIAGNOSTICS)
+_SETPOINT = contract.resolve(contract.TOPIC_SETPOINT)
+#: rclpy's own writable parameters, which no ehs_ppc node reads (no node uses sim time).
+_NOT_OFFERED = ('use_sim_time',)
+
+
+@dataclass(frozen=True)
+class LiveViewSettings(Params):
+    """Parameters of the live view node (defaults: ``ehs_bringup/config/live_view.yaml``)."""
+
+    what: ClassVar[str] = 'live view'
+
+    host: str = param('127.0.0.1', 'address the WebSocket server binds to')
+    port: int = param(8765, 'WebSocket port; 0 = any free port (logged)', ge=0, le=65535)
+    max_rate: float = param(
+        0.0,
+        'per topic, at most this many messages per second of sample time; 0 = every message',
+        unit='Hz',
+        ge=0.0,
+        le=1.0e6,
+    )
+    depth: int = param(100, 'KEEP_LAST depth of the best-effort subscriptions', ge=1, le=100000)
+    control: str = param(
+        'off',
+        'setpoints and parameter changes from clients: off, sim (refused with a hardware '
+        'actuator) or hardware (allowed with one)',
+        choices=('off', 'sim', 'hardware'),
+    )
+    actuator: str = param('sim', 'what the plant is: sim or hardware', choices=('sim', 'hardware'))
+    setpoint_min: float = param(-math.pi, 'soft position limit, low end of a setpoint', unit='rad')
+    setpoint_max: float = param(math.pi, 'soft position limit, high end of a setpoint', unit='rad')
+    service_timeout: float = param(
+        2.0, "wait this long for a loop node's parameter service", unit='s', gt=0.0, le=60.0
+    )
+
+    def validate(self) -> None:
+        if not self.setpoint_min < self.setpoint_max:
+            raise FieldError('setpoint_max', 'must be above setpoint_min', self.setpoint_max)
+        try:
+            check_control('' if self.control == 'off' else self.control, self.actuator)
+        except ParameterError as exc:
+            raise FieldError('control', str(exc), self.control) from None
+
+
+def _message_class(msgtype: str) -> Any:
+    """The rclpy message class of ``pkg/msg/Type``."""
+    package, _, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
+def _to_foxglove(name: str, value: Any) -> foxglove.Parameter:
+    """A ROS parameter value as a Foxglove parameter (doubles keep their type)."""
+    if isinstance(value, float):
+        return foxglove.Parameter(name, value=value, type=foxglove.ParameterType.Float64)
+    if isinstance(value, (list, tuple)) and value and all(isinstance(v, float) for v in value):
+        return foxglove.Parameter(
+            name, value=list(value), type=foxglove.ParameterType.Float64Array
+        )
+    if isinstance(value, tuple):
+        value = list(value)
+    return foxglove.Parameter(name, value=value)
+
+
+def _to_ros(name: str, value: Any, like: Any) -> Parameter:
+    """A client's value as the ROS parameter ``name``, in the type of ``like`` (its value)."""
+    if isinstance(like, float) and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    return Parameter(name, value=value)
+
+
+class _Listener(ServerListener):
+    """The SDK's server listener: runs on the SDK's threads, hands everything to the node."""
+
+    def __init__(self, node: LiveViewNode) -> None:
+        self._node = node
+        self._client_channels: dict[tuple[int, int], tuple[str, str]] = {}
+
+    def on_subscribe(self, client: Client, channel: ChannelView) -> None:
+        self._node.post(lambda: self._node.client_subscribed(channel.topic, +1))
+
+    def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
+        self._node.post(lambda: self._node.client_subscribed(channel.topic, -1))
+
+    def on_client_advertise(self, client: Client, channel: ClientChannel) -> None:
+        self._client_channels[(client.id, channel.id)] = (channel.topic, channel.encoding)
+
+    def on_client_unadvertise(self, client: Client, client_channel_id: int) -> None:
+        self._client_channels.pop((client.id, client_channel_id), None)
+
+    def on_message_data(self, client: Client, client_channel_id: int, data: bytes) -> None:
+        topic, encoding = self._client_channels.get((client.id, client_channel_id), ('', ''))
+        self._node.client_message(topic, encoding, bytes(data))
+
+    def on_get_parameters(
+        self, client: Client, param_names: list[str], request_id: str | None = None
+    ) -> list[foxglove.Parameter]:
+        return self._node.client_get_parameters(param_names)
+
+    def on_set_parameters(
+        self,
+        client: Client,
+        parameters: list[foxglove.Parameter],
+        request_id: str | None = None,
+    ) -> list[foxglove.Parameter]:
+        return self._node.client_set_parameters(parameters)
+
+
+class LiveViewNode(Node):
+    """Serves the run to Foxglove clients; optionally takes setpoints and parameter changes."""
+
+    def __init__(self) -> None:
+        super().__init__('live_view')
+        defaults_file = config_path('ehs_bringup', 'live_view.yaml')
+        defaults = section(load_yaml(defaults_file), 'live_view', defaults_file)
+        self.settings = s = from_parameters(self, LiveViewSettings, defaults=defaults)
+        nodes = declare_value(
+            self,
+            'parameter_nodes',
+            list(LOOP_NODES),
+            description='nodes (in this namespace) whose run-time parameters clients may '
+            'get and set (control on)',
+        )
+        for name in unused_overrides(self):
+            self.get_logger().warning(f'parameter {name!r} is not a parameter of the live view')
+        self.control = s.control != 'off'
+        self._interval_ns = round(NS_PER_S / s.max_rate) if s.max_rate > 0.0 else 0
+        self._qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=s.depth,
+            reliability=ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.VOLATILE,
+        )
+        self._jobs: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
+        self._spinner: Any = None
+
+        # Counters (the hot path only increments the first two).
+        self._counts = [0, 0]  # forwarded, decimated
+        self._newest = [0]  # newest sample time seen [ns]
+        self.setpoints = 0
+        self.rejected_setpoints = 0
+        self.parameter_sets = 0
+        self.refused_parameter_sets = 0
+        self.service_timeouts = 0
+
+        self.fg_context = foxglove.Context()
+        self._channels: dict[str, tuple[Any, str]] = {}
+        for topic, msgtype, text in channel_specs():
+            channel = foxglove.Channel(
+                topic,
+                schema=foxglove.Schema(name=msgtype, encoding=SCHEMA_ENCODING, data=text.encode()),
+                message_encoding=MESSAGE_ENCODING,
+                context=self.fg_context,
+            )
+            self._channels[topic] = (channel, msgtype)
+        self._subscribers: dict[str, int] = {}
+        self._lazy_subs: dict[str, Any] = {}
+
+        self._param_clients: dict[str, AsyncParameterClient] = {}
+        self._writable: dict[str, list[str]] = {}  # node -> run-time parameter names
+        self._param_values: dict[str, Any] = {}  # '/ehs/node.name' -> last value seen
+        capabilities = [Capability.Time]
+        encodings = None
+        if self.control:
+            capabilities += [Capability.ClientPublish, Capability.Parameters]
+            encodings = [MESSAGE_ENCODING, 'json']
+            self._setpoint_pub = self.create_publisher(
+                Float64, contract.TOPIC_SETPOINT, contract.LOOP_QOS
+            )
+            self._encode_setpoint = wire.Float64Encoder().encode
+            namespace = self.get_namespace().rstrip('/')
+            for node in nodes:
+                self._param_clients[f'{namespace}/{node}'] = AsyncParameterClient(self, node)
+        try:
+            self.server = foxglove.start_server(
+                name='ehs_ppc',
+                host=s.host,
+                port=s.port,
+                capabilities=capabilities,
+                server_listener=_Listener(self),
+                supported_encodings=encodings,
+                context=self.fg_context,
+            )
+        except Exception as exc:  # noqa: BLE001 - the SDK raises its own error types
+            raise ParameterError(
+                f'live view: cannot serve on {s.host}:{s.port}: {" ".join(str(exc).split())}'
+            ) from None
+        self._stopped = False
+        self._status = StatusRule()
+        self.diagnostics = Diagnostics(self, self._report, task='live view')
+        self.create_timer(0.05, self._broadcast_time, clock=steady_clock())
+        self.get_logger().info(
+            f'live view on ws://{s.host}:{self.server.port} ({len(self._channels)} channels, '
+            f'max_rate {s.max_rate:g} Hz, control {s.control})'
+        )
+
+    # -- jobs on the spin thread ------------------------------------------------------------
+
+    def post(self, job: Callable[[], None]) -> None:
+        """Run ``job`` on the node's spin thread (thread-safe)."""
+        self._jobs.put(job)
+        if self._spinner is not None:
+            self._spinner.wake()
+
+    def _run_jobs(self) -> None:
+        while True:
+            try:
+                job = self._jobs.get_nowait()
+            except queue.Empty:
+                return
+            try:
+                job()
+            except Exception as exc:  # noqa: BLE001 - a client's request must not stop the node
+                self.get_logger().error(f'live view job failed: {exc!r}')
+
+    def spin_loop(self, spinner: Any, stopped: Callable[[], bool]) -> None:
+        """Spin and run the posted jobs until ``stopped()`` (a run_nodes hook)."""
+        self._spinner = spinner
+        while not stopped():
+            spinner.spin_once()
+            self._run_jobs()
+
+    def _await(self, start: Callable[[], list[Future]]) -> list[Any] | None:
+        """From an SDK thread: ``start()`` on the spin thread, wait for its futures' results.
+
+        ``None`` if they are not all done within ``service_timeout``.
+        """
+        box: list[list[Future]] = []
+        started = threading.Event()
+
+        def job() -> None:
+            try:
+                box.append(start())
+            finally:
+                started.set()
+
+        self.post(job)
+        deadline = time.monotonic() + self.settings.service_timeout
+        if not started.wait(self.settings.service_timeout) or not box:
+            self.service_timeouts += 1
+            return None
+        futures = box[0]
+        while not all(f.done() for f in futures):
+            if time.monotonic() >= deadline:
+                self.service_timeouts += 1
+                return None
+            time.sleep(0.002)
+        return [f.result() for f in futures]
+
+    # -- channels (spin thread) -------------------------------------------------------------
+
+    def client_subscribed(self, topic: str, change: int) -> None:
+        """A client (un)subscribed ``topic``: the ROS subscription lives while anyone does."""
+        count = self._subscribers.get(topic, 0) + change
+        self._subscribers[topic] = max(count, 0)
+        sub = self._lazy_subs.get(topic)
+        if count > 0 and sub is None and topic in self._channels:
+            channel, msgtype = self._channels[topic]
+            self._lazy_subs[topic] = self.create_subscription(
+                _message_class(msgtype),
+                topic,
+                self._forwarder(topic, channel.base.log),
+                self._qos,
+                raw=True,
+            )
+        elif count <= 0 and sub is not None:
+            self.destroy_subscription(self._lazy_subs.pop(topic))
+        else:
+            return
+        refresh = getattr(self._spinner, 'refresh', None)
+        if refresh is not None:  # the reused wait set must not hold a destroyed handle
+            refresh()
+
+    def _forwarder(self, topic: str, log: Callable[..., None]) -> Callable[[bytes], None]:
+        counts = self._counts
+        newest = self._newest
+        if topic in _UNSTAMPED:
+
+            def forward_unstamped(data: bytes) -> None:
+                log(data, newest[0])
+                counts[0] += 1
+
+            return forward_unstamped
+        interval = self._interval_ns
+        window = [-1]
+
+        def forward(data: bytes) -> None:
+            sec, nsec = _STAMP_LE(data) if data[1] == 1 else _STAMP_BE(data)
+            t_ns = sec * NS_PER_S + nsec
+            if t_ns > newest[0]:
+                newest[0] = t_ns
+            if interval:
+                k = t_ns // interval
+                if k == window[0]:
+                    counts[1] += 1
+                    return
+                window[0] = k
+            log(data, t_ns)
+            counts[0] += 1
+
+        return forward
+
+    def _broadcast_time(self) -> None:
+        if self._newest[0]:
+            self.server.broadcast_time(self._newest[0])
+
+    # -- control: setpoints (SDK thread, then spin thread) ---------------------------------
+
+    def _refuse(self, what: str) -> None:
+        self.get_logger().warning(what)
+        self.server.publish_status(what, foxglove.StatusLevel.Error)
+
+    def client_message(self, topic: str, encoding: str, data: bytes) -> None:
+        """A message a client published: only ``/ehs/setpoint`` is taken."""
+        if topic != _SETPOINT:
+            self.rejected_setpoints += 1
+            self._refuse(
+                f'refused a client message on {topic or "an unknown channel"}: clients '
+                f'may publish only {_SETPOINT}'
+            )
+            return
+        try:
+            value = decode_setpoint(data, encoding)
+        except ValueError as exc:
+            self.rejected_setpoints += 1
+            self._refuse(f'refused a setpoint: {exc}')
+            return
+        reason = check_setpoint(value, self.settings.setpoint_min, self.settings.setpoint_max)
+        if reason:
+            self.rejected_setpoints += 1
+            self._refuse(f'refused a setpoint: {reason}')
+            return
+        payload = self._encode_setpoint(value)
+
+        def publish() -> None:
+            self._setpoint_pub.publish(payload)
+            self.setpoints += 1
+            self.get_logger().info(f'setpoint {value:g} rad from a Foxglove client')
+
+        self.post(publish)
+
+    # -- control: parameters (SDK thread) ---------------------------------------------------
+
+    def _split(self, name: str) -> tuple[str, str]:
+        node, _, parameter = name.partition('.')
+        return (node, parameter) if node in self._param_clients and parameter else ('', '')
+
+    def _discover(self) -> None:
+        """The run-time (writable) parameters of each node, once per node that answers."""
+        missing = [n for n in self._param_clients if n not in self._writable]
+        if not missing:
+            return
+        listed = self._await(lambda: [self._param_clients[n].list_parameters() for n in missing])
+        if listed is None:
+            return
+        names = {n: list(r.result.names) for n, r in zip(missing, listed, strict=True)}
+        described = self._await(
+            lambda: [self._param_clients[n].describe_parameters(names[n]) for n in missing]
+        )
+        if described is None:
+            return
+        for node, response in zip(missing, described, strict=True):
+            self._writable[node] = [
+                d.name
+                for d in response.descriptors
+                if not d.read_only and d.name not in _NOT_OFFERED
+            ]
+
+    def client_get_parameters(self, names: Sequence[str]) -> list[foxglove.Parameter]:
+        """The values of ``/ehs/<node>.<name>`` (all run-time parameters when ``names`` is
+        empty), from the nodes' ``get_parameters`` services."""
+        wanted: dict[str, list[str]] = {}
+        if names:
+            for full in names:
+                node, parameter = self._split(full)
+                if node:
+                    wanted.setdefault(node, []).append(parameter)
+        else:
+            self._discover()
+            wanted = {n: list(p) for n, p in self._writable.items() if p}
+        if not wanted:
+            return []
+        nodes = list(wanted)
+        answers = self._await(
+            lambda: [self._param_clients[n].get_parameters(wanted[n]) for n in nodes]
+        )
+        if answers is None:
+            self._refuse('parameter request timed out: ' + ', '.join(nodes))
+            return []
+        out = []
+        for node, response in zip(nodes, answers, strict=True):
+            for parameter, value in zip(wanted[node], response.values, strict=False):
+                full = f'{node}.{parameter}'
+                python = parameter_value_to_python(value)
+                if python is None:  # not set / not declared
+                    continue
+                self._param_values[full] = python
+                out.append(_to_foxglove(full, python))
+        return out
+
+    def client_set_parameters(
+        self, parameters: Sequence[foxglove.Parameter]
+    ) -> list[foxglove.Parameter]:
+        """Set each parameter through its node's ``set_parameters`` service (the node's own
+        on-set checks decide); a refusal's reason goes to the clients and the log. Returns
+        the values the nodes hold afterwards."""
+        names = [p.name for p in parameters]
+        targets: list[tuple[str, Parameter, Any]] = []
+        for p in parameters:
+            node, name = self._split(p.name)
+            value = p.get_value()
+            if not node:
+                self.refused_parameter_sets += 1
+                self._refuse(
+                    f'set {p.name} refused: not a parameter of {", ".join(self._param_clients)} '
+                    '(names are /ehs/<node>.<parameter>)'
+                )
+                continue
+            if p.name not in self._param_values:
+                self.client_get_parameters([p.name])
+            targets.append((node, _to_ros(name, value, self._param_values.get(p.name)), value))
+        if targets:
+            answers = self._await(
+                lambda: [self._param_clients[n].set_parameters([ros]) for n, ros, _ in targets]
+            )
+            if answers is None:
+                self._refuse('set parameters timed out: ' + ', '.join(names))
+            else:
+                for (node, ros, value), response in zip(targets, answers, strict=True):
+                    result = response.results[0]
+                    if result.successful:
+                        self.parameter_sets += 1
+                        self.get_logger().info(f'{node}.{ros.name} = {value!r} set by a client')
+                    else:
+                        self.refused_parameter_sets += 1
+                        self._refuse(f'set {node}.{ros.name} = {value!r} refused: {result.reason}')
+        return self.client_get_parameters(names)
+
+    # -- lifecycle and diagnostics ----------------------------------------------------------
+
+    def safe_state(self) -> None:
+        """Stop the server (a run_nodes hook): clients are disconnected."""
+        if not self._stopped:
+            self._stopped = True
+            self.server.stop()
+
+    def _report(self) -> Report:
+        forwarded, decimated = self._counts
+        values = {
+            'port': 0 if self._stopped else self.server.port,
+            'subscribed_topics': len(self._lazy_subs),
+            'forwarded': forwarded,
+            'decimated': decimated,
+            'control': self.settings.control,
+            'setpoints': self.setpoints,
+            'rejected_setpoints': self.rejected_setpoints,
+            'parameter_sets': self.parameter_sets,
+            'refused_parameter_sets': self.refused_parameter_sets,
+            'service_timeouts': self.service_timeouts,
+        }
+        state = 'serving' if self._lazy_subs else 'waiting for clients'
+        return self._status.report(
+            values,
+            state,
+            anomalies=(
+                (self.rejected_setpoints, 'rejected setpoints'),
+                (self.refused_parameter_sets, 'refused parameter changes'),
+                (self.service_timeouts, 'parameter service timeouts'),
+            ),
+        )
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Entry point ``live_view_node``."""
+    return run_nodes([('live_view', LiveViewNode)], args, label='live_view')
+
+
+if __name__ == '__main__':
+    sys.exit(main())

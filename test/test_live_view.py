@@ -1,0 +1,366 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The live view as the Foxglove app sees it: ``ehs_launch --foxglove`` and a WebSocket client.
+
+One lockstep run of 8 s (real processes over Fast DDS, a private domain, a free port) with
+``--foxglove 0 --foxglove-control``; a client written here with ``websockets`` speaks the
+Foxglove WebSocket protocol (subprotocol ``foxglove.sdk.v1``: JSON control messages, binary
+message data ``0x01 | subscription u32 | timestamp u64 | payload``) and checks that
+
+- every topic of the contract is advertised once, with its ``ros2msg`` schema (the text
+  rosbag2 stores for that type) and message encoding ``cdr``;
+- after subscribing, the messages of every stamped topic arrive, decode with rosbags' Jazzy
+  typestore, and are byte for byte and value for value the messages the recorder's bag holds
+  at the same stamps (the message timestamp is the header stamp, as in the bag);
+- a setpoint beyond the soft position limits is refused with the reason, and a setpoint
+  inside them moves the raw reference to that value exactly;
+- a parameter value the planner's own check refuses (``v_max := 0.0``, a closed ROS range but
+  an open end in the field) is refused with the node's reason, and the value stays; a valid
+  change of a controller gain is taken; the parameter list holds the run-time parameters only.
+
+Also, without ROS: the launcher refuses ``--foxglove-control`` with a hardware actuator
+unless ``hardware`` is given, and the setpoint checks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import math
+import struct
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from ehs_bringup.bag.reader import find_bags
+from ehs_bringup.live_view import add_arguments, check_setpoint, decode_setpoint, launch_command
+from ehs_bringup.scenario import scenario_path
+from ehs_plant.errors import ParameterError
+
+NS = 1_000_000_000
+TOPICS = {
+    '/ehs/encoder': 'sensor_msgs/msg/JointState',
+    '/ehs/pressure/a': 'sensor_msgs/msg/FluidPressure',
+    '/ehs/pressure/b': 'sensor_msgs/msg/FluidPressure',
+    '/ehs/valve/command': 'sensor_msgs/msg/JointState',
+    '/ehs/valve/applied': 'sensor_msgs/msg/JointState',
+    '/ehs/reference/raw': 'trajectory_msgs/msg/JointTrajectory',
+    '/ehs/reference/planned': 'trajectory_msgs/msg/JointTrajectory',
+    '/ehs/setpoint': 'std_msgs/msg/Float64',
+    '/ehs/estimate': 'sensor_msgs/msg/JointState',
+    '/ehs/sim/truth': 'sensor_msgs/msg/JointState',
+    '/clock': 'rosgraph_msgs/msg/Clock',
+    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+}
+STAMPED = [t for t in TOPICS if t not in ('/ehs/setpoint', '/diagnostics')]
+SETPOINT = 0.2  # [rad], inside the default soft limits ±π
+#: [s] simulated: 8-16 s of wall time at 500-1000 steps/s; the client needs ~3 s once the
+#: first samples are there (it connects before time starts).
+DURATION = 8.0
+OUTSIDE = 10.0  # [rad], beyond them
+
+
+def _store() -> Any:
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def _values(store: Any, msgtype: str, raw: bytes) -> Any:
+    """The numbers and names of a decoded message, as plain Python."""
+    msg = store.deserialize_cdr(raw, msgtype)
+    if msgtype == 'sensor_msgs/msg/JointState':
+        return (
+            list(msg.name),
+            *(list(map(float, a)) for a in (msg.position, msg.velocity, msg.effort)),
+        )
+    if msgtype == 'sensor_msgs/msg/FluidPressure':
+        return (msg.header.frame_id, float(msg.fluid_pressure), float(msg.variance))
+    if msgtype == 'trajectory_msgs/msg/JointTrajectory':
+        p = msg.points[0]
+        return (
+            list(msg.joint_names),
+            *(list(map(float, a)) for a in (p.positions, p.velocities, p.accelerations)),
+        )
+    if msgtype == 'rosgraph_msgs/msg/Clock':
+        return (msg.clock.sec, msg.clock.nanosec)
+    raise AssertionError(msgtype)
+
+
+def _stamp(store: Any, msgtype: str, raw: bytes) -> int:
+    msg = store.deserialize_cdr(raw, msgtype)
+    stamp = msg.clock if msgtype == 'rosgraph_msgs/msg/Clock' else msg.header.stamp
+    return stamp.sec * NS + stamp.nanosec
+
+
+# -- the client ------------------------------------------------------------------------
+
+
+class Session:
+    """What one client saw: channels, messages per topic, status and parameter replies."""
+
+    def __init__(self) -> None:
+        self.server_info: dict[str, Any] = {}
+        self.channels: dict[int, dict[str, Any]] = {}
+        self.messages: dict[str, list[tuple[int, bytes]]] = {t: [] for t in TOPICS}
+        self.statuses: list[dict[str, Any]] = []
+        self.parameter_replies: dict[str, list[dict[str, Any]]] = {}
+        self.times: list[int] = []
+        self.subscription_topic: dict[int, str] = {}
+        self.sent_at: float | None = None
+
+
+async def _receive(ws: Any, session: Session) -> None:
+    async for frame in ws:
+        if isinstance(frame, bytes):
+            if frame[0] == 0x01:
+                sub, timestamp = struct.unpack_from('<IQ', frame, 1)
+                topic = session.subscription_topic[sub]
+                session.messages[topic].append((timestamp, frame[13:]))
+            elif frame[0] == 0x02:
+                session.times.append(struct.unpack_from('<Q', frame, 1)[0])
+            continue
+        doc = json.loads(frame)
+        op = doc['op']
+        if op == 'serverInfo':
+            session.server_info = doc
+        elif op == 'advertise':
+            for channel in doc['channels']:
+                session.channels[channel['id']] = channel
+        elif op == 'status':
+            session.statuses.append(doc)
+        elif op == 'parameterValues':
+            session.parameter_replies[doc.get('id', '')] = doc['parameters']
+
+
+async def _until(predicate: Any, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise AssertionError(f'timed out waiting for {what}')
+        await asyncio.sleep(0.02)
+
+
+def _raw_reference_values(session: Session, store: Any) -> list[float]:
+    return [
+        float(store.deserialize_cdr(raw, TOPICS['/ehs/reference/raw']).points[0].positions[0])
+        for _, raw in session.messages['/ehs/reference/raw']
+    ]
+
+
+async def _client(port: int, session: Session) -> None:
+    import websockets
+
+    store = _store()
+    async with websockets.connect(
+        f'ws://127.0.0.1:{port}', subprotocols=['foxglove.sdk.v1'], max_size=None
+    ) as ws:
+        assert ws.subprotocol == 'foxglove.sdk.v1'
+        receiver = asyncio.create_task(_receive(ws, session))
+        await _until(lambda: len(session.channels) >= len(TOPICS), 20.0, 'every channel')
+        subscriptions = []
+        for n, (channel_id, channel) in enumerate(sorted(session.channels.items())):
+            session.subscription_topic[n] = channel['topic']
+            subscriptions.append({'id': n, 'channelId': channel_id})
+        await ws.send(json.dumps({'op': 'subscribe', 'subscriptions': subscriptions}))
+        # Time has started and passed the case-1 step (0.25 s) once the reference is there.
+        await _until(
+            lambda: any(v > 0.3 for v in _raw_reference_values(session, store)[-5:]),
+            60.0,
+            'the raw reference after the step',
+        )
+        await ws.send(
+            json.dumps(
+                {
+                    'op': 'advertise',
+                    'channels': [
+                        {
+                            'id': 1,
+                            'topic': '/ehs/setpoint',
+                            'encoding': 'cdr',
+                            'schemaName': 'std_msgs/msg/Float64',
+                        }
+                    ],
+                }
+            )
+        )
+        Float64 = store.types['std_msgs/msg/Float64']
+        for value in (OUTSIDE, SETPOINT):
+            payload = store.serialize_cdr(Float64(data=value), 'std_msgs/msg/Float64')
+            await ws.send(b'\x01' + struct.pack('<I', 1) + bytes(payload))
+        await _until(
+            lambda: SETPOINT in _raw_reference_values(session, store), 20.0, 'the setpoint'
+        )
+        for request_id, name, value in (
+            ('bad', '/ehs/planner.v_max', 0.0),
+            ('good', '/ehs/controller.k1', 300.0),
+        ):
+            await ws.send(
+                json.dumps(
+                    {
+                        'op': 'setParameters',
+                        'id': request_id,
+                        'parameters': [{'name': name, 'value': value, 'type': 'float64'}],
+                    }
+                )
+            )
+        await ws.send(json.dumps({'op': 'getParameters', 'id': 'all', 'parameterNames': []}))
+        await _until(
+            lambda: {'bad', 'good', 'all'} <= set(session.parameter_replies),
+            20.0,
+            'the parameter replies',
+        )
+        count = len(session.messages['/ehs/encoder'])
+        await _until(lambda: len(session.messages['/ehs/encoder']) > count + 50, 20.0, 'more')
+        receiver.cancel()
+
+
+# -- the test --------------------------------------------------------------------------
+
+
+def _scenario(tmp_path: Path) -> Path:
+    data = yaml.safe_load(scenario_path('case1').read_text())
+    body = data['scenario']
+    body['name'] = 'case1_live'
+    body['duration'] = DURATION
+    body['reference']['time'] = 0.25
+    body['metrics'] = {'windows': [[0.0, 1.0]]}
+    path = tmp_path / 'case1_live.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.mark.ros
+def test_foxglove_client_sees_the_bag_and_controls_the_run(launch, tmp_path: Path):
+    bag_dir = tmp_path / 'bags'
+    proc = launch(
+        [
+            sys.executable,
+            '-m',
+            'ehs_bringup.launcher',
+            '--scenario',
+            str(_scenario(tmp_path)),
+            '--controller',
+            'proposed',
+            '--bag-dir',
+            str(bag_dir),
+            '--foxglove',
+            '0',
+            '--foxglove-control',
+        ],
+        'launch',
+    )
+    port = int(proc.wait_for_line(r'live view on ws://127\.0\.0\.1:(\d+)', 60.0).group(1))
+    session = Session()
+    asyncio.run(asyncio.wait_for(_client(port, session), 90.0))
+    assert proc.wait(timeout=120.0) == 0, proc.output
+    samples = round(DURATION * 1000)
+    assert f'all {samples} samples of every loop topic recorded' in proc.output
+
+    # Server and channels: every topic once, its rosbag2 schema, raw CDR.
+    info = session.server_info
+    assert {'clientPublish', 'parameters', 'time'} <= set(info['capabilities'])
+    assert 'cdr' in info['supportedEncodings']
+    store = _store()
+    advertised = {c['topic']: c for c in session.channels.values()}
+    assert sorted(advertised) == sorted(TOPICS)
+    assert len(session.channels) == len(TOPICS)
+    for topic, msgtype in TOPICS.items():
+        channel = advertised[topic]
+        assert channel['encoding'] == 'cdr'
+        assert channel['schemaName'] == msgtype
+        assert channel['schemaEncoding'] == 'ros2msg'
+        assert channel['schema'] == store.generate_msgdef(msgtype, ros_version=2)[0]
+
+    # Messages: every stamped topic arrived; each equals the bag's at the same stamp.
+    bags = find_bags([bag_dir])
+    assert len(bags) == 1, bags
+    from rosbags.rosbag2 import Reader
+
+    recorded: dict[tuple[str, int], bytes] = {}
+    with Reader(bags[0]) as reader:
+        for connection, log_time, raw in reader.messages():
+            if connection.topic in STAMPED:
+                recorded[(connection.topic, log_time)] = bytes(raw)
+    for topic in STAMPED:
+        received = session.messages[topic]
+        assert len(received) > 100, f'{topic}: {len(received)} messages'
+        msgtype = TOPICS[topic]
+        for timestamp, raw in received:
+            assert _stamp(store, msgtype, raw) == timestamp, topic
+            in_bag = recorded.get((topic, timestamp))
+            assert in_bag is not None, f'{topic} at {timestamp} ns is not in the bag'
+            assert _values(store, msgtype, raw) == _values(store, msgtype, in_bag), topic
+            assert raw == in_bag, topic
+    assert session.messages['/diagnostics'], 'diagnostics are served too'
+    assert session.times, 'the server sends its time'
+    assert max(session.times) > 0.3 * NS, 'server time is sample time'
+
+    # Setpoints: the one beyond the soft limits refused with the reason, the other taken.
+    reference = _raw_reference_values(session, store)
+    assert SETPOINT in reference
+    assert OUTSIDE not in reference
+    messages = [s['message'] for s in session.statuses if s['level'] == 2]
+    assert any('10 rad is outside the soft position limits' in m for m in messages), messages
+
+    # Parameters: the planner's own check refuses v_max = 0 (open end), the value stays.
+    assert any(
+        'v_max' in m and 'must be a number in (0, inf)' in m and 'refused' in m for m in messages
+    ), messages
+    bad = {p['name']: p['value'] for p in session.parameter_replies['bad']}
+    assert bad == {'/ehs/planner.v_max': 30.0}
+    good = {p['name']: p['value'] for p in session.parameter_replies['good']}
+    assert good == {'/ehs/controller.k1': 300.0}
+    names = {p['name'] for p in session.parameter_replies['all']}
+    assert {'/ehs/planner.v_max', '/ehs/controller.k1', '/ehs/plant.disturbance.enabled'} <= names
+    assert '/ehs/planner.period' not in names, 'read-only parameters are not offered'
+    assert not any(n.startswith('/ehs/estimator.') for n in names), 'no run-time ones there'
+    assert 'setpoint 0.2 rad from a Foxglove client' in proc.output
+
+
+# -- without ROS ---------------------------------------------------------------------------
+
+
+def _args(*argv: str) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    return parser.parse_args(argv)
+
+
+def test_launcher_refuses_control_with_hardware_unless_explicit():
+    sim, board = 'ehs_plant.plant_node', 'ehs_plant.some_hardware_driver'
+    assert launch_command(_args(), sim) is None
+    command = launch_command(_args('--foxglove'), sim)
+    assert command is not None
+    assert 'port:=8765' in command
+    assert 'control:=off' in command
+    assert 'host:=127.0.0.1' in command
+    assert 'control:=sim' in launch_command(_args('--foxglove', '0', '--foxglove-control'), sim)
+    with pytest.raises(ParameterError, match='hardware'):
+        launch_command(_args('--foxglove', '--foxglove-control'), board)
+    explicit = launch_command(_args('--foxglove', '--foxglove-control', 'hardware'), board)
+    assert explicit is not None
+    assert 'control:=hardware' in explicit
+    assert 'actuator:=hardware' in explicit
+    assert 'control:=off' in launch_command(_args('--foxglove'), board), 'viewing is fine'
+    with pytest.raises(ParameterError, match='needs --foxglove'):
+        launch_command(_args('--foxglove-control'), sim)
+
+
+def test_setpoint_checks():
+    assert check_setpoint(0.5, -1.0, 1.0) == ''
+    assert check_setpoint(-1.0, -1.0, 1.0) == ''
+    assert 'outside' in check_setpoint(1.5, -1.0, 1.0)
+    assert 'finite' in check_setpoint(math.nan, -1.0, 1.0)
+    assert 'finite' in check_setpoint(math.inf, -1.0, 1.0)
+    cdr = b'\x00\x01\x00\x00' + struct.pack('<d', 0.25)
+    assert decode_setpoint(cdr, 'cdr') == 0.25
+    assert decode_setpoint(b'{"data": 2}', 'json') == 2.0
+    for bad, encoding in ((b'{"data": true}', 'json'), (b'[1]', 'json'), (b'x', 'protobuf')):
+        with pytest.raises(ValueError, match=r'Float64|encoding|JSON'):
+            decode_setpoint(bad, encoding)
