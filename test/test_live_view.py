@@ -238,23 +238,10 @@ def _scenario(tmp_path: Path) -> Path:
 @pytest.mark.ros
 def test_foxglove_client_sees_the_bag_and_controls_the_run(launch, tmp_path: Path):
     bag_dir = tmp_path / 'bags'
-    proc = launch(
-        [
-            sys.executable,
-            '-m',
-            'ehs_bringup.launcher',
-            '--scenario',
-            str(_scenario(tmp_path)),
-            '--controller',
-            'proposed',
-            '--bag-dir',
-            str(bag_dir),
-            '--foxglove',
-            '0',
-            '--foxglove-control',
-        ],
-        'launch',
-    )
+    scenario = _scenario(tmp_path)
+    args = f'--controller proposed --bag-dir {bag_dir} --foxglove 0 --foxglove-control'
+    command = [sys.executable, '-m', 'ehs_bringup.launcher', '--scenario', str(scenario)]
+    proc = launch(command + args.split(), 'launch')
     port = int(proc.wait_for_line(r'live view on ws://127\.0\.0\.1:(\d+)', 60.0).group(1))
     session = Session()
     asyncio.run(asyncio.wait_for(_client(port, session), 90.0))
@@ -338,7 +325,7 @@ def test_launcher_refuses_control_with_hardware_unless_explicit():
     command = launch_command(_args('--foxglove'), sim)
     assert command is not None
     assert 'port:=8765' in command
-    assert 'control:=off' in command
+    assert 'control:=none' in command
     assert 'host:=127.0.0.1' in command
     assert 'control:=sim' in launch_command(_args('--foxglove', '0', '--foxglove-control'), sim)
     with pytest.raises(ParameterError, match='hardware'):
@@ -347,7 +334,7 @@ def test_launcher_refuses_control_with_hardware_unless_explicit():
     assert explicit is not None
     assert 'control:=hardware' in explicit
     assert 'actuator:=hardware' in explicit
-    assert 'control:=off' in launch_command(_args('--foxglove'), board), 'viewing is fine'
+    assert 'control:=none' in launch_command(_args('--foxglove'), board), 'viewing is fine'
     with pytest.raises(ParameterError, match='needs --foxglove'):
         launch_command(_args('--foxglove-control'), sim)
 
@@ -364,3 +351,42 @@ def test_setpoint_checks():
     for bad, encoding in ((b'{"data": true}', 'json'), (b'[1]', 'json'), (b'x', 'protobuf')):
         with pytest.raises(ValueError, match=r'Float64|encoding|JSON'):
             decode_setpoint(bad, encoding)
+
+
+def test_shipped_layout_is_the_generated_one_and_names_only_contract_topics():
+    import re
+
+    from ehs_bringup.live_layout import layout_json
+
+    shipped = Path(__file__).resolve().parents[1] / 'ehs_bringup/config/foxglove/ehs_layout.json'
+    text = shipped.read_text(encoding='utf-8')
+    assert text == layout_json(), 'stale layout: run python -m ehs_bringup.live_layout'
+    doc = json.loads(text)
+    scripts = doc['userScripts']
+    outputs = set()
+    for script in scripts.values():
+        source = script['sourceCode']
+        outputs.add(re.search(r'export const output = "([^"]+)"', source).group(1))
+        inputs = json.loads(re.search(r'export const inputs = (\[[^\]]*\])', source).group(1))
+        assert set(inputs) <= set(TOPICS), inputs
+
+    def values(node: Any) -> list[str]:
+        if isinstance(node, dict):
+            found = (
+                [node['value']]
+                if isinstance(node.get('value'), str) and 'paths' not in node
+                else []
+            )
+            return found + [v for child in node.values() for v in values(child)]
+        if isinstance(node, list):
+            return [v for child in node for v in values(child)]
+        return []
+
+    series = [v for v in values(doc['content']) if v.startswith('/') and '.' in v]
+    assert len(series) >= 15, series
+    for value in series:
+        topic = value.split('.', 1)[0]
+        assert topic in TOPICS or topic in outputs, value
+    # Estimates against truth by label, not by position: x2_hat is estimate[2], x2 truth[1].
+    assert '/ehs/estimate.position[2]' in series
+    assert '/ehs/sim/truth.position[1]' in series

@@ -5,7 +5,7 @@ live_view:
   port: 8765               # Foxglove WebSocket port (the app's default); 0 = any free port
   max_rate: 0.0            # per topic, at most this many messages per second of sample time; 0 = all
   depth: 100               # KEEP_LAST depth of the best-effort subscriptions
-  control: 'off'           # off | sim | hardware: setpoints and parameter changes from clients
+  control: none            # none | sim | hardware: setpoints and parameter changes from clients
   actuator: sim            # sim | hardware: what the launcher started as the plant
   # Soft position limits of a setpoint sent from Foxglove [rad]: half a turn each way. The
   # shipped scenarios stay inside (their largest target is the 3 rad step of step3_*).

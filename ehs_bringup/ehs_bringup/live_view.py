@@ -147,7 +147,7 @@ def live_view_command(
     """``python -m ehs_bringup.live_view_node --ros-args ...`` for one run."""
     argv = [sys.executable, '-m', 'ehs_bringup.live_view_node', '--ros-args']
     argv += ['-r', f'__ns:={namespace}', '-p', f'port:={port}', '-p', f'host:={host}']
-    argv += ['-p', f'control:={control or "off"}', '-p', f'actuator:={actuator}']
+    argv += ['-p', f'control:={control or "none"}', '-p', f'actuator:={actuator}']
     return argv
 
 

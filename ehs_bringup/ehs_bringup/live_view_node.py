@@ -95,10 +95,10 @@ class LiveViewSettings(Params):
     )
     depth: int = param(100, 'KEEP_LAST depth of the best-effort subscriptions', ge=1, le=100000)
     control: str = param(
-        'off',
-        'setpoints and parameter changes from clients: off, sim (refused with a hardware '
+        'none',
+        'setpoints and parameter changes from clients: none, sim (refused with a hardware '
         'actuator) or hardware (allowed with one)',
-        choices=('off', 'sim', 'hardware'),
+        choices=('none', 'sim', 'hardware'),
     )
     actuator: str = param('sim', 'what the plant is: sim or hardware', choices=('sim', 'hardware'))
     setpoint_min: float = param(-math.pi, 'soft position limit, low end of a setpoint', unit='rad')
@@ -111,9 +111,14 @@ class LiveViewSettings(Params):
         if not self.setpoint_min < self.setpoint_max:
             raise FieldError('setpoint_max', 'must be above setpoint_min', self.setpoint_max)
         try:
-            check_control('' if self.control == 'off' else self.control, self.actuator)
-        except ParameterError as exc:
-            raise FieldError('control', str(exc), self.control) from None
+            check_control('' if self.control == 'none' else self.control, self.actuator)
+        except ParameterError:
+            raise FieldError(
+                'control',
+                "must be 'hardware' (ehs_launch --foxglove-control hardware) to allow control "
+                'from Foxglove with a hardware actuator',
+                self.control,
+            ) from None
 
 
 def _message_class(msgtype: str) -> Any:
@@ -196,7 +201,7 @@ class LiveViewNode(Node):
         )
         for name in unused_overrides(self):
             self.get_logger().warning(f'parameter {name!r} is not a parameter of the live view')
-        self.control = s.control != 'off'
+        self.control = s.control != 'none'
         self._interval_ns = round(NS_PER_S / s.max_rate) if s.max_rate > 0.0 else 0
         self._qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
