@@ -9,9 +9,11 @@ message data ``0x01 | subscription u32 | timestamp u64 | payload``) and checks t
 
 - every topic of the contract is advertised once, with its ``ros2msg`` schema (the text
   rosbag2 stores for that type) and message encoding ``cdr``;
-- after subscribing, the messages of every stamped topic arrive, decode with rosbags' Jazzy
-  typestore, and are byte for byte and value for value the messages the recorder's bag holds
-  at the same stamps (the message timestamp is the header stamp, as in the bag);
+- after subscribing, the messages of every stamped topic arrive, decimated to the default
+  100 Hz of sample time (one per 10 ms window, the window's first sample), decode with
+  rosbags' Jazzy typestore, and are byte for byte and value for value the messages the
+  recorder's bag holds at the same stamps (the message timestamp is the header stamp, as in
+  the bag);
 - a setpoint beyond the soft position limits is refused with the reason, and a setpoint
   inside them moves the raw reference to that value exactly;
 - a parameter value the planner's own check refuses (``v_max := 0.0``, a closed ROS range but
@@ -62,6 +64,8 @@ SETPOINT = 0.2  # [rad], inside the default soft limits ±π
 #: [s] simulated: 8-16 s of wall time at 500-1000 steps/s; the client needs ~3 s once the
 #: first samples are there (it connects before time starts).
 DURATION = 8.0
+#: The live view's default max_rate (config/live_view.yaml) is 100 Hz: 10 ms windows.
+WINDOW_NS = 10_000_000
 OUTSIDE = 10.0  # [rad], beyond them
 
 
@@ -216,7 +220,7 @@ async def _client(port: int, session: Session) -> None:
             'the parameter replies',
         )
         count = len(session.messages['/ehs/encoder'])
-        await _until(lambda: len(session.messages['/ehs/encoder']) > count + 50, 20.0, 'more')
+        await _until(lambda: len(session.messages['/ehs/encoder']) > count + 20, 20.0, 'more')
         receiver.cancel()
 
 
@@ -276,7 +280,12 @@ def test_foxglove_client_sees_the_bag_and_controls_the_run(launch, tmp_path: Pat
                 recorded[(connection.topic, log_time)] = bytes(raw)
     for topic in STAMPED:
         received = session.messages[topic]
-        assert len(received) > 100, f'{topic}: {len(received)} messages'
+        assert len(received) > 20, f'{topic}: {len(received)} messages'
+        # Decimated to the default max_rate: the first message of each window of sample time.
+        windows = [timestamp // WINDOW_NS for timestamp, _ in received]
+        assert windows == sorted(set(windows)), f'{topic}: one message per window at most'
+        on_grid = sum(1 for timestamp, _ in received if timestamp % WINDOW_NS == 0)
+        assert on_grid >= 0.9 * len(received), f'{topic}: {on_grid} of {len(received)}'
         msgtype = TOPICS[topic]
         for timestamp, raw in received:
             assert _stamp(store, msgtype, raw) == timestamp, topic
@@ -337,6 +346,9 @@ def test_launcher_refuses_control_with_hardware_unless_explicit():
     assert 'control:=none' in launch_command(_args('--foxglove'), board), 'viewing is fine'
     with pytest.raises(ParameterError, match='needs --foxglove'):
         launch_command(_args('--foxglove-control'), sim)
+    assert 'max_rate:=0.0' in launch_command(_args('--foxglove', '--foxglove-max-rate', '0'), sim)
+    with pytest.raises(ParameterError, match='max-rate'):
+        launch_command(_args('--foxglove', '--foxglove-max-rate', '-1'), sim)
 
 
 def test_setpoint_checks():

@@ -3,8 +3,9 @@
 live_view:
   host: 127.0.0.1          # bind address: this machine only unless told otherwise
   port: 8765               # Foxglove WebSocket port (the app's default); 0 = any free port
-  max_rate: 0.0            # per topic, at most this many messages per second of sample time; 0 = all
+  max_rate: 100.0          # per topic, at most this many messages per second of sample time; 0 = all
   depth: 100               # KEEP_LAST depth of the best-effort subscriptions
+  batch_period: 0.02       # [s] after a wake-up that took messages, wait before taking more
   control: none            # none | sim | hardware: setpoints and parameter changes from clients
   actuator: sim            # sim | hardware: what the launcher started as the plant
   # Soft position limits of a setpoint sent from Foxglove [rad]: half a turn each way. The

@@ -115,7 +115,8 @@ def check_control(control: str, actuator: str) -> None:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--foxglove [PORT]``, ``--foxglove-host`` and ``--foxglove-control [sim|hardware]``."""
+    """``--foxglove [PORT]``, ``--foxglove-host``, ``--foxglove-max-rate`` and
+    ``--foxglove-control [sim|hardware]``."""
     parser.add_argument(
         '--foxglove',
         metavar='PORT',
@@ -131,6 +132,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help='address the live view binds to (default 127.0.0.1: this machine only)',
     )
     parser.add_argument(
+        '--foxglove-max-rate',
+        metavar='HZ',
+        type=float,
+        help='per topic, at most HZ messages per second of sample time to the clients '
+        "(default: the live view's max_rate, config/live_view.yaml; 0 = every message)",
+    )
+    parser.add_argument(
         '--foxglove-control',
         nargs='?',
         const='sim',
@@ -142,12 +150,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def live_view_command(
-    *, port: int, host: str, control: str, actuator: str, namespace: str = contract.NAMESPACE
+    *,
+    port: int,
+    host: str,
+    control: str,
+    actuator: str,
+    max_rate: float | None = None,
+    namespace: str = contract.NAMESPACE,
 ) -> list[str]:
     """``python -m ehs_bringup.live_view_node --ros-args ...`` for one run."""
     argv = [sys.executable, '-m', 'ehs_bringup.live_view_node', '--ros-args']
     argv += ['-r', f'__ns:={namespace}', '-p', f'port:={port}', '-p', f'host:={host}']
     argv += ['-p', f'control:={control or "none"}', '-p', f'actuator:={actuator}']
+    if max_rate is not None:
+        argv += ['-p', f'max_rate:={float(max_rate)!r}']
     return argv
 
 
@@ -167,8 +183,15 @@ def launch_command(args: argparse.Namespace, plant_module: str) -> list[str] | N
         raise ParameterError(f'--foxglove port must be in [0, 65535], got {args.foxglove}')
     actuator = actuator_kind(plant_module)
     check_control(control, actuator)
+    rate = args.foxglove_max_rate
+    if rate is not None and not (math.isfinite(rate) and rate >= 0.0):
+        raise ParameterError(f'--foxglove-max-rate must be a number >= 0, got {rate}')
     return live_view_command(
-        port=args.foxglove, host=args.foxglove_host, control=control, actuator=actuator
+        port=args.foxglove,
+        host=args.foxglove_host,
+        control=control,
+        actuator=actuator,
+        max_rate=rate,
     )
 
 

@@ -18,6 +18,8 @@ the contract (:func:`ehs_bringup.live_view.channel_specs`: every ``/ehs`` topic,
   show the same time axis.
 - **Decimation.** ``max_rate`` > 0 forwards, per topic, the first message of each
   ``1/max_rate`` window of sample time (the same samples on every topic); 0 forwards all.
+  Messages are taken in batches (``batch_period`` after a wake-up that took some), as the
+  recorder does: fewer wake-ups, less CPU per message.
 - **Control** (``control: sim|hardware``, off by default; refused at start with a hardware
   actuator unless ``hardware`` is given, :func:`ehs_bringup.live_view.check_control`):
   client-publish on ``/ehs/setpoint`` (std_msgs/Float64, ``cdr`` or ``json``), checked against
@@ -94,6 +96,15 @@ class LiveViewSettings(Params):
         le=1.0e6,
     )
     depth: int = param(100, 'KEEP_LAST depth of the best-effort subscriptions', ge=1, le=100000)
+    batch_period: float = param(
+        0.02,
+        'after a wake-up that took messages, wait this long before taking more (they queue '
+        'in the readers, up to depth each; fewer wake-ups cost less CPU per message); 0 = at '
+        'once',
+        unit='s',
+        ge=0.0,
+        le=0.5,
+    )
     control: str = param(
         'none',
         'setpoints and parameter changes from clients: none, sim (refused with a hardware '
@@ -294,9 +305,14 @@ class LiveViewNode(Node):
     def spin_loop(self, spinner: Any, stopped: Callable[[], bool]) -> None:
         """Spin and run the posted jobs until ``stopped()`` (a run_nodes hook)."""
         self._spinner = spinner
+        pause = self.settings.batch_period
+        counts = self._counts
         while not stopped():
+            before = counts[0] + counts[1]
             spinner.spin_once()
             self._run_jobs()
+            if pause and counts[0] + counts[1] > before:
+                time.sleep(pause)
 
     def _await(self, start: Callable[[], list[Future]]) -> list[Any] | None:
         """From an SDK thread: ``start()`` on the spin thread, wait for its futures' results.
