@@ -21,6 +21,8 @@
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-dask</exec_depend>
   <exec_depend>python3-distributed</exec_depend>
+  <!-- foxglove-sdk (PyPI, pinned in requirements.txt): the live view's WebSocket server -->
+  <exec_depend>foxglove-sdk</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
