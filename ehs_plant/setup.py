@@ -46,6 +46,7 @@ setup(
         'console_scripts': [
             'plant_node = ehs_plant.plant_node:main',
             'ehs_board_emulator = ehs_plant.board.emulator:main',
+            'valve_driver_node = ehs_plant.valve_driver_node:main',
         ],
     },
 )

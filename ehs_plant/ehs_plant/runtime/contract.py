@@ -26,12 +26,16 @@ if TYPE_CHECKING:
     from rclpy.qos import QoSProfile
 
     LOOP_QOS: QoSProfile
+    COMMAND_QOS: QoSProfile
     RECORDER_QOS: QoSProfile
     DIAGNOSTICS_QOS: QoSProfile
 
 __all__ = [
+    'APPLIED_DETAIL_NAMES',
     'CHAMBER_A_FRAME',
     'CHAMBER_B_FRAME',
+    'COMMAND_QOS',
+    'COMMAND_QOS_POLICY',
     'DIAGNOSTICS_QOS',
     'DIAGNOSTICS_QOS_POLICY',
     'ESTIMATE_NAMES',
@@ -42,6 +46,7 @@ __all__ = [
     'RECORDER_QOS',
     'RECORDER_QOS_POLICY',
     'SERVICE_SIM_START',
+    'SERVICE_VALVE_ARM',
     'TOPIC_CLOCK',
     'TOPIC_DIAGNOSTICS',
     'TOPIC_ENCODER',
@@ -85,12 +90,30 @@ TOPIC_DIAGNOSTICS = '/diagnostics'
 #: every subscription of the graph is matched).
 SERVICE_SIM_START = 'sim/start'
 
+#: std_srvs/srv/SetBool of a hardware actuator (valve_driver_node): true arms the valve if
+#: every condition of docs/hardware.md §5 row 3 holds (else refused with the reason), false
+#: disarms it.
+SERVICE_VALVE_ARM = 'valve/arm'
+
 JOINT_NAME = 'hra_joint'
 VALVE_NAME = 'servo_valve'
 CHAMBER_A_FRAME = 'chamber_a'
 CHAMBER_B_FRAME = 'chamber_b'
 ESTIMATE_NAMES = ('x1', 'x3', 'x2_hat', 'd1_hat', 'x3_hat', 'd2_hat')
 TRUTH_NAMES = ('x1', 'x2', 'x3', 'd1', 'd2')
+#: ``valve/applied`` of an actuator whose valve may switch inside a period (a DAC written on
+#: arrival): ``effort`` = the mean input over the period (what an estimator integrates; the
+#: simulated lockstep plant publishes only this first entry), the value before and after the
+#: switch [V], the switch's offset after the stamp [s] (NaN: no switch inside the period) and
+#: the stamp [ns, as a double] of the command the value after came from (NaN: the actuator's
+#: own safe value).
+APPLIED_DETAIL_NAMES = (
+    VALVE_NAME,
+    f'{VALVE_NAME}/before',
+    f'{VALVE_NAME}/after',
+    f'{VALVE_NAME}/switch_offset',
+    f'{VALVE_NAME}/command_stamp',
+)
 
 #: Every topic of docs/spec.md §6 and its message type, in the order the recorder lists them.
 TOPIC_TYPES: Mapping[str, str] = MappingProxyType(
@@ -125,6 +148,9 @@ class QosPolicy(NamedTuple):
 #: (docs/spec.md §6 asks depth ≥ 1000; 10 000 samples = 10 s at 1 kHz: a recorder frozen for 1 s
 #: under load lost ~420 samples per topic at depth 1000).
 LOOP_QOS_POLICY = QosPolicy('keep_last', 10000)
+#: An actuator's ``valve/command`` subscription: reliable, only the newest few samples, so a
+#: backlog can never replay old commands onto the valve (the recorder keeps its keep-all).
+COMMAND_QOS_POLICY = QosPolicy('keep_last', 4)
 #: The recorder's subscriptions: reliable and keep-all.
 RECORDER_QOS_POLICY = QosPolicy('keep_all', 10000)
 #: ``/diagnostics``: rclpy's default profile of depth 10 (reliable, volatile, keep-last).
@@ -132,6 +158,7 @@ DIAGNOSTICS_QOS_POLICY = QosPolicy('keep_last', 10)
 
 _PROFILES = {
     'LOOP_QOS': LOOP_QOS_POLICY,
+    'COMMAND_QOS': COMMAND_QOS_POLICY,
     'RECORDER_QOS': RECORDER_QOS_POLICY,
     'DIAGNOSTICS_QOS': DIAGNOSTICS_QOS_POLICY,
 }
