@@ -135,7 +135,11 @@ class ValveDriverNode(Node):
         self.board_settings = board
         self.calibration = load_calibration(cfg)
         self.backend = BoardBackend(
-            board, self.calibration, valve_limit=s.valve_limit, period=s.period
+            board,
+            self.calibration,
+            valve_limit=s.valve_limit,
+            period=s.period,
+            silence_timeout=self.limits.max_sensor_age,  # link loss: no frame for this long
         )
         self.supervisor = SafetySupervisor(self.limits, s.period)
         self.exit_code: int | None = None
