@@ -1,0 +1,323 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""valve_driver_node + ehs_board_emulator as real processes (real UDP on 127.0.0.1, real DDS,
+own domain): the contract and the rig safety of docs/hardware.md §5."""
+
+from __future__ import annotations
+
+import bisect
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from ros_harness import node_command, spin_until
+from sensor_msgs.msg import FluidPressure, JointState
+from std_srvs.srv import SetBool
+
+from ehs_plant.board.protocol import Fault, Status
+from ehs_plant.config import load_model
+from ehs_plant.runtime import contract
+from ehs_plant.runtime.node_runtime import Spinner
+
+pytestmark = pytest.mark.ros
+
+T_NS = 1_000_000
+DRIVER = 'ehs_plant.valve_driver_node'
+# Non-identity calibration (offsets, direction -1, unequal gains, inverted DAC with an offset):
+# a driver that ignores any of it publishes wrong SI values.
+CALIBRATION = {
+    'encoder': {'resolution': 2.0e-4, 'zero_count': -1234, 'direction': -1},
+    'pressure_a': {'gain': 410.0, 'offset': -3.0e5},
+    'pressure_b': {'gain': 290.0, 'offset': 2.0e5},
+    'valve': {
+        'dac_per_volt': -3100.0,
+        'dac_offset': 57.0,
+        'dac_min': -32768,
+        'dac_max': 32767,
+        'volt_min': -10.0,
+        'volt_max': 10.0,
+        'null_offset': 0.0,
+    },
+}
+DAC_STEP = 1.0 / 3100.0  # [V]
+VALVE_LIMIT = 2.0
+
+
+def board_yaml(tmp_path: Path, **board: object) -> Path:
+    path = tmp_path / 'board.yaml'
+    # a 2 s board watchdog (above the driver's 1 s) and 500 samples of command age: the loaded test machine
+    # deschedules processes for tens of ms; the tests judge the rules, not the machine
+    settings = {'host': '127.0.0.1', 'port': 0, 'watchdog_ms': 2000.0, 'max_command_age': 500}
+    path.write_text(yaml.safe_dump({'board': {**settings, **board}, 'calibration': CALIBRATION}))
+    return path
+
+
+def expected_code(u: float) -> int:
+    v = CALIBRATION['valve']
+    return math.floor(v['dac_offset'] + v['dac_per_volt'] * (u + v['null_offset']) + 0.5)
+
+
+class Controller:
+    """A stand-in controller: answers each encoder sample with ``u`` (when streaming)."""
+
+    def __init__(self, node) -> None:
+        self.node = node
+        self.u: float | None = None
+        self.nan_next = 0  # answer this many samples with NaN
+        self.encoder: list[tuple[int, float, float]] = []  # (stamp, theta, receive time)
+        self.pressure: dict[str, dict[int, float]] = {'a': {}, 'b': {}}
+        self.applied: list[tuple[int, dict[str, float]]] = []
+        self.status: list[tuple[float, object]] = []
+        self.sent: list[tuple[int, float, float]] = []  # (stamp, u, publish time)
+        qos = contract.LOOP_QOS
+        self.pub = node.create_publisher(JointState, contract.TOPIC_VALVE_COMMAND, qos)
+        self.subs = [
+            node.create_subscription(JointState, contract.TOPIC_ENCODER, self._on_encoder, qos),
+            node.create_subscription(
+                FluidPressure, contract.TOPIC_PRESSURE_A, self._pressure('a'), qos
+            ),
+            node.create_subscription(
+                FluidPressure, contract.TOPIC_PRESSURE_B, self._pressure('b'), qos
+            ),
+            node.create_subscription(
+                JointState, contract.TOPIC_VALVE_APPLIED, self._on_applied, qos
+            ),
+            node.create_subscription(
+                DiagnosticArray, contract.TOPIC_DIAGNOSTICS, self._on_diag, 10
+            ),
+        ]
+        self.arm_client = node.create_client(SetBool, contract.SERVICE_VALVE_ARM)
+        self.spinner = Spinner(node)
+
+    def _pressure(self, which: str):
+        def callback(msg: FluidPressure) -> None:
+            self.pressure[which][contract.stamp_to_ns(msg.header.stamp)] = msg.fluid_pressure
+
+        return callback
+
+    def _on_encoder(self, msg: JointState) -> None:
+        t = contract.stamp_to_ns(msg.header.stamp)
+        self.encoder.append((t, msg.position[0], time.monotonic()))
+        if self.u is not None:
+            u = math.nan if self.nan_next else self.u
+            self.nan_next = max(0, self.nan_next - 1)
+            self.command(t, u)
+
+    def command(self, t: int, u: float, names=(contract.VALVE_NAME,), effort=None) -> None:
+        msg = JointState()
+        contract.set_stamp(msg.header, t)
+        msg.name = list(names)
+        msg.effort = [u] if effort is None else list(effort)
+        self.pub.publish(msg)
+        self.sent.append((t, u, time.monotonic()))
+
+    def _on_applied(self, msg: JointState) -> None:
+        t = contract.stamp_to_ns(msg.header.stamp)
+        self.applied.append((t, dict(zip(msg.name, msg.effort, strict=True))))
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        for s in msg.status:
+            if s.name.startswith('valve_driver'):
+                self.status.append((time.monotonic(), s))
+
+    def values(self) -> dict[str, str]:
+        return {kv.key: kv.value for kv in self.status[-1][1].values}
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.spinner.spin_once(0.01)
+
+    def wait(self, test, timeout: float, what: str) -> None:
+        spin_until(self.spinner, test, timeout, what)
+
+    def arm(self, on: bool = True) -> SetBool.Response:
+        self.wait(self.arm_client.service_is_ready, 15.0, 'valve/arm')
+        future = self.arm_client.call_async(SetBool.Request(data=on))
+        self.wait(future.done, 10.0, 'the valve/arm response')
+        return future.result()
+
+    def settle(self, samples: int = 50) -> list[dict[str, float]]:
+        """Wait for ``samples`` more periods of valve/applied; return those."""
+        n = len(self.applied)
+        self.wait(lambda: len(self.applied) >= n + samples, 10.0, 'valve/applied samples')
+        return [v for _, v in self.applied[n + samples // 2 :]]
+
+    def wait_status(self, test, timeout: float, what: str) -> object:
+        seen = len(self.status)
+
+        def found() -> bool:
+            return any(test(s) for _, s in self.status[seen:])
+
+        self.wait(found, timeout, what)
+        return next(s for _, s in self.status[seen:] if test(s))
+
+
+def start_emulator(launch, tmp_path: Path, config: Path, *extra: str):
+    record = tmp_path / 'board_record.npz'
+    cmd = [sys.executable, '-m', 'ehs_plant.board.emulator', '--port', '0', '--config']
+    emu = launch(
+        [*cmd, str(config), '--no-disturbance', '--record', str(record), *extra], name='emu'
+    )
+    match = emu.wait_for_line(r'listening on udp ([\d.]+):(\d+)', timeout=20.0)
+    return emu, int(match.group(2)), record
+
+
+def start_driver(launch, port: int, config: Path, *params: str):
+    args = [f'board:=udp://127.0.0.1:{port}', f'board_config:={config}']
+    args += [f'valve_limit:={VALVE_LIMIT}', 'watchdog_timeout:=1.0', 'max_sensor_age:=2.0']
+    args += ['arm_confirm_timeout:=0.5', 'theta_min:=-100.0', 'theta_max:=100.0']
+    args += ['velocity_max:=1000.0', *params]
+    ros_args = [a for p in args for a in ('-p', p)]
+    return launch(node_command(DRIVER, *ros_args), name='driver')
+
+
+def test_refuses_to_start_without_a_finite_valve_limit(launch) -> None:
+    proc = launch(node_command(DRIVER, '-p', 'board:=udp://127.0.0.1:9'), name='driver')
+    assert proc.wait(30.0) == 2
+    lines = [line for line in proc.output.splitlines() if line.strip()]
+    assert len(lines) == 1
+    assert 'valve_limit' in lines[0]
+    assert 'finite' in lines[0]
+
+
+def test_driver_contract_safety_and_calibration(launch, make_node, tmp_path: Path) -> None:
+    config = board_yaml(tmp_path, dac_update='immediate')
+    emu, port, record_path = start_emulator(launch, tmp_path, config)
+    driver = start_driver(launch, port, config)
+    c = Controller(make_node('controller_stub'))
+    c.wait(lambda: len(c.encoder) > 50 and bool(c.status), 30.0, 'driver samples')
+
+    # -- stamps on the sample grid, consecutive ------------------------------------------
+    stamps = [t for t, _, _ in c.encoder]
+    assert all(t % T_NS == 0 for t in stamps)
+    assert (np.diff(stamps) > 0).all()  # frames the driver skipped under load leave gaps
+
+    # -- row 3: arming refused while the controller does not stream ------------------------
+    refused = c.arm()
+    assert not refused.success
+    assert 'not streaming' in refused.message
+    assert c.values()['armed'] == 'False'
+
+    # -- armed with a streaming controller: the board applies exactly the command ---------
+    c.u = 0.5
+    c.spin(0.3)
+    armed = c.arm()
+    assert armed.success, armed.message
+    c.spin(0.5)
+    after_arm = c.applied[-200:]
+    on = [(t, v) for t, v in after_arm if abs(v['servo_valve/after'] - 0.5) <= DAC_STEP]
+    assert len(on) > 50, (driver.output[-3000:], c.status[-1][1].message)
+    sent_stamps = {t for t, _, _ in c.sent}
+    encoder_stamps = [t for t, _, _ in c.encoder]
+    for t, v in on:
+        assert v['servo_valve/command_stamp'] in sent_stamps
+        if t >= encoder_stamps[-1]:
+            continue  # the next sample's encoder is not here yet
+        end = encoder_stamps[bisect.bisect_right(encoder_stamps, t)]  # the next sample
+        f = v['servo_valve/switch_offset'] / ((end - t) * 1e-9)
+        if math.isnan(f):
+            assert v['servo_valve'] == v['servo_valve/after']
+        else:  # the board switched inside the period: the mean is the time average
+            assert 0.0 < f < 1.0
+            mean = v['servo_valve/before'] * f + v['servo_valve/after'] * (1.0 - f)
+            assert v['servo_valve'] == pytest.approx(mean, abs=1e-12)
+
+    # -- row 9: old, duplicate, future, empty, wrong-joint commands never reach the valve --
+    newest = c.encoder[-1][0]
+    for k in range(10_000):  # in chunks, answering the live samples in between
+        c.command(stamps[0] + (k % 40) * T_NS, 1.9)
+        if k % 10 == 0:
+            c.spinner.spin_once(0.0005)
+    c.command(newest, 1.9)  # a duplicate of an answered sample
+    c.command(newest + 10 * T_NS, 1.9)  # future
+    c.command(newest, 1.9, effort=())  # empty effort
+    c.command(newest, 1.9, names=('hra_joint',))  # wrong joint name
+    c.spin(0.5)
+    # The flood may drown the live stream for longer than a watchdog (on this loaded
+    # machine it did): then the rig went safe, which is the other allowed outcome. Either
+    # way no old command reached the valve (checked below and in the board's record).
+    if c.values()['armed'] != 'True':
+        assert 'latched' in c.status[-1][1].message  # watchdog, link loss or board watchdog
+        c.spin(0.3)
+        assert c.arm().success
+    # -- saturation at valve_limit ----------------------------------------------------------
+    c.u = 5.0
+    c.spin(0.4)
+    status = c.wait_status(lambda s: True, 5.0, 'a status')
+    values = {kv.key: kv.value for kv in status.values}
+    assert values['armed'] == 'True', status.message
+    assert int(values['wrong_joint_commands']) >= 1
+    assert int(values['empty_commands']) >= 1
+    assert int(values['stale_commands']) + int(values['old_commands']) >= 1
+    assert int(values['valve_saturations']) >= 1
+    afters = [v['servo_valve/after'] for _, v in c.applied]
+    assert not any(abs(a - 1.9) < 0.01 for a in afters)
+    assert any(abs(a - VALVE_LIMIT) <= DAC_STEP for a in afters)
+    assert max(afters) <= VALVE_LIMIT + DAC_STEP
+
+    # -- row 7: a NaN command is a fault: disarmed, 0 V, ERROR latched ---------------------
+    c.u = 0.5
+    c.nan_next = 20  # one late NaN would be rejected as old; a valid one must trip
+    error = c.wait_status(lambda s: s.level == DiagnosticStatus.ERROR, 5.0, 'ERROR after NaN')
+    assert 'non-finite' in error.message
+    assert all(v['servo_valve'] == 0.0 for v in c.settle())  # amplifier off, null offset 0
+    rearmed = c.arm()  # the cause has cleared, the controller streams: explicit re-arm
+    assert rearmed.success, rearmed.message
+    assert 'cleared latched fault' in rearmed.message
+    assert all(abs(v['servo_valve/after'] - 0.5) <= DAC_STEP for v in c.settle())
+
+    # -- row 7: the driver's watchdog ------------------------------------------------------
+    c.u = None
+    error = c.wait_status(
+        lambda s: s.level == DiagnosticStatus.ERROR and 'watchdog' in s.message,
+        5.0,
+        'watchdog ERROR',
+    )
+    trip_s = c.status[-1][0] - c.sent[-1][2]
+    print(f'driver watchdog (1.0 s) tripped ~{trip_s:.3f} s after the last command was sent')
+    assert all(v['servo_valve'] == 0.0 for v in c.settle())
+    assert 'not streaming' in c.arm().message  # latched and refused while the cause holds
+
+    # -- row 13: armed, then Ctrl-C: the driver's safe state, not the board's watchdog ----
+    c.u = 0.5
+    c.spin(0.3)
+    assert c.arm().success
+    c.spin(0.3)
+    assert driver.stop() == 0  # SIGINT
+    c.u = None
+    time.sleep(0.2)
+    assert emu.stop() == 0
+    with np.load(record_path) as data:
+        rec = {k: data[k] for k in data.files}
+    status_bits = rec['status'].astype(np.int64)
+    faults = rec['faults'].astype(np.int64)
+    amp = (status_bits & int(Status.AMP_ENABLED)) != 0
+    last_on = int(np.flatnonzero(amp)[-1])
+    assert not amp[last_on + 1 :].any()
+    assert rec['dac_applied'][-1] == CALIBRATION['valve']['dac_offset']  # the code of 0 V
+    assert not (faults[last_on:] & int(Fault.WATCHDOG)).any()  # disarmed by the driver
+    assert (rec['dac_applied'][amp] == expected_code(0.5)).sum() > 100
+    assert expected_code(1.9) not in set(rec['dac_applied'][amp].astype(int))
+
+    # -- calibration: the published SI values are the board's codes through board.yaml ----
+    enc = CALIBRATION['encoder']
+    theta = rec['theta']  # the emulator's true angle, one row per sample (row = seq)
+    assert (rec['seq'] == np.arange(len(theta))).all()
+    ks = np.array([t // T_NS for t, _, _ in c.encoder])
+    published = np.array([th for _, th, _ in c.encoder])
+    use = ks < len(theta) - 5000
+    ks, published = ks[use], published[use]
+    # The driver's stamp k·T counts from its first sample, seq0 (unknown here): find it.
+    errors = [np.abs(theta[o + ks] - published).max() for o in range(5000)]
+    assert min(errors) <= enc['resolution']  # within one count of the true angle
+    ps = load_model().Ps
+    both = sorted(set(c.pressure['a']) & set(c.pressure['b']))
+    sums = np.array([c.pressure['a'][t] + c.pressure['b'][t] for t in both])
+    step = CALIBRATION['pressure_a']['gain'] + CALIBRATION['pressure_b']['gain']
+    assert np.abs(sums - ps).max() <= step  # P1 + P2 = Ps within an ADC step each
