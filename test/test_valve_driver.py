@@ -50,8 +50,8 @@ VALVE_LIMIT = 2.0
 
 def board_yaml(tmp_path: Path, **board: object) -> Path:
     path = tmp_path / 'board.yaml'
-    # a 2 s board watchdog (above the driver's 1 s) and 500 samples of command age: the loaded test machine
-    # deschedules processes for tens of ms; the tests judge the rules, not the machine
+    # a 2 s board watchdog (above the driver's 1 s) and 500 samples of command age: the
+    # loaded test machine deschedules processes for tens of ms; the tests judge the rules
     settings = {'host': '127.0.0.1', 'port': 0, 'watchdog_ms': 2000.0, 'max_command_age': 500}
     path.write_text(yaml.safe_dump({'board': {**settings, **board}, 'calibration': CALIBRATION}))
     return path
