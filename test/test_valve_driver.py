@@ -321,3 +321,73 @@ def test_driver_contract_safety_and_calibration(launch, make_node, tmp_path: Pat
     sums = np.array([c.pressure['a'][t] + c.pressure['b'][t] for t in both])
     step = CALIBRATION['pressure_a']['gain'] + CALIBRATION['pressure_b']['gain']
     assert np.abs(sums - ps).max() <= step  # P1 + P2 = Ps within an ADC step each
+
+
+def arm_until(c: Controller, timeout: float) -> SetBool.Response:
+    """Call valve/arm until it is accepted (a fault's cause may still be clearing)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        response = c.arm()
+        if response.success or time.monotonic() > deadline:
+            return response
+        c.spin(0.2)
+
+
+def test_injected_board_faults_latch_under_next_tick(launch, make_node, tmp_path: Path) -> None:
+    """E-stop, a silent board and a board reboot each disarm and latch; next_tick switches
+    only on the sample grid."""
+    config = board_yaml(tmp_path, dac_update='next_tick')
+    faults = ['--estop-at', '9', '--estop-for', '1', '--silent-at', '13', '--silent-for', '1.5']
+    emu, port, _record = start_emulator(launch, tmp_path, config, *faults, '--reboot-at', '18')
+    start_driver(launch, port, config, 'max_sensor_age:=0.5')
+    c = Controller(make_node('controller_stub'))
+    c.wait(lambda: len(c.encoder) > 50 and bool(c.status), 30.0, 'driver samples')
+    assert c.values()['dac_update'] == 'next_tick'
+    c.u = 0.3
+    c.spin(0.3)
+    seen: set[str] = set()
+    causes = ('E-stop', 'link loss', 'board reboot')
+    deadline = time.monotonic() + 40.0
+    while set(causes) - seen and time.monotonic() < deadline:
+        armed = arm_until(c, 10.0)
+        assert armed.success, armed.message
+        error = c.wait_status(
+            lambda s: s.level == DiagnosticStatus.ERROR and 'latched' in s.message,
+            25.0,
+            'a latched fault',
+        )
+        seen |= {cause for cause in causes if cause in error.message}
+        assert all(v['servo_valve'] == 0.0 for v in c.settle())  # disarmed: 0 V, amp off
+    assert seen == set(causes)
+    on = [v for _, v in c.applied if v['servo_valve/after'] != 0.0]
+    assert any(abs(v['servo_valve/after'] - 0.3) <= DAC_STEP for v in on)
+    # next_tick: a command switches the valve at a sample instant, never inside a period;
+    # only the safe state (a disarm, on arrival) may switch inside one. A switch reported
+    # inside a longer period (frames the driver skipped) lies on a skipped sample instant.
+    inside = [v for _, v in c.applied if not math.isnan(v['servo_valve/switch_offset'])]
+    for v in inside:
+        k = v['servo_valve/switch_offset'] / 1e-3
+        assert v['servo_valve/after'] == 0.0 or (k >= 1 and abs(k - round(k)) < 1e-6), v
+    on_grid = [v for _, v in c.applied if math.isnan(v['servo_valve/switch_offset'])]
+    assert all(v['servo_valve'] == v['servo_valve/after'] for v in on_grid)
+    assert emu.stop() == 0
+
+
+def test_dry_run_prints_si_readings_and_never_arms(launch, make_node, tmp_path: Path) -> None:
+    config = board_yaml(tmp_path)
+    emu, port, record_path = start_emulator(launch, tmp_path, config)
+    driver = start_driver(launch, port, config, 'dry_run:=true')
+    line = driver.wait_for_line(r'dry run: seq \d+ .*theta .* rad p_a .* Pa', timeout=30.0)
+    assert 'calibration' in line.string
+    assert 'frames' in line.string  # link quality
+    c = Controller(make_node('controller_stub'))
+    c.u = 0.5
+    c.wait(lambda: len(c.encoder) > 50, 30.0, 'driver samples')
+    refused = c.arm()
+    assert not refused.success
+    assert 'dry run' in refused.message
+    c.spin(0.3)
+    assert driver.stop() == 0
+    assert emu.stop() == 0
+    with np.load(record_path) as data:
+        assert not (data['status'].astype(np.int64) & int(Status.AMP_ENABLED)).any()
