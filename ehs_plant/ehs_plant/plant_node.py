@@ -113,6 +113,14 @@ class PlantNodeSettings(Params, SampledRun):
         ge=1.0e-6,
         le=3600.0,
     )
+    max_command_age: float = param(
+        1.5,
+        'realtime: a command stamped more than this many periods before the current sample '
+        'is rejected (only a valid command feeds the watchdog)',
+        unit='T',
+        gt=0.0,
+        le=1000.0,
+    )
     lockstep_timeout: float = param(
         2.0,
         'lockstep: no command for the current sample for this long -> error logged, '
@@ -166,6 +174,7 @@ class PlantNode(Node):
         self._lockstep = s.mode == 'lockstep'
         self._T = s.period_ns
         self._dt = self._T / NS_PER_S
+        self._max_age_ns = round(s.max_command_age * self._T)
         self._samples = s.samples
         self._noise_variance = config.pressure_noise_std**2
 
@@ -178,8 +187,13 @@ class PlantNode(Node):
         self._pub_clock = (
             self.create_publisher(Clock, contract.TOPIC_CLOCK, qos) if self._lockstep else None
         )
+        # Only the newest few commands are kept: a backlog never replays onto the valve.
         self._sub_command = self.create_subscription(
-            JointState, contract.TOPIC_VALVE_COMMAND, self._on_command, qos, raw=True
+            JointState,
+            contract.TOPIC_VALVE_COMMAND,
+            self._on_command,
+            contract.COMMAND_QOS,
+            raw=True,
         )
         self._srv_start = self.create_service(Trigger, contract.SERVICE_SIM_START, self._on_start)
 
@@ -211,6 +225,7 @@ class PlantNode(Node):
         self.stale_commands = 0  # stamp older than awaited (lockstep) / than the last taken
         self.future_commands = 0  # stamp beyond the current sample
         self.early_commands = 0  # before the start or after the end
+        self.old_commands = 0  # realtime: older than max_command_age against the sample
         self.rejected_commands = 0  # NaN/inf (or no valve effort): 0 V applied
         self.malformed_commands = 0  # not a serialized JointState: ignored
         self.stalls = 0  # lockstep_timeout expiries
@@ -405,14 +420,17 @@ class PlantNode(Node):
         if not self.started:
             self.early_commands += 1
             return
-        if t_ns < self._cmd_stamp:
+        if t_ns <= self._cmd_stamp:
             self.stale_commands += 1
             return
-        if t_ns > self.k * self._T:
+        newest = self.k * self._T
+        if t_ns > newest:
             self.future_commands += 1
             return
+        if newest - t_ns > self._max_age_ns:
+            self.old_commands += 1
+            return
         self._cmd_stamp = t_ns
-        self._cmd_rx_ns = now
         latency = (now - self._t0 - t_ns) * 1e-9
         self._lat_max = max(self._lat_max, latency)
         self._lat_sum += latency
@@ -422,7 +440,9 @@ class PlantNode(Node):
             self.get_logger().warning(
                 f'rejected non-finite command {u!r}: 0 V', throttle_duration_sec=1.0
             )
-            u = 0.0
+            self._u_latest = 0.0  # and it does not feed the watchdog
+            return
+        self._cmd_rx_ns = now  # only a valid command feeds the watchdog
         self._u_latest = u
 
     def _tick(self) -> None:
@@ -517,6 +537,7 @@ class PlantNode(Node):
                 fault = f'no valve/command for sample {self.k}'
         else:
             values['overruns'] = self.overruns
+            values['old_commands'] = self.old_commands
             values['watchdog'] = 'tripped' if self._watchdog_tripped else 'ok'
             values['watchdog_trips'] = self.watchdog_trips
             values['valve_applied'] = self._u_hold
@@ -544,6 +565,7 @@ class PlantNode(Node):
                 (self.rejected_commands, 'rejected commands'),
                 (self.overruns, 'overruns'),
                 (self.stale_commands + self.future_commands, 'off-sample commands'),
+                (self.old_commands, 'old commands'),
                 (self.malformed_commands, 'malformed commands'),
             ),
         )
