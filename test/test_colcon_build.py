@@ -13,8 +13,11 @@ from __future__ import annotations
 import ast
 import json
 import os
+import re
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -205,3 +208,62 @@ def test_installed_board_emulator_streams_and_exits(workspace):
     assert proc.returncode == 0, proc.stderr
     assert 'listening on udp 127.0.0.1:' in proc.stdout, proc.stdout
     assert 'samples=' in proc.stderr, proc.stderr
+
+
+def test_installed_valve_driver_drives_the_installed_emulator(workspace):
+    """The colcon-installed valve_driver_node refuses to start without a valve_limit (exit 2,
+    one line), and in a dry run reads the installed emulator's frames in SI units."""
+    import domain_coordinator
+
+    lib = workspace / 'ehs_plant' / 'lib' / 'ehs_plant'
+    with domain_coordinator.domain_id() as domain:
+        env = installed_env(workspace, domain)
+        refused = subprocess.run(
+            [str(lib / 'valve_driver_node'), '--ros-args', '-p', 'board:=udp://127.0.0.1:9'],
+            env=env,
+            cwd=workspace.parent,
+            capture_output=True,
+            text=True,
+            timeout=30,
+            check=False,
+        )
+        assert refused.returncode == 2, refused.stdout + refused.stderr
+        assert refused.stderr.strip().count('\n') == 0
+        assert 'valve_limit' in refused.stderr
+        emulator = subprocess.Popen(
+            [str(lib / 'ehs_board_emulator'), '--port', '0', '--duration', '20'],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+        )
+        try:
+            assert emulator.stdout is not None
+            port = re.search(r'udp [\d.]+:(\d+)', emulator.stdout.readline()).group(1)
+            driver = subprocess.Popen(
+                [
+                    str(lib / 'valve_driver_node'),
+                    '--ros-args',
+                    '-p',
+                    f'board:=udp://127.0.0.1:{port}',
+                    '-p',
+                    'valve_limit:=1.0',
+                    '-p',
+                    'dry_run:=true',
+                ],
+                env=env,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                text=True,
+            )
+            assert driver.stdout is not None
+            deadline = time.monotonic() + 30.0
+            line = ''
+            while 'dry run: seq' not in line and time.monotonic() < deadline:
+                line = driver.stdout.readline()
+            assert 'theta' in line, line
+            driver.send_signal(signal.SIGINT)
+            assert driver.wait(timeout=15) == 0
+        finally:
+            emulator.terminate()
+            emulator.wait(timeout=15)
