@@ -142,11 +142,15 @@ class Controller:
         self.wait(future.done, 10.0, 'the valve/arm response')
         return future.result()
 
-    def settle(self, samples: int = 50) -> list[dict[str, float]]:
-        """Wait for ``samples`` more periods of valve/applied; return those."""
-        n = len(self.applied)
-        self.wait(lambda: len(self.applied) >= n + samples, 10.0, 'valve/applied samples')
-        return [v for _, v in self.applied[n + samples // 2 :]]
+    def settle_at(self, key: str, value: float, tol: float = 0.0, n: int = 30) -> None:
+        """Wait until the last ``n`` valve/applied all have ``key`` within ``tol`` of
+        ``value`` (the outcome, never a timing: a lagging client sees the backlog first)."""
+
+        def settled() -> bool:
+            last = self.applied[-n:]
+            return len(last) == n and all(abs(v[key] - value) <= tol for _, v in last)
+
+        self.wait(settled, 10.0, f'{key} to settle at {value}')
 
     def wait_status(self, test, timeout: float, what: str) -> object:
         seen = len(self.status)
@@ -188,7 +192,8 @@ def test_refuses_to_start_without_a_finite_valve_limit(launch) -> None:
 
 def test_driver_contract_safety_and_calibration(launch, make_node, tmp_path: Path) -> None:
     config = board_yaml(tmp_path, dac_update='immediate')
-    emu, port, record_path = start_emulator(launch, tmp_path, config)
+    # 10 % of the command frames are lost on the way to the board
+    emu, port, record_path = start_emulator(launch, tmp_path, config, '--drop-commands', '10')
     driver = start_driver(launch, port, config)
     c = Controller(make_node('controller_stub'))
     c.wait(lambda: len(c.encoder) > 50 and bool(c.status), 30.0, 'driver samples')
@@ -209,8 +214,8 @@ def test_driver_contract_safety_and_calibration(launch, make_node, tmp_path: Pat
     c.spin(0.3)
     armed = c.arm()
     assert armed.success, armed.message
-    c.spin(0.5)
-    after_arm = c.applied[-200:]
+    c.settle_at('servo_valve/after', 0.5, DAC_STEP, n=100)
+    after_arm = c.applied[-300:]
     on = [(t, v) for t, v in after_arm if abs(v['servo_valve/after'] - 0.5) <= DAC_STEP]
     assert len(on) > 50, (driver.output[-3000:], c.status[-1][1].message)
     sent_stamps = {t for t, _, _ in c.sent}
@@ -266,11 +271,11 @@ def test_driver_contract_safety_and_calibration(launch, make_node, tmp_path: Pat
     c.nan_next = 20  # one late NaN would be rejected as old; a valid one must trip
     error = c.wait_status(lambda s: s.level == DiagnosticStatus.ERROR, 5.0, 'ERROR after NaN')
     assert 'non-finite' in error.message
-    assert all(v['servo_valve'] == 0.0 for v in c.settle())  # amplifier off, null offset 0
+    c.settle_at('servo_valve', 0.0)  # amplifier off, null offset 0
     rearmed = c.arm()  # the cause has cleared, the controller streams: explicit re-arm
     assert rearmed.success, rearmed.message
     assert 'cleared latched fault' in rearmed.message
-    assert all(abs(v['servo_valve/after'] - 0.5) <= DAC_STEP for v in c.settle())
+    c.settle_at('servo_valve/after', 0.5, DAC_STEP)
 
     # -- row 7: the driver's watchdog ------------------------------------------------------
     c.u = None
@@ -281,7 +286,7 @@ def test_driver_contract_safety_and_calibration(launch, make_node, tmp_path: Pat
     )
     trip_s = c.status[-1][0] - c.sent[-1][2]
     print(f'driver watchdog (1.0 s) tripped ~{trip_s:.3f} s after the last command was sent')
-    assert all(v['servo_valve'] == 0.0 for v in c.settle())
+    c.settle_at('servo_valve', 0.0)
     assert 'not streaming' in c.arm().message  # latched and refused while the cause holds
 
     # -- row 13: armed, then Ctrl-C: the driver's safe state, not the board's watchdog ----
@@ -316,6 +321,26 @@ def test_driver_contract_safety_and_calibration(launch, make_node, tmp_path: Pat
     # The driver's stamp k·T counts from its first sample, seq0 (unknown here): find it.
     errors = [np.abs(theta[o + ks] - published).max() for o in range(5000)]
     assert min(errors) <= enc['resolution']  # within one count of the true angle
+    seq0 = int(np.argmin(errors))
+
+    # -- what was applied: exactly the board's report, lost command frames included -------
+    valve = CALIBRATION['valve']
+    checked = 0
+    stamps = [t for t, _, _ in c.encoder]
+    for t, v in c.applied:
+        i = bisect.bisect_right(stamps, t)
+        if i == len(stamps):
+            continue
+        row = seq0 + stamps[i] // T_NS  # the next sample: it reported the value after
+        if row >= len(theta):
+            continue
+        on_amp = int(rec['status'][row]) & int(Status.AMP_ENABLED)
+        volts = (rec['dac_applied'][row] - valve['dac_offset']) / valve['dac_per_volt']
+        expected = (volts if on_amp else 0.0) - valve['null_offset']
+        assert v['servo_valve/after'] == pytest.approx(expected, abs=1e-12), (t, v)
+        checked += 1
+    assert checked > 1000
+    assert rec['summary_commands_lost'] > 100  # the loss happened, and changed nothing above
     ps = load_model().Ps
     both = sorted(set(c.pressure['a']) & set(c.pressure['b']))
     sums = np.array([c.pressure['a'][t] + c.pressure['b'][t] for t in both])
@@ -357,7 +382,7 @@ def test_injected_board_faults_latch_under_next_tick(launch, make_node, tmp_path
             'a latched fault',
         )
         seen |= {cause for cause in causes if cause in error.message}
-        assert all(v['servo_valve'] == 0.0 for v in c.settle())  # disarmed: 0 V, amp off
+        c.settle_at('servo_valve', 0.0)  # disarmed: 0 V, amplifier off
     assert seen == set(causes)
     on = [v for _, v in c.applied if v['servo_valve/after'] != 0.0]
     assert any(abs(v['servo_valve/after'] - 0.3) <= DAC_STEP for v in on)
