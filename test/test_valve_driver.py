@@ -5,7 +5,6 @@ own domain): the contract and the rig safety of docs/hardware.md §5."""
 
 from __future__ import annotations
 
-import bisect
 import math
 import sys
 import time
@@ -150,7 +149,11 @@ class Controller:
             last = self.applied[-n:]
             return len(last) == n and all(abs(v[key] - value) <= tol for _, v in last)
 
-        self.wait(settled, 10.0, f'{key} to settle at {value}')
+        try:
+            self.wait(settled, 10.0, f'{key} to settle at {value}')
+        except TimeoutError as exc:
+            last = self.status[-1][1].message if self.status else 'no status'
+            raise AssertionError(f'{exc}; driver status: {last}') from None
 
     def wait_status(self, test, timeout: float, what: str) -> object:
         seen = len(self.status)
@@ -219,13 +222,9 @@ def test_driver_contract_safety_and_calibration(launch, make_node, tmp_path: Pat
     on = [(t, v) for t, v in after_arm if abs(v['servo_valve/after'] - 0.5) <= DAC_STEP]
     assert len(on) > 50, (driver.output[-3000:], c.status[-1][1].message)
     sent_stamps = {t for t, _, _ in c.sent}
-    encoder_stamps = [t for t, _, _ in c.encoder]
-    for t, v in on:
+    for _t, v in on:
         assert v['servo_valve/command_stamp'] in sent_stamps
-        if t >= encoder_stamps[-1]:
-            continue  # the next sample's encoder is not here yet
-        end = encoder_stamps[bisect.bisect_right(encoder_stamps, t)]  # the next sample
-        f = v['servo_valve/switch_offset'] / ((end - t) * 1e-9)
+        f = v['servo_valve/switch_offset'] / 1e-3
         if math.isnan(f):
             assert v['servo_valve'] == v['servo_valve/after']
         else:  # the board switched inside the period: the mean is the time average
@@ -326,12 +325,13 @@ def test_driver_contract_safety_and_calibration(launch, make_node, tmp_path: Pat
     # -- what was applied: exactly the board's report, lost command frames included -------
     valve = CALIBRATION['valve']
     checked = 0
-    stamps = [t for t, _, _ in c.encoder]
-    for t, v in c.applied:
-        i = bisect.bisect_right(stamps, t)
-        if i == len(stamps):
-            continue
-        row = seq0 + stamps[i] // T_NS  # the next sample: it reported the value after
+    applied_stamps = [t for t, _ in c.applied]
+    assert applied_stamps == list(range(applied_stamps[0], applied_stamps[-1] + 1, T_NS))
+    received = {t for t, _, _ in c.encoder}
+    for t, v in c.applied:  # one per period, no holes (also across skipped frames)
+        if t + T_NS not in received:
+            continue  # ends on a skipped frame: only the last switch of a gap is reported
+        row = seq0 + t // T_NS + 1  # the sample at the period's end: the value after
         if row >= len(theta):
             continue
         on_amp = int(rec['status'][row]) & int(Status.AMP_ENABLED)
@@ -372,27 +372,30 @@ def test_injected_board_faults_latch_under_next_tick(launch, make_node, tmp_path
     c.spin(0.3)
     seen: set[str] = set()
     causes = ('E-stop', 'link loss', 'board reboot')
-    deadline = time.monotonic() + 40.0
-    while set(causes) - seen and time.monotonic() < deadline:
-        armed = arm_until(c, 10.0)
-        assert armed.success, armed.message
+    armed = arm_until(c, 10.0)
+    assert armed.success, armed.message
+    while set(causes) - seen:
+        # a fault latches whether armed or not, so each shows up whatever the timing
+        left = set(causes) - seen
         error = c.wait_status(
-            lambda s: s.level == DiagnosticStatus.ERROR and 'latched' in s.message,
+            lambda s, left=left: (
+                s.level == DiagnosticStatus.ERROR and any(cause in s.message for cause in left)
+            ),
             25.0,
-            'a latched fault',
+            f'a latched fault among {sorted(left)}',
         )
+        assert 'latched' in error.message
         seen |= {cause for cause in causes if cause in error.message}
         c.settle_at('servo_valve', 0.0)  # disarmed: 0 V, amplifier off
-    assert seen == set(causes)
+        if set(causes) - seen:
+            armed = arm_until(c, 10.0)  # the cause has cleared: an explicit re-arm
+            assert armed.success, armed.message
     on = [v for _, v in c.applied if v['servo_valve/after'] != 0.0]
     assert any(abs(v['servo_valve/after'] - 0.3) <= DAC_STEP for v in on)
     # next_tick: a command switches the valve at a sample instant, never inside a period;
-    # only the safe state (a disarm, on arrival) may switch inside one. A switch reported
-    # inside a longer period (frames the driver skipped) lies on a skipped sample instant.
+    # only the safe state (a disarm, on arrival) may switch inside one
     inside = [v for _, v in c.applied if not math.isnan(v['servo_valve/switch_offset'])]
-    for v in inside:
-        k = v['servo_valve/switch_offset'] / 1e-3
-        assert v['servo_valve/after'] == 0.0 or (k >= 1 and abs(k - round(k)) < 1e-6), v
+    assert all(v['servo_valve/after'] == 0.0 for v in inside), inside[:3]
     on_grid = [v for _, v in c.applied if math.isnan(v['servo_valve/switch_offset'])]
     assert all(v['servo_valve'] == v['servo_valve/after'] for v in on_grid)
     assert emu.stop() == 0

@@ -39,7 +39,7 @@ from typing import ClassVar
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
 
-from ehs_observers.estimators import ESTIMATOR_KINDS, make_estimator
+from ehs_observers.estimators import ESTIMATOR_KINDS, make_estimator, step_switched
 from ehs_observers.params import ObserverParams, load_observer_params
 from ehs_plant.config import default_period
 from ehs_plant.model import x3_from_pressures
@@ -61,6 +61,7 @@ __all__ = ['EstimatorNode', 'EstimatorNodeSettings', 'main']
 _NAN = math.nan
 _JOINT = contract.JOINT_NAME.encode()
 _VALVE = contract.VALVE_NAME.encode()
+_BEFORE, _AFTER, _OFFSET = (n.encode() for n in contract.APPLIED_DETAIL_NAMES[1:4])
 _MALFORMED = wire.MalformedMessageError
 _read_joint_state = wire.read_joint_state
 _read_fluid_pressure = wire.read_fluid_pressure
@@ -128,6 +129,11 @@ class EstimatorNode(Node):
         self._join = StampJoin(len(_PARTS), _HOUSEKEEPING, self._on_drop)
         self._need = _SENSORS
         self._last_wall_ns = 0
+        # A hardware actuator's valve/applied may report a switch inside the period:
+        # sample t -> (before, after, offset); and the measurements of the last sample.
+        self._switches: dict[int, tuple[float, float, float]] = {}
+        self._previous: tuple[float, float] = (_NAN, _NAN)
+        self.switched_periods = 0
 
         self.estimates = 0
         self.malformed_inputs = 0
@@ -154,6 +160,13 @@ class EstimatorNode(Node):
             self.malformed_inputs += 1
             return
         # Applied from t to t + T: a part of sample t + T (NaN when there is no valve effort).
+        if len(names) > 1:  # the driver's report (docs/topic_contract.md): a switch inside?
+            offset = _labelled(names, effort, _OFFSET)
+            if 0.0 < offset < self._dt:
+                before = _labelled(names, effort, _BEFORE)
+                self._switches[t + self._T] = (before, _labelled(names, effort, _AFTER), offset)
+                if len(self._switches) > _HOUSEKEEPING:
+                    self._switches.clear()  # never taken (samples given up): start afresh
         self._put(t + self._T, 3, _labelled(names, effort, _VALVE))
 
     def _on_encoder(self, buf: bytes) -> None:
@@ -206,7 +219,13 @@ class EstimatorNode(Node):
                 else:
                     dt = gap / NS_PER_S
                     self.gaps += 1
-                est = estimator.step(x1, x3, u, dt)
+                switch = self._switches.pop(t, None) if self._switches else None
+                if switch is not None and gap == self._T:
+                    # the valve switched inside the period: integrate its two pieces
+                    est = step_switched(estimator, self._previous, x1, x3, switch, dt)
+                    self.switched_periods += 1
+                else:
+                    est = estimator.step(x1, x3, u, dt)
         except ValueError:
             self.nonfinite_inputs += 1
             self._error(
@@ -220,6 +239,7 @@ class EstimatorNode(Node):
             self._error(f'non-finite estimate at t = {t} ns: {est!r}; not published')
             return
         join.used(t)
+        self._previous = (x1, x3)
         self._need = _COMPLETE
         self._publish_raw(self._encode(t, x1, x3, x2_hat, d1_hat, x3_hat, d2_hat))
         self.estimates += 1
@@ -273,6 +293,7 @@ class EstimatorNode(Node):
             'duplicate_inputs': self.duplicate_inputs,
             'malformed_inputs': self.malformed_inputs,
             'gaps': self.gaps,
+            'switched_periods': self.switched_periods,
             'pending_samples': len(self._join.pending),
             'g3_clamps': self.estimator.clamp_count,
         }

@@ -44,6 +44,7 @@ __all__ = [
     'Estimator',
     'SesoEstimator',
     'make_estimator',
+    'step_switched',
 ]
 
 ESTIMATOR_KINDS: tuple[str, ...] = ('esmo_leso', 'deso', 'seso')
@@ -257,3 +258,37 @@ def make_estimator(kind: str, model: ModelParams, params: ObserverParams) -> Est
             f'unknown estimator kind {kind!r}; expected one of {", ".join(ESTIMATOR_KINDS)}'
         ) from None
     return cls(model, params)
+
+
+def step_switched(
+    estimator: Estimator,
+    previous: tuple[float, float],
+    x1: float,
+    x3: float,
+    switch: tuple[float, float, float],
+    dt: float,
+) -> Estimate:
+    """Advance over a period whose valve input switched inside it (``dac_update:
+    immediate``): the two constant pieces one after the other.
+
+    Parameters
+    ----------
+    estimator : the estimator (already reset).
+    previous : ``(x1, x3)`` measured at the start of the period.
+    x1, x3 : measurements at its end.
+    switch : ``(before, after, offset)``: the input [V] before and after the switch and the
+        switch's offset [s] after the period's start, in ``(0, dt)``.
+    dt : the period [s].
+
+    The measurements at the switch are interpolated linearly, as :meth:`EsmoLeso.step`
+    interpolates them inside a step.
+    """
+    before, after, offset = switch
+    if not (math.isfinite(before) and math.isfinite(after)):
+        raise ValueError(f'non-finite valve input around a switch: {before!r}, {after!r}')
+    if not 0.0 < offset < dt:
+        raise ValueError(f'switch offset {offset!r} s lies outside (0, {dt!r})')
+    f = offset / dt
+    x1_0, x3_0 = previous
+    estimator.step(x1_0 + f * (x1 - x1_0), x3_0 + f * (x3 - x3_0), before, offset)
+    return estimator.step(x1, x3, after, dt - offset)

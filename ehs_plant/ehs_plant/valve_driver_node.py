@@ -268,7 +268,7 @@ class ValveDriverNode(Node):
         self._pub_pa.handle.publish_raw(self._encode_pa(stamp, r.p_a))
         self._pub_pb.handle.publish_raw(self._encode_pb(stamp, r.p_b))
         sup = self.supervisor
-        if sup.armed:
+        if prev is not None:  # disarmed too: the operator sees a fault whenever it happens
             cause = sup.sample_fault(r, prev)
             if cause:
                 self._fault(cause)
@@ -279,30 +279,33 @@ class ValveDriverNode(Node):
     def _publish_applied(
         self, prev: SensorReading, prev_stamp: int, r: SensorReading, stamp: int
     ) -> None:
-        """``valve/applied`` stamped ``prev_stamp``: what the board had over [prev, r]."""
+        """``valve/applied`` of each period in [prev, r] (one, or more when frames were
+        skipped): what the board reported, with a switch inside a period where it lies."""
         before, after = prev.applied.u, r.applied.u
-        switch = r.applied.switch_time_ns
-        span = r.time_ns - prev.time_ns
-        period = stamp - prev_stamp
-        if prev.time_ns < switch < r.time_ns and span > 0:
-            fraction = (switch - prev.time_ns) / span
-            offset = fraction * period / NS_PER_S
+        switch, span = r.applied.switch_time_ns, r.time_ns - prev.time_ns
+        if span > 0 and prev.time_ns < switch < r.time_ns:
+            at = prev_stamp + (switch - prev.time_ns) * (stamp - prev_stamp) // span
         elif switch <= prev.time_ns:
-            fraction, offset, before = 0.0, _NAN, after  # constant over the period
+            at = prev_stamp  # switched before the span: constant at the value after
         else:
-            fraction, offset, after = 1.0, _NAN, before  # switches at r's instant: not yet
-        seq = r.applied.command_seq if fraction < 1.0 else prev.applied.command_seq
-        origin = self._sent_stamps.get(seq, -1) if seq is not None else -1
-        self._pub_applied.handle.publish_raw(
-            self._encode_applied(
-                prev_stamp,
-                period_mean(before, after, fraction),
-                before,
-                after,
-                offset,
-                float(origin) if origin >= 0 else _NAN,
-            )
-        )
+            at = stamp  # switches at r's own instant (next_tick): constant before it
+        sent = self._sent_stamps
+        seq_after, seq_before = r.applied.command_seq, prev.applied.command_seq
+        origin_after = sent.get(seq_after, -1) if seq_after is not None else -1
+        origin_before = sent.get(seq_before, -1) if seq_before is not None else -1
+        T = self._T
+        encode, publish = self._encode_applied, self._pub_applied.handle.publish_raw
+        for start in range(prev_stamp, stamp, T):
+            if at <= start:
+                u, origin, offset, b = after, origin_after, _NAN, after
+            elif at >= start + T:
+                u, origin, offset, b = before, origin_before, _NAN, before
+            else:
+                fraction = (at - start) / T
+                u = period_mean(before, after, fraction)
+                origin, offset, b = origin_after, (at - start) / NS_PER_S, before
+            a = after if at < start + T else before
+            publish(encode(start, u, b, a, offset, float(origin) if origin >= 0 else _NAN))
 
     # -- commands --------------------------------------------------------------------------
     def _on_command(self, buf: bytes) -> None:

@@ -241,8 +241,9 @@ class SafetySupervisor:
         self.board_confirmed = False
 
     def trip(self, cause: str) -> bool:
-        """Latch ``cause`` and disarm; True if this disarmed an armed valve or is a new cause."""
-        new = self.armed or not self.latched
+        """Latch ``cause`` and disarm; True if this disarmed an armed valve or is a new kind
+        of cause (the text before its first ':'), which then replaces the latched one."""
+        new = self.armed or cause.split(':')[0] != self.latched.split(':')[0]
         self.armed = False
         self.board_confirmed = False
         if new:
