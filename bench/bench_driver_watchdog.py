@@ -62,19 +62,9 @@ def main() -> int:
         board_yaml = Path(tmp) / 'board.yaml'
         board_yaml.write_text(yaml.safe_dump(cfg))
         record = Path(tmp) / 'record.npz'
+        emulator = [sys.executable, '-m', 'ehs_plant.board.emulator', '--no-disturbance']
         emu = subprocess.Popen(
-            [
-                sys.executable,
-                '-m',
-                'ehs_plant.board.emulator',
-                '--port',
-                '0',
-                '--config',
-                str(board_yaml),
-                '--no-disturbance',
-                '--record',
-                str(record),
-            ],
+            [*emulator, '--port', '0', '--config', str(board_yaml), '--record', str(record)],
             stdout=subprocess.PIPE,
             text=True,
             env=env,

@@ -187,14 +187,7 @@ class PlantNode(Node):
         self._pub_clock = (
             self.create_publisher(Clock, contract.TOPIC_CLOCK, qos) if self._lockstep else None
         )
-        # Only the newest few commands are kept: a backlog never replays onto the valve.
-        self._sub_command = self.create_subscription(
-            JointState,
-            contract.TOPIC_VALVE_COMMAND,
-            self._on_command,
-            contract.COMMAND_QOS,
-            raw=True,
-        )
+        self._sub_command = contract.subscribe_valve_command(self, self._on_command)
         self._srv_start = self.create_service(Trigger, contract.SERVICE_SIM_START, self._on_start)
 
         # The payloads' CDR templates (ehs_plant.runtime.wire) and the raw publish functions.

@@ -158,13 +158,7 @@ class ValveDriverNode(Node):
         self._encode_encoder = wire.JointStateEncoder([contract.JOINT_NAME], 'position').encode
         self._encode_pa = wire.FluidPressureEncoder(contract.CHAMBER_A_FRAME, 0.0).encode
         self._encode_pb = wire.FluidPressureEncoder(contract.CHAMBER_B_FRAME, 0.0).encode
-        self._sub_command = self.create_subscription(
-            JointState,
-            contract.TOPIC_VALVE_COMMAND,
-            self._on_command,
-            contract.COMMAND_QOS,
-            raw=True,
-        )
+        self._sub_command = contract.subscribe_valve_command(self, self._on_command)
         self._srv_arm = self.create_service(SetBool, contract.SERVICE_VALVE_ARM, self._on_arm)
 
         # Samples: newest, the one before, stamps, and the sent commands' stamps.

@@ -68,6 +68,7 @@ __all__ = [
     'set_stamp',
     'stamp_from_ns',
     'stamp_to_ns',
+    'subscribe_valve_command',
     'valve_effort',
 ]
 
@@ -228,3 +229,13 @@ def valve_effort(msg: Any) -> float:
             return math.nan
         return float(effort[index]) if index < len(effort) else math.nan
     return float(effort[0]) if len(effort) else math.nan
+
+
+def subscribe_valve_command(node: Any, callback: Any) -> Any:
+    """An actuator's raw ``valve/command`` subscription with :data:`COMMAND_QOS` (only the
+    newest few commands are kept: a backlog never replays onto the valve)."""
+    from sensor_msgs.msg import JointState
+
+    return node.create_subscription(
+        JointState, TOPIC_VALVE_COMMAND, callback, qos_profile(COMMAND_QOS_POLICY), raw=True
+    )
