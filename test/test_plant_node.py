@@ -317,3 +317,36 @@ def test_lockstep_autostarts_and_reports_a_stalled_command_as_error(launch, make
     assert [(t, m.effort[0]) for t, m, _ in applied] == [(0, 1.0)]
     assert encoder[1][0] == T_NS
     assert plant.stop() == 0, plant.output
+
+
+def test_realtime_never_applies_old_duplicate_or_future_commands(launch, make_node):
+    """The rule of both actuators: commands judged by their stamp against the current sample
+    (max_command_age 1.5 T), never by arrival; a burst of 10 000 old commands, duplicates and
+    future stamps never reach the valve."""
+    plant = launch(
+        node_command(PLANT, '-p', 'mode:=realtime', '-p', 'disturbance.enabled:=false'), 'plant'
+    )
+    client = PlantClient(make_node('plant_age_client'))
+    encoder = client.of(contract.TOPIC_ENCODER)
+    applied = client.of(contract.TOPIC_VALVE_APPLIED)
+    client.wait_matched()
+    plant.wait_for_line('realtime plant running', timeout=10.0)
+    spin_until(client.spinner, lambda: len(encoder) > 50, 15.0, 'plant samples')
+    first = encoder[0][0]
+    for k in range(10_000):
+        client.command(first + (k % 40) * T_NS, 1.9)  # long past
+        if k % 500 == 0:
+            client.spinner.spin_once(0.0)
+    newest = encoder[-1][0]
+    client.command(newest + 50 * T_NS, 1.9)  # future
+    end = len(applied) + 300
+    spin_until(client.spinner, lambda: len(applied) >= end, 15.0, '300 more periods')
+    assert not any(m.effort[0] == 1.9 for _, m, _ in applied)
+
+    def counted() -> bool:
+        statuses = client.statuses()
+        values = {kv.key: kv.value for kv in statuses[-1].values} if statuses else {}
+        return int(values.get('old_commands', 0)) > 0  # counted, by stamp, never applied
+
+    spin_until(client.spinner, counted, 5.0, 'old_commands counted')
+    assert plant.stop() == 0
