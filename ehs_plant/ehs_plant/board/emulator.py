@@ -49,6 +49,7 @@ from ehs_plant.errors import ConfigError, EhsError
 from ehs_plant.simulator import Disturbance, PlantConfig, PlantSimulator
 from ehs_plant.timebase import period_ns
 from ehs_plant.valve_segments import step_piecewise
+from ehs_plant.version import package_version
 
 __all__ = ['EmulatedBoard', 'Plant', 'main']
 
@@ -499,6 +500,8 @@ class _Parser(argparse.ArgumentParser):
 
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog=_NAME, description=__doc__.split('\n\n')[0])
+    version = f'%(prog)s {package_version("ehs_plant")}'
+    p.add_argument('--version', action='version', version=version)
     p.add_argument('--host', help='address to bind (default: board.host of the config)')
     p.add_argument('--port', type=int, help='UDP port (0: a free one, printed on stdout)')
     p.add_argument('--config', help='board YAML (default: the installed board.yaml)')
