@@ -279,10 +279,11 @@ def test_realtime_saturates_rejects_nan_and_watchdog_zeroes_the_valve(launch, ma
     values = {kv.key: kv.value for kv in status.values}
     assert status.level == DiagnosticStatus.ERROR, status
     assert values['watchdog'] == 'tripped'
-    # every NaN was rejected: as non-finite, or (answering a sample the lagging test client
-    # saw late) as older than max_command_age, judged by its stamp before its value
+    # NaNs reached the plant and were rejected (as non-finite, or, answering a sample the
+    # lagging test client saw late, as older than max_command_age); how many reached it is
+    # not fixed: the command subscription keeps only the newest few (COMMAND_QOS), so a
+    # loaded plant drops older ones unseen. None was applied (the efforts above).
     assert int(values['rejected_commands']) > 0
-    assert int(values['rejected_commands']) + int(values['old_commands']) >= 300
     assert int(values['valve_saturations']) > 0
     sensor = [t for t, _, _ in encoder]  # missed ticks skip sensor samples, never repeat one
     assert sensor == sorted(set(sensor))
