@@ -22,6 +22,11 @@ needed between the nodes; the wait (which serves timers, services and the other 
 messages) comes back every 5 ms at most. With ``EHS_PROFILE=<folder>`` the spin loop runs
 under cProfile and writes ``<folder>/container.prof``.
 
+``python -m ehs_bringup.container --control --ros-args ...`` composes only the control nodes
+(estimator, planner, controller) for a real-time run, where the actuator (the simulated plant
+in real-time mode, or a valve driver) is a process of its own, as ros2_control's controller
+manager holds the controllers beside a hardware interface.
+
 The process exits with the plant's exit code when the lockstep run is complete (0), 2 with a
 one-line message naming the node and the parameter when a parameter is bad, 0 on Ctrl-C or
 SIGTERM; every node's ``safe_state()`` runs on every exit.
@@ -40,7 +45,7 @@ from ehs_planner.planner_node import PlannerNode
 from ehs_plant.plant_node import PlantNode
 from ehs_plant.runtime.node_runtime import run_nodes
 
-__all__ = ['LOOP_FACTORIES', 'main', 'run_container']
+__all__ = ['CONTROL_FACTORIES', 'LOOP_FACTORIES', 'main', 'run_container']
 
 #: The loop nodes in pipeline order (the drain serves their subscriptions in this order).
 LOOP_FACTORIES: tuple[tuple[str, Callable[[], Node]], ...] = (
@@ -49,6 +54,10 @@ LOOP_FACTORIES: tuple[tuple[str, Callable[[], Node]], ...] = (
     ('planner', PlannerNode),
     ('controller', ControllerNode),
 )
+#: The control nodes of a real-time run (every loop node but the actuator).
+CONTROL_FACTORIES = LOOP_FACTORIES[1:]
+#: The option that selects :data:`CONTROL_FACTORIES`.
+CONTROL_OPTION = '--control'
 
 
 def run_container(
@@ -64,8 +73,12 @@ def run_container(
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point: ``python -m ehs_bringup.container --ros-args ...``."""
-    return run_container(args)
+    """Entry point: ``python -m ehs_bringup.container [--control] --ros-args ...``."""
+    argv = list(sys.argv if args is None else args)
+    if CONTROL_OPTION in argv:
+        argv.remove(CONTROL_OPTION)
+        return run_container(argv, CONTROL_FACTORIES)
+    return run_container(argv)
 
 
 if __name__ == '__main__':

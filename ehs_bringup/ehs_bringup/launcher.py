@@ -16,12 +16,26 @@ What ``ros2 launch`` would do, in plain Python (the launch package is not availa
 5. print the run's metrics beside the paper's (``--json PATH`` writes the offline
    study's schema with ``wall_s`` and ``steps_per_s`` under ``meta``).
 
+``--realtime`` runs the loop on the actuator's steady wall clock instead (docs/realtime.md):
+the control nodes (and the recorder) start first, then the actuator (the simulated plant in
+``mode: realtime``); once its sensors stream the controller answers them with 0 V (standby,
+which feeds the actuator's watchdog), the launcher engages planner and controller at one
+actuator stamp (the planner from the measured position, the funnel from there), the scenario
+runs, the controller ramps to 0 V, and everything is stopped (the actuator's safe state is
+0 V; the recorder closes the bag). Ctrl-C at any point stops the same way. ``--compose`` puts
+the control nodes in one process beside the actuator.
+
+Options a ROS user expects: ``--ros-args ...`` (the rest of the command line) goes to every
+node, ``--params-file`` adds a parameters file after the run's own (so it overrides it),
+``--namespace`` and ``--domain-id`` set the nodes' namespace and ROS domain.
+
 Exit code 0 only when every node exited cleanly; otherwise non-zero, naming the node.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import shutil
 import signal
@@ -39,7 +53,8 @@ from ehs_bringup.scenario import Scenario, load_scenario
 from ehs_bringup.setup_loop import variant
 from ehs_bringup.version import add_version_argument
 from ehs_controller.variants import VARIANTS
-from ehs_plant.errors import EhsError
+from ehs_plant.engagement import EngagementSettings
+from ehs_plant.errors import EhsError, ParameterError
 from ehs_plant.runtime.contract import NAMESPACE
 
 __all__ = ['launch_env', 'main', 'node_command']
@@ -48,6 +63,15 @@ __all__ = ['launch_env', 'main', 'node_command']
 EXIT_NODE_FAILED = 3
 #: Exit code when the graph did not connect in time.
 EXIT_NOT_CONNECTED = 4
+#: The real-time actuator's sensors are checked over this many samples before engaging.
+SENSOR_CHECK_SAMPLES = 50
+#: Engage this long [s] of actuator time after the latest sample seen (the parameter set
+#: reaches both nodes before that stamp).
+ENGAGE_DELAY = 0.2
+#: The valve driver's module (issue: the valve driver node); --hardware / --emulate need it.
+DRIVER_MODULE = 'ehs_plant.valve_driver_node'
+#: The controller's ramp to 0 V at the end of a real-time run [s].
+STOP_RAMP = EngagementSettings().stop_ramp
 
 
 def _log(message: str) -> None:
@@ -67,13 +91,42 @@ def launch_env(base: dict[str, str] | None = None) -> dict[str, str]:
     return env
 
 
-def node_command(module: str, params_file: Path, name: str | None = None) -> list[str]:
-    """``python -m <module> --ros-args ...`` in the /ehs namespace with the params file."""
-    argv = [sys.executable, '-m', module, '--ros-args', '-r', f'__ns:={NAMESPACE}']
+def node_command(
+    module: str,
+    params_file: Path,
+    name: str | None = None,
+    *,
+    namespace: str = NAMESPACE,
+    extra: Sequence[str] = (),
+    prefix: Sequence[str] = (),
+) -> list[str]:
+    """``python -m <module> [prefix] --ros-args ...`` in ``namespace`` with the params file.
+
+    ``extra`` (further ``--ros-args`` arguments: a user's params file, remaps, ``-p``) comes
+    after the run's own params file, so it overrides it.
+    """
+    argv = [sys.executable, '-m', module, *prefix, '--ros-args', '-r', f'__ns:={namespace}']
     if name is not None:
         argv += ['-r', f'__node:={name}']
-    argv += ['--params-file', str(params_file)]
+    argv += ['--params-file', str(params_file), *extra]
     return argv
+
+
+def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
+    """The launcher's own arguments and those after ``--ros-args`` (for every node)."""
+    argv = list(argv)
+    if '--ros-args' not in argv:
+        return argv, []
+    i = argv.index('--ros-args')
+    return argv[:i], argv[i + 1 :]
+
+
+def driver_available() -> bool:
+    """Whether the valve driver node is installed (``--hardware`` / ``--emulate``)."""
+    try:
+        return importlib.util.find_spec(DRIVER_MODULE) is not None
+    except ModuleNotFoundError:
+        return False
 
 
 def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -94,9 +147,43 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
     )
     parser.add_argument('--duration', type=float, help='override the scenario duration [s]')
     parser.add_argument(
+        '--period', type=float, help='override the scenario period T [s] (e.g. 0.002: 500 Hz)'
+    )
+    parser.add_argument(
         '--compose',
         action='store_true',
-        help='run the loop nodes in one process sharing one executor',
+        help='run the loop nodes (with --realtime: the control nodes) in one process '
+        'sharing one executor',
+    )
+    parser.add_argument(
+        '--realtime',
+        action='store_true',
+        help="run on the actuator's steady wall clock at the scenario's period (standby, "
+        'engage, run, ramp to 0 V, stop)',
+    )
+    actuator = parser.add_mutually_exclusive_group()
+    actuator.add_argument(
+        '--hardware',
+        metavar='udp://HOST:PORT',
+        help='with --realtime: the valve driver on the board at this address',
+    )
+    actuator.add_argument(
+        '--emulate',
+        action='store_true',
+        help='with --realtime: the valve driver on an emulated board started with it',
+    )
+    parser.add_argument(
+        '--params-file',
+        action='append',
+        default=[],
+        metavar='PATH',
+        help="a ROS parameters file for the nodes, applied after the run's own (repeatable)",
+    )
+    parser.add_argument(
+        '--namespace', default=NAMESPACE, help=f'namespace of the nodes (default {NAMESPACE})'
+    )
+    parser.add_argument(
+        '--domain-id', type=int, help='ROS_DOMAIN_ID of the nodes (default: the environment)'
     )
     parser.add_argument('--no-record', action='store_true', help='do not record a bag')
     parser.add_argument('--bag-dir', default='bags', help='folder of the recorded bags')
@@ -110,26 +197,65 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
         default=0.0,
         help='stop with an error after this wall time [s] (0: 60 s + 10x the scenario)',
     )
-    return parser.parse_args(argv)
+    own, ros_args = split_ros_args(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(own)
+    args.ros_args = ros_args
+    if (args.hardware or args.emulate) and not args.realtime:
+        parser.error('--hardware and --emulate need --realtime')
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        parser.error(f'--domain-id must be in [0, 232], got {args.domain_id}')
+    if not args.namespace.startswith('/'):
+        args.namespace = '/' + args.namespace
+    return args
 
 
-def _with_duration(scenario: Scenario, duration: float | None) -> Scenario:
-    if duration is None:
-        return scenario
+def _node_extra(args: argparse.Namespace) -> list[str]:
+    """The user's ``--ros-args`` for every node: params files, then the rest."""
+    extra: list[str] = []
+    for path in args.params_file:
+        extra += ['--params-file', str(Path(path).resolve())]
+    return extra + list(args.ros_args)
+
+
+def _with_overrides(scenario: Scenario, duration: float | None, period: float | None) -> Scenario:
     from dataclasses import replace
 
-    return replace(scenario, duration=duration)
+    if duration is not None:
+        scenario = replace(scenario, duration=duration)
+    if period is not None:
+        try:
+            scenario = replace(scenario, period=period)
+        except ValueError as exc:
+            raise ParameterError(f'--period {period}: {exc}') from None
+    return scenario
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parse(argv)
     try:
-        scenario = _with_duration(load_scenario(args.scenario), args.duration)
+        scenario = _with_overrides(load_scenario(args.scenario), args.duration, args.period)
         variant(args.controller)
-        params = node_parameters(scenario, args.controller)
+        params = node_parameters(
+            scenario, args.controller, mode='realtime' if args.realtime else 'lockstep'
+        )
     except EhsError as exc:
         print(f'ehs_launch: error: {exc}', file=sys.stderr)
         return 2
+    for path in args.params_file:
+        if not Path(path).is_file():
+            print(f'ehs_launch: error: --params-file {path}: no such file', file=sys.stderr)
+            return 2
+    if (args.hardware or args.emulate) and not driver_available():
+        which = f'--hardware {args.hardware}' if args.hardware else '--emulate'
+        print(
+            f'ehs_launch: error: {which}: the valve driver node ({DRIVER_MODULE}) is not '
+            'available yet in this installation; run --realtime without it to use the '
+            'simulated plant in real-time mode',
+            file=sys.stderr,
+        )
+        return 2
+    if args.domain_id is not None:
+        os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)  # the children's and our own
 
     # Imported here: the ROS side (rclpy) is only needed once the arguments are valid.
     import rclpy
@@ -138,8 +264,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     from ehs_bringup.monitor import Monitor
 
     run_dir = Path(tempfile.mkdtemp(prefix='ehs_launch_'))
-    params_file = write_params_file(params, run_dir / 'params.yaml')
+    params_file = write_params_file(params, run_dir / 'params.yaml', namespace=args.namespace)
     env = launch_env()
+    extra = _node_extra(args)
     group = ProcessGroup()
     stop_requested: dict[str, int | None] = {'signal': None}
 
@@ -152,26 +279,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     launched_at = time.time()
     recording = False
     try:
-        if args.compose:
-            group.add(
-                Child(
-                    'loop',
-                    [
-                        sys.executable,
-                        '-m',
-                        'ehs_bringup.container',
-                        '--ros-args',
-                        '-r',
-                        f'__ns:={NAMESPACE}',
-                        '--params-file',
-                        str(params_file),
-                    ],
-                    env,
-                )
-            )
-        else:
-            for name, module in LOOP_NODES.items():
-                group.add(Child(name, node_command(module, params_file), env))
+        for child in _control_children(args, params_file, env, extra):
+            group.add(child)
         recording = not args.no_record
         if recording:
             group.add(
@@ -183,8 +292,23 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         monitor = Monitor(
-            scenario, args.controller, expect_recorder=recording, collect=not recording
+            scenario,
+            args.controller,
+            expect_recorder=recording,
+            collect=not recording,
+            realtime=args.realtime,
+            namespace=args.namespace,
         )
+        if args.realtime:
+            code = _run_realtime(
+                monitor,
+                group,
+                scenario,
+                args,
+                stop_requested,
+                actuator=lambda: group.add(_actuator_child(args, params_file, env, extra)),
+            )
+            return code
         _log(f'{scenario.name} / {args.controller}: waiting for the graph to connect')
         if not monitor.wait_connected(
             args.connect_timeout,
@@ -225,9 +349,106 @@ def main(argv: Sequence[str] | None = None) -> int:
     return code
 
 
+def _control_children(
+    args: argparse.Namespace, params_file: Path, env: dict[str, str], extra: list[str]
+) -> list[Child]:
+    """The loop nodes' processes (lockstep: with the plant; real time: without the actuator)."""
+    ns = args.namespace
+    if args.compose:
+        prefix = ['--control'] if args.realtime else []
+        argv = node_command(
+            'ehs_bringup.container', params_file, namespace=ns, extra=extra, prefix=prefix
+        )
+        return [Child('control' if args.realtime else 'loop', argv, env)]
+    nodes = {n: m for n, m in LOOP_NODES.items() if not (args.realtime and n == 'plant')}
+    return [
+        Child(name, node_command(module, params_file, namespace=ns, extra=extra), env)
+        for name, module in nodes.items()
+    ]
+
+
+def _actuator_child(
+    args: argparse.Namespace, params_file: Path, env: dict[str, str], extra: list[str]
+) -> Child:
+    """The real-time actuator: the simulated plant in real-time mode (today)."""
+    argv = node_command(LOOP_NODES['plant'], params_file, namespace=args.namespace, extra=extra)
+    return Child('plant', argv, env)
+
+
+def _run_realtime(
+    monitor: Any,
+    group: ProcessGroup,
+    scenario: Scenario,
+    args: argparse.Namespace,
+    stop_requested: dict[str, Any],
+    actuator: Any,
+) -> int:
+    """The rig's sequence (docs/realtime.md): connect, check sensors, standby, engage, run,
+    safe stop. Returns the exit code; the caller stops every process (actuator at 0 V)."""
+
+    def alive() -> bool:
+        return group.first_exited() is None and stop_requested['signal'] is None
+
+    def failed(what: str) -> int:
+        dead = group.first_exited()
+        if stop_requested['signal'] is not None:
+            _log(f'stop requested {what}')
+            return 130 if stop_requested['signal'] == signal.SIGINT else 143
+        if dead is not None:
+            _log(f'node {dead.name!r} exited with code {dead.poll()} {what}')
+            return EXIT_NODE_FAILED
+        _log(f'timed out {what}: {monitor.missing()}')
+        return EXIT_NOT_CONNECTED
+
+    name = f'{scenario.name} / {args.controller}'
+    _log(f'{name}: real time at {1.0 / scenario.period:g} Hz; starting the control nodes')
+    if not monitor.wait_subscribed(args.connect_timeout, alive):
+        return failed('while the control nodes started')
+    _log('control nodes up: starting the actuator (simulated plant, real-time mode)')
+    actuator()
+    if not monitor.wait_connected(args.connect_timeout, alive):
+        return failed('while connecting to the actuator')
+    if not monitor.wait_sensors(SENSOR_CHECK_SAMPLES, args.connect_timeout, alive):
+        return failed('while checking the sensors')
+    from rclpy.parameter import Parameter
+
+    T = round(scenario.period * 1e9)
+    stamp = monitor.latest_stamp() + round(ENGAGE_DELAY * 1e9 / T) * T
+    _log(f'sensors ok, controller in standby (0 V): engaging at actuator stamp {stamp} ns')
+    if not monitor.engage(stamp, 10.0):
+        _log('planner or controller refused the engagement')
+        return EXIT_NOT_CONNECTED
+    disturbance_pending = scenario.disturbance.enabled  # the simulated plant's, from engagement
+    end = stamp + round((scenario.duration + STOP_RAMP + 0.1) * 1e9)
+    run_timeout = args.run_timeout or 60.0 + 10.0 * scenario.duration
+    wall0 = time.monotonic()
+    last_progress = wall0
+    while monitor.latest_stamp() < end:
+        monitor.spin_once(0.05)
+        now = time.monotonic()
+        if not alive():
+            return failed('during the run')
+        if disturbance_pending and monitor.latest_stamp() >= stamp:
+            disturbance_pending = False
+            on = Parameter('disturbance.enabled', Parameter.Type.BOOL, True)
+            if not monitor.set_parameters({'plant': [on]}, 5.0):
+                _log('the plant refused disturbance.enabled')
+                return EXIT_NODE_FAILED
+        if now - wall0 > run_timeout:
+            _log(f'run timeout after {run_timeout:.0f} s')
+            return EXIT_NODE_FAILED
+        if now - last_progress >= 1.0:
+            last_progress = now
+            t = max(0.0, (monitor.latest_stamp() - stamp) * 1e-9)
+            _log(f't = {t:6.3f} / {scenario.duration:.3f} s')
+    monitor.wall_s = time.monotonic() - wall0
+    _log('scenario complete, command ramped to 0 V: stopping (actuator safe state 0 V)')
+    return 0
+
+
 def _recorder_command(scenario: Scenario, args: argparse.Namespace, params: Path) -> list[str]:
     argv = [sys.executable, '-m', 'ehs_bringup.recorder_node', '--ros-args']
-    argv += ['-r', f'__ns:={NAMESPACE}']
+    argv += ['-r', f'__ns:={args.namespace}']
     argv += ['-p', f'bag_dir:={Path(args.bag_dir).resolve()}']
     argv += ['-p', f'scenario:={scenario.name}', '-p', f'controller:={args.controller}']
     argv += ['-p', f'scenario_file:={scenario.source}', '-p', f'params_file:={params}']

@@ -4,10 +4,16 @@
 
 It subscribes with raw (serialized) callbacks to the few topics the metrics need and
 deserializes them only after the run, so following a 1 kHz loop costs it little.
+
+In a real-time run (``realtime=True``) there is no ``sim/start``: the control nodes come up
+first (:meth:`wait_subscribed`), then the actuator, whose sensors are checked
+(:meth:`wait_sensors`) before :meth:`engage` sets ``engage_stamp`` on the planner and the
+controller (docs/realtime.md).
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from typing import Any
@@ -15,6 +21,8 @@ from typing import Any
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -25,7 +33,7 @@ from ehs_bringup.scenario import Scenario
 from ehs_bringup.setup_loop import paper_rho
 from ehs_controller.params import load_controller_params
 from ehs_controller.variants import VARIANTS
-from ehs_plant.runtime import contract
+from ehs_plant.runtime import contract, wire
 from ehs_plant.runtime.diagnostics import unmatched_inputs
 from ehs_plant.runtime.node_runtime import make_spinner
 from ehs_plant.timebase import aligned_stamps, stamp_time
@@ -37,15 +45,24 @@ class Monitor:
     """Follows one run of the node graph from the launcher process."""
 
     def __init__(
-        self, scenario: Scenario, controller: str, expect_recorder: bool, collect: bool = True
+        self,
+        scenario: Scenario,
+        controller: str,
+        expect_recorder: bool,
+        collect: bool = True,
+        realtime: bool = False,
+        namespace: str = contract.NAMESPACE,
     ) -> None:
         """``collect``: keep what the metrics need (without a recorder); otherwise only
-        the encoder is followed, for progress and rate, and the metrics come from the bag."""
+        the encoder is followed, for progress and rate, and the metrics come from the bag.
+        ``realtime``: the planner steps on the encoder (not /clock) and reads the estimate."""
+        self.realtime = realtime
+        self.namespace = namespace
         self.scenario = scenario
         self.controller = controller
         self.variant = VARIANTS[controller]
         self.wall_s = 0.0
-        self.node = Node('launcher', namespace=contract.NAMESPACE)
+        self.node = Node('launcher', namespace=namespace)
         self._raw: dict[str, list[bytes]] = {}
         self._last_rx = time.monotonic()
         self._first_sample_rx: float | None = None
@@ -66,25 +83,32 @@ class Monitor:
         rec = 1 if expect_recorder else 0
         # Minimum subscriber count per topic before time may start: the loop node that
         # reads it, the recorder, and this monitor where it follows the topic.
+        readers = {
+            contract.TOPIC_ENCODER: 1,  # estimator (and the planner in real time)
+            contract.TOPIC_PRESSURE_A: 1,  # estimator
+            contract.TOPIC_PRESSURE_B: 1,  # estimator
+            contract.TOPIC_VALVE_APPLIED: 1,  # estimator
+            contract.TOPIC_CLOCK: 1,  # planner (lockstep)
+            contract.TOPIC_ESTIMATE: 1,  # controller (and the planner in real time)
+            tracked: 1,  # controller
+            contract.TOPIC_VALVE_COMMAND: 1,  # plant or driver
+        }
+        if realtime:
+            del readers[contract.TOPIC_CLOCK]
+            readers[contract.TOPIC_ENCODER] += 1
+            readers[contract.TOPIC_ESTIMATE] += 1
         self._expected = {
-            topic: 1 + rec + (1 if topic in self._types else 0)
-            for topic in (
-                contract.TOPIC_ENCODER,  # estimator
-                contract.TOPIC_PRESSURE_A,  # estimator
-                contract.TOPIC_PRESSURE_B,  # estimator
-                contract.TOPIC_VALVE_APPLIED,  # estimator
-                contract.TOPIC_CLOCK,  # planner
-                contract.TOPIC_ESTIMATE,  # controller
-                tracked,  # controller
-                contract.TOPIC_VALVE_COMMAND,  # plant
-            )
+            topic: n + rec + (1 if topic in self._types else 0) for topic, n in readers.items()
         }
         self._tracked = tracked
         # Nodes whose every input must be matched (their /diagnostics say so) before time starts.
         self._nodes_matched = {
             name: False for name in ('plant', 'estimator', 'planner', 'controller')
         }
-        if expect_recorder:
+        if expect_recorder and not realtime:
+            # In real time the recorder's /clock has no publisher, so its flag stays false;
+            # its subscriptions are counted in the graph, and the engagement comes
+            # ENGAGE_DELAY after the sensors are seen, long after its DDS matches.
             self._nodes_matched['recorder'] = False
         self.node.create_subscription(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, self._on_diagnostics, 100
@@ -119,10 +143,10 @@ class Monitor:
         """Which topics still lack subscribers (for the error message)."""
         out = []
         for topic, want in self._expected.items():
-            have = self.node.count_subscribers(contract.resolve(topic))
+            have = self.node.count_subscribers(contract.resolve(topic, self.namespace))
             if have < want:
-                out.append(f'{contract.resolve(topic)} {have}/{want}')
-        if not self._start.service_is_ready():
+                out.append(f'{contract.resolve(topic, self.namespace)} {have}/{want}')
+        if not self.realtime and not self._start.service_is_ready():
             out.append('service sim/start')
         waiting = [name for name, ok in self._nodes_matched.items() if not ok]
         if waiting:
@@ -140,6 +164,56 @@ class Monitor:
             if self.missing() == 'nothing':
                 return True
         return False
+
+    def wait_subscribed(self, timeout: float, alive: Callable[[], bool]) -> bool:
+        """Real time, before the actuator starts: every control node's and the recorder's
+        subscriptions are in the graph (the actuator's ``valve/command`` excepted)."""
+        deadline = time.monotonic() + timeout
+        wanted = {t: n for t, n in self._expected.items() if t != contract.TOPIC_VALVE_COMMAND}
+        while time.monotonic() < deadline and alive():
+            self._spinner.spin_once(0.1)
+            if all(
+                self.node.count_subscribers(contract.resolve(t, self.namespace)) >= n
+                for t, n in wanted.items()
+            ):
+                return True
+        return False
+
+    def wait_sensors(self, samples: int, timeout: float, alive: Callable[[], bool]) -> bool:
+        """Real time: ``samples`` encoder samples seen, the last one finite."""
+        deadline = time.monotonic() + timeout
+        enc = self._raw[contract.TOPIC_ENCODER]
+        while time.monotonic() < deadline and alive():
+            self._spinner.spin_once(0.05)
+            if len(enc) >= samples:
+                _t, _n, position, _v, _e = wire.read_joint_state(enc[-1])
+                if position and math.isfinite(position[0]):
+                    return True
+        return False
+
+    def latest_stamp(self) -> int:
+        """The stamp [ns] of the newest encoder sample seen (-1 before the first)."""
+        enc = self._raw[contract.TOPIC_ENCODER]
+        return wire.read_joint_state(enc[-1])[0] if enc else -1
+
+    def engage(self, stamp: int, timeout: float) -> bool:
+        """Set ``engage_stamp`` on the planner and the controller; True when both accepted."""
+        value = Parameter('engage_stamp', Parameter.Type.INTEGER, stamp)
+        return self.set_parameters({'planner': [value], 'controller': [value]}, timeout)
+
+    def set_parameters(self, requests: dict[str, list[Parameter]], timeout: float) -> bool:
+        """Set parameters on nodes of the namespace; True when every node accepted them all."""
+        futures = []
+        for name, parameters in requests.items():
+            client = AsyncParameterClient(self.node, f'{self.namespace}/{name}')
+            futures.append(client.set_parameters(parameters))
+        deadline = time.monotonic() + timeout
+        while not all(f.done() for f in futures) and time.monotonic() < deadline:
+            self._spinner.spin_once(0.05)
+        return all(
+            f.done() and f.result() is not None and all(r.successful for r in f.result().results)
+            for f in futures
+        )
 
     def start_plant(self, timeout: float) -> bool:
         """Call sim/start on the plant; True when it accepted."""
@@ -190,7 +264,8 @@ class Monitor:
             tracked = self._series(contract.TOPIC_REFERENCE_PLANNED)
         cmd = self._series(contract.TOPIC_VALVE_COMMAND)
         stamps = aligned_stamps(enc, raw, tracked, cmd)
-        t = np.array([stamp_time(s) for s in stamps])
+        origin = min(raw) if raw else 0  # the engagement (0 in lockstep)
+        t = np.array([stamp_time(s - origin) for s in stamps])
         x1 = np.array([enc[s].position[0] for s in stamps])
         r = np.array([raw[s].points[0].positions[0] for s in stamps])
         x1d = np.array([tracked[s].points[0].positions[0] for s in stamps])

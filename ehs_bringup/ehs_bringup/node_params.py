@@ -80,6 +80,15 @@ def node_parameters(
         'mode': mode,
         **controller_params(controller, scenario.controller).as_dict(),
     }
+    if mode == 'realtime':
+        # The actuator runs until stopped; the run is the scenario's duration after the
+        # engagement, which the planner and the controller count on its stamps.
+        plant['duration'] = 0.0
+        # The simulated disturbance acts from the engagement (the launcher switches it on):
+        # at 0 V in standby it would otherwise drive the plant away before the run.
+        plant['disturbance.enabled'] = False
+        planner['duration'] = scenario.duration
+        ctrl['duration'] = scenario.duration
     return {
         'plant': plant,
         'estimator': estimator,

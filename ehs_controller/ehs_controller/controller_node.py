@@ -14,8 +14,15 @@ The law is :class:`~ehs_controller.controller.BacksteppingController`, wired per
 ``mode: lockstep`` (default): once ``estimate`` and the tracked reference are held **at the
 same stamp** ``t_k`` it computes ``u = controller.step(t_k, x1d, ẋ1d, x1, x̂2, x3, d̂1, d̂2, T)``
 and publishes ``valve/command`` (JointState ``servo_valve``, ``effort [u]``) stamped ``t_k``.
-``mode: realtime``: each ``estimate`` is answered with the latest reference received (its
-age is reported), as messages come.
+``mode: realtime``: the estimate and the reference carry the actuator's stamps (the planner
+steps on them too, docs/realtime.md), so they are matched by stamp as in lockstep. Before
+the engagement (:mod:`ehs_plant.engagement`, parameter ``engage_stamp``) each estimate is
+answered with 0 V (standby, which feeds the actuator's watchdog); at the first matched sample
+at or after it the core is reset, so the funnel starts there; after ``duration`` the command
+ramps to 0 V over ``stop_ramp`` and 0 V is streamed. A stamp gap advances the core by the
+gap (counted). An engaged sample that arrives ``max_sample_age`` later than the fastest one
+did (a backlog in the middleware queues) is dropped and counted (``late_samples``): the
+actuator would apply its command late.
 
 A ``setpoint`` message (a user's new target, which the planner smooths) asks the core for a
 funnel restart (:meth:`~ehs_controller.controller.BacksteppingController.request_funnel_restart`),
@@ -34,6 +41,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -46,6 +54,7 @@ from ehs_controller.controller import BacksteppingController
 from ehs_controller.params import ControllerParams, load_controller_params
 from ehs_controller.variants import VARIANTS
 from ehs_plant.config import default_period
+from ehs_plant.engagement import ENGAGED, STANDBY, STOPPED, Engagement, EngagementSettings
 from ehs_plant.params import Params, mode_param, param, period_param
 from ehs_plant.runtime import contract, wire
 from ehs_plant.runtime.diagnostics import (
@@ -90,8 +99,8 @@ class ControllerNodeSettings(Params):
         choices=tuple(VARIANTS),
     )
     mode: str = mode_param(
-        "'lockstep' (estimate and reference matched by stamp) or 'realtime' (each estimate "
-        'answered with the latest reference)'
+        "'lockstep' (estimate and reference matched by stamp) or 'realtime' (the same, on the "
+        "actuator's stamps, with standby, engagement and safe stop)"
     )
     period: float = period_param(
         "control period T passed to the controller (must equal the plant's period)"
@@ -115,6 +124,10 @@ class ControllerNode(Node):
             on_change=self._set_params,
         )
         self.nominal = model_from_parameters(self)
+        # Real time only (ignored in lockstep): engagement, run length, safe stop.
+        self.engagement = Engagement(
+            self.live_params.declare(EngagementSettings, on_change=self._set_engagement)
+        )
         for unused in unused_overrides(self):
             self.get_logger().warning(f'parameter {unused!r} is not a parameter of the controller')
         self.controller = BacksteppingController(self.nominal, self.params)
@@ -145,19 +158,21 @@ class ControllerNode(Node):
         # Lockstep: t_k -> [estimate (x1, x3, x2_hat, d1_hat, x3_hat, d2_hat),
         # reference (x1d, x1d_dot), mask]; .last: the last sample answered (both modes).
         self._join = StampJoin(2, _HOUSEKEEPING, self._on_unmatched)
-        self._latest_ref: tuple[int, float, float] | None = None  # realtime
+        self._T = round(self._dt * NS_PER_S)
+        self._last_step: int | None = None  # realtime: stamp of the last core step
+        self.gaps = 0
+        self.standby_commands = 0
+        self.late_samples = 0
 
         self.commands = 0
         self.unmatched = 0
         self.bad_messages = 0
-        self.no_reference = 0
         self.funnel_restart_requests = 0
         self._invalid_seen = 0
         self._invalid_inputs_seen = 0
         self._violation_logged = False
         self._fault = ''
         self._status = StatusRule()
-        self._ref_age_max = 0.0
         self._rate = RateMeter()
         self.diagnostics = Diagnostics(self, self._report, task='controller')
         self.get_logger().info(
@@ -179,23 +194,17 @@ class ControllerNode(Node):
         else:
             values = position
         join = self._join
-        if self._lockstep:
-            rec = join.put(t, 0, values)
-            if rec is not None and rec[2] == _BOTH:
-                join.take(t)
-                self._command(t, rec[1][0], rec[1][1], values)
-            return
-        if join.last is not None and t <= join.last:
-            join.stale += 1
-            return
-        latest = self._latest_ref
-        if latest is None:
-            self.no_reference += 1
-            return
-        age = (t - latest[0]) * 1e-9
-        if age > self._ref_age_max:
-            self._ref_age_max = age
-        self._command(t, latest[1], latest[2], values)
+        if not self._lockstep:
+            late = self.engagement.late(t, time.monotonic_ns())
+            if self._standby(t):
+                return
+            if late:
+                self.late_samples += 1  # answering it would apply a stale command
+                return
+        rec = join.put(t, 0, values)
+        if rec is not None and rec[2] == _BOTH:
+            join.take(t)
+            self._command(t, rec[1][0], rec[1][1], values)
 
     def _on_reference(self, buf: bytes) -> None:
         try:
@@ -205,9 +214,6 @@ class ControllerNode(Node):
             return
         xd = positions[0] if positions else _NAN
         xd_dot = velocities[0] if velocities else _NAN
-        if not self._lockstep:
-            self._latest_ref = (t, xd, xd_dot)
-            return
         join = self._join
         rec = join.put(t, 1, (xd, xd_dot))
         if rec is not None and rec[2] == _BOTH:
@@ -231,11 +237,44 @@ class ControllerNode(Node):
 
     # -- one sample ---------------------------------------------------------------------
 
+    def _standby(self, t: int) -> bool:
+        """Real time: answer the estimate of ``t`` with 0 V unless engaged (True if answered)."""
+        if self.live_params.pending:
+            self.live_params.apply_pending()
+        engagement = self.engagement
+        state = engagement.state(t)
+        if state == ENGAGED:
+            return False
+        if state == STANDBY or state == STOPPED or engagement.origin is None:
+            u = 0.0
+        else:  # stopping: the last command ramped to 0 V
+            u = self.controller.u * engagement.ramp(t)
+        if self._join.last is not None and t <= self._join.last:
+            self._join.stale += 1
+            return True
+        self._join.used(t)
+        self._publish_raw(self._encode(t, u))
+        self.standby_commands += 1
+        return True
+
+    def _set_engagement(self, settings: EngagementSettings) -> None:
+        self.engagement.set(settings)
+
     def _command(self, t: int, xd: float, xd_dot: float, values: tuple) -> None:
         x1, x3, x2_hat, d1_hat, x3_hat, d2_hat = values
         if self.live_params.pending:
             self.live_params.apply_pending()
         ctrl = self.controller
+        dt = self._dt
+        if not self._lockstep:
+            if self.engagement.engaging(t):
+                ctrl.reset()  # the funnel starts here (docs/spec.md §4.6)
+                self._last_step = None
+                self.get_logger().info(f'engaged at stamp {t} ns')
+            elif self._last_step is not None and t - self._last_step != self._T:
+                self.gaps += 1
+                dt = (t - self._last_step) / NS_PER_S
+            self._last_step = t
         u = ctrl.step(
             t / NS_PER_S,
             xd,
@@ -245,7 +284,7 @@ class ControllerNode(Node):
             self._x3(x3, x3_hat),
             d1_hat,
             d2_hat,
-            self._dt,
+            dt,
         )
         self._join.used(t)
         self._publish_raw(self._encode(t, u))
@@ -313,9 +352,12 @@ class ControllerNode(Node):
             'bad_messages': self.bad_messages,
         }
         if not self._lockstep:
-            values['no_reference'] = self.no_reference
-            values['reference_age_max_s'] = self._ref_age_max
-            self._ref_age_max = 0.0
+            values['engaged_at_ns'] = (
+                -1 if self.engagement.origin is None else self.engagement.origin
+            )
+            values['standby_commands'] = self.standby_commands
+            values['gaps'] = self.gaps
+            values['late_samples'] = self.late_samples
         return self._status.report(
             values,
             'running' if self.commands else 'waiting for the first sample',
@@ -327,6 +369,7 @@ class ControllerNode(Node):
                 (self.stale_inputs, 'stale inputs'),
                 (self.unmatched, 'unmatched samples'),
                 (self.bad_messages, 'malformed messages'),
+                (self.late_samples, 'late samples dropped'),
             ),
         )
 

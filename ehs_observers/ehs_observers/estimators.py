@@ -18,6 +18,12 @@ holding instead of interpolating multiplies the RMS velocity error by 129 (EsmoL
 2.8e-3 → 0.36 rad/s), 6.7 (DesoLeso: 8.3e-3 → 5.5e-2) and 4.2 (SESO: 2.6e-2 → 0.11); the
 LESO's ``d2`` error changes by < 10 % (test_interpolation.py).
 
+An interval longer than the installed period (``ehs_plant.config.default_period``, 1 ms;
+e.g. a missed real-time sample, ``dt = 2·T``) is integrated in :func:`pieces` equal parts of
+``substeps`` RK4 steps each, so the RK4 step stays where the gains were made stable
+(docs/spec.md §2.7). One step over ``2·T`` with the same 5 sub-steps (400 µs) multiplies the
+ESMO's fast error mode by about 290 (docs/realtime.md). At ``dt ≤ T`` nothing changes.
+
 The mechanical observer and the LESO are integrated as a cascade on the same RK4 grid: the LESO
 reads the mechanical observer's stage values of ``x̂2``, which is exactly RK4 on the joint
 system (the LESO does not feed back into the mechanical observer).
@@ -33,6 +39,7 @@ from ehs_observers.esmo import Esmo
 from ehs_observers.leso import Leso
 from ehs_observers.params import ObserverParams
 from ehs_observers.seso import Seso
+from ehs_plant.config import default_period
 from ehs_plant.errors import ParameterError
 from ehs_plant.model import ModelParams
 
@@ -47,6 +54,16 @@ __all__ = [
 ]
 
 ESTIMATOR_KINDS: tuple[str, ...] = ('esmo_leso', 'deso', 'seso')
+
+#: The interval [s] that ``substeps`` RK4 steps cover at most: the installed period, where
+#: 5 sub-steps put the ESMO's fastest error pole (≈ −9000 1/s) at ``|R(hλ)| ≤ 0.29``
+#: (docs/spec.md §2.7; 400 µs sub-steps give ≈ 3.1).
+MAX_INTERVAL = default_period()
+
+
+def pieces(dt: float) -> int:
+    """Equal parts of an interval ``dt`` [s], each at most :data:`MAX_INTERVAL` long."""
+    return max(1, math.ceil(dt / MAX_INTERVAL * (1.0 - 1e-9)))
 
 
 class Estimate(NamedTuple):
@@ -127,6 +144,16 @@ class _MechanicalPlusLeso:
         if not self._ready:
             raise RuntimeError('estimator.reset(x1, x3) must be called with the first sample')
         _check_step(x1, x3, u_prev, dt)
+        n = pieces(dt)
+        if n > 1:  # a long interval: n parts on the same linear measurements
+            x1_0, x3_0 = self._x1, self._x3
+            for i in range(1, n):
+                f = i / n
+                self._advance(x1_0 + f * (x1 - x1_0), x3_0 + f * (x3 - x3_0), u_prev, dt / n)
+            return self._advance(x1, x3, u_prev, dt / n)
+        return self._advance(x1, x3, u_prev, dt)
+
+    def _advance(self, x1: float, x3: float, u_prev: float, dt: float) -> Estimate:
         x1_0 = self._x1
         x3_0 = self._x3
         if self._interpolate:
@@ -220,10 +247,14 @@ class SesoEstimator:
         if not self._ready:
             raise RuntimeError('estimator.reset(x1, x3) must be called with the first sample')
         _check_step(x1, x3, u_prev, dt)
-        x1_0 = self._x1
         s = self._seso
-        s.advance(x1_0, x1 if self._interpolate else x1_0, u_prev, dt)
-        self._x1 = x1
+        n = pieces(dt)
+        x1_0 = self._x1
+        for i in range(1, n + 1):
+            x1_i = x1 if i == n else x1_0 + i / n * (x1 - x1_0)
+            x1_a = self._x1
+            s.advance(x1_a, x1_i if self._interpolate else x1_a, u_prev, dt / n)
+            self._x1 = x1_i
         return Estimate(s.x1_hat, s.x2_hat, 0.0, s.x3_hat, s.x4_hat)
 
 

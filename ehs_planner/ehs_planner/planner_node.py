@@ -16,9 +16,13 @@ offline loop computes it (``sample_time(k, T)``), and ``T`` is the parameter ``p
 - ``mode: lockstep`` (default): ``t_k`` is each ``/clock`` message of the simulated plant (no
   sim-time timers: rclpy's drop ticks). Clock stamps off the sample grid or not after the
   last one are counted and ignored.
-- ``mode: realtime``: a steady-clock timer at ``1/period``; ``t_k = k·T`` from the node's
-  start (ticks missed by an overrun are counted and the filter advances over them in one
-  step of ``n·T``).
+- ``mode: realtime``: ``t_k`` is each ``encoder`` stamp of the actuator (the node owns no
+  clock, docs/realtime.md). Nothing is published before the engagement
+  (:mod:`ehs_plant.engagement`, parameter ``engage_stamp``); at the first sample at or after
+  it the filter starts at the measured position and the latest estimated velocity, and the
+  reference is evaluated at ``t_k − t_engage``; after ``duration`` it stops publishing.
+  Samples missed on the way (stamp gaps) are counted, and the filter advances over them one
+  period at a time, so the planned trajectory does not depend on them.
 
 ``reference`` is a YAML flow mapping for :func:`~ehs_planner.references.reference_from_mapping`
 (e.g. ``{type: step, time: 5.0, amplitude: 0.39}``); empty = setpoint mode starting at 0.
@@ -33,30 +37,33 @@ from __future__ import annotations
 
 import math
 import sys
-import time
 from dataclasses import dataclass
 from typing import ClassVar
 
 import yaml
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 
 from ehs_planner.config import load_planner_params
 from ehs_planner.planner import PlannerParams, TrajectoryPlanner
 from ehs_planner.references import Reference, SetpointHold, reference_from_mapping
+from ehs_plant.engagement import ENGAGED, Engagement, EngagementSettings
 from ehs_plant.errors import EhsError, ParameterError
 from ehs_plant.params import FieldError, Params, mode_param, param
 from ehs_plant.runtime import contract, wire
 from ehs_plant.runtime.diagnostics import Diagnostics, RateMeter, Report, StatusRule
-from ehs_plant.runtime.node_runtime import run_node, steady_clock
+from ehs_plant.runtime.node_runtime import run_node
 from ehs_plant.runtime.ros_params import (
     RuntimeParameters,
     model_from_parameters,
     unused_overrides,
 )
-from ehs_plant.timebase import NS_PER_S, period_ns, sample_time
+from ehs_plant.timebase import period_ns, sample_time
+
+_X2_HAT = contract.ESTIMATE_NAMES.index('x2_hat')
 
 __all__ = ['PlannerNode', 'PlannerNodeSettings', 'main', 'parse_reference']
 
@@ -76,7 +83,7 @@ class PlannerNodeSettings(Params):
 
     mode: str = mode_param(
         "'lockstep' (a sample per /clock message of the simulated plant) or 'realtime' "
-        '(steady-clock timer at 1/period)'
+        '(a sample per encoder stamp of the actuator, from the engagement on)'
     )
     reference: str = param(
         '',
@@ -121,6 +128,10 @@ class PlannerNode(Node):
             defaults=load_planner_params(model=self.nominal).as_dict(),
             on_change=self._set_params,
         )
+        # Real time only (ignored in lockstep): engagement, run length, safe stop.
+        self.engagement = Engagement(
+            self.live_params.declare(EngagementSettings, on_change=self._set_engagement)
+        )
         for name in unused_overrides(self):
             self.get_logger().warning(f'parameter {name!r} is not a parameter of the planner')
         self.reference: Reference = parse_reference(self.settings.reference)
@@ -146,11 +157,10 @@ class PlannerNode(Node):
         self.off_grid = 0  # /clock stamps not on the k·T grid
         self.stale_clock = 0  # /clock stamps not after the last sample
         self.malformed_clock = 0
-        self.overruns = 0  # realtime: timer ticks missed
+        self.overruns = 0  # realtime: actuator samples missed (stamp gaps)
         self.setpoints = 0
         self.rejected_setpoints = 0
         self._last_t = -1
-        self._k = -1  # realtime: the next sample index due (-1 before the first tick)
         self._rate = RateMeter()
         self._status = StatusRule()
         self.diagnostics = Diagnostics(self, self._report, task='planner')
@@ -159,9 +169,14 @@ class PlannerNode(Node):
             self.create_subscription(Clock, contract.TOPIC_CLOCK, self._on_clock, qos, raw=True)
             how = 'on /clock'
         else:
-            self._t0 = time.monotonic_ns()
-            self.create_timer(self._dt, self._tick, clock=steady_clock())
-            how = f'on a steady {1.0 / self._dt:g} Hz timer'
+            self._x2_hat = 0.0  # the latest estimated velocity (the start at engagement)
+            self.create_subscription(
+                JointState, contract.TOPIC_ENCODER, self._on_encoder, qos, raw=True
+            )
+            self.create_subscription(
+                JointState, contract.TOPIC_ESTIMATE, self._on_estimate, qos, raw=True
+            )
+            how = 'on the encoder stamps of the actuator'
         self.get_logger().info(
             f'planner ready ({self.params.law} law, ±{self.params.v_max:g} rad/s, '
             f'±{self.params.a_max:g} rad/s²) {how}; reference {self.reference!r}'
@@ -185,20 +200,50 @@ class PlannerNode(Node):
         self._last_t = t_ns
         self._sample(t_ns, sample_time(k, self._T), self._dt)
 
-    def _tick(self) -> None:
-        k = (time.monotonic_ns() - self._t0) // self._T
-        if self._k < 0:
-            self._k = k  # the first tick is sample k, whatever the timer's start-up delay
-        if k < self._k:
+    def _on_encoder(self, buf: bytes) -> None:
+        """Real time: one sample per actuator stamp, from the engagement on."""
+        if self.live_params.pending:
+            self.live_params.apply_pending()
+        try:
+            t_ns, _names, position, _velocity, _effort = wire.read_joint_state(buf)
+        except wire.MalformedMessageError:
+            self.malformed_clock += 1
             return
-        missed = k - self._k
-        dt = self._dt
-        if missed:
+        if t_ns <= self._last_t:
+            self.stale_clock += 1
+            return
+        engagement = self.engagement
+        if engagement.engaging(t_ns):
+            x1 = position[0] if position else math.nan
+            self.planner.reset(x1, self._x2_hat)
+            self._last_t = t_ns - self._T
+            self.get_logger().info(
+                f'engaged at stamp {t_ns} ns from x1 = {x1:.6g} rad, x2 = {self._x2_hat:.6g} rad/s'
+            )
+        elif engagement.state(t_ns) != ENGAGED:
+            return
+        # The filter advances one period at a time over a gap (an actuator sample missed), so
+        # the planned trajectory does not depend on the gaps: one step of n·T would move it by
+        # up to ~1 mrad, half the final funnel (docs/realtime.md).
+        missed = (t_ns - self._last_t) // self._T - 1
+        if missed > 0:
             self.overruns += missed
-            dt = (missed + 1) * self._T / NS_PER_S
-        self._k = k + 1
-        t_ns = k * self._T
-        self._sample(t_ns, sample_time(k, self._T), dt)
+            for j in range(missed, 0, -1):
+                ref = self.reference.at(engagement.run_time(t_ns - j * self._T))
+                self.planner.step(ref.position, ref.velocity, self._dt)
+        self._last_t = t_ns
+        self._sample(t_ns, engagement.run_time(t_ns), self._dt)
+
+    def _on_estimate(self, buf: bytes) -> None:
+        try:
+            _t, _names, position, _velocity, _effort = wire.read_joint_state(buf)
+        except wire.MalformedMessageError:
+            return
+        if len(position) > _X2_HAT and math.isfinite(position[_X2_HAT]):
+            self._x2_hat = position[_X2_HAT]
+
+    def _set_engagement(self, settings: EngagementSettings) -> None:
+        self.engagement.set(settings)
 
     def _sample(self, t_ns: int, t: float, dt: float) -> None:
         """Reference and planned point at ``t_k``, published raw first (docs/spec.md §6 step 2)."""
@@ -260,6 +305,9 @@ class PlannerNode(Node):
             values['malformed_clock'] = self.malformed_clock
         else:
             values['overruns'] = self.overruns
+            values['engaged_at_ns'] = (
+                -1 if self.engagement.origin is None else self.engagement.origin
+            )
         return self._status.report(
             values,
             'running' if self.steps else 'waiting for the first sample',

@@ -312,7 +312,10 @@ def _signals(
     def col(rows: list[tuple[float, ...]], i: int) -> np.ndarray:
         return np.array([row[i] for row in rows], dtype=float)
 
-    t = np.array([stamp_time(s) for s in stamps], dtype=float)
+    # Run time from the first reference: 0 in lockstep, the engagement in real time, where
+    # the stamps are the actuator's since its own start (docs/realtime.md).
+    origin = min(series[contract.TOPIC_REFERENCE_RAW])
+    t = np.array([stamp_time(s - origin) for s in stamps], dtype=float)
     rho_of_t = paper_rho(load_controller_params('proposed'))
     return {
         't': t,
