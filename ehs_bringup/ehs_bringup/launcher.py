@@ -514,6 +514,7 @@ def _report(
     """Print (and write) the run's metrics: from the recorded bag, or the monitor's data."""
     from ehs_bringup.offline import write_json
 
+    bag = None
     if bag_since is not None:
         from ehs_bringup.analyze import run_result
         from ehs_bringup.bag.reader import load_run
@@ -523,10 +524,26 @@ def _report(
             _log(f'no bag of this run found in {args.bag_dir}')
             return
         _log(f'metrics from the recorded bag {bag}')
-        result = run_result(load_run(bag))
+        try:
+            result = run_result(load_run(bag))
+        except EhsError as exc:  # e.g. a real-time run that never answered a sample
+            _log(f'no metrics: {exc}')
+            result = {'error': str(exc)}
         result['wall_s'] = monitor.wall_s
     else:
         result = monitor.metrics()
+    extra: dict[str, Any] = {}
+    if args.realtime:
+        extra['realtime'] = True
+        if bag_since is not None and bag is not None:
+            from ehs_bringup.timing import bag_timing
+
+            extra.update(bag_timing(bag, scenario.period_ns, args.namespace))
+            _log(
+                'command timing at the actuator: late {late_fraction:.3%}, latency p50 '
+                '{latency_p50_s} s, p99 {latency_p99_s} s, max {latency_max_s} s, '
+                '{overruns} overruns'.format(**extra)
+            )
     doc = {
         scenario.name: {args.controller: result},
         'meta': study_meta(
@@ -535,6 +552,7 @@ def _report(
             compose=bool(args.compose),
             wall_s=monitor.wall_s,
             steps_per_s=monitor.steps_per_s(),
+            **extra,
         ),
     }
     print(format_study(doc))

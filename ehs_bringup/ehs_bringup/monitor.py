@@ -105,10 +105,7 @@ class Monitor:
         self._nodes_matched = {
             name: False for name in ('plant', 'estimator', 'planner', 'controller')
         }
-        if expect_recorder and not realtime:
-            # In real time the recorder's /clock has no publisher, so its flag stays false;
-            # its subscriptions are counted in the graph, and the engagement comes
-            # ENGAGE_DELAY after the sensors are seen, long after its DDS matches.
+        if expect_recorder:
             self._nodes_matched['recorder'] = False
         self.node.create_subscription(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, self._on_diagnostics, 100
@@ -137,7 +134,12 @@ class Monitor:
             node = status.name.split(':', 1)[0].strip()
             if node in self._nodes_matched:
                 values = {kv.key: kv.value for kv in status.values}
-                self._nodes_matched[node] = values.get('inputs_matched') == 'true'
+                matched = values.get('inputs_matched') == 'true'
+                if self.realtime and not matched:
+                    # No /clock in real time: the recorder's only input that stays unmatched.
+                    unmatched = set(filter(None, values.get('unmatched_inputs', '').split(',')))
+                    matched = unmatched <= {contract.TOPIC_CLOCK}
+                self._nodes_matched[node] = matched
 
     def missing(self) -> str:
         """Which topics still lack subscribers (for the error message)."""

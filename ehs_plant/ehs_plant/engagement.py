@@ -60,7 +60,7 @@ class EngagementSettings(Params):
         0.2, 'realtime: the command ramps to 0 V over this time at the end [s]', unit='s', gt=0.0
     )
     max_sample_age: float = param(
-        5.0e-3,
+        0.05,
         'realtime (controller): an engaged sample that reaches the node later than this after '
         'the fastest one seen is dropped, not answered [s]',
         unit='s',

@@ -1,0 +1,131 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""``ehs_launch --realtime``: short wall-clock runs of case 1 and case 2 (docs/realtime.md).
+
+The proposed controller with the paper's parameters (fixed funnel, paper planner bounds,
+paper gains) against the simulated plant in real-time mode, at 1 kHz. Only outcomes are
+asserted, never timings: the run engages from the measured state, ends with the valve at
+0 V, and leaves a complete bag that ``ehs_analyze`` reads; the tracking error stays inside
+the paper's funnel when the machine delivered the samples in time (a loaded machine that
+missed many is reported as a skip naming the figures, since no controller holds a 2 mrad
+funnel through ~20 % missing samples, docs/realtime.md).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from rosbags.rosbag2 import Reader
+
+from ehs_bringup.analyze import run_result
+from ehs_bringup.bag.reader import find_bags, load_run
+from ehs_bringup.scenario import load_scenario, scenario_path
+from ehs_plant.runtime import contract, wire
+
+pytestmark = pytest.mark.ros
+
+#: Beyond these (late commands, missing actuator samples) the funnel is not asserted.
+FUNNEL_LATE_LIMIT = 0.02
+FUNNEL_OVERRUN_LIMIT = 0.01
+
+
+def _short_scenario(tmp_path: Path, case: str, duration: float = 3.0) -> Path:
+    data = yaml.safe_load(scenario_path(case).read_text())
+    body = data['scenario']
+    body['name'] = f'{case}_rt'
+    body['duration'] = duration
+    if body['reference']['type'] == 'step':
+        body['reference']['time'] = 1.0
+    body['metrics'] = {'windows': [[0.5, duration]]}
+    path = tmp_path / f'{case}_rt.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _first_samples(bag: Path, stamp: int) -> tuple[float, float]:
+    """The encoder position and the first planned position at the engagement ``stamp``."""
+    out = {contract.TOPIC_ENCODER: np.nan, contract.TOPIC_REFERENCE_PLANNED: np.nan}
+    names = {contract.resolve(t): t for t in out}
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic in names]
+        for conn, _t, raw in reader.messages(connections=conns):
+            topic = names[conn.topic]
+            if topic == contract.TOPIC_ENCODER:
+                t, _n, position, _v, _e = wire.read_joint_state(raw)
+            else:
+                t, _j, position, _v, _a = wire.read_trajectory_point(raw)
+            if t == stamp:
+                out[topic] = position[0]
+    return out[contract.TOPIC_ENCODER], out[contract.TOPIC_REFERENCE_PLANNED]
+
+
+def _last_valve(bag: Path) -> tuple[float, float]:
+    """The last command sent and the last voltage the actuator applied in the bag."""
+    last = {contract.TOPIC_VALVE_COMMAND: np.nan, contract.TOPIC_VALVE_APPLIED: np.nan}
+    names = {contract.resolve(t): t for t in last}
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic in names]
+        for conn, _t, raw in reader.messages(connections=conns):
+            effort = wire.read_joint_state(raw)[4]
+            if effort:
+                last[names[conn.topic]] = effort[0]
+    return last[contract.TOPIC_VALVE_COMMAND], last[contract.TOPIC_VALVE_APPLIED]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(('case', 'compose'), [('case1', False), ('case2', True)])
+def test_realtime_run_engages_from_rest_ends_at_0v_and_records_the_run(
+    launch, tmp_path: Path, case: str, compose: bool
+):
+    path = _short_scenario(tmp_path, case)
+    scenario = load_scenario(path)
+    bag_dir = tmp_path / 'bags'
+    out = tmp_path / 'run.json'
+    argv = [sys.executable, '-m', 'ehs_bringup.launcher', '--realtime', '--scenario', str(path)]
+    argv += ['--controller', 'proposed', '--bag-dir', str(bag_dir), '--json', str(out)]
+    if compose:
+        argv.append('--compose')
+    proc = launch(argv, f'realtime-{case}')
+    assert proc.wait(timeout=240.0) == 0, proc.output
+    assert 'engaging at actuator stamp' in proc.output
+
+    bags = find_bags([bag_dir])
+    assert len(bags) == 1
+    assert (bags[0] / 'metadata.yaml').is_file(), 'the recorder closed its bag'
+    # Engaged from the measured state: the planner's first point is the measured position
+    # at the engagement stamp; the plant was held at rest in standby.
+    engaged = re.search(r'planner\].*engaged at stamp (\d+) ns from x1 = (\S+) rad', proc.output)
+    assert engaged is not None, proc.output
+    stamp, x1 = int(engaged.group(1)), float(engaged.group(2))
+    encoder, planned = _first_samples(bags[0], stamp)
+    assert encoder == x1
+    assert abs(x1) < 1e-3
+    assert abs(planned - x1) < 1e-6
+    # Ended at 0 V: the controller's last command and the actuator's last applied voltage.
+    command, applied = _last_valve(bags[0])
+    assert command == 0.0
+    assert applied == 0.0
+
+    meta = json.loads(out.read_text())['meta']
+    assert meta['realtime'] is True
+    late, overruns = meta['late_fraction'], meta['overruns'] / scenario.samples
+    if late > FUNNEL_LATE_LIMIT or overruns > FUNNEL_OVERRUN_LIMIT:
+        pytest.skip(
+            f'machine too loaded for the 1 kHz loop: {late:.1%} of the commands late, '
+            f'{overruns:.1%} of the actuator samples missed (safety outcomes checked)'
+        )
+    # In time: the whole run is in the bag, ehs_analyze reads it, and the error stayed inside
+    # the paper's funnel.
+    assert meta['engaged_samples'] + meta['overruns'] == pytest.approx(scenario.samples, abs=2)
+    result = run_result(load_run(bags[0]))  # what ehs_analyze computes
+    signals = load_run(bags[0]).signals
+    assert signals['t'][-1] == pytest.approx(scenario.duration, abs=0.01)
+    assert np.all(np.isfinite(signals['u']))
+    assert result['funnel_max_ratio'] < 1.0
+    assert result['funnel_violations'] == 0
