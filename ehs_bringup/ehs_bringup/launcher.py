@@ -332,6 +332,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         run_timeout = args.run_timeout or 60.0 + 10.0 * scenario.duration
         code = _follow(monitor, group, scenario, run_timeout, stop_requested)
     finally:
+        # CPU per process, read before the children exit (bench/bench_realtime.py).
+        cpu = {c.name: c.cpu_seconds() for c in group.children}
+        cpu['launcher'] = time.process_time()
         codes = group.stop(log=_log)
         shutil.rmtree(run_dir, ignore_errors=True)
         for s, handler in previous.items():
@@ -343,7 +346,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             _log(f'node {name!r} exited with code {c}')
         if monitor is not None:
             if code == 0 and monitor.complete():
-                _report(monitor, scenario, args, launched_at if recording else None)
+                _report(monitor, scenario, args, launched_at if recording else None, cpu)
             monitor.close()
         rclpy.try_shutdown()
     return code
@@ -509,7 +512,11 @@ def _recorded_bag(bag_dir: Path, scenario: str, controller: str, since: float) -
 
 
 def _report(
-    monitor: Any, scenario: Scenario, args: argparse.Namespace, bag_since: float | None
+    monitor: Any,
+    scenario: Scenario,
+    args: argparse.Namespace,
+    bag_since: float | None,
+    cpu: dict[str, float | None] | None = None,
 ) -> None:
     """Print (and write) the run's metrics: from the recorded bag, or the monitor's data."""
     from ehs_bringup.offline import write_json
@@ -539,11 +546,18 @@ def _report(
             from ehs_bringup.timing import bag_timing
 
             extra.update(bag_timing(bag, scenario.period_ns, args.namespace))
-            _log(
-                'command timing at the actuator: late {late_fraction:.3%}, latency p50 '
-                '{latency_p50_s} s, p99 {latency_p99_s} s, max {latency_max_s} s, '
-                '{overruns} overruns'.format(**extra)
-            )
+        else:
+            extra.update(monitor.timing())
+        plant = monitor.last_diagnostics.get('plant', {})
+        for key in ('jitter_mean_s', 'jitter_max_s', 'overruns'):
+            if key in plant:
+                extra[f'plant_{key}'] = float(plant[key])
+        extra['cpu_s'] = cpu or {}
+        _log(
+            'command timing at the actuator: late {late_fraction}, latency p50 '
+            '{latency_p50_s} s, p99 {latency_p99_s} s, max {latency_max_s} s, '
+            '{overruns} overruns'.format(**extra)
+        )
     doc = {
         scenario.name: {args.controller: result},
         'meta': study_meta(

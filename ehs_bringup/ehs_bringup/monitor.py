@@ -58,6 +58,8 @@ class Monitor:
         ``realtime``: the planner steps on the encoder (not /clock) and reads the estimate."""
         self.realtime = realtime
         self.namespace = namespace
+        #: The last /diagnostics values of each node (e.g. the plant's jitter and overruns).
+        self.last_diagnostics: dict[str, dict[str, str]] = {}
         self.scenario = scenario
         self.controller = controller
         self.variant = VARIANTS[controller]
@@ -75,6 +77,8 @@ class Monitor:
             self._types[contract.TOPIC_REFERENCE_RAW] = JointTrajectory
             self._types[contract.TOPIC_REFERENCE_PLANNED] = JointTrajectory
             self._types[contract.TOPIC_VALVE_COMMAND] = JointState
+            if realtime:
+                self._types[contract.TOPIC_VALVE_APPLIED] = JointState  # command timing
         for topic, msg_type in self._types.items():
             self._raw[topic] = []
             self.node.create_subscription(
@@ -140,6 +144,8 @@ class Monitor:
                     unmatched = set(filter(None, values.get('unmatched_inputs', '').split(',')))
                     matched = unmatched <= {contract.TOPIC_CLOCK}
                 self._nodes_matched[node] = matched
+            if node:
+                self.last_diagnostics[node] = {kv.key: kv.value for kv in status.values}
 
     def missing(self) -> str:
         """Which topics still lack subscribers (for the error message)."""
@@ -279,6 +285,30 @@ class Monitor:
         result['samples_missing'] = self.scenario.samples - len(stamps)
         result['wall_s'] = self.wall_s
         return result
+
+    def timing(self) -> dict[str, Any]:
+        """Real time without a recorder: :func:`~ehs_bringup.timing.command_timing`."""
+        from ehs_bringup.timing import command_timing
+
+        def efforts(topic: str) -> dict[int, float]:
+            out = {}
+            for data in self._raw.get(topic, []):
+                t, _n, _p, _v, effort = wire.read_joint_state(data)
+                if effort:
+                    out[t] = effort[0]
+            return out
+
+        encoder = {wire.read_joint_state(d)[0] for d in self._raw[contract.TOPIC_ENCODER]}
+        engaged = [
+            wire.read_trajectory_point(d)[0]
+            for d in self._raw.get(contract.TOPIC_REFERENCE_RAW, [])
+        ]
+        return command_timing(
+            [s for s in engaged if s in encoder],
+            efforts(contract.TOPIC_VALVE_COMMAND),
+            efforts(contract.TOPIC_VALVE_APPLIED),
+            self.scenario.period_ns,
+        )
 
     def close(self) -> None:
         self._spinner.shutdown()

@@ -16,6 +16,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from typing import TextIO
 
 __all__ = ['Child', 'ProcessGroup']
@@ -65,6 +66,14 @@ class Child:
 
     def poll(self) -> int | None:
         return self.proc.poll()
+
+    def cpu_seconds(self) -> float | None:
+        """CPU time [s] (user + system) the running child has used so far; None once gone."""
+        try:
+            fields = Path(f'/proc/{self.proc.pid}/stat').read_text().rsplit(')', 1)[1].split()
+        except OSError:
+            return None
+        return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
     def signal(self, sig: int) -> None:
         """Send ``sig`` to the child's whole process group (ignored if already gone)."""

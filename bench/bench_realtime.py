@@ -1,0 +1,100 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Real-time timing of ``ehs_launch --realtime``: composed and separate, 1 kHz and 500 Hz,
+with and without the recorder (docs/realtime.md).
+
+Each configuration is one short run of case 2 with the proposed controller against the
+simulated plant in real-time mode (the emulated board once the valve driver exists). Per run
+it prints the command timing at the actuator (late fraction, latency p50/p99/max: see
+:mod:`ehs_bringup.timing`), the plant's tick jitter and overruns, and the CPU seconds of each
+process. A figure means little without the machine's speed and load: the script prints the
+load average, and docs/realtime.md quotes ``bench/bench_offline.py`` beside it::
+
+    .venv/bin/python bench/bench_realtime.py [--duration 4] [--only composed-1000-rec]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+CONFIGS = [
+    (form, rate, record)
+    for form in ('composed', 'separate')
+    for rate in (1000, 500)
+    for record in (True, False)
+]
+
+
+def _name(form: str, rate: int, record: bool) -> str:
+    return f'{form}-{rate}-{"rec" if record else "norec"}'
+
+
+def _run(form: str, rate: int, record: bool, duration: float, folder: Path) -> dict:
+    out = folder / f'{_name(form, rate, record)}.json'
+    argv = [sys.executable, '-m', 'ehs_bringup.launcher', '--realtime', '--scenario', 'case2']
+    argv += ['--controller', 'proposed', '--duration', str(duration)]
+    argv += ['--period', str(1.0 / rate), '--json', str(out), '--bag-dir', str(folder / 'bags')]
+    if form == 'composed':
+        argv.append('--compose')
+    if not record:
+        argv.append('--no-record')
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    proc = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=300)
+    if not out.is_file():
+        tail = (proc.stderr or proc.stdout).strip().splitlines()[-3:]
+        return {'error': f'exit {proc.returncode}: ' + ' | '.join(tail)}
+    return json.loads(out.read_text())['meta']
+
+
+def _ms(value: float | None) -> str:
+    return '—' if value is None else f'{value * 1e3:.1f}'
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--duration', type=float, default=4.0, help='run length [s]')
+    parser.add_argument('--only', action='append', help='a configuration, e.g. composed-1000-rec')
+    args = parser.parse_args(argv)
+    print(
+        f'load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} on {os.cpu_count()} '
+        'cores; compare with bench/bench_offline.py on the same machine'
+    )
+    header = (
+        f'{"configuration":22} {"late":>7} {"p50 ms":>7} {"p99 ms":>7} {"max ms":>7} '
+        f'{"missed":>7} {"jitter max ms":>13}  CPU s per process'
+    )
+    print(header)
+    print('-' * len(header))
+    with tempfile.TemporaryDirectory(prefix='bench_realtime_') as tmp:
+        for form, rate, record in CONFIGS:
+            name = _name(form, rate, record)
+            if args.only and name not in args.only:
+                continue
+            meta = _run(form, rate, record, args.duration, Path(tmp))
+            if 'error' in meta or meta.get('late_fraction') is None:
+                print(f'{name:22} {meta.get("error", "no engaged sample")}')
+                continue
+            samples = meta['engaged_samples'] + meta['overruns']
+            cpu = ', '.join(
+                f'{k} {v:.1f}' for k, v in sorted(meta.get('cpu_s', {}).items()) if v is not None
+            )
+            print(
+                f'{name:22} {meta["late_fraction"]:7.1%} {_ms(meta["latency_p50_s"]):>7} '
+                f'{_ms(meta["latency_p99_s"]):>7} {_ms(meta["latency_max_s"]):>7} '
+                f'{meta["overruns"] / samples:7.1%} '
+                f'{_ms(meta.get("plant_jitter_max_s")):>13}  {cpu}'
+            )
+    print('late: commands not applied from the next period on; latency: command stamp to the')
+    print('first period applying it, at the actuator, in whole periods; missed: actuator samples')
+    print('not published (overruns); jitter: the plant tick lateness (last diagnostics window).')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
