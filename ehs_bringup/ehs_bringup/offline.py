@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from ehs_bringup.latency import CommandPath
 from ehs_bringup.metrics import tracking_metrics
 from ehs_bringup.report import format_study, study_meta
 from ehs_bringup.scenario import (
@@ -113,6 +114,8 @@ def run_offline(scenario: Scenario, controller: str, parts: LoopParts | None = N
     n = scenario.samples
     rows = np.empty((n, len(RUN_FIELDS)))
     u_applied = 0.0
+    # Real-time conditions (scenario key latency:); None keeps the loop exactly as it was.
+    path = None if scenario.latency is None else CommandPath(scenario.latency, dt)
     wall0 = time.perf_counter()
     for k in range(n):
         t = sample_time(k, period)
@@ -128,7 +131,11 @@ def run_offline(scenario: Scenario, controller: str, parts: LoopParts | None = N
         x3_used = x3_of(x3m, est.x3_hat)
         u = ctrl.step(t, xd, xd_dot, y.theta, est.x2_hat, x3_used, est.d1_hat, est.d2_hat, dt)
         truth = plant.truth()
-        u_applied = plant.step(u, dt)
+        if path is None:
+            u_applied = plant.step(u, dt)
+        else:
+            path.submit(k, u)
+            u_applied = path.advance(plant, k)
         rows[k] = (
             t,
             y.theta,

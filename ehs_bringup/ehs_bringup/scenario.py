@@ -17,6 +17,7 @@ A scenario is a YAML mapping under the key ``scenario``::
       observers: {}                    # overrides of ehs_observers/config/observers.yaml
       controller: {}                   # overrides of ehs_controller/config/controller.yaml
       metrics: {windows: [[1.0, 3.0], [7.0, 9.0]]}           # steady-state windows [s]
+      latency: {fixed: 4.0e-4, dac_update: next_tick}         # offline only (ehs_bringup.latency)
 
 The paper's two case studies ship as ``config/scenarios/case1.yaml`` and ``case2.yaml``
 (:data:`BUILTIN_SCENARIOS`, what ``all`` runs); every YAML in that folder is a shipped
@@ -31,6 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ehs_bringup.latency import LatencyParams
 from ehs_plant.config import config_dir, load_yaml, section
 from ehs_plant.errors import ConfigError, ParameterError
 from ehs_plant.simulator import Disturbance, PlantConfig
@@ -60,6 +62,7 @@ _KEYS = {
     'observers',
     'controller',
     'metrics',
+    'latency',
 }
 
 
@@ -80,6 +83,8 @@ class Scenario(SampledRun):
     windows: tuple[tuple[float, float], ...] = ()
     description: str = ''
     source: str = ''
+    #: Command latency of the offline loop (ehs_bringup.latency); None: none (the default).
+    latency: LatencyParams | None = None
 
     def __post_init__(self) -> None:
         if not self.name or not isinstance(self.name, str):
@@ -121,6 +126,11 @@ class Scenario(SampledRun):
                 controller=section(data, 'controller', source),
                 windows=windows,
                 source=source,
+                latency=(
+                    LatencyParams.from_mapping(section(data, 'latency', source))
+                    if 'latency' in data
+                    else None
+                ),
             )
         except (TypeError, ValueError) as exc:
             raise ParameterError(f'{source}: {exc}') from exc
