@@ -20,12 +20,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from rosbags.rosbag2 import Reader
+from test_launcher import _short_scenario
 
 from ehs_bringup.analyze import run_result
 from ehs_bringup.bag.reader import find_bags, load_run
-from ehs_bringup.scenario import load_scenario, scenario_path
+from ehs_bringup.scenario import load_scenario
 from ehs_plant.runtime import contract, wire
 
 pytestmark = pytest.mark.ros
@@ -33,19 +33,6 @@ pytestmark = pytest.mark.ros
 #: Beyond these (late commands, missing actuator samples) the funnel is not asserted.
 FUNNEL_LATE_LIMIT = 0.02
 FUNNEL_OVERRUN_LIMIT = 0.01
-
-
-def _short_scenario(tmp_path: Path, case: str, duration: float = 3.0) -> Path:
-    data = yaml.safe_load(scenario_path(case).read_text())
-    body = data['scenario']
-    body['name'] = f'{case}_rt'
-    body['duration'] = duration
-    if body['reference']['type'] == 'step':
-        body['reference']['time'] = 1.0
-    body['metrics'] = {'windows': [[0.5, duration]]}
-    path = tmp_path / f'{case}_rt.yaml'
-    path.write_text(yaml.safe_dump(data))
-    return path
 
 
 def _first_samples(bag: Path, stamp: int) -> tuple[float, float]:
@@ -83,7 +70,7 @@ def _last_valve(bag: Path) -> tuple[float, float]:
 def test_realtime_run_engages_from_rest_ends_at_0v_and_records_the_run(
     launch, tmp_path: Path, case: str, compose: bool
 ):
-    path = _short_scenario(tmp_path, case)
+    path = _short_scenario(tmp_path, case, duration=3.0)  # case 1's step at 0.25 s
     scenario = load_scenario(path)
     bag_dir = tmp_path / 'bags'
     out = tmp_path / 'run.json'
