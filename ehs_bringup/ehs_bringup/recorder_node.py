@@ -64,7 +64,7 @@ from ehs_plant.params import FieldError, Params, param
 from ehs_plant.runtime import contract
 from ehs_plant.runtime.contract import TOPIC_TYPES
 from ehs_plant.runtime.diagnostics import Diagnostics, RateMeter, Report, StatusRule
-from ehs_plant.runtime.node_runtime import Spinner, run_nodes
+from ehs_plant.runtime.node_runtime import HelpRow, Spinner, help_rows, run_nodes
 from ehs_plant.runtime.ros_params import declare_value, from_parameters, unused_overrides
 from ehs_plant.timebase import NS_PER_S
 
@@ -72,6 +72,7 @@ __all__ = ['DEFAULT_TOPICS', 'RecorderNode', 'RecorderSettings', 'main', 'offere
 
 #: What the recorder records by default: every topic of docs/spec.md §6.
 DEFAULT_TOPICS = tuple(TOPIC_TYPES)
+_TOPICS_HELP = 'topics to record (relative names resolve in the node namespace)'
 
 _MSG_CLASSES = {
     'sensor_msgs/msg/JointState': JointState,
@@ -185,6 +186,14 @@ def _free_path(folder: Path, name: str) -> Path:
 class RecorderNode(Node):
     """Records the node graph's topics into one rosbag2 MCAP bag."""
 
+    @staticmethod
+    def parameter_help() -> list[HelpRow]:
+        """What ``__init__`` declares, for ``--help`` (no node, no bag is created)."""
+        topics = HelpRow(
+            'topics', 'string_array', list(DEFAULT_TOPICS), '', '', _TOPICS_HELP, True
+        )
+        return [*help_rows(RecorderSettings), topics]
+
     def __init__(self) -> None:
         super().__init__('recorder')
         self.settings = s = from_parameters(self, RecorderSettings)
@@ -192,7 +201,7 @@ class RecorderNode(Node):
             self,
             'topics',
             list(DEFAULT_TOPICS),
-            description='topics to record (relative names resolve in the node namespace)',
+            description=_TOPICS_HELP,
         )
         unknown = [t for t in topics if t not in TOPIC_TYPES]
         if unknown:

@@ -54,7 +54,7 @@ from ehs_plant.runtime.diagnostics import (
     Report,
     StatusRule,
 )
-from ehs_plant.runtime.node_runtime import run_node
+from ehs_plant.runtime.node_runtime import HelpRow, help_rows, model_file_row, run_node
 from ehs_plant.runtime.ros_params import (
     RuntimeParameters,
     from_parameters,
@@ -100,6 +100,17 @@ class ControllerNodeSettings(Params):
 
 class ControllerNode(Node):
     """Answers each sample's estimate and reference with a valve command."""
+
+    @staticmethod
+    def parameter_help() -> list[HelpRow]:
+        """What ``__init__`` declares, for ``--help`` (gains: those of the default variant)."""
+        settings = ControllerNodeSettings(period=default_period())
+        gains = load_controller_params(settings.controller).as_dict()
+        return [
+            *help_rows(ControllerNodeSettings, defaults=settings.as_dict()),
+            *help_rows(ControllerParams, defaults=gains, writable=True),
+            model_file_row(),
+        ]
 
     def __init__(self) -> None:
         super().__init__('controller')

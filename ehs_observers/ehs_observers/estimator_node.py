@@ -51,7 +51,7 @@ from ehs_plant.runtime.diagnostics import (
     Report,
     StatusRule,
 )
-from ehs_plant.runtime.node_runtime import run_node
+from ehs_plant.runtime.node_runtime import HelpRow, help_rows, model_file_row, run_node
 from ehs_plant.runtime.ros_params import from_parameters, model_from_parameters, unused_overrides
 from ehs_plant.runtime.stamp_join import StampJoin
 from ehs_plant.timebase import NS_PER_S, period_ns
@@ -94,6 +94,15 @@ class EstimatorNodeSettings(Params):
 
 class EstimatorNode(Node):
     """Matches the plant's sensors and applied command by stamp and publishes ``estimate``."""
+
+    @staticmethod
+    def parameter_help() -> list[HelpRow]:
+        """What ``__init__`` declares, for ``--help`` (no node is created)."""
+        return [
+            *help_rows(EstimatorNodeSettings, defaults={'period': default_period()}),
+            *help_rows(ObserverParams, defaults=load_observer_params().as_dict()),
+            model_file_row(),
+        ]
 
     def __init__(self) -> None:
         super().__init__('estimator')

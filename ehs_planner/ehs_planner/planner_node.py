@@ -46,11 +46,18 @@ from trajectory_msgs.msg import JointTrajectory
 from ehs_planner.config import load_planner_params
 from ehs_planner.planner import PlannerParams, TrajectoryPlanner
 from ehs_planner.references import Reference, SetpointHold, reference_from_mapping
+from ehs_plant.config import load_model
 from ehs_plant.errors import EhsError, ParameterError
 from ehs_plant.params import FieldError, Params, mode_param, param
 from ehs_plant.runtime import contract, wire
 from ehs_plant.runtime.diagnostics import Diagnostics, RateMeter, Report, StatusRule
-from ehs_plant.runtime.node_runtime import run_node, steady_clock
+from ehs_plant.runtime.node_runtime import (
+    HelpRow,
+    help_rows,
+    model_file_row,
+    run_node,
+    steady_clock,
+)
 from ehs_plant.runtime.ros_params import (
     RuntimeParameters,
     model_from_parameters,
@@ -109,6 +116,16 @@ def parse_reference(text: str) -> Reference:
 
 class PlannerNode(Node):
     """Publishes the raw and the planned reference for every sample."""
+
+    @staticmethod
+    def parameter_help() -> list[HelpRow]:
+        """What ``__init__`` declares, for ``--help`` (no node is created)."""
+        defaults = load_planner_params(model=load_model()).as_dict()
+        return [
+            *help_rows(PlannerNodeSettings, writable=True),
+            model_file_row(),
+            *help_rows(PlannerParams, defaults=defaults, writable=True),
+        ]
 
     def __init__(self) -> None:
         super().__init__('planner')

@@ -49,12 +49,13 @@ reads them).
 from __future__ import annotations
 
 import cProfile
+import dataclasses
 import os
 import signal
 import sys
 import time
-from collections.abc import Callable, Sequence
-from typing import Any
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, NamedTuple
 
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -66,6 +67,7 @@ from rclpy.signals import SignalHandlerGuardCondition, SignalHandlerOptions
 from rclpy.subscription import Subscription
 
 from ehs_plant.errors import ConfigError, ParameterError
+from ehs_plant.params import Spec, field_specs
 from ehs_plant.version import package_version
 
 __all__ = [
@@ -73,8 +75,10 @@ __all__ = [
     'PROFILE_ENV',
     'SPIN_METHODS',
     'ExecutorSpinner',
+    'HelpRow',
     'Spinner',
     'make_spinner',
+    'print_parameter_help',
     'profiled',
     'run_node',
     'run_nodes',
@@ -488,6 +492,9 @@ def profiled(label: str, spin: Callable[[], None]) -> None:
 
 #: What a node may define for :func:`run_nodes` (all optional):
 #:
+#: - ``parameter_help()`` (on the node *class*, a staticmethod): the :class:`HelpRow` of
+#:   every parameter the node declares, built from its settings classes without creating the
+#:   node (``--help`` prints them);
 #: - ``exit_code``: ``None`` while running; the process stops once a node sets it, and
 #:   returns the first code set;
 #: - ``spin_loop(spinner, stopped)``: the node's own loop instead of ``spinner.spin`` (the
@@ -495,7 +502,7 @@ def profiled(label: str, spin: Callable[[], None]) -> None:
 #: - ``safe_state()``: called on every exit, before any node is destroyed (the plant puts the
 #:   valve at 0 V, the recorder closes its bag); an exception in it is printed and makes the
 #:   exit code 1, and the other nodes still reach theirs.
-NODE_HOOKS = ('exit_code', 'spin_loop', 'safe_state')
+NODE_HOOKS = ('parameter_help', 'exit_code', 'spin_loop', 'safe_state')
 
 
 def run_node(
@@ -552,6 +559,8 @@ def run_nodes(
     if '--version' in own_args:
         print(f'{label} {_version_of(factories[0][1])}')
         return 0
+    if '--help' in own_args or '-h' in own_args:
+        return print_parameter_help(factories, label)
     try:
         if own_signals:
             rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
@@ -620,6 +629,102 @@ def run_nodes(
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return code
+
+
+class HelpRow(NamedTuple):
+    """One parameter as ``--help`` prints it (what its ROS descriptor says)."""
+
+    name: str
+    type: str
+    default: Any
+    range: str
+    unit: str
+    description: str
+    read_only: bool
+
+
+_HELP_TYPES = {bool: 'bool', int: 'integer', float: 'double', str: 'string'}
+
+
+def _help_range(spec: Spec, kind: type) -> str:
+    if spec.choices:
+        return ' | '.join(map(str, spec.choices))
+    if kind in (int, float) and (spec.bounded or kind is float):
+        return spec.interval(kind) if spec.bounded else 'finite'
+    return ''
+
+
+def help_rows(
+    cls: type,
+    *,
+    prefix: str = '',
+    defaults: Mapping[str, Any] | None = None,
+    writable: bool = False,
+) -> list[HelpRow]:
+    """The rows of a settings class declared as ``from_parameters`` / ``RuntimeParameters``
+    would (``writable``: its ``runtime`` fields may change while the node runs)."""
+    given = dict(defaults or {})
+    own = {
+        f.name: f.default for f in dataclasses.fields(cls) if f.default is not dataclasses.MISSING
+    }
+    return [
+        help_row(prefix + name, kind, given.get(name, own.get(name)), spec, writable=writable)
+        for name, kind, spec in field_specs(cls)
+    ]
+
+
+def help_row(
+    name: str, kind: type, default: Any, spec: Spec, *, writable: bool = False
+) -> HelpRow:
+    """One row: a field (or a lone value declared with ``declare_value``)."""
+    return HelpRow(
+        name,
+        _HELP_TYPES.get(kind, kind.__name__),
+        float(default) if kind is float and isinstance(default, int) else default,
+        _help_range(spec, kind),
+        spec.unit,
+        ' '.join(spec.description.split()),
+        not (writable and spec.runtime),
+    )
+
+
+def model_file_row() -> HelpRow:
+    """``model_file`` as ``ros_params.model_from_parameters`` declares it."""
+    return HelpRow(
+        'model_file',
+        'string',
+        '',
+        '',
+        '',
+        'YAML file with the nominal model (section "model"); empty = the installed '
+        'ehs_plant/config/model.yaml',
+        True,
+    )
+
+
+def print_parameter_help(factories: Sequence[tuple[str, Callable[[], Node]]], label: str) -> int:
+    """``--help``: every node's parameters from its settings classes; no node, no DDS.
+
+    Returns 0. A factory without ``parameter_help`` is named as not describing its
+    parameters (the ROS parameter services still do once it runs).
+    """
+    print(f'usage: {label} [--help] [--version] [--ros-args -p NAME:=VALUE | --params-file FILE]')
+    for name, factory in factories:
+        describe = getattr(factory, 'parameter_help', None)
+        print(f'\n{name} parameters (name  type  default  range  unit  access  description):')
+        if describe is None:
+            print(
+                '  (this node does not describe its parameters before it runs: use '
+                '`ros2 param describe` on the running node)'
+            )
+            continue
+        for row in describe():
+            access = 'read-only' if row.read_only else 'runtime'
+            print(
+                f'  {row.name}  {row.type}  {row.default!r}  {row.range or "-"}  '
+                f'{row.unit or "-"}  {access}  {row.description}'
+            )
+    return 0
 
 
 def _version_of(factory: Callable[[], Node]) -> str:
