@@ -25,6 +25,7 @@
   <exec_depend>python3-cycler</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>domain_coordinator</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

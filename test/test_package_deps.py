@@ -42,6 +42,7 @@ ROS_PACKAGES = {
     'trajectory_msgs',
     'rosgraph_msgs',
     'diagnostic_msgs',
+    'domain_coordinator',
     *PACKAGES,
 }
 

@@ -32,6 +32,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from ehs_bringup.isolation import DOMAIN_ENV, claim_domain, run_bag_name
 from ehs_bringup.node_params import LOOP_NODES, node_parameters, write_params_file
 from ehs_bringup.processes import Child, ProcessGroup
 from ehs_bringup.report import format_study, study_meta
@@ -100,6 +101,11 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
     )
     parser.add_argument('--no-record', action='store_true', help='do not record a bag')
     parser.add_argument('--bag-dir', default='bags', help='folder of the recorded bags')
+    parser.add_argument(
+        '--bag-name',
+        default='',
+        help="this run's bag folder in --bag-dir (default <scenario>_<controller>_<time>_<id>)",
+    )
     parser.add_argument('--json', metavar='PATH', help='write the run metrics as JSON')
     parser.add_argument(
         '--connect-timeout', type=float, default=30.0, help='wait this long for the graph [s]'
@@ -127,9 +133,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         scenario = _with_duration(load_scenario(args.scenario), args.duration)
         variant(args.controller)
         params = node_parameters(scenario, args.controller)
+        claim = claim_domain()  # before the children's environment and rclpy.init
     except EhsError as exc:
         print(f'ehs_launch: error: {exc}', file=sys.stderr)
         return 2
+    args.bag_name = args.bag_name or run_bag_name(scenario.name, args.controller)
+    _log(f'ROS domain {claim.domain} ({"free" if claim.chosen else DOMAIN_ENV})')
 
     # Imported here: the ROS side (rclpy) is only needed once the arguments are valid.
     import rclpy
@@ -222,13 +231,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                 _report(monitor, scenario, args, launched_at if recording else None)
             monitor.close()
         rclpy.try_shutdown()
+        claim.release()
     return code
 
 
 def _recorder_command(scenario: Scenario, args: argparse.Namespace, params: Path) -> list[str]:
     argv = [sys.executable, '-m', 'ehs_bringup.recorder_node', '--ros-args']
     argv += ['-r', f'__ns:={NAMESPACE}']
-    argv += ['-p', f'bag_dir:={Path(args.bag_dir).resolve()}']
+    argv += ['-p', f'bag_dir:={Path(args.bag_dir).resolve()}', '-p', f'bag_name:={args.bag_name}']
     argv += ['-p', f'scenario:={scenario.name}', '-p', f'controller:={args.controller}']
     argv += ['-p', f'scenario_file:={scenario.source}', '-p', f'params_file:={params}']
     return argv
@@ -274,19 +284,6 @@ def _follow(
             _log(f't = {t:6.3f} / {scenario.duration:.3f} s ({rate:.0f} steps/s)')
 
 
-def _recorded_bag(bag_dir: Path, scenario: str, controller: str, since: float) -> Path | None:
-    """The bag this run recorded: the newest ``<scenario>_<controller>_*`` made since."""
-    from ehs_bringup.bag.reader import find_bags
-
-    prefix = f'{scenario}_{controller}_'
-    bags = [
-        b
-        for b in find_bags([bag_dir])
-        if b.name.startswith(prefix) and b.stat().st_mtime >= since - 1.0
-    ]
-    return max(bags, key=lambda b: b.stat().st_mtime) if bags else None
-
-
 def _report(
     monitor: Any, scenario: Scenario, args: argparse.Namespace, bag_since: float | None
 ) -> None:
@@ -297,9 +294,9 @@ def _report(
         from ehs_bringup.analyze import run_result
         from ehs_bringup.bag.reader import load_run
 
-        bag = _recorded_bag(Path(args.bag_dir), scenario.name, args.controller, bag_since)
-        if bag is None:
-            _log(f'no bag of this run found in {args.bag_dir}')
+        bag = Path(args.bag_dir).resolve() / args.bag_name  # named by this run, nobody else's
+        if not bag.is_dir():
+            _log(f'the bag of this run, {bag}, was not written')
             return
         _log(f'metrics from the recorded bag {bag}')
         result = run_result(load_run(bag))

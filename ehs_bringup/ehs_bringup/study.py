@@ -31,6 +31,7 @@ from pathlib import Path
 
 from ehs_bringup.bag.errors import BagError
 from ehs_bringup.bag.format import METADATA_FILE
+from ehs_bringup.isolation import run_bag_name
 from ehs_bringup.scenario import BUILTIN_SCENARIOS, load_scenario
 from ehs_bringup.version import add_version_argument
 from ehs_controller.variants import VARIANTS
@@ -70,10 +71,6 @@ def _env() -> dict[str, str]:
     return env
 
 
-def _bags(folder: Path) -> set[Path]:
-    return {p for p in folder.iterdir() if p.is_dir()} if folder.is_dir() else set()
-
-
 def run_one(
     scenario: str,
     controller: str,
@@ -88,18 +85,18 @@ def run_one(
 ) -> RunOutcome:
     """Run the launcher once, forwarding its output; return what happened.
 
-    ``scenario`` is the scenario's name (its bags are ``<name>_<controller>_*``);
+    ``scenario`` is the scenario's name (its bag is ``isolation.run_bag_name``, passed on);
     ``scenario_arg`` what the launcher is given (a YAML path; default: the name).
     """
     outcome = RunOutcome(scenario, controller)
     cmd = [sys.executable, '-m', launcher, '--scenario', scenario_arg or scenario]
     cmd += ['--controller', controller]
-    cmd += ['--bag-dir', str(bag_dir)]
+    name = run_bag_name(scenario, controller)  # the run's own bag, not the newest one
+    cmd += ['--bag-dir', str(bag_dir), '--bag-name', name]
     if compose:
         cmd.append('--compose')
     if duration is not None:
         cmd += ['--duration', repr(duration)]
-    before = _bags(bag_dir)
     wall0 = time.monotonic()
     proc = subprocess.Popen(
         cmd,
@@ -135,15 +132,12 @@ def run_one(
         reader.join(timeout=5.0)
     outcome.code = proc.wait()
     outcome.wall_s = time.monotonic() - wall0
-    new = sorted(
-        p for p in _bags(bag_dir) - before if p.name.startswith(f'{scenario}_{controller}_')
-    )
-    if new:
-        outcome.bag = new[-1]
+    if (bag_dir / name).is_dir():
+        outcome.bag = bag_dir / name
     if not outcome.problem and outcome.code != 0:
         outcome.problem = f'ehs_launch exited with code {outcome.code}'
     if not outcome.problem and outcome.bag is None:
-        outcome.problem = f'no bag {scenario}_{controller}_* appeared in {bag_dir}'
+        outcome.problem = f'no bag {name} appeared in {bag_dir}'
     if outcome.bag is not None and not (outcome.bag / METADATA_FILE).is_file():
         outcome.problem = outcome.problem or 'the bag has no metadata.yaml'
         outcome.problem += f' (salvage the bag with: ehs_bag_recover {outcome.bag})'

@@ -149,13 +149,12 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from ehs_bringup.bag.format import bag_name
 from ehs_bringup.bag.offline import write_offline_bag
 from ehs_bringup.offline import run_offline
 from ehs_bringup.scenario import load_scenario
 
 p = argparse.ArgumentParser()
-for flag in ('--scenario', '--controller', '--bag-dir', '--duration'):
+for flag in ('--scenario', '--controller', '--bag-dir', '--bag-name', '--duration'):
     p.add_argument(flag)
 p.add_argument('--compose', action='store_true')
 a = p.parse_args()
@@ -164,7 +163,7 @@ if a.controller == 'seso_bc':
     print('[ehs_launch] node controller died with code 1: stopping the rest', flush=True)
     sys.exit(3)
 scenario = replace(load_scenario(a.scenario), duration=float(a.duration))
-bag = Path(a.bag_dir) / bag_name(scenario.name, a.controller)
+bag = Path(a.bag_dir) / a.bag_name
 write_offline_bag(run_offline(scenario, a.controller), scenario, bag)
 print('[ehs_launch] scenario complete', flush=True)
 '''
