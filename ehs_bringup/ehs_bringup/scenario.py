@@ -141,7 +141,8 @@ def scenario_path(name_or_path: str | Path) -> Path:
     path = Path(name_or_path)
     if path.suffix in ('.yaml', '.yml'):
         if not path.is_file():
-            raise ConfigError(f'scenario file {path} not found')
+            problem = 'is not a file' if path.exists() else 'not found'
+            raise ConfigError(f'scenario file {path} {problem}')
         return path
     builtin = scenarios_dir() / f'{name_or_path}.yaml'
     if not builtin.is_file():

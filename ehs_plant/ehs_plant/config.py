@@ -71,15 +71,36 @@ def config_path(package: str, name: str) -> Path:
     raise ConfigError(f'config file {name!r} of package {package!r} not found')
 
 
+#: The largest YAML file read [bytes]: the shipped ones are a few KiB; a bigger file is a
+#: mistake (a bag, a log), refused before it is parsed.
+MAX_YAML_BYTES = 1 << 20
+
+
 def load_yaml(path: str | Path) -> dict[str, Any]:
-    """Read a YAML mapping; a missing file or a non-mapping document is a ConfigError."""
+    """Read a YAML mapping; anything else is a one-line :class:`ConfigError` naming ``path``.
+
+    Refused: a missing or unreadable file, one over :data:`MAX_YAML_BYTES`, bytes that are not
+    UTF-8 text (a binary file), invalid or too deeply nested YAML, a non-mapping document.
+    An empty file is an empty mapping.
+    """
     try:
-        with open(path, encoding='utf-8') as stream:
-            data = yaml.safe_load(stream)
+        with open(path, 'rb') as stream:
+            raw = stream.read(MAX_YAML_BYTES + 1)
     except OSError as exc:
-        raise ConfigError(f'cannot read {path}: {exc}') from exc
+        raise ConfigError(f'cannot read {path}: {exc.strerror or exc}') from exc
+    if len(raw) > MAX_YAML_BYTES:
+        raise ConfigError(f'{path} is larger than {MAX_YAML_BYTES} bytes: not a settings file')
+    try:
+        text = raw.decode('utf-8')
+    except UnicodeDecodeError as exc:
+        message = f'{path} is not UTF-8 text (byte {exc.start}): not a YAML file'
+        raise ConfigError(message) from None
+    try:
+        data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ConfigError(f'{path} is not valid YAML: {exc}') from exc
+        raise ConfigError(f'{path} is not valid YAML: {" ".join(str(exc).split())}') from None
+    except RecursionError:
+        raise ConfigError(f'{path} is not valid YAML: nested too deeply') from None
     if data is None:
         return {}
     if not isinstance(data, dict):

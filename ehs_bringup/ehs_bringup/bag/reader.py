@@ -72,6 +72,8 @@ def find_bags(paths: Iterable[str | Path]) -> list[Path]:
         path = Path(raw)
         if not path.exists():
             raise BagFormatError(f'{path}: no such bag or folder')
+        if path.is_file() and path.suffix != '.mcap':
+            raise BagFormatError(f'{path}: a file, not a bag (a bag is a folder with .mcap)')
         if path.is_file() or any(path.glob('*.mcap')):
             found = [path]
         else:
@@ -109,8 +111,13 @@ def _raw_messages(path: Path, topics: Sequence[str]) -> Iterator[tuple[str, str,
             conns = [c for c in reader.connections if c.topic in topics]
             for conn, _t, raw in reader.messages(connections=conns):
                 yield conn.topic, conn.msgtype, raw
-    except (ReaderError, FileNotFoundError) as exc:
+    except FileNotFoundError as exc:
         raise BagFormatError(f'{path}: {exc}') from None
+    except (ReaderError, OSError, EOFError, ValueError) as exc:  # a file cut short, or not MCAP
+        raise BagFormatError(
+            f'{path}: cannot be read ({" ".join(str(exc).split())}); if the recording was cut '
+            f'short, `ehs_bag_recover {path}` salvages what it holds'
+        ) from None
 
 
 @dataclass
@@ -156,7 +163,9 @@ def _scenario_of(custom: dict[str, str], path: Path) -> Scenario:
     else:
         name = custom.get('scenario', '')
         if not name:
-            raise BagFormatError(f'{path}: custom_data names no scenario')
+            raise BagFormatError(
+                f'{path}: not a bag of an ehs_ppc run (its custom_data names no scenario)'
+            )
         try:
             scenario = load_scenario(name)
         except EhsError as exc:
