@@ -1,0 +1,165 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Nodes killed and signals, with real processes over DDS (docs/reliability.md §2, §3).
+
+- a node killed (SIGKILL) mid-run, in the separate form (controller, plant, recorder) and
+  the composed container: the launcher names it, stops the rest and exits non-zero; no child
+  is left; the bag is closed (``metadata.yaml``) when the recorder lived, and the valve
+  commands the plant applied are all commands the controller sent (nothing invented after
+  the kill); a killed recorder's bag is salvaged by ``ehs_bag_recover``;
+- SIGTERM to the launcher while running: exit 143, every node exits 0, the bag is closed;
+- Ctrl-C during start-up: exit 130, ``stop requested before the start``, no child left;
+- two Ctrl-C in a row while running: the stop goes on, exit 130, the bag is closed.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from ros_harness import ManagedProcess
+
+from ehs_bringup.bag.reader import find_bags, load_run
+from ehs_bringup.scenario import scenario_path
+
+pytestmark = pytest.mark.ros
+
+
+def _long_case2(tmp_path: Path) -> Path:
+    data = yaml.safe_load(scenario_path('case2').read_text())
+    data['scenario'].update(name='long', duration=60.0, metrics={'windows': [[0.0, 60.0]]})
+    path = tmp_path / 'long.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _children(pid: int) -> dict[int, str]:
+    """Processes whose parent is ``pid``: {pid: command line}."""
+    out = {}
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            ppid = int((entry / 'stat').read_text().rsplit(')', 1)[1].split()[1])
+            if ppid == pid:
+                out[int(entry.name)] = (entry / 'cmdline').read_bytes().replace(b'\0', b' ')
+        except (OSError, ValueError, IndexError):
+            continue
+    return {k: v.decode(errors='replace') for k, v in out.items()}
+
+
+def _start(launch, tmp_path: Path, *extra: str) -> tuple[ManagedProcess, Path]:
+    bag_dir = tmp_path / 'bags'
+    cmd = [sys.executable, '-m', 'ehs_bringup.launcher', '--scenario', str(_long_case2(tmp_path))]
+    proc = launch([*cmd, '--controller', 'proposed', '--bag-dir', str(bag_dir), *extra], 'launch')
+    return proc, bag_dir
+
+
+def _assert_no_child_left(proc: ManagedProcess, children: dict[int, str]) -> None:
+    deadline = time.monotonic() + 10.0
+    while any(Path(f'/proc/{pid}').exists() for pid in children) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    left = [cmd for pid, cmd in children.items() if Path(f'/proc/{pid}/cmdline').exists()]
+    assert left == [], f'still running: {left}'
+
+
+def _applied_are_sent_commands(bag: Path) -> None:
+    """Every valve command the plant applied is one the controller sent (none invented)."""
+    run = load_run(bag)
+    u, applied = run.signals['u'], run.signals['u_applied']  # the reader aligns them by sample
+    t = run.signals['t']
+    assert t.size > 10
+    assert np.allclose(np.diff(t), 1.0e-3, rtol=0.0, atol=1e-9), 'no sample lost in between'
+    k = np.isfinite(applied)
+    assert k.sum() >= t.size - 1
+    assert np.array_equal(applied[k], u[k]), 'the plant applied only what the controller sent'
+
+
+KILLED = {  # launcher child name -> a word of its command line
+    'controller': 'controller_node',
+    'plant': 'plant_node',
+    'recorder': 'recorder_node',
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('name', sorted(KILLED))
+def test_killed_node_is_named_and_the_rest_stop(launch, tmp_path: Path, name: str):
+    proc, bag_dir = _start(launch, tmp_path)
+    proc.wait_for_line(r't = .*steps/s', timeout=90.0)
+    children = _children(proc.pid)
+    victim = [pid for pid, cmd in children.items() if KILLED[name] in cmd]
+    assert len(victim) == 1, children
+    os.kill(victim[0], signal.SIGKILL)
+    assert proc.wait(timeout=60.0) != 0, proc.output
+    assert f"node '{name}' died" in proc.output
+    _assert_no_child_left(proc, children)
+    (bag,) = find_bags([bag_dir])
+    if name == 'recorder':
+        assert not (bag / 'metadata.yaml').exists()
+        done = subprocess.run(
+            [sys.executable, '-m', 'ehs_bringup.bag.recover', str(bag)],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert done.returncode == 0, done.stderr
+        bag = next(p for p in find_bags([bag_dir]) if (p / 'metadata.yaml').is_file())
+    else:
+        assert (bag / 'metadata.yaml').is_file(), 'the recorder closed its bag'
+    _applied_are_sent_commands(bag)
+
+
+@pytest.mark.slow
+def test_killed_container_is_named_and_the_bag_closed(launch, tmp_path: Path):
+    proc, bag_dir = _start(launch, tmp_path, '--compose')
+    proc.wait_for_line(r't = .*steps/s', timeout=90.0)
+    children = _children(proc.pid)
+    (loop,) = [pid for pid, cmd in children.items() if 'ehs_bringup.container' in cmd]
+    os.kill(loop, signal.SIGKILL)
+    assert proc.wait(timeout=60.0) != 0, proc.output
+    assert "node 'loop' died" in proc.output
+    _assert_no_child_left(proc, children)
+    (bag,) = find_bags([bag_dir])
+    assert (bag / 'metadata.yaml').is_file()
+    _applied_are_sent_commands(bag)
+
+
+def test_sigterm_while_running_stops_every_node_cleanly(launch, tmp_path: Path):
+    proc, bag_dir = _start(launch, tmp_path)
+    proc.wait_for_line(r't = .*steps/s', timeout=90.0)
+    os.kill(proc.pid, signal.SIGTERM)
+    assert proc.wait(timeout=60.0) == 143, proc.output
+    assert 'exited with code' not in proc.output, 'every node exits 0 on a stop'
+    (bag,) = find_bags([bag_dir])
+    assert (bag / 'metadata.yaml').is_file()
+    _applied_are_sent_commands(bag)
+
+
+def test_ctrl_c_during_start_up_stops_before_the_start(launch, tmp_path: Path):
+    proc, _bag_dir = _start(launch, tmp_path)
+    proc.wait_for_line(r'waiting for the graph to connect', timeout=60.0)
+    children = _children(proc.pid)
+    os.killpg(proc.pid, signal.SIGINT)
+    assert proc.wait(timeout=60.0) == 130, proc.output
+    assert 'stop requested before the start' in proc.output
+    _assert_no_child_left(proc, children)
+
+
+def test_a_second_ctrl_c_does_not_break_the_stop(launch, tmp_path: Path):
+    proc, bag_dir = _start(launch, tmp_path)
+    proc.wait_for_line(r't = .*steps/s', timeout=90.0)
+    os.killpg(proc.pid, signal.SIGINT)
+    time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGINT)
+    assert proc.wait(timeout=60.0) == 130, proc.output
+    (bag,) = find_bags([bag_dir])
+    assert (bag / 'metadata.yaml').is_file(), 'the bag is closed'
+    _applied_are_sent_commands(bag)
