@@ -163,3 +163,85 @@ def test_a_second_ctrl_c_does_not_break_the_stop(launch, tmp_path: Path):
     (bag,) = find_bags([bag_dir])
     assert (bag / 'metadata.yaml').is_file(), 'the bag is closed'
     _applied_are_sent_commands(bag)
+
+
+_LIMITED = (
+    'import os, resource, sys; limit = int(sys.argv.pop(1)); '
+    'resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit)); '
+    'os.execv(sys.executable, [sys.executable, "-m", "ehs_bringup.recorder_node", *sys.argv[1:]])'
+)
+
+
+def test_disk_full_while_recording_is_one_line_and_the_bag_recoverable(
+    launch, make_node, tmp_path: Path
+):
+    """A file-size limit (RLIMIT_FSIZE) stands in for a full disk: the write fails mid-run."""
+    from rosbags.rosbag2 import Reader
+    from sensor_msgs.msg import JointState
+
+    from ehs_bringup.bag.format import typestore
+    from ehs_plant.runtime import contract
+
+    limit = 400_000
+    recorder = launch(
+        [
+            *(sys.executable, '-c', _LIMITED, str(limit), '--ros-args', '-r', '__ns:=/ehs'),
+            *('-p', f'bag_dir:={tmp_path}', '-p', 'bag_name:=full', '-p', 'chunk_size:=65536'),
+            *('-p', 'flush_period:=0.05'),
+        ],
+        'recorder',
+    )
+    recorder.wait_for_line(r'recording \d+ topics to', timeout=30.0)
+    node = make_node('disk_full_source')
+    pub = node.create_publisher(JointState, contract.TOPIC_ENCODER, contract.LOOP_QOS)
+    deadline = time.monotonic() + 20.0
+    while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    rng = np.random.default_rng(7)
+    sent = []
+    while recorder.running and len(sent) < 400:  # 40 kB of noise each: no compression helps
+        msg = JointState(name=[contract.JOINT_NAME], position=rng.standard_normal(5000).tolist())
+        contract.set_stamp(msg.header, (len(sent) + 1) * 1_000_000)
+        pub.publish(msg)
+        sent.append(msg.position)
+        time.sleep(0.01)
+    assert recorder.wait(timeout=20.0) == 1, recorder.output
+    assert 'Traceback' not in recorder.output
+    errors = [line for line in recorder.output.splitlines() if line.startswith('recorder:')]
+    assert len(errors) == 1, recorder.output
+    assert f'cannot write the bag {tmp_path / "full"}: File too large' in errors[0]
+    assert 'ehs_bag_recover' in errors[0]
+    bag = tmp_path / 'full'
+    assert (bag / 'full_0.mcap').stat().st_size <= limit
+    done = subprocess.run(
+        [sys.executable, '-m', 'ehs_bringup.bag.recover', str(bag)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    store = typestore()
+    with Reader(tmp_path / 'full_recovered') as reader:
+        conns = [c for c in reader.connections if c.topic == contract.resolve('encoder')]
+        got = [
+            store.deserialize_cdr(raw, c.msgtype).position
+            for c, _t, raw in reader.messages(connections=conns)
+        ]
+    assert len(got) > 0, 'what was flushed before the failure is back'
+    for i, position in enumerate(got):  # a prefix of what was sent, in order, intact
+        assert np.array_equal(position, sent[i]), f'message {i}'
+
+
+def test_an_unwritable_bag_folder_is_refused_with_one_line(launch, tmp_path: Path):
+    (tmp_path / 'a_file').write_text('not a folder')
+    recorder = launch(
+        [
+            *(sys.executable, '-m', 'ehs_bringup.recorder_node', '--ros-args'),
+            *('-p', f'bag_dir:={tmp_path / "a_file" / "bags"}'),
+        ],
+        'recorder',
+    )
+    assert recorder.wait(timeout=30.0) == 2, recorder.output
+    lines = [line for line in recorder.output.splitlines() if line.strip()]
+    assert len(lines) == 1, recorder.output
+    assert lines[0].startswith("recorder: parameter 'bag_dir': cannot create the bag")

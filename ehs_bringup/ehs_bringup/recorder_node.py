@@ -212,6 +212,7 @@ class RecorderNode(Node):
         for name in unused_overrides(self):
             self.get_logger().warning(f'parameter {name!r} is not a parameter of the recorder')
         self.exit_code: int | None = None
+        self.write_error: OSError | None = None  # a failed write stopped the recording
 
         scenario_file = s.scenario_file
         if not scenario_file and s.scenario:
@@ -411,12 +412,21 @@ class RecorderNode(Node):
     def spin_loop(self, spinner: Spinner, stopped: Callable[[], bool]) -> None:
         """Record until ``stopped()`` (a signal), then drain and return (a run_nodes hook)."""
         pause = self.settings.batch_period
-        while not stopped() and self.exit_code is None:
-            spinner.spin_once()
-            if self.write_batch() and pause > 0.0:
-                time.sleep(pause)
-            self.maybe_flush(time.monotonic())
-        self.drain(spinner)
+        try:
+            while not stopped() and self.exit_code is None:
+                spinner.spin_once()
+                if self.write_batch() and pause > 0.0:
+                    time.sleep(pause)
+                self.maybe_flush(time.monotonic())
+            self.drain(spinner)
+        except OSError as exc:  # disk full, file size limit, the folder gone: stop recording
+            self._write_failed(exc)
+
+    def _write_failed(self, exc: OSError) -> None:
+        """Stop recording after a failed write: close the file as it is, exit code 1."""
+        self.write_error = exc
+        self.exit_code = 1
+        self.bag.abort()
 
     def drain(self, spinner: Spinner) -> None:
         """Take what is still arriving: until ``drain_quiet`` s without a message."""
@@ -438,10 +448,20 @@ class RecorderNode(Node):
 
     def safe_state(self) -> None:
         """Close the bag on every exit (a run_nodes hook); a failure is a BagError."""
-        try:
-            self.close_bag()
-        except (OSError, BagError) as exc:
-            raise BagError(f'could not close the bag: {exc}') from exc
+        if self.write_error is None:
+            try:
+                self.close_bag()
+            except OSError as exc:
+                self._write_failed(exc)
+            except BagError as exc:
+                raise BagError(f'could not close the bag: {exc}') from exc
+        if self.write_error is not None:
+            path = self.bag.path
+            raise BagError(
+                f'cannot write the bag {path}: {self.write_error.strerror or self.write_error}; '
+                f'recording stopped after {self.messages} messages; `ehs_bag_recover {path}` '
+                'salvages what was flushed'
+            )
 
     def close_bag(self) -> dict[str, Any] | None:
         """Close the bag (idempotent); log and store the recorder's figures."""
