@@ -36,7 +36,8 @@ Nodes that need futures of service clients can still use them, since responses a
 delivered to the futures; waiting on one is ``spin(until=future.done)``.
 
 :func:`run_nodes` is the one lifecycle of every process, one node (:func:`run_node`, the
-``main()`` of each node), the composed container or the recorder: ``--version``, init with
+``main()`` of each node), the composed container or the recorder: ``--version``, ``--help``
+(each node's ``parameter_help()`` rows, printed without creating a node), init with
 the command-line arguments, construct the nodes, turn a bad parameter or configuration into
 a one-line message on stderr and exit code 2, spin (or run a node's own ``spin_loop``),
 treat Ctrl-C / SIGTERM / an external shutdown as a normal stop, and always call every node's
