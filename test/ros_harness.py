@@ -286,6 +286,21 @@ def cleanup_shm(before: set[str]) -> list[str]:
     return removed
 
 
+def child_processes(pid: int) -> dict[int, str]:
+    """Processes whose parent is ``pid``: {pid: command line}."""
+    out = {}
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            ppid = int((entry / 'stat').read_text().rsplit(')', 1)[1].split()[1])
+            if ppid == pid:
+                out[int(entry.name)] = (entry / 'cmdline').read_bytes().replace(b'\0', b' ')
+        except (OSError, ValueError, IndexError):
+            continue
+    return {k: v.decode(errors='replace') for k, v in out.items()}
+
+
 def spin_until(
     spinner: Any, condition: Callable[[], bool], timeout: float, what: str = 'condition'
 ) -> None:

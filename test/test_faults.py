@@ -24,12 +24,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from ros_harness import ManagedProcess
+from ros_harness import ManagedProcess, child_processes
 
 from ehs_bringup.bag.reader import find_bags, load_run
 from ehs_bringup.scenario import scenario_path
 
 pytestmark = pytest.mark.ros
+
+#: A progress line of the launcher at sim time t >= 0.1 s.
+_PAST_100_MS = r't = +(?:0\.[1-9]\d*|[1-9]\d*\.\d+) /'
 
 
 def _long_case2(tmp_path: Path) -> Path:
@@ -40,26 +43,36 @@ def _long_case2(tmp_path: Path) -> Path:
     return path
 
 
-def _children(pid: int) -> dict[int, str]:
-    """Processes whose parent is ``pid``: {pid: command line}."""
-    out = {}
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            ppid = int((entry / 'stat').read_text().rsplit(')', 1)[1].split()[1])
-            if ppid == pid:
-                out[int(entry.name)] = (entry / 'cmdline').read_bytes().replace(b'\0', b' ')
-        except (OSError, ValueError, IndexError):
-            continue
-    return {k: v.decode(errors='replace') for k, v in out.items()}
-
-
 def _start(launch, tmp_path: Path, *extra: str) -> tuple[ManagedProcess, Path]:
     bag_dir = tmp_path / 'bags'
     cmd = [sys.executable, '-m', 'ehs_bringup.launcher', '--scenario', str(_long_case2(tmp_path))]
     proc = launch([*cmd, '--controller', 'proposed', '--bag-dir', str(bag_dir), *extra], 'launch')
     return proc, bag_dir
+
+
+def _running(launch, tmp_path: Path, *extra: str) -> tuple[ManagedProcess, Path]:
+    """A launcher whose run is past t = 0.1 s (100 samples: a loaded machine starts slowly)."""
+    proc, bag_dir = _start(launch, tmp_path, *extra)
+    proc.wait_for_line(_PAST_100_MS, timeout=120.0)
+    return proc, bag_dir
+
+
+def _closed_and_complete(bag_dir: Path) -> None:
+    """The one bag in ``bag_dir`` is closed and loses nothing (see below)."""
+    (bag,) = find_bags([bag_dir])
+    assert (bag / 'metadata.yaml').is_file(), 'the recorder closed its bag'
+    _applied_are_sent_commands(bag)
+
+
+def _recover(bag: Path) -> None:
+    """``ehs_bag_recover BAG`` exits 0 (it writes ``<bag>_recovered`` beside it)."""
+    done = subprocess.run(
+        [sys.executable, '-m', 'ehs_bringup.bag.recover', str(bag)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
 
 
 def _assert_no_child_left(proc: ManagedProcess, children: dict[int, str]) -> None:
@@ -92,11 +105,12 @@ KILLED = {  # launcher child name -> a word of its command line
 @pytest.mark.slow
 @pytest.mark.parametrize('name', sorted(KILLED))
 def test_killed_node_is_named_and_the_rest_stop(launch, tmp_path: Path, name: str):
-    proc, bag_dir = _start(launch, tmp_path)
-    proc.wait_for_line(r't = .*steps/s', timeout=90.0)
-    children = _children(proc.pid)
+    proc, bag_dir = _running(launch, tmp_path)
+    children = child_processes(proc.pid)
     victim = [pid for pid, cmd in children.items() if KILLED[name] in cmd]
     assert len(victim) == 1, children
+    if name == 'recorder':
+        time.sleep(1.5)  # > its flush_period (1 s): a part of the bag is in the file
     os.kill(victim[0], signal.SIGKILL)
     assert proc.wait(timeout=60.0) != 0, proc.output
     assert f"node '{name}' died" in proc.output
@@ -104,13 +118,7 @@ def test_killed_node_is_named_and_the_rest_stop(launch, tmp_path: Path, name: st
     (bag,) = find_bags([bag_dir])
     if name == 'recorder':
         assert not (bag / 'metadata.yaml').exists()
-        done = subprocess.run(
-            [sys.executable, '-m', 'ehs_bringup.bag.recover', str(bag)],
-            capture_output=True,
-            text=True,
-            timeout=120,
-        )
-        assert done.returncode == 0, done.stderr
+        _recover(bag)
         bag = next(p for p in find_bags([bag_dir]) if (p / 'metadata.yaml').is_file())
     else:
         assert (bag / 'metadata.yaml').is_file(), 'the recorder closed its bag'
@@ -119,34 +127,28 @@ def test_killed_node_is_named_and_the_rest_stop(launch, tmp_path: Path, name: st
 
 @pytest.mark.slow
 def test_killed_container_is_named_and_the_bag_closed(launch, tmp_path: Path):
-    proc, bag_dir = _start(launch, tmp_path, '--compose')
-    proc.wait_for_line(r't = .*steps/s', timeout=90.0)
-    children = _children(proc.pid)
+    proc, bag_dir = _running(launch, tmp_path, '--compose')
+    children = child_processes(proc.pid)
     (loop,) = [pid for pid, cmd in children.items() if 'ehs_bringup.container' in cmd]
     os.kill(loop, signal.SIGKILL)
     assert proc.wait(timeout=60.0) != 0, proc.output
     assert "node 'loop' died" in proc.output
     _assert_no_child_left(proc, children)
-    (bag,) = find_bags([bag_dir])
-    assert (bag / 'metadata.yaml').is_file()
-    _applied_are_sent_commands(bag)
+    _closed_and_complete(bag_dir)
 
 
 def test_sigterm_while_running_stops_every_node_cleanly(launch, tmp_path: Path):
-    proc, bag_dir = _start(launch, tmp_path)
-    proc.wait_for_line(r't = .*steps/s', timeout=90.0)
+    proc, bag_dir = _running(launch, tmp_path)
     os.kill(proc.pid, signal.SIGTERM)
     assert proc.wait(timeout=60.0) == 143, proc.output
     assert 'exited with code' not in proc.output, 'every node exits 0 on a stop'
-    (bag,) = find_bags([bag_dir])
-    assert (bag / 'metadata.yaml').is_file()
-    _applied_are_sent_commands(bag)
+    _closed_and_complete(bag_dir)
 
 
 def test_ctrl_c_during_start_up_stops_before_the_start(launch, tmp_path: Path):
     proc, _bag_dir = _start(launch, tmp_path)
     proc.wait_for_line(r'waiting for the graph to connect', timeout=60.0)
-    children = _children(proc.pid)
+    children = child_processes(proc.pid)
     os.killpg(proc.pid, signal.SIGINT)
     assert proc.wait(timeout=60.0) == 130, proc.output
     assert 'stop requested before the start' in proc.output
@@ -154,15 +156,12 @@ def test_ctrl_c_during_start_up_stops_before_the_start(launch, tmp_path: Path):
 
 
 def test_a_second_ctrl_c_does_not_break_the_stop(launch, tmp_path: Path):
-    proc, bag_dir = _start(launch, tmp_path)
-    proc.wait_for_line(r't = .*steps/s', timeout=90.0)
+    proc, bag_dir = _running(launch, tmp_path)
     os.killpg(proc.pid, signal.SIGINT)
     time.sleep(0.2)
     os.killpg(proc.pid, signal.SIGINT)
     assert proc.wait(timeout=60.0) == 130, proc.output
-    (bag,) = find_bags([bag_dir])
-    assert (bag / 'metadata.yaml').is_file(), 'the bag is closed'
-    _applied_are_sent_commands(bag)
+    _closed_and_complete(bag_dir)
 
 
 _LIMITED = (
@@ -213,13 +212,7 @@ def test_disk_full_while_recording_is_one_line_and_the_bag_recoverable(
     assert 'ehs_bag_recover' in errors[0]
     bag = tmp_path / 'full'
     assert (bag / 'full_0.mcap').stat().st_size <= limit
-    done = subprocess.run(
-        [sys.executable, '-m', 'ehs_bringup.bag.recover', str(bag)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert done.returncode == 0, done.stderr
+    _recover(bag)
     store = typestore()
     with Reader(tmp_path / 'full_recovered') as reader:
         conns = [c for c in reader.connections if c.topic == contract.resolve('encoder')]

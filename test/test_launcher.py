@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from ros_harness import child_processes
 
 from ehs_bringup.bag.reader import find_bags, load_run
 from ehs_bringup.offline import run_offline
@@ -48,22 +49,6 @@ def _short_scenario(tmp_path: Path, case: str, duration: float = 0.6) -> Path:
 
 def _launcher(*args: str) -> list[str]:
     return [sys.executable, '-m', 'ehs_bringup.launcher', *args]
-
-
-def _children(pid: int) -> dict[int, str]:
-    """Processes whose parent is ``pid``: {pid: command line}."""
-    out = {}
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / 'stat').read_text()
-            ppid = int(stat.rsplit(')', 1)[1].split()[1])
-            if ppid == pid:
-                out[int(entry.name)] = (entry / 'cmdline').read_bytes().replace(b'\0', b' ')
-        except (OSError, ValueError, IndexError):
-            continue
-    return {k: v.decode(errors='replace') for k, v in out.items()}
 
 
 @pytest.mark.slow
@@ -115,7 +100,7 @@ def test_dead_node_stops_the_rest_and_is_named(launch, tmp_path: Path):
     )
     proc.wait_for_line(r'graph connected', timeout=60.0)
     proc.wait_for_line(r't = .*steps/s', timeout=30.0)
-    children = _children(proc.pid)
+    children = child_processes(proc.pid)
     estimator = [pid for pid, cmd in children.items() if 'estimator_node' in cmd]
     assert len(estimator) == 1, children
     os.kill(estimator[0], signal.SIGKILL)
@@ -124,7 +109,7 @@ def test_dead_node_stops_the_rest_and_is_named(launch, tmp_path: Path):
     assert "'estimator'" in proc.output
     assert 'died' in proc.output
     deadline = time.monotonic() + 10.0
-    while _children(proc.pid) and time.monotonic() < deadline:
+    while child_processes(proc.pid) and time.monotonic() < deadline:
         time.sleep(0.1)
     for pid in children:
         assert not Path(f'/proc/{pid}').exists() or pid == estimator[0], f'{pid} still runs'
@@ -137,7 +122,8 @@ def test_ctrl_c_stops_every_node_cleanly_and_closes_the_bag(launch, tmp_path: Pa
         _launcher('--scenario', str(path), '--controller', 'proposed', '--bag-dir', str(bag_dir)),
         'launch',
     )
-    proc.wait_for_line(r't = .*steps/s', timeout=90.0)
+    # Past t = 0.1 s: on a loaded machine the first progress line may still be at t = 0.
+    proc.wait_for_line(r't = +(?:0\.[1-9]\d*|[1-9]\d*\.\d+) /', timeout=120.0)
     os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does to the foreground group
     code = proc.wait(timeout=60.0)
     assert code == 130, proc.output
