@@ -64,7 +64,7 @@ from ehs_plant.params import FieldError, Params, param
 from ehs_plant.runtime import contract
 from ehs_plant.runtime.contract import TOPIC_TYPES
 from ehs_plant.runtime.diagnostics import Diagnostics, RateMeter, Report, StatusRule
-from ehs_plant.runtime.node_runtime import Spinner, run_nodes
+from ehs_plant.runtime.node_runtime import HelpRow, Spinner, help_rows, run_nodes
 from ehs_plant.runtime.ros_params import declare_value, from_parameters, unused_overrides
 from ehs_plant.timebase import NS_PER_S
 
@@ -72,6 +72,7 @@ __all__ = ['DEFAULT_TOPICS', 'RecorderNode', 'RecorderSettings', 'main', 'offere
 
 #: What the recorder records by default: every topic of docs/spec.md §6.
 DEFAULT_TOPICS = tuple(TOPIC_TYPES)
+_TOPICS_HELP = 'topics to record (relative names resolve in the node namespace)'
 
 _MSG_CLASSES = {
     'sensor_msgs/msg/JointState': JointState,
@@ -185,6 +186,14 @@ def _free_path(folder: Path, name: str) -> Path:
 class RecorderNode(Node):
     """Records the node graph's topics into one rosbag2 MCAP bag."""
 
+    @staticmethod
+    def parameter_help() -> list[HelpRow]:
+        """What ``__init__`` declares, for ``--help`` (no node, no bag is created)."""
+        topics = HelpRow(
+            'topics', 'string_array', list(DEFAULT_TOPICS), '', '', _TOPICS_HELP, True
+        )
+        return [*help_rows(RecorderSettings), topics]
+
     def __init__(self) -> None:
         super().__init__('recorder')
         self.settings = s = from_parameters(self, RecorderSettings)
@@ -192,7 +201,7 @@ class RecorderNode(Node):
             self,
             'topics',
             list(DEFAULT_TOPICS),
-            description='topics to record (relative names resolve in the node namespace)',
+            description=_TOPICS_HELP,
         )
         unknown = [t for t in topics if t not in TOPIC_TYPES]
         if unknown:
@@ -203,6 +212,7 @@ class RecorderNode(Node):
         for name in unused_overrides(self):
             self.get_logger().warning(f'parameter {name!r} is not a parameter of the recorder')
         self.exit_code: int | None = None
+        self.write_error: OSError | None = None  # a failed write stopped the recording
 
         scenario_file = s.scenario_file
         if not scenario_file and s.scenario:
@@ -402,12 +412,21 @@ class RecorderNode(Node):
     def spin_loop(self, spinner: Spinner, stopped: Callable[[], bool]) -> None:
         """Record until ``stopped()`` (a signal), then drain and return (a run_nodes hook)."""
         pause = self.settings.batch_period
-        while not stopped() and self.exit_code is None:
-            spinner.spin_once()
-            if self.write_batch() and pause > 0.0:
-                time.sleep(pause)
-            self.maybe_flush(time.monotonic())
-        self.drain(spinner)
+        try:
+            while not stopped() and self.exit_code is None:
+                spinner.spin_once()
+                if self.write_batch() and pause > 0.0:
+                    time.sleep(pause)
+                self.maybe_flush(time.monotonic())
+            self.drain(spinner)
+        except OSError as exc:  # disk full, file size limit, the folder gone: stop recording
+            self._write_failed(exc)
+
+    def _write_failed(self, exc: OSError) -> None:
+        """Stop recording after a failed write: close the file as it is, exit code 1."""
+        self.write_error = exc
+        self.exit_code = 1
+        self.bag.abort()
 
     def drain(self, spinner: Spinner) -> None:
         """Take what is still arriving: until ``drain_quiet`` s without a message."""
@@ -429,10 +448,20 @@ class RecorderNode(Node):
 
     def safe_state(self) -> None:
         """Close the bag on every exit (a run_nodes hook); a failure is a BagError."""
-        try:
-            self.close_bag()
-        except (OSError, BagError) as exc:
-            raise BagError(f'could not close the bag: {exc}') from exc
+        if self.write_error is None:
+            try:
+                self.close_bag()
+            except OSError as exc:
+                self._write_failed(exc)
+            except BagError as exc:
+                raise BagError(f'could not close the bag: {exc}') from exc
+        if self.write_error is not None:
+            path = self.bag.path
+            raise BagError(
+                f'cannot write the bag {path}: {self.write_error.strerror or self.write_error}; '
+                f'recording stopped after {self.messages} messages; `ehs_bag_recover {path}` '
+                'salvages what was flushed'
+            )
 
     def close_bag(self) -> dict[str, Any] | None:
         """Close the bag (idempotent); log and store the recorder's figures."""
