@@ -22,6 +22,8 @@ from ehs_bringup.campaign.report import summarize, wilson
 from ehs_bringup.campaign.sampling import apply_draw, draws
 from ehs_bringup.campaign.spec import load_campaign
 from ehs_bringup.campaign.store import row_schema
+from ehs_bringup.latency import LatencyParams
+from ehs_bringup.offline import run_offline
 from ehs_plant.config import load_model
 from ehs_plant.errors import ConfigError, ParameterError
 
@@ -58,8 +60,8 @@ def _campaign_file(folder: Path, overrides: dict) -> Path:
     [
         ({'colour': 'red'}, 'unknown key(s) colour'),
         (
-            {'factors': {'latency': {'dist': 'uniform', 'low': 0.0, 'high': 1e-3}}},
-            'offline latency model',
+            {'factors': {'latency': {'dist': 'uniform', 'low': 0.0, 'high': 1.5}}},
+            'reaches latency = 1.5 s, but latency must be >= 0 and < 1',
         ),
         ({'factors': {'mass': {'dist': 'uniform', 'percent': 5}}}, "unknown factor 'mass'"),
         ({'factors': {'J': {'dist': 'uniform', 'percent': 120}}}, 'reaches J = -0.04'),
@@ -330,3 +332,25 @@ def test_a_worker_with_other_packages_is_refused() -> None:
     assert check_cluster(good) == 2
     with pytest.raises(ClusterError, match=r'tcp://127.0.0.1:2: ehs_controller 0.1.0\+0{12}'):
         check_cluster(_FakeClient({'tcp://127.0.0.1:1': here, 'tcp://127.0.0.1:2': stale}))
+
+
+def test_a_latency_factor_sets_the_offline_command_latency(write_campaign, tmp_path: Path):
+    """The drawn latency is the fixed τ of the offline latency model: the run equals one of
+    the base scenario with ``latency: {fixed: τ}`` written by hand."""
+    tau = 1.5e-3
+    task = _task(write_campaign, tmp_path, 'proposed', {'latency': tau})
+    campaign_scenario = load_campaign(
+        write_campaign(tmp_path, factors={'latency': {'dist': 'values', 'values': [tau]}}),
+        samples=1,
+    ).scenario
+    drawn = apply_draw(campaign_scenario, dict(task.values), task.noise_seed)
+    assert drawn.latency == LatencyParams(fixed=tau)
+    by_hand = replace(
+        campaign_scenario,
+        latency=LatencyParams(fixed=tau),
+        plant=replace(campaign_scenario.plant, seed=task.noise_seed),
+    )
+    delayed = run_offline(drawn, 'proposed').signals['u_applied']
+    assert np.array_equal(delayed, run_offline(by_hand, 'proposed').signals['u_applied'])
+    # and the latency is there: the applied command lags the computed one
+    assert not np.array_equal(delayed, run_offline(campaign_scenario, 'proposed').signals['u'])

@@ -23,6 +23,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ehs_bringup.campaign.spec import FACTORS, Campaign
+from ehs_bringup.latency import LatencyParams
 from ehs_bringup.scenario import Scenario
 
 __all__ = ['Draw', 'apply_draw', 'draws', 'noise_seed', 'unit_points']
@@ -75,12 +76,22 @@ def noise_seed(campaign_seed: int, index: int) -> int:
 
 def apply_draw(scenario: Scenario, values: Mapping[str, float], seed: int) -> Scenario:
     """The base scenario with a draw's values (true model, disturbance, plant settings)."""
-    by_section: dict[str, dict[str, float]] = {'true_model': {}, 'disturbance': {}, 'plant': {}}
+    by_section: dict[str, dict[str, float]] = {
+        'true_model': {},
+        'disturbance': {},
+        'plant': {},
+        'latency': {},
+    }
     for name, value in values.items():
         by_section[FACTORS[name].section][name] = value
+    latency = scenario.latency
+    if 'latency' in by_section['latency']:
+        base = latency if latency is not None else LatencyParams()
+        latency = base.with_values({'fixed': by_section['latency']['latency']})
     return replace(
         scenario,
         true_model={**scenario.true_model, **by_section['true_model']},
         disturbance=scenario.disturbance.with_values(by_section['disturbance']),
         plant=scenario.plant.with_values({**by_section['plant'], 'seed': seed}),
+        latency=latency,
     )

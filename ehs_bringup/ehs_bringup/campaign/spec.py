@@ -19,10 +19,11 @@
 
 Factors (:data:`FACTORS`) are the true-model parameters (the plant = nominal model with the
 drawn values; the cores keep the nominal model), the eq-60 disturbance amplitudes and
-frequencies, the encoder quantum, the pressure noise and the valve limit. The base value of
-a factor (the centre of ``percent``, the mean of ``normal`` by default, the value held in the
-one-factor-at-a-time mode) is the base scenario's. ``latency`` is reserved: it needs the
-offline latency model and is refused until that exists.
+frequencies, the encoder quantum, the pressure noise, the valve limit and the command
+latency ``latency`` (the fixed part of the offline latency model, :mod:`ehs_bringup.latency`;
+the base scenario's jitter, drop and ``dac_update`` rule are kept). The base value of a factor
+(the centre of ``percent``, the mean of ``normal`` by default, the value held in the
+one-factor-at-a-time mode) is the base scenario's.
 
 Everything is checked at load: unknown keys, unknown factors or controllers, and
 distributions that are impossible (empty or reversed ranges, non-positive spreads) or that
@@ -50,7 +51,6 @@ from ehs_plant.errors import ConfigError, ParameterError
 __all__ = [
     'FACTORS',
     'METHODS',
-    'PLANNED_FACTORS',
     'Campaign',
     'Factor',
     'FactorTarget',
@@ -78,9 +78,11 @@ class FactorTarget:
     """What a factor changes in the scenario and which values it may take.
 
     ``section`` is ``true_model`` (a field of the true plant's model), ``disturbance`` (of
-    :class:`~ehs_plant.simulator.Disturbance`) or ``plant`` (of
-    :class:`~ehs_plant.simulator.PlantConfig`). The domain is ``lower < v`` (``lower <= v``
-    when ``closed``) and ``v`` finite unless ``infinite_ok``.
+    :class:`~ehs_plant.simulator.Disturbance`), ``plant`` (of
+    :class:`~ehs_plant.simulator.PlantConfig`) or ``latency`` (of
+    :class:`~ehs_bringup.latency.LatencyParams`, the offline command latency). The domain is
+    ``lower < v`` (``lower <= v`` when ``closed``), ``v < upper``, and ``v`` finite unless
+    ``infinite_ok``.
     """
 
     name: str
@@ -90,17 +92,23 @@ class FactorTarget:
     lower: float
     closed: bool = False
     infinite_ok: bool = False
+    upper: float = math.inf
 
     def admits(self, value: float) -> bool:
         """Whether the plant can take ``value``."""
         if math.isnan(value) or (math.isinf(value) and not (self.infinite_ok and value > 0)):
+            return False
+        if self.upper < math.inf and not value < self.upper:
             return False
         return value >= self.lower if self.closed else value > self.lower
 
     def domain(self) -> str:
         """The domain in words (for error messages)."""
         sign = '>=' if self.closed else '>'
-        return f'{sign} {self.lower:g}' + (' (inf allowed)' if self.infinite_ok else ', finite')
+        text = f'{sign} {self.lower:g}'
+        if self.upper < math.inf:
+            text += f' and < {self.upper:g}'
+        return text + (' (inf allowed)' if self.infinite_ok else ', finite')
 
 
 def _targets() -> dict[str, FactorTarget]:
@@ -131,17 +139,16 @@ def _targets() -> dict[str, FactorTarget]:
     out['valve_limit'] = FactorTarget(
         'valve_limit', 'plant', 'V', 'valve limit', 0.0, infinite_ok=True
     )
+    # The offline command latency (ehs_bringup.latency): the fixed part of tau; the base
+    # scenario's jitter, drop and dac_update rule are kept.
+    out['latency'] = FactorTarget(
+        'latency', 'latency', 's', 'command latency τ', 0.0, closed=True, upper=1.0
+    )
     return out
 
 
 #: Every factor a campaign can draw, by name.
 FACTORS: Mapping[str, FactorTarget] = _targets()
-
-#: Factors the schema reserves, with why they are refused today.
-PLANNED_FACTORS: Mapping[str, str] = {
-    'latency': 'a latency factor needs the offline latency model of the real-time work, '
-    'which does not exist yet; remove `latency` from the factors'
-}
 
 
 @dataclass(frozen=True)
@@ -272,14 +279,14 @@ def base_value(target: FactorTarget, scenario: Scenario, nominal: Mapping[str, f
     """The value the base scenario gives a factor."""
     if target.section == 'true_model':
         return float(scenario.true_model.get(target.name, nominal[target.name]))
+    if target.section == 'latency':
+        return float(scenario.latency.fixed) if scenario.latency is not None else 0.0
     holder = scenario.disturbance if target.section == 'disturbance' else scenario.plant
     return float(getattr(holder, target.name))
 
 
 def parse_factor(name: str, data: Any, base: float, where: str) -> Factor:
     """One entry of ``factors:`` (checked against the factor's domain)."""
-    if name in PLANNED_FACTORS:
-        raise ParameterError(f'{where}: {PLANNED_FACTORS[name]}')
     if name not in FACTORS:
         raise ParameterError(f'{where}: unknown factor {name!r}; choose from {", ".join(FACTORS)}')
     target = FACTORS[name]
