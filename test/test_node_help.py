@@ -21,8 +21,10 @@ from ehs_bringup.recorder_node import RecorderNode
 from ehs_controller.controller_node import ControllerNode
 from ehs_observers.estimator_node import EstimatorNode
 from ehs_planner.planner_node import PlannerNode
+from ehs_plant.plant_node import PlantNode
 
 NODES = {
+    'ehs_plant.plant_node': PlantNode,
     'ehs_observers.estimator_node': EstimatorNode,
     'ehs_planner.planner_node': PlannerNode,
     'ehs_controller.controller_node': ControllerNode,

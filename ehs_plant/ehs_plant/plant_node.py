@@ -52,12 +52,20 @@ from ehs_plant.runtime.diagnostics import (
     Report,
     StatusRule,
 )
-from ehs_plant.runtime.node_runtime import run_node, steady_clock
+from ehs_plant.runtime.node_runtime import (
+    HelpRow,
+    help_row,
+    help_rows,
+    model_file_row,
+    run_node,
+    steady_clock,
+)
 from ehs_plant.runtime.ros_params import (
     RuntimeParameters,
     declare_overrides,
     from_parameters,
     model_from_parameters,
+    override_specs,
     unused_overrides,
 )
 from ehs_plant.simulator import Disturbance, PlantConfig, PlantSimulator
@@ -138,8 +146,29 @@ class PlantNodeSettings(Params, SampledRun):
             )
 
 
+#: How the ``true_*`` deviations describe themselves.
+_TRUE_WHAT = 'true-plant value of the '
+
+
 class PlantNode(Node):
     """Simulated plant: publishes sensors and ground truth, applies valve commands."""
+
+    @staticmethod
+    def parameter_help() -> list[HelpRow]:
+        """What ``__init__`` declares, for ``--help`` (no node is created; lockstep defaults)."""
+        defaults = load_plant_defaults()
+        return [
+            *help_rows(PlantNodeSettings, defaults=defaults['node']),
+            *help_rows(PlantConfig, defaults=defaults['plant']),
+            *help_rows(
+                Disturbance, prefix='disturbance.', defaults=defaults['disturbance'], writable=True
+            ),
+            model_file_row(),
+            *(
+                help_row(f'true_{name}', float, 0.0, spec)
+                for name, spec in override_specs(ModelParams, _TRUE_WHAT)
+            ),
+        ]
 
     def __init__(self) -> None:
         super().__init__('plant')
@@ -157,9 +186,7 @@ class PlantNode(Node):
             on_change=self._set_disturbance,
         )
         self.nominal = model_from_parameters(self)
-        overrides = declare_overrides(
-            self, ModelParams, prefix='true_', what='true-plant value of the '
-        )
+        overrides = declare_overrides(self, ModelParams, prefix='true_', what=_TRUE_WHAT)
         try:
             self.true_params = self.nominal.with_overrides(overrides)
         except ValueError as exc:

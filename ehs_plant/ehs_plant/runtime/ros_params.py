@@ -61,6 +61,7 @@ __all__ = [
     'descriptor_for',
     'from_parameters',
     'model_from_parameters',
+    'override_specs',
     'unused_overrides',
 ]
 
@@ -375,16 +376,25 @@ def declare_overrides(
     infinite override is refused at declare time with a message naming it.
     """
     out: dict[str, float] = {}
-    for name, kind, spec in field_specs(cls):
-        if kind is not float:
-            continue
-        override = Spec(
-            f'{what}{spec.description}; 0 = nominal', unit=spec.unit, low=0.0, low_open=False
-        )
+    for name, override in override_specs(cls, what):
         value = declare_value(node, prefix + name, 0.0, override)
         if value != 0.0:
             out[name] = value
     return out
+
+
+def override_specs(cls: type[Params], what: str = '') -> list[tuple[str, Spec]]:
+    """``(field, spec)`` of the overrides :func:`declare_overrides` declares (default 0.0)."""
+    return [
+        (
+            name,
+            Spec(
+                f'{what}{spec.description}; 0 = nominal', unit=spec.unit, low=0.0, low_open=False
+            ),
+        )
+        for name, kind, spec in field_specs(cls)
+        if kind is float
+    ]
 
 
 def model_from_parameters(node: Node, *, name: str = 'model_file') -> ModelParams:
