@@ -29,6 +29,12 @@ PYTHON_KEYS = {
     'cycler': 'python3-cycler',
     'mcap': 'python3-mcap-pip',
     'rosbags': 'python3-rosbags-pip',
+    'scipy': 'python3-scipy',
+    'pyarrow': 'python3-pyarrow',
+    'tqdm': 'python3-tqdm',
+    'dask': 'python3-dask',
+    'distributed': 'python3-distributed',
+    'foxglove': 'foxglove-sdk',  # PyPI only (pinned in requirements.txt)
 }
 #: ROS packages imported by name (their rosdep key is the package name).
 ROS_PACKAGES = {

@@ -22,6 +22,8 @@ from typing import Any
 import pytest
 from ros_harness import node_command
 
+from ehs_bringup.latency import LatencyParams
+from ehs_bringup.live_view_node import LiveViewSettings
 from ehs_bringup.recorder_node import RecorderSettings
 from ehs_controller.controller_node import ControllerNodeSettings
 from ehs_controller.params import ControllerParams, load_controller_params
@@ -30,12 +32,15 @@ from ehs_observers.params import ObserverParams, load_observer_params
 from ehs_planner.config import load_planner_params
 from ehs_planner.planner import PlannerParams
 from ehs_planner.planner_node import PlannerNodeSettings
+from ehs_plant.actuator.safety import SafetyLimits
 from ehs_plant.config import load_model, load_plant_defaults
+from ehs_plant.engagement import EngagementSettings
 from ehs_plant.model import ModelParams
 from ehs_plant.params import FieldError, Params, Spec, field_specs
 from ehs_plant.plant_node import PlantNodeSettings
 from ehs_plant.runtime.ros_params import descriptor_for
 from ehs_plant.simulator import Disturbance, PlantConfig
+from ehs_plant.valve_driver_node import ValveDriverSettings
 
 _PLANT = load_plant_defaults()
 
@@ -52,6 +57,11 @@ INSTANCES: dict[type[Params], Params] = {
     ControllerNodeSettings: ControllerNodeSettings(),
     ControllerParams: load_controller_params('proposed'),
     RecorderSettings: RecorderSettings(),
+    EngagementSettings: EngagementSettings(),
+    LatencyParams: LatencyParams(),
+    SafetyLimits: SafetyLimits(),
+    LiveViewSettings: LiveViewSettings(),
+    ValveDriverSettings: ValveDriverSettings(valve_limit=1.0),  # no default with hardware
 }
 
 _WRONG_TYPES: dict[type, tuple[Any, ...]] = {
@@ -97,7 +107,11 @@ def test_every_settings_class_of_the_packages_is_covered():
     def subclasses(cls: type) -> set[type]:
         return {c for s in cls.__subclasses__() for c in (s, *subclasses(s))}
 
-    ours = {c for c in subclasses(Params) if c.__module__.startswith('ehs_')}
+    ours = {
+        c
+        for c in subclasses(Params)
+        if c.__module__.startswith('ehs_') and '.test.' not in c.__module__
+    }
     assert ours - set(INSTANCES) == set(), 'add the new settings class to INSTANCES'
 
 
