@@ -14,7 +14,6 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TextIO
@@ -111,28 +110,38 @@ class ProcessGroup:
                 return child
         return None
 
-    def stop(self, log: Callable[[str], None] | None = None) -> dict[str, int]:
-        """SIGINT every running child, then SIGTERM, then SIGKILL; returns exit codes."""
-        escalation = (
-            (signal.SIGINT, self.sigint_timeout),
-            (signal.SIGTERM, self.sigterm_timeout),
-            (signal.SIGKILL, 5.0),
-        )
-        for sig, grace in escalation:
-            running = [c for c in self.children if c.poll() is None]
-            if not running:
-                break
-            if log is not None and sig != signal.SIGINT:
-                names = ', '.join(c.name for c in running)
-                log(f'sending {signal.Signals(sig).name} to {names}')
-            for child in running:
-                child.signal(sig)
-            deadline = time.monotonic() + grace
-            for child in running:
-                child.wait(max(0.0, deadline - time.monotonic()))
+    def stop(
+        self, log: Callable[[str], None] | None = None, last: Sequence[str] = ('recorder',)
+    ) -> dict[str, int]:
+        """Stop the children one after another, newest first and those named in ``last`` at
+        the end (the recorder takes what the others still publish): each gets SIGINT, then
+        SIGTERM, then SIGKILL, each after a grace period. Returns the exit codes.
+
+        One after another, not all at once: Fast DDS participants destroyed at the same
+        instant by several processes have hung in ``destroy_participant`` (about one run in
+        fifteen here), which the grace periods then turn into a SIGKILL.
+        """
+        order = [c for c in reversed(self.children) if c.name not in last]
+        order += [c for c in self.children if c.name in last]
+        for child in order:
+            self._stop_one(child, log)
         codes = {}
         for child in self.children:
             child.join_output()
             code = child.poll()
             codes[child.name] = -9 if code is None else code
         return codes
+
+    def _stop_one(self, child: Child, log: Callable[[str], None] | None) -> None:
+        escalation = (
+            (signal.SIGINT, self.sigint_timeout),
+            (signal.SIGTERM, self.sigterm_timeout),
+            (signal.SIGKILL, 5.0),
+        )
+        for sig, grace in escalation:
+            if child.poll() is not None:
+                return
+            if log is not None and sig != signal.SIGINT:
+                log(f'sending {signal.Signals(sig).name} to {child.name}')
+            child.signal(sig)
+            child.wait(grace)
