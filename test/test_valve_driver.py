@@ -321,27 +321,38 @@ def test_driver_contract_safety_and_calibration(launch, make_node, tmp_path: Pat
     use = ks < len(theta) - 5000
     ks, published = ks[use], published[use]
     # The driver's stamp k·T counts from its first sample, seq0 (unknown here): find it.
-    errors = [np.abs(theta[o + ks] - published).max() for o in range(5000)]
-    assert min(errors) <= enc['resolution']  # within one count of the true angle
-    seq0 = int(np.argmin(errors))
+    errors = np.array([np.abs(theta[o + ks] - published).max() for o in range(5000)])
+    assert errors.min() <= enc['resolution']  # within one count of the true angle
+    # Where the actuator moves less than a count per sample, neighbouring offsets fit the
+    # encoder equally well: the applied reports below must agree with one of them.
+    candidates = [int(o) for o in np.flatnonzero(errors == errors.min())]
 
     # -- what was applied: exactly the board's report, lost command frames included -------
     valve = CALIBRATION['valve']
-    checked = 0
     applied_stamps = [t for t, _ in c.applied]
     assert applied_stamps == list(range(applied_stamps[0], applied_stamps[-1] + 1, T_NS))
     received = {t for t, _, _ in c.encoder}
-    for t, v in c.applied:  # one per period, no holes (also across skipped frames)
-        if t + T_NS not in received:
-            continue  # ends on a skipped frame: only the last switch of a gap is reported
-        row = seq0 + t // T_NS + 1  # the sample at the period's end: the value after
-        if row >= len(theta):
-            continue
-        on_amp = int(rec['status'][row]) & int(Status.AMP_ENABLED)
-        volts = (rec['dac_applied'][row] - valve['dac_offset']) / valve['dac_per_volt']
-        expected = (volts if on_amp else 0.0) - valve['null_offset']
-        assert v['servo_valve/after'] == pytest.approx(expected, abs=1e-12), (t, v)
-        checked += 1
+
+    def mismatches(seq0: int) -> tuple[int, list[tuple[int, float, float]]]:
+        checked, wrong = 0, []
+        for t, v in c.applied:  # one per period, no holes (also across skipped frames)
+            if t + T_NS not in received:
+                continue  # ends on a skipped frame: only the last switch of a gap is reported
+            row = seq0 + t // T_NS + 1  # the sample at the period's end: the value after
+            if row >= len(theta):
+                continue
+            on_amp = int(rec['status'][row]) & int(Status.AMP_ENABLED)
+            volts = (rec['dac_applied'][row] - valve['dac_offset']) / valve['dac_per_volt']
+            expected = (volts if on_amp else 0.0) - valve['null_offset']
+            if abs(v['servo_valve/after'] - expected) > 1e-12:
+                wrong.append((t, v['servo_valve/after'], expected))
+            checked += 1
+        return checked, wrong
+
+    results = {o: mismatches(o) for o in candidates}
+    best = min(results, key=lambda o: len(results[o][1]))
+    checked, wrong = results[best]
+    assert wrong == [], f'applied differs from the board at offsets {candidates}: {wrong[:5]}'
     assert checked > 1000
     assert rec['summary_commands_lost'] > 100  # the loss happened, and changed nothing above
     ps = load_model().Ps
