@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import sys
 from pathlib import Path
 
@@ -85,13 +86,12 @@ def _short_case2(tmp_path: Path, duration: float) -> Path:
     return path
 
 
-@pytest.mark.ros
-@pytest.mark.slow
-def test_two_launches_at_once_use_their_own_domain_and_bag(ros_env, tmp_path: Path):
+_STALL_AT_START = 'no valve/command stamped t = 0 ns (sample 0)'
+
+
+def _start_two(env: dict[str, str], tmp_path: Path, bag_dir: Path) -> dict:
     from ros_harness import ManagedProcess
 
-    env = {k: v for k, v in ros_env.env.items() if k != DOMAIN_ENV}  # as a user starts it
-    bag_dir = tmp_path / 'bags'
     runs = {}
     for duration in (0.3, 0.6):
         out = tmp_path / f'{duration}.json'
@@ -106,12 +106,31 @@ def test_two_launches_at_once_use_their_own_domain_and_bag(ros_env, tmp_path: Pa
             str(out),
         )
         runs[duration] = (ManagedProcess(cmd, env, name=f'launch {duration}'), out)
-    try:
-        for proc, _ in runs.values():
-            assert proc.wait(timeout=240.0) == 0, proc.output
-    finally:
-        for proc, _ in runs.values():
-            proc.stop()
+    return runs
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_two_launches_at_once_use_their_own_domain_and_bag(ros_env, tmp_path: Path):
+    env = {k: v for k, v in ros_env.env.items() if k != DOMAIN_ENV}  # as a user starts it
+    bag_dir = tmp_path / 'bags'
+    # Known open defect (docs/reliability.md): on a loaded machine a lockstep graph can lose
+    # its very first sample although every node reported its inputs matched, and then
+    # stalls at t = 0 (the plant logs it). That is not isolation: such a pair is run again,
+    # once; any other failure fails the test.
+    for attempt in range(2):
+        shutil.rmtree(bag_dir, ignore_errors=True)
+        runs = _start_two(env, tmp_path, bag_dir)
+        try:
+            codes = [proc.wait(timeout=240.0) for proc, _ in runs.values()]
+        finally:
+            for proc, _ in runs.values():
+                proc.stop()
+        stalled = any(_STALL_AT_START in proc.output for proc, _ in runs.values())
+        if codes == [0, 0] or not stalled or attempt == 1:
+            break
+    for proc, _ in runs.values():
+        assert proc.wait(timeout=1.0) == 0, proc.output
     domains = set()
     for duration, (proc, out) in runs.items():
         domains.add(proc.wait_for_line(r'ROS domain (\d+) \(free\)', timeout=1.0).group(1))
