@@ -71,6 +71,7 @@ from ehs_plant.runtime.ros_params import (
     unused_overrides,
 )
 from ehs_plant.runtime.stamp_join import StampJoin
+from ehs_plant.runtime.throttled_log import ThrottledLog
 from ehs_plant.timebase import NS_PER_S
 
 __all__ = ['ControllerNode', 'ControllerNodeSettings', 'main']
@@ -124,6 +125,8 @@ class ControllerNode(Node):
 
     def __init__(self) -> None:
         super().__init__('controller')
+        # Per-sample messages: throttled before the logger (rclpy's throttle costs ~2 ms).
+        self._log_error = ThrottledLog(self.get_logger())
         # The gains, Tf, u_limit and the restart fractions may change at run time.
         self.live_params = RuntimeParameters(self)
         defaults = {'period': default_period()}
@@ -138,7 +141,11 @@ class ControllerNode(Node):
         self.nominal = model_from_parameters(self)
         # Real time only (ignored in lockstep): engagement, run length, safe stop.
         self.engagement = Engagement(
-            self.live_params.declare(EngagementSettings, on_change=self._set_engagement)
+            self.live_params.declare(
+                EngagementSettings,
+                on_change=self._set_engagement,
+                check=lambda new: self.engagement.refusal(new),
+            )
         )
         for unused in unused_overrides(self):
             self.get_logger().warning(f'parameter {unused!r} is not a parameter of the controller')
@@ -335,7 +342,7 @@ class ControllerNode(Node):
 
     def _error(self, message: str) -> None:
         self._fault = message
-        self.get_logger().error(message, throttle_duration_sec=1.0)
+        self._log_error.error(message)
 
     # -- diagnostics --------------------------------------------------------------------
 

@@ -54,6 +54,7 @@ from ehs_plant.runtime.diagnostics import (
 from ehs_plant.runtime.node_runtime import HelpRow, help_rows, model_file_row, run_node
 from ehs_plant.runtime.ros_params import from_parameters, model_from_parameters, unused_overrides
 from ehs_plant.runtime.stamp_join import StampJoin
+from ehs_plant.runtime.throttled_log import ThrottledLog
 from ehs_plant.timebase import NS_PER_S, period_ns
 
 __all__ = ['EstimatorNode', 'EstimatorNodeSettings', 'main']
@@ -107,6 +108,9 @@ class EstimatorNode(Node):
 
     def __init__(self) -> None:
         super().__init__('estimator')
+        # Per-sample messages: throttled before the logger (rclpy's throttle costs ~2 ms).
+        self._log_startup = ThrottledLog(self.get_logger())
+        self._log_error = ThrottledLog(self.get_logger())
         self.settings = from_parameters(
             self, EstimatorNodeSettings, defaults={'period': default_period()}
         )
@@ -266,7 +270,7 @@ class EstimatorNode(Node):
         message = f'sample t = {s} ns incomplete (missing {", ".join(lacks)}): no estimate for it'
         if self.estimates <= 1:
             self.startup_drops += 1
-            self.get_logger().warning(f'start-up: {message}', throttle_duration_sec=1.0)
+            self._log_startup.warning(f'start-up: {message}')
         else:
             self.missing_samples += 1
             self._error(message)
@@ -283,7 +287,7 @@ class EstimatorNode(Node):
 
     def _error(self, message: str) -> None:
         self._fault = message
-        self.get_logger().error(message, throttle_duration_sec=1.0)
+        self._log_error.error(message)
 
     # -- diagnostics --------------------------------------------------------------------
 

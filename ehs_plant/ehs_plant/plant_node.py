@@ -68,6 +68,7 @@ from ehs_plant.runtime.ros_params import (
     override_specs,
     unused_overrides,
 )
+from ehs_plant.runtime.throttled_log import ThrottledLog
 from ehs_plant.simulator import Disturbance, PlantConfig, PlantSimulator
 from ehs_plant.timebase import NS_PER_S, SampledRun
 
@@ -172,6 +173,8 @@ class PlantNode(Node):
 
     def __init__(self) -> None:
         super().__init__('plant')
+        # Per-sample messages: throttled before the logger (rclpy's throttle costs ~2 ms).
+        self._log_command = ThrottledLog(self.get_logger())
         # disturbance.* may change at run time (applied before the next integrated period).
         self.live_params = RuntimeParameters(self)
         self.settings = from_parameters(
@@ -338,9 +341,7 @@ class PlantNode(Node):
             t_ns, names, _position, _velocity, effort = wire.read_joint_state(buf)
         except wire.MalformedMessageError as exc:
             self.malformed_commands += 1
-            self.get_logger().warning(
-                f'ignored a malformed valve/command: {exc}', throttle_duration_sec=1.0
-            )
+            self._log_command.warning(f'ignored a malformed valve/command: {exc}')
             return
         u = wire.labelled(names, effort, _VALVE)  # NaN without a servo_valve effort: rejected
         if self._lockstep:
@@ -361,9 +362,8 @@ class PlantNode(Node):
             return
         if not math.isfinite(u):
             self.rejected_commands += 1
-            self.get_logger().warning(
-                f'rejected non-finite command {u!r} at t = {t_ns} ns: 0 V applied',
-                throttle_duration_sec=1.0,
+            self._log_command.warning(
+                f'rejected non-finite command {u!r} at t = {t_ns} ns: 0 V applied'
             )
         if self.live_params.pending:
             self.live_params.apply_pending()
@@ -457,9 +457,7 @@ class PlantNode(Node):
         self._lat_n += 1
         if not math.isfinite(u):
             self.rejected_commands += 1
-            self.get_logger().warning(
-                f'rejected non-finite command {u!r}: 0 V', throttle_duration_sec=1.0
-            )
+            self._log_command.warning(f'rejected non-finite command {u!r}: 0 V')
             self._u_latest = 0.0  # and it does not feed the watchdog
             return
         self._cmd_rx_ns = now  # only a valid command feeds the watchdog
