@@ -142,7 +142,11 @@ class PlannerNode(Node):
         )
         # Real time only (ignored in lockstep): engagement, run length, safe stop.
         self.engagement = Engagement(
-            self.live_params.declare(EngagementSettings, on_change=self._set_engagement)
+            self.live_params.declare(
+                EngagementSettings,
+                on_change=self._set_engagement,
+                check=lambda new: self.engagement.refusal(new),
+            )
         )
         for name in unused_overrides(self):
             self.get_logger().warning(f'parameter {name!r} is not a parameter of the planner')

@@ -74,6 +74,7 @@ class Engagement:
     def __init__(self, settings: EngagementSettings) -> None:
         self.settings = settings
         self.origin: int | None = None  # the stamp of the first engaged sample
+        self.newest: int | None = None  # the newest stamp judged by :meth:`state`
         self._fastest: int | None = None  # the smallest arrival − stamp seen [ns]
 
     def age(self, t_ns: int, arrival_ns: int) -> float:
@@ -91,6 +92,20 @@ class Engagement:
         """True when the sample is too late to be answered (see ``max_sample_age``)."""
         return self.age(t_ns, arrival_ns) > self.settings.max_sample_age
 
+    def refusal(self, settings: EngagementSettings) -> str | None:
+        """Why ``settings`` cannot be taken now: an ``engage_stamp`` this node has already
+        seen a sample at or after (it would engage late, at another sample than its peers);
+        None when it can."""
+        stamp = settings.engage_stamp
+        if stamp == self.settings.engage_stamp or stamp < 0 or self.newest is None:
+            return None
+        if stamp <= self.newest:
+            return (
+                f'engage_stamp {stamp} ns has passed: the newest sample here is {self.newest} '
+                'ns (ask again with a later stamp)'
+            )
+        return None
+
     def set(self, settings: EngagementSettings) -> None:
         """New settings (a new ``engage_stamp``: engage again at that stamp)."""
         if settings.engage_stamp != self.settings.engage_stamp:
@@ -100,6 +115,7 @@ class Engagement:
     def state(self, t_ns: int) -> str:
         """What the node does at the sample stamped ``t_ns``."""
         s = self.settings
+        self.newest = t_ns
         if s.engage_stamp < 0 or (self.origin is None and t_ns < s.engage_stamp):
             return STANDBY
         if self.origin is None:

@@ -266,13 +266,20 @@ def from_parameters(
 class _Group:
     """One Params instance a node runs with, and what it does with a new one."""
 
-    __slots__ = ('current', 'on_change', 'pending', 'prefix')
+    __slots__ = ('check', 'current', 'on_change', 'pending', 'prefix')
 
-    def __init__(self, prefix: str, current: Params, on_change: Callable[[Any], None]) -> None:
+    def __init__(
+        self,
+        prefix: str,
+        current: Params,
+        on_change: Callable[[Any], None],
+        check: Callable[[Any], str | None] | None = None,
+    ) -> None:
         self.prefix = prefix
         self.current = current
         self.pending: Params | None = None
         self.on_change = on_change
+        self.check = check
 
 
 class RuntimeParameters:
@@ -305,15 +312,18 @@ class RuntimeParameters:
         on_change: Callable[[P], None],
         prefix: str = '',
         defaults: Mapping[str, Any] | None = None,
+        check: Callable[[P], str | None] | None = None,
     ) -> P:
         """Like :func:`from_parameters`, with the fields marked ``runtime`` writable.
 
         ``on_change(new)`` receives the new settings at the sample boundary
-        (:meth:`apply_pending`); it must apply them and not fail.
+        (:meth:`apply_pending`); it must apply them and not fail. ``check(new)``, when given,
+        judges a valid change against the node's state when it is requested: a reason
+        refuses it (e.g. an engagement stamp that has already passed).
         """
         values = _declare_fields(self.node, cls, prefix, defaults, (), writable=True)
         instance = _construct(cls, values, prefix)
-        group = _Group(prefix, instance, on_change)
+        group = _Group(prefix, instance, on_change, check)
         self._groups.append(group)
         for name in cls.runtime_fields():
             self._fields[prefix + name] = (group, name)
@@ -337,6 +347,10 @@ class RuntimeParameters:
                 )
             except ParameterError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
+        for group, new in staged:
+            reason = group.check(new) if group.check is not None else None
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
         for group, new in staged:
             group.pending = new
             self.pending = True
