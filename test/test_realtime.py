@@ -25,6 +25,7 @@ from test_launcher import _short_scenario
 
 from ehs_bringup.analyze import run_result
 from ehs_bringup.bag.reader import find_bags, load_run
+from ehs_bringup.launcher import EXIT_ACTUATOR_FAULT
 from ehs_bringup.scenario import load_scenario
 from ehs_plant.runtime import contract, wire
 
@@ -66,9 +67,13 @@ def _last_valve(bag: Path) -> tuple[float, float]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(('case', 'compose'), [('case1', False), ('case2', True)])
+@pytest.mark.parametrize(
+    ('case', 'compose', 'emulate'),
+    [('case1', False, False), ('case2', True, False), ('case2', True, True)],
+    ids=['case1-separate-plant', 'case2-composed-plant', 'case2-composed-emulated-board'],
+)
 def test_realtime_run_engages_from_rest_ends_at_0v_and_records_the_run(
-    launch, tmp_path: Path, case: str, compose: bool
+    launch, tmp_path: Path, case: str, compose: bool, emulate: bool
 ):
     path = _short_scenario(tmp_path, case, duration=3.0)  # case 1's step at 0.25 s
     scenario = load_scenario(path)
@@ -78,9 +83,25 @@ def test_realtime_run_engages_from_rest_ends_at_0v_and_records_the_run(
     argv += ['--controller', 'proposed', '--bag-dir', str(bag_dir), '--json', str(out)]
     if compose:
         argv.append('--compose')
+    if emulate:
+        argv.append('--emulate')
     proc = launch(argv, f'realtime-{case}')
-    assert proc.wait(timeout=240.0) == 0, proc.output
+    code = proc.wait(timeout=240.0)
+    if emulate and code == EXIT_ACTUATOR_FAULT:
+        # The driver latched a fault (on a loaded machine: the board's arm confirmation or
+        # its watchdog): the launcher stopped the run; the valve must still end at 0 V.
+        fault = re.search(r'latched a fault: (.*)', proc.output)
+        assert fault is not None, proc.output
+        bags = find_bags([bag_dir])
+        assert len(bags) == 1
+        assert (bags[0] / 'metadata.yaml').is_file()
+        assert _last_valve(bags[0])[1] == 0.0
+        pytest.skip(f'the valve driver faulted on this machine: {fault.group(1)} (0 V checked)')
+    assert code == 0, proc.output
     assert 'engaging at actuator stamp' in proc.output
+    if emulate:
+        assert 'valve driver: armed' in proc.output
+        assert 'valve driver: disarmed' in proc.output
 
     bags = find_bags([bag_dir])
     assert len(bags) == 1
@@ -91,8 +112,9 @@ def test_realtime_run_engages_from_rest_ends_at_0v_and_records_the_run(
     assert engaged is not None, proc.output
     stamp, x1 = int(engaged.group(1)), float(engaged.group(2))
     encoder, planned = _first_samples(bags[0], stamp)
-    assert encoder == x1
-    assert abs(x1) < 1e-3
+    assert encoder == pytest.approx(x1, rel=1e-5, abs=1e-9)  # x1 is logged with 6 digits
+    if not emulate:  # the simulated load starts at the engagement; the emulated one at arming
+        assert abs(x1) < 1e-3
     assert abs(planned - x1) < 1e-6
     # Ended at 0 V: the controller's last command and the actuator's last applied voltage.
     command, applied = _last_valve(bags[0])

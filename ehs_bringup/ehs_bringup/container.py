@@ -25,7 +25,9 @@ under cProfile and writes ``<folder>/container.prof``.
 ``python -m ehs_bringup.container --control --ros-args ...`` composes only the control nodes
 (estimator, planner, controller) for a real-time run, where the actuator (the simulated plant
 in real-time mode, or a valve driver) is a process of its own, as ros2_control's controller
-manager holds the controllers beside a hardware interface.
+manager holds the controllers beside a hardware interface. ``--control --driver`` adds the
+valve driver (first, so its sensors are taken before the controllers run) for a real-time run
+on a board: the hardware interface and the controllers in one process.
 
 The process exits with the plant's exit code when the lockstep run is complete (0), 2 with a
 one-line message naming the node and the parameter when a parameter is bad, 0 on Ctrl-C or
@@ -44,8 +46,16 @@ from ehs_observers.estimator_node import EstimatorNode
 from ehs_planner.planner_node import PlannerNode
 from ehs_plant.plant_node import PlantNode
 from ehs_plant.runtime.node_runtime import run_nodes
+from ehs_plant.valve_driver_node import ValveDriverNode
 
-__all__ = ['CONTROL_FACTORIES', 'LOOP_FACTORIES', 'main', 'run_container']
+__all__ = [
+    'CONTROL_FACTORIES',
+    'CONTROL_OPTION',
+    'DRIVER_OPTION',
+    'LOOP_FACTORIES',
+    'main',
+    'run_container',
+]
 
 #: The loop nodes in pipeline order (the drain serves their subscriptions in this order).
 LOOP_FACTORIES: tuple[tuple[str, Callable[[], Node]], ...] = (
@@ -58,6 +68,8 @@ LOOP_FACTORIES: tuple[tuple[str, Callable[[], Node]], ...] = (
 CONTROL_FACTORIES = LOOP_FACTORIES[1:]
 #: The option that selects :data:`CONTROL_FACTORIES`.
 CONTROL_OPTION = '--control'
+#: With :data:`CONTROL_OPTION`: the valve driver too, first (the actuator on a board).
+DRIVER_OPTION = '--driver'
 
 
 def run_container(
@@ -77,7 +89,11 @@ def main(args: list[str] | None = None) -> int:
     argv = list(sys.argv if args is None else args)
     if CONTROL_OPTION in argv:
         argv.remove(CONTROL_OPTION)
-        return run_container(argv, CONTROL_FACTORIES)
+        factories = CONTROL_FACTORIES
+        if DRIVER_OPTION in argv:
+            argv.remove(DRIVER_OPTION)
+            factories = (('valve_driver', ValveDriverNode), *CONTROL_FACTORIES)
+        return run_container(argv, factories)
     return run_container(argv)
 
 

@@ -35,6 +35,7 @@ Exit code 0 only when every node exited cleanly; otherwise non-zero, naming the 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import shutil
 import signal
@@ -46,10 +47,19 @@ from pathlib import Path
 from typing import Any
 
 from ehs_bringup import live_view
+from ehs_bringup.board_bringup import (
+    DRIVER_MODULE,
+    DRIVER_NODE,
+    driver_parameters,
+    emulator_command,
+    start_emulator,
+)
+from ehs_bringup.container import DRIVER_OPTION
 from ehs_bringup.isolation import DOMAIN_ENV, claim_domain, run_bag_name
 from ehs_bringup.node_params import LOOP_NODES, node_parameters, write_params_file
 from ehs_bringup.processes import Child, ProcessGroup
 from ehs_bringup.report import format_study, study_meta
+from ehs_bringup.rt_priority import DEFAULT_PRIORITY, fifo_prefix, recorder_priority
 from ehs_bringup.scenario import Scenario, load_scenario
 from ehs_bringup.setup_loop import variant
 from ehs_bringup.version import add_version_argument
@@ -64,13 +74,18 @@ __all__ = ['launch_env', 'main', 'node_command']
 EXIT_NODE_FAILED = 3
 #: Exit code when the graph did not connect in time.
 EXIT_NOT_CONNECTED = 4
+#: Exit code when the actuator latched a fault during a real-time run (it is at 0 V).
+EXIT_ACTUATOR_FAULT = 5
 #: The real-time actuator's sensors are checked over this many samples before engaging.
 SENSOR_CHECK_SAMPLES = 50
 #: Engage this long [s] of actuator time after the latest sample seen (the parameter set
 #: reaches both nodes before that stamp).
 ENGAGE_DELAY = 0.2
-#: The valve driver's module (issue: the valve driver node); --hardware / --emulate need it.
-DRIVER_MODULE = 'ehs_plant.valve_driver_node'
+#: The emulated board's eq-60 load starts this long after the first arming [s]: about when
+#: the launcher engages (arm, then engage ENGAGE_DELAY of actuator time later).
+LOAD = ENGAGE_DELAY
+#: Engagement requests before giving up (each one twice as far ahead as the one before).
+ENGAGE_ATTEMPTS = 4
 #: The controller's ramp to 0 V at the end of a real-time run [s].
 STOP_RAMP = EngagementSettings().stop_ramp
 
@@ -166,6 +181,21 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
         help='with --realtime: the valve driver on an emulated board started with it',
     )
     parser.add_argument(
+        '--valve-limit',
+        type=float,
+        metavar='V',
+        help='with a board: the valve command limit [V] (mandatory with --hardware; '
+        "--emulate: the scenario's, else ±10 V)",
+    )
+    parser.add_argument(
+        '--rt-priority',
+        type=int,
+        default=DEFAULT_PRIORITY,
+        metavar='N',
+        help='with --realtime: SCHED_FIFO priority of the actuator, the control nodes and '
+        f'the emulated board (1-99, 0: normal priority; default {DEFAULT_PRIORITY})',
+    )
+    parser.add_argument(
         '--params-file',
         action='append',
         default=[],
@@ -201,6 +231,14 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
     args.ros_args = ros_args
     if (args.hardware or args.emulate) and not args.realtime:
         parser.error('--hardware and --emulate need --realtime')
+    if args.hardware and args.valve_limit is None:
+        parser.error('--hardware needs --valve-limit V (a finite valve command limit)')
+    if args.valve_limit is not None and not (
+        math.isfinite(args.valve_limit) and args.valve_limit > 0.0
+    ):
+        parser.error(f'--valve-limit must be finite and > 0 V, got {args.valve_limit}')
+    if not (args.rt_priority == 0 or 1 <= args.rt_priority <= 99):
+        parser.error(f'--rt-priority must be 0 or in [1, 99], got {args.rt_priority}')
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         parser.error(f'--domain-id must be in [0, 232], got {args.domain_id}')
     if not args.namespace.startswith('/'):
@@ -238,6 +276,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             scenario, args.controller, mode='realtime' if args.realtime else 'lockstep'
         )
         viewer = live_view.launch_command(args, LOOP_NODES['plant'])
+        args.board = bool(args.hardware or args.emulate)
+        if args.hardware:
+            params[DRIVER_NODE] = driver_parameters(scenario, args.hardware, args.valve_limit)
         if args.domain_id is not None:
             os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)  # claimed like any user's choice
         claim = claim_domain()  # before the children's environment and rclpy.init
@@ -248,17 +289,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not Path(path).is_file():
             print(f'ehs_launch: error: --params-file {path}: no such file', file=sys.stderr)
             return 2
-    if args.hardware or args.emulate:
-        which = f'--hardware {args.hardware}' if args.hardware else '--emulate'
-        print(
-            f'ehs_launch: error: {which}: the real-time bring-up does not start the valve '
-            f'driver ({DRIVER_MODULE}) yet; start ehs_board_emulator and valve_driver_node by '
-            'hand (docs/hardware.md), or run --realtime without it to use the simulated plant '
-            'in real-time mode',
-            file=sys.stderr,
-        )
-        return 2
     args.bag_name = args.bag_name or run_bag_name(scenario.name, args.controller)
+    priority = args.rt_priority if args.realtime else 0
+    args.loop_prefix, warning = fifo_prefix(priority)
+    args.recorder_prefix = fifo_prefix(recorder_priority(priority))[0]
+    if warning:
+        _log(f'warning: {warning}')
+    elif args.loop_prefix:
+        _log(
+            f'actuator and control nodes at SCHED_FIFO priority {args.rt_priority}, the '
+            f'recorder at {recorder_priority(args.rt_priority)}'
+        )
     _log(f'ROS domain {claim.domain} ({"free" if claim.chosen else DOMAIN_ENV})')
 
     # Imported here: the ROS side (rclpy) is only needed once the arguments are valid.
@@ -283,6 +324,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     launched_at = time.time()
     recording = False
     try:
+        if args.emulate:
+            address = start_emulator(
+                group,
+                [*args.loop_prefix, *emulator_command(args.scenario, scenario.period, LOAD)],
+                env,
+                args.connect_timeout,
+                alive=lambda: stop_requested['signal'] is None,
+            )
+            _log(f'emulated board listening on {address}')
+            params[DRIVER_NODE] = driver_parameters(scenario, address, args.valve_limit)
+            write_params_file(params, params_file, namespace=args.namespace)
         for child in _control_children(args, params_file, env, extra):
             group.add(child)
         if viewer is not None:
@@ -292,7 +344,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             group.add(
                 Child(
                     'recorder',
-                    _recorder_command(scenario, args, params_file),
+                    [*args.recorder_prefix, *_recorder_command(scenario, args, params_file)],
                     env,
                 )
             )
@@ -304,6 +356,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             collect=not recording,
             realtime=args.realtime,
             namespace=args.namespace,
+            actuator=DRIVER_NODE if args.board else 'plant',
         )
         if args.realtime:
             code = _run_realtime(
@@ -312,7 +365,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 scenario,
                 args,
                 stop_requested,
-                actuator=lambda: group.add(_actuator_child(args, params_file, env, extra)),
+                actuator=lambda: _start_actuator(group, args, params_file, env, extra),
             )
             return code
         _log(f'{scenario.name} / {args.controller}: waiting for the graph to connect')
@@ -366,23 +419,37 @@ def _control_children(
     ns = args.namespace
     if args.compose:
         prefix = ['--control'] if args.realtime else []
+        if args.realtime and args.board:
+            prefix.append(DRIVER_OPTION)  # the driver beside the controllers
         argv = node_command(
             'ehs_bringup.container', params_file, namespace=ns, extra=extra, prefix=prefix
         )
-        return [Child('control' if args.realtime else 'loop', argv, env)]
+        return [Child('control' if args.realtime else 'loop', [*args.loop_prefix, *argv], env)]
     nodes = {n: m for n, m in LOOP_NODES.items() if not (args.realtime and n == 'plant')}
     return [
-        Child(name, node_command(module, params_file, namespace=ns, extra=extra), env)
+        Child(
+            name,
+            [*args.loop_prefix, *node_command(module, params_file, namespace=ns, extra=extra)],
+            env,
+        )
         for name, module in nodes.items()
     ]
 
 
-def _actuator_child(
-    args: argparse.Namespace, params_file: Path, env: dict[str, str], extra: list[str]
-) -> Child:
-    """The real-time actuator: the simulated plant in real-time mode (today)."""
-    argv = node_command(LOOP_NODES['plant'], params_file, namespace=args.namespace, extra=extra)
-    return Child('plant', argv, env)
+def _start_actuator(
+    group: ProcessGroup,
+    args: argparse.Namespace,
+    params_file: Path,
+    env: dict[str, str],
+    extra: list[str],
+) -> None:
+    """The real-time actuator's process: the simulated plant in real-time mode, or the valve
+    driver on the board (none with ``--compose``: the driver is in the control process)."""
+    if args.board and args.compose:
+        return
+    name, module = (DRIVER_NODE, DRIVER_MODULE) if args.board else ('plant', LOOP_NODES['plant'])
+    argv = node_command(module, params_file, namespace=args.namespace, extra=extra)
+    group.add(Child(name, [*args.loop_prefix, *argv], env))
 
 
 def _run_realtime(
@@ -414,7 +481,8 @@ def _run_realtime(
     _log(f'{name}: real time at {1.0 / scenario.period:g} Hz; starting the control nodes')
     if not monitor.wait_subscribed(args.connect_timeout, alive):
         return failed('while the control nodes started')
-    _log('control nodes up: starting the actuator (simulated plant, real-time mode)')
+    what = 'valve driver on the board' if args.board else 'simulated plant, real-time mode'
+    _log(f'control nodes up: starting the actuator ({what})')
     actuator()
     if not monitor.wait_connected(args.connect_timeout, alive):
         return failed('while connecting to the actuator')
@@ -422,13 +490,27 @@ def _run_realtime(
         return failed('while checking the sensors')
     from rclpy.parameter import Parameter
 
+    if args.board:
+        armed, reply = monitor.arm(True, 10.0)
+        if not armed:
+            _log(f'the valve driver refused to arm: {reply}')
+            return EXIT_NODE_FAILED
+        _log(f'valve driver: {reply}')
     T = round(scenario.period * 1e9)
-    stamp = monitor.latest_stamp() + round(ENGAGE_DELAY * 1e9 / T) * T
-    _log(f'sensors ok, controller in standby (0 V): engaging at actuator stamp {stamp} ns')
-    if not monitor.engage(stamp, 10.0):
-        _log('planner or controller refused the engagement')
+    delay = ENGAGE_DELAY
+    for _attempt in range(ENGAGE_ATTEMPTS):
+        # On the grid, ahead of the newest sample by enough for the request to arrive: a
+        # node that has already seen the stamp refuses it, so both engage at this one.
+        stamp = monitor.latest_stamp() + round(delay * 1e9 / T) * T
+        _log(f'sensors ok, controller in standby (0 V): engaging at actuator stamp {stamp} ns')
+        if monitor.engage(stamp, 10.0):
+            break
+        _log(f'engagement refused: {monitor.refusals}')
+        delay *= 2.0
+    else:
         return EXIT_NOT_CONNECTED
-    disturbance_pending = scenario.disturbance.enabled  # the simulated plant's, from engagement
+    # The simulated plant's load from the engagement (the emulated board's: LOAD after arming).
+    disturbance_pending = scenario.disturbance.enabled and not args.board
     end = stamp + round((scenario.duration + STOP_RAMP + 0.1) * 1e9)
     run_timeout = args.run_timeout or 60.0 + 10.0 * scenario.duration
     wall0 = time.monotonic()
@@ -438,6 +520,10 @@ def _run_realtime(
         now = time.monotonic()
         if not alive():
             return failed('during the run')
+        fault = monitor.last_diagnostics.get(DRIVER_NODE, {}).get('latched_fault', 'none')
+        if args.board and fault != 'none':
+            _log(f'the valve driver latched a fault: {fault} (valve at 0 V): stopping the run')
+            return EXIT_ACTUATOR_FAULT
         if disturbance_pending and monitor.latest_stamp() >= stamp:
             disturbance_pending = False
             on = Parameter('disturbance.enabled', Parameter.Type.BOOL, True)
@@ -452,6 +538,11 @@ def _run_realtime(
             t = max(0.0, (monitor.latest_stamp() - stamp) * 1e-9)
             _log(f't = {t:6.3f} / {scenario.duration:.3f} s')
     monitor.wall_s = time.monotonic() - wall0
+    if args.board:
+        disarmed, reply = monitor.arm(False, 5.0)
+        _log(f'scenario complete, command ramped to 0 V; valve driver: {reply}')
+        if not disarmed:
+            return EXIT_NODE_FAILED  # the driver still goes to 0 V on the stop below
     _log('scenario complete, command ramped to 0 V: stopping (actuator safe state 0 V)')
     return 0
 

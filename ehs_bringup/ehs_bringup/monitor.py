@@ -23,9 +23,10 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
-from std_srvs.srv import Trigger
+from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from ehs_bringup.metrics import tracking_metrics
@@ -40,6 +41,8 @@ from ehs_plant.timebase import aligned_stamps, stamp_time
 
 __all__ = ['Monitor']
 
+_NEWEST_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+
 
 class Monitor:
     """Follows one run of the node graph from the launcher process."""
@@ -52,10 +55,12 @@ class Monitor:
         collect: bool = True,
         realtime: bool = False,
         namespace: str = contract.NAMESPACE,
+        actuator: str = 'plant',
     ) -> None:
         """``collect``: keep what the metrics need (without a recorder); otherwise only
         the encoder is followed, for progress and rate, and the metrics come from the bag.
-        ``realtime``: the planner steps on the encoder (not /clock) and reads the estimate."""
+        ``realtime``: the planner steps on the encoder (not /clock) and reads the estimate.
+        ``actuator``: the actuator node's name (``plant``, or ``valve_driver`` with a board)."""
         self.realtime = realtime
         self.namespace = namespace
         #: The last /diagnostics values of each node (e.g. the plant's jitter and overruns).
@@ -79,11 +84,13 @@ class Monitor:
             self._types[contract.TOPIC_VALVE_COMMAND] = JointState
             if realtime:
                 self._types[contract.TOPIC_VALVE_APPLIED] = JointState  # command timing
+        # Real time with a recorder: only the newest encoder sample matters (progress, the
+        # engagement stamp); a keep-all queue behind a busy launcher would give a stale one.
+        newest_only = realtime and not collect
         for topic, msg_type in self._types.items():
             self._raw[topic] = []
-            self.node.create_subscription(
-                msg_type, topic, self._collector(topic), contract.RECORDER_QOS, raw=True
-            )
+            qos = _NEWEST_QOS if newest_only else contract.RECORDER_QOS
+            self.node.create_subscription(msg_type, topic, self._collector(topic), qos, raw=True)
         rec = 1 if expect_recorder else 0
         # Minimum subscriber count per topic before time may start: the loop node that
         # reads it, the recorder, and this monitor where it follows the topic.
@@ -105,9 +112,12 @@ class Monitor:
             topic: n + rec + (1 if topic in self._types else 0) for topic, n in readers.items()
         }
         self._tracked = tracked
+        self._absent = {contract.TOPIC_CLOCK}
+        if actuator != 'plant':
+            self._absent.add(contract.resolve(contract.TOPIC_SIM_TRUTH, namespace))
         # Nodes whose every input must be matched (their /diagnostics say so) before time starts.
         self._nodes_matched = {
-            name: False for name in ('plant', 'estimator', 'planner', 'controller')
+            name: False for name in (actuator, 'estimator', 'planner', 'controller')
         }
         if expect_recorder:
             self._nodes_matched['recorder'] = False
@@ -115,6 +125,7 @@ class Monitor:
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, self._on_diagnostics, 100
         )
         self._start = self.node.create_client(Trigger, 'sim/start')
+        self._arm = self.node.create_client(SetBool, contract.SERVICE_VALVE_ARM)
         self._spinner = make_spinner(self.node)
 
     def _collector(self, topic: str) -> Callable[[bytes], None]:
@@ -140,9 +151,10 @@ class Monitor:
                 values = {kv.key: kv.value for kv in status.values}
                 matched = values.get('inputs_matched') == 'true'
                 if self.realtime and not matched:
-                    # No /clock in real time: the recorder's only input that stays unmatched.
+                    # No /clock in real time (nor sim/truth on a board): the recorder's
+                    # inputs that stay unmatched.
                     unmatched = set(filter(None, values.get('unmatched_inputs', '').split(',')))
-                    matched = unmatched <= {contract.TOPIC_CLOCK}
+                    matched = unmatched <= self._absent
                 self._nodes_matched[node] = matched
             if node:
                 self.last_diagnostics[node] = {kv.key: kv.value for kv in status.values}
@@ -218,10 +230,31 @@ class Monitor:
         deadline = time.monotonic() + timeout
         while not all(f.done() for f in futures) and time.monotonic() < deadline:
             self._spinner.spin_once(0.05)
-        return all(
-            f.done() and f.result() is not None and all(r.successful for r in f.result().results)
-            for f in futures
-        )
+        #: Why the nodes refused, of the latest call (node: reason).
+        self.refusals = {
+            name: (
+                'no reply'
+                if not f.done() or f.result() is None
+                else '; '.join(r.reason for r in f.result().results if not r.successful)
+            )
+            for name, f in zip(requests, futures, strict=True)
+        }
+        self.refusals = {name: why for name, why in self.refusals.items() if why}
+        return not self.refusals
+
+    def arm(self, on: bool, timeout: float) -> tuple[bool, str]:
+        """Call ``valve/arm`` (arm or disarm the actuator): (accepted, the reply's message)."""
+        if not self._arm.wait_for_service(timeout_sec=min(timeout, 5.0)):
+            return False, 'valve/arm not available'
+        request = SetBool.Request()
+        request.data = on
+        future = self._arm.call_async(request)
+        deadline = time.monotonic() + timeout
+        while not future.done() and time.monotonic() < deadline:
+            self._spinner.spin_once(0.05)
+        if not future.done() or future.result() is None:
+            return False, f'no reply to valve/arm within {timeout:g} s'
+        return bool(future.result().success), str(future.result().message)
 
     def start_plant(self, timeout: float) -> bool:
         """Call sim/start on the plant; True when it accepted."""

@@ -477,7 +477,8 @@ class RecorderNode(Node):
         info = self.bag.close()
         if missing:
             self.get_logger().error(
-                f'samples missing from the bag (published, not received): {text}'
+                'stamps missing from the bag on the period grid (lost, or in real time '
+                f'also samples the actuator skipped: its overruns): {text}'
             )
         elif self._period_ns and self._samples:
             self.get_logger().info(f'all {self._samples} samples of every loop topic recorded')

@@ -64,3 +64,33 @@ def test_an_unknown_scenario_is_an_error_that_names_the_shipped_ones(capsys):
     assert "unknown scenario 'no_such_case'" in err
     for path in scenarios_dir().glob('*.yaml'):
         assert path.stem in err
+
+
+@pytest.mark.parametrize(
+    ('argv', 'message'),
+    [
+        (['--hardware', 'udp://10.0.0.2:50700'], '--hardware and --emulate need --realtime'),
+        (['--realtime', '--hardware', 'udp://10.0.0.2:50700'], '--hardware needs --valve-limit'),
+        (['--realtime', '--emulate', '--valve-limit', 'inf'], '--valve-limit must be finite'),
+        (['--realtime', '--emulate', '--valve-limit', '-1'], '--valve-limit must be finite'),
+        (['--realtime', '--rt-priority', '100'], '--rt-priority must be 0 or in [1, 99]'),
+    ],
+)
+def test_launcher_refuses_unsafe_board_options_before_starting_anything(
+    argv: list[str], message: str, capsys
+):
+    from ehs_bringup import launcher
+
+    with pytest.raises(SystemExit) as stop:
+        launcher.main(argv)
+    assert stop.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_launcher_refuses_a_malformed_board_address(capsys):
+    from ehs_bringup import launcher
+
+    argv = ['--realtime', '--hardware', 'tcp://rig:1', '--valve-limit', '2']
+    assert launcher.main(argv) == 2
+    err = capsys.readouterr().err
+    assert "parameter 'board' must be 'udp://HOST:PORT'" in err

@@ -175,7 +175,11 @@ class EmulatedBoard:
         plant: Plant,
         period: int,
         faults: FaultPlan,
+        load_after_arm: float | None = None,
     ) -> None:
+        """``load_after_arm`` [s]: hold the plant's eq-60 disturbance off until this long
+        after the board is first armed (the rig's load is applied once the loop holds the
+        actuator; ``ehs_launch --emulate`` engages about then); None: from the start."""
         self.sock = sock
         self.settings = settings
         self.cal = calibration
@@ -215,6 +219,23 @@ class EmulatedBoard:
             )
         }
         self.trips: list[tuple[int, int]] = []
+        self._load: Disturbance | None = None
+        self._load_delay_us = 0
+        self._load_at_us: int | None = None
+        if load_after_arm is not None and plant.sim.disturbance.enabled:
+            self._load = plant.sim.disturbance
+            self._load_delay_us = round(load_after_arm * 1e6)
+            plant.sim.disturbance = Disturbance()  # off until armed + delay
+
+    def _apply_load(self, t_us: int) -> None:
+        """Switch the held-back disturbance on at first arm + delay (at a sample)."""
+        if self._load_at_us is None:
+            if self.state.armed:
+                self._load_at_us = t_us + self._load_delay_us
+            return
+        if t_us >= self._load_at_us:
+            self.plant.sim.disturbance = self._load  # type: ignore[assignment]
+            self._load = None
 
     def _new_state(self) -> BoardState:
         v = self.cal.valve
@@ -347,6 +368,8 @@ class EmulatedBoard:
         from now on (a change at the instant itself, safe state or next_tick, included)."""
         st = self.state
         st.tick(t_us, self.faults.estop(wall_s))
+        if self._load is not None:
+            self._apply_load(t_us)
         u_now = self._advance(u_held, t_us)
         m = self.plant.sim.measure()
         enc = self.cal.encoder.to_counts(m.theta)
@@ -522,6 +545,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument('--null-offset', type=float, help='true valve null offset [V]')
     p.add_argument('--no-disturbance', action='store_true', help='switch eq-60 off')
+    p.add_argument(
+        '--load-after-arm',
+        type=float,
+        metavar='S',
+        help='hold the eq-60 disturbance off until S seconds after the first arming',
+    )
     p.add_argument('--theta0', type=float, default=0.0, help='initial angle, at rest [rad]')
     p.add_argument('--duration', type=float, default=0.0, help='run length [s]; 0 = forever')
     p.add_argument('--record', help='write the per-sample record here on exit (.npz|.csv)')
@@ -611,6 +640,10 @@ def _build(args: argparse.Namespace) -> tuple[EmulatedBoard, float]:
     )
     if not (math.isfinite(args.duration) and args.duration >= 0.0):
         raise ConfigError(f'--duration must be >= 0, got {args.duration}')
+    if args.load_after_arm is not None and not (
+        math.isfinite(args.load_after_arm) and args.load_after_arm >= 0.0
+    ):
+        raise ConfigError(f'--load-after-arm must be >= 0 s, got {args.load_after_arm}')
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         sock.bind((settings.host, settings.port))
@@ -618,7 +651,9 @@ def _build(args: argparse.Namespace) -> tuple[EmulatedBoard, float]:
         sock.close()
         raise ConfigError(f'cannot bind udp {settings.host}:{settings.port}: {exc}') from None
     sock.setblocking(False)
-    board = EmulatedBoard(sock, settings, calibration, Plant(sim, null), period, faults)
+    board = EmulatedBoard(
+        sock, settings, calibration, Plant(sim, null), period, faults, args.load_after_arm
+    )
     return board, args.duration
 
 
