@@ -4,13 +4,15 @@
 with and without the recorder (docs/realtime.md).
 
 Each configuration is one short run of case 2 with the proposed controller against the
-simulated plant in real-time mode (the emulated board once the valve driver exists). Per run
+emulated board (``--emulate``: the valve driver, composed beside the controllers or in its
+own process; ``--plant``: the simulated plant in real-time mode instead). Per run
 it prints the command timing at the actuator (late fraction, latency p50/p99/max: see
 :mod:`ehs_bringup.timing`), the plant's tick jitter and overruns, and the CPU seconds of each
 process. A figure means little without the machine's speed and load: the script prints the
 load average, and docs/realtime.md quotes ``bench/bench_offline.py`` beside it::
 
     .venv/bin/python bench/bench_realtime.py [--duration 4] [--only composed-1000-rec]
+        [--plant] [--rt-priority 50]
 """
 
 from __future__ import annotations
@@ -35,7 +37,9 @@ def _name(form: str, rate: int, record: bool) -> str:
     return f'{form}-{rate}-{"rec" if record else "norec"}'
 
 
-def _run(form: str, rate: int, record: bool, duration: float, folder: Path) -> dict:
+def _run(
+    form: str, rate: int, record: bool, duration: float, folder: Path, extra: list[str]
+) -> dict:
     out = folder / f'{_name(form, rate, record)}.json'
     argv = [sys.executable, '-m', 'ehs_bringup.launcher', '--realtime', '--scenario', 'case2']
     argv += ['--controller', 'proposed', '--duration', str(duration)]
@@ -44,6 +48,7 @@ def _run(form: str, rate: int, record: bool, duration: float, folder: Path) -> d
         argv.append('--compose')
     if not record:
         argv.append('--no-record')
+    argv += extra
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     proc = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=300)
     if not out.is_file():
@@ -60,11 +65,18 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=4.0, help='run length [s]')
     parser.add_argument('--only', action='append', help='a configuration, e.g. composed-1000-rec')
+    parser.add_argument(
+        '--plant', action='store_true', help='the simulated plant, not the emulated board'
+    )
+    parser.add_argument('--rt-priority', type=int, default=50, help='ehs_launch --rt-priority')
     args = parser.parse_args(argv)
+    extra = ['--rt-priority', str(args.rt_priority)] + ([] if args.plant else ['--emulate'])
     print(
         f'load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} on {os.cpu_count()} '
         'cores; compare with bench/bench_offline.py on the same machine'
     )
+    actuator = 'simulated plant' if args.plant else 'emulated board + valve driver'
+    print(f'actuator: {actuator}; SCHED_FIFO priority {args.rt_priority} (0: normal)')
     header = (
         f'{"configuration":22} {"late":>7} {"p50 ms":>7} {"p99 ms":>7} {"max ms":>7} '
         f'{"missed":>7} {"jitter max ms":>13}  CPU s per process'
@@ -76,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
             name = _name(form, rate, record)
             if args.only and name not in args.only:
                 continue
-            meta = _run(form, rate, record, args.duration, Path(tmp))
+            meta = _run(form, rate, record, args.duration, Path(tmp), extra)
             if 'error' in meta or meta.get('late_fraction') is None:
                 print(f'{name:22} {meta.get("error", "no engaged sample")}')
                 continue

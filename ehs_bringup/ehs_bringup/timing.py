@@ -12,6 +12,12 @@ shortest latency is ``T``. A sample is **late** when its command was not applied
 next period on: later, or never (dropped, or overtaken by a newer one). **Overruns** are the
 actuator samples missing from the engaged span (ticks whose sensors were not published).
 
+A hardware actuator (the valve driver) reports more: which command each applied value came
+from and when the valve switched (docs/topic_contract.md, *A switch inside a period*). Its
+commands are then timed exactly: a command takes effect when the valve switched to it (on a
+board that writes the DAC on arrival, inside the period), its latency is that instant minus
+its stamp, and it is late when it took effect after the next sample (it missed its period).
+
 ROS-free: the input is the stamp → value maps of one run (:func:`command_timing`), or a bag
 (:func:`bag_timing`).
 """
@@ -53,18 +59,23 @@ def command_timing(
     commands: Mapping[int, float],
     applied: Mapping[int, float],
     period_ns: int,
+    effect: Mapping[int, int] | None = None,
 ) -> dict[str, Any]:
     """Latency percentiles [s], late fraction and overruns of the ``engaged`` stamps.
 
-    ``commands``: command stamp → volts; ``applied``: period start stamp → volts.
+    ``commands``: command stamp → volts; ``applied``: period start stamp → volts;
+    ``effect``: command stamp → when the valve switched to it [ns], as a hardware actuator
+    reports it (then ``commands`` and ``applied`` are not needed for the timing).
     """
     stamps = sorted(engaged)
     if not stamps:
         return dict.fromkeys(TIMING_KEYS, None)
     span = (stamps[-1] - stamps[0]) // period_ns + 1
-    taken: dict[int, int] = {}  # command stamp -> first period applying it
+    taken: dict[int, int] = {}  # command stamp -> when it took effect
+    if effect is not None:
+        taken = {i: effect[i] for i in stamps if i in effect}
     for j in range(stamps[0], stamps[-1] + (_HORIZON + 1) * period_ns, period_ns):
-        if j not in applied:
+        if effect is not None or j not in applied:
             continue
         u = applied[j]
         for back in range(1, _HORIZON + 1):  # the newest command that fits, from t_(j-1) back
@@ -73,7 +84,10 @@ def command_timing(
                 taken.setdefault(i, j)
                 break
     latency = np.array([(taken[i] - i) / 1e9 for i in stamps if i in taken])
-    late = sum(1 for i in stamps if taken.get(i, -1) - i != period_ns)
+    if effect is None:  # whole periods: applied from the next period on, or late
+        late = sum(1 for i in stamps if taken.get(i, -1) - i != period_ns)
+    else:  # the instant of the switch: by the next sample, or late
+        late = sum(1 for i in stamps if i not in taken or taken[i] - i > period_ns)
     result: dict[str, Any] = {
         'late_fraction': late / len(stamps),
         'overruns': int(span - len(stamps)),
@@ -105,6 +119,7 @@ def bag_timing(path: str | Path, period_ns: int, namespace: str = contract.NAMES
     engaged: list[int] = []
     commands: dict[int, float] = {}
     applied: dict[int, float] = {}
+    effect: dict[int, int] = {}  # a hardware actuator's report: command stamp -> switch time
     with Reader(Path(path)) as reader:
         conns = [c for c in reader.connections if c.topic in names]
         for conn, _t, raw in reader.messages(connections=conns):
@@ -115,6 +130,29 @@ def bag_timing(path: str | Path, period_ns: int, namespace: str = contract.NAMES
             t, _names, _position, _velocity, effort = wire.read_joint_state(raw)
             if topic == contract.TOPIC_ENCODER:
                 encoder.add(t)
+            elif topic == contract.TOPIC_VALVE_APPLIED and len(effort) == _DETAILED:
+                _note_effect(effect, t, effort)
             elif effort:
                 (commands if topic == contract.TOPIC_VALVE_COMMAND else applied)[t] = effort[0]
-    return command_timing([s for s in engaged if s in encoder], commands, applied, period_ns)
+    return command_timing(
+        [s for s in engaged if s in encoder],
+        commands,
+        applied,
+        period_ns,
+        effect if effect else None,
+    )
+
+
+_DETAILED = len(contract.APPLIED_DETAIL_NAMES)
+
+
+def _note_effect(effect: dict[int, int], t: int, effort: tuple[float, ...]) -> None:
+    """A detailed report of the period from ``t``: the command ``after`` came from took
+    effect at the switch inside it (or at ``t``: a switch on the grid); keep the first."""
+    offset, command_stamp = effort[3], effort[4]
+    if command_stamp != command_stamp:  # NaN: the board's own safe value
+        return
+    at = t + (round(offset * 1e9) if offset == offset else 0)
+    i = round(command_stamp)
+    if i not in effect or at < effect[i]:
+        effect[i] = at

@@ -1,0 +1,37 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Command timing at the actuator, on hand-made timelines with known answers."""
+
+from __future__ import annotations
+
+import pytest
+
+from ehs_bringup.timing import command_timing
+
+T = 1_000_000  # 1 ms [ns]
+
+
+def test_whole_periods_a_command_applied_from_the_next_period_is_in_time() -> None:
+    engaged = [0, T, 2 * T, 4 * T]  # sample 3 missing: one overrun
+    commands = {0: 2.0, T: -1.0, 2 * T: 3.0, 4 * T: 5.0}
+    # applied over [t_j, t_j + T]: command 0 from T (in time), command T from 3T (late:
+    # 2 periods), command 2T never (overtaken), command 4T from 5T (in time)
+    applied = {T: 2.0, 2 * T: 2.0, 3 * T: -1.0, 4 * T: -1.0, 5 * T: 5.0}
+    out = command_timing(engaged, commands, applied, T)
+    assert out['engaged_samples'] == 4
+    assert out['overruns'] == 1
+    assert out['late_fraction'] == pytest.approx(2 / 4)
+    assert out['latency_max_s'] == pytest.approx(2e-3)
+    assert out['latency_p50_s'] == pytest.approx(1e-3)
+
+
+def test_reported_switch_times_give_exact_latency_and_a_missed_period_is_late() -> None:
+    engaged = [0, T, 2 * T, 3 * T]
+    # when each command took effect (the board's switch reports): 0.4 ms, 1.2 ms (after the
+    # next sample: late), 0.9 ms, and command 3T never (late)
+    effect = {0: 400_000, T: T + 1_200_000, 2 * T: 2 * T + 900_000}
+    out = command_timing(engaged, {}, {}, T, effect)
+    assert out['late_fraction'] == pytest.approx(2 / 4)
+    assert out['latency_p50_s'] == pytest.approx(0.9e-3)
+    assert out['latency_max_s'] == pytest.approx(1.2e-3)
+    assert out['overruns'] == 0
