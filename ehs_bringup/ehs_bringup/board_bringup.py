@@ -26,7 +26,6 @@ from ehs_bringup.processes import Child, ProcessGroup
 from ehs_bringup.scenario import Scenario
 from ehs_plant.config import load_plant_defaults
 from ehs_plant.errors import ConfigError
-from ehs_plant.valve_driver_node import parse_board_address
 
 __all__ = [
     'DRIVER_MODULE',
@@ -49,6 +48,8 @@ def driver_parameters(
 ) -> dict[str, Any]:
     """The driver's parameters: the board address, the scenario's period, the valve limit
     (``valve_limit``, or the real-time plant's default ±10 V of plant.yaml when None)."""
+    from ehs_plant.valve_driver_node import parse_board_address  # the node's own rule (rclpy)
+
     parse_board_address(address)  # a clear error before anything starts
     limit = valve_limit
     if limit is None:

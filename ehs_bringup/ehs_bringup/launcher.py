@@ -84,6 +84,8 @@ ENGAGE_DELAY = 0.2
 #: The emulated board's eq-60 load starts this long after the first arming [s]: about when
 #: the launcher engages (arm, then engage ENGAGE_DELAY of actuator time later).
 LOAD = ENGAGE_DELAY
+#: How long [s] a refused arming is asked again (the controller's commands may not flow yet).
+ARM_PATIENCE = 3.0
 #: Engagement requests before giving up (each one twice as far ahead as the one before).
 ENGAGE_ATTEMPTS = 4
 #: The controller's ramp to 0 V at the end of a real-time run [s].
@@ -491,7 +493,14 @@ def _run_realtime(
     from rclpy.parameter import Parameter
 
     if args.board:
-        armed, reply = monitor.arm(True, 10.0)
+        # The driver arms only once the controller's standby commands reach it; they start
+        # with the first estimates, so a refusal is asked again for a while.
+        deadline = time.monotonic() + ARM_PATIENCE
+        while True:
+            armed, reply = monitor.arm(True, 10.0)
+            if armed or time.monotonic() > deadline or not alive():
+                break
+            monitor.spin_once(0.1)
         if not armed:
             _log(f'the valve driver refused to arm: {reply}')
             return EXIT_NODE_FAILED

@@ -131,7 +131,7 @@ def bag_timing(path: str | Path, period_ns: int, namespace: str = contract.NAMES
             if topic == contract.TOPIC_ENCODER:
                 encoder.add(t)
             elif topic == contract.TOPIC_VALVE_APPLIED and len(effort) == _DETAILED:
-                _note_effect(effect, t, effort)
+                _note_effect(effect, t, effort, period_ns)
             elif effort:
                 (commands if topic == contract.TOPIC_VALVE_COMMAND else applied)[t] = effort[0]
     return command_timing(
@@ -146,13 +146,16 @@ def bag_timing(path: str | Path, period_ns: int, namespace: str = contract.NAMES
 _DETAILED = len(contract.APPLIED_DETAIL_NAMES)
 
 
-def _note_effect(effect: dict[int, int], t: int, effort: tuple[float, ...]) -> None:
-    """A detailed report of the period from ``t``: the command ``after`` came from took
-    effect at the switch inside it (or at ``t``: a switch on the grid); keep the first."""
+def _note_effect(
+    effect: dict[int, int], t: int, effort: tuple[float, ...], period_ns: int
+) -> None:
+    """A detailed report of the period ``[t, t + T]``: the command that ``after`` came from
+    took effect at the switch inside it, or, without a switch inside (``next_tick``, or the
+    same value again), by ``t + T`` at the latest; keep the earliest."""
     offset, command_stamp = effort[3], effort[4]
     if command_stamp != command_stamp:  # NaN: the board's own safe value
         return
-    at = t + (round(offset * 1e9) if offset == offset else 0)
+    at = t + (round(offset * 1e9) if offset == offset else period_ns)
     i = round(command_stamp)
     if i not in effect or at < effect[i]:
         effect[i] = at

@@ -35,3 +35,16 @@ def test_reported_switch_times_give_exact_latency_and_a_missed_period_is_late() 
     assert out['latency_p50_s'] == pytest.approx(0.9e-3)
     assert out['latency_max_s'] == pytest.approx(1.2e-3)
     assert out['overruns'] == 0
+
+
+def test_a_switch_report_dates_its_command_at_the_switch_or_by_the_period_end() -> None:
+    from ehs_bringup.timing import _note_effect
+
+    nan = float('nan')
+    effect: dict[int, int] = {}
+    # [u, before, after, switch_offset, command_stamp] of the period from the stamp
+    _note_effect(effect, 5 * T, (1.2, 0.0, 2.0, 0.4e-3, float(5 * T)), T)  # inside: +0.4 ms
+    _note_effect(effect, 6 * T, (2.0, 2.0, 2.0, nan, float(6 * T)), T)  # no switch: by 7T
+    _note_effect(effect, 6 * T, (2.0, 2.0, 2.0, nan, float(5 * T)), T)  # later: kept first
+    _note_effect(effect, 7 * T, (0.0, 2.0, 0.0, 0.1e-3, nan), T)  # the board's own 0 V
+    assert effect == {5 * T: 5 * T + 400_000, 6 * T: 7 * T}
