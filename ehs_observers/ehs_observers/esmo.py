@@ -59,4 +59,5 @@ class Esmo(MechanicalEso):
         """Gains on ``e1 = x1 − x̂1`` of eq 12 linearised inside the boundary layer
         (``tanh(e1/δ) ≈ e1/δ``): ``(ℓ1/δ, 2·ω1·ℓ1/δ, ω1²·ℓ1/δ)``."""
         d = self._inv_delta
-        return self._k1 * d, self._k2 * d, self._k3 * d
+        k1, k2, k3 = self.gains
+        return k1 * d, k2 * d, k3 * d

@@ -26,22 +26,10 @@ import math
 from collections.abc import Sequence
 
 from ehs_observers.params import ObserverParams
+from ehs_observers.rk4 import rk4_sizes
 from ehs_plant.model import ModelParams
 
-__all__ = ['Leso', 'pressure_terms']
-
-
-def pressure_terms(model: ModelParams) -> tuple[float, float, float, float, float, float]:
-    """The constants of the pressure dynamics (eqs 3-4) the observers' RK4 loops read:
-    ``(∂f3/∂x2, ∂f3/∂x3, g3 gain, 1/(x3 per Pa), Ps, square-root floor)``."""
-    return (
-        model.f3_x2,
-        model.f3_x3,
-        model.g3_gain,
-        1.0 / model.x3_per_pa,
-        model.Ps,
-        model.sqrt_floor,
-    )
+__all__ = ['Leso']
 
 
 class Leso:
@@ -60,15 +48,9 @@ class Leso:
     """
 
     __slots__ = (
-        '_c2',
-        '_c3',
-        '_floor',
-        '_g3',
-        '_inv_c',
-        '_l1',
-        '_l2',
+        '_gains',
         '_n',
-        '_ps',
+        '_pressure',
         'clamp_count',
         'x3_hat',
         'xe2_hat',
@@ -76,9 +58,8 @@ class Leso:
 
     def __init__(self, model: ModelParams, params: ObserverParams) -> None:
         w = params.omega2
-        self._l1 = 2.0 * w
-        self._l2 = w * w
-        self._c2, self._c3, self._g3, self._inv_c, self._ps, self._floor = pressure_terms(model)
+        self._gains = (2.0 * w, w * w)
+        self._pressure = model.pressure_terms
         self._n = params.substeps
         self.x3_hat = 0.0
         self.xe2_hat = 0.0
@@ -87,7 +68,7 @@ class Leso:
     @property
     def gains(self) -> tuple[float, float]:
         """Gains ``(2·ω2, ω2²)`` on ``e3 = x3 − x̂3`` in eq 24."""
-        return self._l1, self._l2
+        return self._gains
 
     def reset(self, x3: float) -> None:
         """``x̂3 = x3``, ``x̂e2 = 0``, clamp counter cleared."""
@@ -105,11 +86,13 @@ class Leso:
         tuple of float
             ``(x̂3', x̂e2')`` [rad/s³, rad/s⁴].
         """
-        arg = self._ps - x3 * self._inv_c if u >= 0.0 else self._ps + x3 * self._inv_c
-        g3 = self._g3 * math.sqrt(max(arg, self._floor))
+        l1, l2 = self._gains
+        c2, c3, g3_gain, inv_c, ps, floor = self._pressure
+        arg = ps - x3 * inv_c if u >= 0.0 else ps + x3 * inv_c
+        g3 = g3_gain * math.sqrt(max(arg, floor))
         e = x3 - x3_hat
-        f3 = -self._c2 * x2_hat - self._c3 * x3
-        return f3 + g3 * u + xe2_hat + self._l1 * e, self._l2 * e
+        f3 = -c2 * x2_hat - c3 * x3
+        return f3 + g3 * u + xe2_hat + l1 * e, l2 * e
 
     def advance(
         self, x3_0: float, x3_1: float, u: float, dt: float, stage_x2: Sequence[float]
@@ -125,18 +108,11 @@ class Leso:
         stage_x2 : ``x̂2`` at the ``4·substeps`` RK4 stages of the same grid [rad/s].
         """
         n = self._n
-        h = dt / n
-        h2 = 0.5 * h
-        h6 = h / 6.0
-        l1 = self._l1
-        l2 = self._l2
-        cx2 = self._c2
-        cx3 = self._c3
-        inv_c = self._inv_c
-        ps = self._ps
-        floor = self._floor
+        h, h2, h6 = rk4_sizes(dt, n)
+        l1, l2 = self._gains
+        cx2, cx3, g3_gain, inv_c, ps, floor = self._pressure
         sqrt = math.sqrt
-        gu = self._g3 * u
+        gu = g3_gain * u
         sgn = inv_c if u >= 0.0 else -inv_c
         dx3 = (x3_1 - x3_0) / n
         hx3 = 0.5 * dx3

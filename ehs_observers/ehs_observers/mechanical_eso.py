@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 
 from ehs_observers.params import ObserverParams
+from ehs_observers.rk4 import rk4_sizes
 from ehs_plant.model import ModelParams
 
 __all__ = ['MechanicalEso']
@@ -49,13 +50,9 @@ class MechanicalEso:
     """
 
     __slots__ = (
-        '_afj',
-        '_bj',
-        '_fg',
+        '_friction',
+        '_gains',
         '_inv_delta',
-        '_k1',
-        '_k2',
-        '_k3',
         '_n',
         '_sliding',
         'stage_x2',
@@ -71,12 +68,10 @@ class MechanicalEso:
         gains: tuple[float, float, float],
         delta: float | None,
     ) -> None:
-        self._k1, self._k2, self._k3 = gains
+        self._gains = gains
         self._sliding = delta is not None
         self._inv_delta = 1.0 / delta if delta is not None else 1.0
-        self._bj = model.b_over_j
-        self._afj = model.af_over_j
-        self._fg = model.friction_gain
+        self._friction = model.friction_terms
         self._n = params.substeps
         self.stage_x2 = [0.0] * (4 * params.substeps)
         self.x1_hat = 0.0
@@ -86,7 +81,7 @@ class MechanicalEso:
     @property
     def gains(self) -> tuple[float, float, float]:
         """The gains ``(k1, k2, k3)`` multiplying the injection ``s``."""
-        return self._k1, self._k2, self._k3
+        return self._gains
 
     def reset(self, x1: float) -> None:
         """``x̂1 = x1``, ``x̂2 = x̂e1 = 0``."""
@@ -108,13 +103,11 @@ class MechanicalEso:
         tuple of float
             ``(x̂1', x̂2', x̂e1')`` [rad/s, rad/s², rad/s³].
         """
+        k1, k2, k3 = self._gains
+        bj, afj, fg = self._friction
         s = self.injection(x1 - x1_hat)
-        f2 = -self._bj * x2_hat - self._afj * math.tanh(self._fg * x2_hat)
-        return (
-            x2_hat + self._k1 * s,
-            x3 + f2 + xe1_hat + self._k2 * s,
-            self._k3 * s,
-        )
+        f2 = -bj * x2_hat - afj * math.tanh(fg * x2_hat)
+        return x2_hat + k1 * s, x3 + f2 + xe1_hat + k2 * s, k3 * s
 
     def advance(self, x1_0: float, x1_1: float, x3_0: float, x3_1: float, dt: float) -> None:
         """Integrate the observer over one interval of length ``dt`` [s] (RK4, ``substeps``).
@@ -125,17 +118,11 @@ class MechanicalEso:
         the estimator, ~2x faster than calling :meth:`derivative` per stage (docs/architecture.md).
         """
         n = self._n
-        h = dt / n
-        h2 = 0.5 * h
-        h6 = h / 6.0
-        k1 = self._k1
-        k2 = self._k2
-        k3 = self._k3
+        h, h2, h6 = rk4_sizes(dt, n)
+        k1, k2, k3 = self._gains
+        bj, afj, fg = self._friction
         inv_d = self._inv_delta
         sliding = self._sliding
-        bj = self._bj
-        afj = self._afj
-        fg = self._fg
         tanh = math.tanh
         buf = self.stage_x2
         dx1 = (x1_1 - x1_0) / n

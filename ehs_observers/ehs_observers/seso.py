@@ -25,8 +25,8 @@ from __future__ import annotations
 
 import math
 
-from ehs_observers.leso import pressure_terms
 from ehs_observers.params import ObserverParams
+from ehs_observers.rk4 import rk4_sizes
 from ehs_plant.model import ModelParams
 
 __all__ = ['Seso']
@@ -48,20 +48,10 @@ class Seso:
     """
 
     __slots__ = (
-        '_afj',
-        '_bj',
-        '_c2',
-        '_c3',
-        '_fg',
-        '_floor',
-        '_g3',
-        '_inv_c',
-        '_k1',
-        '_k2',
-        '_k3',
-        '_k4',
+        '_friction',
+        '_gains',
         '_n',
-        '_ps',
+        '_pressure',
         'clamp_count',
         'x1_hat',
         'x2_hat',
@@ -71,14 +61,9 @@ class Seso:
 
     def __init__(self, model: ModelParams, params: ObserverParams) -> None:
         w = params.omega_seso
-        self._k1 = 4.0 * w
-        self._k2 = 6.0 * w * w
-        self._k3 = 4.0 * w * w * w
-        self._k4 = w * w * w * w
-        self._bj = model.b_over_j
-        self._afj = model.af_over_j
-        self._fg = model.friction_gain
-        self._c2, self._c3, self._g3, self._inv_c, self._ps, self._floor = pressure_terms(model)
+        self._gains = (4.0 * w, 6.0 * w * w, 4.0 * w * w * w, w * w * w * w)
+        self._friction = model.friction_terms
+        self._pressure = model.pressure_terms
         self._n = params.substeps
         self.x1_hat = 0.0
         self.x2_hat = 0.0
@@ -89,7 +74,7 @@ class Seso:
     @property
     def gains(self) -> tuple[float, float, float, float]:
         """Gains ``(4ω, 6ω², 4ω³, ω⁴)`` on ``e = x1 − x̂1``."""
-        return self._k1, self._k2, self._k3, self._k4
+        return self._gains
 
     def reset(self, x1: float, x3: float) -> None:
         """``x̂1 = x1``, ``x̂3 = x3``, ``x̂2 = x̂4 = 0``, clamp counter cleared."""
@@ -109,17 +94,15 @@ class Seso:
         tuple of float
             ``(x̂1', x̂2', x̂3', x̂4')`` [rad/s, rad/s², rad/s³, rad/s⁴].
         """
+        k1, k2, k3, k4 = self._gains
+        bj, afj, fg = self._friction
+        c2, c3, g3_gain, inv_c, ps, floor = self._pressure
         e = x1 - x1_hat
-        f2 = -self._bj * x2_hat - self._afj * math.tanh(self._fg * x2_hat)
-        f3 = -self._c2 * x2_hat - self._c3 * x3_hat
-        arg = self._ps - x3_hat * self._inv_c if u >= 0.0 else self._ps + x3_hat * self._inv_c
-        g3 = self._g3 * math.sqrt(max(arg, self._floor))
-        return (
-            x2_hat + self._k1 * e,
-            x3_hat + f2 + self._k2 * e,
-            f3 + g3 * u + x4_hat + self._k3 * e,
-            self._k4 * e,
-        )
+        f2 = -bj * x2_hat - afj * math.tanh(fg * x2_hat)
+        f3 = -c2 * x2_hat - c3 * x3_hat
+        arg = ps - x3_hat * inv_c if u >= 0.0 else ps + x3_hat * inv_c
+        g3 = g3_gain * math.sqrt(max(arg, floor))
+        return x2_hat + k1 * e, x3_hat + f2 + k2 * e, f3 + g3 * u + x4_hat + k3 * e, k4 * e
 
     def advance(self, x1_0: float, x1_1: float, u: float, dt: float) -> None:
         """Integrate the ESO over one interval of length ``dt`` [s] (RK4, ``substeps`` steps).
@@ -128,22 +111,12 @@ class Seso:
         is held. This is :meth:`derivative` under classical RK4, written out on locals.
         """
         n = self._n
-        h = dt / n
-        h2 = 0.5 * h
-        h6 = h / 6.0
-        k1 = self._k1
-        k2 = self._k2
-        k3 = self._k3
-        k4 = self._k4
-        bj = self._bj
-        afj = self._afj
-        fg = self._fg
-        cx2 = self._c2
-        cx3 = self._c3
-        ps = self._ps
-        floor = self._floor
-        gu = self._g3 * u
-        sgn = self._inv_c if u >= 0.0 else -self._inv_c
+        h, h2, h6 = rk4_sizes(dt, n)
+        k1, k2, k3, k4 = self._gains
+        bj, afj, fg = self._friction
+        cx2, cx3, g3_gain, inv_c, ps, floor = self._pressure
+        gu = g3_gain * u
+        sgn = inv_c if u >= 0.0 else -inv_c
         tanh = math.tanh
         sqrt = math.sqrt
         dx1 = (x1_1 - x1_0) / n

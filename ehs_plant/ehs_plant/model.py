@@ -121,6 +121,25 @@ class ModelParams(Params):
         """``sqrt(4βe·Dm²/(J·Vt))`` [rad/s]."""
         return math.sqrt(self.f3_x2)
 
+    @property
+    def friction_terms(self) -> tuple[float, float, float]:
+        """The constants of ``f2`` that the RK4 loops copy to locals:
+        ``(B/J, Af/J, friction_gain)``."""
+        return self.b_over_j, self.af_over_j, self.friction_gain
+
+    @property
+    def pressure_terms(self) -> tuple[float, float, float, float, float, float]:
+        """The constants of ``f3`` and ``g3`` (eqs 3-4) that the RK4 loops copy to locals:
+        ``(∂f3/∂x2, ∂f3/∂x3, g3 gain, 1/(x3 per Pa), Ps, square-root floor)``."""
+        return (
+            self.f3_x2,
+            self.f3_x3,
+            self.g3_gain,
+            1.0 / self.x3_per_pa,
+            self.Ps,
+            self.sqrt_floor,
+        )
+
 
 def friction_shape(x2: float, p: ModelParams) -> float:
     """Coulomb friction shape ``S_f(x2) = tanh(friction_gain·x2)`` (dimensionless)."""

@@ -178,15 +178,9 @@ def _integrate_held(
     most :data:`_MAX_SPLIT` pieces, so a runaway command cannot stall a real-time plant.
     """
     h_nominal = dt / n
-    Ps = p.Ps
-    floor = p.sqrt_floor
-    inv_c = 1.0 / p.x3_per_pa
-    bj = p.b_over_j
-    afj = p.af_over_j
-    fg = p.friction_gain
-    c2 = p.f3_x2
-    c3 = p.f3_x3
-    gu = p.g3_gain * u
+    bj, afj, fg = p.friction_terms
+    c2, c3, g3_gain, inv_c, Ps, floor = p.pressure_terms
+    gu = g3_gain * u
     stiff_gain = 0.5 * abs(gu) * inv_c
     sgn = 1.0 if u >= 0.0 else -1.0
     tanh = math.tanh
