@@ -298,11 +298,7 @@ def bag_summary(path: str | Path) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog='test/bag_check.py',
-        description="Print a bag's information and check it against rosbag2's Jazzy MCAP "
-        'layout with the rosbags and mcap readers.',
-    )
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('bags', nargs='+', help='bag folders')
     args = parser.parse_args(argv)
     bad = 0

@@ -36,6 +36,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ehs_bringup.processes import start_in_own_group
+
 __all__ = [
     'PACKAGES',
     'REPO_ROOT',
@@ -113,17 +115,7 @@ class ManagedProcess:
         self.lines: list[str] = []
         self._cond = threading.Condition()
         self._eof = False
-        self.proc = subprocess.Popen(
-            self.cmd,
-            env=dict(env),
-            cwd=str(cwd or REPO_ROOT),
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            bufsize=1,
-            start_new_session=True,
-        )
+        self.proc = start_in_own_group(self.cmd, env, cwd or REPO_ROOT)
         self._reader = threading.Thread(target=self._read, name=f'out-{self.name}', daemon=True)
         self._reader.start()
 

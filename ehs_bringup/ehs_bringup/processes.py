@@ -18,7 +18,26 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TextIO
 
-__all__ = ['Child', 'ProcessGroup']
+__all__ = ['Child', 'ProcessGroup', 'start_in_own_group']
+
+
+def start_in_own_group(
+    argv: Sequence[str], env: Mapping[str, str], cwd: str | Path | None = None
+) -> subprocess.Popen[str]:
+    """Start ``argv`` in its own process group (a new session, so a signal to the group
+    reaches its children too), stdin closed, stdout and stderr merged into one line-buffered
+    text pipe."""
+    return subprocess.Popen(
+        list(argv),
+        env=dict(env),
+        cwd=cwd,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        bufsize=1,
+        start_new_session=True,
+    )
 
 
 class Child:
@@ -37,16 +56,7 @@ class Child:
         self._sink = sink if sink is not None else sys.stdout
         self._on_line = on_line
         self._lock = threading.Lock()
-        self.proc = subprocess.Popen(
-            self.argv,
-            env=dict(env),
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            bufsize=1,
-            start_new_session=True,
-        )
+        self.proc = start_in_own_group(self.argv, env)
         self._reader = threading.Thread(target=self._pump, name=f'out-{name}', daemon=True)
         self._reader.start()
 

@@ -58,12 +58,11 @@ from ehs_bringup.bag.format import (
     run_custom_data,
 )
 from ehs_bringup.bag.writer import COMPRESSIONS, BagWriter
-from ehs_bringup.report import git_revision
 from ehs_plant.errors import ConfigError, ParameterError
 from ehs_plant.params import FieldError, Params, param
 from ehs_plant.runtime import contract
 from ehs_plant.runtime.contract import TOPIC_TYPES
-from ehs_plant.runtime.diagnostics import Diagnostics, RateMeter, Report, StatusRule
+from ehs_plant.runtime.diagnostics import Diagnostics, Report, StatusRule
 from ehs_plant.runtime.node_runtime import HelpRow, Spinner, help_rows, run_nodes
 from ehs_plant.runtime.ros_params import declare_value, from_parameters, unused_overrides
 from ehs_plant.timebase import NS_PER_S
@@ -118,11 +117,6 @@ class RecorderSettings(Params):
         ge=0.01,
         le=3600.0,
     )
-    log_time: str = param(
-        'stamp',
-        "bag log time: 'stamp' (header stamp, lockstep) or 'receive' (system time at reception)",
-        choices=_LOG_TIMES,
-    )
     batch_period: float = param(
         0.01,
         'after a wake-up with messages, wait this long before taking more (messages queue in '
@@ -131,6 +125,11 @@ class RecorderSettings(Params):
         unit='s',
         ge=0.0,
         le=0.5,
+    )
+    log_time: str = param(
+        'stamp',
+        "bag log time: 'stamp' (header stamp, lockstep) or 'receive' (system time at reception)",
+        choices=_LOG_TIMES,
     )
     drain_quiet: float = param(
         0.3, 'on stop: close once no message arrived for this long', unit='s', ge=0.0, le=60.0
@@ -227,7 +226,6 @@ class RecorderNode(Node):
         custom = run_custom_data(
             scenario=s.scenario,
             controller=s.controller,
-            git=git_revision(),
             source='node_graph',
             scenario_file=scenario_file,
             scenario_yaml=_read_text(scenario_file),
@@ -284,7 +282,6 @@ class RecorderNode(Node):
         self._max_batch = 0
         self._next_flush = 0.0
         self._dirty = False
-        self._rate = RateMeter()
         self._cpu_window = (time.monotonic(), time.process_time())
         self._status = StatusRule()
         self.diagnostics = Diagnostics(self, self._report, task='recorder', hardware_id='')
@@ -514,7 +511,7 @@ class RecorderNode(Node):
         values = {
             'bag': str(self.bag.path),
             'messages': self.messages,
-            'messages_per_s': self._rate.rate(self.messages),
+            'messages_per_s': self.diagnostics.rate(self.messages),
             'cpu_percent': 100.0 * (cpu - cpu0) / max(now - wall0, 1e-9),
             'bytes': self.bag.bytes_written,
             'flushes': self.flushes,

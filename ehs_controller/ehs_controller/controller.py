@@ -49,7 +49,7 @@ The output is therefore always a finite float.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from ehs_controller.discretisation import CompensatorCoefficients, compensator_coefficients
 from ehs_controller.funnel import funnel_bounds
@@ -115,6 +115,13 @@ class ControllerDiagnostics:
     xi1: float
     xi2: float
     u: float
+
+
+#: The :class:`ControllerDiagnostics` fields the controller keeps as public attributes (the
+#: filter and compensator states come from the last sample's ``_last_states``).
+_KEPT_AS_ATTRIBUTES = tuple(
+    f.name for f in fields(ControllerDiagnostics) if f.name not in ('x2c', 'x3c', 'xi1', 'xi2')
+)
 
 
 class BacksteppingController:
@@ -184,25 +191,12 @@ class BacksteppingController:
         self._t_origin = 0.0
         self._rho_start = self.params.rho0
         self._restart_requested = False
-        self._x2c = 0.0
-        self._x3c = 0.0
-        self._xi1 = 0.0
-        self._xi2 = 0.0
+        self._x2c = self._x3c = self._xi1 = self._xi2 = 0.0
         self._last_states = (0.0, 0.0, 0.0, 0.0)
-        self.steps = 0
-        self.funnel_violations = 0
-        self.funnel_restarts = 0
-        self.invalid_inputs = 0
-        self.nonfinite_outputs = 0
-        self.g3_clamps = 0
-        self.output_clamps = 0
+        self.steps = self.funnel_violations = self.funnel_restarts = 0
+        self.invalid_inputs = self.nonfinite_outputs = self.g3_clamps = self.output_clamps = 0
         self.max_funnel_ratio = 0.0
-        self.epsilon1 = 0.0
-        self.rho = self.params.rho0
-        self.rho_dot = 0.0
-        self.lambda_ = 0.0
-        self.z1 = 0.0
-        self.zeta = 1.0
+        self._keep_last(0.0, self.params.rho0, 0.0, 0.0, 0.0, 1.0)
         self.u = 0.0
 
     def request_funnel_restart(self) -> bool:
@@ -361,24 +355,23 @@ class BacksteppingController:
             return 0.0
 
         self._started = True
-        self._xi1 = new_xi1
-        self._xi2 = new_xi2
-        self._x2c = new_x2c
-        self._x3c = new_x3c
+        self._xi1, self._xi2, self._x2c, self._x3c = new_xi1, new_xi2, new_x2c, new_x3c
         self._last_states = (x2c, x3c, xi1, xi2)
         self.steps += 1
         if clamped:
             self.g3_clamps += 1
         if clipped:
             self.output_clamps += 1
-        self.epsilon1 = e1
-        self.rho = rho
-        self.rho_dot = rho_dot
-        self.lambda_ = lam
-        self.z1 = z1
-        self.zeta = zeta
+        self._keep_last(e1, rho, rho_dot, lam, z1, zeta)
         self.u = u
         return u
+
+    def _keep_last(
+        self, e1: float, rho: float, rho_dot: float, lam: float, z1: float, zeta: float
+    ) -> None:
+        """Keep the last sample's funnel values (see :class:`ControllerDiagnostics`)."""
+        self.epsilon1, self.rho, self.rho_dot, self.lambda_ = e1, rho, rho_dot, lam
+        self.z1, self.zeta = z1, zeta
 
     def _restart_funnel(self, t: float, e1: float) -> tuple[float, float, float]:
         """Restart ρ at ``t`` so that ``ε1`` fills ``restart_fill`` of the funnel."""
@@ -394,24 +387,5 @@ class BacksteppingController:
     def diagnostics(self) -> ControllerDiagnostics:
         """Counters and the last sample's values."""
         x2c, x3c, xi1, xi2 = self._last_states
-        return ControllerDiagnostics(
-            steps=self.steps,
-            funnel_violations=self.funnel_violations,
-            funnel_restarts=self.funnel_restarts,
-            invalid_inputs=self.invalid_inputs,
-            nonfinite_outputs=self.nonfinite_outputs,
-            g3_clamps=self.g3_clamps,
-            output_clamps=self.output_clamps,
-            max_funnel_ratio=self.max_funnel_ratio,
-            epsilon1=self.epsilon1,
-            rho=self.rho,
-            rho_dot=self.rho_dot,
-            lambda_=self.lambda_,
-            z1=self.z1,
-            zeta=self.zeta,
-            x2c=x2c,
-            x3c=x3c,
-            xi1=xi1,
-            xi2=xi2,
-            u=self.u,
-        )
+        kept = {name: getattr(self, name) for name in _KEPT_AS_ATTRIBUTES}
+        return ControllerDiagnostics(**kept, x2c=x2c, x3c=x3c, xi1=xi1, xi2=xi2)

@@ -42,6 +42,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -59,7 +60,6 @@ from ehs_plant.params import Params, mode_param, param, period_param
 from ehs_plant.runtime import contract, wire
 from ehs_plant.runtime.diagnostics import (
     Diagnostics,
-    RateMeter,
     Report,
     StatusRule,
 )
@@ -81,7 +81,6 @@ _NAN = math.nan
 _HOUSEKEEPING = 2 * contract.LOOP_QOS.depth
 _BOTH = 0b11  # estimate and reference of one sample
 _ESTIMATE_NAMES = [name.encode() for name in contract.ESTIMATE_NAMES]
-_MALFORMED = wire.MalformedMessageError
 _read_joint_state = wire.read_joint_state
 _read_trajectory_point = wire.read_trajectory_point
 
@@ -155,37 +154,39 @@ class ControllerNode(Node):
         self._pub = self.create_publisher(JointState, contract.TOPIC_VALVE_COMMAND, qos)
         self._publish_raw = self._pub.handle.publish_raw
         self._encode = wire.JointStateEncoder([contract.VALVE_NAME], 'effort').encode
-        self.create_subscription(
-            JointState, contract.TOPIC_ESTIMATE, self._on_estimate, qos, raw=True
-        )
-        self.create_subscription(
-            JointTrajectory, self.tracked_topic, self._on_reference, qos, raw=True
-        )
-        # A user's new target (the planner smooths it) restarts the funnel under the
-        # 'restart' policy (BacksteppingController.request_funnel_restart); no effect else.
-        self.create_subscription(
-            Float64, contract.TOPIC_SETPOINT, self._on_setpoint, qos, raw=True
-        )
+        # Raw inputs, decoded by the wire codec; a malformed one counts in bad_messages. A
+        # user's new target (the planner smooths it) restarts the funnel under the 'restart'
+        # policy (BacksteppingController.request_funnel_restart); no effect else.
+        inputs: list[tuple[Any, str, Callable[[bytes], Any], Callable[[Any], None]]] = [
+            (JointState, contract.TOPIC_ESTIMATE, _read_joint_state, self._on_estimate),
+            (JointTrajectory, self.tracked_topic, _read_trajectory_point, self._on_reference),
+            (Float64, contract.TOPIC_SETPOINT, wire.read_float64, self._on_setpoint),
+        ]
+        for msg_type, topic, read, callback in inputs:
+            on_message = wire.decoded(read, callback, self._on_malformed)
+            self.create_subscription(msg_type, topic, on_message, qos, raw=True)
 
         # Lockstep: t_k -> [estimate (x1, x3, x2_hat, d1_hat, x3_hat, d2_hat),
         # reference (x1d, x1d_dot), mask]; .last: the last sample answered (both modes).
         self._join = StampJoin(2, _HOUSEKEEPING, self._on_unmatched)
         self._T = round(self._dt * NS_PER_S)
         self._last_step: int | None = None  # realtime: stamp of the last core step
-        self.gaps = 0
-        self.standby_commands = 0
-        self.late_samples = 0
+        self.gaps = self.standby_commands = self.late_samples = 0
 
-        self.commands = 0
-        self.unmatched = 0
-        self.bad_messages = 0
-        self.funnel_restart_requests = 0
-        self._invalid_seen = 0
-        self._invalid_inputs_seen = 0
+        self.commands = self.unmatched = self.bad_messages = self.funnel_restart_requests = 0
+        self._invalid_seen = self._invalid_inputs_seen = 0
         self._violation_logged = False
         self._fault = ''
-        self._status = StatusRule()
-        self._rate = RateMeter()
+        self._status = StatusRule(
+            '{new} samples with non-finite values: 0 V sent',
+            anomalies={
+                'funnel_violations': 'funnel violations',
+                'stale_inputs': 'stale inputs',
+                'unmatched_samples': 'unmatched samples',
+                'bad_messages': 'malformed messages',
+                'late_samples': 'late samples dropped',
+            },
+        )
         self.diagnostics = Diagnostics(self, self._report, task='controller')
         self.get_logger().info(
             f'{name} controller ready: tracks {self.tracked_topic}, '
@@ -195,12 +196,8 @@ class ControllerNode(Node):
 
     # -- inputs -------------------------------------------------------------------------
 
-    def _on_estimate(self, buf: bytes) -> None:
-        try:
-            t, names, position, _velocity, _effort = _read_joint_state(buf)
-        except _MALFORMED:
-            self.bad_messages += 1
-            return
+    def _on_estimate(self, fields: wire.JointStateFields) -> None:
+        t, names, position, _velocity, _effort = fields
         if names != _ESTIMATE_NAMES or len(position) != 6:
             values = self._by_name(names, position)
         else:
@@ -218,12 +215,8 @@ class ControllerNode(Node):
             join.take(t)
             self._command(t, rec[1][0], rec[1][1], values)
 
-    def _on_reference(self, buf: bytes) -> None:
-        try:
-            t, _joints, positions, velocities, _accelerations = _read_trajectory_point(buf)
-        except _MALFORMED:
-            self.bad_messages += 1
-            return
+    def _on_reference(self, fields: wire.TrajectoryPointFields) -> None:
+        t, _joints, positions, velocities, _accelerations = fields
         xd = positions[0] if positions else _NAN
         xd_dot = velocities[0] if velocities else _NAN
         join = self._join
@@ -232,14 +225,12 @@ class ControllerNode(Node):
             join.take(t)
             self._command(t, xd, xd_dot, rec[0])
 
-    def _on_setpoint(self, buf: bytes) -> None:
-        try:
-            value = wire.read_float64(buf)
-        except _MALFORMED:
-            self.bad_messages += 1
-            return
+    def _on_setpoint(self, value: float) -> None:
         if math.isfinite(value) and self.controller.request_funnel_restart():
             self.funnel_restart_requests += 1
+
+    def _on_malformed(self) -> None:
+        self.bad_messages += 1
 
     def _by_name(self, names: list[bytes], position: tuple) -> tuple:
         """The six estimate values by name (slow path: not the contract's layout)."""
@@ -306,10 +297,11 @@ class ControllerNode(Node):
             what = 'output' if ctrl.invalid_inputs == self._invalid_inputs_seen else 'input'
             self._invalid_seen = invalid
             self._invalid_inputs_seen = ctrl.invalid_inputs
-            self._error(
+            self._fault = (
                 f'non-finite {what} at t = {t} ns (x1d = {xd!r}, x1d_dot = {xd_dot!r}, '
                 f'estimate = {values!r}): command 0.0 sent'
             )
+            self.get_logger().error(self._fault, throttle_duration_sec=1.0)
         elif self._fault:
             self._fault = ''
         if ctrl.funnel_violations and not self._violation_logged:
@@ -333,10 +325,6 @@ class ControllerNode(Node):
         """Inputs for a sample already answered (or older)."""
         return self._join.stale
 
-    def _error(self, message: str) -> None:
-        self._fault = message
-        self.get_logger().error(message, throttle_duration_sec=1.0)
-
     # -- diagnostics --------------------------------------------------------------------
 
     def _report(self) -> Report:
@@ -345,7 +333,7 @@ class ControllerNode(Node):
             'controller': self.settings.controller,
             'mode': self.settings.mode,
             'tracks': self.tracked_topic,
-            'rate_hz': self._rate.rate(self.commands),
+            'rate_hz': self.diagnostics.rate(self.commands),
             'commands': self.commands,
             'last_stamp_ns': -1 if self._join.last is None else self._join.last,
             'funnel_violations': c.funnel_violations,
@@ -375,14 +363,6 @@ class ControllerNode(Node):
             'running' if self.commands else 'waiting for the first sample',
             fault=self._fault,
             errors=self._invalid_seen,
-            error_message='{new} samples with non-finite values: 0 V sent',
-            anomalies=(
-                (c.funnel_violations, 'funnel violations'),
-                (self.stale_inputs, 'stale inputs'),
-                (self.unmatched, 'unmatched samples'),
-                (self.bad_messages, 'malformed messages'),
-                (self.late_samples, 'late samples dropped'),
-            ),
         )
 
 

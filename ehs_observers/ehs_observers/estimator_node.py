@@ -33,8 +33,9 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
@@ -47,7 +48,6 @@ from ehs_plant.params import Params, param, period_param
 from ehs_plant.runtime import contract, wire
 from ehs_plant.runtime.diagnostics import (
     Diagnostics,
-    RateMeter,
     Report,
     StatusRule,
 )
@@ -62,7 +62,6 @@ _NAN = math.nan
 _JOINT = contract.JOINT_NAME.encode()
 _VALVE = contract.VALVE_NAME.encode()
 _BEFORE, _AFTER, _OFFSET = (n.encode() for n in contract.APPLIED_DETAIL_NAMES[1:4])
-_MALFORMED = wire.MalformedMessageError
 _read_joint_state = wire.read_joint_state
 _read_fluid_pressure = wire.read_fluid_pressure
 _labelled = wire.labelled
@@ -125,14 +124,17 @@ class EstimatorNode(Node):
         self._publish_raw = self._pub.handle.publish_raw
         self._encode = wire.JointStateEncoder(contract.ESTIMATE_NAMES).encode
         # Raw (serialized) inputs, created in the plant's publication order (the spinner
-        # serves them in this order).
-        for msg_type, topic, callback in (
-            (JointState, contract.TOPIC_VALVE_APPLIED, self._on_applied),
-            (JointState, contract.TOPIC_ENCODER, self._on_encoder),
-            (FluidPressure, contract.TOPIC_PRESSURE_A, self._on_pa),
-            (FluidPressure, contract.TOPIC_PRESSURE_B, self._on_pb),
-        ):
-            self.create_subscription(msg_type, topic, callback, qos, raw=True)
+        # serves them in this order), decoded by the wire codec; a malformed one counts in
+        # malformed_inputs.
+        inputs: list[tuple[Any, str, Callable[[bytes], Any], Callable[[Any], None]]] = [
+            (JointState, contract.TOPIC_VALVE_APPLIED, _read_joint_state, self._on_applied),
+            (JointState, contract.TOPIC_ENCODER, _read_joint_state, self._on_encoder),
+            (FluidPressure, contract.TOPIC_PRESSURE_A, _read_fluid_pressure, self._on_pa),
+            (FluidPressure, contract.TOPIC_PRESSURE_B, _read_fluid_pressure, self._on_pb),
+        ]
+        for msg_type, topic, read, callback in inputs:
+            on_message = wire.decoded(read, callback, self._on_malformed)
+            self.create_subscription(msg_type, topic, on_message, qos, raw=True)
 
         # t_k -> [x1, p_a, p_b, u applied from t_(k-1), mask]; .last: last estimated sample
         self._join = StampJoin(len(_PARTS), _HOUSEKEEPING, self._on_drop)
@@ -144,6 +146,16 @@ class EstimatorNode(Node):
         self._previous: tuple[float, float] = (_NAN, _NAN)
         self.switched_periods = 0
 
+        self._status = StatusRule(
+            '{new} samples without estimate',
+            anomalies={
+                'stale_inputs': 'stale inputs',
+                'duplicate_inputs': 'duplicate inputs',
+                'malformed_inputs': 'malformed inputs',
+                'gaps': 'sample gaps',
+            },
+        )
+        self.diagnostics = Diagnostics(self, self._report, task='estimator')
         self.estimates = 0
         self.malformed_inputs = 0
         self.missing_samples = 0
@@ -152,9 +164,6 @@ class EstimatorNode(Node):
         self.nonfinite_estimates = 0
         self.gaps = 0
         self._fault = ''  # the last fault; cleared by the next good estimate
-        self._status = StatusRule()
-        self._rate = RateMeter()
-        self.diagnostics = Diagnostics(self, self._report, task='estimator')
         self.get_logger().info(
             f'{self.settings.estimator} estimator ready: T = {self.settings.period} s, '
             f'{self.params.substeps} RK4 sub-steps'
@@ -162,12 +171,8 @@ class EstimatorNode(Node):
 
     # -- inputs -------------------------------------------------------------------------
 
-    def _on_applied(self, buf: bytes) -> None:
-        try:
-            t, names, _position, _velocity, effort = _read_joint_state(buf)
-        except _MALFORMED:
-            self.malformed_inputs += 1
-            return
+    def _on_applied(self, fields: wire.JointStateFields) -> None:
+        t, names, _position, _velocity, effort = fields
         # Applied from t to t + T: a part of sample t + T (NaN when there is no valve effort).
         if len(names) > 1:  # the driver's report (docs/topic_contract.md): a switch inside?
             offset = _labelled(names, effort, _OFFSET)
@@ -178,29 +183,18 @@ class EstimatorNode(Node):
                     self._switches.clear()  # never taken (samples given up): start afresh
         self._put(t + self._T, 3, _labelled(names, effort, _VALVE))
 
-    def _on_encoder(self, buf: bytes) -> None:
-        try:
-            t, names, position, _velocity, _effort = _read_joint_state(buf)
-        except _MALFORMED:
-            self.malformed_inputs += 1
-            return
+    def _on_encoder(self, fields: wire.JointStateFields) -> None:
+        t, names, position, _velocity, _effort = fields
         self._put(t, 0, _labelled(names, position, _JOINT))
 
-    def _on_pa(self, buf: bytes) -> None:
-        try:
-            t, pressure, _variance = _read_fluid_pressure(buf)
-        except _MALFORMED:
-            self.malformed_inputs += 1
-            return
-        self._put(t, 1, pressure)
+    def _on_pa(self, fields: tuple[int, float, float]) -> None:
+        self._put(fields[0], 1, fields[1])
 
-    def _on_pb(self, buf: bytes) -> None:
-        try:
-            t, pressure, _variance = _read_fluid_pressure(buf)
-        except _MALFORMED:
-            self.malformed_inputs += 1
-            return
-        self._put(t, 2, pressure)
+    def _on_pb(self, fields: tuple[int, float, float]) -> None:
+        self._put(fields[0], 2, fields[1])
+
+    def _on_malformed(self) -> None:
+        self.malformed_inputs += 1
 
     def _put(self, t: int, index: int, value: float) -> None:
         rec = self._join.put(t, index, value)
@@ -291,7 +285,7 @@ class EstimatorNode(Node):
         errors = self.missing_samples + self.nonfinite_inputs + self.nonfinite_estimates
         values: dict[str, object] = {
             'estimator': self.settings.estimator,
-            'rate_hz': self._rate.rate(self.estimates),
+            'rate_hz': self.diagnostics.rate(self.estimates),
             'estimates': self.estimates,
             'last_stamp_ns': -1 if self._join.last is None else self._join.last,
             'missing_samples': self.missing_samples,
@@ -313,13 +307,6 @@ class EstimatorNode(Node):
             'waiting for the first sample' if self._join.last is None else 'running',
             fault=self._fault,
             errors=errors,
-            error_message='{new} samples without estimate',
-            anomalies=(
-                (self.stale_inputs, 'stale inputs'),
-                (self.duplicate_inputs, 'duplicate inputs'),
-                (self.malformed_inputs, 'malformed inputs'),
-                (self.gaps, 'sample gaps'),
-            ),
         )
 
 

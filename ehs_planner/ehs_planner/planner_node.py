@@ -37,8 +37,9 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, TypeVar
 
 import yaml
 from rclpy.node import Node
@@ -55,7 +56,7 @@ from ehs_plant.engagement import ENGAGED, Engagement, EngagementSettings
 from ehs_plant.errors import EhsError, ParameterError
 from ehs_plant.params import FieldError, Params, mode_param, param
 from ehs_plant.runtime import contract, wire
-from ehs_plant.runtime.diagnostics import Diagnostics, RateMeter, Report, StatusRule
+from ehs_plant.runtime.diagnostics import Diagnostics, Report, StatusRule
 from ehs_plant.runtime.node_runtime import HelpRow, help_rows, model_file_row, run_node
 from ehs_plant.runtime.ros_params import (
     RuntimeParameters,
@@ -65,8 +66,15 @@ from ehs_plant.runtime.ros_params import (
 from ehs_plant.timebase import period_ns, sample_time
 
 _X2_HAT = contract.ESTIMATE_NAMES.index('x2_hat')
+#: The fields of a message the planner steps on: the clock's or the encoder's, stamp first.
+_Fields = TypeVar('_Fields', tuple[int], wire.JointStateFields)
 
 __all__ = ['PlannerNode', 'PlannerNodeSettings', 'main', 'parse_reference']
+
+
+def _clock_fields(buf: bytes) -> tuple[int]:
+    """``(t_ns,)`` of a serialized rosgraph_msgs/Clock."""
+    return (wire.read_clock(buf),)
 
 
 def _check_reference(name: str, text: str) -> None:
@@ -173,8 +181,15 @@ class PlannerNode(Node):
         self.setpoints = 0
         self.rejected_setpoints = 0
         self._last_t = -1
-        self._rate = RateMeter()
-        self._status = StatusRule()
+        self._status = StatusRule(
+            anomalies={
+                'off_grid_clock': 'off-grid /clock stamps',
+                'stale_clock': 'stale /clock stamps',
+                'malformed_clock': 'malformed /clock messages',
+                'overruns': 'overruns',
+                'rejected_setpoints': 'rejected setpoints',
+            }
+        )
         self.diagnostics = Diagnostics(self, self._report, task='planner')
 
         if self._lockstep:
@@ -196,15 +211,24 @@ class PlannerNode(Node):
 
     # -- samples ------------------------------------------------------------------------
 
-    def _on_clock(self, buf: bytes) -> None:
+    def _newer_sample(self, read: Callable[[bytes], _Fields], buf: bytes) -> _Fields | None:
+        """The fields (stamp first) of a clock or encoder message that is well formed and
+        newer than the last sample; ``None`` (counted as malformed or stale) otherwise."""
         try:
-            t_ns = wire.read_clock(buf)
+            fields = read(buf)
         except wire.MalformedMessageError:
             self.malformed_clock += 1
-            return
-        if t_ns <= self._last_t:
+            return None
+        if fields[0] <= self._last_t:
             self.stale_clock += 1
+            return None
+        return fields
+
+    def _on_clock(self, buf: bytes) -> None:
+        fields = self._newer_sample(_clock_fields, buf)
+        if fields is None:
             return
+        t_ns = fields[0]
         k, rest = divmod(t_ns, self._T)
         if rest:
             self.off_grid += 1
@@ -216,14 +240,10 @@ class PlannerNode(Node):
         """Real time: one sample per actuator stamp, from the engagement on."""
         if self.live_params.pending:
             self.live_params.apply_pending()
-        try:
-            t_ns, _names, position, _velocity, _effort = wire.read_joint_state(buf)
-        except wire.MalformedMessageError:
-            self.malformed_clock += 1
+        fields = self._newer_sample(wire.read_joint_state, buf)
+        if fields is None:
             return
-        if t_ns <= self._last_t:
-            self.stale_clock += 1
-            return
+        t_ns, _names, position, _velocity, _effort = fields
         engagement = self.engagement
         if engagement.engaging(t_ns):
             x1 = position[0] if position else math.nan
@@ -303,33 +323,25 @@ class PlannerNode(Node):
     def _report(self) -> Report:
         values: dict[str, object] = {
             'mode': self.settings.mode,
-            'rate_hz': self._rate.rate(self.steps),
+            'rate_hz': self.diagnostics.rate(self.steps),
             'steps': self.steps,
             'law': self.params.law,
             'reference': repr(self.reference),
             'setpoints': self.setpoints,
             'rejected_setpoints': self.rejected_setpoints,
+            'stale_clock': self.stale_clock,
+            'malformed_clock': self.malformed_clock,
         }
         if self._lockstep:
             values['last_stamp_ns'] = self._last_t
             values['off_grid_clock'] = self.off_grid
-            values['stale_clock'] = self.stale_clock
-            values['malformed_clock'] = self.malformed_clock
         else:
             values['overruns'] = self.overruns
             values['engaged_at_ns'] = (
                 -1 if self.engagement.origin is None else self.engagement.origin
             )
         return self._status.report(
-            values,
-            'running' if self.steps else 'waiting for the first sample',
-            anomalies=(
-                (self.off_grid, 'off-grid /clock stamps'),
-                (self.stale_clock, 'stale /clock stamps'),
-                (self.malformed_clock, 'malformed /clock messages'),
-                (self.overruns, 'overruns'),
-                (self.rejected_setpoints, 'rejected setpoints'),
-            ),
+            values, 'running' if self.steps else 'waiting for the first sample'
         )
 
 

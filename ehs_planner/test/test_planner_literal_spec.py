@@ -49,18 +49,11 @@ def _spec_step(p, q, r, r_dot, T, v_plus, v_minus, a_plus, a_minus, law, C):
     ids=['paper', 'asymmetric'],
 )
 def test_step_is_bit_identical_to_the_literal_spec_algorithm(law, bounds):
-    v_plus, v_minus, a_plus, a_minus = bounds
+    v_plus, v_minus, _a_plus, _a_minus = bounds
     rng = random.Random(31)
     T = 1.0e-3
-    params = PlannerParams(
-        v_max=v_plus,
-        v_min=v_minus,
-        a_max=a_plus,
-        a_min=a_minus,
-        law=law,
-        clamp_reference_velocity=False,
-    )
-    planner = TrajectoryPlanner(params)
+    limits = dict(zip(('v_max', 'v_min', 'a_max', 'a_min'), bounds, strict=True))
+    planner = TrajectoryPlanner(PlannerParams(**limits, law=law, clamp_reference_velocity=False))
     p = q = 0.0
     r = 0.0
     for k in range(20000):

@@ -47,6 +47,7 @@ from rosbags.interfaces import (
 from rosbags.rosbag2.errors import ReaderError
 from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
 
+from ehs_bringup.report import git_revision
 from ehs_plant.runtime.contract import DIAGNOSTICS_QOS_POLICY, LOOP_QOS_POLICY, QosPolicy
 
 __all__ = [
@@ -100,22 +101,25 @@ def run_custom_data(
     *,
     scenario: str,
     controller: str,
-    git: str,
     source: str,
     scenario_file: str = '',
     scenario_yaml: str = '',
     params_file: str = '',
     params_yaml: str = '',
+    git: str | None = None,
     **extra: str,
 ) -> dict[str, str]:
     """The ``custom_data`` of a run's bag: what is needed to repeat the run.
 
-    Keys: ``scenario`` (name), ``controller``, ``git`` (``git describe`` of the code),
+    Keys: ``scenario`` (name), ``controller``, ``git`` (``git describe`` of the code;
+    by default of this checkout, :func:`ehs_bringup.report.git_revision`),
     ``source`` ('node_graph' or 'offline'), ``scenario_file`` and ``scenario_yaml`` (its
     text, so a scenario of your own travels with the bag), ``params_file`` and ``params``
     (the nodes' ``--params-file`` text), ``repeat`` (the command that runs it again), and
     any ``extra`` string entries.
     """
+    if git is None:
+        git = git_revision()
     data = {
         'scenario': scenario,
         'controller': controller,

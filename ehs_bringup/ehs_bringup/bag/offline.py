@@ -41,7 +41,6 @@ from ehs_bringup.bag.format import (
 from ehs_bringup.bag.writer import BagWriter
 from ehs_bringup.node_params import _ParamsDumper, node_parameters
 from ehs_bringup.offline import RunRecord, run_offline
-from ehs_bringup.report import git_revision
 from ehs_bringup.scenario import Scenario, load_scenario
 from ehs_bringup.setup_loop import build_loop
 from ehs_plant.config import load_model
@@ -151,7 +150,6 @@ def write_offline_bag(
     custom = run_custom_data(
         scenario=scenario.name,
         controller=record.controller,
-        git=git_revision(),
         source='offline',
         scenario_file=source,
         scenario_yaml=text,

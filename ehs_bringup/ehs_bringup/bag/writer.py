@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -64,32 +65,16 @@ COMPRESSIONS = {
 _LIBRARY = f'ehs_ppc bag_writer (mcap-python {getattr(mcap, "__version__", "?")})'
 
 
+@dataclass(slots=True)
 class TopicInfo:
     """A topic of an open bag: name, type, offered QoS, hash, channel id and count."""
 
-    __slots__ = (
-        'channel_id',
-        'message_count',
-        'name',
-        'offered_qos_profiles',
-        'type',
-        'type_hash',
-    )
-
-    def __init__(
-        self,
-        name: str,
-        msgtype: str,
-        offered_qos_profiles: list[dict[str, Any]],
-        type_hash: str,
-        channel_id: int,
-    ) -> None:
-        self.name = name
-        self.type = msgtype
-        self.offered_qos_profiles = offered_qos_profiles
-        self.type_hash = type_hash
-        self.channel_id = channel_id
-        self.message_count = 0
+    name: str
+    type: str
+    offered_qos_profiles: list[dict[str, Any]]
+    type_hash: str
+    channel_id: int
+    message_count: int = 0
 
     def metadata(self) -> dict[str, Any]:
         """The ``topics_with_message_count`` entry of this topic (see :func:`bag_info`)."""

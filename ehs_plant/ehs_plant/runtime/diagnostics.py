@@ -93,16 +93,27 @@ class StatusRule:
 
     - ERROR: a standing ``fault`` (its message), or ``errors`` counted since the previous
       report (``error_message`` formatted with ``new``, the count since then);
-    - WARN: any anomaly counted so far (``anomalies``: ``(count, what)`` pairs, listed
-      when the count is not 0) or a ``warning`` that holds now;
+    - WARN: any anomaly counted so far (the reported ``values`` named in the rule's
+      ``anomalies``, then the report's own ``(count, what)`` pairs, listed when the count is
+      not 0) or a ``warning`` that holds now;
     - OK: otherwise, with the node's ``state`` as message ('running', 'waiting for ...').
 
     The anomalies and warnings are appended to the message at every level, so an ERROR
     still says what else was counted.
+
+    Parameters
+    ----------
+    error_message : the ERROR message of new ``errors`` (``{new}``: their count).
+    anomalies : reported value key → what it counts ('stale_inputs' → 'stale inputs'); an
+        absent key counts 0.
     """
 
-    def __init__(self) -> None:
+    def __init__(
+        self, error_message: str = '{new} errors', anomalies: Mapping[str, str] | None = None
+    ) -> None:
         self._errors_seen = 0
+        self._error_message = error_message
+        self._anomalies = dict(anomalies or {})
 
     def report(
         self,
@@ -111,16 +122,18 @@ class StatusRule:
         *,
         fault: str = '',
         errors: int = 0,
-        error_message: str = '{new} errors',
+        error_message: str | None = None,
         anomalies: Iterable[tuple[int, str]] = (),
         warnings: Iterable[str] = (),
     ) -> Report:
         new = errors - self._errors_seen
         self._errors_seen = errors
-        listed = [f'{count} {what}' for count, what in anomalies if count]
+        counted = [(values.get(key, 0), what) for key, what in self._anomalies.items()]
+        listed = [f'{count} {what}' for count, what in (*counted, *anomalies) if count]
         listed += list(warnings)
         if fault or new:
-            message, level = fault or error_message.format(new=new), ERROR
+            message = fault or (error_message or self._error_message).format(new=new)
+            level = ERROR
         else:
             message, level = state, WARN if listed else OK
         if listed:
@@ -179,6 +192,12 @@ class Diagnostics:
         self._matched = False
         self._startup_timer = node.create_timer(0.1, self._startup, clock=steady_clock())
         self.last: DiagnosticStatus | None = None
+        self._meter = RateMeter()
+
+    def rate(self, count: int) -> float:
+        """Rate [1/s] of the step counter ``count`` since the previous report (call it once
+        per report, from ``report()``)."""
+        return self._meter.rate(count)
 
     def _startup(self) -> None:
         """Publish at 10 Hz until every input is matched (then once more, and stop)."""

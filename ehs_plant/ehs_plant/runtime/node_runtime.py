@@ -121,7 +121,22 @@ def _run_to_completion(result: Any) -> None:
         raise RuntimeError('Spinner callbacks must not await (use plain functions)')
 
 
-class Spinner:
+class _SpinUntil:
+    """``spin(until)`` of both spinners: ``spin_once()`` until ``until()`` is true."""
+
+    __slots__ = ()
+
+    def spin_once(self, timeout_sec: float | None = None) -> int:
+        raise NotImplementedError
+
+    def spin(self, until: Callable[[], bool] | None = None) -> None:
+        """Spin until ``until()`` is true; raises ``ExternalShutdownException`` on shutdown."""
+        done = until if until is not None else (lambda: False)
+        while not done():
+            self.spin_once()
+
+
+class Spinner(_SpinUntil):
     """Spin nodes on one reused rcl wait set, taking all ready messages per wake-up.
 
     Parameters
@@ -371,44 +386,51 @@ class Spinner:
 
     def _serve_slow(self, ws: Any) -> int:
         ran = 0
-        ready = ws.get_ready_entities('service')
-        if ready:
-            for ptr, handle, srv in self._services:
+        for kind, entries, take, deliver in (
+            ('service', self._services, self._take_request, self._answer_request),
+            ('client', self._clients, self._take_response, self._resolve_response),
+        ):
+            ready = ws.get_ready_entities(kind)
+            if not ready:
+                continue
+            for ptr, handle, entity in entries:
                 if ptr not in ready:
                     continue
                 while True:
-                    request, header = handle.service_take_request(srv.srv_type.Request)
+                    header, msg = take(handle, entity)
                     if header is None:
                         break
-                    response = srv.callback(request, srv.srv_type.Response())
-                    srv.send_response(response, header)
-                    ran += 1
-        ready = ws.get_ready_entities('client')
-        if ready:
-            for ptr, handle, client in self._clients:
-                if ptr not in ready:
-                    continue
-                while True:
-                    header, response = handle.take_response(client.srv_type.Response)
-                    if header is None:
-                        break
-                    try:
-                        future = client.get_pending_request(header.request_id.sequence_number)
-                    except KeyError:  # the request was cancelled
-                        continue
-                    future.set_result(response)
-                    ran += 1
+                    ran += deliver(entity, header, msg)
         for w in self._waitables:
             if w.is_ready(ws):
                 _run_to_completion(w.execute(w.take_data()))
                 ran += 1
         return ran
 
-    def spin(self, until: Callable[[], bool] | None = None) -> None:
-        """Spin until ``until()`` is true; raises ``ExternalShutdownException`` on shutdown."""
-        done = until if until is not None else (lambda: False)
-        while not done():
-            self.spin_once()
+    @staticmethod
+    def _take_request(handle: Any, srv: Any) -> tuple[Any, Any]:
+        """``(header, request)`` waiting at a service (``header`` None: nothing waits)."""
+        request, header = handle.service_take_request(srv.srv_type.Request)
+        return header, request
+
+    @staticmethod
+    def _take_response(handle: Any, client: Any) -> tuple[Any, Any]:
+        """``(header, response)`` waiting at a client (``header`` None: nothing waits)."""
+        return handle.take_response(client.srv_type.Response)
+
+    @staticmethod
+    def _answer_request(srv: Any, header: Any, request: Any) -> int:
+        srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
+        return 1
+
+    @staticmethod
+    def _resolve_response(client: Any, header: Any, response: Any) -> int:
+        try:
+            future = client.get_pending_request(header.request_id.sequence_number)
+        except KeyError:  # the request was cancelled
+            return 0
+        future.set_result(response)
+        return 1
 
     def shutdown(self) -> None:
         """Release the guard conditions (the node itself is left alone)."""
@@ -419,7 +441,7 @@ class Spinner:
         self._wake_gc.destroy()
 
 
-class ExecutorSpinner:
+class ExecutorSpinner(_SpinUntil):
     """The same interface over an rclpy executor ('stock' or the experimental 'events').
 
     The EventsExecutor of these wheels runs no callbacks in ``spin()``, so it is driven by
@@ -445,11 +467,6 @@ class ExecutorSpinner:
         if not self.context.ok():
             raise ExternalShutdownException()
         return 0
-
-    def spin(self, until: Callable[[], bool] | None = None) -> None:
-        done = until if until is not None else (lambda: False)
-        while not done():
-            self.spin_once()
 
     def wake(self) -> None:
         self.executor.wake()

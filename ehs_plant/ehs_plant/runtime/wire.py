@@ -46,9 +46,9 @@ from __future__ import annotations
 
 import math
 import struct
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from functools import cache
-from typing import Any
+from typing import Any, TypeVar
 
 from ehs_plant.timebase import NS_PER_S
 
@@ -62,6 +62,7 @@ __all__ = [
     'MalformedMessageError',
     'TrajectoryEncoder',
     'TrajectoryPointFields',
+    'decoded',
     'is_plain_cdr',
     'labelled',
     'read_clock',
@@ -167,6 +168,27 @@ def _set_stamp(stamp: Any, t_ns: int) -> None:
 
 # -- readers ----------------------------------------------------------------------------
 
+_Fields = TypeVar('_Fields')
+
+
+def decoded(
+    read: Callable[[bytes], _Fields],
+    on_fields: Callable[[_Fields], None],
+    on_malformed: Callable[[], None],
+) -> Callable[[bytes], None]:
+    """The callback of a raw subscription: ``on_fields(read(buf))``, or ``on_malformed()``
+    when ``buf`` is not the message that ``read`` decodes (:class:`MalformedMessageError`)."""
+
+    def on_message(buf: bytes) -> None:
+        try:
+            fields = read(buf)
+        except MalformedMessageError:
+            on_malformed()
+            return
+        on_fields(fields)
+
+    return on_message
+
 
 def read_joint_state(buf: bytes) -> JointStateFields:
     """``(t_ns, names, position, velocity, effort)`` of a serialized sensor_msgs/JointState.
@@ -185,38 +207,52 @@ def read_joint_state(buf: bytes) -> JointStateFields:
     MalformedMessageError
         ``buf`` is not a serialized JointState.
     """
-    # One flat function: this read is on every loop hop (helpers cost ~0.1 µs a call).
     try:
         if buf[0] or buf[1] != 1:
             return _joint_state_rclpy(buf)
-        sec, nanosec, n = _HEAD.unpack_from(buf, 4)
-        o = 16 + n
-        if not n or buf[o - 1]:  # frame_id: its NUL (IndexError past the end)
-            raise MalformedMessageError('header.frame_id without its terminating NUL')
-        o = (o + 3) & ~3
-        (count,) = _U32.unpack_from(buf, o)
-        o += 4
-        names = []
-        for _ in range(count):  # each name takes 4 bytes at least: ends at the buffer's end
-            (n,) = _U32.unpack_from(buf, o)
-            end = o + 4 + n
-            if not n or buf[end - 1]:
-                raise MalformedMessageError('a name without its terminating NUL')
-            names.append(buf[o + 4 : end - 1])
-            o = (end + 3) & ~3
-        arrays = []
-        for _ in range(3):
-            (count,) = _U32.unpack_from(buf, o)
-            o += 4
-            if count:
-                o |= 4  # doubles sit at 4 mod 8 (0 mod 8 from the origin)
-                arrays.append(_doubles(count).unpack_from(buf, o))
-                o += 8 * count
-            else:
-                arrays.append(_EMPTY)
+        t_ns, names, o = _stamp_and_names(buf, 'name')
+        position, velocity, effort, _ = _three_arrays(buf, o)
     except (struct.error, IndexError) as exc:
         raise MalformedMessageError(f'truncated JointState: {exc}') from None
-    return sec * NS_PER_S + nanosec, names, arrays[0], arrays[1], arrays[2]
+    return t_ns, names, position, velocity, effort
+
+
+def _stamp_and_names(buf: bytes, what: str) -> tuple[int, list[bytes], int]:
+    """The stamp [ns], the names and the offset after them of a little-endian CDR message
+    that starts with a std_msgs/Header and a string[] (JointState, JointTrajectory)."""
+    sec, nanosec, n = _HEAD.unpack_from(buf, 4)
+    o = 16 + n
+    if not n or buf[o - 1]:  # frame_id: its NUL (IndexError past the end)
+        raise MalformedMessageError('header.frame_id without its terminating NUL')
+    o = (o + 3) & ~3
+    (count,) = _U32.unpack_from(buf, o)
+    o += 4
+    names = []
+    for _ in range(count):  # each name takes 4 bytes at least: ends at the buffer's end
+        (n,) = _U32.unpack_from(buf, o)
+        end = o + 4 + n
+        if not n or buf[end - 1]:
+            raise MalformedMessageError(f'a {what} without its terminating NUL')
+        names.append(buf[o + 4 : end - 1])
+        o = (end + 3) & ~3
+    return sec * NS_PER_S + nanosec, names, o
+
+
+def _three_arrays(
+    buf: bytes, o: int
+) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...], int]:
+    """Three float64[] at offset ``o`` and the offset after them."""
+    arrays = []
+    for _ in range(3):
+        (count,) = _U32.unpack_from(buf, o)
+        o += 4
+        if count:
+            o |= 4  # doubles sit at 4 mod 8 (0 mod 8 from the origin)
+            arrays.append(_doubles(count).unpack_from(buf, o))
+            o += 8 * count
+        else:
+            arrays.append(_EMPTY)
+    return arrays[0], arrays[1], arrays[2], o
 
 
 def _joint_state_rclpy(buf: bytes) -> JointStateFields:
@@ -259,35 +295,13 @@ def read_trajectory_point(buf: bytes) -> TrajectoryPointFields:
     try:
         if buf[0] or buf[1] != 1:
             return _trajectory_rclpy(buf)
-        sec, nanosec, n = _HEAD.unpack_from(buf, 4)
-        o = 16 + n
-        if not n or buf[o - 1]:
-            raise MalformedMessageError('header.frame_id without its terminating NUL')
-        o = (o + 3) & ~3
-        (count,) = _U32.unpack_from(buf, o)
-        o += 4
-        names = []
-        for _ in range(count):
-            (n,) = _U32.unpack_from(buf, o)
-            end = o + 4 + n
-            if not n or buf[end - 1]:
-                raise MalformedMessageError('a joint name without its terminating NUL')
-            names.append(buf[o + 4 : end - 1])
-            o = (end + 3) & ~3
+        t_ns, names, o = _stamp_and_names(buf, 'joint name')
         (points,) = _U32.unpack_from(buf, o)
         o += 4
         if not points:
-            return sec * NS_PER_S + nanosec, names, _EMPTY, _EMPTY, _EMPTY
-        arrays = []
-        for _ in range(3):  # positions, velocities, accelerations of the first point
-            (count,) = _U32.unpack_from(buf, o)
-            o += 4
-            if count:
-                o |= 4
-                arrays.append(_doubles(count).unpack_from(buf, o))
-                o += 8 * count
-            else:
-                arrays.append(_EMPTY)
+            return t_ns, names, _EMPTY, _EMPTY, _EMPTY
+        # positions, velocities, accelerations of the first point
+        positions, velocities, accelerations, o = _three_arrays(buf, o)
         (count,) = _U32.unpack_from(buf, o)  # effort: skipped
         o += 4
         if count:
@@ -304,7 +318,7 @@ def read_trajectory_point(buf: bytes) -> TrajectoryPointFields:
             raise MalformedMessageError('time_from_start runs past the end of the buffer')
     except (struct.error, IndexError) as exc:
         raise MalformedMessageError(f'truncated JointTrajectory: {exc}') from None
-    return sec * NS_PER_S + nanosec, names, arrays[0], arrays[1], arrays[2]
+    return t_ns, names, positions, velocities, accelerations
 
 
 def _trajectory_rclpy(buf: bytes) -> TrajectoryPointFields:
