@@ -85,24 +85,44 @@ def _check_step(x1: float, x3: float, u_prev: float, dt: float) -> None:
         raise ValueError(f'non-finite estimator input: x1={x1!r}, x3={x3!r}, u={u_prev!r}')
 
 
-class _MechanicalPlusLeso:
-    """A mechanical observer (``x̂1, x̂2, d̂1``) cascaded into the LESO (``x̂3, d̂2``)."""
+class _Estimator:
+    """What every estimator keeps besides its observers: the interpolation switch, whether
+    it was reset, ``x1`` of the last sample, and the observer whose ``g3`` clamps it
+    reports (``clamping``)."""
 
-    kind = ''
-    __slots__ = ('_interpolate', '_leso', '_mech', '_ready', '_x1', '_x3')
+    __slots__ = ('_clamping', '_interpolate', '_ready', '_x1')
 
-    def __init__(self, mech: Esmo | Deso, leso: Leso, params: ObserverParams) -> None:
-        self._mech = mech
-        self._leso = leso
+    def __init__(self, params: ObserverParams, clamping: Leso | Seso) -> None:
+        self._clamping = clamping
         self._interpolate = params.interpolate
         self._ready = False
         self._x1 = 0.0
-        self._x3 = 0.0
 
     @property
     def clamp_count(self) -> int:
         """Intervals in which ``g3``'s root argument was clamped, since :meth:`reset`."""
-        return self._leso.clamp_count
+        return self._clamping.clamp_count
+
+
+class _MechanicalPlusLeso(_Estimator):
+    """A mechanical observer (``x̂1, x̂2, d̂1``, of class ``mechanical``) cascaded into the
+    LESO (``x̂3, d̂2``).
+
+    Parameters
+    ----------
+    model : nominal model.
+    params : observer parameters.
+    """
+
+    kind = ''
+    mechanical: type[Esmo | Deso]
+    __slots__ = ('_leso', '_mech', '_x3')
+
+    def __init__(self, model: ModelParams, params: ObserverParams) -> None:
+        self._mech = self.mechanical(model, params)
+        self._leso = Leso(model, params)
+        super().__init__(params, self._leso)
+        self._x3 = 0.0
 
     def estimate(self) -> Estimate:
         """The current estimates (those returned by the last reset/step)."""
@@ -173,38 +193,24 @@ class _MechanicalPlusLeso:
 
 
 class EsmoLeso(_MechanicalPlusLeso):
-    """ESMO (eq 12, tanh of Remark 1) + LESO (eq 24): the proposed controller's estimator.
-
-    Parameters
-    ----------
-    model : nominal model.
-    params : observer parameters.
-    """
+    """ESMO (eq 12, tanh of Remark 1) + LESO (eq 24): the proposed controller's estimator
+    (``EsmoLeso(model, params)``)."""
 
     kind = 'esmo_leso'
+    mechanical = Esmo
     __slots__ = ()
-
-    def __init__(self, model: ModelParams, params: ObserverParams) -> None:
-        super().__init__(Esmo(model, params), Leso(model, params), params)
 
 
 class DesoLeso(_MechanicalPlusLeso):
-    """Linear third-order mechanical ESO + LESO (eq 24): DESO-BC's estimator.
-
-    Parameters
-    ----------
-    model : nominal model.
-    params : observer parameters.
-    """
+    """Linear third-order mechanical ESO + LESO (eq 24): DESO-BC's estimator
+    (``DesoLeso(model, params)``)."""
 
     kind = 'deso'
+    mechanical = Deso
     __slots__ = ()
 
-    def __init__(self, model: ModelParams, params: ObserverParams) -> None:
-        super().__init__(Deso(model, params), Leso(model, params), params)
 
-
-class SesoEstimator:
+class SesoEstimator(_Estimator):
     """Fourth-order ESO from ``x1`` only: SESO-BC's estimator.
 
     ``x3`` is used only by :meth:`reset` (initial ``x̂3``); :meth:`step` ignores it.
@@ -216,18 +222,11 @@ class SesoEstimator:
     """
 
     kind = 'seso'
-    __slots__ = ('_interpolate', '_ready', '_seso', '_x1')
+    __slots__ = ('_seso',)
 
     def __init__(self, model: ModelParams, params: ObserverParams) -> None:
         self._seso = Seso(model, params)
-        self._interpolate = params.interpolate
-        self._ready = False
-        self._x1 = 0.0
-
-    @property
-    def clamp_count(self) -> int:
-        """Intervals in which ``g3``'s root argument was clamped, since :meth:`reset`."""
-        return self._seso.clamp_count
+        super().__init__(params, self._seso)
 
     def estimate(self) -> Estimate:
         """The current estimates (``d1_hat = 0``, ``d2_hat = x̂4``)."""

@@ -47,23 +47,14 @@ class Leso:
         or :meth:`reset`.
     """
 
-    __slots__ = (
-        '_gains',
-        '_n',
-        '_pressure',
-        'clamp_count',
-        'x3_hat',
-        'xe2_hat',
-    )
+    __slots__ = ('_gains', '_n', '_pressure', 'clamp_count', 'x3_hat', 'xe2_hat')
 
     def __init__(self, model: ModelParams, params: ObserverParams) -> None:
+        self._pressure = model.pressure_terms
         w = params.omega2
         self._gains = (2.0 * w, w * w)
-        self._pressure = model.pressure_terms
         self._n = params.substeps
-        self.x3_hat = 0.0
-        self.xe2_hat = 0.0
-        self.clamp_count = 0
+        self.reset(0.0)
 
     @property
     def gains(self) -> tuple[float, float]:
@@ -127,6 +118,7 @@ class Leso:
             clamped = True
         wa = gu * sqrt(arg) - cx3 * za
         j = 0
+        # Kept unrolled: ESMO/DESO + LESO step 2.1x/4.1x faster (bench/bench_hot_loops.py).
         for i in range(n):
             zm = za + hx3
             ze = x3_0 + dx3 * (i + 1)

@@ -74,9 +74,7 @@ class MechanicalEso:
         self._friction = model.friction_terms
         self._n = params.substeps
         self.stage_x2 = [0.0] * (4 * params.substeps)
-        self.x1_hat = 0.0
-        self.x2_hat = 0.0
-        self.xe1_hat = 0.0
+        self.reset(0.0)
 
     @property
     def gains(self) -> tuple[float, float, float]:
@@ -115,7 +113,7 @@ class MechanicalEso:
         ``x1`` and ``x3`` are linear in time from ``(x1_0, x3_0)`` at the start to
         ``(x1_1, x3_1)`` at the end; pass ``x1_1 = x1_0``, ``x3_1 = x3_0`` to hold them.
         This is :meth:`derivative` under classical RK4, written out on locals: the hot loop of
-        the estimator, ~2x faster than calling :meth:`derivative` per stage (docs/architecture.md).
+        the estimator (docs/architecture.md, "Hot loops kept unrolled").
         """
         n = self._n
         h, h2, h6 = rk4_sizes(dt, n)
@@ -133,6 +131,7 @@ class MechanicalEso:
         p2 = self.x2_hat
         pe = self.xe1_hat
         j = 0
+        # Kept unrolled: ESMO/DESO + LESO step 2.1x/4.1x faster (bench/bench_hot_loops.py).
         for i in range(n):
             ya = x1_0 + dx1 * i
             ym = ya + hx1

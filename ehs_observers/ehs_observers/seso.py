@@ -60,16 +60,12 @@ class Seso:
     )
 
     def __init__(self, model: ModelParams, params: ObserverParams) -> None:
-        w = params.omega_seso
-        self._gains = (4.0 * w, 6.0 * w * w, 4.0 * w * w * w, w * w * w * w)
         self._friction = model.friction_terms
         self._pressure = model.pressure_terms
+        w = params.omega_seso
+        self._gains = (4.0 * w, 6.0 * w * w, 4.0 * w * w * w, w * w * w * w)
         self._n = params.substeps
-        self.x1_hat = 0.0
-        self.x2_hat = 0.0
-        self.x3_hat = 0.0
-        self.x4_hat = 0.0
-        self.clamp_count = 0
+        self.reset(0.0, 0.0)
 
     @property
     def gains(self) -> tuple[float, float, float, float]:
@@ -108,7 +104,8 @@ class Seso:
         """Integrate the ESO over one interval of length ``dt`` [s] (RK4, ``substeps`` steps).
 
         ``x1`` is linear in time from ``x1_0`` to ``x1_1`` (equal values hold it), ``u`` [V]
-        is held. This is :meth:`derivative` under classical RK4, written out on locals.
+        is held. This is :meth:`derivative` under classical RK4, written out on locals (the
+        hot loop of SESO-BC's estimator, docs/architecture.md, "Hot loops kept unrolled").
         """
         n = self._n
         h, h2, h6 = rk4_sizes(dt, n)
@@ -126,6 +123,7 @@ class Seso:
         p2 = self.x2_hat
         p3 = self.x3_hat
         p4 = self.x4_hat
+        # Kept unrolled: the SESO step 4.3x faster than shared RK4 (bench/bench_hot_loops.py).
         for i in range(n):
             ya = x1_0 + dx1 * i
             ym = ya + hx1

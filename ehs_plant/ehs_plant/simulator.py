@@ -167,7 +167,8 @@ def _integrate_held(
     """RK4 over ``[t0, t0 + dt]`` in ``n`` sub-steps with ``u`` held.
 
     This is :func:`rk4_step` of :func:`derivative` written out on locals (the simulator's
-    hot path, ~4x faster than the generic form; ``test_simulator`` checks that both agree).
+    hot path, docs/architecture.md "Hot loops kept unrolled"; ``test_simulator`` checks that
+    both agree).
 
     Stiffness guard: the flow term ``g3·u ∝ sqrt(Ps − sgn(u)·P_L)`` has the local pole
     ``λ = 4βe·Ct/Vt + g3_gain·|u|·(J/Dm)/(2·sqrt(Ps − sgn(u)·P_L))`` in ``x3``, which grows
@@ -190,6 +191,7 @@ def _integrate_held(
     a1, w1, a2, w2 = dist.d1_amplitude, dist.d1_frequency, dist.d2_amplitude, dist.d2_frequency
     x1, x2, x3 = x
     clamps = 0
+    # Kept unrolled: the plant step 3.3x faster than rk4_step(derivative) (bench_hot_loops.py).
     for i in range(n):
         t_sub = t0 + i * h_nominal
         arg = Ps - sgn * x3 * inv_c

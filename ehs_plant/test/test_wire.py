@@ -392,3 +392,17 @@ def test_garbage_is_rejected_not_misread(read, rng):
         tail = bytes(rng.getrandbits(8) for _ in range(rng.randint(0, 7)))
         with pytest.raises(wire.MalformedMessageError):
             read(rng.choice((b'\x00\x01\x00\x00', b'\x00\x00\x00\x00')) + tail)
+
+
+def test_decoded_hands_on_the_fields_and_counts_what_does_not_decode():
+    fields: list[object] = []
+    malformed: list[None] = []
+    callback = wire.decoded(wire.read_joint_state, fields.append, lambda: malformed.append(None))
+    msg = JointState(name=['x1'], position=[0.25])
+    msg.header.stamp = contract.stamp_from_ns(1_500_000_000)
+    good = serialize_message(msg)
+    callback(good)
+    callback(good[:20])  # truncated inside the names
+    callback(b'')
+    assert fields == [(1_500_000_000, [b'x1'], (0.25,), (), ())]
+    assert len(malformed) == 2

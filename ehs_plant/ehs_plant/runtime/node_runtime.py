@@ -316,17 +316,10 @@ class Spinner(_SpinUntil):
         ran = 0
         ready = ws.get_ready_entities('subscription')
         if ready:
+            take = self._take_messages
             for ptr, handle, msg_type, raw, callback, with_info in self._subs:
-                if ptr not in ready:
-                    continue
-                for _ in range(_MAX_TAKES_PER_WAKE):
-                    taken = handle.take_message(msg_type, raw)
-                    if taken is None:
-                        break
-                    result = callback(*taken) if with_info else callback(taken[0])
-                    if result is not None:
-                        _run_to_completion(result)
-                    ran += 1
+                if ptr in ready:
+                    ran += take(handle, msg_type, raw, callback, with_info)
         ready = ws.get_ready_entities('timer')
         if ready:
             for ptr, handle, timer in self._timers:
@@ -364,18 +357,12 @@ class Spinner(_SpinUntil):
         subs = self._subs
         ok = self._context_handle.ok
         deadline = time.monotonic_ns() + self._drain_ns
+        take = self._take_messages
         total = 0
         while True:
             took = 0
             for _ptr, handle, msg_type, raw, callback, with_info in subs:
-                for _ in range(_MAX_TAKES_PER_WAKE):
-                    taken = handle.take_message(msg_type, raw)
-                    if taken is None:
-                        break
-                    result = callback(*taken) if with_info else callback(taken[0])
-                    if result is not None:
-                        _run_to_completion(result)
-                    took += 1
+                took += take(handle, msg_type, raw, callback, with_info)
             if not took:
                 break
             total += took
@@ -383,6 +370,24 @@ class Spinner(_SpinUntil):
             if time.monotonic_ns() >= deadline or not ok():
                 break
         return total
+
+    @staticmethod
+    def _take_messages(
+        handle: Any, msg_type: Any, raw: bool, callback: Callable[..., Any], with_info: bool
+    ) -> int:
+        """Take and deliver one subscription's waiting messages (at most
+        ``_MAX_TAKES_PER_WAKE``); how many. One call per subscription and pass, not per
+        message."""
+        n = 0
+        for _ in range(_MAX_TAKES_PER_WAKE):
+            taken = handle.take_message(msg_type, raw)
+            if taken is None:
+                break
+            result = callback(*taken) if with_info else callback(taken[0])
+            if result is not None:
+                _run_to_completion(result)
+            n += 1
+        return n
 
     def _serve_slow(self, ws: Any) -> int:
         ran = 0
