@@ -196,8 +196,8 @@ class BacksteppingController:
         self.steps = self.funnel_violations = self.funnel_restarts = 0
         self.invalid_inputs = self.nonfinite_outputs = self.g3_clamps = self.output_clamps = 0
         self.max_funnel_ratio = 0.0
-        self._keep_last(0.0, self.params.rho0, 0.0, 0.0, 0.0, 1.0)
-        self.u = 0.0
+        self.epsilon1, self.rho, self.rho_dot, self.lambda_ = 0.0, self.params.rho0, 0.0, 0.0
+        self.z1, self.zeta, self.u = 0.0, 1.0, 0.0
 
     def request_funnel_restart(self) -> bool:
         """Announce a new setpoint: under policy ``'restart'`` (with PPC) the funnel restarts
@@ -355,23 +355,24 @@ class BacksteppingController:
             return 0.0
 
         self._started = True
-        self._xi1, self._xi2, self._x2c, self._x3c = new_xi1, new_xi2, new_x2c, new_x3c
+        self._xi1 = new_xi1
+        self._xi2 = new_xi2
+        self._x2c = new_x2c
+        self._x3c = new_x3c
         self._last_states = (x2c, x3c, xi1, xi2)
+        self.epsilon1 = e1  # the last values (plain stores: a tuple assignment took ~6 % more)
+        self.rho = rho
+        self.rho_dot = rho_dot
+        self.lambda_ = lam
         self.steps += 1
         if clamped:
             self.g3_clamps += 1
         if clipped:
             self.output_clamps += 1
-        self._keep_last(e1, rho, rho_dot, lam, z1, zeta)
+        self.z1 = z1
+        self.zeta = zeta
         self.u = u
         return u
-
-    def _keep_last(
-        self, e1: float, rho: float, rho_dot: float, lam: float, z1: float, zeta: float
-    ) -> None:
-        """Keep the last sample's funnel values (see :class:`ControllerDiagnostics`)."""
-        self.epsilon1, self.rho, self.rho_dot, self.lambda_ = e1, rho, rho_dot, lam
-        self.z1, self.zeta = z1, zeta
 
     def _restart_funnel(self, t: float, e1: float) -> tuple[float, float, float]:
         """Restart ρ at ``t`` so that ``ε1`` fills ``restart_fill`` of the funnel."""
