@@ -167,7 +167,8 @@ def _integrate_held(
     """RK4 over ``[t0, t0 + dt]`` in ``n`` sub-steps with ``u`` held.
 
     This is :func:`rk4_step` of :func:`derivative` written out on locals (the simulator's
-    hot path, ~4x faster than the generic form; ``test_simulator`` checks that both agree).
+    hot path, docs/architecture.md "Hot loops kept unrolled"; ``test_simulator`` checks that
+    both agree).
 
     Stiffness guard: the flow term ``g3·u ∝ sqrt(Ps − sgn(u)·P_L)`` has the local pole
     ``λ = 4βe·Ct/Vt + g3_gain·|u|·(J/Dm)/(2·sqrt(Ps − sgn(u)·P_L))`` in ``x3``, which grows
@@ -178,15 +179,9 @@ def _integrate_held(
     most :data:`_MAX_SPLIT` pieces, so a runaway command cannot stall a real-time plant.
     """
     h_nominal = dt / n
-    Ps = p.Ps
-    floor = p.sqrt_floor
-    inv_c = 1.0 / p.x3_per_pa
-    bj = p.b_over_j
-    afj = p.af_over_j
-    fg = p.friction_gain
-    c2 = p.f3_x2
-    c3 = p.f3_x3
-    gu = p.g3_gain * u
+    bj, afj, fg = p.friction_terms
+    c2, c3, g3_gain, inv_c, Ps, floor = p.pressure_terms
+    gu = g3_gain * u
     stiff_gain = 0.5 * abs(gu) * inv_c
     sgn = 1.0 if u >= 0.0 else -1.0
     tanh = math.tanh
@@ -196,6 +191,7 @@ def _integrate_held(
     a1, w1, a2, w2 = dist.d1_amplitude, dist.d1_frequency, dist.d2_amplitude, dist.d2_frequency
     x1, x2, x3 = x
     clamps = 0
+    # Kept unrolled: the plant step 3.3x faster than rk4_step(derivative) (bench_hot_loops.py).
     for i in range(n):
         t_sub = t0 + i * h_nominal
         arg = Ps - sgn * x3 * inv_c

@@ -121,7 +121,22 @@ def _run_to_completion(result: Any) -> None:
         raise RuntimeError('Spinner callbacks must not await (use plain functions)')
 
 
-class Spinner:
+class _SpinUntil:
+    """``spin(until)`` of both spinners: ``spin_once()`` until ``until()`` is true."""
+
+    __slots__ = ()
+
+    def spin_once(self, timeout_sec: float | None = None) -> int:
+        raise NotImplementedError
+
+    def spin(self, until: Callable[[], bool] | None = None) -> None:
+        """Spin until ``until()`` is true; raises ``ExternalShutdownException`` on shutdown."""
+        done = until if until is not None else (lambda: False)
+        while not done():
+            self.spin_once()
+
+
+class Spinner(_SpinUntil):
     """Spin nodes on one reused rcl wait set, taking all ready messages per wake-up.
 
     Parameters
@@ -301,17 +316,10 @@ class Spinner:
         ran = 0
         ready = ws.get_ready_entities('subscription')
         if ready:
+            take = self._take_messages
             for ptr, handle, msg_type, raw, callback, with_info in self._subs:
-                if ptr not in ready:
-                    continue
-                for _ in range(_MAX_TAKES_PER_WAKE):
-                    taken = handle.take_message(msg_type, raw)
-                    if taken is None:
-                        break
-                    result = callback(*taken) if with_info else callback(taken[0])
-                    if result is not None:
-                        _run_to_completion(result)
-                    ran += 1
+                if ptr in ready:
+                    ran += take(handle, msg_type, raw, callback, with_info)
         ready = ws.get_ready_entities('timer')
         if ready:
             for ptr, handle, timer in self._timers:
@@ -349,18 +357,12 @@ class Spinner:
         subs = self._subs
         ok = self._context_handle.ok
         deadline = time.monotonic_ns() + self._drain_ns
+        take = self._take_messages
         total = 0
         while True:
             took = 0
             for _ptr, handle, msg_type, raw, callback, with_info in subs:
-                for _ in range(_MAX_TAKES_PER_WAKE):
-                    taken = handle.take_message(msg_type, raw)
-                    if taken is None:
-                        break
-                    result = callback(*taken) if with_info else callback(taken[0])
-                    if result is not None:
-                        _run_to_completion(result)
-                    took += 1
+                took += take(handle, msg_type, raw, callback, with_info)
             if not took:
                 break
             total += took
@@ -369,46 +371,71 @@ class Spinner:
                 break
         return total
 
+    @staticmethod
+    def _take_messages(
+        handle: Any, msg_type: Any, raw: bool, callback: Callable[..., Any], with_info: bool
+    ) -> int:
+        """Take and deliver one subscription's waiting messages (at most
+        ``_MAX_TAKES_PER_WAKE``); how many. One call per subscription and pass, not per
+        message."""
+        n = 0
+        for _ in range(_MAX_TAKES_PER_WAKE):
+            taken = handle.take_message(msg_type, raw)
+            if taken is None:
+                break
+            result = callback(*taken) if with_info else callback(taken[0])
+            if result is not None:
+                _run_to_completion(result)
+            n += 1
+        return n
+
     def _serve_slow(self, ws: Any) -> int:
         ran = 0
-        ready = ws.get_ready_entities('service')
-        if ready:
-            for ptr, handle, srv in self._services:
+        for kind, entries, take, deliver in (
+            ('service', self._services, self._take_request, self._answer_request),
+            ('client', self._clients, self._take_response, self._resolve_response),
+        ):
+            ready = ws.get_ready_entities(kind)
+            if not ready:
+                continue
+            for ptr, handle, entity in entries:
                 if ptr not in ready:
                     continue
                 while True:
-                    request, header = handle.service_take_request(srv.srv_type.Request)
+                    header, msg = take(handle, entity)
                     if header is None:
                         break
-                    response = srv.callback(request, srv.srv_type.Response())
-                    srv.send_response(response, header)
-                    ran += 1
-        ready = ws.get_ready_entities('client')
-        if ready:
-            for ptr, handle, client in self._clients:
-                if ptr not in ready:
-                    continue
-                while True:
-                    header, response = handle.take_response(client.srv_type.Response)
-                    if header is None:
-                        break
-                    try:
-                        future = client.get_pending_request(header.request_id.sequence_number)
-                    except KeyError:  # the request was cancelled
-                        continue
-                    future.set_result(response)
-                    ran += 1
+                    ran += deliver(entity, header, msg)
         for w in self._waitables:
             if w.is_ready(ws):
                 _run_to_completion(w.execute(w.take_data()))
                 ran += 1
         return ran
 
-    def spin(self, until: Callable[[], bool] | None = None) -> None:
-        """Spin until ``until()`` is true; raises ``ExternalShutdownException`` on shutdown."""
-        done = until if until is not None else (lambda: False)
-        while not done():
-            self.spin_once()
+    @staticmethod
+    def _take_request(handle: Any, srv: Any) -> tuple[Any, Any]:
+        """``(header, request)`` waiting at a service (``header`` None: nothing waits)."""
+        request, header = handle.service_take_request(srv.srv_type.Request)
+        return header, request
+
+    @staticmethod
+    def _take_response(handle: Any, client: Any) -> tuple[Any, Any]:
+        """``(header, response)`` waiting at a client (``header`` None: nothing waits)."""
+        return handle.take_response(client.srv_type.Response)
+
+    @staticmethod
+    def _answer_request(srv: Any, header: Any, request: Any) -> int:
+        srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
+        return 1
+
+    @staticmethod
+    def _resolve_response(client: Any, header: Any, response: Any) -> int:
+        try:
+            future = client.get_pending_request(header.request_id.sequence_number)
+        except KeyError:  # the request was cancelled
+            return 0
+        future.set_result(response)
+        return 1
 
     def shutdown(self) -> None:
         """Release the guard conditions (the node itself is left alone)."""
@@ -419,7 +446,7 @@ class Spinner:
         self._wake_gc.destroy()
 
 
-class ExecutorSpinner:
+class ExecutorSpinner(_SpinUntil):
     """The same interface over an rclpy executor ('stock' or the experimental 'events').
 
     The EventsExecutor of these wheels runs no callbacks in ``spin()``, so it is driven by
@@ -445,11 +472,6 @@ class ExecutorSpinner:
         if not self.context.ok():
             raise ExternalShutdownException()
         return 0
-
-    def spin(self, until: Callable[[], bool] | None = None) -> None:
-        done = until if until is not None else (lambda: False)
-        while not done():
-            self.spin_once()
 
     def wake(self) -> None:
         self.executor.wake()
