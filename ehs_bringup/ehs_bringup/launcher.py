@@ -62,7 +62,7 @@ from ehs_bringup.report import format_study, study_meta
 from ehs_bringup.rt_priority import DEFAULT_PRIORITY, fifo_prefix, recorder_priority
 from ehs_bringup.scenario import Scenario, load_scenario
 from ehs_bringup.setup_loop import variant
-from ehs_bringup.version import add_version_argument
+from ehs_bringup.version import command_parser
 from ehs_controller.variants import VARIANTS
 from ehs_plant.engagement import EngagementSettings
 from ehs_plant.errors import EhsError, ParameterError
@@ -140,13 +140,7 @@ def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
 
 
 def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(
-        prog='ehs_launch',
-        description='Start plant, estimator, planner and controller (and the recorder) as '
-        'separate processes over Fast DDS for one scenario, run it in lockstep, and print '
-        'the paper metrics.',
-    )
-    add_version_argument(parser)
+    parser = command_parser('ehs_launch', __doc__)
     parser.add_argument(
         '--scenario',
         default='case1',
@@ -521,9 +515,7 @@ def _run_realtime(
     # The simulated plant's load from the engagement (the emulated board's: LOAD after arming).
     disturbance_pending = scenario.disturbance.enabled and not args.board
     end = stamp + round((scenario.duration + STOP_RAMP + 0.1) * 1e9)
-    run_timeout = args.run_timeout or 60.0 + 10.0 * scenario.duration
-    wall0 = time.monotonic()
-    last_progress = wall0
+    watch = _RunWatch(args.run_timeout or 60.0 + 10.0 * scenario.duration)
     while monitor.latest_stamp() < end:
         monitor.spin_once(0.05)
         now = time.monotonic()
@@ -539,14 +531,12 @@ def _run_realtime(
             if not monitor.set_parameters({'plant': [on]}, 5.0):
                 _log('the plant refused disturbance.enabled')
                 return EXIT_NODE_FAILED
-        if now - wall0 > run_timeout:
-            _log(f'run timeout after {run_timeout:.0f} s')
+        t = max(0.0, (monitor.latest_stamp() - stamp) * 1e-9)
+        if watch.expired(now, t):
             return EXIT_NODE_FAILED
-        if now - last_progress >= 1.0:
-            last_progress = now
-            t = max(0.0, (monitor.latest_stamp() - stamp) * 1e-9)
+        if watch.progress_due(now):
             _log(f't = {t:6.3f} / {scenario.duration:.3f} s')
-    monitor.wall_s = time.monotonic() - wall0
+    monitor.wall_s = time.monotonic() - watch.start
     if args.board:
         disarmed, reply = monitor.arm(False, 5.0)
         _log(f'scenario complete, command ramped to 0 V; valve driver: {reply}')
@@ -554,6 +544,28 @@ def _run_realtime(
             return EXIT_NODE_FAILED  # the driver still goes to 0 V on the stop below
     _log('scenario complete, command ramped to 0 V: stopping (actuator safe state 0 V)')
     return 0
+
+
+class _RunWatch:
+    """The wall-time guard of a run: its timeout, and one progress line a second."""
+
+    def __init__(self, timeout: float) -> None:
+        self.start = time.monotonic()
+        self.timeout = timeout
+        self._last_progress = self.start
+
+    def expired(self, now: float, t: float) -> bool:
+        """True (and logged) once the run has taken longer than its timeout."""
+        if now - self.start <= self.timeout:
+            return False
+        _log(f'run timeout after {self.timeout:.0f} s at t = {t:.3f} s')
+        return True
+
+    def progress_due(self, now: float) -> bool:
+        if now - self._last_progress < 1.0:
+            return False
+        self._last_progress = now
+        return True
 
 
 def _recorder_command(scenario: Scenario, args: argparse.Namespace, params: Path) -> list[str]:
@@ -573,8 +585,8 @@ def _follow(
     stop_requested: dict[str, Any],
 ) -> int:
     """Spin the monitor until the plant finishes, a node dies, Ctrl-C, or the timeout."""
-    wall0 = time.monotonic()
-    last_progress = wall0
+    watch = _RunWatch(run_timeout)
+    wall0 = watch.start
     plant_name = 'loop' if any(c.name == 'loop' for c in group.children) else 'plant'
     while True:
         monitor.spin_once(0.05)
@@ -595,14 +607,11 @@ def _follow(
                 return 0
             _log(f'node {dead.name!r} died with code {dead.poll()}: stopping the rest')
             return EXIT_NODE_FAILED
-        if now - wall0 > run_timeout:
-            _log(f'run timeout after {run_timeout:.0f} s at t = {monitor.sim_time():.3f} s')
+        if watch.expired(now, monitor.sim_time()):
             return EXIT_NODE_FAILED
-        if now - last_progress >= 1.0:
-            last_progress = now
-            t = monitor.sim_time()
+        if watch.progress_due(now):
             rate = monitor.steps_per_s() or 0.0
-            _log(f't = {t:6.3f} / {scenario.duration:.3f} s ({rate:.0f} steps/s)')
+            _log(f't = {monitor.sim_time():6.3f} / {scenario.duration:.3f} s ({rate:.0f} steps/s)')
 
 
 def _report(

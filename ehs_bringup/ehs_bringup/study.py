@@ -34,7 +34,7 @@ from ehs_bringup.bag.format import METADATA_FILE
 from ehs_bringup.isolation import run_bag_name
 from ehs_bringup.offline import expand_choices
 from ehs_bringup.scenario import BUILTIN_SCENARIOS, load_scenario
-from ehs_bringup.version import add_version_argument
+from ehs_bringup.version import command_parser
 from ehs_controller.variants import VARIANTS
 from ehs_plant.errors import EhsError
 
@@ -158,13 +158,7 @@ def _stop(proc: subprocess.Popen) -> None:
 
 
 def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(
-        prog='ehs_study',
-        description="Run the paper's case studies with all three controllers through the "
-        'node graph (ehs_launch), record one bag per run, then print the tables and draw the '
-        'figures from the bags.',
-    )
-    add_version_argument(parser)
+    parser = command_parser('ehs_study', __doc__)
     parser.add_argument('--bag-dir', default='bags', help='folder of the bags (default bags/)')
     parser.add_argument(
         '--plots', default='results/figures', help='folder of the figures (default %(default)s)'

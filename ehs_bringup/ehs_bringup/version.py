@@ -12,7 +12,7 @@ import argparse
 
 from ehs_plant.version import package_version
 
-__all__ = ['add_version_argument']
+__all__ = ['add_version_argument', 'command_parser']
 
 
 def add_version_argument(parser: argparse.ArgumentParser, package: str = 'ehs_bringup') -> None:
@@ -20,3 +20,12 @@ def add_version_argument(parser: argparse.ArgumentParser, package: str = 'ehs_br
     parser.add_argument(
         '--version', action='version', version=f'%(prog)s {package_version(package)}'
     )
+
+
+def command_parser(prog: str, doc: str | None) -> argparse.ArgumentParser:
+    """The argument parser of an ehs_bringup command, with ``--version``; its description is
+    the first paragraph of ``doc`` (the command module's docstring)."""
+    description = doc.strip().split('\n\n')[0] if doc else None
+    parser = argparse.ArgumentParser(prog=prog, description=description)
+    add_version_argument(parser)
+    return parser

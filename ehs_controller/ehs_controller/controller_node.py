@@ -139,13 +139,7 @@ class ControllerNode(Node):
         )
         self.nominal = model_from_parameters(self)
         # Real time only (ignored in lockstep): engagement, run length, safe stop.
-        self.engagement = Engagement(
-            self.live_params.declare(
-                EngagementSettings,
-                on_change=self._set_engagement,
-                check=lambda new: self.engagement.refusal(new),
-            )
-        )
+        self.engagement = Engagement.declare(self.live_params)
         for unused in unused_overrides(self):
             self.get_logger().warning(f'parameter {unused!r} is not a parameter of the controller')
         self.controller = BacksteppingController(self.nominal, self.params)
@@ -266,9 +260,6 @@ class ControllerNode(Node):
         self._publish_raw(self._encode(t, u))
         self.standby_commands += 1
         return True
-
-    def _set_engagement(self, settings: EngagementSettings) -> None:
-        self.engagement.set(settings)
 
     def _command(self, t: int, xd: float, xd_dot: float, values: tuple) -> None:
         x1, x3, x2_hat, d1_hat, x3_hat, d2_hat = values

@@ -149,13 +149,7 @@ class PlannerNode(Node):
             on_change=self._set_params,
         )
         # Real time only (ignored in lockstep): engagement, run length, safe stop.
-        self.engagement = Engagement(
-            self.live_params.declare(
-                EngagementSettings,
-                on_change=self._set_engagement,
-                check=lambda new: self.engagement.refusal(new),
-            )
-        )
+        self.engagement = Engagement.declare(self.live_params)
         for name in unused_overrides(self):
             self.get_logger().warning(f'parameter {name!r} is not a parameter of the planner')
         self.reference: Reference = parse_reference(self.settings.reference)
@@ -277,9 +271,6 @@ class PlannerNode(Node):
             return
         if len(position) > _X2_HAT and math.isfinite(position[_X2_HAT]):
             self._x2_hat = position[_X2_HAT]
-
-    def _set_engagement(self, settings: EngagementSettings) -> None:
-        self.engagement.set(settings)
 
     def _sample(self, t_ns: int, t: float, dt: float) -> None:
         """Reference and planned point at ``t_k``, published raw first (docs/spec.md §6 step 2)."""
