@@ -1,6 +1,8 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The plant node as a real process against a test client in its own domain (docs/spec.md §6)."""
+"""The plant node in lockstep as a real process against a test client in its own domain
+(docs/spec.md §6). In real time the plant is one of the two actuators of the contract suite,
+test_actuator_contract.py."""
 
 from __future__ import annotations
 
@@ -187,7 +189,9 @@ def test_lockstep_run_matches_offline_simulator_and_contract(launch, make_node):
     status = client.statuses()[-1]
     assert status.message == 'run complete; 1 rejected commands'
     assert status.level == DiagnosticStatus.WARN
-    assert {kv.key: kv.value for kv in status.values}['rejected_commands'] == '1'
+    values = {kv.key: kv.value for kv in status.values}
+    assert values['rejected_commands'] == '1'
+    assert values['armed'] == 'True'  # the lockstep plant arms itself at start
 
 
 @pytest.mark.parametrize(
@@ -211,84 +215,6 @@ def test_bad_parameter_exits_2_with_a_message_naming_it(launch, tmp_path: Path, 
     lines = [line for line in plant.output.splitlines() if line.strip()]
     assert len(lines) == 1, plant.output  # one clear line, no traceback
     assert f"'{name}'" in lines[0] or f'{name} ' in lines[0], lines[0]
-    assert 'Traceback' not in plant.output
-
-
-def test_realtime_saturates_rejects_nan_and_watchdog_zeroes_the_valve(launch, make_node):
-    watchdog = 0.3
-    plant = launch(
-        node_command(
-            PLANT,
-            '-p',
-            'mode:=realtime',
-            '-p',
-            f'watchdog_timeout:={watchdog}',
-            '-p',
-            'disturbance.enabled:=false',
-        ),
-        'plant',
-    )
-    client = PlantClient(make_node('plant_rt_client'))
-    encoder = client.of(contract.TOPIC_ENCODER)
-    applied = client.of(contract.TOPIC_VALVE_APPLIED)
-    seen = [0]
-
-    def answer_with(u: float) -> None:
-        for t_ns, _, _ in encoder[seen[0] :]:
-            client.command(t_ns, u)
-        seen[0] = len(encoder)
-
-    def phase(u: float, commands: int = 300) -> None:
-        """Answer every encoder sample with ``u`` until ``commands`` have been sent."""
-        target = len(client.commands) + commands
-        seen[0] = len(encoder)
-        spin_until(
-            client.spinner,
-            lambda: answer_with(u) or len(client.commands) >= target,
-            15.0,
-            f'{commands} commands of {u} V',
-        )
-
-    client.wait_matched()
-    plant.wait_for_line('realtime plant running', timeout=10.0)
-    phase(50.0)  # saturated at the realtime default of 10 V
-    phase(math.nan)  # rejected: 0 V, and the plant keeps running
-    phase(2.0)
-    last_command = client.commands[-1][0]
-    # Commands stop: the watchdog must zero the valve. Judged by stamps, not arrival times
-    # (a loaded test process may lag behind the plant).
-    spin_until(
-        client.spinner,
-        lambda: applied and applied[-1][0] > last_command + 1500 * T_NS,
-        15.0,
-        'valve/applied 1.5 s past the last command',
-    )
-    assert plant.running()
-    stamps = [t for t, _, _ in applied]
-    assert stamps == list(range(stamps[0], stamps[-1] + T_NS, T_NS))  # every period, once
-    efforts = [m.effort[0] for _, m, _ in applied]
-    assert set(efforts) == {0.0, 10.0, 2.0}  # saturated, rejected (or watchdog), passed
-    last_10, first_2 = len(efforts) - 1 - efforts[::-1].index(10.0), efforts.index(2.0)
-    assert last_10 < first_2
-    assert efforts[last_10 + 1 : first_2].count(0.0) >= 100  # NaN held the valve at 0 V
-    last_2 = len(efforts) - 1 - efforts[::-1].index(2.0)
-    assert stamps[last_2] - last_command <= (watchdog + 1.0) * 1e9  # zeroed after the stop
-    assert set(efforts[last_2 + 1 :]) == {0.0}
-    assert len(efforts) - last_2 > 1000  # and the plant goes on publishing at 1 kHz
-    status = client.statuses()[-1]
-    values = {kv.key: kv.value for kv in status.values}
-    assert status.level == DiagnosticStatus.ERROR, status
-    assert values['watchdog'] == 'tripped'
-    # NaNs reached the plant and were rejected (as non-finite, or, answering a sample the
-    # lagging test client saw late, as older than max_command_age); how many reached it is
-    # not fixed: the command subscription keeps only the newest few (COMMAND_QOS), so a
-    # loaded plant drops older ones unseen. None was applied (the efforts above).
-    assert int(values['rejected_commands']) > 0
-    assert int(values['valve_saturations']) > 0
-    sensor = [t for t, _, _ in encoder]  # missed ticks skip sensor samples, never repeat one
-    assert sensor == sorted(set(sensor))
-    assert all(t % T_NS == 0 for t in sensor)
-    assert plant.stop() == 0, plant.output
     assert 'Traceback' not in plant.output
 
 
@@ -318,36 +244,3 @@ def test_lockstep_autostarts_and_reports_a_stalled_command_as_error(launch, make
     assert [(t, m.effort[0]) for t, m, _ in applied] == [(0, 1.0)]
     assert encoder[1][0] == T_NS
     assert plant.stop() == 0, plant.output
-
-
-def test_realtime_never_applies_old_duplicate_or_future_commands(launch, make_node):
-    """The rule of both actuators: commands judged by their stamp against the current sample
-    (max_command_age 1.5 T), never by arrival; a burst of 10 000 old commands, duplicates and
-    future stamps never reach the valve."""
-    plant = launch(
-        node_command(PLANT, '-p', 'mode:=realtime', '-p', 'disturbance.enabled:=false'), 'plant'
-    )
-    client = PlantClient(make_node('plant_age_client'))
-    encoder = client.of(contract.TOPIC_ENCODER)
-    applied = client.of(contract.TOPIC_VALVE_APPLIED)
-    client.wait_matched()
-    plant.wait_for_line('realtime plant running', timeout=10.0)
-    spin_until(client.spinner, lambda: len(encoder) > 50, 15.0, 'plant samples')
-    first = encoder[0][0]
-    for k in range(10_000):
-        client.command(first + (k % 40) * T_NS, 1.9)  # long past
-        if k % 500 == 0:
-            client.spinner.spin_once(0.0)
-    newest = encoder[-1][0]
-    client.command(newest + 50 * T_NS, 1.9)  # future
-    end = len(applied) + 300
-    spin_until(client.spinner, lambda: len(applied) >= end, 15.0, '300 more periods')
-    assert not any(m.effort[0] == 1.9 for _, m, _ in applied)
-
-    def counted() -> bool:
-        statuses = client.statuses()
-        values = {kv.key: kv.value for kv in statuses[-1].values} if statuses else {}
-        return int(values.get('old_commands', 0)) > 0  # counted, by stamp, never applied
-
-    spin_until(client.spinner, counted, 5.0, 'old_commands counted')
-    assert plant.stop() == 0

@@ -7,8 +7,19 @@ node:
   period: 0.001           # control period T [s]
   duration: 0.0           # [s]; 0 = run until stopped; lockstep: exit 0 after the last sample
   autostart: false        # lockstep: start without sim/start once valve/command and encoder match
-  watchdog_timeout: 0.1   # realtime: no fresh command for this long -> valve 0, ERROR [s]
+  dac_update: next_tick   # realtime: immediate (valve switches on arrival) | next_tick (at the next sample)
+  auto_arm: true          # realtime: arm once by itself when the controller streams
   lockstep_timeout: 2.0   # lockstep: no command for the current sample for this long -> ERROR [s]
+safety:                   # realtime: the actuator's safety limits (docs/hardware.md section 5)
+  watchdog_timeout: 0.1   # no valid command for this long while armed -> fault, 0 V, latched [s]
+  max_command_age: 1.5    # [T] a command older than this against the newest sample is rejected
+  max_sensor_age: 0.1     # [s] the newest sample older than this (host time) -> stale sensors
+  arm_confirm_timeout: 0.5  # [s] the simulated valve reports the armed command's value by then
+  theta_min: -1000.0      # [rad] travel limits: off for the simulated plant (set them to test)
+  theta_max: 1000.0
+  velocity_max: 1.0e+4    # [rad/s] overspeed: off for the simulated plant
+  pressure_min: -1.0e+8   # [Pa] pressure limits: off for the simulated plant
+  pressure_max: 1.0e+9
 plant:
   substeps: 20            # RK4 steps per period (50 us inside 1 ms)
   valve_limit: .inf       # [V]; off in the paper's lockstep scenarios (raw-step baselines ask for hundreds of V)

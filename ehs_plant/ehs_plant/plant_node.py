@@ -16,12 +16,17 @@ Commands with another stamp are counted and ignored. With ``duration`` > 0 the r
 status (and waits up to 1 s for every reader to hold it), the last valve/applied, waits for
 every reader's acknowledgement, logs completion and exits 0.
 
-Realtime: a steady-clock timer at 1/period; at each tick the plant integrates the period
-that just elapsed with the command it held, publishes valve/applied for it and the sensors at
-the new sample, and holds the latest fresh command for the next period (NaN/inf → 0 V and
-counted; saturated at ``valve_limit``; no fresh command for ``watchdog_timeout`` → 0 V and
-diagnostics ERROR). Stamps are ``k·T`` from the start of the steady clock, so latency is
-``now − command stamp`` on that same time base.
+The lockstep plant is armed from the start (``valve/arm`` false makes it apply 0 V until
+``valve/arm`` true), so a study runs as it always has.
+
+Realtime: the one actuator implementation of the contract,
+:class:`~ehs_plant.actuator.actuator_node.Actuator` (arming, latched faults, command age,
+watchdog, applied-voltage reporting under ``dac_update``: docs/hardware.md §5), over the
+simulated plant paced on the steady wall clock
+(:class:`~ehs_plant.actuator.sim_backend.SimulatedBackend` with ``paced=True``); this node
+adds ``sim/truth`` at each sample and the run-time ``disturbance.*``. With ``auto_arm`` (the
+default) it arms itself once the controller streams (its standby commands), as a rig operator
+would; after a fault re-arming is an explicit ``valve/arm`` true.
 
 Messages are written and valve/command is read as serialized CDR with :mod:`ehs_plant.runtime.wire`
 (rclpy's message conversion would be most of the plant node's cost per sample). A
@@ -37,11 +42,17 @@ from typing import ClassVar
 
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, JointState
-from std_srvs.srv import Trigger
+from std_srvs.srv import SetBool, Trigger
 
-from ehs_plant.config import load_plant_defaults
+from ehs_plant.actuator.actuator_node import Actuator
+from ehs_plant.actuator.backend import SensorReading
+from ehs_plant.actuator.safety import SafetyLimits
+from ehs_plant.actuator.sim_backend import SimulatedBackend
+from ehs_plant.board.settings import DacUpdate
+from ehs_plant.config import config_path, load_plant_defaults, load_yaml, section
 from ehs_plant.errors import ParameterError
 from ehs_plant.model import ModelParams
 from ehs_plant.params import FieldError, Params, mode_param, param, period_param
@@ -91,7 +102,9 @@ class PlantNodeSettings(Params, SampledRun):
     duration : run length [s], a whole number of periods; 0 = until stopped.
     autostart : lockstep: start without ``sim/start`` once valve/command has a publisher and
         encoder a subscriber.
-    watchdog_timeout : realtime: no fresh command for this long [s] → valve 0, ERROR.
+    dac_update : realtime: when a command reaches the valve ('immediate' on arrival,
+        'next_tick' at the next sample).
+    auto_arm : realtime: arm once by itself when the controller streams.
     lockstep_timeout : lockstep: no command for the current sample for this long [s] → ERROR.
     """
 
@@ -114,20 +127,16 @@ class PlantNodeSettings(Params, SampledRun):
         'lockstep: start without sim/start once valve/command has a publisher and encoder a '
         'subscriber',
     )
-    watchdog_timeout: float = param(
-        0.1,
-        'realtime: no fresh command for this long -> valve 0, diagnostics ERROR',
-        unit='s',
-        ge=1.0e-6,
-        le=3600.0,
+    dac_update: str = param(
+        'next_tick',
+        "realtime: 'immediate' (the valve switches on the command's arrival) or 'next_tick' "
+        '(at the next sample)',
+        choices=tuple(m.value for m in DacUpdate),
     )
-    max_command_age: float = param(
-        1.5,
-        'realtime: a command stamped more than this many periods before the current sample '
-        'is rejected (only a valid command feeds the watchdog)',
-        unit='T',
-        gt=0.0,
-        le=1000.0,
+    auto_arm: bool = param(
+        True,
+        'realtime: arm by itself once the controller streams valid commands (once: after a '
+        'fault or a disarm, arming is an explicit valve/arm call)',
     )
     lockstep_timeout: float = param(
         2.0,
@@ -150,6 +159,12 @@ class PlantNodeSettings(Params, SampledRun):
 _TRUE_WHAT = 'true-plant value of the '
 
 
+def safety_defaults() -> dict[str, object]:
+    """The simulated actuator's safety limits (section ``safety`` of plant.yaml)."""
+    path = config_path('ehs_plant', 'plant.yaml')
+    return section(load_yaml(path), 'safety', path)
+
+
 class PlantNode(Node):
     """Simulated plant: publishes sensors and ground truth, applies valve commands."""
 
@@ -159,6 +174,7 @@ class PlantNode(Node):
         defaults = load_plant_defaults()
         return [
             *help_rows(PlantNodeSettings, defaults=defaults['node']),
+            *help_rows(SafetyLimits, defaults=safety_defaults()),
             *help_rows(PlantConfig, defaults=defaults['plant']),
             *help_rows(
                 Disturbance, prefix='disturbance.', defaults=defaults['disturbance'], writable=True
@@ -177,6 +193,7 @@ class PlantNode(Node):
         self.settings = from_parameters(
             self, PlantNodeSettings, defaults=load_plant_defaults()['node']
         )
+        self.limits = from_parameters(self, SafetyLimits, defaults=safety_defaults())
         defaults = load_plant_defaults(self.settings.mode)  # valve_limit depends on the mode
         config = from_parameters(self, PlantConfig, defaults=defaults['plant'])
         disturbance = self.live_params.declare(
@@ -201,11 +218,17 @@ class PlantNode(Node):
         self._lockstep = s.mode == 'lockstep'
         self._T = s.period_ns
         self._dt = self._T / NS_PER_S
-        self._max_age_ns = round(s.max_command_age * self._T)
         self._samples = s.samples
         self._noise_variance = config.pressure_noise_std**2
-
+        self.armed = True  # lockstep: armed from the start (valve/arm false: 0 V applied)
+        self.actuator: Actuator | None = None
+        self.k = 0  # index of the sample whose command is awaited (lockstep) / last published
         qos = contract.LOOP_QOS
+        self._srv_start = self.create_service(Trigger, contract.SERVICE_SIM_START, self._on_start)
+        if not self._lockstep:
+            self._start_realtime(config, qos)
+            return
+
         self._pub_applied = self.create_publisher(JointState, contract.TOPIC_VALVE_APPLIED, qos)
         self._pub_encoder = self.create_publisher(JointState, contract.TOPIC_ENCODER, qos)
         self._pub_pa = self.create_publisher(FluidPressure, contract.TOPIC_PRESSURE_A, qos)
@@ -215,7 +238,7 @@ class PlantNode(Node):
             self.create_publisher(Clock, contract.TOPIC_CLOCK, qos) if self._lockstep else None
         )
         self._sub_command = contract.subscribe_valve_command(self, self._on_command)
-        self._srv_start = self.create_service(Trigger, contract.SERVICE_SIM_START, self._on_start)
+        self._srv_arm = self.create_service(SetBool, contract.SERVICE_VALVE_ARM, self._on_arm)
 
         # The payloads' CDR templates (ehs_plant.runtime.wire) and the raw publish functions.
         self._encode_applied = wire.JointStateEncoder([contract.VALVE_NAME], 'effort').encode
@@ -238,54 +261,74 @@ class PlantNode(Node):
         )
 
         # Loop state and counters (reported on /diagnostics).
-        self.k = 0  # index of the sample whose command is awaited (lockstep) / last published
         self.started = False
         self.finished = False
         self.steps = 0
         self.stale_commands = 0  # stamp older than awaited (lockstep) / than the last taken
         self.future_commands = 0  # stamp beyond the current sample
         self.early_commands = 0  # before the start or after the end
-        self.old_commands = 0  # realtime: older than max_command_age against the sample
         self.rejected_commands = 0  # NaN/inf (or no valve effort): 0 V applied
         self.malformed_commands = 0  # not a serialized JointState: ignored
         self.stalls = 0  # lockstep_timeout expiries
-        self.watchdog_trips = 0
-        self.overruns = 0  # realtime: ticks missed
         self._stalled = False
         self._published_at = 0  # steady ns when the awaited sample went out
-        self._u_hold = 0.0  # realtime: command applied over the running period
-        self._u_latest = 0.0
-        self._cmd_stamp = -1
-        self._cmd_rx_ns: int | None = None
-        self._watchdog_tripped = True
-        self._t0 = 0
-        self._lat_max = 0.0
-        self._lat_sum = 0.0
-        self._lat_n = 0
-        self._jit_max = 0.0
-        self._jit_sum = 0.0
-        self._jit_n = 0
         self._rate = RateMeter()
         self._status = StatusRule()
         self.diagnostics = Diagnostics(
             self, self._report, task='plant loop', hardware_id=_HARDWARE_ID
         )
 
-        steady = steady_clock()
-        if self._lockstep:
-            self._supervisor = self.create_timer(0.05, self._supervise, clock=steady)
-            self.get_logger().info(
-                f'lockstep plant ready: T = {s.period} s, '
-                f'{self._samples or "unbounded"} samples; waiting for '
-                f'{"a valve/command publisher" if s.autostart else contract.SERVICE_SIM_START}'
-            )
-        else:
-            # Time 0 is the first tick, so that start-up does not count as overruns.
-            self._tick_timer = self.create_timer(s.period, self._tick, clock=steady)
-            self.get_logger().info(
-                f'realtime plant running at {1.0 / s.period:g} Hz, valve limit '
-                f'{config.valve_limit} V, watchdog {s.watchdog_timeout} s'
-            )
+        self._supervisor = self.create_timer(0.05, self._supervise, clock=steady_clock())
+        self.get_logger().info(
+            f'lockstep plant ready: T = {s.period} s, '
+            f'{self._samples or "unbounded"} samples; waiting for '
+            f'{"a valve/command publisher" if s.autostart else contract.SERVICE_SIM_START}'
+        )
+
+    def _start_realtime(self, config: PlantConfig, qos: QoSProfile) -> None:
+        """The real-time plant: the generic actuator over the paced simulated plant."""
+        s = self.settings
+        self.backend = SimulatedBackend(
+            self.sim,
+            s.period,
+            DacUpdate(s.dac_update),
+            valve_limit=config.valve_limit,
+            paced=True,
+            max_command_age=math.ceil(self.limits.max_command_age),
+        )
+        self._pub_truth = self.create_publisher(JointState, contract.TOPIC_SIM_TRUTH, qos)
+        self._encode_truth = wire.JointStateEncoder(contract.TRUTH_NAMES, 'position').encode
+        self.actuator = Actuator(
+            self,
+            self.backend,
+            self.limits,
+            task='plant loop',
+            auto_arm=s.auto_arm,
+            on_sample=self._on_realtime_sample,
+            pressure_variance=self._noise_variance,
+            extra_values=lambda: {'mode': 'realtime', 'sample': self.k},
+        )
+        self.actuator.start()
+        lim = self.limits
+        self.get_logger().info(
+            f'realtime plant running at {1.0 / s.period:g} Hz, valve limit '
+            f'{config.valve_limit} V, dac_update {s.dac_update}, watchdog '
+            f'{lim.watchdog_timeout} s; disarmed'
+            + (', arms itself once the controller streams' if s.auto_arm else '')
+        )
+
+    def _on_realtime_sample(self, stamp: int, r: SensorReading) -> None:
+        """After each published sample: sim/truth, run-time parameters, the run's end."""
+        self.k = stamp // self._T
+        truth = self.backend.truth_of(r.seq)
+        if truth is not None:
+            self._pub_truth.handle.publish_raw(self._encode_truth(stamp, *truth))
+        if self.live_params.pending:
+            with self.backend.lock:  # applied before the next integrated period
+                self.live_params.apply_pending()
+        if self._samples and self.k >= self._samples and self.exit_code is None:
+            self.get_logger().info(f'realtime run complete: {self.k} samples')
+            self.exit_code = 0
 
     # -- publishing ---------------------------------------------------------------------
 
@@ -343,10 +386,15 @@ class PlantNode(Node):
             )
             return
         u = wire.labelled(names, effort, _VALVE)  # NaN without a servo_valve effort: rejected
-        if self._lockstep:
-            self._lockstep_command(t_ns, u)
-        else:
-            self._realtime_command(t_ns, u)
+        self._lockstep_command(t_ns, u)
+
+    def _on_arm(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        """Lockstep: armed from the start; false applies 0 V until true again."""
+        self.armed = bool(request.data)
+        response.success = True
+        response.message = 'armed' if self.armed else 'disarmed: 0 V applied'
+        self.get_logger().info(f'valve/arm: {response.message}')
+        return response
 
     def _lockstep_command(self, t_ns: int, u: float) -> None:
         if not self.started or self.finished:
@@ -367,7 +415,7 @@ class PlantNode(Node):
             )
         if self.live_params.pending:
             self.live_params.apply_pending()
-        u_applied = self.sim.step(u, self._dt)
+        u_applied = self.sim.step(u if self.armed else 0.0, self._dt)
         self.steps += 1
         if self._stalled:
             self._stalled = False
@@ -433,93 +481,6 @@ class PlantNode(Node):
             )
             self.diagnostics.publish()
 
-    # -- realtime -----------------------------------------------------------------------
-
-    def _realtime_command(self, t_ns: int, u: float) -> None:
-        now = time.monotonic_ns()
-        if not self.started:
-            self.early_commands += 1
-            return
-        if t_ns <= self._cmd_stamp:
-            self.stale_commands += 1
-            return
-        newest = self.k * self._T
-        if t_ns > newest:
-            self.future_commands += 1
-            return
-        if newest - t_ns > self._max_age_ns:
-            self.old_commands += 1
-            return
-        self._cmd_stamp = t_ns
-        latency = (now - self._t0 - t_ns) * 1e-9
-        self._lat_max = max(self._lat_max, latency)
-        self._lat_sum += latency
-        self._lat_n += 1
-        if not math.isfinite(u):
-            self.rejected_commands += 1
-            self.get_logger().warning(
-                f'rejected non-finite command {u!r}: 0 V', throttle_duration_sec=1.0
-            )
-            self._u_latest = 0.0  # and it does not feed the watchdog
-            return
-        self._cmd_rx_ns = now  # only a valid command feeds the watchdog
-        self._u_latest = u
-
-    def _tick(self) -> None:
-        now = time.monotonic_ns()
-        if not self.started:
-            self.started = True
-            self._t0 = now
-            self._publish_sample(0)
-            return
-        due = self._t0 + (self.k + 1) * self._T
-        if now < due:
-            return
-        k_new = (now - self._t0) // self._T
-        jitter = (now - due) * 1e-9  # lateness of this tick; a period or more = overruns
-        self._jit_max = max(self._jit_max, jitter)
-        self._jit_sum += jitter
-        self._jit_n += 1
-        missed = k_new - self.k - 1
-        if missed > 0:
-            self.overruns += missed
-        if missed > 1000:  # suspended for over a second: do not replay it all
-            self.k = k_new - 1
-        u = self._u_hold
-        if self.live_params.pending:
-            self.live_params.apply_pending()
-        while self.k < k_new:
-            u_applied = self.sim.step(u, self._dt)
-            self.steps += 1
-            self._publish_applied(self.k * self._T, u_applied)
-            self.k += 1
-        self._publish_sample(self.k)
-        self._u_hold = self._select_command(now)
-        if self._samples and self.k >= self._samples:
-            self.get_logger().info(f'realtime run complete: {self.k} samples')
-            self._u_hold = 0.0
-            self.exit_code = 0
-
-    def _select_command(self, now: int) -> float:
-        """The command to hold over the next period: the latest fresh one, else 0 V."""
-        fresh = (
-            self._cmd_rx_ns is not None
-            and (now - self._cmd_rx_ns) * 1e-9 <= self.settings.watchdog_timeout
-        )
-        if fresh:
-            if self._watchdog_tripped:
-                self._watchdog_tripped = False
-                if self.watchdog_trips:
-                    self.get_logger().info('fresh valve/command again: watchdog cleared')
-            return self._u_latest
-        if not self._watchdog_tripped:
-            self._watchdog_tripped = True
-            self.watchdog_trips += 1
-            self.get_logger().error(
-                f'no fresh valve/command for {self.settings.watchdog_timeout} s: valve 0 V'
-            )
-        return 0.0
-
     def _set_disturbance(self, disturbance: Disturbance) -> None:
         """A run-time change of ``disturbance.*`` (at a sample boundary)."""
         self.sim.disturbance = disturbance
@@ -527,14 +488,17 @@ class PlantNode(Node):
     # -- safety and diagnostics ---------------------------------------------------------
 
     def safe_state(self) -> None:
-        """Valve to 0 V (called on every exit); a valve driver writes 0 V to the hardware."""
-        self._u_hold = 0.0
-        self._u_latest = 0.0
+        """Valve to 0 V (called on every exit): real time, the actuator's safe state."""
+        self.armed = False
+        if self.actuator is not None:
+            self.actuator.safe_state()
 
     def _report(self) -> Report:
+        """Lockstep status (in real time the actuator reports)."""
         sim = self.sim
         values: dict[str, object] = {
             'mode': self.settings.mode,
+            'armed': self.armed,
             'sample': self.k,
             'rate_hz': self._rate.rate(self.steps),
             'steps': self.steps,
@@ -545,47 +509,22 @@ class PlantNode(Node):
             'malformed_commands': self.malformed_commands,
             'valve_saturations': sim.saturation_count,
             'sqrt_clamps': sim.clamp_count,
+            'stalls': self.stalls,
         }
         state, fault = 'running', ''
-        if self._lockstep:
-            values['stalls'] = self.stalls
-            if not self.started:
-                state = 'waiting for sim/start'
-            elif self.finished:
-                state = 'run complete'
-            if self._stalled:
-                fault = f'no valve/command for sample {self.k}'
-        else:
-            values['overruns'] = self.overruns
-            values['old_commands'] = self.old_commands
-            values['watchdog'] = 'tripped' if self._watchdog_tripped else 'ok'
-            values['watchdog_trips'] = self.watchdog_trips
-            values['valve_applied'] = self._u_hold
-            if self._lat_n:
-                values['latency_mean_s'] = self._lat_sum / self._lat_n
-                values['latency_max_s'] = self._lat_max
-            if self._jit_n:
-                values['jitter_mean_s'] = self._jit_sum / self._jit_n
-                values['jitter_max_s'] = self._jit_max
-            self._lat_max = self._lat_sum = 0.0
-            self._lat_n = 0
-            self._jit_max = self._jit_sum = 0.0
-            self._jit_n = 0
-            if self._watchdog_tripped:
-                fault = (
-                    'watchdog: no valve/command yet, valve 0 V'
-                    if self._cmd_rx_ns is None
-                    else 'watchdog: no fresh valve/command, valve 0 V'
-                )
+        if not self.started:
+            state = 'waiting for sim/start'
+        elif self.finished:
+            state = 'run complete'
+        if self._stalled:
+            fault = f'no valve/command for sample {self.k}'
         return self._status.report(
             values,
             state,
             fault=fault,
             anomalies=(
                 (self.rejected_commands, 'rejected commands'),
-                (self.overruns, 'overruns'),
                 (self.stale_commands + self.future_commands, 'off-sample commands'),
-                (self.old_commands, 'old commands'),
                 (self.malformed_commands, 'malformed commands'),
             ),
         )

@@ -160,3 +160,7 @@ class ActuatorBackend(abc.ABC):
     @abc.abstractmethod
     def health(self) -> Health:
         """Link quality and faults since the previous call, for /diagnostics."""
+
+    def silent(self) -> bool:
+        """No sample for longer than the backend's silence timeout (link loss)."""
+        return False

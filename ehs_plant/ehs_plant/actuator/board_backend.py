@@ -159,6 +159,9 @@ class BoardBackend(ActuatorBackend):
             )
 
     # -- health ---------------------------------------------------------------------------
+    def silent(self) -> bool:
+        return self.link.silent
+
     def health(self) -> Health:
         counts = self.link.counters.as_dict()
         counts['rejected_commands'] = self.rejected_commands

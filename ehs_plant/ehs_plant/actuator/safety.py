@@ -1,7 +1,7 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
 """The driver-side rig safety of a hardware actuator, ROS-free (docs/hardware.md §5, rows 2,
-3, 7, 9 and 16).
+3, 7, 9, 16 and 18).
 
 :class:`SafetySupervisor` holds the arm state and the latched fault; the node feeds it every
 sensor sample, every valid command and a steady-clock tick, and asks it before arming:
@@ -12,9 +12,9 @@ sensor sample, every valid command and a steady-clock tick, and asks it before a
   ``watchdog_timeout``);
 - **faults** (:meth:`sample_fault`, :meth:`tick_fault`, :meth:`trip`): while armed, any of
   E-stop, a board fault bit, a board reboot, the board disarming by itself, travel limit,
-  overspeed, over-pressure, stale sensors, link loss, the command watchdog or a non-finite
-  command disarms and *latches* the cause; only an explicit arm request after the cause has
-  cleared re-arms.
+  overspeed, over-pressure, a stuck encoder, stale sensors, link loss, the command watchdog
+  or a non-finite command disarms and *latches* the cause; only an explicit arm request
+  after the cause has cleared re-arms.
 
 A valid command is judged by its age against the sample it answers
 (:func:`command_verdict`): on the sample clock, never by arrival.
@@ -46,6 +46,9 @@ class SafetyLimits(Params):
     max_command_age : a command older than this many periods against the newest sample is
         rejected [T].
     arm_confirm_timeout : the board must report ARMED this long after arming [s].
+    stuck_encoder_volts, stuck_encoder_time : armed, the valve applying at least
+        ``stuck_encoder_volts`` [V] in magnitude while the encoder reading stays exactly
+        constant for ``stuck_encoder_time`` [s] of sample time → fault (docs/hardware.md §5).
     """
 
     what: ClassVar[str] = 'valve driver safety limits'
@@ -76,6 +79,21 @@ class SafetyLimits(Params):
     )
     arm_confirm_timeout: float = param(
         0.1, 'the board must report ARMED this long after arming', unit='s', gt=0.0, le=10.0
+    )
+    stuck_encoder_volts: float = param(
+        1.0,
+        'stuck encoder: armed, |applied valve input| at least this while the encoder stays '
+        'constant for stuck_encoder_time -> fault',
+        unit='V',
+        gt=0.0,
+        le=1.0e3,
+    )
+    stuck_encoder_time: float = param(
+        0.05,
+        'stuck encoder: how long the driven encoder may read one constant value',
+        unit='s',
+        gt=0.0,
+        le=60.0,
     )
 
     def validate(self) -> None:
@@ -144,6 +162,8 @@ class SafetySupervisor:
         self.board_confirmed = False  # the board reported ARMED since we armed
         self._armed_ns = 0
         self.last_valid_command_ns: int | None = None
+        self._still_since: int | None = None  # sample time [ns] the driven encoder froze at
+        self._still_theta = math.nan
 
     # -- checks ---------------------------------------------------------------------------
     def sensor_fault(self, r: SensorReading, prev: SensorReading | None) -> str:
@@ -182,6 +202,24 @@ class SafetySupervisor:
             self.board_confirmed = True
         elif self.board_confirmed:
             return 'board disarmed by itself (its watchdog or a fault)'
+        return self._stuck_encoder(r)
+
+    def _stuck_encoder(self, r: SensorReading) -> str:
+        """Armed: the encoder constant while the valve is driven (the reading, exactly)."""
+        lim = self.limits
+        if abs(r.applied.u) < lim.stuck_encoder_volts or r.theta != self._still_theta:
+            self._still_since = r.time_ns if abs(r.applied.u) >= lim.stuck_encoder_volts else None
+            self._still_theta = r.theta
+            return ''
+        if self._still_since is None:
+            self._still_since = r.time_ns
+            return ''
+        still = (r.time_ns - self._still_since) * 1e-9
+        if still >= lim.stuck_encoder_time:
+            return (
+                f'stuck encoder: theta {r.theta:.6g} rad constant for {still:.3g} s with '
+                f'{r.applied.u:.3g} V applied (>= {lim.stuck_encoder_volts:g} V)'
+            )
         return ''
 
     def tick_fault(self, now_ns: int, newest: SensorReading | None, link_silent: bool) -> str:
@@ -234,6 +272,8 @@ class SafetySupervisor:
         self.latched = ''
         self.board_confirmed = False
         self._armed_ns = now_ns
+        self._still_since = None
+        self._still_theta = math.nan
 
     def disarm(self) -> None:
         """An operator disarm (not a fault: nothing latched)."""

@@ -212,8 +212,10 @@ class EmulatedBoard:
                 'overruns',
                 'skipped_samples',
                 'reboots',
+                'encoder_stuck_samples',
             )
         }
+        self._stuck_counts: int | None = None
         self.trips: list[tuple[int, int]] = []
 
     def _new_state(self) -> BoardState:
@@ -350,6 +352,13 @@ class EmulatedBoard:
         u_now = self._advance(u_held, t_us)
         m = self.plant.sim.measure()
         enc = self.cal.encoder.to_counts(m.theta)
+        if self.faults.encoder_stuck(wall_s):
+            if self._stuck_counts is None:
+                self._stuck_counts = enc
+            enc = self._stuck_counts
+            self.counts['encoder_stuck_samples'] += 1
+        else:
+            self._stuck_counts = None
         adc_a = self.cal.pressure_a.to_adc(m.p_a)
         adc_b = self.cal.pressure_b.to_adc(m.p_b)
         frame = st.frame(t_us, *(min(max(c, _I32[0]), _I32[1]) for c in (enc, adc_a, adc_b)))

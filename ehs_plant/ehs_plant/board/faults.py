@@ -42,6 +42,9 @@ class FaultPlan:
     silent_at, silent_for : the board sends nothing in that window (it still obeys and
         judges commands, and its watchdog runs).
     estop_at, estop_for : the E-stop is pressed in that window.
+    encoder_stuck_at, encoder_stuck_for : the encoder counts stay at their value of
+        ``encoder_stuck_at`` in that window (a slipping coupling, a dead encoder); every
+        other field of the frames is live.
     seed : seed of the random choices.
     """
 
@@ -58,6 +61,8 @@ class FaultPlan:
     silent_for: float = math.inf
     estop_at: float = math.inf
     estop_for: float = math.inf
+    encoder_stuck_at: float = math.inf
+    encoder_stuck_for: float = math.inf
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -95,6 +100,9 @@ class FaultPlan:
 
     def estop(self, t: float) -> bool:
         return self._window(t, self.estop_at, self.estop_for)
+
+    def encoder_stuck(self, t: float) -> bool:
+        return self._window(t, self.encoder_stuck_at, self.encoder_stuck_for)
 
     def rng(self) -> random.Random:
         return random.Random(self.seed)
