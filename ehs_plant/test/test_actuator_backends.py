@@ -215,3 +215,43 @@ def test_the_valve_null_offset_must_be_calibrated(
         assert moved > 50e-4  # > 50 counts
     else:
         assert moved <= 2e-4  # at rest within two counts
+
+
+def test_paced_simulated_backend_runs_on_the_wall_clock() -> None:
+    """``paced``: sample k is due at t0 + k·P; a late read skips samples (counted as
+    overruns, never replayed); an immediate command switches at its arrival inside the
+    period; a command may answer one of the last max_command_age + 1 samples. P = 50 ms,
+    so that a loaded machine's scheduling delays stay well inside a period."""
+    P, P_NS = 0.05, 50_000_000
+    backend = SimulatedBackend(
+        plant(), P, DacUpdate.IMMEDIATE, valve_limit=10.0, paced=True, max_command_age=2
+    )
+    backend.open()
+    r0 = backend.read(0.0)
+    assert r0 is not None
+    assert r0.seq == 0
+    assert backend.read(0.0) is None  # sample 1 is not due yet
+    r1 = backend.read(1.0)
+    assert r1 is not None
+    assert r1.seq == 1
+    time.sleep(0.02)
+    report = backend.write(1.0, arm=True, answers=r1)
+    assert not report.rejected
+    r2 = backend.read(1.0)
+    assert r2 is not None
+    assert r2.seq >= 2
+    # switched on arrival: at least 20 ms into the period of sample 1, before its end
+    assert P_NS + 20_000_000 <= r2.applied.switch_time_ns < 2 * P_NS
+    assert r2.applied.u == 1.0
+    assert r2.applied.command_seq == report.seq
+    time.sleep(6 * P)  # late: samples r2.seq + 1 .. r2.seq + 6 were due meanwhile
+    r3 = backend.read(1.0)
+    assert r3 is not None
+    assert r3.seq >= r2.seq + 6
+    assert backend.overruns >= 5
+    assert backend.health().values['overruns'] == backend.overruns
+    assert backend.write(0.5, arm=True, answers=r2).rejected  # too old now
+    assert not backend.write(0.5, arm=True, answers=r3).rejected
+    truth = backend.truth_of(r3.seq)
+    assert truth is not None
+    assert truth.x1 == pytest.approx(r3.theta, abs=1e-12)

@@ -160,3 +160,31 @@ def test_limits_reject_crossed_ends() -> None:
         SafetyLimits(theta_min=1.0, theta_max=0.5)
     with pytest.raises(ParameterError, match='pressure_max'):
         SafetyLimits(pressure_min=1.0e6, pressure_max=1.0e5)
+
+
+def test_stuck_encoder_trips_after_its_time_only_while_driven() -> None:
+    """Row 18: armed, |applied| >= stuck_encoder_volts (1 V) and theta exactly constant for
+    stuck_encoder_time (50 ms = 50 samples) -> fault; below 1 V, or moving, never."""
+    now = 10**12
+    driven = AppliedReport(1.2, 1.2, 0, 3, 0, True, False)
+    idle = AppliedReport(0.5, 0.5, 0, 3, 0, True, False)
+
+    def run(applied: AppliedReport, thetas: list[float]) -> int | None:
+        sup = armed_supervisor(now)
+        prev = None
+        for k, theta in enumerate(thetas):
+            r = reading(k, now, theta=theta, applied=applied, armed=True)
+            if sup.sample_fault(r, prev).startswith('stuck encoder'):
+                return k
+            prev = r
+        return None
+
+    assert run(driven, [0.1] * 100) == 50  # constant from sample 0: 50 ms later
+    assert run(idle, [0.1] * 100) is None  # below 1 V it may stand still
+    moving = [0.1 + 1e-4 * (k // 10) for k in range(200)]  # a count every 10 samples
+    assert run(driven, moving) is None
+    # it moved until sample 30, then froze from sample 31: the time counts from the freeze
+    assert run(driven, [0.1 + 1e-4 * k for k in range(31)] + [0.1 + 1e-4 * 31] * 100) == 31 + 50
+    sup = SafetySupervisor(LIMITS, 1e-3)  # disarmed: not a fault (nothing is driven)
+    r = reading(60, now, theta=0.1, applied=driven)
+    assert sup.sample_fault(r, reading(0, now, theta=0.1, applied=driven)) == ''
