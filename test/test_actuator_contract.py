@@ -162,7 +162,9 @@ def _contract(launch, make_node, tmp_path: Path, kind: str, dac_update: str, pro
         if k % 10 == 0:
             c.spinner.spin_once(0.0005)
     c.spin(0.5)
-    # one at a time: the command subscription keeps only the newest 4 (COMMAND_QOS)
+    # one at a time, the live stream paused (for less than the watchdog): the command
+    # subscription keeps only the newest 4 (COMMAND_QOS)
+    c.u = None
     c.command(newest, 1.9)  # a duplicate of an answered sample
     c.spin(0.05)
     c.command(newest + 10 * T_NS, 1.9)  # future
@@ -170,6 +172,8 @@ def _contract(launch, make_node, tmp_path: Path, kind: str, dac_update: str, pro
     c.command(newest, 1.9, effort=())  # empty effort
     c.spin(0.05)
     c.command(newest, 1.9, names=('hra_joint',))  # wrong joint name
+    c.spin(0.05)
+    c.u = 0.5
     c.spin(1.0)
     # The flood may drown the live stream for longer than a watchdog (on this loaded machine
     # it did): then the rig went safe, the other allowed outcome. Either way no old command

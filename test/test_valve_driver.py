@@ -130,17 +130,21 @@ def test_stuck_encoder_is_a_latched_fault(launch, make_node, tmp_path: Path) -> 
     # Detection time on the sample clock: from the sample where the encoder was constant and
     # the valve driven at >= 1 V, to the period whose valve went to 0 V.
     theta = dict((t, th) for t, th, _ in c.encoder)
-    off = next(
-        t
-        for t, v in c.applied
-        if v['servo_valve/before'] >= 1.0 and v['servo_valve/after'] == 0.0 and t in theta
-    )
-    driven = [t for t, v in c.applied if t <= off and v['servo_valve/before'] >= 1.5 - DAC_STEP]
-    start = off
-    for t in sorted((t for t in theta if t <= off), reverse=True):
-        if theta[t] != theta[off] or t not in driven:
+    applied = dict(c.applied)
+    driven = sorted(t for t, v in applied.items() if v['servo_valve/after'] >= 1.5 - DAC_STEP)
+    off = min(t for t, v in applied.items() if t > driven[0] and v['servo_valve/after'] == 0.0)
+    # the driven stretch that ended at `off`, and the encoder's constant run before `off`
+    start_driven = off
+    while start_driven - T_NS in applied and start_driven - T_NS in driven:
+        start_driven -= T_NS
+    seen = sorted(t for t in theta if t <= off)
+    frozen = theta[seen[-1]]
+    start_still = seen[-1]
+    for t in reversed(seen):
+        if theta[t] != frozen:
             break
-        start = t
+        start_still = t
+    start = max(start_driven, start_still)
     detection = (off - start) / 1e9
     print(f'stuck encoder (0.05 s at >= 1 V) detected {detection:.3f} s of sample time after')
     assert 0.05 - 2 * T_NS / 1e9 <= detection <= 0.05 + 0.1  # ~stuck_encoder_time, a few T

@@ -306,15 +306,15 @@ class PlantNode(Node):
             auto_arm=s.auto_arm,
             on_sample=self._on_realtime_sample,
             pressure_variance=self._noise_variance,
+            polled=True,
             extra_values=lambda: {'mode': 'realtime', 'sample': self.k},
         )
         self.actuator.start()
-        lim = self.limits
+        arming = 'arms itself once the controller streams' if s.auto_arm else 'valve/arm arms'
+        rate, limit, watchdog = 1.0 / s.period, config.valve_limit, self.limits.watchdog_timeout
         self.get_logger().info(
-            f'realtime plant running at {1.0 / s.period:g} Hz, valve limit '
-            f'{config.valve_limit} V, dac_update {s.dac_update}, watchdog '
-            f'{lim.watchdog_timeout} s; disarmed'
-            + (', arms itself once the controller streams' if s.auto_arm else '')
+            f'realtime plant running at {rate:g} Hz, valve limit {limit} V, dac_update '
+            f'{s.dac_update}, watchdog {watchdog} s; disarmed, {arming}'
         )
 
     def _on_realtime_sample(self, stamp: int, r: SensorReading) -> None:

@@ -101,6 +101,9 @@ class Actuator:
     on_sample : called in the spin thread after each published sample, ``(stamp, reading)``.
     extra_values : more /diagnostics values (the host's), called at each report.
     pressure_variance : the ``FluidPressure.variance`` published [Pa²] (0 = unknown).
+    polled : read the backend from a steady timer at its period in the spin thread instead
+        of a reader thread (a backend whose read does not block on I/O, the paced simulated
+        plant: one thread, no wake-up waiting for the GIL).
     """
 
     def __init__(
@@ -116,6 +119,7 @@ class Actuator:
         on_sample: Callable[[int, SensorReading], None] | None = None,
         extra_values: Callable[[], dict[str, object]] | None = None,
         pressure_variance: float = 0.0,
+        polled: bool = False,
     ) -> None:
         self.node = node
         self.backend = backend
@@ -166,6 +170,7 @@ class Actuator:
         self._supervise_timer = node.create_timer(
             _SUPERVISE_PERIOD, self._supervise, clock=steady_clock()
         )
+        self._polled = polled
         self._stop = threading.Event()
         self._closed = False
         self._reader = threading.Thread(
@@ -175,7 +180,20 @@ class Actuator:
     def start(self) -> None:
         """Open the backend and start reading samples."""
         self.backend.open()
-        self._reader.start()
+        if self._polled:
+            # sample 0 first (the backend's clock starts there), then the timer, whose ticks
+            # then fall just after each due time
+            self._poll()
+            self._poll_timer = self.node.create_timer(
+                self.backend.period, self._poll, clock=steady_clock()
+            )
+        else:
+            self._reader.start()
+
+    def _poll(self) -> None:
+        reading = self.backend.read(0.0)
+        if reading is not None and self.node.context.ok():
+            self._on_sample(reading)
 
     # -- the backend side (reader thread → spin thread) ----------------------------------
     def _read_loop(self) -> None:
@@ -377,14 +395,13 @@ class Actuator:
 
     def safe_state(self) -> None:
         """0 V and amplifier disabled (every exit path): stop reading, close the backend."""
-        if self._closed:
-            return
-        self._closed = True
-        self.supervisor.disarm()
-        self._stop.set()
-        if self._reader.is_alive():
-            self._reader.join(timeout=2.0 * _READ_TIMEOUT + 1.0)
-        self.backend.close()
+        first, self._closed = not self._closed, True
+        if first:  # once, whichever exit path comes first
+            self.supervisor.disarm()
+            self._stop.set()
+            if self._reader.is_alive():
+                self._reader.join(timeout=2.0 * _READ_TIMEOUT + 1.0)
+            self.backend.close()
 
     # -- reporting -------------------------------------------------------------------------
     def _report(self) -> Report:

@@ -130,7 +130,9 @@ class SimulatedBackend(ActuatorBackend):
             due = self._t0 + (self._k + 1) * self.period_ns
             now = time.monotonic_ns()
             if now < due:
-                time.sleep(min((due - now) * 1e-9, max(timeout, 0.0)))
+                if timeout <= 0.0:
+                    return None
+                time.sleep(min((due - now) * 1e-9, timeout))
                 now = time.monotonic_ns()
                 if now < due:
                     return None

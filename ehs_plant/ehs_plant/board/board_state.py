@@ -18,7 +18,7 @@ it; times are board microseconds since boot. Rules:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from ehs_plant.board.protocol import (
     COUNTER_MODULUS,
@@ -44,46 +44,41 @@ class DacEvent:
     amp_enabled: bool
 
 
+@dataclass(kw_only=True, eq=False)
 class BoardState:
-    """The firmware state machine of one boot of the board."""
+    """The firmware state machine of one boot of the board: its configuration (the
+    keyword arguments) and its state (set by the rules below)."""
 
-    def __init__(
-        self,
-        *,
-        zero_code: int,
-        dac_min: int,
-        dac_max: int,
-        watchdog_us: int,
-        max_command_age: int,
-        dac_update: DacUpdate,
-        boot_id: int,
-    ) -> None:
-        if boot_id == HELLO_BOOT_ID:
+    zero_code: int
+    dac_min: int
+    dac_max: int
+    watchdog_us: int
+    max_command_age: int
+    dac_update: DacUpdate
+    boot_id: int
+    seq: int | None = field(default=None, init=False)  # the last sensor sample taken
+    faults: Fault = field(default=Fault.BOOT, init=False)
+    estop: bool = field(default=False, init=False)
+    armed: bool = field(default=False, init=False)
+    amp: bool = field(default=False, init=False)
+    dac: int = field(default=0, init=False)
+    clamped: bool = field(default=False, init=False)
+    from_command: bool = field(default=False, init=False)
+    applied_seq: int = field(default=0, init=False)
+    switch_us: int = field(default=0, init=False)
+    last_cmd_seq: int | None = field(default=None, init=False)
+    last_valid_us: int | None = field(default=None, init=False)
+    pending: tuple[CommandFrame, int] | None = field(default=None, init=False)
+    accepted: int = field(default=0, init=False)
+    rejected: int = field(default=0, init=False)
+    #: (trip time, last valid command)
+    watchdog_trips: list[tuple[int, int]] = field(default_factory=list, init=False)
+    events: list[DacEvent] = field(default_factory=list, init=False)
+
+    def __post_init__(self) -> None:
+        if self.boot_id == HELLO_BOOT_ID:
             raise ValueError('a board never boots with id 0 (reserved for HELLO)')
-        self.zero_code = zero_code
-        self.dac_min = dac_min
-        self.dac_max = dac_max
-        self.watchdog_us = watchdog_us
-        self.max_command_age = max_command_age
-        self.dac_update = dac_update
-        self.boot_id = boot_id
-        self.seq: int | None = None  # sequence of the last sensor sample taken
-        self.faults = Fault.BOOT
-        self.estop = False
-        self.armed = False
-        self.amp = False
-        self.dac = zero_code
-        self.clamped = False
-        self.from_command = False
-        self.applied_seq = 0
-        self.switch_us = 0
-        self.last_cmd_seq: int | None = None
-        self.last_valid_us: int | None = None
-        self.pending: tuple[CommandFrame, int] | None = None
-        self.accepted = 0
-        self.rejected = 0
-        self.watchdog_trips: list[tuple[int, int]] = []  # (trip time, last valid command)
-        self.events: list[DacEvent] = []
+        self.dac = self.zero_code
 
     # -- commands -----------------------------------------------------------------------
     def on_command(self, cmd: CommandFrame, now_us: int) -> str:
