@@ -218,14 +218,27 @@ def test_bad_parameter_exits_2_with_a_message_naming_it(launch, tmp_path: Path, 
     assert 'Traceback' not in plant.output
 
 
-def test_lockstep_autostarts_and_reports_a_stalled_command_as_error(launch, make_node):
+def test_lockstep_autostarts_resends_an_unanswered_sample_and_reports_a_stall(launch, make_node):
+    """No command for sample 0: after resend_timeout the plant publishes sample 0 once more
+    (the very same stamp and values; receivers judge by stamp), after lockstep_timeout it
+    reports ERROR; the awaited command resumes the loop."""
     plant = launch(
-        node_command(PLANT, '-p', 'autostart:=true', '-p', 'lockstep_timeout:=0.3'), 'plant'
+        node_command(
+            PLANT,
+            '-p',
+            'autostart:=true',
+            '-p',
+            'lockstep_timeout:=0.3',
+            '-p',
+            'resend_timeout:=0.6',
+        ),
+        'plant',
     )
     client = PlantClient(make_node('plant_stall_client'))
     client.wait_matched()
     encoder = client.of(contract.TOPIC_ENCODER)
-    spin_until(client.spinner, lambda: len(encoder) == 1, 10.0, 'sample 0 (autostart)')
+    pressure = client.of(contract.TOPIC_PRESSURE_A)
+    spin_until(client.spinner, lambda: len(encoder) >= 1, 10.0, 'sample 0 (autostart)')
     # No command for sample 0: an error, diagnostics ERROR, and nothing is applied.
     plant.wait_for_line(r'no valve/command stamped t = 0 ns', timeout=5.0)
     spin_until(
@@ -234,13 +247,22 @@ def test_lockstep_autostarts_and_reports_a_stalled_command_as_error(launch, make
         3.0,
         'a diagnostics ERROR',
     )
+    spin_until(client.spinner, lambda: len(encoder) >= 2, 5.0, 'sample 0 once more')
+    assert [t for t, _, _ in encoder[:2]] == [0, 0]
+    assert encoder[1][1].position[0] == encoder[0][1].position[0]
+    spin_until(client.spinner, lambda: len(pressure) >= 2, 5.0, 'pressure/a once more')
+    assert pressure[1][1].fluid_pressure == pressure[0][1].fluid_pressure
     assert not client.of(contract.TOPIC_VALVE_APPLIED)
-    assert len(encoder) == 1
     client.command(T_NS, 1.0)  # a future stamp is ignored ...
     client.command(0, 1.0)  # ... the awaited one resumes the loop
-    spin_until(client.spinner, lambda: len(encoder) == 2, 5.0, 'sample 1')
+    spin_until(client.spinner, lambda: encoder[-1][0] == T_NS, 5.0, 'sample 1')
     plant.wait_for_line('loop resumed', timeout=5.0)
     applied = client.of(contract.TOPIC_VALVE_APPLIED)
-    assert [(t, m.effort[0]) for t, m, _ in applied] == [(0, 1.0)]
-    assert encoder[1][0] == T_NS
+    assert [(t, m.effort[0]) for t, m, _ in applied] == [(0, 1.0)]  # applied once
+    spin_until(
+        client.spinner,
+        lambda: int({kv.key: kv.value for kv in client.statuses()[-1].values}['resends']) >= 1,
+        5.0,
+        'resends counted',
+    )
     assert plant.stop() == 0, plant.output

@@ -9,6 +9,7 @@ node:
   autostart: false        # lockstep: start without sim/start once valve/command and encoder match
   dac_update: next_tick   # realtime: immediate (valve switches on arrival) | next_tick (at the next sample)
   auto_arm: true          # realtime: arm once by itself when the controller streams
+  resend_timeout: 0.5     # lockstep: no command for the awaited sample for this long -> publish it once more [s]
   lockstep_timeout: 2.0   # lockstep: no command for the current sample for this long -> ERROR [s]
 safety:                   # realtime: the actuator's safety limits (docs/hardware.md section 5)
   watchdog_timeout: 0.1   # no valid command for this long while armed -> fault, 0 V, latched [s]

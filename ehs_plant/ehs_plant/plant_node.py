@@ -105,6 +105,7 @@ class PlantNodeSettings(Params, SampledRun):
     dac_update : realtime: when a command reaches the valve ('immediate' on arrival,
         'next_tick' at the next sample).
     auto_arm : realtime: arm once by itself when the controller streams.
+    resend_timeout : lockstep: the awaited sample is published once more after this [s].
     lockstep_timeout : lockstep: no command for the current sample for this long [s] → ERROR.
     """
 
@@ -137,6 +138,14 @@ class PlantNodeSettings(Params, SampledRun):
         True,
         'realtime: arm by itself once the controller streams valid commands (once: after a '
         'fault or a disarm, arming is an explicit valve/arm call)',
+    )
+    resend_timeout: float = param(
+        0.5,
+        'lockstep: no command for the awaited sample for this long -> that sample is '
+        'published once more (same stamp, same values), and again after each such wait',
+        unit='s',
+        ge=1.0e-3,
+        le=3600.0,
     )
     lockstep_timeout: float = param(
         2.0,
@@ -272,6 +281,15 @@ class PlantNode(Node):
         self.stalls = 0  # lockstep_timeout expiries
         self._stalled = False
         self._published_at = 0  # steady ns when the awaited sample went out
+        self.resends = 0  # awaited samples published once more (resend_timeout)
+        self._resent_at = 0  # steady ns of the last resend of the awaited sample
+        self._last_sample: tuple[bytes, bytes, bytes, bytes, bytes | None] = (
+            b'',
+            b'',
+            b'',
+            b'',
+            None,
+        )
         self._rate = RateMeter()
         self._status = StatusRule()
         self.diagnostics = Diagnostics(
@@ -346,12 +364,23 @@ class PlantNode(Node):
         truth = self._encode_truth(t_ns, x1, x2, x3, d1, d2)
         send_clock = self._send_clock
         clock = self._encode_clock(t_ns) if send_clock is not None else None
+        self._last_sample = (encoder, pa, pb, truth, clock)
         self._send_encoder(encoder)
         self._send_pa(pa)
         self._send_pb(pb)
         self._send_truth(truth)
         if send_clock is not None and clock is not None:
             send_clock(clock)
+
+    def _resend_sample(self) -> None:
+        """The awaited sample once more: the very bytes (same stamp, same values)."""
+        encoder, pa, pb, truth, clock = self._last_sample
+        self._send_encoder(encoder)
+        self._send_pa(pa)
+        self._send_pb(pb)
+        self._send_truth(truth)
+        if self._send_clock is not None and clock is not None:
+            self._send_clock(clock)
 
     # -- lockstep -----------------------------------------------------------------------
 
@@ -469,9 +498,24 @@ class PlantNode(Node):
             ):
                 self._start()
             return
-        if self.finished or self._stalled:
+        if self.finished:
             return
-        waited = (time.monotonic_ns() - self._published_at) * 1e-9
+        now = time.monotonic_ns()
+        since = (now - max(self._published_at, self._resent_at)) * 1e-9
+        if since > s.resend_timeout:
+            # a sample lost on the way (seen at t = 0 under load) would stall the graph:
+            # receivers judge by stamp, so a sample they already have is stale to them
+            self._resent_at = now
+            self.resends += 1
+            self._resend_sample()
+            self.get_logger().warning(
+                f'no valve/command for sample {self.k} after {since:.2f} s: published it '
+                'once more (same stamp, same values)',
+                throttle_duration_sec=1.0,
+            )
+        if self._stalled:
+            return
+        waited = (now - self._published_at) * 1e-9
         if waited > s.lockstep_timeout:
             self._stalled = True
             self.stalls += 1
@@ -510,6 +554,7 @@ class PlantNode(Node):
             'valve_saturations': sim.saturation_count,
             'sqrt_clamps': sim.clamp_count,
             'stalls': self.stalls,
+            'resends': self.resends,
         }
         state, fault = 'running', ''
         if not self.started:

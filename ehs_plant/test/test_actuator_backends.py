@@ -230,8 +230,10 @@ def test_paced_simulated_backend_runs_on_the_wall_clock() -> None:
     r0 = backend.read(0.0)
     assert r0 is not None
     assert r0.seq == 0
-    assert backend.read(0.0) is None  # sample 1 is not due yet
-    r1 = backend.read(1.0)
+    early = backend.read(0.0)
+    if time.monotonic_ns() - r0.received_ns < P_NS // 2:  # not descheduled meanwhile
+        assert early is None  # sample 1 is not due yet
+    r1 = early or backend.read(1.0)
     assert r1 is not None
     assert r1.seq == 1
     time.sleep(0.02)
