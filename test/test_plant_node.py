@@ -1,6 +1,8 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The plant node as a real process against a test client in its own domain (docs/spec.md §6)."""
+"""The plant node in lockstep as a real process against a test client in its own domain
+(docs/spec.md §6). In real time the plant is one of the two actuators of the contract suite,
+test_actuator_contract.py."""
 
 from __future__ import annotations
 
@@ -187,7 +189,9 @@ def test_lockstep_run_matches_offline_simulator_and_contract(launch, make_node):
     status = client.statuses()[-1]
     assert status.message == 'run complete; 1 rejected commands'
     assert status.level == DiagnosticStatus.WARN
-    assert {kv.key: kv.value for kv in status.values}['rejected_commands'] == '1'
+    values = {kv.key: kv.value for kv in status.values}
+    assert values['rejected_commands'] == '1'
+    assert values['armed'] == 'True'  # the lockstep plant arms itself at start
 
 
 @pytest.mark.parametrize(
@@ -214,92 +218,27 @@ def test_bad_parameter_exits_2_with_a_message_naming_it(launch, tmp_path: Path, 
     assert 'Traceback' not in plant.output
 
 
-def test_realtime_saturates_rejects_nan_and_watchdog_zeroes_the_valve(launch, make_node):
-    watchdog = 0.3
+def test_lockstep_autostarts_resends_an_unanswered_sample_and_reports_a_stall(launch, make_node):
+    """No command for sample 0: after resend_timeout the plant publishes sample 0 once more
+    (the very same stamp and values; receivers judge by stamp), after lockstep_timeout it
+    reports ERROR; the awaited command resumes the loop."""
     plant = launch(
         node_command(
             PLANT,
             '-p',
-            'mode:=realtime',
+            'autostart:=true',
             '-p',
-            f'watchdog_timeout:={watchdog}',
+            'lockstep_timeout:=0.3',
             '-p',
-            'disturbance.enabled:=false',
+            'resend_timeout:=0.6',
         ),
         'plant',
-    )
-    client = PlantClient(make_node('plant_rt_client'))
-    encoder = client.of(contract.TOPIC_ENCODER)
-    applied = client.of(contract.TOPIC_VALVE_APPLIED)
-    seen = [0]
-
-    def answer_with(u: float) -> None:
-        for t_ns, _, _ in encoder[seen[0] :]:
-            client.command(t_ns, u)
-        seen[0] = len(encoder)
-
-    def phase(u: float, commands: int = 300) -> None:
-        """Answer every encoder sample with ``u`` until ``commands`` have been sent."""
-        target = len(client.commands) + commands
-        seen[0] = len(encoder)
-        spin_until(
-            client.spinner,
-            lambda: answer_with(u) or len(client.commands) >= target,
-            15.0,
-            f'{commands} commands of {u} V',
-        )
-
-    client.wait_matched()
-    plant.wait_for_line('realtime plant running', timeout=10.0)
-    phase(50.0)  # saturated at the realtime default of 10 V
-    phase(math.nan)  # rejected: 0 V, and the plant keeps running
-    phase(2.0)
-    last_command = client.commands[-1][0]
-    # Commands stop: the watchdog must zero the valve. Judged by stamps, not arrival times
-    # (a loaded test process may lag behind the plant).
-    spin_until(
-        client.spinner,
-        lambda: applied and applied[-1][0] > last_command + 1500 * T_NS,
-        15.0,
-        'valve/applied 1.5 s past the last command',
-    )
-    assert plant.running()
-    stamps = [t for t, _, _ in applied]
-    assert stamps == list(range(stamps[0], stamps[-1] + T_NS, T_NS))  # every period, once
-    efforts = [m.effort[0] for _, m, _ in applied]
-    assert set(efforts) == {0.0, 10.0, 2.0}  # saturated, rejected (or watchdog), passed
-    last_10, first_2 = len(efforts) - 1 - efforts[::-1].index(10.0), efforts.index(2.0)
-    assert last_10 < first_2
-    assert efforts[last_10 + 1 : first_2].count(0.0) >= 100  # NaN held the valve at 0 V
-    last_2 = len(efforts) - 1 - efforts[::-1].index(2.0)
-    assert stamps[last_2] - last_command <= (watchdog + 1.0) * 1e9  # zeroed after the stop
-    assert set(efforts[last_2 + 1 :]) == {0.0}
-    assert len(efforts) - last_2 > 1000  # and the plant goes on publishing at 1 kHz
-    status = client.statuses()[-1]
-    values = {kv.key: kv.value for kv in status.values}
-    assert status.level == DiagnosticStatus.ERROR, status
-    assert values['watchdog'] == 'tripped'
-    # NaNs reached the plant and were rejected (as non-finite, or, answering a sample the
-    # lagging test client saw late, as older than max_command_age); how many reached it is
-    # not fixed: the command subscription keeps only the newest few (COMMAND_QOS), so a
-    # loaded plant drops older ones unseen. None was applied (the efforts above).
-    assert int(values['rejected_commands']) > 0
-    assert int(values['valve_saturations']) > 0
-    sensor = [t for t, _, _ in encoder]  # missed ticks skip sensor samples, never repeat one
-    assert sensor == sorted(set(sensor))
-    assert all(t % T_NS == 0 for t in sensor)
-    assert plant.stop() == 0, plant.output
-    assert 'Traceback' not in plant.output
-
-
-def test_lockstep_autostarts_and_reports_a_stalled_command_as_error(launch, make_node):
-    plant = launch(
-        node_command(PLANT, '-p', 'autostart:=true', '-p', 'lockstep_timeout:=0.3'), 'plant'
     )
     client = PlantClient(make_node('plant_stall_client'))
     client.wait_matched()
     encoder = client.of(contract.TOPIC_ENCODER)
-    spin_until(client.spinner, lambda: len(encoder) == 1, 10.0, 'sample 0 (autostart)')
+    pressure = client.of(contract.TOPIC_PRESSURE_A)
+    spin_until(client.spinner, lambda: len(encoder) >= 1, 10.0, 'sample 0 (autostart)')
     # No command for sample 0: an error, diagnostics ERROR, and nothing is applied.
     plant.wait_for_line(r'no valve/command stamped t = 0 ns', timeout=5.0)
     spin_until(
@@ -308,46 +247,22 @@ def test_lockstep_autostarts_and_reports_a_stalled_command_as_error(launch, make
         3.0,
         'a diagnostics ERROR',
     )
+    spin_until(client.spinner, lambda: len(encoder) >= 2, 5.0, 'sample 0 once more')
+    assert [t for t, _, _ in encoder[:2]] == [0, 0]
+    assert encoder[1][1].position[0] == encoder[0][1].position[0]
+    spin_until(client.spinner, lambda: len(pressure) >= 2, 5.0, 'pressure/a once more')
+    assert pressure[1][1].fluid_pressure == pressure[0][1].fluid_pressure
     assert not client.of(contract.TOPIC_VALVE_APPLIED)
-    assert len(encoder) == 1
     client.command(T_NS, 1.0)  # a future stamp is ignored ...
     client.command(0, 1.0)  # ... the awaited one resumes the loop
-    spin_until(client.spinner, lambda: len(encoder) == 2, 5.0, 'sample 1')
+    spin_until(client.spinner, lambda: encoder[-1][0] == T_NS, 5.0, 'sample 1')
     plant.wait_for_line('loop resumed', timeout=5.0)
     applied = client.of(contract.TOPIC_VALVE_APPLIED)
-    assert [(t, m.effort[0]) for t, m, _ in applied] == [(0, 1.0)]
-    assert encoder[1][0] == T_NS
-    assert plant.stop() == 0, plant.output
-
-
-def test_realtime_never_applies_old_duplicate_or_future_commands(launch, make_node):
-    """The rule of both actuators: commands judged by their stamp against the current sample
-    (max_command_age 1.5 T), never by arrival; a burst of 10 000 old commands, duplicates and
-    future stamps never reach the valve."""
-    plant = launch(
-        node_command(PLANT, '-p', 'mode:=realtime', '-p', 'disturbance.enabled:=false'), 'plant'
+    assert [(t, m.effort[0]) for t, m, _ in applied] == [(0, 1.0)]  # applied once
+    spin_until(
+        client.spinner,
+        lambda: int({kv.key: kv.value for kv in client.statuses()[-1].values}['resends']) >= 1,
+        5.0,
+        'resends counted',
     )
-    client = PlantClient(make_node('plant_age_client'))
-    encoder = client.of(contract.TOPIC_ENCODER)
-    applied = client.of(contract.TOPIC_VALVE_APPLIED)
-    client.wait_matched()
-    plant.wait_for_line('realtime plant running', timeout=10.0)
-    spin_until(client.spinner, lambda: len(encoder) > 50, 15.0, 'plant samples')
-    first = encoder[0][0]
-    for k in range(10_000):
-        client.command(first + (k % 40) * T_NS, 1.9)  # long past
-        if k % 500 == 0:
-            client.spinner.spin_once(0.0)
-    newest = encoder[-1][0]
-    client.command(newest + 50 * T_NS, 1.9)  # future
-    end = len(applied) + 300
-    spin_until(client.spinner, lambda: len(applied) >= end, 15.0, '300 more periods')
-    assert not any(m.effort[0] == 1.9 for _, m, _ in applied)
-
-    def counted() -> bool:
-        statuses = client.statuses()
-        values = {kv.key: kv.value for kv in statuses[-1].values} if statuses else {}
-        return int(values.get('old_commands', 0)) > 0  # counted, by stamp, never applied
-
-    spin_until(client.spinner, counted, 5.0, 'old_commands counted')
-    assert plant.stop() == 0
+    assert plant.stop() == 0, plant.output

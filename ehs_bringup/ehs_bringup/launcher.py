@@ -521,9 +521,11 @@ def _run_realtime(
         now = time.monotonic()
         if not alive():
             return failed('during the run')
-        fault = monitor.last_diagnostics.get(DRIVER_NODE, {}).get('latched_fault', 'none')
-        if args.board and fault != 'none':
-            _log(f'the valve driver latched a fault: {fault} (valve at 0 V): stopping the run')
+        actuator_name = DRIVER_NODE if args.board else 'plant'
+        fault = monitor.last_diagnostics.get(actuator_name, {}).get('latched_fault', 'none')
+        if fault != 'none':
+            who = 'the valve driver' if args.board else 'the simulated plant'
+            _log(f'{who} latched a fault: {fault} (valve at 0 V): stopping the run')
             return EXIT_ACTUATOR_FAULT
         if disturbance_pending and monitor.latest_stamp() >= stamp:
             disturbance_pending = False
