@@ -11,6 +11,8 @@ controller, recorder, monitor, composed container) stands on, and nothing else.
 - :mod:`~ehs_plant.runtime.ros_params`: ROS parameters declared and changed at run time from
   the field specs of :mod:`ehs_plant.params`.
 - :mod:`~ehs_plant.runtime.diagnostics`: the ``/diagnostics`` reporter.
+- :mod:`~ehs_plant.runtime.graph_guard`: a second node of the same name refused, and
+  incompatible-QoS peers reported (``run_nodes`` applies it to every node).
 
 It lives in ehs_plant because ehs_plant is the root of the package dependency graph; it holds
 no physics and imports no node. The ROS-free cores (model, simulator, observers, planner,

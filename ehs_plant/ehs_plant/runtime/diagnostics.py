@@ -15,6 +15,11 @@ publishers``; optional inputs such as ``setpoint`` excepted) and ``unmatched_inp
 launcher starts time only when every node reports ``inputs_matched: true``: the ROS graph
 lists an endpoint before the DDS match that decides whether a volatile sample is delivered.
 Until then the status is published every 0.1 s, so the start is not delayed by the 1 Hz rate.
+
+Faults that concern the process's place in the ROS graph rather than the node's own loop
+(a second node of the same name, a peer with an incompatible QoS: :mod:`ehs_plant.runtime.
+graph_guard`) are added with :meth:`Diagnostics.add_condition`; the published level is the
+worst of the node's report and its conditions.
 """
 
 from __future__ import annotations
@@ -179,6 +184,12 @@ class Diagnostics:
         self._matched = False
         self._startup_timer = node.create_timer(0.1, self._startup, clock=steady_clock())
         self.last: DiagnosticStatus | None = None
+        self._conditions: list[Callable[[], tuple[bytes, str] | None]] = []
+
+    def add_condition(self, condition: Callable[[], tuple[bytes, str] | None]) -> None:
+        """Add a check called at each status: ``None`` when all is well, else ``(level,
+        message)``; a level above the report's replaces it, and the message is prepended."""
+        self._conditions.append(condition)
 
     def _startup(self) -> None:
         """Publish at 10 Hz until every input is matched (then once more, and stop)."""
@@ -195,15 +206,21 @@ class Diagnostics:
     def status(self) -> DiagnosticStatus:
         """The current status message (also what :meth:`publish` sends)."""
         report = self._report()
+        level, message = report.level, report.message
+        for condition in self._conditions:
+            found = condition()
+            if found is not None:
+                level = max(level, found[0])
+                message = f'{found[1]}; {message}'
         unmatched = unmatched_inputs(self._node)
         self._matched = not unmatched
         values = [KeyValue(key=str(k), value=_format(v)) for k, v in report.values.items()]
         values.append(KeyValue(key='inputs_matched', value='true' if self._matched else 'false'))
         values.append(KeyValue(key='unmatched_inputs', value=','.join(unmatched)))
         return DiagnosticStatus(
-            level=report.level,
+            level=level,
             name=self.name,
-            message=report.message,
+            message=message,
             hardware_id=self.hardware_id,
             values=values,
         )

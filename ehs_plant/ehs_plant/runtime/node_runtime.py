@@ -38,10 +38,12 @@ delivered to the futures; waiting on one is ``spin(until=future.done)``.
 :func:`run_nodes` is the one lifecycle of every process, one node (:func:`run_node`, the
 ``main()`` of each node), the composed container or the recorder: ``--version``, ``--help``
 (each node's ``parameter_help()`` rows, printed without creating a node), init with
-the command-line arguments, construct the nodes, turn a bad parameter or configuration into
-a one-line message on stderr and exit code 2, spin (or run a node's own ``spin_loop``),
-treat Ctrl-C / SIGTERM / an external shutdown as a normal stop, and always call every node's
-``safe_state()``, then ``destroy_node()`` one after another, and ``rclpy.try_shutdown()``.
+the command-line arguments, construct the nodes, refuse to run beside a node of the same
+name and watch for incompatible-QoS peers (:mod:`~ehs_plant.runtime.graph_guard`), turn a
+bad parameter or configuration into a one-line message on stderr and exit code 2, spin (or
+run a node's own ``spin_loop``), treat Ctrl-C / SIGTERM / an external shutdown as a normal
+stop, and always call every node's ``safe_state()``, then ``destroy_node()`` one after
+another, and ``rclpy.try_shutdown()``.
 With ``EHS_PROFILE=<folder>`` in the environment the spin loop runs under cProfile and its
 statistics go to ``<folder>/<label>.prof`` (:func:`profiled`; ``bench/bench_lockstep.py``
 reads them).
@@ -596,6 +598,9 @@ def run_nodes(
             current = name
             nodes.append((name, factory()))
         current = label
+        from ehs_plant.runtime.graph_guard import guard  # imports diagnostics, which imports us
+
+        _held = guard([node for _, node in nodes])  # name locks, for the process's life
         if drain or len(nodes) > 1:
             spinner = Spinner([node for _, node in nodes], drain=drain)
         else:
