@@ -1,0 +1,177 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Nodes killed and signals during a real-time run, real processes (docs/reliability.md §2, §3).
+
+``ehs_launch --realtime`` against the simulated plant at 1 kHz, separate and composed, a
+case 2 cut by the fault about 1 s in. Only outcomes are asserted, never timings (the loop
+misses samples on a loaded 2-core machine):
+
+- a node killed (SIGKILL) mid-run: the launcher names it, stops the rest, exits non-zero,
+  leaves no child; the bag is closed, or ``ehs_bag_recover`` salvages it when the recorder
+  was killed;
+- SIGINT / SIGTERM to the launcher mid-run: exit 130 / 143, every node exits 0, the bag is
+  closed;
+- in every case every voltage the actuator applied is 0 V or a command the controller sent;
+- the actuator stopped while it drives the valve publishes 0 V last: a known defect
+  (``xfail(strict=True)``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from ros_harness import ManagedProcess, child_processes, node_command, spin_until
+from rosbags.rosbag2 import Reader
+from test_faults import _assert_no_child_left, _recover
+from test_launcher import _short_scenario
+from test_plant_node import PLANT, PlantClient
+
+from ehs_bringup.bag.reader import find_bags
+from ehs_plant.runtime import contract, wire
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+#: The scenario's 1 kHz: the paper's gains are for it (at 500 Hz the proposed controller
+#: diverges, offline too).
+PERIOD = 0.001
+#: Longer than any run here lasts: each is cut by its fault ~1 s into the scenario.
+DURATION = 10.0
+#: The launcher's progress line (once a second of wall time after the engagement).
+_PROGRESS = r't = +\d+\.\d+ / 10\.000 s'
+
+#: (form, launcher child name) -> a word of the victim's command line.
+KILLED = {
+    ('separate', 'estimator'): 'estimator_node',
+    ('separate', 'controller'): 'controller_node',
+    ('separate', 'recorder'): 'recorder_node',
+    ('separate', 'plant'): 'plant_node',
+    ('composed', 'control'): 'ehs_bringup.container',
+    ('composed', 'plant'): 'plant_node',
+}
+
+
+def _running(launch, tmp_path: Path, compose: bool) -> tuple[ManagedProcess, Path]:
+    """A real-time launcher about a second into its scenario (its first progress line)."""
+    path = _short_scenario(tmp_path, 'case2', duration=DURATION)
+    bag_dir = tmp_path / 'bags'
+    argv = [sys.executable, '-m', 'ehs_bringup.launcher', '--realtime', '--scenario', str(path)]
+    argv += ['--controller', 'proposed', '--bag-dir', str(bag_dir), '--period', str(PERIOD)]
+    if compose:
+        argv.append('--compose')
+    proc = launch(argv, 'launch')
+    proc.wait_for_line(_PROGRESS, timeout=180.0)
+    assert proc.running(), proc.output
+    return proc, bag_dir
+
+
+#: The real-time plant's valve saturation [V] (ehs_plant's plant defaults, mode realtime).
+VALVE_LIMIT = 10.0
+
+
+def _nothing_invented(bag: Path) -> None:
+    """Every voltage the actuator applied is 0 V or a command the controller sent (at most
+    the valve's saturation): no command was made up by the fault."""
+    sent, applied = _valve_values(bag)
+    allowed = {0.0} | {max(-VALVE_LIMIT, min(VALVE_LIMIT, u)) for u in sent if math.isfinite(u)}
+    assert applied, 'the actuator published valve/applied'
+    invented = set(applied) - allowed
+    assert not invented, f'applied but never sent: {sorted(invented)[:5]}'
+
+
+def _valve_values(bag: Path) -> tuple[list[float], list[float]]:
+    """Every valve/command effort and every valve/applied effort in the bag."""
+    names = {
+        contract.resolve(t): t
+        for t in (contract.TOPIC_VALVE_COMMAND, contract.TOPIC_VALVE_APPLIED)
+    }
+    out: dict[str, list[float]] = {t: [] for t in names.values()}
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic in names]
+        for conn, _t, raw in reader.messages(connections=conns):
+            effort = wire.read_joint_state(raw)[4]
+            out[names[conn.topic]].extend(effort)
+    return out[contract.TOPIC_VALVE_COMMAND], out[contract.TOPIC_VALVE_APPLIED]
+
+
+@pytest.mark.parametrize(
+    ('form', 'name'), sorted(KILLED), ids=[f'{form}-{name}' for form, name in sorted(KILLED)]
+)
+def test_a_node_killed_in_real_time_is_named_and_nothing_invented(
+    launch, tmp_path: Path, form: str, name: str
+):
+    proc, bag_dir = _running(launch, tmp_path, compose=form == 'composed')
+    children = child_processes(proc.pid)
+    victim = [pid for pid, cmd in children.items() if KILLED[form, name] in cmd]
+    assert len(victim) == 1, children
+    os.kill(victim[0], signal.SIGKILL)
+    code = proc.wait(timeout=120.0)
+    assert code != 0, proc.output
+    assert f'node {name!r} exited with code -9' in proc.output, proc.output
+    _assert_no_child_left(proc, children)
+    (bag,) = find_bags([bag_dir])
+    if name == 'recorder':
+        assert not (bag / 'metadata.yaml').exists()
+        _recover(bag)
+        bag = next(p for p in find_bags([bag_dir]) if (p / 'metadata.yaml').is_file())
+    else:
+        assert (bag / 'metadata.yaml').is_file(), 'the recorder closed its bag'
+    _nothing_invented(bag)
+
+
+@pytest.mark.parametrize(
+    ('sig', 'code'), [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=['sigint', 'sigterm']
+)
+def test_a_signal_to_the_launcher_in_real_time_stops_every_node_cleanly(
+    launch, tmp_path: Path, sig: int, code: int
+):
+    proc, bag_dir = _running(launch, tmp_path, compose=True)
+    children = child_processes(proc.pid)
+    if sig == signal.SIGINT:
+        os.killpg(proc.pid, sig)  # Ctrl-C in a terminal goes to the whole group
+    else:
+        os.kill(proc.pid, sig)
+    assert proc.wait(timeout=120.0) == code, proc.output
+    assert 'exited with code' not in proc.output, 'every node exits 0 on a stop'
+    _assert_no_child_left(proc, children)
+    (bag,) = find_bags([bag_dir])
+    assert (bag / 'metadata.yaml').is_file(), 'the recorder closed its bag'
+    _nothing_invented(bag)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason='defect: the simulated actuator stopped while it holds a command publishes no 0 V: '
+    "its safe_state() runs after rclpy's SIGINT handler has shut the context down",
+)
+def test_the_actuator_stopped_while_driving_the_valve_publishes_0v(launch, make_node):
+    """SIGINT to the real-time plant while it holds 2 V (a long watchdog keeps the command
+    fresh): the last valve/applied it publishes is 0 V, so the record ends at the safe state."""
+    plant = launch(
+        node_command(PLANT, '-p', 'mode:=realtime', '-p', 'watchdog_timeout:=60.0'), 'plant'
+    )
+    client = PlantClient(make_node('plant_stop_client'))
+    encoder = client.of(contract.TOPIC_ENCODER)
+    applied = client.of(contract.TOPIC_VALVE_APPLIED)
+    client.wait_matched()
+    plant.wait_for_line('realtime plant running', timeout=30.0)
+    seen = [0]
+
+    def answer() -> bool:
+        for t_ns, _, _ in encoder[seen[0] :]:
+            client.command(t_ns, 2.0)
+        seen[0] = len(encoder)
+        return any(m.effort and m.effort[0] == 2.0 for _, m, _ in applied[-50:])
+
+    spin_until(client.spinner, answer, 30.0, 'the plant applying 2 V')
+    assert plant.stop() == 0, plant.output
+    deadline = time.monotonic() + 2.0
+    while time.monotonic() < deadline:
+        client.spinner.spin_once(timeout_sec=0.05)
+    last = applied[-1][1].effort[0]
+    assert last == 0.0, f'the last voltage the actuator published is {last} V'
