@@ -13,8 +13,9 @@ the recorder beside them) on case 2 lengthened to ``--minutes``, and prints:
   first);
 - **messages lost**: ``valve/applied`` samples missing from the bag between its first and
   last one. The actuator publishes exactly one per period, every period (missed ticks are
-  stepped and published late, never skipped), so the recorder's count must equal the
-  published count ``(last - first) / T + 1``.
+  stepped and published late), so the recorder's count must equal the published count
+  ``(last - first) / T + 1``, less the jumps of an actuator suspended for over a second
+  (more than :data:`MAX_REPLAYED` ticks at once are skipped, and counted apart).
 
 ``--emulate`` runs the actuator as the valve driver on the emulated board instead
 (``ehs_launch --realtime --emulate``) with ``--frame-loss`` of the board's frames lost each
@@ -74,10 +75,12 @@ class SoakResult:
     watchdog_trips: int
     late_fraction: float | None
     overruns: int | None
+    missed_fraction: float = float('nan')
     rss_mib: dict[str, list[float]] = field(default_factory=dict)
     rss_growth_mib_per_min: dict[str, float] = field(default_factory=dict)
     applied_published: int = 0
     applied_recorded: int = 0
+    actuator_skipped: int = 0
     messages_lost: int = 0
     bag: str = ''
 
@@ -90,11 +93,13 @@ class SoakResult:
             f'soak: {self.minutes:g} min real time, actuator {self.actuator}, '
             f'frame loss {loss}, launcher exit {self.exit_code}',
             f'watchdog trips: {self.watchdog_trips}',
-            f'late fraction: {late}; missed actuator samples (overruns): {self.overruns}',
+            f'late fraction: {late}; missed actuator samples: {self.overruns} (launcher), '
+            f'{self.missed_fraction:.1%} of the periods without an encoder sample (bag)',
             f'RSS growth [MiB/min]: {growth}',
             f'RSS at the end [MiB]: {final}',
             f'messages lost: {self.messages_lost} (valve/applied: {self.applied_recorded} '
-            f'recorded of {self.applied_published} published)',
+            f'recorded of {self.applied_published} published; {self.actuator_skipped} '
+            'samples skipped by a suspended actuator)',
         ]
 
 
@@ -125,21 +130,50 @@ def _slope_per_min(times: list[float], values: list[float]) -> float:
     return float(np.polyfit(np.asarray(times) / 60.0, np.asarray(values), 1)[0])
 
 
-def applied_counts(bag: Path, period_ns: int) -> tuple[int, int]:
-    """(published, recorded) ``valve/applied`` samples between the bag's first and last."""
+#: A real-time plant that missed more ticks than this at once (suspended for over a second)
+#: does not replay them (plant_node): such a jump is not a lost message.
+MAX_REPLAYED = 1000
+
+
+def _stamps(bag: Path, topic: str) -> set[int]:
     from rosbags.rosbag2 import Reader
 
     from ehs_plant.runtime import contract, wire
 
-    topic = contract.resolve(contract.TOPIC_VALVE_APPLIED)
+    name = contract.resolve(topic)
     stamps = set()
     with Reader(bag) as reader:
-        conns = [c for c in reader.connections if c.topic == topic]
+        conns = [c for c in reader.connections if c.topic == name]
         for _c, _t, raw in reader.messages(connections=conns):
             stamps.add(wire.read_joint_state(raw)[0])
+    return stamps
+
+
+def missed_fraction(bag: Path, period_ns: int) -> float:
+    """The fraction of periods without an encoder sample (the actuator's missed ticks)."""
+    from ehs_plant.runtime import contract
+
+    stamps = _stamps(bag, contract.TOPIC_ENCODER)
+    if len(stamps) < 2:
+        return 1.0
+    return 1.0 - len(stamps) / ((max(stamps) - min(stamps)) // period_ns + 1)
+
+
+def applied_counts(bag: Path, period_ns: int) -> tuple[int, int, int]:
+    """``valve/applied`` in the bag: (published, recorded, skipped by the actuator).
+
+    Published: every period between the first and the last recorded sample, less the
+    samples of jumps longer than :data:`MAX_REPLAYED` (skipped, never published).
+    """
+    from ehs_plant.runtime import contract
+
+    stamps = _stamps(bag, contract.TOPIC_VALVE_APPLIED)
     if not stamps:
-        return 0, 0
-    return (max(stamps) - min(stamps)) // period_ns + 1, len(stamps)
+        return 0, 0, 0
+    steps = np.diff(np.sort(np.fromiter(stamps, dtype=np.int64))) // period_ns
+    skipped = int((steps[steps > MAX_REPLAYED + 1] - 1).sum())
+    published = int(steps.sum()) + 1 - skipped
+    return published, len(stamps), skipped
 
 
 def soak(
@@ -152,7 +186,8 @@ def soak(
     work: Path | None = None,
     log: Any = None,
 ) -> SoakResult:
-    """Run the soak and return its figures (see the module doc)."""
+    """Run the soak and return its figures (see the module doc); the launcher's output goes
+    to ``<work>/launcher.log``."""
     work = Path(work or tempfile.mkdtemp(prefix='soak_'))
     bag_dir, out = work / 'bags', work / 'run.json'
     argv = [sys.executable, '-m', 'ehs_bringup.launcher', '--realtime', '--compose']
@@ -197,6 +232,7 @@ def soak(
         code = proc.wait(timeout=60.0)
     finally:
         proc.stop()
+        (work / 'launcher.log').write_text(proc.output + '\n')
     growth = {}
     for name, values in rss.items():
         keep = [i for i, t in enumerate(rss_t[name]) if t >= warmup]
@@ -207,9 +243,11 @@ def soak(
     from ehs_bringup.bag.reader import find_bags
 
     bags = find_bags([bag_dir]) if bag_dir.is_dir() else []
-    published = recorded = 0
+    published = recorded = skipped = 0
+    missed = float('nan')
     if bags:
-        published, recorded = applied_counts(bags[0], 1_000_000)
+        published, recorded, skipped = applied_counts(bags[0], 1_000_000)
+        missed = missed_fraction(bags[0], 1_000_000)
     return SoakResult(
         minutes=minutes,
         actuator='valve driver on the emulated board' if emulate else 'simulated plant',
@@ -218,10 +256,12 @@ def soak(
         watchdog_trips=sum(1 for line in proc.lines if WATCHDOG_TRIP.search(line)),
         late_fraction=meta.get('late_fraction'),
         overruns=meta.get('overruns'),
+        missed_fraction=missed,
         rss_mib=rss,
         rss_growth_mib_per_min=growth,
         applied_published=published,
         applied_recorded=recorded,
+        actuator_skipped=skipped,
         messages_lost=published - recorded,
         bag=str(bags[0]) if bags else '',
     )
