@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""A 60 s real-time soak (``bench/soak_realtime.py``; docs/reliability.md §2).
+"""A 60 s real-time soak (``bench/soak_realtime.py``; docs/reliability.md §7).
 
 ``ehs_launch --realtime --compose`` against the simulated plant at 1 kHz for one minute:
 nothing recorded is lost (every ``valve/applied`` sample the actuator published is in the
