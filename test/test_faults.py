@@ -75,6 +75,18 @@ def _recover(bag: Path) -> None:
     assert done.returncode == 0, done.stderr
 
 
+def _closed_or_recovered(bag_dir: Path, recorder_killed: bool) -> Path:
+    """The run's one bag: closed by its recorder, or, when the recorder was killed, left
+    open (no ``metadata.yaml``) and salvaged by ``ehs_bag_recover``; returns the readable bag."""
+    (bag,) = find_bags([bag_dir])
+    if not recorder_killed:
+        assert (bag / 'metadata.yaml').is_file(), 'the recorder closed its bag'
+        return bag
+    assert not (bag / 'metadata.yaml').exists()
+    _recover(bag)
+    return next(p for p in find_bags([bag_dir]) if (p / 'metadata.yaml').is_file())
+
+
 def _assert_no_child_left(proc: ManagedProcess, children: dict[int, str]) -> None:
     deadline = time.monotonic() + 10.0
     while any(Path(f'/proc/{pid}').exists() for pid in children) and time.monotonic() < deadline:
@@ -115,14 +127,7 @@ def test_killed_node_is_named_and_the_rest_stop(launch, tmp_path: Path, name: st
     assert proc.wait(timeout=60.0) != 0, proc.output
     assert f"node '{name}' died" in proc.output
     _assert_no_child_left(proc, children)
-    (bag,) = find_bags([bag_dir])
-    if name == 'recorder':
-        assert not (bag / 'metadata.yaml').exists()
-        _recover(bag)
-        bag = next(p for p in find_bags([bag_dir]) if (p / 'metadata.yaml').is_file())
-    else:
-        assert (bag / 'metadata.yaml').is_file(), 'the recorder closed its bag'
-    _applied_are_sent_commands(bag)
+    _applied_are_sent_commands(_closed_or_recovered(bag_dir, recorder_killed=name == 'recorder'))
 
 
 @pytest.mark.slow

@@ -28,7 +28,7 @@ from pathlib import Path
 import pytest
 from ros_harness import ManagedProcess, child_processes, node_command, spin_until
 from rosbags.rosbag2 import Reader
-from test_faults import _assert_no_child_left, _recover
+from test_faults import _assert_no_child_left, _closed_or_recovered
 from test_launcher import _short_scenario
 from test_plant_node import PLANT, PlantClient
 
@@ -114,14 +114,7 @@ def test_a_node_killed_in_real_time_is_named_and_nothing_invented(
     assert code != 0, proc.output
     assert f'node {name!r} exited with code -9' in proc.output, proc.output
     _assert_no_child_left(proc, children)
-    (bag,) = find_bags([bag_dir])
-    if name == 'recorder':
-        assert not (bag / 'metadata.yaml').exists()
-        _recover(bag)
-        bag = next(p for p in find_bags([bag_dir]) if (p / 'metadata.yaml').is_file())
-    else:
-        assert (bag / 'metadata.yaml').is_file(), 'the recorder closed its bag'
-    _nothing_invented(bag)
+    _nothing_invented(_closed_or_recovered(bag_dir, recorder_killed=name == 'recorder'))
 
 
 @pytest.mark.parametrize(
