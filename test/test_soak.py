@@ -42,3 +42,39 @@ def test_a_minute_in_real_time_loses_nothing_trips_nothing_and_does_not_grow(tmp
     assert set(result.rss_growth_mib_per_min) >= {'control', 'plant', 'recorder'}, figures
     for name, growth in result.rss_growth_mib_per_min.items():
         assert growth < RSS_GROWTH_LIMIT, f'{name}: {figures}'
+
+
+def test_the_launchers_monitor_does_not_keep_every_sample_while_a_recorder_records(ros_env):
+    """Found by the soak: the launcher grew by every encoder sample of a run (~2 MiB/min at
+    the loaded machine's rate, 248 MiB after 10 min) although the recorder keeps them."""
+    import tracemalloc
+
+    import rclpy
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    from ehs_bringup.monitor import Monitor
+    from ehs_bringup.scenario import load_scenario
+    from ehs_plant.runtime import contract
+
+    rclpy.init(domain_id=ros_env.domain_id)  # the Monitor's node is in the default context
+    monitor = Monitor(load_scenario('case2'), 'proposed', True, collect=False, realtime=True)
+    try:
+        receive = monitor._collector(contract.TOPIC_ENCODER)
+        msg = JointState(name=[contract.JOINT_NAME], position=[0.1], velocity=[0.0], effort=[])
+        samples = []
+        for k in range(20_000):
+            contract.set_stamp(msg.header, k * 1_000_000)
+            samples.append(serialize_message(msg))
+        tracemalloc.start()
+        before = tracemalloc.get_traced_memory()[0]
+        for data in samples:
+            receive(data)
+        grown = tracemalloc.get_traced_memory()[0] - before
+        tracemalloc.stop()
+        assert monitor.samples() == 20_000
+        assert monitor.latest_stamp() == 19_999 * 1_000_000
+        assert grown < 20_000, f'{grown} bytes kept for 20 000 samples'
+    finally:
+        monitor.close()
+        rclpy.try_shutdown()

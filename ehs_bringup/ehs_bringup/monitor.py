@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections import deque
+from collections.abc import Callable, MutableSequence
 from typing import Any
 
 import numpy as np
@@ -65,7 +66,8 @@ class Monitor:
         self.variant = VARIANTS[controller]
         self.wall_s = 0.0
         self.node = Node('launcher', namespace=namespace)
-        self._raw: dict[str, list[bytes]] = {}
+        self._raw: dict[str, MutableSequence[bytes]] = {}
+        self._encoder_count = 0
         self._last_rx = time.monotonic()
         self._first_sample_rx: float | None = None
         self._last_sample_rx = 0.0
@@ -80,7 +82,9 @@ class Monitor:
             if realtime:
                 self._types[contract.TOPIC_VALVE_APPLIED] = JointState  # command timing
         for topic, msg_type in self._types.items():
-            self._raw[topic] = []
+            # Without collecting, only the newest encoder sample is kept (progress, stamps):
+            # a run of hours must not grow the launcher by every sample.
+            self._raw[topic] = [] if collect else deque(maxlen=1)
             self.node.create_subscription(
                 msg_type, topic, self._collector(topic), contract.RECORDER_QOS, raw=True
             )
@@ -126,6 +130,7 @@ class Monitor:
 
         def collect_sample(data: bytes) -> None:
             store.append(data)
+            self._encoder_count += 1
             now = time.monotonic()
             self._last_rx = self._last_sample_rx = now
             if self._first_sample_rx is None:
@@ -193,7 +198,7 @@ class Monitor:
         enc = self._raw[contract.TOPIC_ENCODER]
         while time.monotonic() < deadline and alive():
             self._spinner.spin_once(0.05)
-            if len(enc) >= samples:
+            if self._encoder_count >= samples:
                 _t, _n, position, _v, _e = wire.read_joint_state(enc[-1])
                 if position and math.isfinite(position[0]):
                     return True
@@ -240,7 +245,7 @@ class Monitor:
             self._spinner.spin_once(0.05)
 
     def samples(self) -> int:
-        return len(self._raw[contract.TOPIC_ENCODER])
+        return self._encoder_count
 
     def steps_per_s(self) -> float | None:
         """Lockstep rate from the first to the last sample seen (no start-up, no tail)."""
