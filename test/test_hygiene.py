@@ -34,6 +34,7 @@ ROS_MARKERS = (
     'recorder',
     'monitor',
     'container',
+    'graph_guard',
 )
 MUST_BE_ROS_FREE = ('ehs_plant.model', 'ehs_plant.simulator')
 
