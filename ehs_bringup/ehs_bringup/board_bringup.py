@@ -20,6 +20,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 from ehs_bringup.processes import Child, ProcessGroup
@@ -59,8 +60,12 @@ def driver_parameters(
     return {'board': address, 'period': scenario.period, 'valve_limit': float(limit)}
 
 
-def emulator_command(scenario_arg: str, period: float, load_after_arm: float) -> list[str]:
-    """``python -m ehs_plant.board.emulator`` for the run's scenario on a free port."""
+def emulator_command(
+    scenario_arg: str, period: float, load_after_arm: float, faults: str | None = None
+) -> list[str]:
+    """``python -m ehs_plant.board.emulator`` for the run's scenario on a free port (with
+    the fault plan ``faults``, a YAML file, when given)."""
+    extra = ['--faults', str(Path(faults).resolve())] if faults else []
     return [
         sys.executable,
         '-m',
@@ -73,6 +78,7 @@ def emulator_command(scenario_arg: str, period: float, load_after_arm: float) ->
         repr(period),
         '--load-after-arm',
         repr(load_after_arm),
+        *extra,
     ]
 
 

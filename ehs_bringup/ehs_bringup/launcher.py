@@ -177,6 +177,12 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
         help='with --realtime: the valve driver on an emulated board started with it',
     )
     parser.add_argument(
+        '--emulator-faults',
+        metavar='YAML',
+        help='with --emulate: the emulated board injects the faults of this file '
+        '(ehs_board_emulator --faults; docs/hardware.md section 2)',
+    )
+    parser.add_argument(
         '--valve-limit',
         type=float,
         metavar='V',
@@ -227,6 +233,8 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
     args.ros_args = ros_args
     if (args.hardware or args.emulate) and not args.realtime:
         parser.error('--hardware and --emulate need --realtime')
+    if args.emulator_faults and not args.emulate:
+        parser.error('--emulator-faults needs --emulate')
     if args.hardware and args.valve_limit is None:
         parser.error('--hardware needs --valve-limit V (a finite valve command limit)')
     if args.valve_limit is not None and not (
@@ -323,7 +331,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.emulate:
             address = start_emulator(
                 group,
-                [*args.loop_prefix, *emulator_command(args.scenario, scenario.period, LOAD)],
+                [
+                    *args.loop_prefix,
+                    *emulator_command(args.scenario, scenario.period, LOAD, args.emulator_faults),
+                ],
                 env,
                 args.connect_timeout,
                 alive=lambda: stop_requested['signal'] is None,
