@@ -55,8 +55,11 @@ CLOSED = re.compile(
 class LoopStandIn:
     """Plays estimator, planner and controller: answers each encoder sample at once."""
 
-    def __init__(self, node: Node) -> None:
+    def __init__(self, node: Node, leave_unanswered: int | None = None) -> None:
+        """``leave_unanswered``: the sample (index) whose first arrival gets no answer, so
+        that the lockstep plant re-sends it."""
         self.node = node
+        self._leave_unanswered = leave_unanswered
         qos = contract.LOOP_QOS
         self.pubs = {
             topic: node.create_publisher(msg_type, topic, qos)
@@ -96,6 +99,9 @@ class LoopStandIn:
 
     def _on_encoder(self, msg: JointState) -> None:
         t_ns = contract.stamp_to_ns(msg.header.stamp)
+        if self._leave_unanswered is not None and t_ns == self._leave_unanswered * T_NS:
+            self._leave_unanswered = None  # the plant publishes it again after its timeout
+            return
         theta = msg.position[0]
         ref = 0.05
         for topic in (contract.TOPIC_REFERENCE_RAW, contract.TOPIC_REFERENCE_PLANNED):
@@ -200,8 +206,11 @@ def test_recorder_loses_nothing_and_writes_a_valid_rosbag2_mcap_bag(
 ):
     samples = 1500
     plant, recorder, bag = _start(launch, tmp_path, samples)
-    client = LoopStandIn(make_node('recorder_test_client'))
+    # One sample left unanswered: the plant re-sends it (same stamp, same bytes); the bag
+    # must still hold every sample exactly once.
+    client = LoopStandIn(make_node('recorder_test_client'), leave_unanswered=700)
     _run(client, plant, samples)
+    assert 'published it once more' in plant.output
     time.sleep(0.5)  # the last messages reach the recorder
     os.killpg(recorder.pid, stop_signal)
     assert recorder.wait(timeout=15.0) == 0, recorder.output
@@ -240,6 +249,7 @@ def test_recorder_loses_nothing_and_writes_a_valid_rosbag2_mcap_bag(
     assert custom['source'] == 'node_graph'
     assert float(custom['recorder_messages']) == info['message_count']
     assert custom['recorder_missing'] == 'none'
+    assert float(custom['recorder_resent_duplicates']) > 0  # the re-sent sample arrived
     assert '/ehs/plant' in custom['params']
     for entry in info['topics_with_message_count']:
         meta = entry['topic_metadata']

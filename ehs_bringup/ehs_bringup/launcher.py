@@ -250,6 +250,12 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
     return args
 
 
+def _limit_controller(params: dict[str, dict[str, Any]]) -> None:
+    """The controller's output limit no wider than the valve driver's."""
+    ctrl = params['controller']
+    ctrl['u_limit'] = min(ctrl['u_limit'], params[DRIVER_NODE]['valve_limit'])
+
+
 def _node_extra(args: argparse.Namespace) -> list[str]:
     """The user's ``--ros-args`` for every node: params files, then the rest."""
     extra: list[str] = []
@@ -283,6 +289,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.board = bool(args.hardware or args.emulate)
         if args.hardware:
             params[DRIVER_NODE] = driver_parameters(scenario, args.hardware, args.valve_limit)
+            _limit_controller(params)
         if args.domain_id is not None:
             os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)  # claimed like any user's choice
         claim = claim_domain()  # before the children's environment and rclpy.init
@@ -341,6 +348,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
             _log(f'emulated board listening on {address}')
             params[DRIVER_NODE] = driver_parameters(scenario, address, args.valve_limit)
+            _limit_controller(params)
             write_params_file(params, params_file, namespace=args.namespace)
         for child in _control_children(args, params_file, env, extra):
             group.add(child)

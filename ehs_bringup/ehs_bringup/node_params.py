@@ -22,7 +22,7 @@ from ehs_bringup.setup_loop import (
     planner_params,
     variant,
 )
-from ehs_plant.config import load_model
+from ehs_plant.config import load_model, load_plant_defaults
 from ehs_plant.runtime.contract import NAMESPACE
 
 __all__ = ['LOOP_NODES', 'node_parameters', 'write_params_file']
@@ -89,6 +89,12 @@ def node_parameters(
         plant['disturbance.enabled'] = False
         planner['duration'] = scenario.duration
         ctrl['duration'] = scenario.duration
+        # The controller never asks for more than the actuator applies: under load an
+        # unlimited output reached 1e279 V (the actuator clipped it; the record did not).
+        limit = scenario.plant.valve_limit
+        if not math.isfinite(limit):
+            limit = float(load_plant_defaults('realtime')['plant']['valve_limit'])
+        ctrl['u_limit'] = min(ctrl['u_limit'], limit)
     return {
         'plant': plant,
         'estimator': estimator,

@@ -274,6 +274,8 @@ class RecorderNode(Node):
 
         # Figures (reported on /diagnostics and at the end).
         self.messages = 0
+        #: Samples received twice, identical, in a row (recorded once).
+        self.resent_duplicates = 0
         self.flushes = 0
         self._first_wall: float | None = None
         self._first_cpu = 0.0
@@ -317,10 +319,18 @@ class RecorderNode(Node):
         channels = self._channels
         span = self._spans[index]
 
+        last: list[bytes] = [b'']
+
         def record(data: bytes) -> None:
             channel = channels[index] or self._channel(index)
             sec, nsec = _STAMP_LE(data, 4) if data[1] == 1 else _STAMP_BE(data, 4)
             t_ns = sec * NS_PER_S + nsec
+            if t_ns == span[1] and data == last[0]:
+                # the same sample once more (the lockstep plant re-sends an unanswered one):
+                # recorded once
+                self.resent_duplicates += 1
+                return
+            last[0] = data
             append((t_ns, channel, data))
             span[2] += 1
             if t_ns > span[1]:
@@ -503,6 +513,7 @@ class RecorderNode(Node):
             'cpu_fraction': cpu / wall if wall > 0 else 0.0,
             'bytes': float(self.bag.bytes_written),
             'max_batch': float(self._max_batch),
+            'resent_duplicates': float(self.resent_duplicates),
         }
 
     def _report(self) -> Report:
