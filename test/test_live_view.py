@@ -9,11 +9,13 @@ message data ``0x01 | subscription u32 | timestamp u64 | payload``) and checks t
 
 - every topic of the contract is advertised once, with its ``ros2msg`` schema (the text
   rosbag2 stores for that type) and message encoding ``cdr``;
-- after subscribing, the messages of every stamped topic arrive, decimated to the default
-  100 Hz of sample time (one per 10 ms window, the window's first sample), decode with
-  rosbags' Jazzy typestore, and are byte for byte and value for value the messages the
-  recorder's bag holds at the same stamps (the message timestamp is the header stamp, as in
-  the bag);
+- after subscribing, the messages of every stamped topic arrive, decimated by the view's
+  default 100 Hz forwarding tick (the newest sample of each topic per tick: no more than
+  100 per second of wall time the client was subscribed, fewer than the loop's samples
+  whenever it runs faster than 100 steps/s), in strictly increasing stamp order with no
+  sample twice, decode with rosbags' Jazzy typestore, and are byte for byte and value for
+  value the messages the recorder's bag holds at the same stamps (the message timestamp is
+  the header stamp, as in the bag);
 - a setpoint beyond the soft position limits is refused with the reason, and a setpoint
   inside them moves the raw reference to that value exactly;
 - a parameter value the planner's own check refuses (``v_max := 0.0``, a closed ROS range but
@@ -64,8 +66,9 @@ SETPOINT = 0.2  # [rad], inside the default soft limits ±π
 #: [s] simulated: 8-16 s of wall time at 500-1000 steps/s; the client needs ~3 s once the
 #: first samples are there (it connects before time starts).
 DURATION = 8.0
-#: The live view's default max_rate (config/live_view.yaml) is 100 Hz: 10 ms windows.
-WINDOW_NS = 10_000_000
+#: The live view's default max_rate (config/live_view.yaml): it forwards the newest message
+#: of each topic 100 times per second of wall time.
+RATE_HZ = 100.0
 OUTSIDE = 10.0  # [rad], beyond them
 
 
@@ -116,7 +119,8 @@ class Session:
         self.parameter_replies: dict[str, list[dict[str, Any]]] = {}
         self.times: list[int] = []
         self.subscription_topic: dict[int, str] = {}
-        self.sent_at: float | None = None
+        self.subscribed_at = 0.0  # time.monotonic() of the subscribe request
+        self.ended_at = 0.0  # ... when the client stopped receiving
 
 
 async def _receive(ws: Any, session: Session) -> None:
@@ -172,6 +176,7 @@ async def _client(port: int, session: Session) -> None:
             session.subscription_topic[n] = channel['topic']
             subscriptions.append({'id': n, 'channelId': channel_id})
         await ws.send(json.dumps({'op': 'subscribe', 'subscriptions': subscriptions}))
+        session.subscribed_at = time.monotonic()
         # Time has started and passed the case-1 step (0.25 s) once the reference is there.
         await _until(
             lambda: any(v > 0.3 for v in _raw_reference_values(session, store)[-5:]),
@@ -222,6 +227,7 @@ async def _client(port: int, session: Session) -> None:
         count = len(session.messages['/ehs/encoder'])
         await _until(lambda: len(session.messages['/ehs/encoder']) > count + 20, 20.0, 'more')
         receiver.cancel()
+        session.ended_at = time.monotonic()
 
 
 # -- the test --------------------------------------------------------------------------
@@ -278,14 +284,13 @@ def test_foxglove_client_sees_the_bag_and_controls_the_run(launch, tmp_path: Pat
         for connection, log_time, raw in reader.messages():
             if connection.topic in STAMPED:
                 recorded[(connection.topic, log_time)] = bytes(raw)
+    # At most one message per topic and tick (a tick late on a loaded machine is not made up).
+    most = RATE_HZ * (session.ended_at - session.subscribed_at) + 2
     for topic in STAMPED:
         received = session.messages[topic]
-        assert len(received) > 20, f'{topic}: {len(received)} messages'
-        # Decimated to the default max_rate: the first message of each window of sample time.
-        windows = [timestamp // WINDOW_NS for timestamp, _ in received]
-        assert windows == sorted(set(windows)), f'{topic}: one message per window at most'
-        on_grid = sum(1 for timestamp, _ in received if timestamp % WINDOW_NS == 0)
-        assert on_grid >= 0.9 * len(received), f'{topic}: {on_grid} of {len(received)}'
+        assert 20 < len(received) <= most, f'{topic}: {len(received)} messages, at most {most}'
+        stamps = [timestamp for timestamp, _ in received]
+        assert stamps == sorted(set(stamps)), f'{topic}: newer samples only, none twice'
         msgtype = TOPICS[topic]
         for timestamp, raw in received:
             assert _stamp(store, msgtype, raw) == timestamp, topic
@@ -365,6 +370,28 @@ def test_setpoint_checks():
             decode_setpoint(bad, encoding)
 
 
+_NUMBERS = {'float32', 'float64', 'int8', 'int16', 'int32', 'int64', 'uint8', 'uint16', 'uint32'}
+
+
+def _field_type(store: Any, msgtype: str, path: str) -> str:
+    """The base type a Foxglove message path (``points[0].positions[0]``) names in
+    ``msgtype``, from rosbags' message definitions; raises if a step does not exist."""
+    from rosbags.interfaces import Nodetype
+
+    kind: Any = (Nodetype.NAME, msgtype)
+    for step in path.split('.'):
+        name, _, index = step.partition('[')
+        assert kind[0] == Nodetype.NAME, f'{path}: {name} inside a {kind}'
+        fields = dict(store.get_msgdef(kind[1]).fields)
+        assert name in fields, f'{path}: {kind[1]} has no field {name!r}'
+        kind = fields[name]
+        if index:
+            assert kind[0] in (Nodetype.ARRAY, Nodetype.SEQUENCE), f'{path}: {name} is no array'
+            kind = kind[1][0]
+    assert kind[0] == Nodetype.BASE, f'{path} is not a number'
+    return str(kind[1][0])
+
+
 def test_shipped_layout_is_the_generated_one_and_names_only_contract_topics():
     import re
 
@@ -396,9 +423,16 @@ def test_shipped_layout_is_the_generated_one_and_names_only_contract_topics():
 
     series = [v for v in values(doc['content']) if v.startswith('/') and '.' in v]
     assert len(series) >= 15, series
+    store = _store()
+    sources = [script['sourceCode'] for script in scripts.values()]
     for value in series:
-        topic = value.split('.', 1)[0]
+        topic, path = value.split('.', 1)
         assert topic in TOPICS or topic in outputs, value
+        if topic in TOPICS:  # the path names a number in the topic's message definition
+            assert _field_type(store, TOPICS[topic], path) in _NUMBERS, value
+        else:  # a script's output: the field is one the script writes
+            source = next(code for code in sources if f'"{topic}"' in code)
+            assert re.search(rf'\b{path}:', source), value
     # Estimates against truth by label, not by position: x2_hat is estimate[2], x2 truth[1].
     assert '/ehs/estimate.position[2]' in series
     assert '/ehs/sim/truth.position[1]' in series

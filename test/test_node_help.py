@@ -6,7 +6,9 @@
   working directory (the recorder used to create a bag there); it runs with
   ``ROS_DOMAIN_ID=300``, which no DDS participant accepts, so creating one would fail;
 - the rows are what the running node really declares: the same names, defaults and
-  read-only flags as the node's own ROS parameters (a node built in a private domain).
+  read-only flags as the node's own ROS parameters (a node built in a private domain; the
+  live view with ``port := 0`` and ``nice := 0``, so that it takes a free port and leaves the
+  test process's priority alone: those two are compared with the overrides).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from pathlib import Path
 
 import pytest
 
+from ehs_bringup.live_view_node import LiveViewNode
 from ehs_bringup.recorder_node import RecorderNode
 from ehs_controller.controller_node import ControllerNode
 from ehs_observers.estimator_node import EstimatorNode
@@ -29,7 +32,10 @@ NODES = {
     'ehs_planner.planner_node': PlannerNode,
     'ehs_controller.controller_node': ControllerNode,
     'ehs_bringup.recorder_node': RecorderNode,
+    'ehs_bringup.live_view_node': LiveViewNode,
 }
+#: Parameters given to a node built in the test (name -> value), per node class.
+OVERRIDES: dict[type, dict[str, object]] = {LiveViewNode: {'port': 0, 'nice': 0}}
 
 
 @pytest.mark.parametrize('module', sorted(NODES))
@@ -58,19 +64,25 @@ def test_help_lists_every_parameter_without_dds_or_files(ros_env, tmp_path: Path
 @pytest.mark.ros
 def test_help_rows_are_what_the_running_node_declares(ros_env, tmp_path, monkeypatch):
     import rclpy
+    from rclpy.parameter import Parameter
 
     monkeypatch.chdir(tmp_path)  # the recorder creates its bag in ./bags
     rclpy.init(domain_id=ros_env.domain_id)
     try:
         for cls in NODES.values():
-            node = cls()
+            given = OVERRIDES.get(cls, {})
+            overrides = [Parameter(name, value=value) for name, value in given.items()]
+            node = cls(parameter_overrides=overrides) if overrides else cls()
             try:
                 declared = {
                     name: (p.value, node.describe_parameter(name).read_only)
                     for name, p in node._parameters.items()  # rclpy has no public listing
                     if name not in ('use_sim_time', 'start_type_description_service')
                 }
-                rows = {r.name: (r.default, r.read_only) for r in cls.parameter_help()}
+                rows = {
+                    r.name: (given.get(r.name, r.default), r.read_only)
+                    for r in cls.parameter_help()
+                }
             finally:
                 safe = getattr(node, 'safe_state', None)
                 if safe is not None:

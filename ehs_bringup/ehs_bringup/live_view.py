@@ -21,6 +21,7 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 
 from ehs_bringup.bag.format import MESSAGE_ENCODING, message_definition
@@ -29,6 +30,7 @@ from ehs_plant.runtime import contract, wire
 
 __all__ = [
     'DEFAULT_PORT',
+    'MAX_RATE',
     'SIM_PLANTS',
     'actuator_kind',
     'add_arguments',
@@ -48,6 +50,8 @@ SIM_PLANTS = ('ehs_plant.plant_node',)
 #: Values of ``--foxglove-control``: ``sim`` (simulated plant only) or ``hardware`` (also
 #: with a hardware actuator: the explicit opt-in).
 CONTROL_CHOICES = ('sim', 'hardware')
+#: The highest ``max_rate`` [Hz] of the live view (a tick per ms: the loop's own rate).
+MAX_RATE = 1000.0
 
 
 def channel_specs() -> list[tuple[str, str, str]]:
@@ -116,7 +120,7 @@ def check_control(control: str, actuator: str) -> None:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """``--foxglove [PORT]``, ``--foxglove-host``, ``--foxglove-max-rate`` and
-    ``--foxglove-control [sim|hardware]``."""
+    ``--foxglove-nice`` and ``--foxglove-control [sim|hardware]``."""
     parser.add_argument(
         '--foxglove',
         metavar='PORT',
@@ -135,8 +139,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         '--foxglove-max-rate',
         metavar='HZ',
         type=float,
-        help='per topic, at most HZ messages per second of sample time to the clients '
-        "(default: the live view's max_rate, config/live_view.yaml; 0 = every message)",
+        help='the live view forwards the newest message of each topic HZ times per second '
+        '(default: its max_rate, 100, config/live_view.yaml; 0 = every message)',
+    )
+    parser.add_argument(
+        '--foxglove-nice',
+        metavar='N',
+        type=int,
+        help="niceness of the live view's threads, 0-19 (default: its nice, 19: the lowest "
+        'CPU priority)',
     )
     parser.add_argument(
         '--foxglove-control',
@@ -150,20 +161,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def live_view_command(
-    *,
-    port: int,
-    host: str,
-    control: str,
-    actuator: str,
-    max_rate: float | None = None,
-    namespace: str = contract.NAMESPACE,
+    parameters: Mapping[str, str | int | float], namespace: str = contract.NAMESPACE
 ) -> list[str]:
-    """``python -m ehs_bringup.live_view_node --ros-args ...`` for one run."""
+    """``python -m ehs_bringup.live_view_node --ros-args ...`` with these node parameters."""
     argv = [sys.executable, '-m', 'ehs_bringup.live_view_node', '--ros-args']
-    argv += ['-r', f'__ns:={namespace}', '-p', f'port:={port}', '-p', f'host:={host}']
-    argv += ['-p', f'control:={control or "none"}', '-p', f'actuator:={actuator}']
-    if max_rate is not None:
-        argv += ['-p', f'max_rate:={float(max_rate)!r}']
+    argv += ['-r', f'__ns:={namespace}']
+    for name, value in parameters.items():
+        argv += ['-p', f'{name}:={value!r}' if isinstance(value, float) else f'{name}:={value}']
     return argv
 
 
@@ -183,16 +187,18 @@ def launch_command(args: argparse.Namespace, plant_module: str) -> list[str] | N
         raise ParameterError(f'--foxglove port must be in [0, 65535], got {args.foxglove}')
     actuator = actuator_kind(plant_module)
     check_control(control, actuator)
+    parameters: dict[str, str | int | float] = {'port': args.foxglove}
+    parameters.update(host=args.foxglove_host, control=control or 'none', actuator=actuator)
     rate = args.foxglove_max_rate
-    if rate is not None and not (math.isfinite(rate) and rate >= 0.0):
-        raise ParameterError(f'--foxglove-max-rate must be a number >= 0, got {rate}')
-    return live_view_command(
-        port=args.foxglove,
-        host=args.foxglove_host,
-        control=control,
-        actuator=actuator,
-        max_rate=rate,
-    )
+    if rate is not None:
+        if not (math.isfinite(rate) and 0.0 <= rate <= MAX_RATE):
+            raise ParameterError(f'--foxglove-max-rate must be in [0, {MAX_RATE:g}], got {rate}')
+        parameters['max_rate'] = float(rate)
+    if args.foxglove_nice is not None:
+        if not 0 <= args.foxglove_nice <= 19:
+            raise ParameterError(f'--foxglove-nice must be in [0, 19], got {args.foxglove_nice}')
+        parameters['nice'] = args.foxglove_nice
+    return live_view_command(parameters)
 
 
 def layout_path() -> Path:

@@ -8,18 +8,24 @@ by default; parameter ``host`` to bind elsewhere) that advertises one channel pe
 the contract (:func:`ehs_bringup.live_view.channel_specs`: every ``/ehs`` topic, ``/clock`` and
 ``/diagnostics``; ``cdr`` messages with ``ros2msg`` schemas, as in the bags).
 
-- **Lazy, best-effort subscriptions.** A ROS subscription exists only while a client
-  subscribes to its channel, so an idle live view costs the loop nothing. It is best-effort,
-  KEEP_LAST ``depth``, with a raw callback: the CDR bytes are forwarded as received, never
-  deserialized. A best-effort reader never holds a publisher back (no acknowledgements).
+- **Lazy, best-effort readers.** A DDS reader exists only while a client subscribes to its
+  channel, so an idle live view costs the loop nothing. It is best-effort (it never holds a
+  publisher back: no acknowledgements) and raw (the CDR bytes are forwarded as received,
+  never deserialized).
+- **Woken by a timer, never by a message.** The node wakes ``max_rate`` times per second
+  (steady clock) and takes, per subscribed topic, what its reader holds: the loop topics
+  are KEEP_LAST 1, so that is the newest sample, and every sample DDS overwrote in between
+  cost no Python work and no wake-up of this process's spin thread; ``/diagnostics`` and
+  ``setpoint`` keep ``depth`` and all of theirs are forwarded. The readers are not in the
+  spin loop's wait set (:class:`_LatestReader`): a wake-up per message (~50 µs) is what made
+  a subscribed client cost the lockstep loop 20 %. ``max_rate`` 0 forwards every message,
+  taken every ``batch_period`` from KEEP_LAST ``depth`` readers. ``nice`` lowers the
+  priority of all the process's threads (DDS's and the SDK's too), so that the view takes
+  only the CPU the loop leaves.
 - **Log time** = the recorder's (docs/recording.md): the header stamp (``/clock``: its
   clock), and for ``/diagnostics`` and ``setpoint`` the newest sample time seen; with the
   ``time`` capability the server tells clients that sample time, so a live run and its bag
   show the same time axis.
-- **Decimation.** ``max_rate`` > 0 forwards, per topic, the first message of each
-  ``1/max_rate`` window of sample time (the same samples on every topic); 0 forwards all.
-  Messages are taken in batches (``batch_period`` after a wake-up that took some), as the
-  recorder does: fewer wake-ups, less CPU per message.
 - **Control** (``control: sim|hardware``, off by default; refused at start with a hardware
   actuator unless ``hardware`` is given, :func:`ehs_bringup.live_view.check_control`):
   client-publish on ``/ehs/setpoint`` (std_msgs/Float64, ``cdr`` or ``json``), checked against
@@ -31,14 +37,16 @@ the contract (:func:`ehs_bringup.live_view.channel_specs`: every ``/ehs`` topic,
   the clients as a Foxglove status message (level error) and into the log.
 
 Threads: the SDK calls the listener on its own threads; everything that touches ROS is posted
-to the node's spin loop (a job queue and :meth:`Spinner.wake`), and the parameter requests
-wait there for the services' answers (at most ``service_timeout``).
+to the node's spin loop (a job queue and :meth:`Spinner.wake`); the readers are created,
+taken and destroyed there only; the parameter requests wait on the SDK's thread for the
+services' answers (at most ``service_timeout``).
 """
 
 from __future__ import annotations
 
 import importlib
 import math
+import os
 import queue
 import struct
 import sys
@@ -50,26 +58,39 @@ from typing import Any, ClassVar
 
 import foxglove
 from foxglove.websocket import Capability, ChannelView, Client, ClientChannel, ServerListener
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
+from rclpy.type_support import check_is_valid_msg_type
 from std_msgs.msg import Float64
 
 from ehs_bringup.bag.format import MESSAGE_ENCODING, SCHEMA_ENCODING
-from ehs_bringup.live_view import channel_specs, check_control, check_setpoint, decode_setpoint
+from ehs_bringup.live_view import (
+    MAX_RATE,
+    channel_specs,
+    check_control,
+    check_setpoint,
+    decode_setpoint,
+)
 from ehs_bringup.node_params import LOOP_NODES
 from ehs_plant.config import config_path, load_yaml, section
 from ehs_plant.errors import ParameterError
-from ehs_plant.params import FieldError, Params, param
+from ehs_plant.params import FieldError, Params, Spec, param
 from ehs_plant.runtime import contract, wire
 from ehs_plant.runtime.diagnostics import Diagnostics, Report, StatusRule
-from ehs_plant.runtime.node_runtime import run_nodes, steady_clock
+from ehs_plant.runtime.node_runtime import (
+    HelpRow,
+    help_row,
+    help_rows,
+    run_nodes,
+)
 from ehs_plant.runtime.ros_params import declare_value, from_parameters, unused_overrides
 from ehs_plant.timebase import NS_PER_S
 
-__all__ = ['LiveViewNode', 'LiveViewSettings', 'main']
+__all__ = ['LiveViewNode', 'LiveViewSettings', 'lower_priority', 'main']
 
 
 _STAMP_LE = struct.Struct('<4xiI').unpack_from  # encapsulation, stamp.sec, stamp.nanosec
@@ -78,6 +99,33 @@ _UNSTAMPED = (contract.resolve(contract.TOPIC_SETPOINT), contract.TOPIC_DIAGNOST
 _SETPOINT = contract.resolve(contract.TOPIC_SETPOINT)
 #: rclpy's own writable parameters, which no ehs_ppc node reads (no node uses sim time).
 _NOT_OFFERED = ('use_sim_time',)
+_TIME_PERIOD_NS = 50_000_000  # the server tells the clients the sample time at 20 Hz
+_PARAMETER_NODES = Spec(
+    'nodes (in this namespace) whose run-time parameters clients may get and set (control on)'
+)
+
+
+def _defaults() -> dict[str, Any]:
+    """The node's defaults: section ``live_view`` of ``config/live_view.yaml``."""
+    path = config_path('ehs_bringup', 'live_view.yaml')
+    return section(load_yaml(path), 'live_view', path)
+
+
+def lower_priority(nice: int) -> int:
+    """Raise the niceness of every thread of this process to at least ``nice``; the result.
+
+    On Linux a thread's niceness is its own and a new thread inherits its creator's, so every
+    thread that exists now (rclpy's, DDS's) is set and the ones started later by this thread
+    (the WebSocket server's) inherit it. Raising it needs no privilege; it is never lowered.
+    """
+    for task in os.listdir('/proc/self/task'):
+        tid = int(task)
+        try:
+            if os.getpriority(os.PRIO_PROCESS, tid) < nice:
+                os.setpriority(os.PRIO_PROCESS, tid, nice)
+        except (ProcessLookupError, PermissionError):  # a thread that has just ended
+            continue
+    return os.getpriority(os.PRIO_PROCESS, 0)
 
 
 @dataclass(frozen=True)
@@ -89,21 +137,35 @@ class LiveViewSettings(Params):
     host: str = param('127.0.0.1', 'address the WebSocket server binds to')
     port: int = param(8765, 'WebSocket port; 0 = any free port (logged)', ge=0, le=65535)
     max_rate: float = param(
-        0.0,
-        'per topic, at most this many messages per second of sample time; 0 = every message',
+        100.0,
+        'the view wakes this many times per second and forwards the newest message of each '
+        'subscribed topic (KEEP_LAST 1: what DDS overwrote in between costs nothing); '
+        '0 = every message',
         unit='Hz',
         ge=0.0,
-        le=1.0e6,
+        le=MAX_RATE,
     )
-    depth: int = param(100, 'KEEP_LAST depth of the best-effort subscriptions', ge=1, le=100000)
+    depth: int = param(
+        100,
+        'KEEP_LAST depth of the /diagnostics and setpoint readers (all their messages are '
+        'forwarded), and of every reader with max_rate 0',
+        ge=1,
+        le=100000,
+    )
     batch_period: float = param(
         0.02,
-        'after a wake-up that took messages, wait this long before taking more (they queue '
-        'in the readers, up to depth each; fewer wake-ups cost less CPU per message); 0 = at '
-        'once',
+        'with max_rate 0, the view wakes this often and forwards every message queued '
+        '(up to depth per topic)',
         unit='s',
-        ge=0.0,
+        gt=0.0,
         le=0.5,
+    )
+    nice: int = param(
+        19,
+        "niceness of all the view's threads (DDS's and the WebSocket server's): 19 = the "
+        'lowest CPU priority, the view takes only what the loop leaves; 0 = unchanged',
+        ge=0,
+        le=19,
     )
     control: str = param(
         'none',
@@ -158,6 +220,42 @@ def _to_ros(name: str, value: Any, like: Any) -> Parameter:
     return Parameter(name, value=value)
 
 
+class _LatestReader:
+    """A raw, best-effort DDS reader of one topic that no wait set holds.
+
+    :meth:`Node.create_subscription` would put it in the node's wait set (the spin loop
+    serves every subscription of the node), so each message would wake the spin thread.
+    This reader is only ever *taken*, from the live view's timer: at most ``depth`` messages
+    wait in DDS (KEEP_LAST), newer ones overwrite the oldest there, and a take that finds
+    nothing costs ~1 µs. Created, taken and destroyed on the spin thread only.
+    """
+
+    def __init__(
+        self, node: Node, msg_type: Any, topic: str, qos: QoSProfile, forward: Callable
+    ) -> None:
+        check_is_valid_msg_type(msg_type)  # imports the type support
+        with node.handle:
+            self._handle = _rclpy.Subscription(
+                node.handle, msg_type, topic, qos.get_c_qos_profile()
+            )
+        self._msg_type = msg_type
+        self._forward = forward
+        self._max = qos.depth
+
+    def forward_all(self) -> int:
+        """Forward what the reader holds, oldest first (at most ``depth``); the count."""
+        take = self._handle.take_message
+        for n in range(self._max):
+            taken = take(self._msg_type, True)
+            if taken is None:
+                return n
+            self._forward(taken[0])
+        return self._max
+
+    def destroy(self) -> None:
+        self._handle.destroy_when_not_in_use()
+
+
 class _Listener(ServerListener):
     """The SDK's server listener: runs on the SDK's threads, hands everything to the node."""
 
@@ -166,10 +264,10 @@ class _Listener(ServerListener):
         self._client_channels: dict[tuple[int, int], tuple[str, str]] = {}
 
     def on_subscribe(self, client: Client, channel: ChannelView) -> None:
-        self._node.post(lambda: self._node.client_subscribed(channel.topic, +1))
+        self._node.client_subscribed(channel.topic, +1)
 
     def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
-        self._node.post(lambda: self._node.client_subscribed(channel.topic, -1))
+        self._node.client_subscribed(channel.topic, -1)
 
     def on_client_advertise(self, client: Client, channel: ClientChannel) -> None:
         self._client_channels[(client.id, channel.id)] = (channel.topic, channel.encoding)
@@ -198,33 +296,37 @@ class _Listener(ServerListener):
 class LiveViewNode(Node):
     """Serves the run to Foxglove clients; optionally takes setpoints and parameter changes."""
 
-    def __init__(self) -> None:
-        super().__init__('live_view')
-        defaults_file = config_path('ehs_bringup', 'live_view.yaml')
-        defaults = section(load_yaml(defaults_file), 'live_view', defaults_file)
-        self.settings = s = from_parameters(self, LiveViewSettings, defaults=defaults)
-        nodes = declare_value(
-            self,
-            'parameter_nodes',
-            list(LOOP_NODES),
-            description='nodes (in this namespace) whose run-time parameters clients may '
-            'get and set (control on)',
-        )
+    @staticmethod
+    def parameter_help() -> list[HelpRow]:
+        """What ``__init__`` declares, for ``--help`` (no node is created)."""
+        return [
+            *help_rows(LiveViewSettings, defaults=_defaults()),
+            help_row('parameter_nodes', list, list(LOOP_NODES), _PARAMETER_NODES),
+        ]
+
+    def __init__(self, **node_options: Any) -> None:
+        super().__init__('live_view', **node_options)
+        self.settings = s = from_parameters(self, LiveViewSettings, defaults=_defaults())
+        nodes = declare_value(self, 'parameter_nodes', list(LOOP_NODES), _PARAMETER_NODES)
         for name in unused_overrides(self):
             self.get_logger().warning(f'parameter {name!r} is not a parameter of the live view')
+        self.niceness = lower_priority(s.nice)  # before the SDK starts its threads
         self.control = s.control != 'none'
-        self._interval_ns = round(NS_PER_S / s.max_rate) if s.max_rate > 0.0 else 0
-        self._qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=s.depth,
-            reliability=ReliabilityPolicy.BEST_EFFORT,
-            durability=DurabilityPolicy.VOLATILE,
+        every = s.max_rate == 0.0
+        self._qos_latest, self._qos_queue = (
+            QoSProfile(
+                history=HistoryPolicy.KEEP_LAST,
+                depth=depth,
+                reliability=ReliabilityPolicy.BEST_EFFORT,
+                durability=DurabilityPolicy.VOLATILE,
+            )
+            for depth in (s.depth if every else 1, s.depth)
         )
         self._jobs: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
         self._spinner: Any = None
 
-        # Counters (the hot path only increments the first two).
-        self._counts = [0, 0]  # forwarded, decimated
+        self._counts = [0, 0]  # messages forwarded, ticks that forwarded some
+        self.forwarding_error = ''
         self._newest = [0]  # newest sample time seen [ns]
         self.setpoints = 0
         self.rejected_setpoints = 0
@@ -242,8 +344,12 @@ class LiveViewNode(Node):
                 context=self.fg_context,
             )
             self._channels[topic] = (channel, msgtype)
+        # Owned by the forwarding thread: subscriber counts, readers; fed by _changes.
         self._subscribers: dict[str, int] = {}
-        self._lazy_subs: dict[str, Any] = {}
+        self._readers: dict[str, _LatestReader] = {}
+        self._changes: queue.SimpleQueue[tuple[str, int]] = queue.SimpleQueue()
+        self._wanted = threading.Event()  # set: a change is queued, or stop
+        self._stopping = False
 
         self._param_clients: dict[str, AsyncParameterClient] = {}
         self._writable: dict[str, list[str]] = {}  # node -> run-time parameter names
@@ -277,10 +383,16 @@ class LiveViewNode(Node):
         self._stopped = False
         self._status = StatusRule()
         self.diagnostics = Diagnostics(self, self._report, task='live view')
-        self.create_timer(0.05, self._broadcast_time, clock=steady_clock())
+        self._next_time_ns = 0
+        self._period_ns = round(NS_PER_S * (s.batch_period if every else 1.0 / s.max_rate))
+        self._forwarding = threading.Thread(
+            target=self._forward_loop, name='live_view_forward', daemon=True
+        )
+        self._forwarding.start()
+        rate = 'every message' if every else f'the newest message {s.max_rate:g} times/s'
         self.get_logger().info(
             f'live view on ws://{s.host}:{self.server.port} ({len(self._channels)} channels, '
-            f'max_rate {s.max_rate:g} Hz, control {s.control})'
+            f'{rate}, nice {self.niceness}, control {s.control})'
         )
 
     # -- jobs on the spin thread ------------------------------------------------------------
@@ -303,16 +415,16 @@ class LiveViewNode(Node):
                 self.get_logger().error(f'live view job failed: {exc!r}')
 
     def spin_loop(self, spinner: Any, stopped: Callable[[], bool]) -> None:
-        """Spin and run the posted jobs until ``stopped()`` (a run_nodes hook)."""
+        """Spin and run the posted jobs until ``stopped()`` (a run_nodes hook).
+
+        The spin loop's wait set holds the tick timer, the diagnostics timer, the guard
+        conditions and (every 50 ms) the services and clients, but no reader: it wakes at
+        ``max_rate`` and when :meth:`post` wakes it, never per message.
+        """
         self._spinner = spinner
-        pause = self.settings.batch_period
-        counts = self._counts
         while not stopped():
-            before = counts[0] + counts[1]
             spinner.spin_once()
             self._run_jobs()
-            if pause and counts[0] + counts[1] > before:
-                time.sleep(pause)
 
     def _await(self, start: Callable[[], list[Future]]) -> list[Any] | None:
         """From an SDK thread: ``start()`` on the spin thread, wait for its futures' results.
@@ -341,61 +453,89 @@ class LiveViewNode(Node):
             time.sleep(0.002)
         return [f.result() for f in futures]
 
-    # -- channels (spin thread) -------------------------------------------------------------
+    # -- channels (the forwarding thread) ----------------------------------------------------
 
     def client_subscribed(self, topic: str, change: int) -> None:
-        """A client (un)subscribed ``topic``: the ROS subscription lives while anyone does."""
-        count = self._subscribers.get(topic, 0) + change
-        self._subscribers[topic] = max(count, 0)
-        sub = self._lazy_subs.get(topic)
-        if count > 0 and sub is None and topic in self._channels:
-            channel, msgtype = self._channels[topic]
-            self._lazy_subs[topic] = self.create_subscription(
-                _message_class(msgtype),
-                topic,
-                self._forwarder(topic, channel.base.log),
-                self._qos,
-                raw=True,
-            )
-        elif count <= 0 and sub is not None:
-            self.destroy_subscription(self._lazy_subs.pop(topic))
-        else:
-            return
-        refresh = getattr(self._spinner, 'refresh', None)
-        if refresh is not None:  # the reused wait set must not hold a destroyed handle
-            refresh()
+        """A client (un)subscribed ``topic`` (thread-safe): queued for the forwarding thread."""
+        self._changes.put((topic, change))
+        self._wanted.set()
+
+    def _apply_changes(self) -> None:
+        """Create the reader of each topic a client subscribes, destroy the unwanted ones."""
+        while True:
+            try:
+                topic, change = self._changes.get_nowait()
+            except queue.Empty:
+                return
+            count = max(self._subscribers.get(topic, 0) + change, 0)
+            self._subscribers[topic] = count
+            reader = self._readers.get(topic)
+            if count and reader is None and topic in self._channels:
+                channel, msgtype = self._channels[topic]
+                qos = self._qos_queue if topic in _UNSTAMPED else self._qos_latest
+                forward = self._forwarder(topic, channel.base.log)
+                msg_class = _message_class(msgtype)
+                self._readers[topic] = _LatestReader(self, msg_class, topic, qos, forward)
+            elif not count and reader is not None:
+                self._readers.pop(topic).destroy()
 
     def _forwarder(self, topic: str, log: Callable[..., None]) -> Callable[[bytes], None]:
-        counts = self._counts
+        """The function that sends one message of ``topic`` to the clients, at its log time."""
         newest = self._newest
         if topic in _UNSTAMPED:
-
-            def forward_unstamped(data: bytes) -> None:
-                log(data, newest[0])
-                counts[0] += 1
-
-            return forward_unstamped
-        interval = self._interval_ns
-        window = [-1]
+            return lambda data: log(data, newest[0])
 
         def forward(data: bytes) -> None:
             sec, nsec = _STAMP_LE(data) if data[1] == 1 else _STAMP_BE(data)
             t_ns = sec * NS_PER_S + nsec
             if t_ns > newest[0]:
                 newest[0] = t_ns
-            if interval:
-                k = t_ns // interval
-                if k == window[0]:
-                    counts[1] += 1
-                    return
-                window[0] = k
             log(data, t_ns)
-            counts[0] += 1
 
         return forward
 
-    def _broadcast_time(self) -> None:
-        if self._newest[0]:
+    def _forward_loop(self) -> None:
+        """The forwarding thread: every period, forward what each reader holds.
+
+        A plain sleep on the steady clock: a wake-up costs ~40 µs of CPU here against
+        ~250 µs for one of the spin loop's wait set, and no message wakes it. With no reader
+        it sleeps until a client subscribes. It owns the readers and destroys them on stop.
+        """
+        next_ns = time.monotonic_ns()
+        try:
+            while not self._stopping:
+                self._apply_changes()
+                if not self._readers:
+                    self._wanted.wait()
+                    self._wanted.clear()
+                    next_ns = time.monotonic_ns()
+                    continue
+                next_ns += self._period_ns
+                delay = next_ns - time.monotonic_ns()
+                if delay > 0:
+                    time.sleep(delay / NS_PER_S)
+                else:  # late (a loaded machine): no burst of ticks to catch up
+                    next_ns -= delay
+                self._tick()
+        except Exception as exc:  # noqa: BLE001 - e.g. the context shut down under a take
+            if not self._stopping and self.context.ok():
+                self.get_logger().error(f'live view: forwarding stopped: {exc!r}')
+                self.forwarding_error = repr(exc)
+        finally:
+            while self._readers:
+                self._readers.popitem()[1].destroy()
+
+    def _tick(self) -> None:
+        """Forward what every reader holds; tell the clients the sample time (20 Hz)."""
+        forwarded = 0
+        for reader in self._readers.values():
+            forwarded += reader.forward_all()
+        if forwarded:
+            self._counts[0] += forwarded
+            self._counts[1] += 1
+        now = time.monotonic_ns()
+        if now >= self._next_time_ns and self._newest[0]:
+            self._next_time_ns = now + _TIME_PERIOD_NS
             self.server.broadcast_time(self._newest[0])
 
     # -- control: setpoints (SDK thread, then spin thread) ---------------------------------
@@ -533,18 +673,23 @@ class LiveViewNode(Node):
     # -- lifecycle and diagnostics ----------------------------------------------------------
 
     def safe_state(self) -> None:
-        """Stop the server (a run_nodes hook): clients are disconnected."""
+        """Stop forwarding and the server (a run_nodes hook): clients are disconnected, the
+        readers destroyed (by the forwarding thread, before the node is)."""
+        self._stopping = True
+        self._wanted.set()
+        self._forwarding.join(timeout=2.0)
         if not self._stopped:
             self._stopped = True
             self.server.stop()
 
     def _report(self) -> Report:
-        forwarded, decimated = self._counts
+        forwarded, ticks = self._counts
         values = {
             'port': 0 if self._stopped else self.server.port,
-            'subscribed_topics': len(self._lazy_subs),
+            'subscribed_topics': len(self._readers),
             'forwarded': forwarded,
-            'decimated': decimated,
+            'forwarding_ticks': ticks,
+            'nice': self.niceness,
             'control': self.settings.control,
             'setpoints': self.setpoints,
             'rejected_setpoints': self.rejected_setpoints,
@@ -552,10 +697,12 @@ class LiveViewNode(Node):
             'refused_parameter_sets': self.refused_parameter_sets,
             'service_timeouts': self.service_timeouts,
         }
-        state = 'serving' if self._lazy_subs else 'waiting for clients'
+        state = 'serving' if self._readers else 'waiting for clients'
+        fault = f'forwarding stopped: {self.forwarding_error}' if self.forwarding_error else ''
         return self._status.report(
             values,
             state,
+            fault=fault,
             anomalies=(
                 (self.rejected_setpoints, 'rejected setpoints'),
                 (self.refused_parameter_sets, 'refused parameter changes'),
