@@ -12,16 +12,15 @@ the contract (:func:`ehs_bringup.live_view.channel_specs`: every ``/ehs`` topic,
   channel, so an idle live view costs the loop nothing. It is best-effort (it never holds a
   publisher back: no acknowledgements) and raw (the CDR bytes are forwarded as received,
   never deserialized).
-- **Woken by a timer, never by a message.** The node wakes ``max_rate`` times per second
-  (steady clock) and takes, per subscribed topic, what its reader holds: the loop topics
-  are KEEP_LAST 1, so that is the newest sample, and every sample DDS overwrote in between
-  cost no Python work and no wake-up of this process's spin thread; ``/diagnostics`` and
-  ``setpoint`` keep ``depth`` and all of theirs are forwarded. The readers are not in the
-  spin loop's wait set (:class:`_LatestReader`): a wake-up per message (~50 µs) is what made
-  a subscribed client cost the lockstep loop 20 %. ``max_rate`` 0 forwards every message,
-  taken every ``batch_period`` from KEEP_LAST ``depth`` readers. ``nice`` lowers the
-  priority of all the process's threads (DDS's and the SDK's too), so that the view takes
-  only the CPU the loop leaves.
+- **Woken by a timer, never by a message.** A forwarding thread wakes ``max_rate`` times
+  per second (a sleep on the steady clock) and takes, per subscribed topic, what its reader
+  holds: the loop topics are KEEP_LAST 1, so that is the newest sample, and every sample DDS
+  overwrote in between cost no Python work; ``/diagnostics`` and ``setpoint`` keep
+  ``depth`` and all of theirs are forwarded. The readers are in no wait set
+  (:class:`_LatestReader`): a wake-up per message was what made a subscribed client cost the
+  lockstep loop 20 %. ``max_rate`` 0 forwards every message, taken every ``batch_period``
+  from KEEP_LAST ``depth`` readers. ``nice`` lowers the priority of all the process's
+  threads (DDS's and the SDK's too), so that the view takes only the CPU the loop leaves.
 - **Log time** = the recorder's (docs/recording.md): the header stamp (``/clock``: its
   clock), and for ``/diagnostics`` and ``setpoint`` the newest sample time seen; with the
   ``time`` capability the server tells clients that sample time, so a live run and its bag
@@ -36,10 +35,11 @@ the contract (:func:`ehs_bringup.live_view.channel_specs`: every ``/ehs`` topic,
   (:class:`ehs_plant.runtime.ros_params.RuntimeParameters`). A refusal's reason goes back to
   the clients as a Foxglove status message (level error) and into the log.
 
-Threads: the SDK calls the listener on its own threads; everything that touches ROS is posted
-to the node's spin loop (a job queue and :meth:`Spinner.wake`); the readers are created,
-taken and destroyed there only; the parameter requests wait on the SDK's thread for the
-services' answers (at most ``service_timeout``).
+Threads: the SDK calls the listener on its own threads. Subscribe and unsubscribe go to the
+forwarding thread (a queue), which alone creates, takes and destroys the readers; the rest
+that touches ROS is posted to the node's spin loop (a job queue and :meth:`Spinner.wake`),
+which serves the parameter services, the diagnostics and the control jobs; the parameter
+requests wait on the SDK's thread for the services' answers (at most ``service_timeout``).
 """
 
 from __future__ import annotations
@@ -699,16 +699,12 @@ class LiveViewNode(Node):
         }
         state = 'serving' if self._readers else 'waiting for clients'
         fault = f'forwarding stopped: {self.forwarding_error}' if self.forwarding_error else ''
-        return self._status.report(
-            values,
-            state,
-            fault=fault,
-            anomalies=(
-                (self.rejected_setpoints, 'rejected setpoints'),
-                (self.refused_parameter_sets, 'refused parameter changes'),
-                (self.service_timeouts, 'parameter service timeouts'),
-            ),
+        anomalies = (
+            (self.rejected_setpoints, 'rejected setpoints'),
+            (self.refused_parameter_sets, 'refused parameter changes'),
+            (self.service_timeouts, 'parameter service timeouts'),
         )
+        return self._status.report(values, state, fault=fault, anomalies=anomalies)
 
 
 def main(args: Sequence[str] | None = None) -> int:
