@@ -160,7 +160,9 @@ def _run_once(form: str, args: argparse.Namespace, env: dict[str, str]) -> Run:
             seen: dict[int, tuple[str, float, int]] = {}
             deadline = time.monotonic() + args.run_timeout
             while proc.poll() is None and time.monotonic() < deadline:
-                seen.update(_children(proc.pid))
+                for pid, (module, cpu, nice) in _children(proc.pid).items():
+                    # An exited child (a zombie until reaped) has no command line left.
+                    seen[pid] = (module or seen.get(pid, ('',))[0], cpu, nice)
                 time.sleep(0.1)
             stalled = proc.poll() is None
             if stalled:
