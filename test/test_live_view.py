@@ -99,6 +99,16 @@ def _values(store: Any, msgtype: str, raw: bytes) -> Any:
     raise AssertionError(msgtype)
 
 
+def _most_in_a_second(times: list[float]) -> int:
+    """The largest number of the (sorted) ``times`` [s] within any one second."""
+    most, first = 0, 0
+    for last, t in enumerate(times):
+        while t - times[first] >= 1.0:
+            first += 1
+        most = max(most, last - first + 1)
+    return most
+
+
 def _stamp(store: Any, msgtype: str, raw: bytes) -> int:
     msg = store.deserialize_cdr(raw, msgtype)
     stamp = msg.clock if msgtype == 'rosgraph_msgs/msg/Clock' else msg.header.stamp
@@ -119,8 +129,7 @@ class Session:
         self.parameter_replies: dict[str, list[dict[str, Any]]] = {}
         self.times: list[int] = []
         self.subscription_topic: dict[int, str] = {}
-        self.subscribed_at = 0.0  # time.monotonic() of the subscribe request
-        self.ended_at = 0.0  # ... when the client stopped receiving
+        self.arrivals: dict[str, list[float]] = {t: [] for t in TOPICS}  # time.monotonic()
 
 
 async def _receive(ws: Any, session: Session) -> None:
@@ -130,6 +139,7 @@ async def _receive(ws: Any, session: Session) -> None:
                 sub, timestamp = struct.unpack_from('<IQ', frame, 1)
                 topic = session.subscription_topic[sub]
                 session.messages[topic].append((timestamp, frame[13:]))
+                session.arrivals[topic].append(time.monotonic())
             elif frame[0] == 0x02:
                 session.times.append(struct.unpack_from('<Q', frame, 1)[0])
             continue
@@ -176,7 +186,6 @@ async def _client(port: int, session: Session) -> None:
             session.subscription_topic[n] = channel['topic']
             subscriptions.append({'id': n, 'channelId': channel_id})
         await ws.send(json.dumps({'op': 'subscribe', 'subscriptions': subscriptions}))
-        session.subscribed_at = time.monotonic()
         # Time has started and passed the case-1 step (0.25 s) once the reference is there.
         await _until(
             lambda: any(v > 0.3 for v in _raw_reference_values(session, store)[-5:]),
@@ -227,7 +236,6 @@ async def _client(port: int, session: Session) -> None:
         count = len(session.messages['/ehs/encoder'])
         await _until(lambda: len(session.messages['/ehs/encoder']) > count + 20, 20.0, 'more')
         receiver.cancel()
-        session.ended_at = time.monotonic()
 
 
 # -- the test --------------------------------------------------------------------------
@@ -284,11 +292,14 @@ def test_foxglove_client_sees_the_bag_and_controls_the_run(launch, tmp_path: Pat
         for connection, log_time, raw in reader.messages():
             if connection.topic in STAMPED:
                 recorded[(connection.topic, log_time)] = bytes(raw)
-    # At most one message per topic and tick (a tick late on a loaded machine is not made up).
-    most = RATE_HZ * (session.ended_at - session.subscribed_at) + 2
     for topic in STAMPED:
         received = session.messages[topic]
-        assert 20 < len(received) <= most, f'{topic}: {len(received)} messages, at most {most}'
+        assert len(received) > 20, f'{topic}: {len(received)} messages'
+        # At most one message per topic and tick: in any second of the client's time no more
+        # than RATE_HZ, with room for the client (Python, on the same loaded cores) taking
+        # them in bursts. Every message forwarded would be the loop's rate, ~500-1000/s.
+        most = _most_in_a_second(session.arrivals[topic])
+        assert most <= 1.5 * RATE_HZ, f'{topic}: {most} messages within a second'
         stamps = [timestamp for timestamp, _ in received]
         assert stamps == sorted(set(stamps)), f'{topic}: newer samples only, none twice'
         msgtype = TOPICS[topic]

@@ -225,9 +225,9 @@ class _LatestReader:
 
     :meth:`Node.create_subscription` would put it in the node's wait set (the spin loop
     serves every subscription of the node), so each message would wake the spin thread.
-    This reader is only ever *taken*, from the live view's timer: at most ``depth`` messages
-    wait in DDS (KEEP_LAST), newer ones overwrite the oldest there, and a take that finds
-    nothing costs ~1 µs. Created, taken and destroyed on the spin thread only.
+    This reader is only ever *taken*, by the forwarding thread at its ticks: at most ``depth``
+    messages wait in DDS (KEEP_LAST), newer ones overwrite the oldest there. Created, taken
+    and destroyed on the forwarding thread only.
     """
 
     def __init__(
@@ -417,9 +417,9 @@ class LiveViewNode(Node):
     def spin_loop(self, spinner: Any, stopped: Callable[[], bool]) -> None:
         """Spin and run the posted jobs until ``stopped()`` (a run_nodes hook).
 
-        The spin loop's wait set holds the tick timer, the diagnostics timer, the guard
-        conditions and (every 50 ms) the services and clients, but no reader: it wakes at
-        ``max_rate`` and when :meth:`post` wakes it, never per message.
+        The spin loop's wait set holds the diagnostics timer, the guard conditions and
+        (every 50 ms) the services and clients, but no reader: it wakes for those and when
+        :meth:`post` wakes it, never per message (the readers are the forwarding thread's).
         """
         self._spinner = spinner
         while not stopped():
