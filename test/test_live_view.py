@@ -10,9 +10,9 @@ message data ``0x01 | subscription u32 | timestamp u64 | payload``) and checks t
 - every topic of the contract is advertised once, with its ``ros2msg`` schema (the text
   rosbag2 stores for that type) and message encoding ``cdr``;
 - after subscribing, the messages of every stamped topic arrive, decimated by the view's
-  default 100 Hz forwarding tick (the newest sample of each topic per tick: no more than
-  100 per second of wall time the client was subscribed, fewer than the loop's samples
-  whenever it runs faster than 100 steps/s), in strictly increasing stamp order with no
+  default 100 Hz forwarding tick (the newest sample of each topic per tick: at most 150
+  within any second of the client's time, where every message would be the loop's
+  500-1000 steps/s), in strictly increasing stamp order with no
   sample twice, decode with rosbags' Jazzy typestore, and are byte for byte and value for
   value the messages the recorder's bag holds at the same stamps (the message timestamp is
   the header stamp, as in the bag);
