@@ -9,7 +9,9 @@ round, ``--repeat`` rounds) so that the shared machine's load hits them alike:
   ``off`` (no live view); ``idle`` (``--foxglove``, no client: the view reads nothing);
   ``client`` (a WebSocket client subscribed to every channel from before time starts, at the
   view's defaults); ``client-nice0`` (the same at ``--foxglove-nice 0``: normal CPU priority);
-  ``client-all`` (``--foxglove-max-rate 0``: every message);
+  ``client-1hz`` (``--foxglove-max-rate 1``: the readers exist and DDS delivers every sample
+  to them, but the view takes once a second: DDS's share alone); ``client-all``
+  (``--foxglove-max-rate 0``: every message);
 - real time, ``--realtime --compose --scenario case2 --controller proposed --duration
   --rt-duration`` (recorded into a temporary folder): ``rt-off`` and ``rt-client`` (the same
   client), ``rt-client-nice0``.
@@ -51,7 +53,7 @@ PACKAGES = ('ehs_plant', 'ehs_observers', 'ehs_planner', 'ehs_controller', 'ehs_
 _TICK = os.sysconf('SC_CLK_TCK')
 VIEW_MODULE = 'ehs_bringup.live_view_node'
 NOT_LOOP = (VIEW_MODULE, 'ehs_bringup.recorder_node')
-LOCKSTEP_FORMS = ('off', 'idle', 'client', 'client-nice0', 'client-all')
+LOCKSTEP_FORMS = ('off', 'idle', 'client', 'client-nice0', 'client-1hz', 'client-all')
 REALTIME_FORMS = ('rt-off', 'rt-client', 'rt-client-nice0')
 DEFAULT_FORMS = ('off', 'idle', 'client', 'client-nice0', 'rt-off', 'rt-client')
 
@@ -118,6 +120,8 @@ def _command(form: str, args: argparse.Namespace, tmp: Path, port: int) -> list[
         cmd += ['--foxglove', str(port)]
     if form.endswith('client-all'):
         cmd += ['--foxglove-max-rate', '0']
+    if form.endswith('client-1hz'):
+        cmd += ['--foxglove-max-rate', '1']
     if form.endswith('nice0'):
         cmd += ['--foxglove-nice', '0']
     return cmd
