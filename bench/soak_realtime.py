@@ -209,7 +209,9 @@ def soak(
     try:
         proc.wait_for_line(r'engaging at actuator stamp', timeout=300.0)
         t0 = time.monotonic()
-        while proc.running():
+        # Sampled while the run goes on: after it the launcher reads the whole bag for the
+        # metrics, which is not growth.
+        while proc.running() and 'scenario complete' not in proc.output:
             now = time.monotonic() - t0
             pids = {'launcher': proc.pid}
             for pid, cmd in child_processes(proc.pid).items():

@@ -85,7 +85,7 @@ def _nothing_invented(bag: Path) -> None:
 
 
 def _valve_values(bag: Path) -> tuple[list[float], list[float]]:
-    """Every valve/command effort and every valve/applied effort in the bag."""
+    """Every valve/command value and every value the actuator applied, in the bag."""
     names = {
         contract.resolve(t): t
         for t in (contract.TOPIC_VALVE_COMMAND, contract.TOPIC_VALVE_APPLIED)
@@ -95,7 +95,11 @@ def _valve_values(bag: Path) -> tuple[list[float], list[float]]:
         conns = [c for c in reader.connections if c.topic in names]
         for conn, _t, raw in reader.messages(connections=conns):
             effort = wire.read_joint_state(raw)[4]
-            out[names[conn.topic]].extend(effort)
+            if len(effort) == len(contract.APPLIED_DETAIL_NAMES):
+                # a detailed report: the value the valve held after the period's switch (the
+                # first, the period's mean, blends two commands when it switched inside)
+                effort = (effort[2],)
+            out[names[conn.topic]].extend(effort[:1])
     return out[contract.TOPIC_VALVE_COMMAND], out[contract.TOPIC_VALVE_APPLIED]
 
 

@@ -86,6 +86,8 @@ ENGAGE_DELAY = 0.2
 LOAD = ENGAGE_DELAY
 #: How long [s] a refused arming is asked again (the controller's commands may not flow yet).
 ARM_PATIENCE = 3.0
+#: How long [s] the launcher waits, after a real-time run, for the recorder to have it all.
+RECORDER_CATCH_UP = 10.0
 #: Engagement requests before giving up (each one twice as far ahead as the one before).
 ENGAGE_ATTEMPTS = 4
 #: The controller's ramp to 0 V at the end of a real-time run [s].
@@ -558,6 +560,8 @@ def _run_realtime(
         if watch.progress_due(now):
             _log(f't = {t:6.3f} / {scenario.duration:.3f} s')
     monitor.wall_s = time.monotonic() - watch.start
+    if not args.no_record and not monitor.wait_recorded(end, RECORDER_CATCH_UP):
+        _log(f'the recorder has not recorded the run to its end after {RECORDER_CATCH_UP:g} s')
     if args.board:
         disarmed, reply = monitor.arm(False, 5.0)
         _log(f'scenario complete, command ramped to 0 V; valve driver: {reply}')

@@ -247,6 +247,18 @@ class Monitor:
         self.refusals = {name: why for name, why in self.refusals.items() if why}
         return not self.refusals
 
+    def wait_recorded(self, stamp: int, timeout: float) -> bool:
+        """Spin until the recorder reports a ``valve/command`` at or after ``stamp`` in its
+        bag (its /diagnostics ``newest_command_ns``): the publishers may stop then without
+        taking undelivered messages with them. False after ``timeout`` [s]."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            newest = self.last_diagnostics.get('recorder', {}).get('newest_command_ns', '-1')
+            if int(newest) >= stamp:
+                return True
+            self._spinner.spin_once(0.1)
+        return False
+
     def arm(self, on: bool, timeout: float) -> tuple[bool, str]:
         """Call ``valve/arm`` (arm or disarm the actuator): (accepted, the reply's message)."""
         if not self._arm.wait_for_service(timeout_sec=min(timeout, 5.0)):

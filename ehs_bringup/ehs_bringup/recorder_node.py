@@ -529,6 +529,15 @@ class RecorderNode(Node):
             'flushes': self.flushes,
             'topics_seen': sum(1 for c in self._channels if c),
             'max_batch': self._max_batch,
+            # what a launcher waits for before stopping the publishers (nothing lost)
+            'newest_command_ns': next(
+                (
+                    span[1]
+                    for n, span in zip(self._names, self._spans, strict=True)
+                    if n.endswith('/' + contract.TOPIC_VALVE_COMMAND)
+                ),
+                -1,
+            ),
         }
         warnings = []
         silent = [n for n, c in zip(self._names, self._channels, strict=True) if not c]

@@ -150,12 +150,13 @@ def _note_effect(
     effect: dict[int, int], t: int, effort: tuple[float, ...], period_ns: int
 ) -> None:
     """A detailed report of the period ``[t, t + T]``: the command that ``after`` came from
-    took effect at the switch inside it, or, without a switch inside (``next_tick``, or the
-    same value again), by ``t + T`` at the latest; keep the earliest."""
+    took effect at the switch inside it, or, without a switch inside (``next_tick`` switches
+    on the grid; or the same value again), it held over the whole period: from ``t``. Keep
+    the earliest."""
     offset, command_stamp = effort[3], effort[4]
     if command_stamp != command_stamp:  # NaN: the board's own safe value
         return
-    at = t + (round(offset * 1e9) if offset == offset else period_ns)
+    at = t + (round(offset * 1e9) if offset == offset else 0)
     i = round(command_stamp)
     if i not in effect or at < effect[i]:
         effect[i] = at

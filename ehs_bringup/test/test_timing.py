@@ -44,7 +44,8 @@ def test_a_switch_report_dates_its_command_at_the_switch_or_by_the_period_end() 
     effect: dict[int, int] = {}
     # [u, before, after, switch_offset, command_stamp] of the period from the stamp
     _note_effect(effect, 5 * T, (1.2, 0.0, 2.0, 0.4e-3, float(5 * T)), T)  # inside: +0.4 ms
-    _note_effect(effect, 6 * T, (2.0, 2.0, 2.0, nan, float(6 * T)), T)  # no switch: by 7T
-    _note_effect(effect, 6 * T, (2.0, 2.0, 2.0, nan, float(5 * T)), T)  # later: kept first
-    _note_effect(effect, 7 * T, (0.0, 2.0, 0.0, 0.1e-3, nan), T)  # the board's own 0 V
+    # no switch inside (next_tick switches on the grid): held over the whole period from 7T
+    _note_effect(effect, 7 * T, (2.0, 2.0, 2.0, nan, float(6 * T)), T)
+    _note_effect(effect, 7 * T, (2.0, 2.0, 2.0, nan, float(5 * T)), T)  # later: kept first
+    _note_effect(effect, 8 * T, (0.0, 2.0, 0.0, 0.1e-3, nan), T)  # the board's own 0 V
     assert effect == {5 * T: 5 * T + 400_000, 6 * T: 7 * T}

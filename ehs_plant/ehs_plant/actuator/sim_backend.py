@@ -26,9 +26,8 @@ import threading
 import time
 from collections import OrderedDict
 
+from ehs_plant.actuator import backend
 from ehs_plant.actuator.backend import (
-    OK,
-    WARN,
     ActuatorBackend,
     AppliedReport,
     CommandReport,
@@ -258,5 +257,5 @@ class SimulatedBackend(ActuatorBackend):
         new = counts != self._reported
         self._reported = counts
         if new:
-            return Health(WARN, 'new rejected, saturated or stale commands', values)
-        return Health(OK, 'ok', values)
+            return Health(backend.WARN, 'new rejected, saturated or stale commands', values)
+        return Health(backend.OK, 'ok', values)
