@@ -33,6 +33,7 @@ from ehs_planner.config import load_planner_params
 from ehs_planner.planner import PlannerParams
 from ehs_planner.planner_node import PlannerNodeSettings
 from ehs_plant.actuator.safety import SafetyLimits
+from ehs_plant.board.faults import FaultPlan
 from ehs_plant.config import load_model, load_plant_defaults
 from ehs_plant.engagement import EngagementSettings
 from ehs_plant.model import ModelParams
@@ -60,6 +61,7 @@ INSTANCES: dict[type[Params], Params] = {
     EngagementSettings: EngagementSettings(),
     LatencyParams: LatencyParams(),
     SafetyLimits: SafetyLimits(),
+    FaultPlan: FaultPlan(),
     LiveViewSettings: LiveViewSettings(),
     ValveDriverSettings: ValveDriverSettings(valve_limit=1.0),  # no default with hardware
 }

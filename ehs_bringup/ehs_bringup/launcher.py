@@ -59,7 +59,12 @@ from ehs_bringup.isolation import DOMAIN_ENV, claim_domain, run_bag_name
 from ehs_bringup.node_params import LOOP_NODES, node_parameters, write_params_file
 from ehs_bringup.processes import Child, ProcessGroup
 from ehs_bringup.report import format_study, study_meta
-from ehs_bringup.rt_priority import DEFAULT_PRIORITY, fifo_prefix, recorder_priority
+from ehs_bringup.rt_priority import (
+    DEFAULT_PRIORITY,
+    board_priority,
+    fifo_prefix,
+    recorder_priority,
+)
 from ehs_bringup.scenario import Scenario, load_scenario
 from ehs_bringup.setup_loop import variant
 from ehs_bringup.version import command_parser
@@ -306,12 +311,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     priority = args.rt_priority if args.realtime else 0
     args.loop_prefix, warning = fifo_prefix(priority)
     args.recorder_prefix = fifo_prefix(recorder_priority(priority))[0]
+    args.board_prefix = fifo_prefix(board_priority(priority))[0]
     if warning:
         _log(f'warning: {warning}')
     elif args.loop_prefix:
         _log(
             f'actuator and control nodes at SCHED_FIFO priority {args.rt_priority}, the '
-            f'recorder at {recorder_priority(args.rt_priority)}'
+            f'recorder at {recorder_priority(priority)}'
+            + (f', the emulated board at {board_priority(priority)}' if args.emulate else '')
         )
     _log(f'ROS domain {claim.domain} ({"free" if claim.chosen else DOMAIN_ENV})')
 
@@ -341,7 +348,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             address = start_emulator(
                 group,
                 [
-                    *args.loop_prefix,
+                    *args.board_prefix,
                     *emulator_command(args.scenario, scenario.period, LOAD, args.emulator_faults),
                 ],
                 env,

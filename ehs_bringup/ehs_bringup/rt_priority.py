@@ -5,7 +5,8 @@
 A rig's control loop runs at a real-time priority so that a recorder, a viewer or anything
 else on the machine cannot delay a sample: ros2_control's controller manager asks for
 ``SCHED_FIFO`` priority 50 and warns when it may not. ``ehs_launch --realtime`` does the same
-for the actuator, the control nodes and the emulated board, the way a ROS launch file does it,
+for the actuator and the control nodes (the emulated board :data:`BOARD_ABOVE` higher: it
+stands for hardware), the way a ROS launch file does it,
 with a ``chrt --fifo N`` prefix on their command lines. The recorder runs
 :data:`RECORDER_BELOW` priorities lower, so that nothing else on the machine can starve it
 (nothing recorded may be lost) but it never delays a sample; the live view and the launcher
@@ -24,13 +25,30 @@ from __future__ import annotations
 import os
 import shutil
 
-__all__ = ['DEFAULT_PRIORITY', 'RECORDER_BELOW', 'fifo_prefix', 'recorder_priority']
+__all__ = [
+    'BOARD_ABOVE',
+    'DEFAULT_PRIORITY',
+    'RECORDER_BELOW',
+    'board_priority',
+    'fifo_prefix',
+    'recorder_priority',
+]
 
 #: ros2_control's default for the controller manager's thread.
 DEFAULT_PRIORITY = 50
 #: The recorder runs this far below the loop: above everything else on the machine (nothing
 #: recorded may be lost), never ahead of the loop.
 RECORDER_BELOW = 10
+
+
+#: The emulated board runs this far above the loop: it stands for hardware, which the host's
+#: software never delays (at the loop's priority it was starved for 100 ms at start-up).
+BOARD_ABOVE = 10
+
+
+def board_priority(loop_priority: int) -> int:
+    """The emulated board's SCHED_FIFO priority for a loop at ``loop_priority`` (0: none)."""
+    return 0 if loop_priority == 0 else min(99, loop_priority + BOARD_ABOVE)
 
 
 def recorder_priority(loop_priority: int) -> int:

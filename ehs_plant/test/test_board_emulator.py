@@ -264,7 +264,7 @@ def test_sigint_ends_cleanly_with_the_record(tmp_path: Path, board_yaml: Path) -
     ('args', 'message'),
     [
         (['--port', '70000'], 'port must be an integer in [0, 65535]'),
-        (['--drop', '150'], 'fault drop is a percentage in [0, 100]'),
+        (['--drop', '150'], 'drop must be a number in [0, 100] %, got 150'),
         (['--dac-update', 'sometimes'], "invalid choice: 'sometimes'"),
         (['--period', '0.0010005'], 'not a whole number of microseconds'),
         (['--true', 'J'], 'expects NAME=VALUE'),

@@ -46,6 +46,7 @@ from ehs_plant.board.protocol import CommandFrame, decode_command, encode_sensor
 from ehs_plant.board.settings import BoardSettings, DacUpdate, load_board_settings
 from ehs_plant.config import config_dir, load_model, load_plant_defaults, load_yaml, section
 from ehs_plant.errors import ConfigError, EhsError
+from ehs_plant.params import field_specs
 from ehs_plant.simulator import Disturbance, PlantConfig, PlantSimulator
 from ehs_plant.timebase import period_ns
 from ehs_plant.valve_segments import step_piecewise
@@ -564,21 +565,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--duration', type=float, default=0.0, help='run length [s]; 0 = forever')
     p.add_argument('--record', help='write the per-sample record here on exit (.npz|.csv)')
     p.add_argument('--faults', help='fault YAML (flags below override it)')
-    for f in fields(FaultPlan):
-        kind = int if f.name == 'seed' else float
-        if f.name == 'seed':
-            unit = ''
-        elif f.name == 'delay_ms':
-            unit = ' [ms]'
-        elif f.name.endswith(('_at', '_for')):
-            unit = ' [s since start]'
-        else:
-            unit = ' [%% of frames]'  # argparse %-formats help strings
+    for name, kind, spec in field_specs(FaultPlan):
+        unit = f' [{spec.unit}]'.replace('%', '%%') if spec.unit else ''  # argparse %-formats
         p.add_argument(
-            f'--{f.name.replace("_", "-")}',
+            f'--{name.replace("_", "-")}',
             type=kind,
-            dest=f'fault_{f.name}',
-            help=f'fault injection: {f.name}{unit} (docs/hardware.md section 2)',
+            dest=f'fault_{name}',
+            help=f'fault injection: {spec.description}{unit} (docs/hardware.md section 2)',
         )
     return p
 
@@ -638,14 +631,14 @@ def _build(args: argparse.Namespace) -> tuple[EmulatedBoard, float]:
     if not math.isfinite(null):
         raise ConfigError(f'--null-offset must be finite, got {null}')
     fault_flags = {
-        f.name: getattr(args, f'fault_{f.name}')
-        for f in fields(FaultPlan)
-        if getattr(args, f'fault_{f.name}') is not None
+        name: getattr(args, f'fault_{name}')
+        for name, _kind, _spec in field_specs(FaultPlan)
+        if getattr(args, f'fault_{name}') is not None
     }
     faults = (
         load_fault_plan(args.faults, fault_flags)
         if args.faults
-        else FaultPlan.from_mapping(fault_flags, 'arguments')
+        else FaultPlan.from_mapping(fault_flags)
     )
     if not (math.isfinite(args.duration) and args.duration >= 0.0):
         raise ConfigError(f'--duration must be >= 0, got {args.duration}')

@@ -12,81 +12,55 @@ from __future__ import annotations
 import math
 import random
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from ehs_plant.config import load_yaml, section
-from ehs_plant.errors import ConfigError
+from ehs_plant.errors import ConfigError, ParameterError
+from ehs_plant.params import Params, param
 
 __all__ = ['FaultPlan', 'load_fault_plan']
 
-_PERCENT = ('drop', 'drop_commands', 'duplicate', 'delay', 'corrupt')
+
+def _percent(description: str) -> Any:
+    return param(0.0, description, unit='%', ge=0.0, le=100.0)
+
+
+def _instant(description: str) -> Any:
+    return param(math.inf, description, unit='s', ge=0.0, le=math.inf)
 
 
 @dataclass(frozen=True)
-class FaultPlan:
-    """What goes wrong, and when.
+class FaultPlan(Params):
+    """What goes wrong, and when (times in seconds since the emulator started; a window
+    ``*_at``/``*_for`` that is not given never opens)."""
 
-    drop : % of sensor frames not sent.
-    drop_commands : % of received command frames ignored (lost on the way in).
-    duplicate : % of sensor frames sent twice.
-    delay : % of sensor frames sent ``delay_ms`` late (they overtake nothing: later frames
-        overtake them, so they arrive reordered).
-    delay_ms : that delay [ms].
-    corrupt : % of sensor frames with one payload byte flipped after the CRC was computed.
-    freeze_at, freeze_for : from ``freeze_at`` [s] for ``freeze_for`` [s] the board resends
-        its last sensor frame verbatim every period (stuck firmware buffer).
-    reboot_at : at this time [s] the board restarts: new boot id, sequence and board time
-        from 0, DAC at 0 V, amplifier disabled, fault BOOT latched, peer forgotten.
-    silent_at, silent_for : the board sends nothing in that window (it still obeys and
-        judges commands, and its watchdog runs).
-    estop_at, estop_for : the E-stop is pressed in that window.
-    encoder_stuck_at, encoder_stuck_for : the encoder counts stay at their value of
-        ``encoder_stuck_at`` in that window (a slipping coupling, a dead encoder); every
-        other field of the frames is live.
-    seed : seed of the random choices.
-    """
+    what: ClassVar[str] = 'fault'
 
-    drop: float = 0.0
-    drop_commands: float = 0.0
-    duplicate: float = 0.0
-    delay: float = 0.0
-    delay_ms: float = 5.0
-    corrupt: float = 0.0
-    freeze_at: float = math.inf
-    freeze_for: float = math.inf
-    reboot_at: float = math.inf
-    silent_at: float = math.inf
-    silent_for: float = math.inf
-    estop_at: float = math.inf
-    estop_for: float = math.inf
-    encoder_stuck_at: float = math.inf
-    encoder_stuck_for: float = math.inf
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name == 'seed':
-                if isinstance(value, bool) or not isinstance(value, int):
-                    raise ConfigError(f'fault seed must be an integer, got {value!r}')
-                continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f'fault {f.name} must be a number, got {value!r}')
-            if math.isnan(value) or value < 0.0:
-                raise ConfigError(f'fault {f.name} must be >= 0, got {value!r}')
-            if f.name in _PERCENT and value > 100.0:
-                raise ConfigError(f'fault {f.name} is a percentage in [0, 100], got {value!r}')
-            object.__setattr__(self, f.name, float(value))
-
-    @classmethod
-    def from_mapping(cls, values: Mapping[str, Any], where: str = 'faults') -> FaultPlan:
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - names)
-        if unknown:
-            raise ConfigError(f'{where}: unknown fault key(s) {", ".join(unknown)}')
-        return cls(**dict(values))
+    drop: float = _percent('sensor frames not sent')
+    drop_commands: float = _percent('received command frames ignored (lost on the way in)')
+    duplicate: float = _percent('sensor frames sent twice')
+    delay: float = _percent(
+        'sensor frames sent delay_ms late (later frames overtake them: they arrive reordered)'
+    )
+    delay_ms: float = param(5.0, 'the delay of a delayed frame', unit='ms', ge=0.0)
+    corrupt: float = _percent('sensor frames with one payload byte flipped after the CRC')
+    freeze_at: float = _instant('the board resends its last sensor frame verbatim from here')
+    freeze_for: float = _instant('... for this long (a stuck firmware buffer)')
+    reboot_at: float = _instant(
+        'the board restarts here: new boot id, sequence and time from 0, DAC at 0 V, '
+        'amplifier disabled, BOOT latched, peer forgotten'
+    )
+    silent_at: float = _instant('the board sends nothing from here (it still obeys commands)')
+    silent_for: float = _instant('... for this long')
+    estop_at: float = _instant('the E-stop is pressed from here')
+    estop_for: float = _instant('... for this long')
+    encoder_stuck_at: float = _instant(
+        'the encoder counts stay at their value from here (a slipping coupling)'
+    )
+    encoder_stuck_for: float = _instant('... for this long; every other field stays live')
+    seed: int = param(0, 'seed of the random choices', ge=0)
 
     @staticmethod
     def _window(t: float, start: float, length: float) -> bool:
@@ -113,4 +87,7 @@ def load_fault_plan(path: str | Path, overrides: Mapping[str, Any]) -> FaultPlan
     data = load_yaml(path)
     values = section(data, 'faults', path) if 'faults' in data else dict(data)
     values.update(overrides)
-    return FaultPlan.from_mapping(values, str(path))
+    try:
+        return FaultPlan.from_mapping(values)
+    except ParameterError as exc:
+        raise ConfigError(f'{path}: {exc}') from None
