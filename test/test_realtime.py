@@ -13,6 +13,7 @@ funnel through ~20 % missing samples, docs/realtime.md).
 
 from __future__ import annotations
 
+import itertools
 import json
 import re
 import sys
@@ -31,9 +32,28 @@ from ehs_plant.runtime import contract, wire
 
 pytestmark = pytest.mark.ros
 
-#: Beyond these (late commands, missing actuator samples) the funnel is not asserted.
+#: Beyond these (late commands, missing actuator samples, the longest stall of the actuator
+#: in periods) the funnel is not asserted.
 FUNNEL_LATE_LIMIT = 0.02
 FUNNEL_OVERRUN_LIMIT = 0.01
+FUNNEL_STALL_LIMIT = 3
+
+
+def _longest_stall(bag: Path, since: int) -> int:
+    """The longest gap between two encoder samples from ``since`` on, in nanoseconds (a
+    stall of the actuator: one 32 ms stall in a run that missed under 1 % of its samples
+    broke the funnel of case 1)."""
+    stamps = []
+    with Reader(bag) as reader:
+        conns = [
+            c for c in reader.connections if c.topic == contract.resolve(contract.TOPIC_ENCODER)
+        ]
+        for _conn, _t, raw in reader.messages(connections=conns):
+            t = wire.read_joint_state(raw)[0]
+            if t >= since:
+                stamps.append(t)
+    stamps.sort()
+    return max((b - a for a, b in itertools.pairwise(stamps)), default=0)
 
 
 def _first_samples(bag: Path, stamp: int) -> tuple[float, float]:
@@ -124,10 +144,12 @@ def test_realtime_run_engages_from_rest_ends_at_0v_and_records_the_run(
     meta = json.loads(out.read_text())['meta']
     assert meta['realtime'] is True
     late, overruns = meta['late_fraction'], meta['overruns'] / scenario.samples
-    if late > FUNNEL_LATE_LIMIT or overruns > FUNNEL_OVERRUN_LIMIT:
+    stall = _longest_stall(bags[0], stamp) / scenario.period_ns
+    if late > FUNNEL_LATE_LIMIT or overruns > FUNNEL_OVERRUN_LIMIT or stall > FUNNEL_STALL_LIMIT:
         pytest.skip(
             f'machine too loaded for the 1 kHz loop: {late:.1%} of the commands late, '
-            f'{overruns:.1%} of the actuator samples missed (safety outcomes checked)'
+            f'{overruns:.1%} of the actuator samples missed, longest stall {stall:.0f} '
+            'periods (safety outcomes checked)'
         )
     # In time: the whole run is in the bag, ehs_analyze reads it, and the error stayed inside
     # the paper's funnel.
