@@ -514,19 +514,23 @@ def _run_realtime(
         return failed('while checking the sensors')
     from rclpy.parameter import Parameter
 
-    if args.board:
-        # The driver arms only once the controller's standby commands reach it; they start
-        # with the first estimates, so a refusal is asked again for a while.
-        deadline = time.monotonic() + ARM_PATIENCE
-        while True:
-            armed, reply = monitor.arm(True, 10.0)
-            if armed or time.monotonic() > deadline or not alive():
-                break
-            monitor.spin_once(0.1)
-        if not armed:
-            _log(f'the valve driver refused to arm: {reply}')
-            return EXIT_NODE_FAILED
-        _log(f'valve driver: {reply}')
+    # Arm (the driver), or make sure the self-arming simulated plant is armed: a pause of the
+    # standby commands at start-up may have latched its watchdog, which only an explicit
+    # arm clears once the commands stream again. Either arms only once the controller's
+    # standby commands reach it (they start with the first estimates), so a refusal is
+    # asked again for a while. From the engagement on, a latched fault stops the run.
+    who = 'valve driver' if args.board else 'simulated plant'
+    deadline = time.monotonic() + ARM_PATIENCE
+    while True:
+        armed, reply = monitor.arm(True, 10.0)
+        if armed or time.monotonic() > deadline or not alive():
+            break
+        monitor.spin_once(0.1)
+    if not armed:
+        _log(f'the {who} refused to arm: {reply}')
+        return EXIT_NODE_FAILED
+    _log(f'{who}: {reply}')
+    monitor.last_diagnostics.pop(DRIVER_NODE if args.board else 'plant', None)  # a cleared fault
     T = round(scenario.period * 1e9)
     delay = ENGAGE_DELAY
     for _attempt in range(ENGAGE_ATTEMPTS):
