@@ -108,13 +108,13 @@ def test_dry_run_prints_si_readings_and_never_arms(launch, make_node, tmp_path: 
 
 def test_stuck_encoder_is_a_latched_fault(launch, make_node, tmp_path: Path) -> None:
     """The encoder freezes (the emulator's encoder_stuck fault) while the valve is driven at
-    1.5 V: after stuck_encoder_time (default 0.05 s, at >= 1 V) the driver faults, latched,
-    0 V."""
+    1.5 V: after stuck_encoder_time (default 0.05 s, here at >= 1 V: the default 5 V is above
+    what holding a load needs) the driver faults, latched, 0 V."""
     config = board_yaml(tmp_path, dac_update='immediate')
     emu, port, _record = start_emulator(
         launch, tmp_path, config, '--encoder-stuck-at', '6', '--encoder-stuck-for', '1000'
     )
-    start_driver(launch, port, config)
+    start_driver(launch, port, config, 'stuck_encoder_volts:=1.0')
     c = Controller(make_node('controller_stub'), 'valve_driver')
     c.wait(lambda: len(c.encoder) > 50 and bool(c.status), 30.0, 'driver samples')
     c.u = 1.5

@@ -14,12 +14,14 @@ The nodes are unchanged: they talk over the same topics and QoS as in separate p
 any tool see the same graph. Only the spin loop differs: one
 :class:`~ehs_plant.runtime.node_runtime.Spinner` over all of them, ``Spinner(nodes, drain=True)``,
 waits on one rcl wait set over every node's entities and, after each wake-up, *drains*: it
-takes the messages of every subscription in the nodes' order (plant, estimator, planner,
-controller), pass after pass, until a pass finds nothing or its budget (5 ms) has elapsed. A
-message published by a callback is ready at once, so in lockstep one pass is one whole sample
-(command → plant → sensors → estimator and planner → controller → command) and no wait is
-needed between the nodes; the wait (which serves timers, services and the other processes'
-messages) comes back every 5 ms at most. With ``EHS_PROFILE=<folder>`` the spin loop runs
+takes the messages of every subscription in the order one sample flows
+(:data:`~ehs_plant.runtime.contract.PIPELINE_TOPICS`: sensors, estimate, references,
+command), pass after pass, until a pass finds nothing or its budget (5 ms) has elapsed. A
+message published by a callback is ready at once, so one pass is one whole sample (sensors →
+estimator and planner → controller → command → actuator; in lockstep the plant then
+publishes the next sample's sensors) and no wait is needed between the nodes; the wait
+(which serves timers, services and the other processes' messages) comes back every 5 ms at
+most. With ``EHS_PROFILE=<folder>`` the spin loop runs
 under cProfile and writes ``<folder>/container.prof``.
 
 ``python -m ehs_bringup.container --control --ros-args ...`` composes only the control nodes
@@ -45,6 +47,7 @@ from ehs_controller.controller_node import ControllerNode
 from ehs_observers.estimator_node import EstimatorNode
 from ehs_planner.planner_node import PlannerNode
 from ehs_plant.plant_node import PlantNode
+from ehs_plant.runtime import contract
 from ehs_plant.runtime.node_runtime import run_nodes
 from ehs_plant.valve_driver_node import ValveDriverNode
 
@@ -81,7 +84,9 @@ def run_container(
     Spinning stops when any node sets ``exit_code`` (the plant at the end of a lockstep run);
     that code is returned. The lifecycle is :func:`~ehs_plant.runtime.node_runtime.run_nodes`.
     """
-    return run_nodes(factories, args, label='container', drain=True)
+    return run_nodes(
+        factories, args, label='container', drain=True, drain_order=contract.PIPELINE_TOPICS
+    )
 
 
 def main(args: list[str] | None = None) -> int:

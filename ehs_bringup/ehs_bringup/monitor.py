@@ -37,7 +37,7 @@ from ehs_controller.params import load_controller_params
 from ehs_controller.variants import VARIANTS
 from ehs_plant.runtime import contract, wire
 from ehs_plant.runtime.diagnostics import unmatched_inputs
-from ehs_plant.runtime.node_runtime import make_spinner
+from ehs_plant.runtime.node_runtime import Spinner, make_spinner
 from ehs_plant.timebase import aligned_stamps, stamp_time
 
 __all__ = ['Monitor']
@@ -130,7 +130,10 @@ class Monitor:
         )
         self._start = self.node.create_client(Trigger, 'sim/start')
         self._arm = self.node.create_client(SetBool, contract.SERVICE_VALVE_ARM)
-        self._spinner = make_spinner(self.node)
+        # The newest encoder sample is taken at each wake-up (at least every 50 ms), not
+        # waited on: no wake-up of the launcher per sample, which cost ~10 % of a core at 1 kHz.
+        polled = (contract.TOPIC_ENCODER,) if newest_only else ()
+        self._spinner = Spinner(self.node, polled=polled) if polled else make_spinner(self.node)
 
     def _collector(self, topic: str) -> Callable[[bytes], None]:
         store = self._raw[topic]

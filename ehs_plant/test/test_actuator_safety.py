@@ -29,6 +29,7 @@ LIMITS = SafetyLimits(
     pressure_max=2.0e7,
     max_sensor_age=0.02,
     watchdog_timeout=0.02,
+    stuck_encoder_volts=1.0,
 )
 
 
@@ -163,7 +164,7 @@ def test_limits_reject_crossed_ends() -> None:
 
 
 def test_stuck_encoder_trips_after_its_time_only_while_driven() -> None:
-    """Row 18: armed, |applied| >= stuck_encoder_volts (1 V) and theta exactly constant for
+    """Row 18: armed, |applied| >= stuck_encoder_volts (1 V here) and theta exactly constant for
     stuck_encoder_time (50 ms = 50 samples) -> fault; below 1 V, or moving, never."""
     now = 10**12
     driven = AppliedReport(1.2, 1.2, 0, 3, 0, True, False)

@@ -10,7 +10,10 @@ timers and diagnostics). A reader thread blocks on :meth:`ActuatorBackend.read` 
 each new sensor sample to the spin thread (a guard condition); the spin thread publishes
 ``valve/applied`` (of the period that just ended, exactly as the backend reports it), then
 ``encoder``, ``pressure/a``, ``pressure/b`` on the sample grid (stamp ``k·T``, ``k`` counted
-from the first sample and continued across a board reboot), and answers the sample:
+from the first sample and continued across a board reboot), and answers the sample. When
+the spin thread finds several samples waiting (it fell behind), it publishes and answers
+only the newest: the older ones are checked for faults and counted
+(``superseded_samples``), so a late loop catches up at once instead of answering a backlog:
 
 - **disarmed** (at start, after ``valve/arm`` false, after any fault): a standby command
   (0 V, ARM clear) answering every sample, so a board's watchdog is fed and its BOOT latch
@@ -34,6 +37,7 @@ the reader and closes the backend (0 V, amplifier disabled).
 from __future__ import annotations
 
 import collections
+import dataclasses
 import math
 import threading
 import time
@@ -68,6 +72,7 @@ _NAN = math.nan
 #: The counters of /diagnostics (the command verdicts by their names).
 COUNTERS = (
     'samples',
+    'superseded_samples',
     'valid_commands',
     'armed_commands',
     'standby_commands',
@@ -158,6 +163,7 @@ class Actuator:
         self._anchor: tuple[int, int, int] | None = None  # (boot_id, seq, stamp)
         self._sent_stamps: collections.OrderedDict[int, int] = collections.OrderedDict()
         self._last_valid_stamp: int | None = None
+        self._reboot_pending = False
         self.counters: dict[str, int] = dict.fromkeys(COUNTERS, 0)
         self._lat_sum = self._lat_max = 0.0
         self._lat_n = 0
@@ -222,9 +228,30 @@ class Actuator:
         inbox = self._inbox
         ok = self.node.context.ok
         while inbox and ok():  # a stop (SIGTERM) shuts the context down: publish no more
-            self._on_sample(inbox.popleft())
+            r = inbox.popleft()
+            if inbox:
+                self._supersede(r)
+            else:
+                self._on_sample(r)
+
+    def _supersede(self, r: SensorReading) -> None:
+        """A newer sample is already waiting behind ``r``: check ``r`` for faults but do
+        not publish or answer it. A loop that fell behind answers the newest sample, never
+        a backlog of old ones (their commands would be late, refused as old by a board, and
+        keep the loop behind); the periods in between are published as one span of
+        ``valve/applied``, and the sensor samples are missing from the record (counted as
+        ``superseded_samples``)."""
+        self.counters['superseded_samples'] += 1
+        if r.rebooted:
+            self._reboot_pending = True
+        cause = self.supervisor.sample_fault(r, self.newest)
+        if cause:
+            self._fault(cause)
 
     def _on_sample(self, r: SensorReading) -> None:
+        if self._reboot_pending:  # the reboot was in a superseded sample: not lost
+            self._reboot_pending = False
+            r = dataclasses.replace(r, rebooted=True)
         prev, prev_stamp = self.newest, self.newest_stamp
         stamp = self._stamp_of(r)
         if prev_stamp is not None and stamp <= prev_stamp:

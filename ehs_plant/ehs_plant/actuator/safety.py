@@ -81,7 +81,7 @@ class SafetyLimits(Params):
         0.1, 'the board must report ARMED this long after arming', unit='s', gt=0.0, le=10.0
     )
     stuck_encoder_volts: float = param(
-        1.0,
+        5.0,
         'stuck encoder: armed, |applied valve input| at least this while the encoder stays '
         'constant for stuck_encoder_time -> fault',
         unit='V',

@@ -457,7 +457,10 @@ class EmulatedBoard:
     # -- the loop -------------------------------------------------------------------------
     def run(self, duration: float = 0.0) -> None:
         """Run until :attr:`stop` is set or ``duration`` [s] of wall time (0 = forever)."""
-        selector = selectors.DefaultSelector()
+        # select(2), not the default epoll: epoll's timeout counts whole milliseconds (Python
+        # rounds a wait up to the next one), so at 1 kHz a tick woke up to a period late
+        # (median 0.4 ms); select's timeout is a timeval (µs). One socket: no cost to scale.
+        selector = selectors.SelectSelector()
         selector.register(self.sock, selectors.EVENT_READ)
         start_ns = time.monotonic_ns()
         boot_ns = start_ns

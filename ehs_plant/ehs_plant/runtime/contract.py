@@ -43,6 +43,7 @@ __all__ = [
     'LOOP_QOS',
     'LOOP_QOS_POLICY',
     'NAMESPACE',
+    'PIPELINE_TOPICS',
     'RECORDER_QOS',
     'RECORDER_QOS_POLICY',
     'SERVICE_SIM_START',
@@ -114,6 +115,22 @@ APPLIED_DETAIL_NAMES = (
     f'{VALVE_NAME}/after',
     f'{VALVE_NAME}/switch_offset',
     f'{VALVE_NAME}/command_stamp',
+)
+
+#: The loop topics in the order one sample flows through them (sensors, the estimate, the
+#: references, the command): the composed container drains its subscriptions in this order,
+#: so one drain pass carries a whole sample from the actuator's sensors to its command.
+PIPELINE_TOPICS = (
+    TOPIC_VALVE_APPLIED,
+    TOPIC_ENCODER,
+    TOPIC_PRESSURE_A,
+    TOPIC_PRESSURE_B,
+    TOPIC_CLOCK,
+    TOPIC_ESTIMATE,
+    TOPIC_SETPOINT,
+    TOPIC_REFERENCE_RAW,
+    TOPIC_REFERENCE_PLANNED,
+    TOPIC_VALVE_COMMAND,
 )
 
 #: Every topic of docs/spec.md §6 and its message type, in the order the recorder lists them.

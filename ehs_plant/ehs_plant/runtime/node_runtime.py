@@ -53,6 +53,7 @@ from __future__ import annotations
 
 import cProfile
 import dataclasses
+import gc
 import os
 import signal
 import sys
@@ -153,6 +154,13 @@ class Spinner(_SpinUntil):
         handlers) are added to the wait set.
     drain_budget : the longest time [s] one drain goes on before the next wait (timers,
         services and guard conditions are served only by the wait).
+    drain_order : topic names (relative ones resolved in each node's namespace): the drain
+        takes the subscriptions to these topics first, in this order, then the others in
+        node order. In the order one sample flows, one pass carries a whole sample and
+        the pass that finds nothing (one empty ``take`` per subscription) comes once.
+    polled : topic names whose subscriptions are not waited on: their messages are taken
+        after every wait, whatever woke it (a keep-last-1 reader of a fast topic that only
+        needs its newest message now and then, without a wake-up per message).
 
     Attributes
     ----------
@@ -171,6 +179,8 @@ class Spinner(_SpinUntil):
         drain: bool = False,
         slow_period: float = 0.05,
         drain_budget: float = 0.005,
+        drain_order: Sequence[str] = (),
+        polled: Sequence[str] = (),
     ) -> None:
         self.nodes: tuple[Node, ...] = (nodes,) if isinstance(nodes, Node) else tuple(nodes)
         if not self.nodes:
@@ -183,6 +193,8 @@ class Spinner(_SpinUntil):
         self.wakeups = 0
         self.callbacks = 0
         self.passes = 0
+        self._drain_order = tuple(drain_order)
+        self._polled = tuple(polled)
         self._drain_ns = int(drain_budget * 1e9)
         self._slow_period_ns = int(slow_period * 1e9)
         self._next_slow_ns = 0
@@ -225,7 +237,22 @@ class Spinner(_SpinUntil):
             )
             for s in subs
         ]
-        self._sub_handles = [s.handle for s in subs]
+        rank: dict[tuple[int, str], int] = {}
+        for n in self.nodes:
+            for i, topic in enumerate(self._drain_order):
+                rank[(id(n), n.resolve_topic_name(topic))] = i
+        owner = {id(s): id(n) for n in self.nodes for s in n.subscriptions}
+        last = len(self._drain_order)
+        order = sorted(
+            range(len(subs)),
+            key=lambda i: rank.get((owner.get(id(subs[i]), 0), subs[i].topic_name), last),
+        )
+        self._drain_subs = [self._subs[i] for i in order]
+        polled = {n.resolve_topic_name(t) for n in self.nodes for t in self._polled}
+        self._polled_subs = [
+            e for e, s in zip(self._subs, subs, strict=True) if s.topic_name in polled
+        ]
+        self._sub_handles = [s.handle for s in subs if s.topic_name not in polled]
         self._timers = [(t.handle.pointer, t.handle, t) for t in timers]
         self._timer_handles = [t.handle for t in timers]
         self._guards = {g.handle.pointer: g for g in guards}
@@ -316,6 +343,8 @@ class Spinner(_SpinUntil):
             raise ExternalShutdownException()
         guards_ready = ready
         ran = 0
+        for _ptr, handle, msg_type, raw, callback, with_info in self._polled_subs:
+            ran += self._take_messages(handle, msg_type, raw, callback, with_info)
         ready = ws.get_ready_entities('subscription')
         if ready:
             take = self._take_messages
@@ -356,7 +385,7 @@ class Spinner(_SpinUntil):
         return ran
 
     def _take_all(self) -> int:
-        subs = self._subs
+        subs = self._drain_subs
         ok = self._context_handle.ok
         deadline = time.monotonic_ns() + self._drain_ns
         take = self._take_messages
@@ -548,6 +577,7 @@ def run_nodes(
     *,
     label: str,
     drain: bool = False,
+    drain_order: Sequence[str] = (),
     spin_method: str | None = None,
     own_signals: bool = False,
     start_errors: tuple[type[BaseException], ...] = (),
@@ -563,6 +593,8 @@ def run_nodes(
     label : the process's name in messages (``--version``, bad ``--ros-args``).
     drain : spin all nodes on one :class:`Spinner` that drains (the composed container);
         otherwise one node is spun by :func:`make_spinner` (``spin_method`` or ``$EHS_SPIN``).
+    drain_order : with ``drain``, the topics the drain takes first, in this order
+        (:class:`Spinner`).
     own_signals : take SIGINT/SIGTERM from rclpy: they only set the ``stopped()`` flag that
         a node's ``spin_loop`` watches (the recorder keeps its context alive to drain).
     start_errors : further exception types that mean "bad configuration" (exit 2).
@@ -624,9 +656,14 @@ def run_nodes(
 
         _held = guard([node for _, node in nodes])  # name locks, for the process's life
         if drain or len(nodes) > 1:
-            spinner = Spinner([node for _, node in nodes], drain=drain)
+            spinner = Spinner([node for _, node in nodes], drain=drain, drain_order=drain_order)
         else:
             spinner = make_spinner(nodes[0][1], spin_method)
+        # Everything built so far lives as long as the process: out of the collector's way,
+        # so a full collection in the loop scans only what the loop allocated since (one took
+        # 40-74 ms in the recorder before; docs/realtime.md).
+        gc.collect()
+        gc.freeze()
         loop = getattr(nodes[0][1], 'spin_loop', None) if len(nodes) == 1 else None
         if loop is not None:
             profiled(label, lambda: loop(spinner, stopped))
