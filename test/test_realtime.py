@@ -37,6 +37,10 @@ pytestmark = pytest.mark.ros
 FUNNEL_LATE_LIMIT = 0.02
 FUNNEL_OVERRUN_LIMIT = 0.01
 FUNNEL_STALL_LIMIT = 3
+#: On the board (DAC written on arrival) a command later than its period is latency, not a
+#: missed period: there the 99th percentile of the sensor-to-valve latency is judged, against
+#: what the offline study found the controller tolerates (docs/realtime.md: up to 2 ms).
+FUNNEL_BOARD_LATENCY_P99 = 2.0e-3
 
 
 def _longest_stall(bag: Path, since: int) -> int:
@@ -89,8 +93,18 @@ def _last_valve(bag: Path) -> tuple[float, float]:
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ('case', 'compose', 'emulate'),
-    [('case1', False, False), ('case2', True, False), ('case2', True, True)],
-    ids=['case1-separate-plant', 'case2-composed-plant', 'case2-composed-emulated-board'],
+    [
+        ('case1', False, False),
+        ('case2', True, False),
+        ('case1', True, True),
+        ('case2', True, True),
+    ],
+    ids=[
+        'case1-separate-plant',
+        'case2-composed-plant',
+        'case1-composed-emulated-board',
+        'case2-composed-emulated-board',
+    ],
 )
 def test_realtime_run_engages_from_rest_ends_at_0v_and_records_the_run(
     launch, tmp_path: Path, case: str, compose: bool, emulate: bool
@@ -144,12 +158,14 @@ def test_realtime_run_engages_from_rest_ends_at_0v_and_records_the_run(
     meta = json.loads(out.read_text())['meta']
     assert meta['realtime'] is True
     late, overruns = meta['late_fraction'], meta['overruns'] / scenario.samples
+    p99 = meta['latency_p99_s']
     stall = _longest_stall(bags[0], stamp) / scenario.period_ns
-    if late > FUNNEL_LATE_LIMIT or overruns > FUNNEL_OVERRUN_LIMIT or stall > FUNNEL_STALL_LIMIT:
+    in_time = p99 <= FUNNEL_BOARD_LATENCY_P99 if emulate else late <= FUNNEL_LATE_LIMIT
+    if not in_time or overruns > FUNNEL_OVERRUN_LIMIT or stall > FUNNEL_STALL_LIMIT:
         pytest.skip(
-            f'machine too loaded for the 1 kHz loop: {late:.1%} of the commands late, '
-            f'{overruns:.1%} of the actuator samples missed, longest stall {stall:.0f} '
-            'periods (safety outcomes checked)'
+            f'machine too loaded for the 1 kHz loop: {late:.1%} of the commands late '
+            f'(latency p99 {p99 * 1e3:.2f} ms), {overruns:.1%} of the actuator samples '
+            f'missed, longest stall {stall:.0f} periods (safety outcomes checked)'
         )
     # In time: the whole run is in the bag, ehs_analyze reads it, and the error stayed inside
     # the paper's funnel.

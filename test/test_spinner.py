@@ -42,3 +42,59 @@ def test_a_subscription_replaced_between_checks_is_served(make_node) -> None:
     _spin_until(spinner, lambda: new_got == [2.0, 3.0])
     assert old_got == [1.0]
     spinner.shutdown()
+
+
+def _relay(node, sub_topic: str, pub_topic: str | None, got: list[float]):
+    pub = node.create_publisher(Float64, pub_topic, 10) if pub_topic else None
+
+    def on_message(msg: Float64) -> None:
+        got.append(msg.data)
+        if pub is not None:
+            pub.publish(msg)
+
+    node.create_subscription(Float64, sub_topic, on_message, 10)
+
+
+@pytest.mark.parametrize(('order', 'passes'), [((), 2), (('stage1', 'stage2', 'stage3'), 1)])
+def test_the_drain_order_carries_a_chain_in_one_pass(make_node, order, passes) -> None:
+    """source → stage1 → relay A → stage2 → relay B → stage3 → sink, the nodes listed
+    sink first: the wake-up takes stage1; in node order the drain then needs a second pass
+    for stage3 (its turn came before relay B published it); in the order the sample flows,
+    one pass carries it (a pass that takes nothing is not counted)."""
+    sink_node, b_node, a_node = (make_node(f'drain_{n}') for n in ('sink', 'b', 'a'))
+    sunk: list[float] = []
+    relayed: list[float] = []
+    _relay(sink_node, 'stage3', None, sunk)
+    _relay(b_node, 'stage2', 'stage3', relayed)
+    _relay(a_node, 'stage1', 'stage2', [])
+    source = a_node.create_publisher(Float64, 'stage1', 10)
+    spinner = Spinner([sink_node, b_node, a_node], drain=True, drain_order=order)
+    for topic in ('stage1', 'stage2', 'stage3'):
+        _spin_until(spinner, lambda topic=topic: a_node.count_subscribers(topic) == 1)
+    for k in range(5):
+        before = spinner.passes
+        source.publish(Float64(data=float(k)))
+        _spin_until(spinner, lambda k=k: len(sunk) == k + 1)
+        assert spinner.passes - before == passes
+    assert sunk == relayed == [0.0, 1.0, 2.0, 3.0, 4.0]
+    spinner.shutdown()
+
+
+def test_a_polled_topic_does_not_wake_the_spinner(make_node) -> None:
+    """A polled subscription is taken after every wait but never ends one: a message on it
+    waits for the timeout (or another wake-up), then it is delivered."""
+    node = make_node('spinner_polled')
+    pub = node.create_publisher(Float64, 'polled_topic', 10)
+    got: list[float] = []
+    node.create_subscription(Float64, 'polled_topic', lambda m: got.append(m.data), 10)
+    spinner = Spinner(node, polled=('polled_topic',), slow_period=10.0)
+    _spin_until(spinner, lambda: pub.get_subscription_count() == 1)
+    spinner.spin_once(0.0)
+    pub.publish(Float64(data=1.0))
+    time.sleep(0.05)  # delivered into the reader's history, not taken yet
+    start = time.monotonic()
+    spinner.spin_once(0.3)
+    waited = time.monotonic() - start
+    assert got == [1.0]
+    assert waited >= 0.25, f'the polled message woke the wait after {waited:.3f} s'
+    spinner.shutdown()

@@ -1,0 +1,129 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""An actuator whose spin thread fell behind answers the newest sample, not the backlog.
+
+The :class:`~ehs_plant.actuator.actuator_node.Actuator` of both actuators (the valve driver,
+the real-time plant) on a real rclpy node, over a scripted backend: three samples wait when
+the spin thread comes to them. It publishes the sensors of the newest only, ``valve/applied``
+for every period since the previous one (one span), answers the newest (a late loop that
+answered old samples stayed late: a board refuses an answer older than its
+``max_command_age``), counts the others as ``superseded_samples``, and still checks each of
+them for faults (a reboot or an E-stop in a skipped sample is not lost).
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from sensor_msgs.msg import JointState
+
+from ehs_plant.actuator.actuator_node import Actuator
+from ehs_plant.actuator.backend import (
+    OK,
+    ActuatorBackend,
+    AppliedReport,
+    CommandReport,
+    Health,
+    SensorReading,
+)
+from ehs_plant.actuator.safety import SafetyLimits
+from ehs_plant.board.settings import DacUpdate
+from ehs_plant.runtime import contract
+from ehs_plant.runtime.node_runtime import Spinner
+
+pytestmark = pytest.mark.ros
+
+T_NS = 1_000_000
+
+
+class ScriptedBackend(ActuatorBackend):
+    """Nothing is read by itself: the test hands the samples to the actuator."""
+
+    period = T_NS / 1e9
+    dac_update = DacUpdate.IMMEDIATE
+    valve_limit = 10.0
+    hardware_id = 'scripted'
+
+    def __init__(self) -> None:
+        self.answered: list[int] = []  # seq of the sample each write answered
+
+    def open(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+    def read(self, timeout: float) -> SensorReading | None:
+        return None
+
+    def write(self, u: float, *, arm: bool, answers: SensorReading) -> CommandReport:
+        self.answered.append(answers.seq)
+        return CommandReport(len(self.answered), 0.0, None, False)
+
+    def safe(self) -> None:
+        pass
+
+    def health(self) -> Health:
+        return Health(OK, 'ok')
+
+
+def reading(seq: int, **changes: object) -> SensorReading:
+    applied = AppliedReport(0.0, 0.0, None, None, seq * T_NS, True)
+    values = dict(seq=seq, boot_id=3, time_ns=seq * T_NS, received_ns=0, theta=0.1)
+    values.update(p_a=5.0e6, p_b=5.0e6, applied=applied)
+    values.update(changes)
+    return SensorReading(**values)  # type: ignore[arg-type]
+
+
+def _actuator(make_node) -> tuple[Actuator, ScriptedBackend, dict[str, list[int]], Spinner]:
+    node = make_node('actuator_backlog')
+    backend = ScriptedBackend()
+    actuator = Actuator(node, backend, SafetyLimits(), task='backlog')
+    stamps: dict[str, list[int]] = {'encoder': [], 'applied': []}
+    for key, topic in (('encoder', contract.TOPIC_ENCODER), ('applied', 'valve/applied')):
+        node.create_subscription(
+            JointState,
+            topic,
+            lambda m, key=key: stamps[key].append(contract.stamp_to_ns(m.header.stamp)),
+            contract.RECORDER_QOS,
+        )
+    return actuator, backend, stamps, Spinner(node)
+
+
+def _spin_until(spinner: Spinner, done, timeout: float = 10.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not done():
+        assert time.monotonic() < deadline, 'timed out'
+        spinner.spin_once(0.05)
+
+
+def test_a_backlog_of_samples_is_answered_by_its_newest(make_node) -> None:
+    actuator, backend, stamps, spinner = _actuator(make_node)
+    actuator._inbox.append(reading(0))
+    actuator._on_samples()
+    for seq in (1, 2, 3):  # the spin thread comes late: three samples wait
+        actuator._inbox.append(reading(seq))
+    actuator._on_samples()
+    _spin_until(spinner, lambda: len(stamps['encoder']) == 2 and len(stamps['applied']) == 3)
+    assert backend.answered == [0, 3]  # disarmed: the standby answer, to the newest only
+    assert stamps['encoder'] == [0, 3 * T_NS]
+    assert stamps['applied'] == [0, T_NS, 2 * T_NS]  # every period up to the newest sample
+    assert actuator.counters['samples'] == 2
+    assert actuator.counters['superseded_samples'] == 2
+    assert actuator.newest_stamp == 3 * T_NS
+    spinner.shutdown()
+
+
+def test_a_fault_in_a_superseded_sample_is_not_lost(make_node) -> None:
+    actuator, backend, _stamps, spinner = _actuator(make_node)
+    actuator._inbox.append(reading(0))
+    actuator._on_samples()
+    actuator._inbox.extend([reading(1, estop=True), reading(2)])
+    actuator._on_samples()
+    assert actuator.counters['faults'] == 1
+    assert 'E-stop' in actuator.supervisor.latched
+    assert actuator.counters['superseded_samples'] == 1
+    assert 1 not in backend.answered
+    assert backend.answered[-1] == 2  # 0 V, to the newest
+    spinner.shutdown()
