@@ -13,10 +13,9 @@ them for faults (a reboot or an E-stop in a skipped sample is not lost).
 
 from __future__ import annotations
 
-import time
-
 import pytest
 from sensor_msgs.msg import JointState
+from test_spinner import _spin_until
 
 from ehs_plant.actuator.actuator_node import Actuator
 from ehs_plant.actuator.backend import (
@@ -89,13 +88,6 @@ def _actuator(make_node) -> tuple[Actuator, ScriptedBackend, dict[str, list[int]
             contract.RECORDER_QOS,
         )
     return actuator, backend, stamps, Spinner(node)
-
-
-def _spin_until(spinner: Spinner, done, timeout: float = 10.0) -> None:
-    deadline = time.monotonic() + timeout
-    while not done():
-        assert time.monotonic() < deadline, 'timed out'
-        spinner.spin_once(0.05)
 
 
 def test_a_backlog_of_samples_is_answered_by_its_newest(make_node) -> None:
