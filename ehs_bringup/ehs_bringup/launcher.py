@@ -535,7 +535,9 @@ def _run_realtime(
     delay = ENGAGE_DELAY
     for _attempt in range(ENGAGE_ATTEMPTS):
         # On the grid, ahead of the newest sample by enough for the request to arrive: a
-        # node that has already seen the stamp refuses it, so both engage at this one.
+        # node that has already seen the stamp refuses it, so both engage at this one. The
+        # newest encoder sample is taken now (the monitor takes it at its wake-ups only).
+        monitor.spin_once(0.0)
         stamp = monitor.latest_stamp() + round(delay * 1e9 / T) * T
         _log(f'sensors ok, controller in standby (0 V): engaging at actuator stamp {stamp} ns')
         if monitor.engage(stamp, 10.0):
