@@ -67,6 +67,7 @@ class Monitor:
         #: The last /diagnostics values of each node (e.g. the plant's jitter and overruns).
         self.last_diagnostics: dict[str, dict[str, str]] = {}
         self.scenario = scenario
+        self._period_ns = scenario.period_ns
         self.controller = controller
         self.variant = VARIANTS[controller]
         self.wall_s = 0.0
@@ -89,6 +90,8 @@ class Monitor:
         # Real time with a recorder: only the newest encoder sample matters (progress, the
         # engagement stamp); a keep-all queue behind a busy launcher would give a stale one.
         newest_only = realtime and not collect
+        self._newest_only = newest_only
+        self._first_stamp: int | None = None
         for topic, msg_type in self._types.items():
             # Without collecting, only the newest encoder sample is kept (progress, stamps):
             # a run of hours must not grow the launcher by every sample.
@@ -145,6 +148,8 @@ class Monitor:
         def collect_sample(data: bytes) -> None:
             store.append(data)
             self._encoder_count += 1
+            if self._first_stamp is None:
+                self._first_stamp = wire.read_joint_state(data)[0]
             now = time.monotonic()
             self._last_rx = self._last_sample_rx = now
             if self._first_sample_rx is None:
@@ -213,7 +218,7 @@ class Monitor:
         enc = self._raw[contract.TOPIC_ENCODER]
         while time.monotonic() < deadline and alive():
             self._spinner.spin_once(0.05)
-            if self._encoder_count >= samples:
+            if self.samples() >= samples:
                 _t, _n, position, _v, _e = wire.read_joint_state(enc[-1])
                 if position and math.isfinite(position[0]):
                     return True
@@ -293,6 +298,10 @@ class Monitor:
             self._spinner.spin_once(0.05)
 
     def samples(self) -> int:
+        if self._newest_only:  # only some samples are taken: count them by their stamps
+            if self._first_stamp is None:
+                return 0
+            return (self.latest_stamp() - self._first_stamp) // self._period_ns + 1
         return self._encoder_count
 
     def steps_per_s(self) -> float | None:
