@@ -13,7 +13,8 @@ The host clock is never stepped here. Instead:
   scenario with ``time.time``/``time.time_ns`` jumping by +1 h and by -1 h half-way: every
   signal is bit-identical to an undisturbed run;
 - the board emulator's datagram arrival times (kernel ``SO_TIMESTAMPNS`` stamps are
-  CLOCK_REALTIME) after a backward step: a known defect, ``xfail(strict=True)``.
+  CLOCK_REALTIME) follow the steady clock through a step of ±1 h (``time.time_ns``, the
+  kernel's stamps with it, stepped in the test process).
 """
 
 from __future__ import annotations
@@ -178,29 +179,70 @@ def test_a_wall_clock_step_mid_run_changes_no_signal_of_the_cores(
     assert stepped.counters == reference.counters
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason='defect: ArrivalClock maps kernel CLOCK_REALTIME stamps with an offset measured '
-    'at start; after a backward step every arrival is clamped to the last one before it',
-)
-def test_emulator_arrival_times_follow_a_backward_wall_clock_step():
+#: How far a mapped arrival may lie from the true one [ns] (two clock reads apart; a loaded
+#: machine may preempt between them).
+_ARRIVAL_TOLERANCE_NS = 5_000_000
+
+
+def _kernel_stamp(realtime_ns: int) -> list[tuple[int, int, bytes]]:
+    """The ancillary data of a datagram the kernel stamped at ``realtime_ns``."""
+    sec, nsec = divmod(realtime_ns, 1_000_000_000)
+    return [(socket.SOL_SOCKET, 35, struct.pack('qq', sec, nsec))]  # SO_TIMESTAMPNS
+
+
+@pytest.mark.parametrize('step_ns', [-HOUR_NS, HOUR_NS], ids=['minus_1h', 'plus_1h'])
+def test_emulator_arrival_times_follow_a_wall_clock_step(
+    monkeypatch: pytest.MonkeyPatch, step_ns: int
+):
+    """Found: after a step back every arrival was clamped to the last one before it (the
+    offset to the steady clock was measured once, at start)."""
+    from ehs_plant.board.emulator import ArrivalClock
+
+    wall = _SteppedWallClock(step_ns)
+    monkeypatch.setattr(time, 'time_ns', wall.time_ns)  # the kernel's CLOCK_REALTIME too
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        clock = ArrivalClock(sock)
+        if not clock.kernel:
+            pytest.skip('no kernel datagram timestamps here')
+
+        def arrives() -> tuple[int, list[tuple[int, int, bytes]]]:
+            """A datagram arriving now: its true (steady) arrival and its kernel stamp."""
+            return time.monotonic_ns(), _kernel_stamp(wall.time_ns())
+
+        first, stamp = arrives()
+        assert abs(clock.arrival_ns(stamp) - first) < _ARRIVAL_TOLERANCE_NS
+        queued, queued_stamp = arrives()  # arrives before the step, read after it
+        time.sleep(0.02)
+        wall.step()
+        assert abs(clock.arrival_ns(queued_stamp) - queued) < _ARRIVAL_TOLERANCE_NS
+        late, late_stamp = arrives()  # arrives after the step, read after the next one
+        for _ in range(3):
+            time.sleep(0.02)
+            arrived, stamp = arrives()
+            if late_stamp:
+                read = time.monotonic_ns()
+                mapped = clock.arrival_ns(late_stamp)
+                assert late - _ARRIVAL_TOLERANCE_NS < mapped <= read
+                late_stamp = []
+            mapped = clock.arrival_ns(stamp)
+            assert abs(mapped - arrived) < _ARRIVAL_TOLERANCE_NS, (
+                f'a datagram is dated {(mapped - arrived) * 1e-6:+.1f} ms from its arrival '
+                f'after a {step_ns * 1e-9:+.0f} s step of the wall clock'
+            )
+        assert clock.steps == 1
+
+
+def test_emulator_arrival_times_of_datagrams_read_late_are_their_arrivals():
+    """An emulator that stalled (no step of the wall clock) dates a datagram read 2 s after
+    its arrival at the arrival, not at the read (its watchdog and latency are judged there)."""
     from ehs_plant.board.emulator import ArrivalClock
 
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         clock = ArrivalClock(sock)
         if not clock.kernel:
             pytest.skip('no kernel datagram timestamps here')
-
-        def stamped(realtime_ns: int) -> list[tuple[int, int, bytes]]:
-            sec, nsec = divmod(realtime_ns, 1_000_000_000)
-            return [(socket.SOL_SOCKET, 35, struct.pack('qq', sec, nsec))]  # SO_TIMESTAMPNS
-
-        first = clock.arrival_ns(stamped(time.time_ns()))
-        time.sleep(0.05)
-        # The wall clock is now an hour behind: the kernel stamps a datagram that has just
-        # arrived with the stepped CLOCK_REALTIME.
-        before = time.monotonic_ns()
-        later = clock.arrival_ns(stamped(time.time_ns() - HOUR_NS))
-        assert later >= before - 5_000_000, (
-            f'an arrival 50 ms after the first is dated {(later - first) * 1e-6:.1f} ms after it'
-        )
+        stall_ns = 2_000_000_000
+        arrived = time.monotonic_ns() - stall_ns
+        mapped = clock.arrival_ns(_kernel_stamp(time.time_ns() - stall_ns))
+        assert abs(mapped - arrived) < _ARRIVAL_TOLERANCE_NS
+        assert clock.steps == 0

@@ -73,9 +73,22 @@ class ArrivalClock:
     With kernel timestamps (Linux) a datagram's time is when it reached the host, not when
     the emulator got round to reading it, so a late emulator still switches the valve, feeds
     its watchdog and measures latency at the true arrival. Kernel stamps are CLOCK_REALTIME;
-    they are mapped with the offset to the monotonic clock measured at start, and never
-    later than now nor earlier than the previous datagram.
+    they are mapped to the monotonic clock with the offset between the two clocks. A mapped
+    stamp later than now or earlier than the previous datagram's cannot be an arrival: the
+    offset is measured again (counted in :attr:`remeasured`; also once a second) and the
+    stamp mapped with it.
+    If the offset moved by more than :data:`STEP_NS` the wall clock was stepped
+    (:attr:`steps`), and a stamp still implausible (the datagram was queued across the step)
+    takes its read time. Otherwise the stamp is clamped to [previous arrival, now] (an
+    emulator that stalled reads old datagrams at their true arrival).
     """
+
+    #: An offset that moved by more than this [ns] between two measurements is a step of
+    #: the wall clock (a measurement is good to a few µs; NTP slews by at most 0.5 ms/s).
+    STEP_NS = 1_000_000
+    #: The offset is measured again at least this often [ns] (a step back by less than the
+    #: spacing of two datagrams maps plausibly; a slew drifts).
+    REMEASURE_NS = 1_000_000_000
 
     def __init__(self, sock: socket.socket) -> None:
         self.kernel = False
@@ -85,13 +98,22 @@ class ArrivalClock:
                 self.kernel = True
             except OSError:
                 pass
+        self._offset = self._measure_offset()
+        self._measured_ns = time.monotonic_ns()
+        self._last = 0
+        self.remeasured = 0
+        self.steps = 0
+
+    @staticmethod
+    def _measure_offset() -> int:
+        """CLOCK_REALTIME minus the monotonic clock [ns], from the realtime read bracketed
+        most tightly by two monotonic ones (of five)."""
         width, offset = -1, 0
-        for _ in range(5):  # the realtime read bracketed most tightly by two monotonic ones
+        for _ in range(5):
             m1, real, m2 = time.monotonic_ns(), time.time_ns(), time.monotonic_ns()
             if width < 0 or m2 - m1 < width:
                 width, offset = m2 - m1, real - (m1 + m2) // 2
-        self._offset = offset
-        self._last = 0
+        return offset
 
     def arrival_ns(self, ancillary: list[tuple[int, int, bytes]]) -> int:
         now = time.monotonic_ns()
@@ -99,10 +121,25 @@ class ArrivalClock:
         for level, kind, data in ancillary:
             if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(data) >= 16:
                 sec, nsec = struct.unpack_from('qq', data)
-                t = min(now, sec * 1_000_000_000 + nsec - self._offset)
-        t = max(t, self._last)
+                t = self._mapped(sec * 1_000_000_000 + nsec, now)
+        t = min(max(t, self._last), now)
         self._last = t
         return t
+
+    def _mapped(self, real_ns: int, now: int) -> int:
+        """The kernel stamp ``real_ns`` (CLOCK_REALTIME) on the monotonic clock."""
+        t = real_ns - self._offset
+        if self._last <= t <= now and now - self._measured_ns < self.REMEASURE_NS:
+            return t
+        self.remeasured += 1
+        offset, previous = self._measure_offset(), self._offset
+        self._offset, self._measured_ns = offset, now
+        t = real_ns - offset
+        if abs(offset - previous) > self.STEP_NS:
+            self.steps += 1
+            if not self._last <= t <= now:
+                return now  # queued across the step: its stamp is on the old wall clock
+        return t  # no step (a slew, an old datagram): clamped by the caller
 
 
 @dataclass
