@@ -11,9 +11,11 @@ misses samples on a loaded 2-core machine):
   was killed;
 - SIGINT / SIGTERM to the launcher mid-run: exit 130 / 143, every node exits 0, the bag is
   closed;
-- in every case every voltage the actuator applied is 0 V or a command the controller sent;
-- the actuator stopped while it drives the valve publishes 0 V last: a known defect
-  (``xfail(strict=True)``).
+- in every case every voltage the actuator applied is 0 V or a command the controller sent,
+  and when the actuator was stopped (not killed) and the recorder lived, the record ends at
+  0 V;
+- the actuator stopped (SIGINT) while it drives the valve publishes 0 V last, for the
+  period after its last sample.
 """
 
 from __future__ import annotations
@@ -22,20 +24,30 @@ import math
 import os
 import signal
 import sys
-import time
 from pathlib import Path
 
 import pytest
-from ros_harness import ManagedProcess, child_processes, node_command, spin_until
+from actuator_harness import (
+    DAC_STEP,
+    T_NS,
+    Controller,
+    board_yaml,
+    start_driver,
+    start_emulator,
+    start_plant,
+)
+from ros_harness import ManagedProcess, child_processes
 from rosbags.rosbag2 import Reader
 from test_faults import _assert_no_child_left, _closed_or_recovered
 from test_launcher import _short_scenario
-from test_plant_node import PLANT, PlantClient
 
 from ehs_bringup.bag.reader import find_bags
 from ehs_plant.runtime import contract, wire
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+#: The valve input after the switch of a period, in a detailed ``valve/applied``.
+AFTER = f'{contract.VALVE_NAME}/after'
 
 #: The scenario's 1 kHz: the paper's gains are for it (at 500 Hz the proposed controller
 #: diverges, offline too).
@@ -118,7 +130,10 @@ def test_a_node_killed_in_real_time_is_named_and_nothing_invented(
     assert code != 0, proc.output
     assert f'node {name!r} exited with code -9' in proc.output, proc.output
     _assert_no_child_left(proc, children)
-    _nothing_invented(_closed_or_recovered(bag_dir, recorder_killed=name == 'recorder'))
+    bag = _closed_or_recovered(bag_dir, recorder_killed=name == 'recorder')
+    _nothing_invented(bag)
+    if name not in ('plant', 'recorder'):  # the actuator stopped, the recorder took it all
+        assert _valve_values(bag)[1][-1] == 0.0, 'the record ends at the safe state'
 
 
 @pytest.mark.parametrize(
@@ -139,36 +154,47 @@ def test_a_signal_to_the_launcher_in_real_time_stops_every_node_cleanly(
     (bag,) = find_bags([bag_dir])
     assert (bag / 'metadata.yaml').is_file(), 'the recorder closed its bag'
     _nothing_invented(bag)
+    assert _valve_values(bag)[1][-1] == 0.0, 'the record ends at the safe state'
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason='defect: the simulated actuator stopped while it holds a command publishes no 0 V: '
-    "its safe_state() runs after rclpy's SIGINT handler has shut the context down",
-)
-def test_the_actuator_stopped_while_driving_the_valve_publishes_0v(launch, make_node):
-    """SIGINT to the real-time plant while it holds 2 V (a long watchdog keeps the command
-    fresh): the last valve/applied it publishes is 0 V, so the record ends at the safe state."""
-    plant = launch(
-        node_command(PLANT, '-p', 'mode:=realtime', '-p', 'watchdog_timeout:=60.0'), 'plant'
-    )
-    client = PlantClient(make_node('plant_stop_client'))
-    encoder = client.of(contract.TOPIC_ENCODER)
-    applied = client.of(contract.TOPIC_VALVE_APPLIED)
-    client.wait_matched()
-    plant.wait_for_line('realtime plant running', timeout=30.0)
-    seen = [0]
+#: The voltage an actuator drives when it is stopped [V] (inside the harness's valve limit).
+DRIVEN = 1.5
 
-    def answer() -> bool:
-        for t_ns, _, _ in encoder[seen[0] :]:
-            client.command(t_ns, 2.0)
-        seen[0] = len(encoder)
-        return any(m.effort and m.effort[0] == 2.0 for _, m, _ in applied[-50:])
 
-    spin_until(client.spinner, answer, 30.0, 'the plant applying 2 V')
-    assert plant.stop() == 0, plant.output
-    deadline = time.monotonic() + 2.0
-    while time.monotonic() < deadline:
-        client.spinner.spin_once(timeout_sec=0.05)
-    last = applied[-1][1].effort[0]
-    assert last == 0.0, f'the last voltage the actuator published is {last} V'
+@pytest.mark.parametrize('actuator', ['plant', 'valve_driver'])
+def test_the_actuator_stopped_while_driving_the_valve_publishes_0v(
+    launch, make_node, tmp_path: Path, actuator: str
+):
+    """SIGINT to the real-time actuator (the simulated plant, or the valve driver on the
+    emulated board) while it drives 1.5 V (long watchdogs keep the command fresh on a loaded
+    machine): the last valve/applied it publishes says 0 V from the period after its last
+    sample on, so the record ends at the safe state, with no hole before it."""
+    long_watchdog = 'watchdog_timeout:=10.0'
+    if actuator == 'plant':
+        proc = start_plant(launch, 'next_tick', long_watchdog)
+    else:
+        config = board_yaml(tmp_path, watchdog_ms=9_000.0)
+        _emu, port, _record = start_emulator(launch, tmp_path, config)
+        proc = start_driver(launch, port, config, long_watchdog)
+    c = Controller(make_node('stop_client'), actuator)
+    c.wait(lambda: len(c.encoder) > 50 and bool(c.status), 30.0, 'actuator samples')
+    c.u = DRIVEN
+    c.spin(0.3)
+    if actuator == 'valve_driver':
+        assert c.arm_until(10.0).success  # the simulated plant arms itself (auto_arm)
+    c.settle_at(AFTER, DRIVEN, tol=DAC_STEP, n=20)
+    assert proc.stop() == 0, proc.output
+    c.spin(2.0)
+    t_last, last = c.applied[-1]
+    assert last[AFTER] == 0.0, f'the last voltage the actuator published is {last[AFTER]} V'
+    held = [v for t, v in c.applied if t < t_last]
+    assert abs(held[-1][AFTER] - DRIVEN) <= DAC_STEP, 'it drove the valve until the stop'
+    if actuator == 'plant':  # the safe state from the period's start: its mean is 0 V too
+        assert last[contract.VALVE_NAME] == 0.0
+    # the record has no hole: one valve/applied per period, on to the one after the last
+    # sample (the board may report further periods before its frame shows the disarm)
+    stamps = [t for t, _ in c.applied]
+    assert stamps == sorted(set(stamps))
+    tail = stamps[-20:]
+    assert tail == list(range(tail[0], tail[0] + T_NS * len(tail), T_NS)), tail
+    assert t_last >= c.encoder[-1][0]

@@ -79,9 +79,11 @@ def run_container(
     """Construct the nodes, spin them together, return the exit code (see the module doc).
 
     Spinning stops when any node sets ``exit_code`` (the plant at the end of a lockstep run);
-    that code is returned. The lifecycle is :func:`~ehs_plant.runtime.node_runtime.run_nodes`.
+    that code is returned. The lifecycle is :func:`~ehs_plant.runtime.node_runtime.run_nodes`;
+    the container takes SIGINT/SIGTERM itself, so every ``safe_state()`` runs with the
+    context up (the valve driver publishes the ``valve/applied`` of its safe state).
     """
-    return run_nodes(factories, args, label='container', drain=True)
+    return run_nodes(factories, args, label='container', drain=True, own_signals=True)
 
 
 def main(args: list[str] | None = None) -> int:

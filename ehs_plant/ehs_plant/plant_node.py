@@ -68,7 +68,7 @@ from ehs_plant.runtime.node_runtime import (
     help_row,
     help_rows,
     model_file_row,
-    run_node,
+    run_nodes,
     steady_clock,
 )
 from ehs_plant.runtime.ros_params import (
@@ -575,8 +575,12 @@ class PlantNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point ``plant_node``: run the plant until stopped or the run is complete."""
-    return run_node(PlantNode, args, name='plant')
+    """Entry point ``plant_node``: run the plant until stopped or the run is complete.
+
+    The plant takes SIGINT/SIGTERM itself (they only stop the spin), so its ``safe_state()``
+    runs with the context up: in real time it publishes the ``valve/applied`` of the safe
+    state (0 V) before it exits."""
+    return run_nodes([('plant', PlantNode)], args, label='plant', own_signals=True)
 
 
 if __name__ == '__main__':

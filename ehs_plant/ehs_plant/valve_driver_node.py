@@ -5,8 +5,10 @@
 :class:`~ehs_plant.actuator.board_backend.BoardBackend`.
 
 Node ``valve_driver`` in ``/ehs``; disarmed at start, armed only by ``valve/arm``.
-``safe_state()`` (every exit path of ``run_nodes``) stops the reader and closes the backend:
-a disarmed 0 V command three times; the board's watchdog covers SIGKILL. ``dry_run: true``
+``safe_state()`` (every exit path of ``run_nodes``) stops the reader, sends a disarmed 0 V
+command three times, publishes the ``valve/applied`` up to the board's first frame that
+reports the amplifier disabled (the node takes SIGINT/SIGTERM itself, so its context is up)
+and closes the link; the board's watchdog covers SIGKILL. ``dry_run: true``
 prints the SI readings, link quality and calibration at 1 Hz and refuses to arm.
 """
 
@@ -27,7 +29,7 @@ from ehs_plant.board.settings import BoardSettings, load_board_settings
 from ehs_plant.config import config_path
 from ehs_plant.errors import ParameterError
 from ehs_plant.params import FieldError, Params, param, period_param
-from ehs_plant.runtime.node_runtime import run_node, steady_clock
+from ehs_plant.runtime.node_runtime import run_nodes, steady_clock
 from ehs_plant.runtime.ros_params import from_parameters
 from ehs_plant.timebase import NS_PER_S
 
@@ -128,7 +130,7 @@ class ValveDriverNode(Node):
             print(f'valve_driver: dry run, calibration {c}', flush=True)
 
     def safe_state(self) -> None:
-        """0 V and amplifier disabled (every exit path): stop reading, close the backend."""
+        """0 V and amplifier disabled (every exit path): :meth:`Actuator.safe_state`."""
         self.actuator.safe_state()
 
     def _print_dry_run(self) -> None:
@@ -155,7 +157,9 @@ class ValveDriverNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Entry point ``valve_driver_node``: drive the I/O board until stopped."""
-    return run_node(ValveDriverNode, args, name='valve_driver')
+    return run_nodes(
+        [('valve_driver', ValveDriverNode)], args, label='valve_driver', own_signals=True
+    )
 
 
 if __name__ == '__main__':

@@ -394,14 +394,20 @@ class Actuator:
         return response
 
     def safe_state(self) -> None:
-        """0 V and amplifier disabled (every exit path): stop reading, close the backend."""
+        """0 V and amplifier disabled (every exit path): stop reading, put the backend in
+        its safe state, publish the ``valve/applied`` that shows it (while the context is
+        up: the host takes SIGINT/SIGTERM itself), close the backend."""
         first, self._closed = not self._closed, True
         if first:  # once, whichever exit path comes first
             self.supervisor.disarm()
             self._stop.set()
             if self._reader.is_alive():
                 self._reader.join(timeout=2.0 * _READ_TIMEOUT + 1.0)
-            self.backend.close()
+            try:
+                self.backend.safe()
+                self._publish_safe_state()
+            finally:
+                self.backend.close()
 
     # -- reporting -------------------------------------------------------------------------
     def _report(self) -> Report:
@@ -449,3 +455,48 @@ class Actuator:
                 ),
             ),
         )
+
+    def _publish_safe_state(self, timeout: float = 0.25, ack_timeout: float = 1.0) -> None:
+        """After the safe command, the record's end: ``valve/applied`` of every period from
+        the newest published sample up to the first sample read after it that reports the
+        amplifier disabled (the backend's own report: the board's frame, the simulated
+        valve), then a wait for every reader's acknowledgement. Bounded by ``timeout`` [s]
+        of reading and ``ack_timeout`` [s]; nothing when the context is down, no sample was
+        published, or the reader thread did not stop (two readers of one backend)."""
+        from rclpy.duration import Duration
+
+        prev, prev_stamp = self.newest, self.newest_stamp
+        if prev is None or prev_stamp is None or self._reader.is_alive():
+            return
+        if not self.node.context.ok():
+            return
+        pending = collections.deque(self._inbox)  # read before the stop, not yet published
+        self._inbox.clear()
+        deadline = time.monotonic() + timeout
+        published = False
+        while True:
+            after_safe = not pending
+            if pending:
+                r: SensorReading | None = pending.popleft()
+            else:
+                left = deadline - time.monotonic()
+                if left <= 0.0:
+                    break  # no sample reported the safe state: nothing more is claimed
+                try:
+                    r = self.backend.read(min(left, _READ_TIMEOUT))
+                except (OSError, RuntimeError):
+                    break
+            if r is None:
+                continue
+            if r.boot_id != prev.boot_id:
+                break  # a reboot: its first sample has no period to report
+            stamp = self._stamp_of(r)
+            if stamp <= prev_stamp:
+                continue
+            self._publish_applied(prev, prev_stamp, r, stamp)
+            published = True
+            prev, prev_stamp = r, stamp
+            if after_safe and not r.applied.amplifier_enabled:
+                break
+        if published:
+            self._pub_applied.wait_for_all_acked(Duration(nanoseconds=round(ack_timeout * 1e9)))
