@@ -2,11 +2,12 @@
 # SPDX-License-Identifier: Apache-2.0
 """Nodes killed and signals, with real processes over DDS (docs/reliability.md §2, §3).
 
-- a node killed (SIGKILL) mid-run, in the separate form (controller, plant, recorder) and
-  the composed container: the launcher names it, stops the rest and exits non-zero; no child
-  is left; the bag is closed (``metadata.yaml``) when the recorder lived, and the valve
-  commands the plant applied are all commands the controller sent (nothing invented after
-  the kill); a killed recorder's bag is salvaged by ``ehs_bag_recover``;
+- a node killed (SIGKILL) mid-run, in the separate form (controller, planner, plant,
+  recorder) and the composed container: the launcher names it, stops the rest and exits
+  non-zero; no child is left; the bag is closed (``metadata.yaml``) when the recorder
+  lived, and the valve commands the plant applied are all commands the controller sent
+  (nothing invented after the kill); a killed recorder's bag is salvaged by
+  ``ehs_bag_recover``;
 - SIGTERM to the launcher while running: exit 143, every node exits 0, the bag is closed;
 - Ctrl-C during start-up: exit 130, ``stop requested before the start``, no child left;
 - two Ctrl-C in a row while running: the stop goes on, exit 130, the bag is closed.
@@ -109,6 +110,7 @@ def _applied_are_sent_commands(bag: Path) -> None:
 
 KILLED = {  # launcher child name -> a word of its command line
     'controller': 'controller_node',
+    'planner': 'planner_node',
     'plant': 'plant_node',
     'recorder': 'recorder_node',
 }
