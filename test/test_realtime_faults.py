@@ -10,7 +10,7 @@ misses samples on a loaded 2-core machine):
   leaves no child; the bag is closed, or ``ehs_bag_recover`` salvages it when the recorder
   was killed;
 - SIGINT / SIGTERM to the launcher mid-run: exit 130 / 143, every node exits 0, the bag is
-  closed;
+  closed; a second SIGINT while the launcher stops its nodes changes nothing of that;
 - in every case every voltage the actuator applied is 0 V or a command the controller sent,
   and when the actuator was stopped (not killed) and the recorder lived, the record ends at
   0 V;
@@ -150,6 +150,25 @@ def test_a_signal_to_the_launcher_in_real_time_stops_every_node_cleanly(
         os.kill(proc.pid, sig)
     assert proc.wait(timeout=120.0) == code, proc.output
     assert 'exited with code' not in proc.output, 'every node exits 0 on a stop'
+    _assert_no_child_left(proc, children)
+    (bag,) = find_bags([bag_dir])
+    assert (bag / 'metadata.yaml').is_file(), 'the recorder closed its bag'
+    _nothing_invented(bag)
+    assert _valve_values(bag)[1][-1] == 0.0, 'the record ends at the safe state'
+
+
+def test_a_second_ctrl_c_while_the_launcher_stops_a_real_time_run(launch, tmp_path: Path):
+    """Ctrl-C, and Ctrl-C again once the launcher is stopping its nodes: the stop goes on
+    (the launcher only records the signal), exit 130, every node exits 0, the record ends
+    at 0 V."""
+    proc, bag_dir = _running(launch, tmp_path, compose=False)
+    children = child_processes(proc.pid)
+    os.killpg(proc.pid, signal.SIGINT)
+    proc.wait_for_line(r'stop requested during the run', timeout=30.0)
+    os.killpg(proc.pid, signal.SIGINT)  # while ProcessGroup.stop stops the nodes
+    assert proc.wait(timeout=120.0) == 130, proc.output
+    assert 'exited with code' not in proc.output, 'every node exits 0 on a stop'
+    assert 'sending SIGTERM' not in proc.output, 'every node stopped at its SIGINT'
     _assert_no_child_left(proc, children)
     (bag,) = find_bags([bag_dir])
     assert (bag / 'metadata.yaml').is_file(), 'the recorder closed its bag'
