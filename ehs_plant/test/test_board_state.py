@@ -66,6 +66,24 @@ def test_acceptance_rules() -> None:
     assert b.dac == 50
 
 
+def test_a_disarm_is_accepted_whatever_sample_it_answers() -> None:
+    """Found by the silent-board test: the driver's disarm at a fault answered the last frame
+    it had, which a board silent for longer than max_command_age samples refused, so the
+    valve held its command until the board's watchdog."""
+    b = armed()
+    b.tick(1000, estop=False)
+    assert b.on_command(cmd(2, 1, 300), 1100) == 'accepted'
+    assert (b.amp, b.dac) == (True, 300)
+    for t in range(2000, 6000, 1000):
+        b.tick(t, estop=False)  # samples 2 .. 5, none seen by the driver (watchdog 5 ms)
+    assert b.on_command(cmd(3, 1, 400), 5100) == 'old_answer'  # a drive command: refused
+    assert b.dac == 300
+    assert b.on_command(cmd(4, 1, 0, arm=False), 5200) == 'accepted'  # four samples old
+    assert (b.amp, b.armed, b.dac, b.switch_us) == (False, False, ZERO, 5200)
+    assert b.on_command(cmd(4, 5, 0, arm=False), 5300) == 'duplicate'  # sequence still
+    assert b.on_command(cmd(5, 6, 0, arm=False), 5400) == 'accepted'  # a future sample
+
+
 def test_acceptance_across_the_sequence_wrap() -> None:
     b = armed()
     b.seq = (1 << 32) - 1  # the board's last sample

@@ -456,13 +456,14 @@ class Actuator:
             ),
         )
 
-    def _publish_safe_state(self, timeout: float = 0.25, ack_timeout: float = 1.0) -> None:
+    def _publish_safe_state(self, timeout: float = 1.0, ack_timeout: float = 1.0) -> None:
         """After the safe command, the record's end: ``valve/applied`` of every period from
-        the newest published sample up to the first sample read after it that reports the
-        amplifier disabled (the backend's own report: the board's frame, the simulated
-        valve), then a wait for every reader's acknowledgement. Bounded by ``timeout`` [s]
-        of reading and ``ack_timeout`` [s]; nothing when the context is down, no sample was
-        published, or the reader thread did not stop (two readers of one backend)."""
+        the newest published sample on, until a period ends with the amplifier disabled as
+        the backend reports it (the board's frame, the simulated valve), then a wait for
+        every reader's acknowledgement. Bounded by ``timeout`` [s]
+        of reading (a board silent that long: the record ends at its last report, logged)
+        and ``ack_timeout`` [s]; nothing when the context is down, no sample was published,
+        or the reader thread did not stop (two readers of one backend)."""
         from rclpy.duration import Duration
 
         prev, prev_stamp = self.newest, self.newest_stamp
@@ -481,7 +482,11 @@ class Actuator:
             else:
                 left = deadline - time.monotonic()
                 if left <= 0.0:
-                    break  # no sample reported the safe state: nothing more is claimed
+                    self._log.warning(
+                        f'no sample reported the safe state within {timeout:g} s: the '
+                        f'record ends at the last report ({prev.applied.u:g} V applied)'
+                    )
+                    break  # nothing more is claimed
                 try:
                     r = self.backend.read(min(left, _READ_TIMEOUT))
                 except (OSError, RuntimeError):
@@ -496,7 +501,9 @@ class Actuator:
             self._publish_applied(prev, prev_stamp, r, stamp)
             published = True
             prev, prev_stamp = r, stamp
-            if after_safe and not r.applied.amplifier_enabled:
-                break
+            applied = r.applied
+            if after_safe and not applied.amplifier_enabled and applied.switch_time_ns < r.time_ns:
+                break  # the periods published end in the safe state (a switch at r's own
+                # instant shows only in the period after it: one more sample)
         if published:
             self._pub_applied.wait_for_all_acked(Duration(nanoseconds=round(ack_timeout * 1e9)))

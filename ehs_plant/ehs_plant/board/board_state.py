@@ -115,9 +115,11 @@ class BoardState:
         if self.seq is None:
             return 'no_sample'
         age = seq_diff(self.seq, cmd.answers_seq)
-        if age < 0:
+        # ARM clear is the safe state whatever sample it answers: a driver that lost the
+        # sensor frames (a board silent on its way out) can still disarm it
+        if cmd.arm and age < 0:
             return 'future_answer'
-        if age > self.max_command_age:
+        if cmd.arm and age > self.max_command_age:
             return 'old_answer'
         if self.last_cmd_seq is not None and seq_diff(cmd.seq, self.last_cmd_seq) <= 0:
             return 'duplicate'
