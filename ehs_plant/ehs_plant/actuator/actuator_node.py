@@ -395,8 +395,9 @@ class Actuator:
 
     def safe_state(self) -> None:
         """0 V and amplifier disabled (every exit path): stop reading, put the backend in
-        its safe state, publish the ``valve/applied`` that shows it (while the context is
-        up: the host takes SIGINT/SIGTERM itself), close the backend."""
+        its safe state, publish the ``valve/applied`` that shows it, close the backend, and
+        wait for every reader to have it all (while the context is up: the host takes
+        SIGINT/SIGTERM itself)."""
         first, self._closed = not self._closed, True
         if first:  # once, whichever exit path comes first
             self.supervisor.disarm()
@@ -408,6 +409,7 @@ class Actuator:
                 self._publish_safe_state()
             finally:
                 self.backend.close()
+            self.wait_for_readers()
 
     # -- reporting -------------------------------------------------------------------------
     def _report(self) -> Report:
@@ -456,16 +458,13 @@ class Actuator:
             ),
         )
 
-    def _publish_safe_state(self, timeout: float = 1.0, ack_timeout: float = 1.0) -> None:
+    def _publish_safe_state(self, timeout: float = 1.0) -> None:
         """After the safe command, the record's end: ``valve/applied`` of every period from
         the newest published sample on, until a period ends with the amplifier disabled as
-        the backend reports it (the board's frame, the simulated valve), then a wait for
-        every reader's acknowledgement. Bounded by ``timeout`` [s]
-        of reading (a board silent that long: the record ends at its last report, logged)
-        and ``ack_timeout`` [s]; nothing when the context is down, no sample was published,
-        or the reader thread did not stop (two readers of one backend)."""
-        from rclpy.duration import Duration
-
+        the backend reports it (the board's frame, the simulated valve). Bounded by
+        ``timeout`` [s] of reading (a board silent that long: the record ends at its last
+        report, logged); nothing when the context is down, no sample was published, or the
+        reader thread did not stop (two readers of one backend)."""
         prev, prev_stamp = self.newest, self.newest_stamp
         if prev is None or prev_stamp is None or self._reader.is_alive():
             return
@@ -474,7 +473,6 @@ class Actuator:
         pending = collections.deque(self._inbox)  # read before the stop, not yet published
         self._inbox.clear()
         deadline = time.monotonic() + timeout
-        published = False
         while True:
             after_safe = not pending
             if pending:
@@ -499,11 +497,33 @@ class Actuator:
             if stamp <= prev_stamp:
                 continue
             self._publish_applied(prev, prev_stamp, r, stamp)
-            published = True
             prev, prev_stamp = r, stamp
             applied = r.applied
             if after_safe and not applied.amplifier_enabled and applied.switch_time_ns < r.time_ns:
                 break  # the periods published end in the safe state (a switch at r's own
                 # instant shows only in the period after it: one more sample)
-        if published:
-            self._pub_applied.wait_for_all_acked(Duration(nanoseconds=round(ack_timeout * 1e9)))
+
+    def wait_for_readers(self, timeout: float = 3.0, publishers: tuple = ()) -> None:
+        """Wait (at most ``timeout`` [s] in all) until every reader has acknowledged what the
+        actuator published (and ``publishers``, the host's): a recorder starved by the loop
+        (seen 1.4 s behind at 500 Hz on the loaded machine) would lose the run's last
+        samples, the fault and the safe state if the process exited first. Inside the
+        launcher's 5 s SIGINT grace with the safe-state read (1 s). Nothing when the context
+        is down or nothing was published."""
+        from rclpy.duration import Duration
+
+        if self.newest is None or not self.node.context.ok():
+            return
+        deadline = time.monotonic() + timeout
+        own = (
+            self._pub_applied,
+            self._pub_encoder,
+            self._pub_pa,
+            self._pub_pb,
+            self.diagnostics.publisher,
+        )
+        for pub in (*own, *publishers):
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                return
+            pub.wait_for_all_acked(Duration(nanoseconds=round(left * 1e9)))
