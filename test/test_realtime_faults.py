@@ -149,6 +149,12 @@ def test_a_signal_to_the_launcher_in_real_time_stops_every_node_cleanly(
     else:
         os.kill(proc.pid, sig)
     assert proc.wait(timeout=120.0) == code, proc.output
+    _stopped_cleanly(proc, children, bag_dir)
+
+
+def _stopped_cleanly(proc: ManagedProcess, children: dict[int, str], bag_dir: Path) -> None:
+    """Every node exited 0, none is left, the bag is closed, nothing was applied that was
+    not sent, and the record ends at 0 V."""
     assert 'exited with code' not in proc.output, 'every node exits 0 on a stop'
     _assert_no_child_left(proc, children)
     (bag,) = find_bags([bag_dir])
@@ -167,13 +173,8 @@ def test_a_second_ctrl_c_while_the_launcher_stops_a_real_time_run(launch, tmp_pa
     proc.wait_for_line(r'stop requested during the run', timeout=30.0)
     os.killpg(proc.pid, signal.SIGINT)  # while ProcessGroup.stop stops the nodes
     assert proc.wait(timeout=120.0) == 130, proc.output
-    assert 'exited with code' not in proc.output, 'every node exits 0 on a stop'
     assert 'sending SIGTERM' not in proc.output, 'every node stopped at its SIGINT'
-    _assert_no_child_left(proc, children)
-    (bag,) = find_bags([bag_dir])
-    assert (bag / 'metadata.yaml').is_file(), 'the recorder closed its bag'
-    _nothing_invented(bag)
-    assert _valve_values(bag)[1][-1] == 0.0, 'the record ends at the safe state'
+    _stopped_cleanly(proc, children, bag_dir)
 
 
 #: The voltage an actuator drives when it is stopped [V] (inside the harness's valve limit).
