@@ -6,9 +6,10 @@
 
 Node ``valve_driver`` in ``/ehs``; disarmed at start, armed only by ``valve/arm``.
 ``safe_state()`` (every exit path of ``run_nodes``) stops the reader, sends a disarmed 0 V
-command three times, publishes the ``valve/applied`` up to the board's first frame that
-reports the amplifier disabled (the node takes SIGINT/SIGTERM itself, so its context is up)
-and closes the link; the board's watchdog covers SIGKILL. ``dry_run: true``
+command three times, publishes the ``valve/applied`` until a period ends with the board
+reporting the amplifier disabled, closes the link and waits for every reader's
+acknowledgement (the node takes SIGINT/SIGTERM itself, so its context is up); the board's
+watchdog covers SIGKILL. ``dry_run: true``
 prints the SI readings, link quality and calibration at 1 Hz and refuses to arm.
 """
 
