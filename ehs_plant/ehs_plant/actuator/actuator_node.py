@@ -421,14 +421,22 @@ class Actuator:
         return response
 
     def safe_state(self) -> None:
-        """0 V and amplifier disabled (every exit path): stop reading, close the backend."""
+        """0 V and amplifier disabled (every exit path): stop reading, put the backend in
+        its safe state, publish the ``valve/applied`` that shows it, close the backend, and
+        wait for every reader to have it all (while the context is up: the host takes
+        SIGINT/SIGTERM itself)."""
         first, self._closed = not self._closed, True
         if first:  # once, whichever exit path comes first
             self.supervisor.disarm()
             self._stop.set()
             if self._reader.is_alive():
                 self._reader.join(timeout=2.0 * _READ_TIMEOUT + 1.0)
-            self.backend.close()
+            try:
+                self.backend.safe()
+                self._publish_safe_state()
+            finally:
+                self.backend.close()
+            self.wait_for_readers()
 
     # -- reporting -------------------------------------------------------------------------
     def _report(self) -> Report:
@@ -476,3 +484,73 @@ class Actuator:
                 ),
             ),
         )
+
+    def _publish_safe_state(self, timeout: float = 1.0) -> None:
+        """After the safe command, the record's end: ``valve/applied`` of every period from
+        the newest published sample on, until a period ends with the amplifier disabled as
+        the backend reports it (the board's frame, the simulated valve). Bounded by
+        ``timeout`` [s] of reading (a board silent that long: the record ends at its last
+        report, logged); nothing when the context is down, no sample was published, or the
+        reader thread did not stop (two readers of one backend)."""
+        prev, prev_stamp = self.newest, self.newest_stamp
+        if prev is None or prev_stamp is None or self._reader.is_alive():
+            return
+        if not self.node.context.ok():
+            return
+        pending = collections.deque(self._inbox)  # read before the stop, not yet published
+        self._inbox.clear()
+        deadline = time.monotonic() + timeout
+        while True:
+            after_safe = not pending
+            if pending:
+                r: SensorReading | None = pending.popleft()
+            else:
+                left = deadline - time.monotonic()
+                if left <= 0.0:
+                    self._log.warning(
+                        f'no sample reported the safe state within {timeout:g} s: the '
+                        f'record ends at the last report ({prev.applied.u:g} V applied)'
+                    )
+                    break  # nothing more is claimed
+                try:
+                    r = self.backend.read(min(left, _READ_TIMEOUT))
+                except (OSError, RuntimeError):
+                    break
+            if r is None:
+                continue
+            if r.boot_id != prev.boot_id:
+                break  # a reboot: its first sample has no period to report
+            stamp = self._stamp_of(r)
+            if stamp <= prev_stamp:
+                continue
+            self._publish_applied(prev, prev_stamp, r, stamp)
+            prev, prev_stamp = r, stamp
+            applied = r.applied
+            if after_safe and not applied.amplifier_enabled and applied.switch_time_ns < r.time_ns:
+                break  # the periods published end in the safe state (a switch at r's own
+                # instant shows only in the period after it: one more sample)
+
+    def wait_for_readers(self, timeout: float = 3.0, publishers: tuple = ()) -> None:
+        """Wait (at most ``timeout`` [s] in all) until every reader has acknowledged what the
+        actuator published (and ``publishers``, the host's): a recorder starved by the loop
+        (seen 1.4 s behind at 500 Hz on the loaded machine) would lose the run's last
+        samples, the fault and the safe state if the process exited first. Inside the
+        launcher's 5 s SIGINT grace with the safe-state read (1 s). Nothing when the context
+        is down or nothing was published."""
+        from rclpy.duration import Duration
+
+        if self.newest is None or not self.node.context.ok():
+            return
+        deadline = time.monotonic() + timeout
+        own = (
+            self._pub_applied,
+            self._pub_encoder,
+            self._pub_pa,
+            self._pub_pb,
+            self.diagnostics.publisher,
+        )
+        for pub in (*own, *publishers):
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                return
+            pub.wait_for_all_acked(Duration(nanoseconds=round(left * 1e9)))
