@@ -7,9 +7,10 @@ With a board the actuator is ``valve_driver_node`` (ehs_plant), in its own proce
 manager holds the hardware interface). ``--emulate`` first starts ``ehs_board_emulator`` on a
 free loopback port (``--port 0``; the port is read from the line it prints) with the run's
 scenario, so the emulated rig has the scenario's plant, deviations and eq-60 load; the load
-starts :data:`LOAD_AFTER_ARM` after the first arming, about when the launcher engages
-(docs/realtime.md). The driver's settings come from here: the board address, the period and
-the valve limit, which is mandatory with hardware (docs/hardware.md).
+starts when the controller engages, its clock from 0 there as the scenario's
+(``--load-at-engage``, docs/realtime.md). The driver's settings come from here: the board
+address, the period and the valve limit, which is mandatory with hardware
+(docs/hardware.md).
 """
 
 from __future__ import annotations
@@ -60,9 +61,7 @@ def driver_parameters(
     return {'board': address, 'period': scenario.period, 'valve_limit': float(limit)}
 
 
-def emulator_command(
-    scenario_arg: str, period: float, load_after_arm: float, faults: str | None = None
-) -> list[str]:
+def emulator_command(scenario_arg: str, period: float, faults: str | None = None) -> list[str]:
     """``python -m ehs_plant.board.emulator`` for the run's scenario on a free port (with
     the fault plan ``faults``, a YAML file, when given)."""
     extra = ['--faults', str(Path(faults).resolve())] if faults else []
@@ -76,8 +75,7 @@ def emulator_command(
         scenario_arg,
         '--period',
         repr(period),
-        '--load-after-arm',
-        repr(load_after_arm),
+        '--load-at-engage',
         *extra,
     ]
 

@@ -86,9 +86,6 @@ SENSOR_CHECK_SAMPLES = 50
 #: Engage this long [s] of actuator time after the latest sample seen (the parameter set
 #: reaches both nodes before that stamp).
 ENGAGE_DELAY = 0.2
-#: The emulated board's eq-60 load starts this long after the first arming [s]: about when
-#: the launcher engages (arm, then engage ENGAGE_DELAY of actuator time later).
-LOAD = ENGAGE_DELAY
 #: How long [s] a refused arming is asked again (the controller's commands may not flow yet).
 ARM_PATIENCE = 3.0
 #: How long [s] the launcher waits, after a real-time run, for the recorder to have it all.
@@ -349,7 +346,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 group,
                 [
                     *args.board_prefix,
-                    *emulator_command(args.scenario, scenario.period, LOAD, args.emulator_faults),
+                    *emulator_command(args.scenario, scenario.period, args.emulator_faults),
                 ],
                 env,
                 args.connect_timeout,
@@ -546,7 +543,7 @@ def _run_realtime(
         delay *= 2.0
     else:
         return EXIT_NOT_CONNECTED
-    # The simulated plant's load from the engagement (the emulated board's: LOAD after arming).
+    # The simulated plant's load from the engagement (the emulated board starts its own then).
     disturbance_pending = scenario.disturbance.enabled and not args.board
     end = stamp + round((scenario.duration + STOP_RAMP + 0.1) * 1e9)
     watch = _RunWatch(args.run_timeout or 60.0 + 10.0 * scenario.duration)

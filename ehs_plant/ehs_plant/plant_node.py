@@ -525,7 +525,11 @@ class PlantNode(Node):
             self.diagnostics.publish()
 
     def _set_disturbance(self, disturbance: Disturbance) -> None:
-        """A run-time change of ``disturbance.*`` (at a sample boundary)."""
+        """A run-time change of ``disturbance.*`` (at a sample boundary). In real time the
+        launcher switches the load on at the engagement: its clock then starts from 0, so
+        d(t) of eq 60 has the phase it has in the scenario, whose time runs from there."""
+        if not self._lockstep and disturbance.enabled and not self.sim.disturbance.enabled:
+            self.sim.t = 0.0
         self.sim.disturbance = disturbance
 
     # -- safety and diagnostics ---------------------------------------------------------

@@ -213,11 +213,13 @@ class EmulatedBoard:
         plant: Plant,
         period: int,
         faults: FaultPlan,
-        load_after_arm: float | None = None,
+        load_at_engage: bool = False,
     ) -> None:
-        """``load_after_arm`` [s]: hold the plant's eq-60 disturbance off until this long
-        after the board is first armed (the rig's load is applied once the loop holds the
-        actuator; ``ehs_launch --emulate`` engages about then); None: from the start."""
+        """``load_at_engage``: hold the plant's eq-60 disturbance off until the first sample
+        at which the board is armed with a DAC code other than 0 V's (the controller has
+        engaged: its standby commands are exactly 0 V), and run the disturbance's clock from
+        0 there, as the scenario's time runs from the engagement (``ehs_launch --emulate``);
+        False: from the start, on the board's clock."""
         self.sock = sock
         self.settings = settings
         self.cal = calibration
@@ -260,20 +262,18 @@ class EmulatedBoard:
         self._stuck_counts: int | None = None
         self.trips: list[tuple[int, int]] = []
         self._load: Disturbance | None = None
-        self._load_delay_us = 0
-        self._load_at_us: int | None = None
-        if load_after_arm is not None and plant.sim.disturbance.enabled:
+        if load_at_engage and plant.sim.disturbance.enabled:
             self._load = plant.sim.disturbance
-            self._load_delay_us = round(load_after_arm * 1e6)
-            plant.sim.disturbance = Disturbance()  # off until armed + delay
+            plant.sim.disturbance = Disturbance()  # off until the engagement
 
     def _apply_load(self, t_us: int) -> None:
-        """Switch the held-back disturbance on at first arm + delay (at a sample)."""
-        if self._load_at_us is None:
-            if self.state.armed:
-                self._load_at_us = t_us + self._load_delay_us
-            return
-        if t_us >= self._load_at_us:
+        """Switch the held-back disturbance on at the engagement (at a sample), its clock
+        from 0: d(t) of eq 60 then has the phase it has in the scenario (case 1's step meets
+        the disturbance's crest, as offline; on the board's clock it met other phases, and
+        the step needed more than the 10 V the valve has)."""
+        st = self.state
+        if st.armed and st.dac != st.zero_code:
+            self.plant.sim.t = 0.0
             self.plant.sim.disturbance = self._load  # type: ignore[assignment]
             self._load = None
 
@@ -596,10 +596,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--null-offset', type=float, help='true valve null offset [V]')
     p.add_argument('--no-disturbance', action='store_true', help='switch eq-60 off')
     p.add_argument(
-        '--load-after-arm',
-        type=float,
-        metavar='S',
-        help='hold the eq-60 disturbance off until S seconds after the first arming',
+        '--load-at-engage',
+        action='store_true',
+        help='hold the eq-60 disturbance off until the board is armed with a command other '
+        'than 0 V (the engagement), and run its clock from 0 there',
     )
     p.add_argument('--theta0', type=float, default=0.0, help='initial angle, at rest [rad]')
     p.add_argument('--duration', type=float, default=0.0, help='run length [s]; 0 = forever')
@@ -682,10 +682,6 @@ def _build(args: argparse.Namespace) -> tuple[EmulatedBoard, float]:
     )
     if not (math.isfinite(args.duration) and args.duration >= 0.0):
         raise ConfigError(f'--duration must be >= 0, got {args.duration}')
-    if args.load_after_arm is not None and not (
-        math.isfinite(args.load_after_arm) and args.load_after_arm >= 0.0
-    ):
-        raise ConfigError(f'--load-after-arm must be >= 0 s, got {args.load_after_arm}')
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         sock.bind((settings.host, settings.port))
@@ -694,7 +690,7 @@ def _build(args: argparse.Namespace) -> tuple[EmulatedBoard, float]:
         raise ConfigError(f'cannot bind udp {settings.host}:{settings.port}: {exc}') from None
     sock.setblocking(False)
     board = EmulatedBoard(
-        sock, settings, calibration, Plant(sim, null), period, faults, args.load_after_arm
+        sock, settings, calibration, Plant(sim, null), period, faults, args.load_at_engage
     )
     return board, args.duration
 
