@@ -102,9 +102,10 @@ def main(argv: list[str] | None = None) -> int:
                 f'{meta["overruns"] / samples:7.1%} '
                 f'{_ms(meta.get("plant_jitter_max_s")):>13}  {cpu}'
             )
-    print('late: commands not applied from the next period on; latency: command stamp to the')
-    print('first period applying it, at the actuator, in whole periods; missed: actuator samples')
-    print('not published (overruns); jitter: the plant tick lateness (last diagnostics window).')
+    print('late: commands not applied by the next sample; latency: command stamp to the valve')
+    print("switching to it, exact from the board's reports (the simulated plant: to the first")
+    print('period applying it, whole periods); missed: actuator samples not published (overruns')
+    print('and superseded); jitter: the plant tick lateness (last diagnostics window).')
     return 0
 
 

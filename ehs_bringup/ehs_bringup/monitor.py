@@ -350,7 +350,7 @@ class Monitor:
 
     def timing(self) -> dict[str, Any]:
         """Real time without a recorder: :func:`~ehs_bringup.timing.command_timing`."""
-        from ehs_bringup.timing import command_timing
+        from ehs_bringup.timing import command_timing, note_applied
 
         def efforts(topic: str) -> dict[int, float]:
             out = {}
@@ -360,6 +360,12 @@ class Monitor:
                     out[t] = effort[0]
             return out
 
+        applied: dict[int, float] = {}
+        effect: dict[int, int] = {}  # exact, from a hardware actuator's detailed reports
+        for data in self._raw.get(contract.TOPIC_VALVE_APPLIED, []):
+            t, _n, _p, _v, effort = wire.read_joint_state(data)
+            note_applied(applied, effect, t, effort, self.scenario.period_ns)
+
         encoder = {wire.read_joint_state(d)[0] for d in self._raw[contract.TOPIC_ENCODER]}
         engaged = [
             wire.read_trajectory_point(d)[0]
@@ -368,8 +374,9 @@ class Monitor:
         return command_timing(
             [s for s in engaged if s in encoder],
             efforts(contract.TOPIC_VALVE_COMMAND),
-            efforts(contract.TOPIC_VALVE_APPLIED),
+            applied,
             self.scenario.period_ns,
+            effect if effect else None,
         )
 
     def close(self) -> None:

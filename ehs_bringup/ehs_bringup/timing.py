@@ -32,7 +32,7 @@ import numpy as np
 
 from ehs_plant.runtime import contract, wire
 
-__all__ = ['TIMING_KEYS', 'bag_timing', 'command_timing']
+__all__ = ['TIMING_KEYS', 'bag_timing', 'command_timing', 'note_applied']
 
 #: The keys of :func:`command_timing`'s result (the ``--json`` meta of a real-time run).
 TIMING_KEYS = (
@@ -130,10 +130,10 @@ def bag_timing(path: str | Path, period_ns: int, namespace: str = contract.NAMES
             t, _names, _position, _velocity, effort = wire.read_joint_state(raw)
             if topic == contract.TOPIC_ENCODER:
                 encoder.add(t)
-            elif topic == contract.TOPIC_VALVE_APPLIED and len(effort) == _DETAILED:
-                _note_effect(effect, t, effort, period_ns)
+            elif topic == contract.TOPIC_VALVE_APPLIED:
+                note_applied(applied, effect, t, effort, period_ns)
             elif effort:
-                (commands if topic == contract.TOPIC_VALVE_COMMAND else applied)[t] = effort[0]
+                commands[t] = effort[0]
     return command_timing(
         [s for s in engaged if s in encoder],
         commands,
@@ -144,6 +144,21 @@ def bag_timing(path: str | Path, period_ns: int, namespace: str = contract.NAMES
 
 
 _DETAILED = len(contract.APPLIED_DETAIL_NAMES)
+
+
+def note_applied(
+    applied: dict[int, float],
+    effect: dict[int, int],
+    t: int,
+    effort: tuple[float, ...],
+    period_ns: int,
+) -> None:
+    """One ``valve/applied`` of the period at ``t``: a hardware actuator's detailed report
+    goes to ``effect`` (when its command took effect), a plain one to ``applied``."""
+    if len(effort) == _DETAILED:
+        _note_effect(effect, t, effort, period_ns)
+    elif effort:
+        applied[t] = effort[0]
 
 
 def _note_effect(
