@@ -3,32 +3,41 @@
 """The loop with and without the live view (``ehs_launch --foxglove``), lockstep and real time.
 
 Runs ``python -m ehs_bringup.launcher`` in these forms, interleaved (one run of each form per
-round, ``--repeat`` rounds) so that the shared machine's load hits them alike:
+round, ``--repeat`` rounds, the order rotated by one form each round) so that the shared
+machine's load hits them alike:
 
-- lockstep, case 1 / proposed, separate processes, no recorder, ``--duration`` simulated s:
-  ``off`` (no live view); ``idle`` (``--foxglove``, no client: the view reads nothing);
-  ``client`` (a WebSocket client subscribed to every channel from before time starts, at the
-  view's defaults); ``client-nice0`` (the same at ``--foxglove-nice 0``: normal CPU priority);
-  ``client-1hz`` (``--foxglove-max-rate 1``: the readers exist and DDS delivers every sample
-  to them, but the view takes once a second: DDS's share alone); ``client-all``
+- lockstep, case 1 / proposed, separate processes, ``--duration`` simulated s, no recorder
+  (the view in its own process, with a DDS reader per subscribed topic): ``off`` (no live
+  view); ``idle`` (``--foxglove``, no client); ``client`` (a WebSocket client subscribed to
+  every channel from before time starts, the view's defaults); ``client-nice0``
+  (``--foxglove-nice 0``); ``client-1hz`` (``--foxglove-max-rate 1``: DDS delivers every
+  sample to the readers, the view takes once a second); ``client-all``
   (``--foxglove-max-rate 0``: every message);
-- real time, ``--realtime --compose --scenario case2 --controller proposed --duration
-  --rt-duration`` (recorded into a temporary folder): ``rt-off`` and ``rt-client`` (the same
-  client), ``rt-client-nice0``.
+- lockstep recorded (into a temporary folder): ``rec`` (no live view); ``rec-idle`` and
+  ``rec-client`` (the view served from the recorder's process, the default with a
+  recorder); ``rec-client-process`` (``--foxglove-process``: the view in its own process
+  beside the recorder);
+- real time, recorded, ``--realtime --compose --scenario case2 --controller proposed
+  --duration --rt-duration --period --rt-period``: ``rt-off``, ``rt-client`` (served from the
+  recorder), ``rt-client-process``; and the same on the emulated board (``--emulate``):
+  ``emu-off``, ``emu-client``.
 
 Per run it prints the launcher's ``meta.steps_per_s`` (lockstep) or the command timing of
-its ``--json`` meta (real time: ``late_fraction``, latency p99 and max, overruns), the CPU
-time over their lives (``/proc/<pid>/stat``, start-up included, per simulated sample) of the
-loop's processes and of the live view (and its niceness), how many messages the client
-received, and the load average; then the medians per form: lockstep steps/s and the
-slowdown against ``off``, real-time late fraction and p99. A run that does not end within
-``--run-timeout`` is stopped and run again (said in a line). Its own ROS domain (reserved
-with domain_coordinator, or ``--domain``) and localhost-only discovery. Quote
-``bench/bench_offline.py``'s figure beside the numbers.
+its ``--json`` meta (real time: late commands and their fraction of the engaged samples,
+latency p99 and max, actuator overruns), the CPU time over their lives (``/proc/<pid>/stat``,
+start-up included, per simulated sample) of the loop's processes, of the recorder and of
+the live view's own process, how many messages the client received, and the 1-minute load
+average. Each round starts with the machine's speed: one offline case-1 / proposed run
+(``bench_offline.py``'s ``best_wall``, simulated s per wall s). Then per form the median and
+the range; for each form with a baseline (``off``, ``rec``, ``rt-off``, ``emu-off``) the
+ratio of steps/s to the baseline's *in the same round* (median and range over the rounds:
+the pairing cancels most of the load's drift) or the difference of late commands. A run that
+does not end within ``--run-timeout`` is stopped and run again (said in a line). Its own
+ROS domain (reserved with domain_coordinator, or ``--domain``) and localhost-only discovery.
 
 Example::
 
-    .venv/bin/python bench/bench_live_view.py --duration 5 --repeat 3
+    .venv/bin/python bench/bench_live_view.py --forms rec,rec-client --duration 5 --repeat 6
 """
 
 from __future__ import annotations
@@ -52,10 +61,38 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ('ehs_plant', 'ehs_observers', 'ehs_planner', 'ehs_controller', 'ehs_bringup')
 _TICK = os.sysconf('SC_CLK_TCK')
 VIEW_MODULE = 'ehs_bringup.live_view_node'
-NOT_LOOP = (VIEW_MODULE, 'ehs_bringup.recorder_node')
-LOCKSTEP_FORMS = ('off', 'idle', 'client', 'client-nice0', 'client-1hz', 'client-all')
-REALTIME_FORMS = ('rt-off', 'rt-client', 'rt-client-nice0')
-DEFAULT_FORMS = ('off', 'idle', 'client', 'client-nice0', 'rt-off', 'rt-client')
+RECORDER_MODULE = 'ehs_bringup.recorder_node'
+
+
+class Form(NamedTuple):
+    """What a form runs: the mode, the recorder, the live view, a client, extra options."""
+
+    mode: str  # 'lockstep', 'realtime' or 'emulate'
+    record: bool
+    view: bool
+    client: bool
+    options: tuple[str, ...] = ()
+    baseline: str = ''  # the form it is paired with
+
+
+FORMS = {
+    'off': Form('lockstep', False, False, False),
+    'idle': Form('lockstep', False, True, False, baseline='off'),
+    'client': Form('lockstep', False, True, True, baseline='off'),
+    'client-nice0': Form('lockstep', False, True, True, ('--foxglove-nice', '0'), 'off'),
+    'client-1hz': Form('lockstep', False, True, True, ('--foxglove-max-rate', '1'), 'off'),
+    'client-all': Form('lockstep', False, True, True, ('--foxglove-max-rate', '0'), 'off'),
+    'rec': Form('lockstep', True, False, False),
+    'rec-idle': Form('lockstep', True, True, False, baseline='rec'),
+    'rec-client': Form('lockstep', True, True, True, baseline='rec'),
+    'rec-client-process': Form('lockstep', True, True, True, ('--foxglove-process',), 'rec'),
+    'rt-off': Form('realtime', True, False, False),
+    'rt-client': Form('realtime', True, True, True, baseline='rt-off'),
+    'rt-client-process': Form('realtime', True, True, True, ('--foxglove-process',), 'rt-off'),
+    'emu-off': Form('emulate', True, False, False),
+    'emu-client': Form('emulate', True, True, True, baseline='emu-off'),
+}
+DEFAULT_FORMS = ('rec', 'rec-client', 'rec-client-process', 'off', 'client')
 
 
 def _free_port() -> int:
@@ -67,7 +104,7 @@ def _free_port() -> int:
 async def _subscribe_all(port: int, stop: threading.Event, counts: list[int]) -> None:
     import websockets
 
-    for _ in range(200):  # the server comes up a little after the launcher starts
+    for _ in range(300):  # the server comes up a little after the launcher starts
         try:
             ws = await websockets.connect(
                 f'ws://127.0.0.1:{port}', subprotocols=['foxglove.sdk.v1'], max_size=None
@@ -104,26 +141,26 @@ class Run(NamedTuple):
 
     meta: dict[str, Any]
     received: int  # messages the client received
-    cpu: float  # live view CPU [s], 0 without one
-    nice: int | None  # the live view's niceness
+    view_cpu: float  # CPU [s] of the live view's own process, 0 without one
+    recorder_cpu: float  # CPU [s] of the recorder (with the hosted view), 0 without one
     loop_cpu: float  # CPU [s] of the loop's processes (the launcher's other children)
+    load: float  # 1-minute load average at the end
+    samples: float  # simulated samples of the run
 
 
-def _command(form: str, args: argparse.Namespace, tmp: Path, port: int) -> list[str]:
+def _command(name: str, args: argparse.Namespace, tmp: Path, port: int) -> list[str]:
+    form = FORMS[name]
     cmd = [sys.executable, '-m', 'ehs_bringup.launcher', '--json', str(tmp / 'run.json')]
-    if form.startswith('rt-'):
-        cmd += ['--realtime', '--compose', '--scenario', 'case2', '--controller', 'proposed']
-        cmd += ['--duration', str(args.rt_duration), '--bag-dir', str(tmp / 'bags')]
+    if form.mode == 'lockstep':
+        cmd += ['--duration', str(args.duration)]
     else:
-        cmd += ['--duration', str(args.duration), '--no-record']
-    if form not in ('off', 'rt-off'):
-        cmd += ['--foxglove', str(port)]
-    if form.endswith('client-all'):
-        cmd += ['--foxglove-max-rate', '0']
-    if form.endswith('client-1hz'):
-        cmd += ['--foxglove-max-rate', '1']
-    if form.endswith('nice0'):
-        cmd += ['--foxglove-nice', '0']
+        cmd += ['--realtime', '--compose', '--scenario', 'case2', '--controller', 'proposed']
+        cmd += ['--duration', str(args.rt_duration), '--period', str(args.rt_period)]
+        if form.mode == 'emulate':
+            cmd += ['--emulate']
+    cmd += ['--bag-dir', str(tmp / 'bags')] if form.record else ['--no-record']
+    if form.view:
+        cmd += ['--foxglove', str(port), *form.options]
     return cmd
 
 
@@ -135,25 +172,26 @@ class StalledError(Exception):
 STALLS: dict[str, int] = {}
 
 
-def _run(form: str, args: argparse.Namespace, env: dict[str, str]) -> Run:
+def _run(name: str, args: argparse.Namespace, env: dict[str, str]) -> Run:
     for _ in range(3):
         try:
-            return _run_once(form, args, env)
+            return _run_once(name, args, env)
         except StalledError:
-            STALLS[form] = STALLS.get(form, 0) + 1
-            print(f'      {form}: no end after {args.run_timeout:g} s, stopped; again', flush=True)
-    raise SystemExit(f'{form}: stalled three times')
+            STALLS[name] = STALLS.get(name, 0) + 1
+            print(f'      {name}: no end after {args.run_timeout:g} s, stopped; again', flush=True)
+    raise SystemExit(f'{name}: stalled three times')
 
 
-def _run_once(form: str, args: argparse.Namespace, env: dict[str, str]) -> Run:
+def _run_once(name: str, args: argparse.Namespace, env: dict[str, str]) -> Run:
+    form = FORMS[name]
     with tempfile.TemporaryDirectory() as folder:
         tmp = Path(folder)
         port = _free_port()
-        cmd = _command(form, args, tmp, port)
+        cmd = _command(name, args, tmp, port)
         counts = [0]
         stop = threading.Event()
         client = None
-        if 'client' in form:
+        if form.client:
             client = threading.Thread(
                 target=lambda: asyncio.run(_subscribe_all(port, stop, counts)), daemon=True
             )
@@ -161,12 +199,12 @@ def _run_once(form: str, args: argparse.Namespace, env: dict[str, str]) -> Run:
         log = tmp / 'out.txt'
         with open(log, 'w') as sink:
             proc = subprocess.Popen(cmd, env=env, stdout=sink, stderr=subprocess.STDOUT)
-            seen: dict[int, tuple[str, float, int]] = {}
+            seen: dict[int, tuple[str, float]] = {}
             deadline = time.monotonic() + args.run_timeout
             while proc.poll() is None and time.monotonic() < deadline:
-                for pid, (module, cpu, nice) in _children(proc.pid).items():
+                for pid, (module, cpu) in _descendants(proc.pid).items():
                     # An exited child (a zombie until reaped) has no command line left.
-                    seen[pid] = (module or seen.get(pid, ('',))[0], cpu, nice)
+                    seen[pid] = (module or seen.get(pid, ('',))[0], cpu)
                 time.sleep(0.1)
             stalled = proc.poll() is None
             if stalled:
@@ -180,55 +218,85 @@ def _run_once(form: str, args: argparse.Namespace, env: dict[str, str]) -> Run:
         if client is not None:
             client.join(5.0)
         if stalled:
-            raise StalledError(form)
+            raise StalledError(name)
         if proc.returncode != 0:
             lines = [ln for ln in log.read_text().splitlines() if ' t = ' not in ln]
             tail = '\n'.join(lines[-40:])
-            raise SystemExit(f'{form}: launcher exit {proc.returncode}\n{tail}')
+            raise SystemExit(f'{name}: launcher exit {proc.returncode}\n{tail}')
         doc = json.loads((tmp / 'run.json').read_text())
-        view = [(cpu, nice) for module, cpu, nice in seen.values() if module == VIEW_MODULE]
-        loop = sum(cpu for module, cpu, _ in seen.values() if module not in NOT_LOOP)
-        cpu, nice = view[0] if view else (0.0, None)
-        return Run(doc['meta'], counts[0], cpu, nice, loop)
+
+        def cpu_of(module: str) -> float:
+            return sum(cpu for m, cpu in seen.values() if m == module)
+
+        loop = sum(cpu for m, cpu in seen.values() if m not in (VIEW_MODULE, RECORDER_MODULE))
+        duration = args.duration if form.mode == 'lockstep' else args.rt_duration
+        period = 0.001 if form.mode == 'lockstep' else args.rt_period
+        return Run(
+            doc['meta'],
+            counts[0],
+            cpu_of(VIEW_MODULE),
+            cpu_of(RECORDER_MODULE),
+            loop,
+            os.getloadavg()[0],
+            duration / period,
+        )
 
 
-def _children(launcher: int) -> dict[int, tuple[str, float, int]]:
-    """pid -> (module run with ``-m``, CPU seconds so far, niceness) of the launcher's children."""
+def _descendants(launcher: int) -> dict[int, tuple[str, float]]:
+    """pid -> (module run with ``-m``, CPU seconds so far) of the launcher's children (and
+    theirs: a ``chrt`` prefix execs, a ``-m`` module is found in the command line)."""
     out = {}
+    parents = {launcher}
+    stats = []
     for entry in Path('/proc').iterdir():
         if not entry.name.isdigit():
             continue
         try:
             fields = (entry / 'stat').read_text().rsplit(')', 1)[1].split()
-            if int(fields[1]) != launcher:
-                continue
             argv = (entry / 'cmdline').read_bytes().split(b'\0')
         except OSError:
             continue
+        stats.append((int(entry.name), int(fields[1]), fields, argv))
+    for pid, ppid, fields, argv in sorted(stats):
+        if ppid not in parents:
+            continue
+        parents.add(pid)
         module = argv[argv.index(b'-m') + 1].decode() if b'-m' in argv else ''
-        cpu = (int(fields[11]) + int(fields[12])) / _TICK
-        out[int(entry.name)] = (module, cpu, int(fields[16]))
+        out[pid] = (module, (int(fields[11]) + int(fields[12])) / _TICK)
     return out
+
+
+def _machine_speed() -> float:
+    """Simulated s per wall s of one offline case-1 / proposed run (bench_offline.py)."""
+    sys.path.insert(0, str(ROOT / 'bench'))
+    from bench_offline import best_wall
+
+    from ehs_bringup.scenario import load_scenario
+
+    scenario = load_scenario('case1')
+    return scenario.duration / best_wall(scenario, 'proposed', 1)
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=5.0, help='lockstep simulated s')
     parser.add_argument('--rt-duration', type=float, default=4.0, help='real-time s')
+    parser.add_argument(
+        '--rt-period', type=float, default=0.001, help='real-time period [s] (0.002: 500 Hz)'
+    )
     parser.add_argument('--repeat', type=int, default=3, help='rounds (runs per form)')
     parser.add_argument(
-        '--run-timeout', type=float, default=90.0, help='wall s before a run counts as stalled'
+        '--run-timeout', type=float, default=120.0, help='wall s before a run counts as stalled'
     )
+    parser.add_argument('--forms', default=','.join(DEFAULT_FORMS), help=f'of {", ".join(FORMS)}')
     parser.add_argument(
-        '--forms',
-        default=','.join(DEFAULT_FORMS),
-        help=f'of {", ".join(LOCKSTEP_FORMS + REALTIME_FORMS)}',
+        '--no-speed', action='store_true', help='skip the offline speed run of each round'
     )
     parser.add_argument(
         '--domain', type=int, help='ROS_DOMAIN_ID (default: a free one from domain_coordinator)'
     )
     args = parser.parse_args()
-    unknown = set(args.forms.split(',')) - set(LOCKSTEP_FORMS + REALTIME_FORMS) - {''}
+    unknown = set(args.forms.split(',')) - set(FORMS) - {''}
     if unknown:
         parser.error(f'unknown forms: {", ".join(sorted(unknown))}')
     if args.domain is None:
@@ -240,42 +308,48 @@ def main() -> int:
     return _bench(args)
 
 
-def _num(value: float | None, scale: float, spec: str) -> str:
-    return 'n/a' if value is None else format(scale * value, spec)
-
-
-def _summary(values: list[float | None], scale: float, spec: str) -> str:
-    """Median (range) of the values that exist, and how many runs had none."""
-    known = sorted(scale * v for v in values if v is not None)
-    if not known:
+def _stats(values: list[float], spec: str) -> str:
+    """Median (range) of ``values``."""
+    if not values:
         return 'n/a'
-    text = f'{statistics.median(known):{spec}} (range {known[0]:{spec}}-{known[-1]:{spec}})'
-    missing = len(values) - len(known)
-    return text + (f', {missing} runs without' if missing else '')
+    return f'{statistics.median(values):{spec}} ({min(values):{spec}}-{max(values):{spec}})'
 
 
-def _describe(form: str, run: Run, args: argparse.Namespace) -> str:
-    meta = run.meta
-    if form.startswith('rt-'):
-        text = (
-            f'late {_num(meta["late_fraction"], 1.0, ".4f")}, p99 '
-            f'{_num(meta["latency_p99_s"], 1e3, ".1f")} ms, max '
-            f'{_num(meta["latency_max_s"], 1e3, ".1f")} ms, {meta["overruns"]} overruns, '
-            f'{meta["engaged_samples"]} engaged samples'
-        )
-        samples = args.rt_duration * 1000.0
-    else:
+def _per_sample(runs: list[Run], field: str) -> str:
+    """Median (range) of a CPU field of ``runs`` in µs per simulated sample."""
+    return _stats([1e6 * getattr(r, field) / r.samples for r in runs], '.0f')
+
+
+def _late(meta: dict[str, Any]) -> float | None:
+    """Late commands of a real-time run (its late fraction of the engaged samples)."""
+    fraction = meta.get('late_fraction')
+    return None if fraction is None else fraction * meta.get('engaged_samples', 0)
+
+
+def _describe(name: str, run: Run) -> str:
+    form, meta = FORMS[name], run.meta
+    if form.mode == 'lockstep':
         text = f'{meta["steps_per_s"]:5.0f} steps/s'
-        samples = args.duration * 1000.0
-    text += f', loop CPU {1e6 * run.loop_cpu / samples:.0f} µs/sample'
-    if 'client' in form:
-        text += f', {run.received} messages to the client'
-    if form not in ('off', 'rt-off'):
-        text += (
-            f', live view CPU {run.cpu:.2f} s = {1e6 * run.cpu / samples:.0f} µs/sample'
-            f' (nice {run.nice})'
+    else:
+        late = _late(meta)
+        text = (
+            f'late {"n/a" if late is None else f"{late:.0f}"} of {meta["engaged_samples"]} '
+            f'engaged ({_fmt(meta["late_fraction"], 1.0, ".4f")}), p99 '
+            f'{_fmt(meta["latency_p99_s"], 1e3, ".1f")} ms, max '
+            f'{_fmt(meta["latency_max_s"], 1e3, ".1f")} ms, {meta["overruns"]} overruns'
         )
+    text += f', CPU/sample: loop {1e6 * run.loop_cpu / run.samples:.0f} µs'
+    if form.record:
+        text += f', recorder {1e6 * run.recorder_cpu / run.samples:.0f} µs'
+    if run.view_cpu:
+        text += f', view process {1e6 * run.view_cpu / run.samples:.0f} µs'
+    if form.client:
+        text += f'; {run.received} messages to the client'
     return text
+
+
+def _fmt(value: float | None, scale: float, spec: str) -> str:
+    return 'n/a' if value is None else format(scale * value, spec)
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -291,37 +365,51 @@ def _bench(args: argparse.Namespace) -> int:
         }
     )
     runs: dict[str, list[Run]] = {f: [] for f in forms}
-    loads = []
+    speeds: list[float] = []
     for n in range(args.repeat):
-        for form in forms:
-            run = _run(form, args, env)
-            runs[form].append(run)
-            loads.append(os.getloadavg()[0])
-            line = f'run {n + 1} {form:15s}: {_describe(form, run, args)} (load {loads[-1]:.1f})'
+        if not args.no_speed:
+            speeds.append(_machine_speed())
+            speed = f'offline case1/proposed {speeds[-1]:.1f} simulated s/s'
+            print(f'round {n + 1}: {speed}', flush=True)
+        for name in forms[n % len(forms) :] + forms[: n % len(forms)]:
+            run = _run(name, args, env)
+            runs[name].append(run)
+            line = f'run {n + 1} {name:18s}: {_describe(name, run)} (load {run.load:.1f})'
             print(line, flush=True)
-    print(f'\nload average (1 min) during the runs: {min(loads):.1f}-{max(loads):.1f}')
+    loads = [r.load for v in runs.values() for r in v]
+    print(f'\nload average (1 min) after the runs: {min(loads):.1f}-{max(loads):.1f}')
+    if speeds:
+        print(f'offline case1/proposed per round: {_stats(speeds, ".1f")} simulated s/s')
     if STALLS:
         print('stalled and run again: ' + ', '.join(f'{f} {n}x' for f, n in STALLS.items()))
-    lockstep = {f: [r.meta['steps_per_s'] for r in v] for f, v in runs.items() if f[:3] != 'rt-'}
-    base = statistics.median(lockstep['off']) if lockstep.get('off') else None
-    samples = 1000.0 * args.duration
-    for form, values in lockstep.items():
-        median = statistics.median(values)
-        rel = f', {100.0 * (median / base - 1.0):+.1f} % against off' if base else ''
-        spread = f'{min(values):.0f}-{max(values):.0f}'
-        loop = statistics.median(1e6 * r.loop_cpu / samples for r in runs[form])
-        view = statistics.median(1e6 * r.cpu / samples for r in runs[form])
-        print(
-            f'{form:15s}: median {median:.0f} steps/s (range {spread}){rel}; CPU per sample, '
-            f'median: loop {loop:.0f} µs, live view {view:.0f} µs'
-        )
-    for form, values in runs.items():
-        if form[:3] != 'rt-':
-            continue
-        late = _summary([r.meta['late_fraction'] for r in values], 1.0, '.4f')
-        p99 = _summary([r.meta['latency_p99_s'] for r in values], 1e3, '.1f')
-        overruns = _summary([r.meta['overruns'] for r in values], 1.0, '.0f')
-        print(f'{form:15s}: late fraction {late}, latency p99 {p99} ms, overruns {overruns}')
+    for name, values in runs.items():
+        form = FORMS[name]
+        cpu = f'loop {_per_sample(values, "loop_cpu")}'
+        if form.record:
+            cpu += f', recorder {_per_sample(values, "recorder_cpu")}'
+        if any(r.view_cpu for r in values):
+            cpu += f', view {_per_sample(values, "view_cpu")}'
+        base = runs.get(form.baseline, [])
+        if form.mode == 'lockstep':
+            text = f'steps/s {_stats([r.meta["steps_per_s"] for r in values], ".0f")}'
+            if base:
+                ratios = [
+                    r.meta['steps_per_s'] / b.meta['steps_per_s']
+                    for r, b in zip(values, base, strict=False)
+                ]
+                text += f'; ÷ {form.baseline} in the same round {_stats(ratios, ".3f")}'
+        else:
+            late = [v for v in map(_late, (r.meta for r in values)) if v is not None]
+            p99 = [1e3 * r.meta['latency_p99_s'] for r in values if r.meta['latency_p99_s']]
+            text = f'late commands {_stats(late, ".0f")}, p99 {_stats(p99, ".1f")} ms'
+            text += f', overruns {_stats([float(r.meta["overruns"]) for r in values], ".0f")}'
+            if base:
+                pairs = [
+                    (_late(r.meta), _late(b.meta)) for r, b in zip(values, base, strict=False)
+                ]
+                diffs = [a - b for a, b in pairs if a is not None and b is not None]
+                text += f'; late − {form.baseline} in the same round {_stats(diffs, "+.0f")}'
+        print(f'{name:18s}: {text}; CPU/sample µs: {cpu}')
     return 0
 
 

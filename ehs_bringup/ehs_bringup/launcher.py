@@ -292,7 +292,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         params = node_parameters(
             scenario, args.controller, mode='realtime' if args.realtime else 'lockstep'
         )
-        viewer = live_view.launch_command(args, LOOP_NODES['plant'])
+        viewer = live_view.launch_parameters(args, LOOP_NODES['plant'])
         args.board = bool(args.hardware or args.emulate)
         if args.hardware:
             params[DRIVER_NODE] = driver_parameters(scenario, args.hardware, args.valve_limit)
@@ -361,17 +361,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             write_params_file(params, params_file, namespace=args.namespace)
         for child in _control_children(args, params_file, env, extra):
             group.add(child)
-        if viewer is not None:
-            group.add(Child('live_view', viewer, env))
         recording = not args.no_record
+        if viewer is not None and (args.foxglove_process or not recording):
+            group.add(Child('live_view', live_view.live_view_command(viewer), env))
         if recording:
-            group.add(
-                Child(
-                    'recorder',
-                    [*args.recorder_prefix, *_recorder_command(scenario, args, params_file)],
-                    env,
-                )
-            )
+            recorder = _recorder_command(scenario, args, params_file)
+            if viewer is not None and not args.foxglove_process:  # served from what it records
+                recorder = live_view.hosted_command(recorder, viewer)
+            group.add(Child('recorder', [*args.recorder_prefix, *recorder], env))
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         monitor = Monitor(
             scenario,

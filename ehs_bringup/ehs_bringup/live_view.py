@@ -10,9 +10,11 @@ message definition of :func:`ehs_bringup.bag.format.message_definition`, so the 
 decodes a live run and a recorded bag the same way and one layout serves both
 (``config/foxglove/ehs_layout.json``, docs/visualisation.md).
 
-This module also holds what the launcher needs (:func:`add_arguments`, :func:`live_view_child`)
-so that ``ehs_bringup.launcher`` only calls it, and the rule that keeps control from Foxglove
-away from hardware (:func:`actuator_kind`, :func:`check_control`).
+This module also holds what the launcher needs (:func:`add_arguments`,
+:func:`launch_parameters`, :func:`live_view_command` for the view's own process,
+:func:`hosted_command` for the view in the recorder's process) so that
+``ehs_bringup.launcher`` only calls it, and the rule that keeps control from Foxglove away from
+hardware (:func:`actuator_kind`, :func:`check_control`).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import argparse
 import json
 import math
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from ehs_bringup.bag.format import MESSAGE_ENCODING, message_definition
@@ -30,6 +32,7 @@ from ehs_plant.runtime import contract, wire
 
 __all__ = [
     'DEFAULT_PORT',
+    'HOST_OPTION',
     'MAX_RATE',
     'SIM_PLANTS',
     'actuator_kind',
@@ -38,7 +41,10 @@ __all__ = [
     'check_control',
     'check_setpoint',
     'decode_setpoint',
+    'hosted_command',
+    'hosted_parameters',
     'launch_command',
+    'launch_parameters',
     'layout_path',
     'live_view_command',
 ]
@@ -52,6 +58,9 @@ SIM_PLANTS = ('ehs_plant.plant_node',)
 CONTROL_CHOICES = ('sim', 'hardware')
 #: The highest ``max_rate`` [Hz] of the live view (a tick per ms: the loop's own rate).
 MAX_RATE = 1000.0
+#: The recorder's option that hosts the live view in its process, followed by the live
+#: view's parameters as ``name=value`` words (:func:`hosted_command`).
+HOST_OPTION = '--live-view'
 
 
 def channel_specs() -> list[tuple[str, str, str]]:
@@ -119,8 +128,8 @@ def check_control(control: str, actuator: str) -> None:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--foxglove [PORT]``, ``--foxglove-host``, ``--foxglove-max-rate`` and
-    ``--foxglove-nice`` and ``--foxglove-control [sim|hardware]``."""
+    """``--foxglove [PORT]``, ``--foxglove-host``, ``--foxglove-max-rate``,
+    ``--foxglove-nice``, ``--foxglove-process`` and ``--foxglove-control [sim|hardware]``."""
     parser.add_argument(
         '--foxglove',
         metavar='PORT',
@@ -150,6 +159,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         'CPU priority)',
     )
     parser.add_argument(
+        '--foxglove-process',
+        action='store_true',
+        help='serve the live view from a process of its own, with a DDS reader per subscribed '
+        "topic, also when the recorder runs (default: the recorder's process serves it from "
+        'what it records; without a recorder it always has its own process)',
+    )
+    parser.add_argument(
         '--foxglove-control',
         nargs='?',
         const='sim',
@@ -166,13 +182,23 @@ def live_view_command(
     """``python -m ehs_bringup.live_view_node --ros-args ...`` with these node parameters."""
     argv = [sys.executable, '-m', 'ehs_bringup.live_view_node', '--ros-args']
     argv += ['-r', f'__ns:={namespace}']
-    for name, value in parameters.items():
-        argv += ['-p', f'{name}:={value!r}' if isinstance(value, float) else f'{name}:={value}']
+    for assignment in _assignments(parameters):
+        argv += ['-p', assignment]
     return argv
 
 
-def launch_command(args: argparse.Namespace, plant_module: str) -> list[str] | None:
-    """The live view's command for ``ehs_launch`` (``None`` without ``--foxglove``).
+def _assignments(parameters: Mapping[str, str | int | float]) -> list[str]:
+    """``name:=value`` of each parameter (a float keeps its point: ``1.0``, not ``1``)."""
+    return [
+        f'{name}:={value!r}' if isinstance(value, float) else f'{name}:={value}'
+        for name, value in parameters.items()
+    ]
+
+
+def launch_parameters(
+    args: argparse.Namespace, plant_module: str
+) -> dict[str, str | int | float] | None:
+    """The live view's node parameters for ``ehs_launch`` (``None`` without ``--foxglove``).
 
     ``plant_module``: the module the launcher starts as the plant; its actuator kind decides
     whether ``--foxglove-control`` needs ``hardware``. Raises :class:`ParameterError` for a
@@ -182,6 +208,8 @@ def launch_command(args: argparse.Namespace, plant_module: str) -> list[str] | N
     if args.foxglove is None:
         if control:
             raise ParameterError('--foxglove-control needs --foxglove')
+        if args.foxglove_process:
+            raise ParameterError('--foxglove-process needs --foxglove')
         return None
     if not 0 <= args.foxglove <= 65535:
         raise ParameterError(f'--foxglove port must be in [0, 65535], got {args.foxglove}')
@@ -198,7 +226,38 @@ def launch_command(args: argparse.Namespace, plant_module: str) -> list[str] | N
         if not 0 <= args.foxglove_nice <= 19:
             raise ParameterError(f'--foxglove-nice must be in [0, 19], got {args.foxglove_nice}')
         parameters['nice'] = args.foxglove_nice
-    return live_view_command(parameters)
+    return parameters
+
+
+def launch_command(args: argparse.Namespace, plant_module: str) -> list[str] | None:
+    """The standalone live view's command for ``ehs_launch`` (``None`` without
+    ``--foxglove``); see :func:`launch_parameters`."""
+    parameters = launch_parameters(args, plant_module)
+    return None if parameters is None else live_view_command(parameters)
+
+
+def hosted_command(recorder: list[str], parameters: Mapping[str, str | int | float]) -> list[str]:
+    """The recorder's command ``recorder`` with the live view hosted in its process.
+
+    :data:`HOST_OPTION` and the live view's parameters as ``name=value`` words go before
+    ``--ros-args`` (the recorder's own arguments: not ``name:=value``, which rcl would take
+    for remapping rules there). :func:`hosted_parameters` reads them back.
+    """
+    at = recorder.index('--ros-args') if '--ros-args' in recorder else len(recorder)
+    words = [a.replace(':=', '=', 1) for a in _assignments(parameters)]
+    return [*recorder[:at], HOST_OPTION, *words, *recorder[at:]]
+
+
+def hosted_parameters(argv: Sequence[str]) -> list[str] | None:
+    """The live view's parameters as ``name:=value`` from a host's own arguments (the
+    ``name=value`` words after :data:`HOST_OPTION`, before ``--ros-args``); ``None`` without
+    the option."""
+    own = list(argv[: argv.index('--ros-args')] if '--ros-args' in argv else argv)
+    if HOST_OPTION not in own:
+        return None
+    words = own[own.index(HOST_OPTION) + 1 :]
+    end = next((n for n, w in enumerate(words) if w.startswith('-') or '=' not in w), len(words))
+    return [w.replace('=', ':=', 1) for w in words[:end]]
 
 
 def layout_path() -> Path:

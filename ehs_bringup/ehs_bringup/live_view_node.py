@@ -90,7 +90,7 @@ from ehs_plant.runtime.node_runtime import (
 from ehs_plant.runtime.ros_params import declare_value, from_parameters, unused_overrides
 from ehs_plant.timebase import NS_PER_S
 
-__all__ = ['LiveViewNode', 'LiveViewSettings', 'lower_priority', 'main']
+__all__ = ['LiveViewNode', 'LiveViewSettings', 'lower_priority', 'lower_thread_priority', 'main']
 
 
 _STAMP_LE = struct.Struct('<4xiI').unpack_from  # encapsulation, stamp.sec, stamp.nanosec
@@ -126,6 +126,23 @@ def lower_priority(nice: int) -> int:
         except (ProcessLookupError, PermissionError):  # a thread that has just ended
             continue
     return os.getpriority(os.PRIO_PROCESS, 0)
+
+
+def lower_thread_priority(nice: int) -> int:
+    """Give the calling thread alone the normal scheduling class and a niceness of at least
+    ``nice``; its niceness.
+
+    For the view hosted in another node's process (:mod:`ehs_bringup.live_view_host`): the
+    host's threads keep their priority (a real-time recorder's SCHED_FIFO), this thread
+    leaves a real-time class if it inherited one, and the threads it starts afterwards (the
+    WebSocket server's) inherit its class and niceness. Neither needs a privilege.
+    """
+    if os.sched_getscheduler(0) != os.SCHED_OTHER:  # 0: the calling thread
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    tid = threading.get_native_id()
+    if os.getpriority(os.PRIO_PROCESS, tid) < nice:
+        os.setpriority(os.PRIO_PROCESS, tid, nice)
+    return os.getpriority(os.PRIO_PROCESS, tid)
 
 
 @dataclass(frozen=True)
@@ -220,6 +237,14 @@ def _to_ros(name: str, value: Any, like: Any) -> Parameter:
     return Parameter(name, value=value)
 
 
+def _send(sink: tuple[Any, Callable[[bytes], None], bool], data: bytes) -> int:
+    """Send ``data`` through ``sink`` if a client subscribes its channel; 1 if sent."""
+    if sink[0].has_sinks():
+        sink[1](data)
+        return 1
+    return 0
+
+
 class _LatestReader:
     """A raw, best-effort DDS reader of one topic that no wait set holds.
 
@@ -304,15 +329,20 @@ class LiveViewNode(Node):
             help_row('parameter_nodes', list, list(LOOP_NODES), _PARAMETER_NODES),
         ]
 
-    def __init__(self, **node_options: Any) -> None:
+    def __init__(self, *, fed_by: str = '', **node_options: Any) -> None:
+        """``fed_by``: '' for a view with its own readers; else the name of the node whose
+        process hosts it and feeds it (:meth:`bind`, :meth:`offer`; construct it on the
+        thread that will spin it, :class:`ehs_bringup.live_view_host.LiveViewHost`)."""
         super().__init__('live_view', **node_options)
         self.settings = s = from_parameters(self, LiveViewSettings, defaults=_defaults())
         nodes = declare_value(self, 'parameter_nodes', list(LOOP_NODES), _PARAMETER_NODES)
         for name in unused_overrides(self):
             self.get_logger().warning(f'parameter {name!r} is not a parameter of the live view')
-        self.niceness = lower_priority(s.nice)  # before the SDK starts its threads
+        self.fed_by = fed_by
+        # before the SDK starts its threads
+        self.niceness = lower_thread_priority(s.nice) if fed_by else lower_priority(s.nice)
         self.control = s.control != 'none'
-        every = s.max_rate == 0.0
+        self._every = every = s.max_rate == 0.0
         self._qos_latest, self._qos_queue = (
             QoSProfile(
                 history=HistoryPolicy.KEEP_LAST,
@@ -350,6 +380,11 @@ class LiveViewNode(Node):
         self._changes: queue.SimpleQueue[tuple[str, int]] = queue.SimpleQueue()
         self._wanted = threading.Event()  # set: a change is queued, or stop
         self._stopping = False
+        # Fed by a host: its keys -> (channel, forward, unstamped); subscribed topics.
+        self._sinks: dict[int, tuple[Any, Callable[[bytes], None], bool]] = {}
+        self._subscribed = 0
+        self._lock = threading.Lock()
+        self._next_tick_ns = 0
 
         self._param_clients: dict[str, AsyncParameterClient] = {}
         self._writable: dict[str, list[str]] = {}  # node -> run-time parameter names
@@ -388,11 +423,13 @@ class LiveViewNode(Node):
         self._forwarding = threading.Thread(
             target=self._forward_loop, name='live_view_forward', daemon=True
         )
-        self._forwarding.start()
+        if not fed_by:
+            self._forwarding.start()
         rate = 'every message' if every else f'the newest message {s.max_rate:g} times/s'
+        source = f"{fed_by}'s messages" if fed_by else 'own readers'
         self.get_logger().info(
             f'live view on ws://{s.host}:{self.server.port} ({len(self._channels)} channels, '
-            f'{rate}, nice {self.niceness}, control {s.control})'
+            f'{rate}, from the {source}, nice {self.niceness}, control {s.control})'
         )
 
     # -- jobs on the spin thread ------------------------------------------------------------
@@ -456,7 +493,14 @@ class LiveViewNode(Node):
     # -- channels (the forwarding thread) ----------------------------------------------------
 
     def client_subscribed(self, topic: str, change: int) -> None:
-        """A client (un)subscribed ``topic`` (thread-safe): queued for the forwarding thread."""
+        """A client (un)subscribed ``topic`` (thread-safe): counted when fed by a host, else
+        queued for the forwarding thread."""
+        if self.fed_by:
+            with self._lock:
+                count = max(self._subscribers.get(topic, 0) + change, 0)
+                self._subscribers[topic] = count
+                self._subscribed = sum(1 for c in self._subscribers.values() if c)
+            return
         self._changes.put((topic, change))
         self._wanted.set()
 
@@ -530,13 +574,64 @@ class LiveViewNode(Node):
         forwarded = 0
         for reader in self._readers.values():
             forwarded += reader.forward_all()
+        self._ticked(forwarded, time.monotonic_ns())
+
+    def _ticked(self, forwarded: int, now: int) -> None:
+        """Count a tick's ``forwarded`` messages; tell the clients the sample time (20 Hz)."""
         if forwarded:
             self._counts[0] += forwarded
             self._counts[1] += 1
-        now = time.monotonic_ns()
         if now >= self._next_time_ns and self._newest[0]:
             self._next_time_ns = now + _TIME_PERIOD_NS
             self.server.broadcast_time(self._newest[0])
+
+    # -- fed by a host (on the host's thread) ----------------------------------------------
+
+    def bind(self, key: int, topic: str) -> None:
+        """The host's messages under ``key`` are those of ``topic`` (absolute name); a topic
+        this view does not serve is left out."""
+        if topic in self._channels:
+            channel = self._channels[topic][0].base
+            self._sinks[key] = (channel, self._forwarder(topic, channel.log), topic in _UNSTAMPED)
+
+    def offer(
+        self, batch: Sequence[tuple[int, int, bytes]], unstamped: Sequence[tuple[int, bytes]] = ()
+    ) -> int:
+        """Forward what the clients want of the host's messages; the number forwarded.
+
+        ``batch``: ``(log time, key, CDR)`` in log-time order; ``unstamped``: ``(key, CDR)``
+        of topics without a sample time (or in ``batch``). With no subscription this is one
+        attribute test. Else, at most ``max_rate`` times per second of wall time (at the
+        first batch after each tick is due; no burst after a gap), the newest message of
+        each subscribed stamped topic is sent; every ``/diagnostics`` and ``setpoint``
+        message is sent (every message with ``max_rate`` 0). Never blocks: the SDK queues a
+        message per client and drops the oldest of a full queue.
+        """
+        if not self._subscribed:
+            return 0
+        now = time.monotonic_ns()
+        due = self._every or now >= self._next_tick_ns
+        if due:
+            self._next_tick_ns = max(self._next_tick_ns + self._period_ns, now)
+        sinks = self._sinks
+        sent = 0
+        newest: dict[int, bytes] = {}
+        for _, key, data in batch:
+            sink = sinks.get(key)
+            if sink is None:
+                continue
+            if self._every or sink[2]:
+                sent += _send(sink, data)
+            elif due:
+                newest[key] = data
+        for key, data in newest.items():
+            sent += _send(sinks[key], data)
+        for key, data in unstamped:
+            sink = sinks.get(key)
+            if sink is not None:
+                sent += _send(sink, data)
+        self._ticked(sent, now)
+        return sent
 
     # -- control: setpoints (SDK thread, then spin thread) ---------------------------------
 
@@ -677,7 +772,8 @@ class LiveViewNode(Node):
         readers destroyed (by the forwarding thread, before the node is)."""
         self._stopping = True
         self._wanted.set()
-        self._forwarding.join(timeout=2.0)
+        if self._forwarding.is_alive():
+            self._forwarding.join(timeout=2.0)
         if not self._stopped:
             self._stopped = True
             self.server.stop()
@@ -686,7 +782,7 @@ class LiveViewNode(Node):
         forwarded, ticks = self._counts
         values = {
             'port': 0 if self._stopped else self.server.port,
-            'subscribed_topics': len(self._readers),
+            'subscribed_topics': self._subscribed if self.fed_by else len(self._readers),
             'forwarded': forwarded,
             'forwarding_ticks': ticks,
             'nice': self.niceness,
@@ -697,7 +793,8 @@ class LiveViewNode(Node):
             'refused_parameter_sets': self.refused_parameter_sets,
             'service_timeouts': self.service_timeouts,
         }
-        state = 'serving' if self._readers else 'waiting for clients'
+        serving = self._subscribed if self.fed_by else self._readers
+        state = 'serving' if serving else 'waiting for clients'
         fault = f'forwarding stopped: {self.forwarding_error}' if self.forwarding_error else ''
         anomalies = (
             (self.rejected_setpoints, 'rejected setpoints'),

@@ -193,7 +193,9 @@ class RecorderNode(Node):
         )
         return [*help_rows(RecorderSettings), topics]
 
-    def __init__(self) -> None:
+    def __init__(self, live_view: Sequence[str] | None = None) -> None:
+        """``live_view``: host the live view in this process, with these ``name:=value``
+        parameters (:mod:`ehs_bringup.live_view_host`); ``None``: no live view."""
         super().__init__('recorder')
         self.settings = s = from_parameters(self, RecorderSettings)
         topics = declare_value(
@@ -287,9 +289,17 @@ class RecorderNode(Node):
         self._cpu_window = (time.monotonic(), time.process_time())
         self._status = StatusRule()
         self.diagnostics = Diagnostics(self, self._report, task='recorder', hardware_id='')
+        #: The live view served from what this recorder takes (``--live-view``), or None.
+        self.live: Any = None
+        if live_view is not None:
+            from ehs_bringup.live_view_host import LiveViewHost
+
+            self.live = LiveViewHost(self, live_view)
         try:  # last: nothing can fail after the bag exists (main() closes it)
             self.bag.open()
         except OSError as exc:
+            if self.live is not None:
+                self.live.close()
             raise ParameterError(f"parameter 'bag_dir': cannot create the bag: {exc}") from None
         self.get_logger().info(
             f'recording {len(topics)} topics to {self.bag.path} (log time: {s.log_time}, '
@@ -312,6 +322,8 @@ class RecorderNode(Node):
         hash_text = str(hash_) if hash_ and str(hash_).startswith('RIHS01_') else None
         channel = self.bag.add_topic(name, self._types[index], offers, type_hash=hash_text)
         self._channels[index] = channel
+        if self.live is not None:
+            self.live.bind(channel, name)
         return channel
 
     def _stamp_callback(self, index: int) -> Callable[[bytes], None]:
@@ -396,6 +408,8 @@ class RecorderNode(Node):
             batch.sort(key=_log_time)
             if batch[-1][0] > self._newest:
                 self._newest = batch[-1][0]
+        if self.live is not None:
+            self.live.offer(batch, unstamped)
         if unstamped:
             newest = self._newest
             batch.extend((newest, channel, data) for channel, data in unstamped)
@@ -454,7 +468,15 @@ class RecorderNode(Node):
                 quiet_since = time.monotonic()
 
     def safe_state(self) -> None:
-        """Close the bag on every exit (a run_nodes hook); a failure is a BagError."""
+        """Close the bag, then the live view, on every exit (a run_nodes hook); a failure to
+        close the bag is a BagError."""
+        try:
+            self._close_recording()
+        finally:
+            if self.live is not None:
+                self.live.close()
+
+    def _close_recording(self) -> None:
         if self.write_error is None:
             try:
                 self.close_bag()
@@ -574,14 +596,29 @@ def _timing(plant: dict[str, Any]) -> tuple[int, int]:
     return period_ns, samples
 
 
+def _hosting(assignments: list[str]) -> Callable[[], RecorderNode]:
+    """The recorder's factory with the live view in its process (these parameters)."""
+
+    def recorder() -> RecorderNode:
+        return RecorderNode(live_view=assignments)
+
+    recorder.parameter_help = RecorderNode.parameter_help  # type: ignore[attr-defined]
+    return recorder
+
+
 def main(args: Sequence[str] | None = None) -> int:
     """Entry point ``recorder_node``: record until SIGINT/SIGTERM, then close the bag.
 
     The recorder takes the signals itself (``own_signals``): a stop only ends its loop, and
     the context stays alive to drain what is still arriving before the bag is closed.
+    ``recorder_node --live-view NAME:=VALUE ... --ros-args ...`` also serves the live view
+    from this process (:mod:`ehs_bringup.live_view_host`; ``ehs_launch --foxglove``).
     """
+    from ehs_bringup.live_view import hosted_parameters
+
+    live = hosted_parameters(sys.argv[1:] if args is None else list(args)[1:])
     return run_nodes(
-        [('recorder', RecorderNode)],
+        [('recorder', RecorderNode if live is None else _hosting(live))],
         args,
         label='recorder',
         own_signals=True,
