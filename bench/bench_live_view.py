@@ -26,14 +26,21 @@ Per run it prints the launcher's ``meta.steps_per_s`` (lockstep) or the command 
 its ``--json`` meta (real time: late commands and their fraction of the engaged samples,
 latency p99 and max, actuator overruns), the CPU time over their lives (``/proc/<pid>/stat``,
 start-up included, per simulated sample) of the loop's processes, of the recorder and of
-the live view's own process, how many messages the client received, and the 1-minute load
-average. Each round starts with the machine's speed: one offline case-1 / proposed run
+the live view's own process, the recorder's own figure of CPU per message between its first
+and last message (its whole process: with the view served from it, the view's threads too),
+how many messages the client received and its CPU, and the 1-minute load average. The
+client is a Python ``websockets`` client on a thread of this process, at niceness
+``--client-nice`` (19: it stands for the Foxglove app, which takes what the loop leaves or
+runs on the user's own computer; 0: it competes with the loop for the two cores). Each
+round starts with the machine's speed: one offline case-1 / proposed run
 (``bench_offline.py``'s ``best_wall``, simulated s per wall s). Then per form the median and
 the range; for each form with a baseline (``off``, ``rec``, ``rt-off``, ``emu-off``) the
 ratio of steps/s to the baseline's *in the same round* (median and range over the rounds:
-the pairing cancels most of the load's drift) or the difference of late commands. A run that
-does not end within ``--run-timeout`` is stopped and run again (said in a line). Its own
-ROS domain (reserved with domain_coordinator, or ``--domain``) and localhost-only discovery.
+the pairing cancels most of the load's drift) or the difference of late commands. A
+lockstep run that does not end within ``--run-timeout``, or fails, is run again (said in a
+line); a real-time run that fails (a loaded machine can latch the actuator's watchdog before
+the engagement) is counted as failed, with its reason. Its own ROS domain (reserved with
+domain_coordinator, or ``--domain``) and localhost-only discovery.
 
 Example::
 
@@ -46,6 +53,7 @@ import argparse
 import asyncio
 import json
 import os
+import re
 import signal
 import socket
 import statistics
@@ -62,6 +70,9 @@ PACKAGES = ('ehs_plant', 'ehs_observers', 'ehs_planner', 'ehs_controller', 'ehs_
 _TICK = os.sysconf('SC_CLK_TCK')
 VIEW_MODULE = 'ehs_bringup.live_view_node'
 RECORDER_MODULE = 'ehs_bringup.recorder_node'
+#: The recorder's closing line: its process's CPU per message between its first and last
+#: message (every thread: with the view served from its process, the view's too).
+RECORDER_FIGURES = re.compile(r'\[recorder\].*closed .* CPU [\d.]+ s \(([\d.]+) us/message')
 
 
 class Form(NamedTuple):
@@ -101,7 +112,17 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-async def _subscribe_all(port: int, stop: threading.Event, counts: list[int]) -> None:
+def _client_thread(port: int, stop: threading.Event, counts: list[int], nice: int) -> None:
+    """The client, on its own thread at niceness ``nice``; CPU seconds in ``counts[1]``."""
+    os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), nice)
+    start = time.thread_time()
+    try:
+        asyncio.run(_subscribe_all(port, stop, counts))
+    finally:
+        counts[1] = time.thread_time() - start
+
+
+async def _subscribe_all(port: int, stop: threading.Event, counts: list[Any]) -> None:
     import websockets
 
     for _ in range(300):  # the server comes up a little after the launcher starts
@@ -141,11 +162,13 @@ class Run(NamedTuple):
 
     meta: dict[str, Any]
     received: int  # messages the client received
+    client_cpu: float  # CPU [s] of the client's thread
     view_cpu: float  # CPU [s] of the live view's own process, 0 without one
     recorder_cpu: float  # CPU [s] of the recorder (with the hosted view), 0 without one
     loop_cpu: float  # CPU [s] of the loop's processes (the launcher's other children)
     load: float  # 1-minute load average at the end
     samples: float  # simulated samples of the run
+    recorder_us: float | None  # the recorder's CPU per message between its first and last
 
 
 def _command(name: str, args: argparse.Namespace, tmp: Path, port: int) -> list[str]:
@@ -165,8 +188,9 @@ def _command(name: str, args: argparse.Namespace, tmp: Path, port: int) -> list[
 
 
 class StalledError(Exception):
-    """A run that did not end within ``--run-timeout`` (the lockstep graph that loses its
-    first sample on a loaded machine, docs/reliability.md): it is stopped and run again."""
+    """A lockstep run that did not end within ``--run-timeout`` (the lockstep graph that
+    loses its first sample on a loaded machine, docs/reliability.md) or failed: it is run
+    again."""
 
 
 STALLS: dict[str, int] = {}
@@ -178,7 +202,9 @@ def _run(name: str, args: argparse.Namespace, env: dict[str, str]) -> Run:
             return _run_once(name, args, env)
         except StalledError:
             STALLS[name] = STALLS.get(name, 0) + 1
-            print(f'      {name}: no end after {args.run_timeout:g} s, stopped; again', flush=True)
+            print(
+                f'      {name}: no end after {args.run_timeout:g} s or failed; again', flush=True
+            )
     raise SystemExit(f'{name}: stalled three times')
 
 
@@ -188,12 +214,12 @@ def _run_once(name: str, args: argparse.Namespace, env: dict[str, str]) -> Run:
         tmp = Path(folder)
         port = _free_port()
         cmd = _command(name, args, tmp, port)
-        counts = [0]
+        counts: list[Any] = [0, 0.0]
         stop = threading.Event()
         client = None
         if form.client:
             client = threading.Thread(
-                target=lambda: asyncio.run(_subscribe_all(port, stop, counts)), daemon=True
+                target=_client_thread, args=(port, stop, counts, args.client_nice), daemon=True
             )
             client.start()
         log = tmp / 'out.txt'
@@ -201,10 +227,16 @@ def _run_once(name: str, args: argparse.Namespace, env: dict[str, str]) -> Run:
             proc = subprocess.Popen(cmd, env=env, stdout=sink, stderr=subprocess.STDOUT)
             seen: dict[int, tuple[str, float]] = {}
             deadline = time.monotonic() + args.run_timeout
+            next_scan = 0.0
             while proc.poll() is None and time.monotonic() < deadline:
-                for pid, (module, cpu) in _descendants(proc.pid).items():
-                    # An exited child (a zombie until reaped) has no command line left.
-                    seen[pid] = (module or seen.get(pid, ('',))[0], cpu)
+                if time.monotonic() >= next_scan:  # new processes: a scan of /proc, ~1/s
+                    next_scan = time.monotonic() + 1.0
+                    for pid, (module, cpu) in _descendants(proc.pid).items():
+                        seen[pid] = (module or seen.get(pid, ('',))[0], cpu)
+                for pid, (module, _) in list(seen.items()):  # the known ones: their stat
+                    cpu = _cpu_of(pid)
+                    if cpu is not None:  # an exited child has no stat left: its last value
+                        seen[pid] = (module, cpu)
                 time.sleep(0.1)
             stalled = proc.poll() is None
             if stalled:
@@ -221,9 +253,16 @@ def _run_once(name: str, args: argparse.Namespace, env: dict[str, str]) -> Run:
             raise StalledError(name)
         if proc.returncode != 0:
             lines = [ln for ln in log.read_text().splitlines() if ' t = ' not in ln]
-            tail = '\n'.join(lines[-40:])
-            raise SystemExit(f'{name}: launcher exit {proc.returncode}\n{tail}')
+            why = next((ln for ln in lines if 'FAULT' in ln or 'refused' in ln), lines[-1])
+            if form.mode == 'lockstep' or not (tmp / 'run.json').is_file():
+                if form.mode != 'lockstep':  # a real-time run that failed is a figure too
+                    print(f'      {name}: launcher exit {proc.returncode}: {why}', flush=True)
+                    load = os.getloadavg()[0]
+                    return Run({}, counts[0], counts[1], 0.0, 0.0, 0.0, load, 1.0, None)
+                print(f'      {name}: launcher exit {proc.returncode}: {lines[-1]}', flush=True)
+                raise StalledError(name)  # a lockstep run that failed is run again
         doc = json.loads((tmp / 'run.json').read_text())
+        figures = RECORDER_FIGURES.search(log.read_text())
 
         def cpu_of(module: str) -> float:
             return sum(cpu for m, cpu in seen.values() if m == module)
@@ -234,11 +273,13 @@ def _run_once(name: str, args: argparse.Namespace, env: dict[str, str]) -> Run:
         return Run(
             doc['meta'],
             counts[0],
+            counts[1],
             cpu_of(VIEW_MODULE),
             cpu_of(RECORDER_MODULE),
             loop,
             os.getloadavg()[0],
             duration / period,
+            float(figures.group(1)) if figures else None,
         )
 
 
@@ -266,6 +307,15 @@ def _descendants(launcher: int) -> dict[int, tuple[str, float]]:
     return out
 
 
+def _cpu_of(pid: int) -> float | None:
+    """CPU seconds so far of process ``pid`` (``None`` once it is gone)."""
+    try:
+        fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / _TICK
+
+
 def _machine_speed() -> float:
     """Simulated s per wall s of one offline case-1 / proposed run (bench_offline.py)."""
     sys.path.insert(0, str(ROOT / 'bench'))
@@ -289,6 +339,14 @@ def main() -> int:
         '--run-timeout', type=float, default=120.0, help='wall s before a run counts as stalled'
     )
     parser.add_argument('--forms', default=','.join(DEFAULT_FORMS), help=f'of {", ".join(FORMS)}')
+    parser.add_argument(
+        '--client-nice',
+        type=int,
+        default=19,
+        help="niceness of the client's thread (default 19: the client stands for the Foxglove "
+        "app, which takes what the loop leaves or runs on the user's own computer; 0: it "
+        'competes with the loop)',
+    )
     parser.add_argument(
         '--no-speed', action='store_true', help='skip the offline speed run of each round'
     )
@@ -321,13 +379,16 @@ def _per_sample(runs: list[Run], field: str) -> str:
 
 
 def _late(meta: dict[str, Any]) -> float | None:
-    """Late commands of a real-time run (its late fraction of the engaged samples)."""
+    """Late commands of a real-time run (its late fraction of the engaged samples); None for
+    a run that failed or engaged no sample."""
     fraction = meta.get('late_fraction')
     return None if fraction is None else fraction * meta.get('engaged_samples', 0)
 
 
 def _describe(name: str, run: Run) -> str:
     form, meta = FORMS[name], run.meta
+    if not meta:
+        return 'failed'
     if form.mode == 'lockstep':
         text = f'{meta["steps_per_s"]:5.0f} steps/s'
     else:
@@ -341,10 +402,12 @@ def _describe(name: str, run: Run) -> str:
     text += f', CPU/sample: loop {1e6 * run.loop_cpu / run.samples:.0f} µs'
     if form.record:
         text += f', recorder {1e6 * run.recorder_cpu / run.samples:.0f} µs'
+        if run.recorder_us is not None:
+            text += f' (running: {run.recorder_us:.1f} µs/message)'
     if run.view_cpu:
         text += f', view process {1e6 * run.view_cpu / run.samples:.0f} µs'
     if form.client:
-        text += f'; {run.received} messages to the client'
+        text += f'; {run.received} messages to the client (its CPU {run.client_cpu:.2f} s)'
     return text
 
 
@@ -384,11 +447,14 @@ def _bench(args: argparse.Namespace) -> int:
         print('stalled and run again: ' + ', '.join(f'{f} {n}x' for f, n in STALLS.items()))
     for name, values in runs.items():
         form = FORMS[name]
-        cpu = f'loop {_per_sample(values, "loop_cpu")}'
+        done = [r for r in values if r.meta]  # a failed real-time run has no figures
+        cpu = f'loop {_per_sample(done, "loop_cpu")}'
         if form.record:
-            cpu += f', recorder {_per_sample(values, "recorder_cpu")}'
-        if any(r.view_cpu for r in values):
-            cpu += f', view {_per_sample(values, "view_cpu")}'
+            cpu += f', recorder {_per_sample(done, "recorder_cpu")}'
+            running = [r.recorder_us for r in done if r.recorder_us is not None]
+            cpu += f' (running: {_stats(running, ".1f")} µs/message)'
+        if any(r.view_cpu for r in done):
+            cpu += f', view {_per_sample(done, "view_cpu")}'
         base = runs.get(form.baseline, [])
         if form.mode == 'lockstep':
             text = f'steps/s {_stats([r.meta["steps_per_s"] for r in values], ".0f")}'
@@ -399,10 +465,11 @@ def _bench(args: argparse.Namespace) -> int:
                 ]
                 text += f'; ÷ {form.baseline} in the same round {_stats(ratios, ".3f")}'
         else:
-            late = [v for v in map(_late, (r.meta for r in values)) if v is not None]
-            p99 = [1e3 * r.meta['latency_p99_s'] for r in values if r.meta['latency_p99_s']]
-            text = f'late commands {_stats(late, ".0f")}, p99 {_stats(p99, ".1f")} ms'
-            text += f', overruns {_stats([float(r.meta["overruns"]) for r in values], ".0f")}'
+            late = [v for v in map(_late, (r.meta for r in done)) if v is not None]
+            p99 = [1e3 * r.meta['latency_p99_s'] for r in done if r.meta['latency_p99_s']]
+            text = f'failed {len(values) - len(done)} of {len(values)}; '
+            text += f'late commands {_stats(late, ".0f")}, p99 {_stats(p99, ".1f")} ms'
+            text += f', overruns {_stats([float(r.meta["overruns"]) for r in done], ".0f")}'
             if base:
                 pairs = [
                     (_late(r.meta), _late(b.meta)) for r, b in zip(values, base, strict=False)

@@ -2,10 +2,17 @@
 # SPDX-License-Identifier: Apache-2.0
 """The live view as the Foxglove app sees it: ``ehs_launch --foxglove`` and a WebSocket client.
 
-One lockstep run of 8 s (real processes over Fast DDS, a private domain, a free port) with
-``--foxglove 0 --foxglove-control``; a client written here with ``websockets`` speaks the
-Foxglove WebSocket protocol (subprotocol ``foxglove.sdk.v1``: JSON control messages, binary
-message data ``0x01 | subscription u32 | timestamp u64 | payload``) and checks that
+One recorded lockstep run of 8 s (real processes over Fast DDS, a private domain, a free
+port) with ``--foxglove 0 --foxglove-control``, once for each way of serving the view: from
+the recorder's process, fed by what it records (the default with a recorder), and in a
+process of its own with DDS readers (``--foxglove-process``; what ``--no-record`` runs). A
+client written here with ``websockets`` speaks the Foxglove WebSocket protocol (subprotocol
+``foxglove.sdk.v1``: JSON control messages, binary message data ``0x01 | subscription u32 |
+timestamp u64 | payload``) and checks that
+
+- the view is served the way asked: from the recorder, no node ``live_view`` has a
+  subscription on the graph while the client is subscribed to every channel (the
+  recorder's are seen at the same time); in its own process, ``live_view`` subscribes;
 
 - every topic of the contract is advertised once, with its ``ros2msg`` schema (the text
   rosbag2 stores for that type) and message encoding ``cdr``;
@@ -22,8 +29,11 @@ message data ``0x01 | subscription u32 | timestamp u64 | payload``) and checks t
   an open end in the field) is refused with the node's reason, and the value stays; a valid
   change of a controller gain is taken; the parameter list holds the run-time parameters only.
 
-Also, without ROS: the launcher refuses ``--foxglove-control`` with a hardware actuator
-unless ``hardware`` is given, and the setpoint checks.
+Also: a recorder hosting a view with a bad parameter stops at start (exit 2, the reason, no
+bag); and without ROS: the launcher refuses ``--foxglove-control`` with a hardware actuator
+unless ``hardware`` is given, the recorder's command carries the view's parameters to it
+(and none that rcl would take for a remapping), the view's thread leaves a real-time
+scheduling class while the host's threads keep theirs, and the setpoint checks.
 """
 
 from __future__ import annotations
@@ -32,8 +42,11 @@ import argparse
 import asyncio
 import json
 import math
+import os
 import struct
+import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -42,7 +55,16 @@ import pytest
 import yaml
 
 from ehs_bringup.bag.reader import find_bags
-from ehs_bringup.live_view import add_arguments, check_setpoint, decode_setpoint, launch_command
+from ehs_bringup.live_view import (
+    HOST_OPTION,
+    add_arguments,
+    check_setpoint,
+    decode_setpoint,
+    hosted_command,
+    hosted_parameters,
+    launch_command,
+    launch_parameters,
+)
 from ehs_bringup.scenario import scenario_path
 from ehs_plant.errors import ParameterError
 
@@ -130,6 +152,7 @@ class Session:
         self.times: list[int] = []
         self.subscription_topic: dict[int, str] = {}
         self.arrivals: dict[str, list[float]] = {t: [] for t in TOPICS}  # time.monotonic()
+        self.graph: set[str] = set()  # nodes subscribed to /ehs/encoder, seen mid-run
 
 
 async def _receive(ws: Any, session: Session) -> None:
@@ -171,7 +194,14 @@ def _raw_reference_values(session: Session, store: Any) -> list[float]:
     ]
 
 
-async def _client(port: int, session: Session) -> None:
+def _subscriber_nodes(node: Any, topic: str) -> set[str]:
+    """Names of the nodes with a subscription on ``topic``, as the graph lists them."""
+    return {info.node_name for info in node.get_subscriptions_info_by_topic(topic)}
+
+
+async def _client(port: int, session: Session, graph: Any = None) -> None:
+    """The client's session; with ``graph`` (a node), also the subscribers of the encoder
+    once the client is subscribed and the setpoint is through (``session.graph``)."""
     import websockets
 
     store = _store()
@@ -214,6 +244,13 @@ async def _client(port: int, session: Session) -> None:
         await _until(
             lambda: SETPOINT in _raw_reference_values(session, store), 20.0, 'the setpoint'
         )
+        if graph is not None:  # every subscription is in place and discovered by now
+            await _until(
+                lambda: 'recorder' in _subscriber_nodes(graph, '/ehs/encoder'),
+                20.0,
+                "the recorder's subscription on the graph",
+            )
+            session.graph = _subscriber_nodes(graph, '/ehs/encoder')
         for request_id, name, value in (
             ('bad', '/ehs/planner.v_max', 0.0),
             ('good', '/ehs/controller.k1', 300.0),
@@ -254,18 +291,37 @@ def _scenario(tmp_path: Path) -> Path:
 
 
 @pytest.mark.ros
-def test_foxglove_client_sees_the_bag_and_controls_the_run(launch, tmp_path: Path):
+@pytest.mark.parametrize('hosting', ['recorder', 'process'])
+def test_foxglove_client_sees_the_bag_and_controls_the_run(
+    launch, make_node, tmp_path: Path, hosting: str
+):
     bag_dir = tmp_path / 'bags'
     scenario = _scenario(tmp_path)
     args = f'--controller proposed --bag-dir {bag_dir} --foxglove 0 --foxglove-control'
+    if hosting == 'process':
+        args += ' --foxglove-process'
     command = [sys.executable, '-m', 'ehs_bringup.launcher', '--scenario', str(scenario)]
     proc = launch(command + args.split(), 'launch')
-    port = int(proc.wait_for_line(r'live view on ws://127\.0\.0\.1:(\d+)', 60.0).group(1))
+    line = proc.wait_for_line(r'\[(\w+)\].*live view on ws://127\.0\.0\.1:(\d+) \((.*)\)', 60.0)
+    port = int(line.group(2))
     session = Session()
-    asyncio.run(asyncio.wait_for(_client(port, session), 90.0))
+    graph = make_node('live_view_test_graph')
+    asyncio.run(asyncio.wait_for(_client(port, session, graph), 90.0))
     assert proc.wait(timeout=120.0) == 0, proc.output
     samples = round(DURATION * 1000)
     assert f'all {samples} samples of every loop topic recorded' in proc.output
+
+    # Served the way asked: from what the recorder takes (no reader of its own), or by a
+    # process with its own readers.
+    if hosting == 'recorder':
+        assert line.group(1) == 'recorder', line.group(0)
+        assert 'fed by the recorder' in line.group(3), line.group(0)
+        assert 'live_view' not in session.graph, session.graph
+    else:
+        assert line.group(1) == 'live_view', line.group(0)
+        assert 'own DDS readers' in line.group(3), line.group(0)
+        assert 'live_view' in session.graph, session.graph
+    assert 'recorder' in session.graph
 
     # Server and channels: every topic once, its rosbag2 schema, raw CDR.
     info = session.server_info
@@ -335,6 +391,18 @@ def test_foxglove_client_sees_the_bag_and_controls_the_run(launch, tmp_path: Pat
     assert 'setpoint 0.2 rad from a Foxglove client' in proc.output
 
 
+@pytest.mark.ros
+def test_recorder_with_a_bad_live_view_parameter_stops_at_start(ros_env, tmp_path: Path):
+    bag_dir = tmp_path / 'bags'
+    command = [sys.executable, '-m', 'ehs_bringup.recorder_node', HOST_OPTION, 'port=70000']
+    command += ['--ros-args', '-r', '__ns:=/ehs', '-p', f'bag_dir:={bag_dir}']
+    done = subprocess.run(command, env=ros_env.env, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2, done.stderr
+    assert "parameter 'port'" in done.stderr, done.stderr
+    assert '65535' in done.stderr, done.stderr
+    assert not bag_dir.exists() or not any(bag_dir.iterdir()), 'no bag'
+
+
 # -- without ROS ---------------------------------------------------------------------------
 
 
@@ -365,6 +433,76 @@ def test_launcher_refuses_control_with_hardware_unless_explicit():
     assert 'max_rate:=0.0' in launch_command(_args('--foxglove', '--foxglove-max-rate', '0'), sim)
     with pytest.raises(ParameterError, match='max-rate'):
         launch_command(_args('--foxglove', '--foxglove-max-rate', '-1'), sim)
+
+
+def test_recorder_command_carries_the_live_view_parameters():
+    parameters = launch_parameters(
+        _args('--foxglove', '0', '--foxglove-max-rate', '50', '--foxglove-control'),
+        'ehs_plant.plant_node',
+    )
+    assert parameters is not None
+    recorder = [sys.executable, '-m', 'ehs_bringup.recorder_node', '--ros-args', '-p', 'a:=1']
+    command = hosted_command(recorder, parameters)
+    ros = command.index('--ros-args')
+    assert command[ros:] == recorder[3:], 'the ROS arguments are unchanged'
+    own = command[3:ros]
+    assert own[0] == HOST_OPTION
+    # rcl reads `name:=value` outside --ros-args as a (deprecated) remapping rule
+    assert not any(':=' in word for word in own), own
+    assert hosted_parameters(command[1:]) == [
+        'port:=0',
+        'host:=127.0.0.1',
+        'control:=sim',
+        'actuator:=sim',
+        'max_rate:=50.0',
+    ]
+    assert hosted_parameters(recorder[1:]) is None
+    with pytest.raises(ParameterError, match='needs --foxglove'):
+        launch_parameters(_args('--foxglove-process'), 'ehs_plant.plant_node')
+
+
+def _policy_and_nice(tid: int) -> tuple[int, int]:
+    return os.sched_getscheduler(tid), os.getpriority(os.PRIO_PROCESS, tid)
+
+
+def test_live_view_thread_leaves_the_hosts_real_time_class():
+    from ehs_bringup.live_view_node import lower_thread_priority
+
+    seen: dict[str, Any] = {}
+
+    def host() -> None:  # a real-time recorder's thread (SCHED_FIFO via chrt)
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        except PermissionError:
+            seen['skip'] = True
+            return
+        seen['host'] = threading.get_native_id()
+        seen['host_before'] = _policy_and_nice(seen['host'])
+
+        def view() -> None:
+            seen['nice'] = lower_thread_priority(19)
+            seen['view'] = _policy_and_nice(threading.get_native_id())
+            started = threading.Thread(  # the SDK's threads start from the view's thread
+                target=lambda: seen.update(server=_policy_and_nice(threading.get_native_id()))
+            )
+            started.start()
+            started.join()
+
+        thread = threading.Thread(target=view)
+        thread.start()
+        thread.join()
+        seen['host_after'] = _policy_and_nice(seen['host'])
+
+    thread = threading.Thread(target=host)
+    thread.start()
+    thread.join()
+    if seen.get('skip'):
+        pytest.skip('SCHED_FIFO not permitted here')
+    assert seen['nice'] == 19
+    assert seen['view'] == (os.SCHED_OTHER, 19)
+    assert seen['server'] == (os.SCHED_OTHER, 19), 'inherited'
+    assert seen['host_before'][0] == os.SCHED_FIFO
+    assert seen['host_after'] == seen['host_before'], 'the host keeps its class and niceness'
 
 
 def test_setpoint_checks():

@@ -35,6 +35,13 @@ the contract (:func:`ehs_bringup.live_view.channel_specs`: every ``/ehs`` topic,
   (:class:`ehs_plant.runtime.ros_params.RuntimeParameters`). A refusal's reason goes back to
   the clients as a Foxglove status message (level error) and into the log.
 
+**Fed by a host** (``fed_by``, :mod:`ehs_bringup.live_view_hosted_node`: the recorder's process,
+the default of ``ehs_launch --foxglove`` with a recorder): no reader at all; the host hands
+each batch it has taken to :meth:`LiveViewNode.offer`, which sends the newest message of each
+subscribed topic at most ``max_rate`` times per second (every ``/diagnostics`` and
+``setpoint`` message), on the host's thread; the rest of the node runs on a thread of its own
+at normal scheduling and niceness ``nice`` (:func:`lower_thread_priority`).
+
 Threads: the SDK calls the listener on its own threads. Subscribe and unsubscribe go to the
 forwarding thread (a queue), which alone creates, takes and destroys the readers; the rest
 that touches ROS is posted to the node's spin loop (a job queue and :meth:`Spinner.wake`),
@@ -132,7 +139,7 @@ def lower_thread_priority(nice: int) -> int:
     """Give the calling thread alone the normal scheduling class and a niceness of at least
     ``nice``; its niceness.
 
-    For the view hosted in another node's process (:mod:`ehs_bringup.live_view_host`): the
+    For the view hosted in another node's process (:mod:`ehs_bringup.live_view_hosted_node`): the
     host's threads keep their priority (a real-time recorder's SCHED_FIFO), this thread
     leaves a real-time class if it inherited one, and the threads it starts afterwards (the
     WebSocket server's) inherit its class and niceness. Neither needs a privilege.
@@ -179,8 +186,9 @@ class LiveViewSettings(Params):
     )
     nice: int = param(
         19,
-        "niceness of all the view's threads (DDS's and the WebSocket server's): 19 = the "
-        'lowest CPU priority, the view takes only what the loop leaves; 0 = unchanged',
+        "niceness of the view's threads (in its own process all of them, DDS's too; served "
+        "from the recorder its own and the WebSocket server's): 19 = the lowest CPU "
+        'priority, the view takes only what the loop leaves; 0 = unchanged',
         ge=0,
         le=19,
     )
@@ -332,7 +340,7 @@ class LiveViewNode(Node):
     def __init__(self, *, fed_by: str = '', **node_options: Any) -> None:
         """``fed_by``: '' for a view with its own readers; else the name of the node whose
         process hosts it and feeds it (:meth:`bind`, :meth:`offer`; construct it on the
-        thread that will spin it, :class:`ehs_bringup.live_view_host.LiveViewHost`)."""
+        thread that will spin it, :class:`ehs_bringup.live_view_hosted_node.LiveViewHost`)."""
         super().__init__('live_view', **node_options)
         self.settings = s = from_parameters(self, LiveViewSettings, defaults=_defaults())
         nodes = declare_value(self, 'parameter_nodes', list(LOOP_NODES), _PARAMETER_NODES)
@@ -426,10 +434,10 @@ class LiveViewNode(Node):
         if not fed_by:
             self._forwarding.start()
         rate = 'every message' if every else f'the newest message {s.max_rate:g} times/s'
-        source = f"{fed_by}'s messages" if fed_by else 'own readers'
+        source = f'fed by the {fed_by}' if fed_by else 'own DDS readers'
         self.get_logger().info(
             f'live view on ws://{s.host}:{self.server.port} ({len(self._channels)} channels, '
-            f'{rate}, from the {source}, nice {self.niceness}, control {s.control})'
+            f'{rate}, {source}, nice {self.niceness}, control {s.control})'
         )
 
     # -- jobs on the spin thread ------------------------------------------------------------

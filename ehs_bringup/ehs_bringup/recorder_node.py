@@ -24,6 +24,13 @@ the callbacks only read the stamp and queue the bytes, and the batch is sorted b
 written after the wake-up. Every ``flush_period`` s of wall time the chunk in progress goes to
 the OS, which bounds what a SIGKILL loses (``ehs_bag_recover`` salvages the rest).
 
+Live view: ``recorder_node --live-view name=value ... --ros-args ...`` (``ehs_launch
+--foxglove`` with a recorder) also serves the Foxglove live view from this process: a
+:class:`~ehs_bringup.live_view_hosted_node.LiveViewHost` gets each batch after it is sorted
+(:meth:`RecorderNode.write_batch`), so the view needs no reader of its own; it runs on its
+own thread at normal scheduling and low priority, never blocks the recording, and is closed
+after the bag.
+
 Stopping: SIGINT and SIGTERM (own handlers: rclpy's would shut the context down before the
 last messages are taken) end the recording: the recorder takes what is still arriving (until
 ``drain_quiet`` s pass without a message, at most ``drain_timeout`` s), closes the bag,
@@ -195,7 +202,7 @@ class RecorderNode(Node):
 
     def __init__(self, live_view: Sequence[str] | None = None) -> None:
         """``live_view``: host the live view in this process, with these ``name:=value``
-        parameters (:mod:`ehs_bringup.live_view_host`); ``None``: no live view."""
+        parameters (:mod:`ehs_bringup.live_view_hosted_node`); ``None``: no live view."""
         super().__init__('recorder')
         self.settings = s = from_parameters(self, RecorderSettings)
         topics = declare_value(
@@ -292,7 +299,7 @@ class RecorderNode(Node):
         #: The live view served from what this recorder takes (``--live-view``), or None.
         self.live: Any = None
         if live_view is not None:
-            from ehs_bringup.live_view_host import LiveViewHost
+            from ehs_bringup.live_view_hosted_node import LiveViewHost
 
             self.live = LiveViewHost(self, live_view)
         try:  # last: nothing can fail after the bag exists (main() closes it)
@@ -612,7 +619,7 @@ def main(args: Sequence[str] | None = None) -> int:
     The recorder takes the signals itself (``own_signals``): a stop only ends its loop, and
     the context stays alive to drain what is still arriving before the bag is closed.
     ``recorder_node --live-view NAME:=VALUE ... --ros-args ...`` also serves the live view
-    from this process (:mod:`ehs_bringup.live_view_host`; ``ehs_launch --foxglove``).
+    from this process (:mod:`ehs_bringup.live_view_hosted_node`; ``ehs_launch --foxglove``).
     """
     from ehs_bringup.live_view import hosted_parameters
 
