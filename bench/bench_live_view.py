@@ -42,9 +42,13 @@ line); a real-time run that fails (a loaded machine can latch the actuator's wat
 the engagement) is counted as failed, with its reason. Its own ROS domain (reserved with
 domain_coordinator, or ``--domain``) and localhost-only discovery.
 
+``--sdk-only HZ`` measures only the foxglove-sdk server's CPU per message sent, in this
+process, with no launcher run (:func:`sdk_cost`).
+
 Example::
 
     .venv/bin/python bench/bench_live_view.py --forms rec,rec-client --duration 5 --repeat 6
+    .venv/bin/python bench/bench_live_view.py --sdk-only 100
 """
 
 from __future__ import annotations
@@ -327,6 +331,64 @@ def _machine_speed() -> float:
     return scenario.duration / best_wall(scenario, 'proposed', 1)
 
 
+_SDK_CLIENT = """
+import asyncio, json, sys, websockets
+async def main():
+    url = 'ws://127.0.0.1:' + sys.argv[1]
+    async with websockets.connect(url, subprotocols=['foxglove.sdk.v1'], max_size=None) as ws:
+        ids = set()
+        while len(ids) < int(sys.argv[2]):
+            doc = json.loads(await ws.recv())
+            if doc['op'] == 'advertise':
+                ids |= {c['id'] for c in doc['channels']}
+        subs = [{'id': n, 'channelId': c} for n, c in enumerate(sorted(ids))]
+        await ws.send(json.dumps({'op': 'subscribe', 'subscriptions': subs}))
+        async for _ in ws:
+            pass
+asyncio.run(main())
+"""
+
+
+def sdk_cost(rate: float, seconds: float = 5.0, topics: int = 11) -> None:
+    """``--sdk-only``: the foxglove-sdk server's CPU per message sent, alone.
+
+    This process logs ``topics`` channels of 184-byte messages ``rate`` times a second to
+    one client (a ``websockets`` client in another process) subscribed to all of them, and
+    prints its own CPU (every thread: the ``Channel.log`` calls and the SDK's) per message.
+    """
+    import foxglove
+
+    context = foxglove.Context()
+    schema = foxglove.Schema(name='t', encoding='ros2msg', data=b'float64 data')
+    channels = [
+        foxglove.Channel(f'/t{n}', schema=schema, message_encoding='cdr', context=context)
+        for n in range(topics)
+    ]
+    server = foxglove.start_server(host='127.0.0.1', port=0, context=context)
+    client = subprocess.Popen([sys.executable, '-c', _SDK_CLIENT, str(server.port), str(topics)])
+    try:
+        while not all(c.has_sinks() for c in channels):
+            time.sleep(0.05)
+        data = b'\x00\x01\x00\x00' + bytes(180)
+        cpu0, start, sent = time.process_time(), time.monotonic(), 0
+        tick = start
+        while time.monotonic() - start < seconds:
+            tick += 1.0 / rate
+            time.sleep(max(0.0, tick - time.monotonic()))
+            for channel in channels:
+                channel.base.log(data, sent)
+                sent += 1
+        cpu = time.process_time() - cpu0
+    finally:
+        server.stop()
+        client.kill()
+        client.wait()
+    print(
+        f'foxglove-sdk alone: {topics} channels at {rate:g} Hz, {sent} messages: process CPU '
+        f'{cpu:.3f} s = {1e6 * cpu / sent:.1f} µs/message, {100.0 * cpu / seconds:.1f} % of a core'
+    )
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=5.0, help='lockstep simulated s')
@@ -348,12 +410,22 @@ def main() -> int:
         'competes with the loop)',
     )
     parser.add_argument(
+        '--sdk-only',
+        metavar='HZ',
+        type=float,
+        help="only the foxglove-sdk server's CPU per message, alone: 11 channels at HZ to one "
+        'client (no launcher run)',
+    )
+    parser.add_argument(
         '--no-speed', action='store_true', help='skip the offline speed run of each round'
     )
     parser.add_argument(
         '--domain', type=int, help='ROS_DOMAIN_ID (default: a free one from domain_coordinator)'
     )
     args = parser.parse_args()
+    if args.sdk_only is not None:
+        sdk_cost(args.sdk_only)
+        return 0
     unknown = set(args.forms.split(',')) - set(FORMS) - {''}
     if unknown:
         parser.error(f'unknown forms: {", ".join(sorted(unknown))}')
