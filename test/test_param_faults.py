@@ -183,3 +183,29 @@ def test_real_nodes_refuse_a_bad_parameter_with_exit_2_and_one_line(launch):
         lines = [line for line in proc.output.splitlines() if line.strip()]
         assert len(lines) == 1, proc.output
         assert lines[0].startswith(f"{label}: parameter '{param}'"), proc.output
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize(
+    'content',
+    [
+        pytest.param(b'/ehs/controller:\n  ros__parameters: [k1\n', id='malformed'),
+        pytest.param(bytes(range(256)) * 4, id='binary'),
+    ],
+)
+def test_a_malformed_or_binary_params_file_is_exit_2_naming_the_file(launch, tmp_path, content):
+    """rcl parses ``--params-file`` itself (one ``[ERROR]`` line of its own); the node then
+    says in one line that the file could not be parsed, and starts nothing."""
+    path = tmp_path / 'params.yaml'
+    path.write_bytes(content)
+    proc = launch(
+        node_command('ehs_controller.controller_node', '--params-file', str(path)), 'controller'
+    )
+    assert proc.wait(timeout=60.0) == 2, proc.output
+    ours = [line for line in proc.output.splitlines() if line.startswith('controller:')]
+    assert len(ours) == 1, proc.output
+    assert 'invalid command-line arguments' in ours[0]
+    assert "Couldn't parse params file" in ours[0]
+    assert str(path) in ours[0]
+    others = [line for line in proc.output.splitlines() if line.strip() and line not in ours]
+    assert all('[rcl]' in line for line in others), proc.output
