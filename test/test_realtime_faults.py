@@ -88,31 +88,43 @@ VALVE_LIMIT = 10.0
 
 def _nothing_invented(bag: Path) -> None:
     """Every voltage the actuator applied is 0 V or a command the controller sent (at most
-    the valve's saturation): no command was made up by the fault."""
-    sent, applied = _valve_values(bag)
-    allowed = {0.0} | {max(-VALVE_LIMIT, min(VALVE_LIMIT, u)) for u in sent if math.isfinite(u)}
+    the valve's saturation): no command was made up by the fault. Judged up to the newest
+    command in the bag: a bag salvaged after the recorder was killed may end with periods
+    whose commands were never flushed (they were sent, not recorded)."""
+    sent, applied = _valve_series(bag)
+    allowed = {0.0} | {
+        max(-VALVE_LIMIT, min(VALVE_LIMIT, u)) for u in sent.values() if math.isfinite(u)
+    }
     assert applied, 'the actuator published valve/applied'
-    invented = set(applied) - allowed
+    newest = max(sent, default=-1)
+    invented = {u for t, u in applied.items() if t <= newest} - allowed
     assert not invented, f'applied but never sent: {sorted(invented)[:5]}'
 
 
-def _valve_values(bag: Path) -> tuple[list[float], list[float]]:
-    """Every valve/command value and every value the actuator applied, in the bag."""
+def _valve_series(bag: Path) -> tuple[dict[int, float], dict[int, float]]:
+    """valve/command and the value the actuator applied, by stamp, in the bag."""
     names = {
         contract.resolve(t): t
         for t in (contract.TOPIC_VALVE_COMMAND, contract.TOPIC_VALVE_APPLIED)
     }
-    out: dict[str, list[float]] = {t: [] for t in names.values()}
+    out: dict[str, dict[int, float]] = {t: {} for t in names.values()}
     with Reader(bag) as reader:
         conns = [c for c in reader.connections if c.topic in names]
         for conn, _t, raw in reader.messages(connections=conns):
-            effort = wire.read_joint_state(raw)[4]
+            stamp, _names, _position, _velocity, effort = wire.read_joint_state(raw)
             if len(effort) == len(contract.APPLIED_DETAIL_NAMES):
                 # a detailed report: the value the valve held after the period's switch (the
                 # first, the period's mean, blends two commands when it switched inside)
                 effort = (effort[2],)
-            out[names[conn.topic]].extend(effort[:1])
+            if effort:
+                out[names[conn.topic]][stamp] = effort[0]
     return out[contract.TOPIC_VALVE_COMMAND], out[contract.TOPIC_VALVE_APPLIED]
+
+
+def _valve_values(bag: Path) -> tuple[list[float], list[float]]:
+    """Every valve/command value and every value the actuator applied, in stamp order."""
+    sent, applied = _valve_series(bag)
+    return [sent[t] for t in sorted(sent)], [applied[t] for t in sorted(applied)]
 
 
 @pytest.mark.parametrize(
