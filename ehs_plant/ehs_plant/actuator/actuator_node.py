@@ -11,9 +11,10 @@ each new sensor sample to the spin thread (a guard condition); the spin thread p
 ``valve/applied`` (of the period that just ended, exactly as the backend reports it), then
 ``encoder``, ``pressure/a``, ``pressure/b`` on the sample grid (stamp ``k·T``, ``k`` counted
 from the first sample and continued across a board reboot), and answers the sample. When
-the spin thread finds several samples waiting (it fell behind), it publishes and answers
-only the newest: the older ones are checked for faults and counted
-(``superseded_samples``), so a late loop catches up at once instead of answering a backlog:
+the spin thread finds several samples waiting (it fell behind), it answers only the newest:
+the older ones are checked for faults, their periods' ``valve/applied`` published as the
+backend reported them, their sensors not, and counted (``superseded_samples``), so a late
+loop catches up at once instead of answering a backlog:
 
 - **disarmed** (at start, after ``valve/arm`` false, after any fault): a standby command
   (0 V, ARM clear) answering every sample, so a board's watchdog is fed and its BOOT latch
@@ -37,7 +38,6 @@ the reader and closes the backend (0 V, amplifier disabled).
 from __future__ import annotations
 
 import collections
-import dataclasses
 import math
 import threading
 import time
@@ -163,7 +163,6 @@ class Actuator:
         self._anchor: tuple[int, int, int] | None = None  # (boot_id, seq, stamp)
         self._sent_stamps: collections.OrderedDict[int, int] = collections.OrderedDict()
         self._last_valid_stamp: int | None = None
-        self._reboot_pending = False
         self.counters: dict[str, int] = dict.fromkeys(COUNTERS, 0)
         self._lat_sum = self._lat_max = 0.0
         self._lat_n = 0
@@ -235,23 +234,25 @@ class Actuator:
                 self._on_sample(r)
 
     def _supersede(self, r: SensorReading) -> None:
-        """A newer sample is already waiting behind ``r``: check ``r`` for faults but do
-        not publish or answer it. A loop that fell behind answers the newest sample, never
-        a backlog of old ones (their commands would be late, refused as old by a board, and
-        keep the loop behind); the periods in between are published as one span of
-        ``valve/applied``, and the sensor samples are missing from the record (counted as
-        ``superseded_samples``)."""
+        """A newer sample is already waiting behind ``r``: check ``r`` for faults (a reboot
+        or an E-stop in it is not lost) and publish the ``valve/applied`` of the period it
+        ends, as the backend reported it, but neither its sensors nor an answer. A loop
+        that fell behind answers the newest sample, never a backlog of old ones (their
+        commands would be late, refused as old by a board, and keep the loop behind); the
+        sensor samples are missing from the record (counted as ``superseded_samples``)."""
+        prev, prev_stamp = self.newest, self.newest_stamp
+        stamp = self._stamp_of(r)
+        if prev_stamp is not None and stamp <= prev_stamp:
+            return
         self.counters['superseded_samples'] += 1
-        if r.rebooted:
-            self._reboot_pending = True
-        cause = self.supervisor.sample_fault(r, self.newest)
+        self.newest, self.newest_stamp = r, stamp
+        if prev is not None and prev_stamp is not None and prev.boot_id == r.boot_id:
+            self._publish_applied(prev, prev_stamp, r, stamp)
+        cause = self.supervisor.sample_fault(r, prev)
         if cause:
             self._fault(cause)
 
     def _on_sample(self, r: SensorReading) -> None:
-        if self._reboot_pending:  # the reboot was in a superseded sample: not lost
-            self._reboot_pending = False
-            r = dataclasses.replace(r, rebooted=True)
         prev, prev_stamp = self.newest, self.newest_stamp
         stamp = self._stamp_of(r)
         if prev_stamp is not None and stamp <= prev_stamp:
