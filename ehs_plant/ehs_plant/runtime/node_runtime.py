@@ -660,8 +660,7 @@ def run_nodes(
         else:
             spinner = make_spinner(nodes[0][1], spin_method)
         # Everything built so far lives as long as the process: out of the collector's way,
-        # so a full collection in the loop scans only what the loop allocated since (one took
-        # 40-74 ms in the recorder before; docs/realtime.md).
+        # so a full collection in the loop scans only what the loop allocated since.
         gc.collect()
         gc.freeze()
         loop = getattr(nodes[0][1], 'spin_loop', None) if len(nodes) == 1 else None
