@@ -3,16 +3,23 @@
 """Real-time timing of ``ehs_launch --realtime``: composed and separate, 1 kHz and 500 Hz,
 with and without the recorder (docs/realtime.md).
 
-Each configuration is one short run of case 2 with the proposed controller against the
-emulated board (``--emulate``: the valve driver, composed beside the controllers or in its
-own process; ``--plant``: the simulated plant in real-time mode instead). Per run
-it prints the command timing at the actuator (late fraction, latency p50/p99/max: see
-:mod:`ehs_bringup.timing`), the plant's tick jitter and overruns, and the CPU seconds of each
-process. A figure means little without the machine's speed and load: the script prints the
-load average, and docs/realtime.md quotes ``bench/bench_offline.py`` beside it::
+Forms: ``composed`` (the control nodes, and with a board the driver, in one process, their
+loop topics passed in-process), ``composed-dds`` (the same process with the loop topics
+through DDS, ``EHS_INTRA_PROCESS=0``: what the composed form did before the in-process
+delivery) and ``separate`` (a process per node). Each configuration is one short run of
+case 2 with the proposed controller against the emulated board (``--emulate``: the valve
+driver, composed beside the controllers or in its own process; ``--plant``: the simulated
+plant in real-time mode instead). Per run it prints the command timing at the actuator
+(late fraction, latency p50/p99/max: see :mod:`ehs_bringup.timing`), the plant's tick
+jitter and overruns, and the CPU seconds of each process. A figure means little without
+the machine's speed and load: the script prints the load average, and docs/realtime.md
+quotes ``bench/bench_offline.py`` beside it::
 
     .venv/bin/python bench/bench_realtime.py [--duration 4] [--only composed-1000-rec]
-        [--plant] [--rt-priority 50]
+        [--plant] [--rt-priority 50] [--rounds 1]
+
+``--rounds N`` runs the selected configurations N times, one after another in turn (so that
+a change of the machine's speed during the batch falls on all of them alike).
 """
 
 from __future__ import annotations
@@ -25,9 +32,11 @@ import sys
 import tempfile
 from pathlib import Path
 
+from ehs_bringup.container import INTRA_PROCESS_ENV
+
 CONFIGS = [
     (form, rate, record)
-    for form in ('composed', 'separate')
+    for form in ('composed', 'composed-dds', 'separate')
     for rate in (1000, 500)
     for record in (True, False)
 ]
@@ -44,12 +53,13 @@ def _run(
     argv = [sys.executable, '-m', 'ehs_bringup.launcher', '--realtime', '--scenario', 'case2']
     argv += ['--controller', 'proposed', '--duration', str(duration)]
     argv += ['--period', str(1.0 / rate), '--json', str(out), '--bag-dir', str(folder / 'bags')]
-    if form == 'composed':
+    if form.startswith('composed'):
         argv.append('--compose')
     if not record:
         argv.append('--no-record')
     argv += extra
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env[INTRA_PROCESS_ENV] = '0' if form == 'composed-dds' else '1'
     proc = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=300)
     if not out.is_file():
         tail = (proc.stderr or proc.stdout).strip().splitlines()[-3:]
@@ -69,6 +79,7 @@ def main(argv: list[str] | None = None) -> int:
         '--plant', action='store_true', help='the simulated plant, not the emulated board'
     )
     parser.add_argument('--rt-priority', type=int, default=50, help='ehs_launch --rt-priority')
+    parser.add_argument('--rounds', type=int, default=1, help='runs of each configuration')
     args = parser.parse_args(argv)
     extra = ['--rt-priority', str(args.rt_priority)] + ([] if args.plant else ['--emulate'])
     print(
@@ -78,26 +89,25 @@ def main(argv: list[str] | None = None) -> int:
     actuator = 'simulated plant' if args.plant else 'emulated board + valve driver'
     print(f'actuator: {actuator}; SCHED_FIFO priority {args.rt_priority} (0: normal)')
     header = (
-        f'{"configuration":22} {"late":>7} {"p50 ms":>7} {"p99 ms":>7} {"max ms":>7} '
+        f'{"configuration":26} {"late":>7} {"p50 ms":>7} {"p99 ms":>7} {"max ms":>7} '
         f'{"missed":>7} {"jitter max ms":>13}  CPU s per process'
     )
     print(header)
     print('-' * len(header))
     with tempfile.TemporaryDirectory(prefix='bench_realtime_') as tmp:
-        for form, rate, record in CONFIGS:
+        selected = [c for c in CONFIGS if not args.only or _name(*c) in args.only]
+        for form, rate, record in selected * max(1, args.rounds):
             name = _name(form, rate, record)
-            if args.only and name not in args.only:
-                continue
             meta = _run(form, rate, record, args.duration, Path(tmp), extra)
             if 'error' in meta or meta.get('late_fraction') is None:
-                print(f'{name:22} {meta.get("error", "no engaged sample")}')
+                print(f'{name:26} {meta.get("error", "no engaged sample")}')
                 continue
             samples = meta['engaged_samples'] + meta['overruns']
             cpu = ', '.join(
                 f'{k} {v:.1f}' for k, v in sorted(meta.get('cpu_s', {}).items()) if v is not None
             )
             print(
-                f'{name:22} {meta["late_fraction"]:7.1%} {_ms(meta["latency_p50_s"]):>7} '
+                f'{name:26} {meta["late_fraction"]:7.1%} {_ms(meta["latency_p50_s"]):>7} '
                 f'{_ms(meta["latency_p99_s"]):>7} {_ms(meta["latency_max_s"]):>7} '
                 f'{meta["overruns"] / samples:7.1%} '
                 f'{_ms(meta.get("plant_jitter_max_s")):>13}  {cpu}'

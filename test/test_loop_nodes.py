@@ -95,17 +95,19 @@ class LoopClient:
         name = topic if topic.startswith('/') else f'{contract.NAMESPACE}/{topic}'
         return self.node.count_subscribers(name)
 
-    def wait_connected(self, timeout: float = 30.0) -> None:
-        """Every loop subscription matched (this client's too) and sim/start up."""
+    def wait_connected(self, timeout: float = 30.0, composed: bool = False) -> None:
+        """Every loop subscription matched (this client's too) and sim/start up. Composed,
+        the loop nodes take each other's topics in-process (no DDS reader of theirs)."""
+        loop = 0 if composed else 1
         expected = {
-            contract.TOPIC_ENCODER: 2,  # estimator + this client
-            contract.TOPIC_PRESSURE_A: 1,
-            contract.TOPIC_PRESSURE_B: 1,
-            contract.TOPIC_VALVE_APPLIED: 1,
-            contract.TOPIC_CLOCK: 1,  # planner
-            contract.TOPIC_ESTIMATE: 1,  # controller
-            contract.TOPIC_REFERENCE_PLANNED: 1,  # controller (proposed)
-            contract.TOPIC_VALVE_COMMAND: 2,  # plant + this client
+            contract.TOPIC_ENCODER: loop + 1,  # estimator + this client
+            contract.TOPIC_PRESSURE_A: loop,
+            contract.TOPIC_PRESSURE_B: loop,
+            contract.TOPIC_VALVE_APPLIED: loop,
+            contract.TOPIC_CLOCK: loop,  # planner
+            contract.TOPIC_ESTIMATE: loop,  # controller
+            contract.TOPIC_REFERENCE_PLANNED: loop,  # controller (proposed)
+            contract.TOPIC_VALVE_COMMAND: loop + 1,  # plant + this client
         }
 
         def connected() -> bool:
@@ -139,7 +141,7 @@ def test_lockstep_graph_equals_offline_run_at_every_sample(
             for name, module in LOOP_NODES.items()
         }
     client = LoopClient(make_node('loop_test_client'))
-    client.wait_connected()
+    client.wait_connected(composed=composed)
     response = client.trigger_start()
     assert response.success, response.message
     n = scenario.samples
@@ -283,6 +285,68 @@ def test_estimator_matches_inputs_by_stamp_and_skips_a_nan_sample(launch, make_n
     est.wait_for_line(f'non-finite input at t = {NAN_SAMPLE * T_NS} ns', timeout=5.0)
     assert est.stop() == 0, est.output
     assert 'Traceback' not in est.output
+
+
+def test_estimator_counts_a_superseded_sample_and_steps_over_it(launch, make_node):
+    """A sample with only its valve/applied (the actuator fell behind and answered a newer
+    one) is no fault: no error, counted as superseded, and the next estimate spans it."""
+    est = launch(node_command('ehs_observers.estimator_node'), 'estimator')
+    node = make_node('estimator_superseded_client')
+    qos = contract.LOOP_QOS
+    pub_enc = node.create_publisher(JointState, contract.TOPIC_ENCODER, qos)
+    pub_pa = node.create_publisher(FluidPressure, contract.TOPIC_PRESSURE_A, qos)
+    pub_pb = node.create_publisher(FluidPressure, contract.TOPIC_PRESSURE_B, qos)
+    pub_u = node.create_publisher(JointState, contract.TOPIC_VALVE_APPLIED, qos)
+    got: dict[int, list[float]] = {}
+    sub = node.create_subscription(
+        JointState,
+        contract.TOPIC_ESTIMATE,
+        lambda m: got.__setitem__(contract.stamp_to_ns(m.header.stamp), list(m.position)),
+        qos,
+    )
+    diagnostics: list = []
+    node.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, diagnostics.append, 10)
+    spinner = Spinner(node)
+    _matched(spinner, [pub_enc, pub_pa, pub_pb, pub_u], [sub])
+    model = load_model()
+    data = _synthetic_measurements(model)[:20]
+    skipped = 10
+    for k, (x1, p_a, p_b, _u) in enumerate(data):
+        if k > 0:
+            msg = _stamped(JointState(), k - 1)
+            msg.name, msg.effort = [contract.VALVE_NAME], [data[k - 1][3]]
+            pub_u.publish(msg)
+        if k == skipped:
+            continue
+        enc = _stamped(JointState(), k)
+        enc.name, enc.position = [contract.JOINT_NAME], [x1]
+        pub_enc.publish(enc)
+        for pub, value in ((pub_pa, p_a), (pub_pb, p_b)):
+            msg = _stamped(FluidPressure(), k)
+            msg.fluid_pressure = value
+            pub.publish(msg)
+    spin_until(spinner, lambda: len(got) >= len(data) - 1, 15.0, 'the estimates')
+
+    def values() -> dict[str, str]:
+        last = _statuses(diagnostics, 'est')
+        return {kv.key: kv.value for kv in last[-1].values} if last else {}
+
+    spin_until(spinner, lambda: values().get('estimates') == str(len(data) - 1), 5.0, 'diag')
+    assert values()['superseded_samples'] == '1'
+    assert values()['missing_samples'] == '0'
+    assert all(s.level != DiagnosticStatus.ERROR for s in _statuses(diagnostics, 'est'))
+    # The step after the gap spans 2·T with the command of the period before it.
+    core = make_estimator('esmo_leso', model, load_observer_params())
+    for k, (x1, p_a, p_b, _u) in enumerate(data):
+        x3 = x3_from_pressures(p_a, p_b, model)
+        if k == 0:
+            e = core.reset(x1, x3)
+        elif k != skipped:
+            e = core.step(x1, x3, data[k - 1][3], 2 * T if k == skipped + 1 else T)
+            assert got[k * T_NS][2] == pytest.approx(e.x2_hat, rel=1e-12, abs=1e-12), k
+    assert skipped * T_NS not in got
+    assert 'incomplete' not in est.output
+    assert est.stop() == 0, est.output
 
 
 def test_controller_sends_zero_for_a_nan_input_and_tracks_by_stamp(launch, make_node):

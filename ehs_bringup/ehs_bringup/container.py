@@ -9,9 +9,14 @@ constructed in this process, each with its own name (``plant``, ``estimator``, `
 
     python -m ehs_bringup.container --ros-args -r __ns:=/ehs --params-file params.yaml
 
-The nodes are unchanged: they talk over the same topics and QoS as in separate processes
-(Fast DDS delivers inside the process without a transport), so the monitor, a recorder and
-any tool see the same graph. Only the spin loop differs: one
+The nodes are unchanged and the graph is the same as with separate processes (the same
+topics, QoS, publishers and subscriptions), so the monitor, a recorder and any tool see
+the same graph. What differs is the delivery and the spin loop. A loop topic that one of
+these nodes publishes and another takes goes from node to node inside the process, and its
+DDS publication is held until the sample has passed through all of them
+(:mod:`~ehs_plant.runtime.intra_process`, as rclcpp's intra-process communication:
+in real time the valve command leaves before the sample's messages go into DDS;
+``EHS_INTRA_PROCESS=0`` turns it off). And one
 :class:`~ehs_plant.runtime.node_runtime.Spinner` over all of them, ``Spinner(nodes, drain=True)``,
 waits on one rcl wait set over every node's entities and, after each wake-up, *drains*: it
 takes the messages of every subscription in the order one sample flows
@@ -38,6 +43,7 @@ SIGTERM; every node's ``safe_state()`` runs on every exit.
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable, Sequence
 
@@ -55,10 +61,15 @@ __all__ = [
     'CONTROL_FACTORIES',
     'CONTROL_OPTION',
     'DRIVER_OPTION',
+    'INTRA_PROCESS_ENV',
     'LOOP_FACTORIES',
     'main',
     'run_container',
 ]
+
+#: Environment variable: ``0`` sends the loop topics between the composed nodes through DDS
+#: as between processes (for comparison, ``bench/bench_realtime.py``); default: in-process.
+INTRA_PROCESS_ENV = 'EHS_INTRA_PROCESS'
 
 #: The loop nodes in pipeline order (the drain serves their subscriptions in this order).
 LOOP_FACTORIES: tuple[tuple[str, Callable[[], Node]], ...] = (
@@ -93,6 +104,7 @@ def run_container(
         drain=True,
         drain_order=contract.PIPELINE_TOPICS,
         own_signals=True,
+        intra_process=os.environ.get(INTRA_PROCESS_ENV, '1') != '0',
     )
 
 

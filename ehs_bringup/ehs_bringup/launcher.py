@@ -54,7 +54,7 @@ from ehs_bringup.board_bringup import (
     emulator_command,
     start_emulator,
 )
-from ehs_bringup.container import DRIVER_OPTION
+from ehs_bringup.container import DRIVER_OPTION, INTRA_PROCESS_ENV
 from ehs_bringup.isolation import DOMAIN_ENV, claim_domain, run_bag_name
 from ehs_bringup.node_params import LOOP_NODES, node_parameters, write_params_file
 from ehs_bringup.processes import Child, ProcessGroup
@@ -375,6 +375,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             realtime=args.realtime,
             namespace=args.namespace,
             actuator=DRIVER_NODE if args.board else 'plant',
+            composed=_composed_roles(args),
         )
         if args.realtime:
             code = _run_realtime(
@@ -428,6 +429,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         rclpy.try_shutdown()
         claim.release()
     return code
+
+
+def _composed_roles(args: argparse.Namespace) -> frozenset[str]:
+    """The loop roles in the composed process, whose topics go between them in-process
+    (ehs_bringup.container); none without ``--compose`` or with ``EHS_INTRA_PROCESS=0``."""
+    if not args.compose or os.environ.get(INTRA_PROCESS_ENV, '1') == '0':
+        return frozenset()
+    roles = {'estimator', 'planner', 'controller'}
+    if not args.realtime or args.board:
+        roles.add('actuator')
+    return frozenset(roles)
 
 
 def _control_children(

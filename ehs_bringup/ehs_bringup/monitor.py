@@ -57,11 +57,14 @@ class Monitor:
         realtime: bool = False,
         namespace: str = contract.NAMESPACE,
         actuator: str = 'plant',
+        composed: frozenset[str] = frozenset(),
     ) -> None:
         """``collect``: keep what the metrics need (without a recorder); otherwise only
         the encoder is followed, for progress and rate, and the metrics come from the bag.
         ``realtime``: the planner steps on the encoder (not /clock) and reads the estimate.
-        ``actuator``: the actuator node's name (``plant``, or ``valve_driver`` with a board)."""
+        ``actuator``: the actuator node's name (``plant``, or ``valve_driver`` with a board).
+        ``composed``: the loop roles (``actuator``, ``estimator``, ``planner``,
+        ``controller``) in one process whose topics go between them in-process."""
         self.realtime = realtime
         self.namespace = namespace
         #: The last /diagnostics values of each node (e.g. the plant's jitter and overruns).
@@ -99,24 +102,31 @@ class Monitor:
             qos = _NEWEST_QOS if newest_only else contract.RECORDER_QOS
             self.node.create_subscription(msg_type, topic, self._collector(topic), qos, raw=True)
         rec = 1 if expect_recorder else 0
-        # Minimum subscriber count per topic before time may start: the loop node that
-        # reads it, the recorder, and this monitor where it follows the topic.
-        readers = {
-            contract.TOPIC_ENCODER: 1,  # estimator (and the planner in real time)
-            contract.TOPIC_PRESSURE_A: 1,  # estimator
-            contract.TOPIC_PRESSURE_B: 1,  # estimator
-            contract.TOPIC_VALVE_APPLIED: 1,  # estimator
-            contract.TOPIC_CLOCK: 1,  # planner (lockstep)
-            contract.TOPIC_ESTIMATE: 1,  # controller (and the planner in real time)
-            tracked: 1,  # controller
-            contract.TOPIC_VALVE_COMMAND: 1,  # plant or driver
+        # Minimum subscriber count per topic before time may start: the loop nodes that read
+        # it over DDS (not those that take it in the composed process from a node beside
+        # them: ehs_plant.runtime.intra_process), the recorder, and this monitor where it
+        # follows the topic.
+        readers: dict[str, tuple[str, ...]] = {
+            contract.TOPIC_ENCODER: ('estimator', 'planner') if realtime else ('estimator',),
+            contract.TOPIC_PRESSURE_A: ('estimator',),
+            contract.TOPIC_PRESSURE_B: ('estimator',),
+            contract.TOPIC_VALVE_APPLIED: ('estimator',),
+            contract.TOPIC_ESTIMATE: ('controller', 'planner') if realtime else ('controller',),
+            tracked: ('controller',),
+            contract.TOPIC_VALVE_COMMAND: ('actuator',),
         }
-        if realtime:
-            del readers[contract.TOPIC_CLOCK]
-            readers[contract.TOPIC_ENCODER] += 1
-            readers[contract.TOPIC_ESTIMATE] += 1
+        if not realtime:
+            readers[contract.TOPIC_CLOCK] = ('planner',)
+        over_dds = {
+            topic: sum(
+                1
+                for role in roles
+                if not (role in composed and contract.LOOP_PUBLISHER[topic] in composed)
+            )
+            for topic, roles in readers.items()
+        }
         self._expected = {
-            topic: n + rec + (1 if topic in self._types else 0) for topic, n in readers.items()
+            topic: n + rec + (1 if topic in self._types else 0) for topic, n in over_dds.items()
         }
         self._tracked = tracked
         self._absent = {contract.TOPIC_CLOCK}

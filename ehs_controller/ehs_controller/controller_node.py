@@ -63,6 +63,7 @@ from ehs_plant.runtime.diagnostics import (
     Report,
     StatusRule,
 )
+from ehs_plant.runtime.intra_process import raw_publication
 from ehs_plant.runtime.node_runtime import HelpRow, help_rows, model_file_row, run_node
 from ehs_plant.runtime.ros_params import (
     RuntimeParameters,
@@ -153,7 +154,7 @@ class ControllerNode(Node):
 
         qos = contract.LOOP_QOS
         self._pub = self.create_publisher(JointState, contract.TOPIC_VALVE_COMMAND, qos)
-        self._publish_raw = self._pub.handle.publish_raw
+        self._publish_raw = raw_publication(self, self._pub)
         self._encode = wire.JointStateEncoder([contract.VALVE_NAME], 'effort').encode
         # Raw inputs, decoded by the wire codec; a malformed one counts in bad_messages. A
         # user's new target (the planner smooths it) restarts the funnel under the 'restart'

@@ -22,7 +22,9 @@ sample still pending when a newer one completes) gives no estimate for that samp
 on the log (throttled) and diagnostics ERROR; the controller then sends nothing for it and
 the plant's watchdog makes the valve safe. Inputs stamped at or before the last estimated
 sample are stale: counted and ignored. Before the first step (a real-time graph starting
-while the plant already runs) incomplete samples are only a warning.
+while the plant already runs) incomplete samples are only a warning. A sample with only its
+``valve/applied`` is one that the actuator superseded (it fell behind and answered a newer
+one): counted as ``superseded_samples``, and the next estimate spans the gap.
 
 Messages are read and written as serialized CDR with :mod:`ehs_plant.runtime.wire`: rclpy's message
 conversion would be most of the per-message cost of this loop.
@@ -51,6 +53,7 @@ from ehs_plant.runtime.diagnostics import (
     Report,
     StatusRule,
 )
+from ehs_plant.runtime.intra_process import raw_publication
 from ehs_plant.runtime.node_runtime import HelpRow, help_rows, model_file_row, run_node
 from ehs_plant.runtime.ros_params import from_parameters, model_from_parameters, unused_overrides
 from ehs_plant.runtime.stamp_join import StampJoin
@@ -69,6 +72,8 @@ _labelled = wire.labelled
 _isfinite = math.isfinite
 #: The parts of sample k in the join: the sensors at t_k and the command applied from t_(k-1).
 _PARTS = ('encoder', 'pressure/a', 'pressure/b', 'valve/applied')
+#: The mask of a sample that has only its ``valve/applied``: one the actuator superseded.
+_APPLIED_ONLY = 1 << _PARTS.index('valve/applied')
 _SENSORS = 0b0111  # what the first sample needs (the observers start from it)
 _COMPLETE = 0b1111  # what every later sample needs
 #: Buffered samples beyond which the oldest are given up: twice the loop QoS depth, so a
@@ -125,7 +130,7 @@ class EstimatorNode(Node):
 
         qos = contract.LOOP_QOS
         self._pub = self.create_publisher(JointState, contract.TOPIC_ESTIMATE, qos)
-        self._publish_raw = self._pub.handle.publish_raw
+        self._publish_raw = raw_publication(self, self._pub)
         self._encode = wire.JointStateEncoder(contract.ESTIMATE_NAMES).encode
         # Raw (serialized) inputs, created in the plant's publication order (the spinner
         # serves them in this order), decoded by the wire codec; a malformed one counts in
@@ -163,6 +168,7 @@ class EstimatorNode(Node):
         self.estimates = 0
         self.malformed_inputs = 0
         self.missing_samples = 0
+        self.superseded_samples = 0  # the actuator's valve/applied only (it fell behind)
         self.startup_drops = 0  # incomplete samples before the first step (real-time start)
         self.nonfinite_inputs = 0
         self.nonfinite_estimates = 0
@@ -258,8 +264,14 @@ class EstimatorNode(Node):
         """Sample ``s`` was incomplete when a later one completed: no estimate for it.
 
         Before the first step after the reset this is the start-up of a real-time graph (the
-        plant runs before every topic is matched): a warning. Afterwards it is an error.
+        plant runs before every topic is matched): a warning. Afterwards it is an error,
+        but for a sample the actuator superseded: its ``valve/applied`` came without its
+        sensors (an actuator that fell behind answers the newest sample only and says so on
+        its diagnostics, ``superseded_samples``): counted, the next step spans the gap.
         """
+        if rec[4] == _APPLIED_ONLY:
+            self.superseded_samples += 1
+            return
         lacks = [n for i, n in enumerate(_PARTS) if not rec[4] & (1 << i)]
         message = f'sample t = {s} ns incomplete (missing {", ".join(lacks)}): no estimate for it'
         if self.estimates <= 1:
@@ -293,6 +305,7 @@ class EstimatorNode(Node):
             'estimates': self.estimates,
             'last_stamp_ns': -1 if self._join.last is None else self._join.last,
             'missing_samples': self.missing_samples,
+            'superseded_samples': self.superseded_samples,
             'startup_drops': self.startup_drops,
             'nonfinite_inputs': self.nonfinite_inputs,
             'nonfinite_estimates': self.nonfinite_estimates,

@@ -57,6 +57,7 @@ from ehs_plant.errors import EhsError, ParameterError
 from ehs_plant.params import FieldError, Params, mode_param, param
 from ehs_plant.runtime import contract, wire
 from ehs_plant.runtime.diagnostics import Diagnostics, Report, StatusRule
+from ehs_plant.runtime.intra_process import raw_publication
 from ehs_plant.runtime.node_runtime import HelpRow, help_rows, model_file_row, run_node
 from ehs_plant.runtime.ros_params import (
     RuntimeParameters,
@@ -164,8 +165,8 @@ class PlannerNode(Node):
         self._pub_planned = self.create_publisher(
             JointTrajectory, contract.TOPIC_REFERENCE_PLANNED, qos
         )
-        self._publish_raw_ref = self._pub_raw.handle.publish_raw
-        self._publish_planned = self._pub_planned.handle.publish_raw
+        self._publish_raw_ref = raw_publication(self, self._pub_raw)
+        self._publish_planned = raw_publication(self, self._pub_planned)
         self._encode = wire.TrajectoryEncoder([contract.JOINT_NAME]).encode  # both references
         self.create_subscription(
             Float64, contract.TOPIC_SETPOINT, self._on_setpoint, qos, raw=True

@@ -63,6 +63,7 @@ from ehs_plant.runtime.diagnostics import (
     Report,
     StatusRule,
 )
+from ehs_plant.runtime.intra_process import raw_publication
 from ehs_plant.runtime.node_runtime import (
     HelpRow,
     help_row,
@@ -263,13 +264,13 @@ class PlantNode(Node):
         ).encode
         self._encode_truth = wire.JointStateEncoder(contract.TRUTH_NAMES, 'position').encode
         self._encode_clock = wire.ClockEncoder().encode
-        self._send_applied = self._pub_applied.handle.publish_raw
-        self._send_encoder = self._pub_encoder.handle.publish_raw
-        self._send_pa = self._pub_pa.handle.publish_raw
-        self._send_pb = self._pub_pb.handle.publish_raw
-        self._send_truth = self._pub_truth.handle.publish_raw
+        self._send_applied = raw_publication(self, self._pub_applied)
+        self._send_encoder = raw_publication(self, self._pub_encoder)
+        self._send_pa = raw_publication(self, self._pub_pa)
+        self._send_pb = raw_publication(self, self._pub_pb)
+        self._send_truth = raw_publication(self, self._pub_truth)
         self._send_clock = (
-            self._pub_clock.handle.publish_raw if self._pub_clock is not None else None
+            raw_publication(self, self._pub_clock) if self._pub_clock is not None else None
         )
 
         # Loop state and counters (reported on /diagnostics).
@@ -493,8 +494,8 @@ class PlantNode(Node):
         if not self.started:
             if (
                 s.autostart
-                and self._sub_command.get_publisher_count() > 0
-                and self._pub_encoder.get_subscription_count() > 0
+                and self.count_publishers(contract.TOPIC_VALVE_COMMAND) > 0
+                and self._send_encoder.subscription_count() > 0  # in-process readers too
             ):
                 self._start()
             return

@@ -58,6 +58,7 @@ from ehs_plant.actuator.safety import (
 from ehs_plant.board.protocol import seq_diff
 from ehs_plant.runtime import contract, wire
 from ehs_plant.runtime.diagnostics import Diagnostics, RateMeter, Report, StatusRule
+from ehs_plant.runtime.intra_process import raw_publication
 from ehs_plant.runtime.node_runtime import steady_clock
 from ehs_plant.timebase import NS_PER_S
 
@@ -152,6 +153,10 @@ class Actuator:
         variance = pressure_variance
         self._encode_pa = wire.FluidPressureEncoder(contract.CHAMBER_A_FRAME, variance).encode
         self._encode_pb = wire.FluidPressureEncoder(contract.CHAMBER_B_FRAME, variance).encode
+        self._send_applied = raw_publication(node, self._pub_applied)
+        self._send_encoder = raw_publication(node, self._pub_encoder)
+        self._send_pa = raw_publication(node, self._pub_pa)
+        self._send_pb = raw_publication(node, self._pub_pb)
         self._sub_command = contract.subscribe_valve_command(node, self._on_command)
         self._srv_arm = node.create_service(SetBool, contract.SERVICE_VALVE_ARM, self._on_arm)
 
@@ -265,9 +270,9 @@ class Actuator:
         self.counters['samples'] += 1
         if prev is not None and prev_stamp is not None and prev.boot_id == r.boot_id:
             self._publish_applied(prev, prev_stamp, r, stamp)
-        self._pub_encoder.handle.publish_raw(self._encode_encoder(stamp, r.theta))
-        self._pub_pa.handle.publish_raw(self._encode_pa(stamp, r.p_a))
-        self._pub_pb.handle.publish_raw(self._encode_pb(stamp, r.p_b))
+        self._send_encoder(self._encode_encoder(stamp, r.theta))
+        self._send_pa(self._encode_pa(stamp, r.p_a))
+        self._send_pb(self._encode_pb(stamp, r.p_b))
         if self._on_sample_hook is not None:
             self._on_sample_hook(stamp, r)
         sup = self.supervisor
@@ -297,7 +302,7 @@ class Actuator:
         origin_after = sent.get(seq_after, -1) if seq_after is not None else -1
         origin_before = sent.get(seq_before, -1) if seq_before is not None else -1
         T = self._T
-        encode, publish = self._encode_applied, self._pub_applied.handle.publish_raw
+        encode, publish = self._encode_applied, self._send_applied
         for start in range(prev_stamp, stamp, T):
             if at <= start:
                 u, origin, offset, b = after, origin_after, _NAN, after

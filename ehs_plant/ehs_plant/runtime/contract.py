@@ -40,6 +40,7 @@ __all__ = [
     'DIAGNOSTICS_QOS_POLICY',
     'ESTIMATE_NAMES',
     'JOINT_NAME',
+    'LOOP_PUBLISHER',
     'LOOP_QOS',
     'LOOP_QOS_POLICY',
     'NAMESPACE',
@@ -131,6 +132,21 @@ PIPELINE_TOPICS = (
     TOPIC_REFERENCE_RAW,
     TOPIC_REFERENCE_PLANNED,
     TOPIC_VALVE_COMMAND,
+)
+
+#: The loop role that publishes each loop topic (``actuator``: the plant or the valve driver).
+LOOP_PUBLISHER: Mapping[str, str] = MappingProxyType(
+    {
+        TOPIC_VALVE_APPLIED: 'actuator',
+        TOPIC_ENCODER: 'actuator',
+        TOPIC_PRESSURE_A: 'actuator',
+        TOPIC_PRESSURE_B: 'actuator',
+        TOPIC_CLOCK: 'actuator',
+        TOPIC_ESTIMATE: 'estimator',
+        TOPIC_REFERENCE_RAW: 'planner',
+        TOPIC_REFERENCE_PLANNED: 'planner',
+        TOPIC_VALVE_COMMAND: 'controller',
+    }
 )
 
 #: Every topic of docs/spec.md §6 and its message type, in the order the recorder lists them.

@@ -72,6 +72,7 @@ from rclpy.subscription import Subscription
 
 from ehs_plant.errors import ConfigError, ParameterError
 from ehs_plant.params import Spec, field_specs
+from ehs_plant.runtime.intra_process import IntraProcessBus
 from ehs_plant.version import package_version
 
 __all__ = [
@@ -161,6 +162,10 @@ class Spinner(_SpinUntil):
     polled : topic names whose subscriptions are not waited on: their messages are taken
         after every wait, whatever woke it (a keep-last-1 reader of a fast topic that only
         needs its newest message now and then, without a wake-up per message).
+    bus : with ``drain``, an :class:`~ehs_plant.runtime.intra_process.IntraProcessBus` over
+        the nodes: its topics go from node to node in the process, each drain pass delivers
+        its queue, and the DDS publications held while the callbacks ran go out at the end
+        of each :meth:`spin_once`.
 
     Attributes
     ----------
@@ -181,10 +186,14 @@ class Spinner(_SpinUntil):
         drain_budget: float = 0.005,
         drain_order: Sequence[str] = (),
         polled: Sequence[str] = (),
+        bus: IntraProcessBus | None = None,
     ) -> None:
         self.nodes: tuple[Node, ...] = (nodes,) if isinstance(nodes, Node) else tuple(nodes)
         if not self.nodes:
             raise ValueError('Spinner needs at least one node')
+        if bus is not None and not drain:
+            raise ValueError('an intra-process bus needs a draining Spinner')
+        self.bus = bus
         self.node = self.nodes[0]
         self.context = self.node.context
         if any(n.context is not self.context for n in self.nodes):
@@ -336,6 +345,21 @@ class Spinner(_SpinUntil):
         if timeout_sec is not None and timeout_sec >= 0.0:
             limit = min(limit, int(timeout_sec * 1e9))
         ws.wait(max(limit, 1))
+        bus = self.bus
+        if bus is None:
+            return self._run_ready(ws, slow)
+        bus.holding = True
+        try:
+            ran = self._run_ready(ws, slow)
+        finally:
+            bus.flush()
+            bus.holding = False
+        if bus.pending:  # the drain's budget ran out: come straight back
+            self._wake_gc.trigger()
+        return ran
+
+    def _run_ready(self, ws: Any, slow: bool) -> int:
+        """Run what the wait found ready (and drain); the number of callbacks run."""
         ready = ws.get_ready_entities('guard_condition')
         # Shutdown (Ctrl-C, SIGTERM, rclpy.shutdown) always triggers one of our guard
         # conditions, so the context is checked only then (Context.ok() costs ~7 µs).
@@ -366,7 +390,7 @@ class Spinner(_SpinUntil):
                     ran += 1
         if slow:
             ran += self._serve_slow(ws)
-        if ran:
+        if ran or (self.bus is not None and self.bus.pending):
             self.wakeups += 1
             if self.drain:
                 ran += self._take_all()
@@ -380,7 +404,15 @@ class Spinner(_SpinUntil):
         services and the guard conditions), at most 1000 messages per subscription and pass,
         and it stops once the context is shut down. Returns the callbacks run.
         """
-        ran = self._take_all()
+        bus = self.bus
+        if bus is not None:
+            bus.holding = True
+        try:
+            ran = self._take_all()
+        finally:
+            if bus is not None:
+                bus.flush()
+                bus.holding = False
         self.callbacks += ran
         return ran
 
@@ -389,9 +421,12 @@ class Spinner(_SpinUntil):
         ok = self._context_handle.ok
         deadline = time.monotonic_ns() + self._drain_ns
         take = self._take_messages
+        deliver = self.bus.deliver if self.bus is not None else None
         total = 0
         while True:
             took = 0
+            if deliver is not None:
+                took += deliver(deadline)
             for _ptr, handle, msg_type, raw, callback, with_info in subs:
                 took += take(handle, msg_type, raw, callback, with_info)
             if not took:
@@ -580,6 +615,7 @@ def run_nodes(
     drain_order: Sequence[str] = (),
     spin_method: str | None = None,
     own_signals: bool = False,
+    intra_process: bool = False,
     start_errors: tuple[type[BaseException], ...] = (),
 ) -> int:
     """The one lifecycle of every ehs_ppc process: a node, or nodes composed in one process.
@@ -597,6 +633,9 @@ def run_nodes(
         (:class:`Spinner`).
     own_signals : take SIGINT/SIGTERM from rclpy: they only set the ``stopped()`` flag that
         a node's ``spin_loop`` watches (the recorder keeps its context alive to drain).
+    intra_process : with ``drain``, the topics the nodes publish to each other go from node
+        to node in the process, their DDS publications after each sample
+        (:class:`~ehs_plant.runtime.intra_process.IntraProcessBus`).
     start_errors : further exception types that mean "bad configuration" (exit 2).
 
     Returns
@@ -656,7 +695,9 @@ def run_nodes(
 
         _held = guard([node for _, node in nodes])  # name locks, for the process's life
         if drain or len(nodes) > 1:
-            spinner = Spinner([node for _, node in nodes], drain=drain, drain_order=drain_order)
+            spun = [node for _, node in nodes]
+            bus = IntraProcessBus(spun) if intra_process and drain else None
+            spinner = Spinner(spun, drain=drain, drain_order=drain_order, bus=bus)
         else:
             spinner = make_spinner(nodes[0][1], spin_method)
         # Everything built so far lives as long as the process: out of the collector's way,

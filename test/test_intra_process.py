@@ -1,0 +1,127 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The composed container's in-process delivery (ehs_plant.runtime.intra_process), over real
+DDS: a chain of nodes on one bus runs within one ``spin_once`` without DDS between them,
+the DDS publications for the other readers go out after the chain, in order, and a
+publication made outside the spin loop (a node's safe state at exit) goes out at once."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from std_msgs.msg import Float64
+
+from ehs_plant.runtime.intra_process import IntraProcessBus, raw_publication
+from ehs_plant.runtime.node_runtime import Spinner
+
+pytestmark = pytest.mark.ros
+
+QOS = 100
+
+
+def _value(buf: bytes) -> float:
+    return float(deserialize_message(buf, Float64).data)
+
+
+def _taken(sub) -> list[float]:
+    out = []
+    while (taken := sub.handle.take_message(Float64, True)) is not None:
+        out.append(_value(taken[0]))
+    return out
+
+
+def test_a_chain_runs_in_process_and_dds_follows_it(make_node) -> None:
+    """actuator → sensors → relay → command → actuator, on one bus; an observer node beside
+    them (not on the bus) reads both topics over DDS."""
+    actuator, relay, observer = (make_node(f'intra_{n}') for n in ('actuator', 'relay', 'obs'))
+    sensors_pub = raw_publication(actuator, actuator.create_publisher(Float64, 'sensors', QOS))
+    command_pub = raw_publication(relay, relay.create_publisher(Float64, 'command', QOS))
+    seen_sensors = observer.create_subscription(Float64, 'sensors', lambda _b: None, QOS, raw=True)
+    seen_commands = observer.create_subscription(
+        Float64, 'command', lambda _b: None, QOS, raw=True
+    )
+    commands: list[float] = []
+    on_the_wire_during_the_chain: list[list[float]] = []
+
+    def on_sensors(buf: bytes) -> None:
+        command_pub(serialize_message(Float64(data=-_value(buf))))
+
+    def on_command(buf: bytes) -> None:
+        commands.append(_value(buf))
+        # Fast DDS hands a publication to a reader of the same process at once: had the
+        # bus not held them, the observer's readers would hold them now.
+        on_the_wire_during_the_chain.append(_taken(seen_sensors) + _taken(seen_commands))
+
+    relay.create_subscription(Float64, 'sensors', on_sensors, QOS, raw=True)
+    actuator.create_subscription(Float64, 'command', on_command, QOS, raw=True)
+    nodes = [actuator, relay]
+    bus = IntraProcessBus(nodes)
+    assert bus.topics == ('/ehs/command', '/ehs/sensors')
+    # The bus stands in for the nodes' own DDS subscriptions: only the observer's remain.
+    assert [s.topic_name for n in nodes for s in n.subscriptions] == []
+    assert actuator.count_subscribers('sensors') == 1
+    assert sensors_pub.subscription_count() == 2  # the observer and the relay
+
+    deadline = time.monotonic() + 10.0
+    while sensors_pub.publisher.get_subscription_count() < 1 or (
+        command_pub.publisher.get_subscription_count() < 1
+    ):
+        assert time.monotonic() < deadline, 'the observer never matched'
+        time.sleep(0.01)
+    sample = {'next': 1.0}
+
+    def on_sample() -> None:  # the board's sample, as the actuator's guard condition
+        sensors_pub(serialize_message(Float64(data=sample['next'])))
+        sample['next'] += 1.0
+
+    wake = actuator.create_guard_condition(on_sample)
+    spinner = Spinner(nodes, drain=True, bus=bus)
+    for k in range(3):
+        wake.trigger()
+        spinner.spin_once(1.0)
+        # One spin: the whole chain ran, nothing reached DDS while it did, all of it after.
+        assert commands == [-(i + 1.0) for i in range(k + 1)]
+        assert on_the_wire_during_the_chain[-1] == []
+        assert _taken(seen_sensors) == [k + 1.0]
+        assert _taken(seen_commands) == [-(k + 1.0)]
+    assert bus.delivered == 6
+
+    # Outside the spin loop (a safe state at exit): on the wire at once; the nodes of the
+    # process get it at the next spin.
+    sensors_pub(serialize_message(Float64(data=0.0)))
+    deadline = time.monotonic() + 5.0
+    got: list[float] = []
+    while not got and time.monotonic() < deadline:
+        got = _taken(seen_sensors)
+    assert got == [0.0]
+    assert commands[-1] == -3.0
+    spinner.spin_once(0.1)
+    assert commands[-1] == -0.0
+    spinner.shutdown()
+
+
+def test_a_topic_taken_only_by_another_process_is_not_routed(make_node) -> None:
+    """A publication with no reader on the bus goes straight to DDS, inside the spin too."""
+    node, observer = make_node('intra_lone'), make_node('intra_lone_obs')
+    pub = raw_publication(node, node.create_publisher(Float64, 'lone', QOS))
+    seen = observer.create_subscription(Float64, 'lone', lambda _b: None, QOS, raw=True)
+    on_the_wire: list[list[float]] = []
+
+    def on_tick() -> None:
+        pub(serialize_message(Float64(data=7.0)))
+        on_the_wire.append(_taken(seen))
+
+    wake = node.create_guard_condition(on_tick)
+    deadline = time.monotonic() + 10.0
+    while pub.publisher.get_subscription_count() < 1:
+        assert time.monotonic() < deadline, 'the observer never matched'
+        time.sleep(0.01)
+    bus = IntraProcessBus([node])
+    assert bus.topics == ()
+    spinner = Spinner([node], drain=True, bus=bus)
+    wake.trigger()
+    spinner.spin_once(1.0)
+    assert on_the_wire == [[7.0]]
+    spinner.shutdown()
