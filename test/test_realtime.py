@@ -3,12 +3,15 @@
 """``ehs_launch --realtime``: short wall-clock runs of case 1 and case 2 (docs/realtime.md).
 
 The proposed controller with the paper's parameters (fixed funnel, paper planner bounds,
-paper gains) against the simulated plant in real-time mode, at 1 kHz. Only outcomes are
-asserted, never timings: the run engages from the measured state, ends with the valve at
-0 V, and leaves a complete bag that ``ehs_analyze`` reads; the tracking error stays inside
-the paper's funnel when the machine delivered the samples in time (a loaded machine that
-missed many is reported as a skip naming the figures, since no controller holds a 2 mrad
-funnel through ~20 % missing samples, docs/realtime.md).
+paper gains) against the simulated plant in real-time mode and against the emulated board,
+at 1 kHz. Only outcomes are asserted, never timings: the run engages from the measured
+state, ends with the valve at 0 V, and leaves a closed bag that ``ehs_analyze`` reads with
+finite commands; when the machine delivered the samples in time, the whole run is in the
+bag and the tracking error stayed inside the paper's funnel. A run that missed samples or
+stalled beyond the limits below is a skip that names its figures and its funnel ratio: a
+gap of a few periods leaves the valve unattended while the hydraulic mode rings, and on
+this machine's kernel (a VM, HZ 250, no preemption) the gaps come in clusters of 3-4
+periods that can tip the funnel controller over (docs/realtime.md items 11 and 14).
 """
 
 from __future__ import annotations
@@ -46,7 +49,8 @@ FUNNEL_BOARD_LATENCY_P99 = 2.0e-3
 def _longest_stall(bag: Path, since: int) -> int:
     """The longest gap between two encoder samples from ``since`` on, in nanoseconds (a
     stall of the actuator: one 32 ms stall in a run that missed under 1 % of its samples
-    broke the funnel of case 1)."""
+    broke the funnel of case 1; a cluster of three 3-4-period gaps within 12 ms broke case
+    2's, docs/realtime.md item 14)."""
     stamps = []
     with Reader(bag) as reader:
         conns = [
@@ -157,6 +161,10 @@ def test_realtime_run_engages_from_rest_ends_at_0v_and_records_the_run(
 
     meta = json.loads(out.read_text())['meta']
     assert meta['realtime'] is True
+    # ehs_analyze reads the bag, and every command in it is finite.
+    run = load_run(bags[0])
+    result = run_result(run)  # what ehs_analyze computes
+    assert np.all(np.isfinite(run.signals['u']))
     late, overruns = meta['late_fraction'], meta['overruns'] / scenario.samples
     p99 = meta['latency_p99_s']
     stall = _longest_stall(bags[0], stamp) / scenario.period_ns
@@ -165,14 +173,11 @@ def test_realtime_run_engages_from_rest_ends_at_0v_and_records_the_run(
         pytest.skip(
             f'machine too loaded for the 1 kHz loop: {late:.1%} of the commands late '
             f'(latency p99 {p99 * 1e3:.2f} ms), {overruns:.1%} of the actuator samples '
-            f'missed, longest stall {stall:.0f} periods (safety outcomes checked)'
+            f'missed, longest stall {stall:.0f} periods; max |e1|/rho '
+            f'{result["funnel_max_ratio"]:.3g} (safety outcomes and the bag checked)'
         )
-    # In time: the whole run is in the bag, ehs_analyze reads it, and the error stayed inside
-    # the paper's funnel.
+    # In time: the whole run is in the bag, and the error stayed inside the paper's funnel.
     assert meta['engaged_samples'] + meta['overruns'] == pytest.approx(scenario.samples, abs=2)
-    result = run_result(load_run(bags[0]))  # what ehs_analyze computes
-    signals = load_run(bags[0]).signals
-    assert signals['t'][-1] == pytest.approx(scenario.duration, abs=0.01)
-    assert np.all(np.isfinite(signals['u']))
-    assert result['funnel_max_ratio'] < 1.0
+    assert run.signals['t'][-1] == pytest.approx(scenario.duration, abs=0.01)
+    assert result['funnel_max_ratio'] < 1.0, (late, overruns, stall, p99)
     assert result['funnel_violations'] == 0
