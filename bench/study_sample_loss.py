@@ -34,28 +34,13 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from ehs_bringup.latency import CommandPath, LatencyParams
-from ehs_bringup.scenario import Scenario, load_scenario, scenario_path
+from ehs_bringup.scenario import Scenario, load_scenario, write_shortened
 from ehs_bringup.setup_loop import build_loop
 from ehs_controller.variants import VARIANTS
 from ehs_plant.model import x3_from_pressures
 from ehs_plant.timebase import sample_time
-
-
-def short_scenario(case: str, duration: float, folder: Path) -> Scenario:
-    """``case`` shortened as test/test_realtime.py does (case 1's step at 0.25 s)."""
-    data = yaml.safe_load(scenario_path(case).read_text())
-    body = data['scenario']
-    body['name'] = f'{case}_short'
-    body['duration'] = duration
-    if body['reference']['type'] == 'step':
-        body['reference']['time'] = 0.25
-    body['metrics'] = {'windows': [[0.0, duration]]}
-    path = folder / f'{case}_short.yaml'
-    path.write_text(yaml.safe_dump(data))
-    return load_scenario(path)
 
 
 def max_funnel_ratio(
@@ -125,11 +110,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         for case in args.case or ['case1', 'case2']:
-            scenario = (
-                load_scenario(case)
-                if args.full
-                else short_scenario(case, args.duration, Path(tmp))
-            )
+            if args.full:
+                scenario = load_scenario(case)
+            else:
+                scenario = load_scenario(write_shortened(case, args.duration, Path(tmp)))
             T = scenario.period
             base = max_funnel_ratio(scenario, lambda _k: False, args.latency)
             print(

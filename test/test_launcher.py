@@ -21,12 +21,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from ros_harness import child_processes
 
 from ehs_bringup.bag.reader import find_bags, load_run
 from ehs_bringup.offline import run_offline
-from ehs_bringup.scenario import load_scenario, scenario_path
+from ehs_bringup.scenario import load_scenario, write_shortened
 
 pytestmark = pytest.mark.ros
 
@@ -35,16 +34,7 @@ CONTROLLERS = ('proposed', 'deso_bc', 'seso_bc')
 
 def _short_scenario(tmp_path: Path, case: str, duration: float = 0.6) -> Path:
     """case1/case2 shortened to ``duration``; case 1's step moved inside it."""
-    data = yaml.safe_load(scenario_path(case).read_text())
-    body = data['scenario']
-    body['name'] = f'{case}_short'
-    body['duration'] = duration
-    if body['reference']['type'] == 'step':
-        body['reference']['time'] = 0.25
-    body['metrics'] = {'windows': [[0.0, duration]]}
-    path = tmp_path / f'{case}_short.yaml'
-    path.write_text(yaml.safe_dump(data))
-    return path
+    return write_shortened(case, duration, tmp_path)
 
 
 def _launcher(*args: str) -> list[str]:

@@ -204,14 +204,22 @@ def _synthetic_measurements(model) -> list[tuple[float, float, float, float]]:
     return out
 
 
+def _estimator_inputs(node) -> tuple:
+    """Publishers of the estimator's inputs: encoder, pressure/a, pressure/b, valve/applied."""
+    qos = contract.LOOP_QOS
+    return (
+        node.create_publisher(JointState, contract.TOPIC_ENCODER, qos),
+        node.create_publisher(FluidPressure, contract.TOPIC_PRESSURE_A, qos),
+        node.create_publisher(FluidPressure, contract.TOPIC_PRESSURE_B, qos),
+        node.create_publisher(JointState, contract.TOPIC_VALVE_APPLIED, qos),
+    )
+
+
 def test_estimator_matches_inputs_by_stamp_and_skips_a_nan_sample(launch, make_node):
     est = launch(node_command('ehs_observers.estimator_node'), 'estimator')
     node = make_node('estimator_test_client')
     qos = contract.LOOP_QOS
-    pub_enc = node.create_publisher(JointState, contract.TOPIC_ENCODER, qos)
-    pub_pa = node.create_publisher(FluidPressure, contract.TOPIC_PRESSURE_A, qos)
-    pub_pb = node.create_publisher(FluidPressure, contract.TOPIC_PRESSURE_B, qos)
-    pub_u = node.create_publisher(JointState, contract.TOPIC_VALVE_APPLIED, qos)
+    pub_enc, pub_pa, pub_pb, pub_u = _estimator_inputs(node)
     got: dict[int, list[float]] = {}
 
     def on_estimate(msg: JointState) -> None:
@@ -293,10 +301,7 @@ def test_estimator_counts_a_superseded_sample_and_steps_over_it(launch, make_nod
     est = launch(node_command('ehs_observers.estimator_node'), 'estimator')
     node = make_node('estimator_superseded_client')
     qos = contract.LOOP_QOS
-    pub_enc = node.create_publisher(JointState, contract.TOPIC_ENCODER, qos)
-    pub_pa = node.create_publisher(FluidPressure, contract.TOPIC_PRESSURE_A, qos)
-    pub_pb = node.create_publisher(FluidPressure, contract.TOPIC_PRESSURE_B, qos)
-    pub_u = node.create_publisher(JointState, contract.TOPIC_VALVE_APPLIED, qos)
+    pub_enc, pub_pa, pub_pb, pub_u = _estimator_inputs(node)
     got: dict[int, list[float]] = {}
     sub = node.create_subscription(
         JointState,

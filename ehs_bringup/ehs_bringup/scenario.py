@@ -45,6 +45,7 @@ __all__ = [
     'scenario_path',
     'scenarios_dir',
     'shipped_scenarios',
+    'write_shortened',
 ]
 
 BUILTIN_SCENARIOS = ('case1', 'case2')
@@ -170,3 +171,24 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     if 'scenario' not in data:
         raise ConfigError(f'{path}: the top-level key must be `scenario:`')
     return Scenario.from_mapping(section(data, 'scenario', path), source=str(path))
+
+
+def write_shortened(name: str, duration: float, folder: Path, step_time: float = 0.25) -> Path:
+    """A shipped scenario shortened to ``duration`` [s], written to ``folder``; its path.
+
+    A step reference is moved to ``step_time`` so the step happens in the short run, and
+    the metrics window becomes the whole run (``<name>_short``: the shortened case 1 / case 2
+    of the tests and the studies; the other sections are the scenario's own).
+    """
+    import yaml
+
+    data = yaml.safe_load(scenario_path(name).read_text(encoding='utf-8'))
+    body = data['scenario']
+    body['name'] = f'{name}_short'
+    body['duration'] = duration
+    if body['reference']['type'] == 'step':
+        body['reference']['time'] = step_time
+    body['metrics'] = {'windows': [[0.0, duration]]}
+    path = Path(folder) / f'{name}_short.yaml'
+    path.write_text(yaml.safe_dump(data), encoding='utf-8')
+    return path
