@@ -11,15 +11,16 @@ has gone through the whole pipeline. In a real-time run the valve command is thu
 to the board before any of the sample's eight messages is serialised into DDS: the
 sensor-to-valve latency is the cores' time, not the middleware's.
 
-Why it pays (measured here, ``bench/bench_intra_process.py``): a raw ``publish`` costs about
-a µs with no reader, some 30 µs more for each reader in the same process (Fast DDS copies
-into its history and wakes its wait set), about 50 µs for one in another process; each
-``take`` a few µs more. A reader that is never taken is no way out: its history fills, and
-each publication then costs up to hundreds of µs. So the bus takes the routed topics' DDS
-subscriptions of the nodes out of the graph (``destroy_subscription``) and hands their
-callbacks the messages itself; the publishers stay, for the other processes. The graph
-differs from the separate processes' only there: ``ehs_launch`` expects no DDS reader of a
-routed topic in the container (:func:`routed_topics`), and
+Why it pays (``bench/bench_intra_process.py``, docs/realtime.md item 13): a raw ``publish``
+costs about a µs with no reader, some 15 µs with a reader in the same process (Fast DDS
+copies into its history and wakes its wait set), some 40 µs with one in another process;
+each ``take`` about 5 µs more. A reader that is never taken is no way out: its history
+fills, and each publication then costs up to hundreds of µs. So the bus takes the routed
+topics' DDS subscriptions of the nodes out of the graph (``destroy_subscription``) and
+hands their callbacks the messages itself; the publishers stay, for the other processes. The graph
+differs from the separate processes' only there: ``ehs_launch``'s monitor expects no DDS
+reader of a topic from a node composed beside its publisher (``Monitor(composed=...)``,
+with :data:`~ehs_plant.runtime.contract.LOOP_PUBLISHER`), and
 :meth:`RawPublication.subscription_count` counts the in-process readers too. A message that
 another *process* publishes on a routed topic is not taken (a second source of a loop topic
 is a misconfiguration in any form).
