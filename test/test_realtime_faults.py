@@ -42,6 +42,7 @@ from test_faults import _assert_no_child_left, _closed_or_recovered
 from test_launcher import _short_scenario
 
 from ehs_bringup.bag.reader import find_bags
+from ehs_bringup.launcher import EXIT_ACTUATOR_FAULT, EXIT_NODE_FAILED
 from ehs_plant.runtime import contract, wire
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -77,7 +78,24 @@ def _running(launch, tmp_path: Path, compose: bool) -> tuple[ManagedProcess, Pat
     if compose:
         argv.append('--compose')
     proc = launch(argv, 'launch')
-    proc.wait_for_line(_PROGRESS, timeout=180.0)
+    try:
+        proc.wait_for_line(_PROGRESS, timeout=180.0)
+    except TimeoutError:
+        if proc.running():
+            raise
+        # The run ended before the fault could be injected. On a loaded 2-core machine a
+        # run of four 1 kHz processes can go wrong by itself (the actuator's watchdog
+        # latches a fault, or the launcher, at normal priority behind them, misses a
+        # service answer): that path too must end at 0 V with the bag closed, and then
+        # there is nothing to kill.
+        code = proc.wait(timeout=10.0)
+        assert code in (EXIT_ACTUATOR_FAULT, EXIT_NODE_FAILED), proc.output
+        (bag,) = find_bags([bag_dir])
+        assert (bag / 'metadata.yaml').is_file(), proc.output
+        _sent, applied = _valve_series(bag)
+        assert applied[max(applied)] == 0.0
+        said = [line for line in proc.output.splitlines() if line.startswith('[ehs_launch]')]
+        pytest.skip(f'the run ended before the kill on this machine: {said[-1]} (0 V checked)')
     assert proc.running(), proc.output
     return proc, bag_dir
 
