@@ -21,12 +21,17 @@ One core serves the three controllers of the paper (:mod:`ehs_controller.variant
 Initial conditions: ``ξ1 = ξ2 = 0``, ``x2c = α1`` and ``x3c = α2`` at the first sample after
 :meth:`~BacksteppingController.reset` (so ``x2c'(0) = x3c'(0) = 0``, as in the paper).
 
-Discretisation: after computing ``u`` the states advance over ``[t_k, t_k + dt]`` with
-``α1``, ``α2`` and ``ζ`` held, by the exact solution of the linear filter/compensator system
+Discretisation: the states run over ``[t_(k−1), t_k]`` with the ``α1``, ``α2`` and ``ζ`` of
+sample ``k−1`` held, by the exact solution of the linear filter/compensator system
 (:mod:`ehs_controller.discretisation`): ``x_c ← α + (x_c − α)·e^(−dt/Tf)``, and the ξ's
 with the exponentially decaying filter errors as inputs. Forward Euler with ``Tf = dt`` would
 make each filter a one-sample delay (docs/spec.md §4). ``x_c'`` in ``α2`` and ``N`` is the filter
-equation evaluated at ``t_k``.
+equation evaluated at ``t_k``. The advance is made when sample ``k`` arrives, over ``dt =
+t_k − t_(k−1)``, the interval that really passed: a real-time loop does not know when its
+next sample will come (after a gap of several periods the next one normally comes after
+one), so advancing at the end of a step over a guessed interval would leave the states at
+the wrong instant around every gap. With ``dt = T`` throughout (lockstep, offline) the
+numbers are the same either way.
 
 Time origin: ``ρ(t)`` is evaluated at ``t − t_first``, ``t_first`` the time of the first step
 after reset (0 in the paper's scenarios), so wall-clock stamps work as well.
@@ -91,7 +96,7 @@ class ControllerDiagnostics:
         Last ``ε1`` [rad], ``ρ`` [rad], ``ρ'`` [rad/s], λ (saturated under PPC), ``z1`` and
         ``ζ`` [1/rad] (``z1 = ε1``, ``ζ = 1`` without PPC).
     x2c, x3c, xi1, xi2 : float
-        Filter and compensator states at the last sample (before advancing).
+        Filter and compensator states at the last sample.
     u : float
         Last output [V].
     """
@@ -118,7 +123,7 @@ class ControllerDiagnostics:
 
 
 #: The :class:`ControllerDiagnostics` fields the controller keeps as public attributes (the
-#: filter and compensator states come from the last sample's ``_last_states``).
+#: filter and compensator states come from :attr:`BacksteppingController.state`).
 _KEPT_AS_ATTRIBUTES = tuple(
     f.name for f in fields(ControllerDiagnostics) if f.name not in ('x2c', 'x3c', 'xi1', 'xi2')
 )
@@ -162,7 +167,8 @@ class BacksteppingController:
         self._coeff: CompensatorCoefficients | None = None
 
     def set_params(self, params: ControllerParams) -> None:
-        """Use new gains from the next :meth:`step` on, keeping every state and counter.
+        """Use new gains from the next :meth:`step` on (its advance from the last sample
+        included), keeping every state and counter.
 
         Only the fields of :meth:`ControllerParams.runtime_fields` may differ (the gains,
         ``Tf``, ``u_limit``, the restart fractions); the funnel and the policy are fixed for
@@ -192,7 +198,8 @@ class BacksteppingController:
         self._rho_start = self.params.rho0
         self._restart_requested = False
         self._x2c = self._x3c = self._xi1 = self._xi2 = 0.0
-        self._last_states = (0.0, 0.0, 0.0, 0.0)
+        self._alpha1 = self._alpha2 = 0.0
+        self._zeta_held = 1.0
         self.steps = self.funnel_violations = self.funnel_restarts = 0
         self.invalid_inputs = self.nonfinite_outputs = self.g3_clamps = self.output_clamps = 0
         self.max_funnel_ratio = 0.0
@@ -214,7 +221,8 @@ class BacksteppingController:
 
     @property
     def state(self) -> tuple[float, float, float, float]:
-        """``(x2c, x3c, ξ1, ξ2)`` advanced to the next sample (all 0 before the first step)."""
+        """``(x2c, x3c, ξ1, ξ2)`` at the last sample (all 0 before the first step); the next
+        :meth:`step` advances them over its ``dt`` before it uses them."""
         return self._x2c, self._x3c, self._xi1, self._xi2
 
     def coefficients(self, dt: float) -> CompensatorCoefficients:
@@ -238,7 +246,8 @@ class BacksteppingController:
         d2_hat: float,
         dt: float,
     ) -> float:
-        """Valve command for sample ``t_k``, then advance the internal states to ``t_k + dt``.
+        """Advance the internal states from the previous sample over ``dt``, then the valve
+        command for sample ``t_k``.
 
         Parameters
         ----------
@@ -255,7 +264,8 @@ class BacksteppingController:
         d1_hat, d2_hat : float
             Estimated lumped disturbances [rad/s², rad/s³].
         dt : float
-            Period until the next sample [s].
+            Time since the previous sample, ``t_k − t_(k−1)`` [s] (the states advance over
+            it first; not used at the first sample after :meth:`reset`, but checked).
 
         Returns
         -------
@@ -312,15 +322,35 @@ class BacksteppingController:
             s1 = e1
             alpha1 = x1d_dot - k1 * e1
 
+        if started:
+            # Exact transition over [t_(k-1), t_k] with α1, α2, ζ of sample k−1 held (eqs
+            # 43, 47 and the filters).
+            c = self._coeff
+            if c is None or c.dt != dt:
+                c = self.coefficients(dt)
+            held_alpha1 = self._alpha1
+            held_alpha2 = self._alpha2
+            w1 = self._x2c - held_alpha1
+            w2 = self._x3c - held_alpha2
+            xi2_prev = self._xi2
+            xi1 = c.xi1_decay * self._xi1 + self._zeta_held * (
+                c.xi1_from_xi2 * xi2_prev + c.xi1_from_w1 * w1 + c.xi1_from_w2 * w2
+            )
+            xi2 = c.xi2_decay * xi2_prev + c.xi2_from_w2 * w2
+            decay_f = c.filter_decay
+            x2c = held_alpha1 + decay_f * w1
+            x3c_advanced = held_alpha2 + decay_f * w2
+        else:
+            xi1 = xi2 = 0.0
+            x2c = alpha1
+            x3c_advanced = 0.0
+
         inv_tf = self._inv_tf
         model = self.model
-        x2c = self._x2c if started else alpha1
         x2c_dot = (alpha1 - x2c) * inv_tf
-        xi1 = self._xi1
-        xi2 = self._xi2
         e2 = x2_hat - x2c
         alpha2 = -f2(x2_hat, model) - d1_hat + x2c_dot - zeta * (s1 - xi1) - p.k2 * e2  # eq 51
-        x3c = self._x3c if started else alpha2
+        x3c = x3c_advanced if started else alpha2
         x3c_dot = (alpha2 - x3c) * inv_tf
         n = (
             -f3(x2_hat, x3, model) - d2_hat + x3c_dot - (e2 - xi2) - p.k3 * (x3 - x3c)
@@ -336,30 +366,20 @@ class BacksteppingController:
             u = -limit
             clipped = True
 
-        # Exact transition over [t_k, t_k + dt] with α1, α2, ζ held (eqs 43, 47, filters).
-        c = self._coeff
-        if c is None or c.dt != dt:
-            c = self.coefficients(dt)
-        w1 = x2c - alpha1
-        w2 = x3c - alpha2
-        new_xi1 = c.xi1_decay * xi1 + zeta * (
-            c.xi1_from_xi2 * xi2 + c.xi1_from_w1 * w1 + c.xi1_from_w2 * w2
-        )
-        new_xi2 = c.xi2_decay * xi2 + c.xi2_from_w2 * w2
-        decay_f = c.filter_decay
-        new_x2c = alpha1 + decay_f * w1
-        new_x3c = alpha2 + decay_f * w2
-        if not _isfinite(u + new_xi1 + new_xi2 + new_x2c + new_x3c + zeta + z1):
+        if not _isfinite(u + xi1 + xi2 + x2c + x3c + alpha1 + alpha2 + zeta + z1):
             self.nonfinite_outputs += 1
             self.u = 0.0
             return 0.0
 
+        # The states at t_k and what is held until the next sample.
         self._started = True
-        self._xi1 = new_xi1
-        self._xi2 = new_xi2
-        self._x2c = new_x2c
-        self._x3c = new_x3c
-        self._last_states = (x2c, x3c, xi1, xi2)
+        self._xi1 = xi1
+        self._xi2 = xi2
+        self._x2c = x2c
+        self._x3c = x3c
+        self._alpha1 = alpha1
+        self._alpha2 = alpha2
+        self._zeta_held = zeta
         self.epsilon1 = e1  # the last values (plain stores: a tuple assignment took ~6 % more)
         self.rho = rho
         self.rho_dot = rho_dot
@@ -387,6 +407,6 @@ class BacksteppingController:
 
     def diagnostics(self) -> ControllerDiagnostics:
         """Counters and the last sample's values."""
-        x2c, x3c, xi1, xi2 = self._last_states
+        x2c, x3c, xi1, xi2 = self.state
         kept = {name: getattr(self, name) for name in _KEPT_AS_ATTRIBUTES}
         return ControllerDiagnostics(**kept, x2c=x2c, x3c=x3c, xi1=xi1, xi2=xi2)

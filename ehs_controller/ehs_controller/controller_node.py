@@ -19,10 +19,11 @@ steps on them too, docs/realtime.md), so they are matched by stamp as in lockste
 the engagement (:mod:`ehs_plant.engagement`, parameter ``engage_stamp``) each estimate is
 answered with 0 V (standby, which feeds the actuator's watchdog); at the first matched sample
 at or after it the core is reset, so the funnel starts there; after ``duration`` the command
-ramps to 0 V over ``stop_ramp`` and 0 V is streamed. A stamp gap advances the core by the
-gap (counted). An engaged sample that arrives ``max_sample_age`` later than the fastest one
-did (a backlog in the middleware queues) is dropped and counted (``late_samples``): the
-actuator would apply its command late.
+ramps to 0 V over ``stop_ramp`` and 0 V is streamed. After a stamp gap (counted) the core
+advances its states over the time since the last sample it stepped, as in every step. An
+engaged sample that arrives ``max_sample_age`` later than the fastest one did (a backlog in
+the middleware queues) is dropped and counted (``late_samples``): the actuator would apply
+its command late.
 
 A ``setpoint`` message (a user's new target, which the planner smooths) asks the core for a
 funnel restart (:meth:`~ehs_controller.controller.BacksteppingController.request_funnel_restart`),
@@ -276,7 +277,7 @@ class ControllerNode(Node):
             elif self._last_step is not None and t - self._last_step != self._T:
                 self.gaps += 1
                 dt = (t - self._last_step) / NS_PER_S
-            self._last_step = t
+        steps = ctrl.steps
         u = ctrl.step(
             t / NS_PER_S,
             xd,
@@ -288,6 +289,8 @@ class ControllerNode(Node):
             d2_hat,
             dt,
         )
+        if ctrl.steps != steps:  # a valid step: the core's states are at t now
+            self._last_step = t
         self._join.used(t)
         self._publish_raw(self._encode(t, u))
         self.commands += 1

@@ -140,7 +140,9 @@ def test_second_command_uses_exactly_advanced_filters_and_compensators(ppc):
     u = ctrl.step(t1, x1d, x1d_dot, x1, x2, x3, d1, d2, T)
     assert u == pytest.approx(u_expected, rel=1e-12)
 
-    # States after sample 1, from the closed-form solution for distinct rates k1, k2, c.
+    # The states at sample 2, T later: advanced from sample 1 by the closed-form solution for
+    # distinct rates k1, k2, c, with sample 1's α1, α2, ζ held.
+    ctrl.step(t1 + T, x1d, x1d_dot, x1, x2, x3, d1, d2, T)
     w1, w2 = x2c - a1, x3c - a2
 
     def psi(p, q):
@@ -194,7 +196,26 @@ def test_command_filter_follows_exact_first_order_response_at_samples(dt):
     ctrl = make(ppc=False, Tf=tf)
     ctrl.step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, tf)
     ctrl.step(tf, 0.0, 0.0, eps1, 0.0, 0.0, 0.0, 0.0, tf)
+    ctrl.step(2 * tf, 0.0, 0.0, eps1, 0.0, 0.0, 0.0, 0.0, tf)
     assert ctrl.state[0] == pytest.approx(alpha1 * (1.0 - math.exp(-1.0)), rel=1e-13)
+
+
+def test_states_advance_over_the_interval_that_passed_before_each_sample():
+    """A real-time gap: the command filter has run for the whole gap at the next sample, and
+    for one more period at the one after (not for a guessed interval)."""
+    tf, T = 1e-3, 1e-3
+    ctrl = make(ppc=False, Tf=tf)
+    ctrl.step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, T)  # α1 = 0 → x2c = 0
+    eps1 = 1e-3
+    alpha1 = -350.0 * eps1  # α1 = ẋ1d − k1·ε1, held constant from sample 1 on
+    ctrl.step(T, 0.0, 0.0, eps1, 0.0, 0.0, 0.0, 0.0, T)
+    x2c_1 = ctrl.state[0]
+    assert x2c_1 == 0.0  # α1 was 0 over [0, T]
+    # a gap of 4 periods (sample 5 follows sample 1), then one period (sample 6)
+    for k, dt in ((5, 4 * T), (6, T)):
+        ctrl.step(k * T, 0.0, 0.0, eps1, 0.0, 0.0, 0.0, 0.0, dt)
+        expected = alpha1 + (x2c_1 - alpha1) * math.exp(-(k - 1) * T / tf)
+        assert ctrl.state[0] == pytest.approx(expected, rel=1e-13)
 
 
 @pytest.mark.parametrize('sign', [1.0, -1.0])
