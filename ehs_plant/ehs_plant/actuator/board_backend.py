@@ -31,8 +31,18 @@ __all__ = ['BoardBackend']
 _SAFE_REPEAT = 3
 
 
+#: ``fault_names`` of the fault sets seen (a frame's usually has none): iterating the flag
+#: costs ~7 µs, a lookup well under 1 µs, on every sample of the driver's reader thread.
+_FAULT_NAMES: dict[Fault, tuple[str, ...]] = {}
+
+
 def fault_names(faults: Fault) -> tuple[str, ...]:
-    return tuple(f.name for f in Fault if f in faults and f.name is not None)
+    names = _FAULT_NAMES.get(faults)
+    if names is None:
+        names = tuple(f.name for f in Fault if f in faults and f.name is not None)
+        if len(_FAULT_NAMES) < 1024:  # bounded, whatever a board sends
+            _FAULT_NAMES[faults] = names
+    return names
 
 
 class BoardBackend(ActuatorBackend):
