@@ -11,7 +11,9 @@ second: the stalls that trip the stale-sensor and watchdog limits.
 
 Each of ``--processes`` children spins at ``SCHED_FIFO`` ``--priority`` for ``--duration``
 seconds, reading the monotonic clock, and reports every stop longer than ``--gap`` (the
-process was not running): how many, the longest and their sum. Needs the right to ask for
+process was not running): how many, the longest and their sum, and how many were shorter
+than 20 ms (not the throttling, which stops for the rest of a period: whatever else took
+the CPU, on a VM also its host) and how long those were. Needs the right to ask for
 SCHED_FIFO (root, CAP_SYS_NICE or an RLIMIT_RTPRIO limit)::
 
     .venv/bin/python bench/bench_rt_throttling.py [--processes 1] [--duration 3]
@@ -25,6 +27,10 @@ import os
 import sys
 import time
 from pathlib import Path
+
+#: Stops shorter than this are not the throttling (it stops a task for the rest of its
+#: 1 s period, ~50 ms with the default 95 %).
+_THROTTLE_MS = 20.0
 
 
 def _spin(priority: int, duration: float, gap_ns: int, out: multiprocessing.Queue) -> None:
@@ -82,10 +88,13 @@ def main(argv: list[str] | None = None) -> int:
     for i, stops in enumerate(results):
         ms = sorted(s / 1e6 for s in stops)
         longest = f'{ms[-1]:.1f}' if ms else '0'
+        short = [m for m in ms if m < _THROTTLE_MS]
         print(
             f'process {i}: {len(ms)} stops over {args.gap * 1e3:g} ms in {args.duration:g} s, '
             f'longest {longest} ms, {sum(ms):.1f} ms in all '
-            f'({sum(ms) / (args.duration * 1e3):.1%} of the time)'
+            f'({sum(ms) / (args.duration * 1e3):.1%} of the time); {len(short)} of them '
+            f'under {_THROTTLE_MS:g} ms'
+            + (f' ({min(short):.1f}-{max(short):.1f} ms)' if short else '')
         )
     return 0
 
