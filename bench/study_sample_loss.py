@@ -188,6 +188,15 @@ def _cluster(k0: int, gaps: int, periods: int) -> set[int]:
     return out
 
 
+def _print_over_starts(what: str, ratios: list[float]) -> None:
+    """One line: the worst and median max |ε1|/ρ over the starts, and how many left."""
+    out = np.array(ratios)
+    print(
+        f'  {what}: worst {out.max():8.3g}, median {float(np.median(out)):.3f}, '
+        f'outside the funnel at {int((out > 1).sum())} of {out.size} starts'
+    )
+
+
 def _floats(text: str) -> list[float]:
     return [float(v) for v in text.split(',') if v]
 
@@ -278,12 +287,7 @@ def main(argv: list[str] | None = None) -> int:
                 for start in starts:
                     lost = _cluster(round(start / T), m, n)
                     found.append(ratio_of(scenario, lambda k, lost=lost: k in lost))
-                out = np.array(found)
-                print(
-                    f'  {m} gaps of {n} periods: worst {out.max():8.3g}, median '
-                    f'{float(np.median(out)):.3f}, outside the funnel at {int((out > 1).sum())} '
-                    f'of {out.size} starts'
-                )
+                _print_over_starts(f'{m} gaps of {n} periods', found)
             for delta in _floats(args.kicks):
                 kicked = [
                     max_funnel_ratio(
@@ -291,12 +295,7 @@ def main(argv: list[str] | None = None) -> int:
                     )
                     for s in starts
                 ]
-                out = np.array(kicked)
-                print(
-                    f'  a velocity kick of {delta:g} rad/s: worst {out.max():8.3g}, median '
-                    f'{float(np.median(out)):.3f}, outside the funnel at {int((out > 1).sum())} '
-                    f'of {out.size} starts'
-                )
+                _print_over_starts(f'a velocity kick of {delta:g} rad/s', kicked)
             for p in _floats(args.missing):
                 per_seed = []
                 for seed in range(args.seeds):
