@@ -23,7 +23,8 @@ effect ``--latency`` after their sample (the board writes its DAC on arrival). P
 - **a replay** (``--replay BAG …``, instead of the above): a real-time bag's own superseded
   samples (the engaged samples without an encoder reading in the bag), up to where the run
   left the funnel if it did (what followed is not the gaps' doing), against the run's own
-  max |ε1|/ρ.
+  max |ε1|/ρ: with the fixed ``--latency``, and with each command's latency as the valve
+  driver measured it (its switch reports on ``valve/applied``).
 
 ``--lambda-margin`` sets the controller's saturation margin (docs/spec.md §4) and
 ``--estimator-sees-all`` gives the estimator every sample's sensors (a superseded one's
@@ -51,14 +52,58 @@ from pathlib import Path
 
 import numpy as np
 
-from ehs_bringup.bag.reader import load_run
+from ehs_bringup.bag.reader import bag_mcap_file, load_run
 from ehs_bringup.latency import CommandPath, LatencyParams
 from ehs_bringup.scenario import Scenario, load_scenario, write_shortened
 from ehs_bringup.setup_loop import build_loop
+from ehs_bringup.timing import note_applied
 from ehs_controller.variants import VARIANTS
 from ehs_plant.board.calibration import load_calibration
 from ehs_plant.model import x3_from_pressures
+from ehs_plant.runtime import contract, wire
 from ehs_plant.timebase import sample_time
+
+
+class _MeasuredPath(CommandPath):
+    """A :class:`CommandPath` whose sample ``k`` command takes effect after its measured
+    latency ``latencies[k]`` [s] (the fixed one where none was measured)."""
+
+    def __init__(self, latencies: dict[int, float], fallback: float, dt: float) -> None:
+        super().__init__(LatencyParams(fixed=fallback, dac_update='immediate'), dt)
+        self._latencies = latencies
+
+    def submit(self, k: int, u: float) -> None:
+        effect = k * self.dt + self._latencies.get(k, self.params.fixed)
+        self._queue.append((effect, k, u))  # the parent's queue: (effect time, k, u)
+
+
+def measured_latencies(bag: Path, period_ns: int) -> dict[int, float]:
+    """Sample index after the engagement → the latency [s] of its command, from the
+    driver's switch reports on ``valve/applied`` (:mod:`ehs_bringup.timing`)."""
+    from rosbags.rosbag2 import Reader
+
+    applied_topic = contract.resolve(contract.TOPIC_VALVE_APPLIED)
+    reference_topic = contract.resolve(contract.TOPIC_REFERENCE_RAW)
+    applied: dict[int, float] = {}
+    effect: dict[int, int] = {}
+    first_reference: int | None = None
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic in (applied_topic, reference_topic)]
+        for conn, _t, raw in reader.messages(connections=conns):
+            if conn.topic == reference_topic:
+                t_ref = wire.read_trajectory_point(raw)[0]
+                if first_reference is None or t_ref < first_reference:
+                    first_reference = t_ref
+                continue
+            t, _names, _position, _velocity, effort = wire.read_joint_state(raw)
+            note_applied(applied, effect, t, effort, period_ns)
+    if first_reference is None:
+        return {}
+    return {
+        (stamp - first_reference) // period_ns: (at - stamp) / 1e9
+        for stamp, at in effect.items()
+        if stamp >= first_reference
+    }
 
 
 def max_funnel_ratio(
@@ -67,20 +112,25 @@ def max_funnel_ratio(
     latency: float,
     estimator_sees_all: bool = False,
     kick: tuple[int, float] | None = None,
+    latencies: dict[int, float] | None = None,
 ) -> float:
     """Max |ε1|/ρ of the proposed controller when ``superseded(k)`` samples are skipped.
 
     With ``estimator_sees_all`` the estimator takes one step on every sample (a superseded
     one's sensors too, as if the actuator had published them) while the planner and the
     controller still answer only the others. ``kick = (k, δ)`` adds ``δ`` [rad/s] to the
-    plant's velocity just before sample ``k`` (no sample is skipped for it).
+    plant's velocity just before sample ``k`` (no sample is skipped for it). ``latencies``:
+    per-sample command latencies [s] instead of ``latency`` (see :func:`measured_latencies`).
     """
     parts = build_loop(scenario, 'proposed')
     plant, estimator, planner, ctrl = parts.plant, parts.estimator, parts.planner, parts.controller
     variant = VARIANTS['proposed']
     rho = parts.paper_rho
     dt = scenario.period
-    path = CommandPath(LatencyParams(fixed=latency, dac_update='immediate'), dt)
+    if latencies is None:
+        path = CommandPath(LatencyParams(fixed=latency, dac_update='immediate'), dt)
+    else:
+        path = _MeasuredPath(latencies, latency, dt)
     u_applied = 0.0
     last: int | None = None  # the last sample the controller answered
     last_estimated: int | None = None
@@ -154,11 +204,20 @@ def replay(
     ratio = max_funnel_ratio(
         scenario, lambda k: not answered[k], latency, estimator_sees_all=estimator_sees_all
     )
+    measured = measured_latencies(bag_mcap_file(bag).parent, run.scenario.period_ns)
+    with_measured = max_funnel_ratio(
+        scenario,
+        lambda k: not answered[k],
+        latency,
+        estimator_sees_all=estimator_sees_all,
+        latencies=measured,
+    )
     print(
         f'{bag.name}: {run.scenario.name}, {int((~answered).sum())} samples superseded, '
         f'longest gap {int(gaps.max()) if gaps.size else 0} periods, '
         f'{int((gaps >= 3).sum())} gaps of 3+ periods; the run: max |e1|/rho '
-        f'{np.nanmax(own):.3g}{left}; replayed: {ratio:.3g}'
+        f'{np.nanmax(own):.3g}{left}; replayed: {ratio:.3g}, with the measured latencies '
+        f'({len(measured)} commands): {with_measured:.3g}'
     )
 
 
