@@ -64,19 +64,6 @@ from ehs_plant.runtime import contract, wire
 from ehs_plant.timebase import sample_time
 
 
-class _MeasuredPath(CommandPath):
-    """A :class:`CommandPath` whose sample ``k`` command takes effect after its measured
-    latency ``latencies[k]`` [s] (the fixed one where none was measured)."""
-
-    def __init__(self, latencies: dict[int, float], fallback: float, dt: float) -> None:
-        super().__init__(LatencyParams(fixed=fallback, dac_update='immediate'), dt)
-        self._latencies = latencies
-
-    def submit(self, k: int, u: float) -> None:
-        effect = k * self.dt + self._latencies.get(k, self.params.fixed)
-        self._queue.append((effect, k, u))  # the parent's queue: (effect time, k, u)
-
-
 def measured_latencies(bag: Path, period_ns: int) -> dict[int, float]:
     """Sample index after the engagement → the latency [s] of its command, from the
     driver's switch reports on ``valve/applied`` (:mod:`ehs_bringup.timing`)."""
@@ -127,10 +114,8 @@ def max_funnel_ratio(
     variant = VARIANTS['proposed']
     rho = parts.paper_rho
     dt = scenario.period
-    if latencies is None:
-        path = CommandPath(LatencyParams(fixed=latency, dac_update='immediate'), dt)
-    else:
-        path = _MeasuredPath(latencies, latency, dt)
+    path = CommandPath(LatencyParams(fixed=latency, dac_update='immediate'), dt)
+    measured = {} if latencies is None else latencies
     u_applied = 0.0
     last: int | None = None  # the last sample the controller answered
     last_estimated: int | None = None
@@ -174,7 +159,7 @@ def max_funnel_ratio(
             h,
         )
         last = k
-        path.submit(k, u)
+        path.submit(k, u, measured.get(k))
         u_applied = path.advance(plant, k)
     return worst
 

@@ -75,9 +75,17 @@ class CommandPath:
         self.dropped = 0
         self.overtaken = 0
 
-    def submit(self, k: int, u: float) -> None:
-        """The command ``u`` computed from sample ``k`` leaves the controller."""
+    def submit(self, k: int, u: float, latency: float | None = None) -> None:
+        """The command ``u`` computed from sample ``k`` leaves the controller.
+
+        ``latency`` [s]: this command's own latency (one measured in a real-time run, e.g.
+        ``bench/study_sample_loss.py --replay``) instead of one drawn from the parameters;
+        it is never dropped, and the ``dac_update`` rule still applies.
+        """
         p = self.params
+        if latency is not None:
+            self._enqueue(k, u, k * self.dt + latency)
+            return
         x = self._rng.random()
         if p.distribution == 'exponential':
             x = -math.log1p(-x)
@@ -85,8 +93,10 @@ class CommandPath:
         if lost:
             self.dropped += 1
             return
-        t = k * self.dt + p.fixed + p.jitter * x
-        if p.dac_update == 'next_tick' and t > k * self.dt:
+        self._enqueue(k, u, k * self.dt + p.fixed + p.jitter * x)
+
+    def _enqueue(self, k: int, u: float, t: float) -> None:
+        if self.params.dac_update == 'next_tick' and t > k * self.dt:
             t = math.ceil(t / self.dt - 1e-9) * self.dt
         self._queue.append((t, k, u))
 

@@ -37,6 +37,18 @@ def test_immediate_update_switches_inside_the_period_at_t_plus_tau():
     assert mean == pytest.approx(2.0 * 0.6)  # 0 V for 0.4 ms, 2 V for 0.6 ms
 
 
+def test_a_command_with_its_own_latency_takes_effect_after_it_and_is_never_dropped():
+    path = CommandPath(LatencyParams(fixed=4.0e-4, drop=0.999), T)  # a drawn one: dropped (seeded)
+    plant = _Recorder()
+    path.submit(0, 2.0, latency=2.5e-4)
+    mean = path.advance(plant, 0)
+    assert plant.calls == [(0.0, pytest.approx(2.5e-4)), (2.0, pytest.approx(7.5e-4))]
+    assert mean == pytest.approx(2.0 * 0.75)  # 0 V for 0.25 ms, 2 V for 0.75 ms
+    path.submit(1, 3.0)  # drawn: dropped
+    assert path.advance(plant, 1) == 2.0
+    assert path.dropped == 1
+
+
 def test_next_tick_update_waits_for_the_next_period_start():
     path = CommandPath(LatencyParams(fixed=4.0e-4, dac_update='next_tick'), T)
     plant = _Recorder()
