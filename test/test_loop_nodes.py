@@ -16,6 +16,8 @@
 from __future__ import annotations
 
 import math
+import os
+import signal
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -24,6 +26,8 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from ros_harness import node_command, spin_until
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import Float64
@@ -145,12 +149,22 @@ def test_lockstep_graph_equals_offline_run_at_every_sample(
     response = client.trigger_start()
     assert response.success, response.message
     n = scenario.samples
-    spin_until(
-        client.spinner,
-        lambda: len(client.command) >= n and len(client.encoder) >= n,
-        30.0,
-        f'{n} encoder and valve/command samples',
-    )
+    try:
+        spin_until(
+            client.spinner,
+            lambda: len(client.command) >= n and len(client.encoder) >= n,
+            30.0,
+            f'{n} encoder and valve/command samples',
+        )
+    except TimeoutError as exc:
+        period = scenario.period_ns
+        missing = {
+            topic: sorted(set(range(n)) - {t // period for t in store})
+            for topic, store in (('encoder', client.encoder), ('command', client.command))
+        }
+        got = f'samples missing: {missing}'
+        outputs = '\n'.join(f'--- {name}:\n{p.output}' for name, p in procs.items())
+        raise TimeoutError(f'{exc}; {got}\n{outputs}') from None
     plant = procs['plant']
     assert plant.wait(timeout=15.0) == 0, plant.output
     assert f'lockstep run complete: {n} samples' in plant.output
@@ -169,6 +183,68 @@ def test_lockstep_graph_equals_offline_run_at_every_sample(
     assert worst <= TOLERANCE, f'encoder differs from the offline run by {worst:.3e} rad'
     assert u == pytest.approx(list(offline.signals['u']), rel=1e-9, abs=1e-12)
     assert max(abs(v) for v in x1) > 0.0  # the disturbances moved it: a real comparison
+
+
+def test_composed_run_ends_only_once_a_lagging_reader_has_every_command(
+    launch, make_node, tmp_path: Path
+):
+    """The composed container's valve/commands all reach a reader that lags.
+
+    A recorder of valve/command alone is frozen (SIGSTOP) before a lockstep run starts, so
+    it acknowledges none of the run's commands. The container must not exit while they are
+    unacknowledged (its controller's publisher holds them, not the plant's), and once the
+    recorder goes on, its bag holds every command of the run. A container that exited right
+    after the last sample lost the commands still in flight (seen: 294 of 300 at a reader
+    that was not frozen; 147 of 300 in this test).
+    """
+    scenario = replace(load_scenario('case1'), duration=DURATION)
+    params = write_params_file(node_parameters(scenario, CONTROLLER), tmp_path / 'params.yaml')
+    container = launch(
+        node_command('ehs_bringup.container', '--params-file', str(params)), 'container'
+    )
+    recorder = launch(
+        node_command(
+            'ehs_bringup.recorder_node',
+            '-p',
+            f'bag_dir:={tmp_path}',
+            '-p',
+            'bag_name:=commands',
+            '-p',
+            f'topics:=[{contract.TOPIC_VALVE_COMMAND}]',
+        ),
+        'recorder',
+    )
+    recorder.wait_for_line(r'recording 1 topics to', timeout=20.0)
+    client = LoopClient(make_node('loop_test_client'))
+    client.wait_connected(composed=True)
+    readers = f'{contract.NAMESPACE}/{contract.TOPIC_VALVE_COMMAND}'
+    spin_until(
+        client.spinner,
+        lambda: client.node.count_subscribers(readers) >= 2,
+        20.0,
+        'the recorder on valve/command',
+    )
+    settle = time.monotonic() + 1.0  # the graph lists a reader before DDS matches it
+    while time.monotonic() < settle:
+        client.spinner.spin_once(0.05)
+    n = scenario.samples
+    os.kill(recorder.pid, signal.SIGSTOP)
+    try:
+        assert client.trigger_start().success
+        container.wait_for_line(f'lockstep run complete: {n} samples', timeout=30.0)
+        time.sleep(1.5)
+        assert container.running(), 'the container exited with a reader still lagging'
+    finally:
+        os.kill(recorder.pid, signal.SIGCONT)
+    assert container.wait(timeout=15.0) == 0, container.output
+    assert recorder.stop() == 0, recorder.output
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(tmp_path / 'commands') as bag:
+        stamps = sorted(
+            contract.stamp_to_ns(store.deserialize_cdr(raw, conn.msgtype).header.stamp)
+            for conn, _t, raw in bag.messages()
+        )
+    assert stamps == [k * scenario.period_ns for k in range(n)]
 
 
 def _stamped(msg, k: int):

@@ -13,8 +13,9 @@ t_(k-1), not at k = 0), then encoder, pressure/a, pressure/b, sim/truth and /clo
 and waits for the valve/command stamped t_k, which it integrates over [t_k, t_k + T].
 Commands with another stamp are counted and ignored. With ``duration`` > 0 the run is
 ``duration / period`` samples; after the last command it publishes the final diagnostics
-status (and waits up to 1 s for every reader to hold it), the last valve/applied, waits for
-every reader's acknowledgement, logs completion and exits 0.
+status (and waits up to 1 s for every reader to hold it), the last valve/applied, logs
+completion and exits 0 once every reader has acknowledged what the process published
+(``run_nodes``).
 
 The lockstep plant is armed from the start (``valve/arm`` false makes it apply 0 V until
 ``valve/arm`` true), so a study runs as it always has.
@@ -87,8 +88,6 @@ from ehs_plant.timebase import NS_PER_S, SampledRun
 __all__ = ['PlantNode', 'PlantNodeSettings', 'main']
 
 _HARDWARE_ID = 'ehs_sim'
-#: Wall time the plant waits at the end of a lockstep run for every reader to acknowledge [s].
-FINAL_ACK_TIMEOUT = 10.0
 _STATUS_ACK_TIMEOUT = 1.0  # [s] for the final status, before the last valve/applied
 _VALVE = contract.VALVE_NAME.encode()
 
@@ -459,29 +458,18 @@ class PlantNode(Node):
         self._publish_sample(self.k)
 
     def _finish(self, t_last: int, u_last: float) -> None:
-        """End of a lockstep run: the final status, the last valve/applied, every ack."""
+        """End of a lockstep run: the final status (acknowledged), then the last valve/applied."""
         self.finished = True
-        deadline = time.monotonic() + FINAL_ACK_TIMEOUT
         # The final status goes first and is acknowledged (held by every reader) before the
         # last valve/applied is sent, so whoever has seen the last sample has the status too.
         self.diagnostics.publish()
         self.diagnostics.publisher.wait_for_all_acked(
             Duration(nanoseconds=int(_STATUS_ACK_TIMEOUT * 1e9))
         )
+        # Every reader (the recorder too, possibly lagging under load) acknowledges the
+        # process's publications before its nodes go (run_nodes: wait_for_readers); composed,
+        # the last samples' are still held by the in-process bus here.
         self._publish_applied(t_last, u_last)
-        # Let every reader (the recorder too, possibly lagging under load) acknowledge.
-        for pub in (
-            self._pub_applied,
-            self._pub_encoder,
-            self._pub_pa,
-            self._pub_pb,
-            self._pub_truth,
-            self._pub_clock,
-            self.diagnostics.publisher,
-        ):
-            left = deadline - time.monotonic()
-            if pub is not None and left > 0.0:
-                pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
         self.get_logger().info(
             f'lockstep run complete: {self.k} samples ({self.k * self._dt:g} s), '
             f'{self.rejected_commands} rejected, {self.stale_commands} stale commands'

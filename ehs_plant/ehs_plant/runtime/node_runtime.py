@@ -43,7 +43,8 @@ name and watch for incompatible-QoS peers (:mod:`~ehs_plant.runtime.graph_guard`
 bad parameter or configuration into a one-line message on stderr and exit code 2, spin (or
 run a node's own ``spin_loop``), treat Ctrl-C / SIGTERM / an external shutdown as a normal
 stop, and always call every node's ``safe_state()``, then ``destroy_node()`` one after
-another, and ``rclpy.try_shutdown()``.
+another (once the readers have acknowledged every publication, :func:`wait_for_readers`),
+and ``rclpy.try_shutdown()``.
 With ``EHS_PROFILE=<folder>`` in the environment the spin loop runs under cProfile and its
 statistics go to ``<folder>/<label>.prof`` (:func:`profiled`; ``bench/bench_lockstep.py``
 reads them).
@@ -63,6 +64,7 @@ from typing import Any, NamedTuple
 
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -76,9 +78,11 @@ from ehs_plant.runtime.intra_process import IntraProcessBus
 from ehs_plant.version import package_version
 
 __all__ = [
+    'FINISH_ACK_TIMEOUT',
     'NODE_HOOKS',
     'PROFILE_ENV',
     'SPIN_METHODS',
+    'STOP_ACK_TIMEOUT',
     'ExecutorSpinner',
     'HelpRow',
     'Spinner',
@@ -88,6 +92,7 @@ __all__ = [
     'run_node',
     'run_nodes',
     'steady_clock',
+    'wait_for_readers',
 ]
 
 #: Spin methods :func:`make_spinner` knows; ``EHS_SPIN`` in the environment picks one.
@@ -594,6 +599,35 @@ def profiled(label: str, spin: Callable[[], None]) -> None:
 NODE_HOOKS = ('parameter_help', 'exit_code', 'spin_loop', 'safe_state')
 
 
+#: After a node ended its run (``exit_code``): the longest wall time the process waits for
+#: the readers of its publications to acknowledge them before it destroys its nodes [s].
+FINISH_ACK_TIMEOUT = 10.0
+#: The same after Ctrl-C or SIGTERM (a reader killed with the graph never acknowledges) [s].
+STOP_ACK_TIMEOUT = 2.0
+
+
+def wait_for_readers(nodes: Sequence[Node], timeout: float) -> bool:
+    """Wait until every reliable reader has acknowledged every publication of ``nodes``, at
+    most ``timeout`` [s] in all; whether all were acknowledged.
+
+    A process that destroys its nodes right after its last publication loses what the DDS
+    writers still hold for a reader that has not acknowledged it yet (the composed
+    container ended a lockstep run that way with some of the last valve/commands never
+    reaching the test's reader). Nothing to wait for once the context is shut down.
+    """
+    deadline = time.monotonic() + timeout
+    acked = True
+    for node in nodes:
+        if not node.context.ok():
+            return False
+        for publisher in node.publishers:
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                return False
+            acked = publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and acked
+    return acked
+
+
 def run_node(
     factory: Callable[[], Node],
     args: Sequence[str] | None = None,
@@ -727,6 +761,10 @@ def run_nodes(
                 print(f'{name}: {_one_line(exc)}', file=sys.stderr)
                 code = code or 1
         if spinner is not None:
+            finished = any(getattr(n, 'exit_code', None) is not None for _, n in nodes)
+            wait_for_readers(
+                [node for _, node in nodes], FINISH_ACK_TIMEOUT if finished else STOP_ACK_TIMEOUT
+            )
             spinner.shutdown()
         for _, node in reversed(nodes):
             node.destroy_node()
