@@ -4,16 +4,18 @@
 with and without the recorder (docs/realtime.md).
 
 Forms: ``composed`` (the control nodes, and with a board the driver, in one process, their
-loop topics passed in-process), ``composed-dds`` (the same process with the loop topics
-through DDS, ``EHS_INTRA_PROCESS=0``: what the composed form did before the in-process
-delivery) and ``separate`` (a process per node). Each configuration is one short run of
-case 2 with the proposed controller against the emulated board (``--emulate``: the valve
-driver, composed beside the controllers or in its own process; ``--plant``: the simulated
-plant in real-time mode instead). Per run it prints the command timing at the actuator
-(late fraction, latency p50/p99/max: see :mod:`ehs_bringup.timing`), the plant's tick
-jitter and overruns, and the CPU seconds of each process. A figure means little without
-the machine's speed and load: the script prints the load average, and docs/realtime.md
-quotes ``bench/bench_offline.py`` beside it::
+loop topics passed in-process, recorded from the process's ``record_feed``),
+``composed-topics`` (the same, recorded from the topics themselves, ``EHS_RECORD_FEED=0``:
+what the composed form did before the feed; with the recorder only), ``composed-dds`` (the
+same process with the loop topics through DDS, ``EHS_INTRA_PROCESS=0``: what the composed
+form did before the in-process delivery) and ``separate`` (a process per node). Each
+configuration is one short run of case 2 with the proposed controller against the emulated
+board (``--emulate``: the valve driver, composed beside the controllers or in its own
+process; ``--plant``: the simulated plant in real-time mode instead). Per run it prints the
+command timing at the actuator (late fraction, latency p50/p99/max: see
+:mod:`ehs_bringup.timing`), the plant's tick jitter and overruns, and the CPU seconds of
+each process. A figure means little without the machine's speed and load: the script prints
+the load average, and docs/realtime.md quotes ``bench/bench_offline.py`` beside it::
 
     .venv/bin/python bench/bench_realtime.py [--duration 4] [--only composed-1000-rec]
         [--plant] [--rt-priority 50] [--rounds 1]
@@ -32,13 +34,14 @@ import sys
 import tempfile
 from pathlib import Path
 
-from ehs_bringup.container import INTRA_PROCESS_ENV
+from ehs_bringup.container import INTRA_PROCESS_ENV, RECORD_FEED_ENV
 
 CONFIGS = [
     (form, rate, record)
-    for form in ('composed', 'composed-dds', 'separate')
+    for form in ('composed', 'composed-topics', 'composed-dds', 'separate')
     for rate in (1000, 500)
     for record in (True, False)
+    if record or form != 'composed-topics'
 ]
 
 
@@ -60,6 +63,7 @@ def _run(
     argv += extra
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     env[INTRA_PROCESS_ENV] = '0' if form == 'composed-dds' else '1'
+    env[RECORD_FEED_ENV] = '0' if form == 'composed-topics' else '1'
     proc = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=300)
     if not out.is_file():
         tail = (proc.stderr or proc.stdout).strip().splitlines()[-3:]

@@ -24,6 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from ros_harness import ManagedProcess, RosEnv, cleanup_shm, shm_files
 
+from ehs_plant.runtime.dds_profile import PROFILES_ENV, use_default_profile
+
 
 @pytest.fixture
 def ros_env(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[RosEnv]:
@@ -36,6 +38,7 @@ def ros_env(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[RosEnv]
         monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
         monkeypatch.setenv('ROS_LOG_DIR', str(env.log_dir))
         monkeypatch.delenv('ROS_LOCALHOST_ONLY', raising=False)
+        monkeypatch.setenv(PROFILES_ENV, use_default_profile(env.env))  # the test's own nodes
         yield env
     cleanup_shm(before)
 

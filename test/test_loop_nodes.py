@@ -22,6 +22,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
@@ -34,9 +35,10 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from ehs_bringup.bag.reader import load_run
 from ehs_bringup.node_params import LOOP_NODES, node_parameters, write_params_file
 from ehs_bringup.offline import run_offline
-from ehs_bringup.scenario import load_scenario
+from ehs_bringup.scenario import load_scenario, write_shortened
 from ehs_controller.controller import BacksteppingController
 from ehs_controller.params import load_controller_params
 from ehs_observers.estimators import make_estimator
@@ -245,6 +247,71 @@ def test_composed_run_ends_only_once_a_lagging_reader_has_every_command(
             for conn, _t, raw in bag.messages()
         )
     assert stamps == [k * scenario.period_ns for k in range(n)]
+
+
+def test_composed_run_recorded_from_the_feed_equals_the_offline_run(
+    launch, make_node, tmp_path: Path
+):
+    """The container's loop topics recorded from record_feed alone: a complete bag that
+    equals the offline run, and no DDS reader of the recorder on any of those topics."""
+    path = write_shortened('case1', DURATION, tmp_path)  # the step inside the run
+    scenario = load_scenario(path)
+    params = write_params_file(node_parameters(scenario, CONTROLLER), tmp_path / 'params.yaml')
+    container = launch(
+        node_command('ehs_bringup.container', '--record-feed', '--params-file', str(params)),
+        'container',
+    )
+    fed = sorted(contract.LOOP_PUBLISHER)  # the container holds every role
+    recorder = launch(
+        node_command(
+            'ehs_bringup.recorder_node',
+            '-p',
+            f'bag_dir:={tmp_path}',
+            '-p',
+            'bag_name:=fed',
+            '-p',
+            f'params_file:={params}',
+            '-p',
+            f'scenario_file:={path}',
+            '-p',
+            f'scenario:={scenario.name}',
+            '-p',
+            f'controller:={CONTROLLER}',
+            '-p',
+            f'feed_topics:=[{", ".join(fed)}]',
+        ),
+        'recorder',
+    )
+    recorder.wait_for_line(r'recording 12 topics to', timeout=20.0)
+    client = LoopClient(make_node('loop_test_client'))
+    client.wait_connected(composed=True)
+    feed = contract.resolve(contract.TOPIC_RECORD_FEED)
+    spin_until(
+        client.spinner,
+        lambda: client.node.count_subscribers(feed) >= 1 and client.matched.get('recorder'),
+        20.0,
+        'the recorder on record_feed',
+    )
+    for topic in fed:
+        readers = client.node.get_subscriptions_info_by_topic(contract.resolve(topic))
+        assert 'recorder' not in [r.node_name for r in readers], topic
+    assert client.trigger_start().success
+    n = scenario.samples
+    container.wait_for_line(f'lockstep run complete: {n} samples', timeout=30.0)
+    assert container.wait(timeout=15.0) == 0, container.output
+    assert recorder.stop() == 0, recorder.output
+    assert 'all 300 samples of every loop topic recorded' in recorder.output
+
+    with Reader(tmp_path / 'fed') as bag:
+        counts = {c.topic: c.msgcount for c in bag.connections}
+    for topic in fed:
+        assert counts[contract.resolve(topic)] == n, (topic, counts)
+    assert feed not in counts  # the feed carries the topics; it is not one of the bag's
+    run = load_run(tmp_path / 'fed')
+    offline = run_offline(scenario, CONTROLLER)
+    for name in ('x1', 'u', 'x1d', 'x2_hat'):
+        worst = float(np.max(np.abs(run.signals[name] - offline.signals[name])))
+        assert worst <= TOLERANCE, f'{name}: bag differs from the offline run by {worst:.3e}'
 
 
 def _stamped(msg, k: int):

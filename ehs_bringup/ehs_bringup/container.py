@@ -34,7 +34,11 @@ under cProfile and writes ``<folder>/container.prof``.
 in real-time mode, or a valve driver) is a process of its own, as ros2_control's controller
 manager holds the controllers beside a hardware interface. ``--control --driver`` adds the
 valve driver (first, so its sensors are taken before the controllers run) for a real-time run
-on a board: the hardware interface and the controllers in one process.
+on a board: the hardware interface and the controllers in one process. ``--record-feed``
+publishes every loop message the nodes send on ``record_feed`` as well, in batches of
+10 ms, for a recorder told to take those topics from there (``feed_topics``): their own DDS
+publications then have no reader in the recorder, which saves the loop some 40 µs a
+message (:mod:`~ehs_plant.runtime.record_feed`).
 
 The process exits with the plant's exit code when the lockstep run is complete (0), 2 with a
 one-line message naming the node and the parameter when a parameter is bad, 0 on Ctrl-C or
@@ -63,6 +67,8 @@ __all__ = [
     'DRIVER_OPTION',
     'INTRA_PROCESS_ENV',
     'LOOP_FACTORIES',
+    'RECORD_FEED_ENV',
+    'RECORD_FEED_OPTION',
     'main',
     'run_container',
 ]
@@ -84,11 +90,19 @@ CONTROL_FACTORIES = LOOP_FACTORIES[1:]
 CONTROL_OPTION = '--control'
 #: With :data:`CONTROL_OPTION`: the valve driver too, first (the actuator on a board).
 DRIVER_OPTION = '--driver'
+#: Environment variable: ``0`` makes ``ehs_launch`` record the composed process's topics
+#: from their own DDS publications (for comparison, ``bench/bench_realtime.py``); default:
+#: from ``record_feed`` (:data:`RECORD_FEED_OPTION`).
+RECORD_FEED_ENV = 'EHS_RECORD_FEED'
+#: Publish the nodes' loop messages on ``record_feed`` too, for a recorder that takes them
+#: from there (:mod:`~ehs_plant.runtime.record_feed`; ``ehs_launch`` sets it when it records).
+RECORD_FEED_OPTION = '--record-feed'
 
 
 def run_container(
     args: Sequence[str] | None = None,
     factories: Sequence[tuple[str, Callable[[], Node]]] = LOOP_FACTORIES,
+    record_feed: bool = False,
 ) -> int:
     """Construct the nodes, spin them together, return the exit code (see the module doc).
 
@@ -105,20 +119,25 @@ def run_container(
         drain_order=contract.PIPELINE_TOPICS,
         own_signals=True,
         intra_process=os.environ.get(INTRA_PROCESS_ENV, '1') != '0',
+        record_feed=record_feed,
     )
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point: ``python -m ehs_bringup.container [--control] --ros-args ...``."""
+    """Entry point: ``python -m ehs_bringup.container [--control [--driver]]
+    [--record-feed] --ros-args ...``."""
     argv = list(sys.argv if args is None else args)
+    record_feed = RECORD_FEED_OPTION in argv
+    if record_feed:
+        argv.remove(RECORD_FEED_OPTION)
     if CONTROL_OPTION in argv:
         argv.remove(CONTROL_OPTION)
         factories = CONTROL_FACTORIES
         if DRIVER_OPTION in argv:
             argv.remove(DRIVER_OPTION)
             factories = (('valve_driver', ValveDriverNode), *CONTROL_FACTORIES)
-        return run_container(argv, factories)
-    return run_container(argv)
+        return run_container(argv, factories, record_feed)
+    return run_container(argv, record_feed=record_feed)
 
 
 if __name__ == '__main__':

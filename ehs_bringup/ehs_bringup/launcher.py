@@ -54,7 +54,12 @@ from ehs_bringup.board_bringup import (
     emulator_command,
     start_emulator,
 )
-from ehs_bringup.container import DRIVER_OPTION, INTRA_PROCESS_ENV
+from ehs_bringup.container import (
+    DRIVER_OPTION,
+    INTRA_PROCESS_ENV,
+    RECORD_FEED_ENV,
+    RECORD_FEED_OPTION,
+)
 from ehs_bringup.isolation import DOMAIN_ENV, claim_domain, run_bag_name
 from ehs_bringup.node_params import LOOP_NODES, node_parameters, write_params_file
 from ehs_bringup.processes import Child, ProcessGroup
@@ -71,7 +76,8 @@ from ehs_bringup.version import command_parser
 from ehs_controller.variants import VARIANTS
 from ehs_plant.engagement import EngagementSettings
 from ehs_plant.errors import EhsError, ParameterError
-from ehs_plant.runtime.contract import NAMESPACE
+from ehs_plant.runtime.contract import LOOP_PUBLISHER, NAMESPACE
+from ehs_plant.runtime.dds_profile import use_default_profile
 
 __all__ = ['launch_env', 'main', 'node_command']
 
@@ -108,6 +114,7 @@ def launch_env(base: dict[str, str] | None = None) -> dict[str, str]:
     """
     env = dict(os.environ if base is None else base)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    use_default_profile(env)  # ehs_plant/config/fastdds_profiles.xml unless one is named
     env.setdefault('PYTHONUNBUFFERED', '1')
     env.setdefault('PYTHONFAULTHANDLER', '1')  # a crashing node leaves a stack trace
     return env
@@ -356,16 +363,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             params[DRIVER_NODE] = driver_parameters(scenario, address, args.valve_limit)
             _limit_controller(params)
             write_params_file(params, params_file, namespace=args.namespace)
-        for child in _control_children(args, params_file, env, extra):
-            group.add(child)
         recording = not args.no_record
+        fed = _fed_topics(args) if recording else frozenset()
+        for child in _control_children(args, params_file, env, extra, record_feed=bool(fed)):
+            group.add(child)
         if viewer is not None and (args.foxglove_process or not recording):
             group.add(Child('live_view', live_view.live_view_command(viewer), env))
         if recording:
-            recorder = _recorder_command(scenario, args, params_file)
+            recorder = _recorder_command(scenario, args, params_file, fed)
             if viewer is not None and not args.foxglove_process:  # served from what it records
                 recorder = live_view.hosted_command(recorder, viewer)
             group.add(Child('recorder', [*args.recorder_prefix, *recorder], env))
+        use_default_profile()  # the monitor's too
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         monitor = Monitor(
             scenario,
@@ -376,6 +385,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             namespace=args.namespace,
             actuator=DRIVER_NODE if args.board else 'plant',
             composed=_composed_roles(args),
+            fed=fed,
         )
         if args.realtime:
             code = _run_realtime(
@@ -434,7 +444,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _composed_roles(args: argparse.Namespace) -> frozenset[str]:
     """The loop roles in the composed process, whose topics go between them in-process
     (ehs_bringup.container); none without ``--compose`` or with ``EHS_INTRA_PROCESS=0``."""
-    if not args.compose or os.environ.get(INTRA_PROCESS_ENV, '1') == '0':
+    if os.environ.get(INTRA_PROCESS_ENV, '1') == '0':
+        return frozenset()
+    return _container_roles(args)
+
+
+def _container_roles(args: argparse.Namespace) -> frozenset[str]:
+    """The loop roles in the composed process (none without ``--compose``)."""
+    if not args.compose:
         return frozenset()
     roles = {'estimator', 'planner', 'controller'}
     if not args.realtime or args.board:
@@ -442,8 +459,22 @@ def _composed_roles(args: argparse.Namespace) -> frozenset[str]:
     return frozenset(roles)
 
 
+def _fed_topics(args: argparse.Namespace) -> frozenset[str]:
+    """The topics the recorder takes from the composed process's ``record_feed``: every
+    loop topic a node of that process publishes (none without ``--compose`` or with
+    ``EHS_RECORD_FEED=0``)."""
+    if os.environ.get(RECORD_FEED_ENV, '1') == '0':
+        return frozenset()
+    roles = _container_roles(args)
+    return frozenset(topic for topic, role in LOOP_PUBLISHER.items() if role in roles)
+
+
 def _control_children(
-    args: argparse.Namespace, params_file: Path, env: dict[str, str], extra: list[str]
+    args: argparse.Namespace,
+    params_file: Path,
+    env: dict[str, str],
+    extra: list[str],
+    record_feed: bool = False,
 ) -> list[Child]:
     """The loop nodes' processes (lockstep: with the plant; real time: without the actuator)."""
     ns = args.namespace
@@ -451,6 +482,8 @@ def _control_children(
         prefix = ['--control'] if args.realtime else []
         if args.realtime and args.board:
             prefix.append(DRIVER_OPTION)  # the driver beside the controllers
+        if record_feed:
+            prefix.append(RECORD_FEED_OPTION)
         argv = node_command(
             'ehs_bringup.container', params_file, namespace=ns, extra=extra, prefix=prefix
         )
@@ -612,8 +645,12 @@ class _RunWatch:
         return True
 
 
-def _recorder_command(scenario: Scenario, args: argparse.Namespace, params: Path) -> list[str]:
+def _recorder_command(
+    scenario: Scenario, args: argparse.Namespace, params: Path, fed: frozenset[str]
+) -> list[str]:
     argv = [sys.executable, '-m', 'ehs_bringup.recorder_node', '--ros-args']
+    if fed:
+        argv += ['-p', f'feed_topics:=[{", ".join(sorted(fed))}]']
     argv += ['-r', f'__ns:={args.namespace}']
     argv += ['-p', f'bag_dir:={Path(args.bag_dir).resolve()}', '-p', f'bag_name:={args.bag_name}']
     argv += ['-p', f'scenario:={scenario.name}', '-p', f'controller:={args.controller}']

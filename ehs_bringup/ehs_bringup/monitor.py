@@ -58,13 +58,15 @@ class Monitor:
         namespace: str = contract.NAMESPACE,
         actuator: str = 'plant',
         composed: frozenset[str] = frozenset(),
+        fed: frozenset[str] = frozenset(),
     ) -> None:
         """``collect``: keep what the metrics need (without a recorder); otherwise only
         the encoder is followed, for progress and rate, and the metrics come from the bag.
         ``realtime``: the planner steps on the encoder (not /clock) and reads the estimate.
         ``actuator``: the actuator node's name (``plant``, or ``valve_driver`` with a board).
         ``composed``: the loop roles (``actuator``, ``estimator``, ``planner``,
-        ``controller``) in one process whose topics go between them in-process."""
+        ``controller``) in one process whose topics go between them in-process.
+        ``fed``: the topics the recorder takes from ``record_feed`` (it reads that instead)."""
         self.realtime = realtime
         self.namespace = namespace
         #: The last /diagnostics values of each node (e.g. the plant's jitter and overruns).
@@ -126,8 +128,11 @@ class Monitor:
             for topic, roles in readers.items()
         }
         self._expected = {
-            topic: n + rec + (1 if topic in self._types else 0) for topic, n in over_dds.items()
+            topic: n + (0 if topic in fed else rec) + (1 if topic in self._types else 0)
+            for topic, n in over_dds.items()
         }
+        if fed and expect_recorder:
+            self._expected[contract.TOPIC_RECORD_FEED] = 1
         self._tracked = tracked
         self._absent = {contract.TOPIC_CLOCK}
         if actuator != 'plant':

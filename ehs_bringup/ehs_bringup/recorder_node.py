@@ -54,7 +54,7 @@ from rclpy.node import Node
 from rosbags.interfaces import Qos
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, UInt8MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from ehs_bringup.bag.errors import BagError
@@ -71,7 +71,15 @@ from ehs_plant.runtime import contract
 from ehs_plant.runtime.contract import TOPIC_TYPES
 from ehs_plant.runtime.diagnostics import Diagnostics, Report, StatusRule
 from ehs_plant.runtime.node_runtime import HelpRow, Spinner, help_rows, run_nodes
-from ehs_plant.runtime.ros_params import declare_value, from_parameters, unused_overrides
+from ehs_plant.runtime.record_feed import decode_batch
+from ehs_plant.runtime.ros_params import (
+    declare_string_array,
+    declare_value,
+    from_parameters,
+    unused_overrides,
+)
+from ehs_plant.runtime.throttled_log import ThrottledLog
+from ehs_plant.runtime.wire import MalformedMessageError
 from ehs_plant.timebase import NS_PER_S
 
 __all__ = ['DEFAULT_TOPICS', 'RecorderNode', 'RecorderSettings', 'main', 'offered_qos']
@@ -79,6 +87,10 @@ __all__ = ['DEFAULT_TOPICS', 'RecorderNode', 'RecorderSettings', 'main', 'offere
 #: What the recorder records by default: every topic of docs/spec.md §6.
 DEFAULT_TOPICS = tuple(TOPIC_TYPES)
 _TOPICS_HELP = 'topics to record (relative names resolve in the node namespace)'
+_FEED_HELP = (
+    "of those, the ones to take from the composed process's record_feed instead of their "
+    'own topic (ehs_launch sets them; empty: every topic from its own)'
+)
 
 _MSG_CLASSES = {
     'sensor_msgs/msg/JointState': JointState,
@@ -198,7 +210,8 @@ class RecorderNode(Node):
         topics = HelpRow(
             'topics', 'string_array', list(DEFAULT_TOPICS), '', '', _TOPICS_HELP, True
         )
-        return [*help_rows(RecorderSettings), topics]
+        fed = HelpRow('feed_topics', 'string_array', None, '', '', _FEED_HELP, True)  # unset
+        return [*help_rows(RecorderSettings), topics, fed]
 
     def __init__(self, live_view: Sequence[str] | None = None) -> None:
         """``live_view``: host the live view in this process, with these ``name:=value``
@@ -216,6 +229,18 @@ class RecorderNode(Node):
             raise ParameterError(
                 f"parameter 'topics': unknown topic(s) {', '.join(unknown)} (the recorder "
                 f'knows {", ".join(TOPIC_TYPES)})'
+            )
+        fed_topics = declare_string_array(self, 'feed_topics', _FEED_HELP)
+        not_recorded = [t for t in fed_topics if t not in topics]
+        if not_recorded:
+            raise ParameterError(
+                f"parameter 'feed_topics': {', '.join(not_recorded)} not among the recorded "
+                "'topics'"
+            )
+        if fed_topics and s.log_time == 'receive':
+            raise ParameterError(
+                "parameter 'feed_topics': needs log_time 'stamp' (a fed message is received "
+                'with its batch, up to 10 ms after it was published)'
             )
         for name in unused_overrides(self):
             self.get_logger().warning(f'parameter {name!r} is not a parameter of the recorder')
@@ -260,6 +285,11 @@ class RecorderNode(Node):
         self._channels: list[int] = []
         self._spans: list[list[int]] = []  # per topic: first stamp, last stamp, count
         self._subs = []
+        #: Callbacks of the topics taken from record_feed, by fully qualified name.
+        self._fed: dict[str, Callable[[bytes], None]] = {}
+        #: record_feed messages that were not a valid batch (each logged, throttled).
+        self.malformed_feed = 0
+        self._feed_log = ThrottledLog(self.get_logger(), 5.0)
         receive = s.log_time == 'receive'
         for topic in topics:
             index = len(self._names)
@@ -275,9 +305,22 @@ class RecorderNode(Node):
                 callback = self._unstamped_callback(index)
             else:
                 callback = self._stamp_callback(index)
+            if topic in fed_topics:
+                self._fed[resolved] = callback
+                continue
             self._subs.append(
                 self.create_subscription(
                     _MSG_CLASSES[msgtype], topic, callback, contract.RECORDER_QOS, raw=True
+                )
+            )
+        if self._fed:
+            self._subs.append(
+                self.create_subscription(
+                    UInt8MultiArray,
+                    contract.TOPIC_RECORD_FEED,
+                    self._on_feed,
+                    contract.RECORDER_QOS,
+                    raw=True,
                 )
             )
 
@@ -314,6 +357,20 @@ class RecorderNode(Node):
         )
 
     # -- callbacks (hot path) -------------------------------------------------------------
+
+    def _on_feed(self, data: bytes) -> None:
+        """A record_feed batch: each message of a fed topic to that topic's callback."""
+        try:
+            entries = decode_batch(data)
+        except MalformedMessageError as exc:
+            self.malformed_feed += 1
+            self._feed_log.warning(f'ignored a record_feed message: {exc}')
+            return
+        fed = self._fed
+        for topic, buf in entries:
+            callback = fed.get(topic)
+            if callback is not None:
+                callback(buf)
 
     def _channel(self, index: int) -> int:
         """Create the channel of topic ``index`` at its first message (QoS from the graph)."""

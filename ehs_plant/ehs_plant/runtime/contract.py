@@ -28,6 +28,7 @@ if TYPE_CHECKING:
     LOOP_QOS: QoSProfile
     COMMAND_QOS: QoSProfile
     RECORDER_QOS: QoSProfile
+    RECORD_FEED_QOS: QoSProfile
     DIAGNOSTICS_QOS: QoSProfile
 
 __all__ = [
@@ -47,6 +48,8 @@ __all__ = [
     'PIPELINE_TOPICS',
     'RECORDER_QOS',
     'RECORDER_QOS_POLICY',
+    'RECORD_FEED_QOS',
+    'RECORD_FEED_QOS_POLICY',
     'SERVICE_SIM_START',
     'SERVICE_VALVE_ARM',
     'TOPIC_CLOCK',
@@ -55,6 +58,7 @@ __all__ = [
     'TOPIC_ESTIMATE',
     'TOPIC_PRESSURE_A',
     'TOPIC_PRESSURE_B',
+    'TOPIC_RECORD_FEED',
     'TOPIC_REFERENCE_PLANNED',
     'TOPIC_REFERENCE_RAW',
     'TOPIC_SETPOINT',
@@ -88,6 +92,9 @@ TOPIC_ESTIMATE = 'estimate'
 TOPIC_SIM_TRUTH = 'sim/truth'
 TOPIC_CLOCK = '/clock'
 TOPIC_DIAGNOSTICS = '/diagnostics'
+#: std_msgs/UInt8MultiArray: the loop messages of a composed process in batches, for the
+#: recorder (:mod:`~ehs_plant.runtime.record_feed`; not a topic of the recorded bag).
+TOPIC_RECORD_FEED = 'record_feed'
 
 #: std_srvs/srv/Trigger of the lockstep plant: publish sample 0 (the launcher calls it once
 #: every subscription of the graph is matched).
@@ -146,6 +153,7 @@ LOOP_PUBLISHER: Mapping[str, str] = MappingProxyType(
         TOPIC_REFERENCE_RAW: 'planner',
         TOPIC_REFERENCE_PLANNED: 'planner',
         TOPIC_VALVE_COMMAND: 'controller',
+        TOPIC_SIM_TRUTH: 'actuator',  # the simulated plant's
     }
 )
 
@@ -187,6 +195,8 @@ LOOP_QOS_POLICY = QosPolicy('keep_last', 10000)
 COMMAND_QOS_POLICY = QosPolicy('keep_last', 4)
 #: The recorder's subscriptions: reliable and keep-all.
 RECORDER_QOS_POLICY = QosPolicy('keep_all', 10000)
+#: ``record_feed``: reliable, 1000 batches (10 s at 10 ms a batch, as the loop topics).
+RECORD_FEED_QOS_POLICY = QosPolicy('keep_last', 1000)
 #: ``/diagnostics``: rclpy's default profile of depth 10 (reliable, volatile, keep-last).
 DIAGNOSTICS_QOS_POLICY = QosPolicy('keep_last', 10)
 
@@ -194,6 +204,7 @@ _PROFILES = {
     'LOOP_QOS': LOOP_QOS_POLICY,
     'COMMAND_QOS': COMMAND_QOS_POLICY,
     'RECORDER_QOS': RECORDER_QOS_POLICY,
+    'RECORD_FEED_QOS': RECORD_FEED_QOS_POLICY,
     'DIAGNOSTICS_QOS': DIAGNOSTICS_QOS_POLICY,
 }
 

@@ -38,7 +38,7 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from typing import Any
 
-__all__ = ['IntraProcessBus', 'RawPublication', 'raw_publication']
+__all__ = ['IntraProcessBus', 'RawPublication', 'publications_of', 'raw_publication']
 
 Deliver = Callable[[bytes], Any]
 
@@ -67,6 +67,20 @@ class RawPublication:
     def __call__(self, buf: bytes) -> None:
         self._send(buf)
 
+    def tee(self, also: Deliver) -> None:
+        """Hand every DDS send to ``also`` as well, after it (a
+        :class:`~ehs_plant.runtime.record_feed.RecordFeed`). Before any :meth:`route`: the
+        bus keeps the DDS send it finds."""
+        send = self.send_dds
+
+        def both(buf: bytes) -> None:
+            send(buf)
+            also(buf)
+
+        self.send_dds = both
+        if self._send is send:
+            self._send = both
+
     def route(self, send: Deliver, readers: int) -> None:
         """Send through ``send`` (the bus) to ``readers`` callbacks in the process."""
         self._send = send
@@ -82,6 +96,11 @@ def raw_publication(node: Any, publisher: Any) -> RawPublication:
     publication = RawPublication(publisher)
     _PUBLICATIONS.setdefault(node, []).append(publication)
     return publication
+
+
+def publications_of(nodes: Sequence[Any]) -> list[RawPublication]:
+    """Every :class:`RawPublication` that ``nodes`` made, in node order."""
+    return [p for n in nodes for p in _PUBLICATIONS.get(n, ())]
 
 
 class IntraProcessBus:
@@ -102,7 +121,7 @@ class IntraProcessBus:
     """
 
     def __init__(self, nodes: Sequence[Any]) -> None:
-        publications = [p for n in nodes for p in _PUBLICATIONS.get(n, ())]
+        publications = publications_of(nodes)
         produced = {p.topic for p in publications}
         callbacks: dict[str, list[Deliver]] = {}
         for node in nodes:

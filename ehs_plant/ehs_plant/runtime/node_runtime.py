@@ -74,7 +74,9 @@ from rclpy.subscription import Subscription
 
 from ehs_plant.errors import ConfigError, ParameterError
 from ehs_plant.params import Spec, field_specs
-from ehs_plant.runtime.intra_process import IntraProcessBus
+from ehs_plant.runtime.dds_profile import use_default_profile
+from ehs_plant.runtime.intra_process import IntraProcessBus, publications_of
+from ehs_plant.runtime.record_feed import RecordFeed
 from ehs_plant.version import package_version
 
 __all__ = [
@@ -171,6 +173,9 @@ class Spinner(_SpinUntil):
         the nodes: its topics go from node to node in the process, each drain pass delivers
         its queue, and the DDS publications held while the callbacks ran go out at the end
         of each :meth:`spin_once`.
+    feed : a :class:`~ehs_plant.runtime.record_feed.RecordFeed` of the nodes' loop
+        publications: it publishes its batch when due at the end of each :meth:`spin_once`
+        (after the bus's held publications).
 
     Attributes
     ----------
@@ -192,6 +197,7 @@ class Spinner(_SpinUntil):
         drain_order: Sequence[str] = (),
         polled: Sequence[str] = (),
         bus: IntraProcessBus | None = None,
+        feed: RecordFeed | None = None,
     ) -> None:
         self.nodes: tuple[Node, ...] = (nodes,) if isinstance(nodes, Node) else tuple(nodes)
         if not self.nodes:
@@ -199,6 +205,7 @@ class Spinner(_SpinUntil):
         if bus is not None and not drain:
             raise ValueError('an intra-process bus needs a draining Spinner')
         self.bus = bus
+        self.feed = feed
         self.node = self.nodes[0]
         self.context = self.node.context
         if any(n.context is not self.context for n in self.nodes):
@@ -352,15 +359,18 @@ class Spinner(_SpinUntil):
         ws.wait(max(limit, 1))
         bus = self.bus
         if bus is None:
-            return self._run_ready(ws, slow)
-        bus.holding = True
-        try:
             ran = self._run_ready(ws, slow)
-        finally:
-            bus.flush()
-            bus.holding = False
-        if bus.pending:  # the drain's budget ran out: come straight back
-            self._wake_gc.trigger()
+        else:
+            bus.holding = True
+            try:
+                ran = self._run_ready(ws, slow)
+            finally:
+                bus.flush()
+                bus.holding = False
+            if bus.pending:  # the drain's budget ran out: come straight back
+                self._wake_gc.trigger()
+        if self.feed is not None:
+            self.feed.tick()
         return ran
 
     def _run_ready(self, ws: Any, slow: bool) -> int:
@@ -418,6 +428,8 @@ class Spinner(_SpinUntil):
             if bus is not None:
                 bus.flush()
                 bus.holding = False
+        if self.feed is not None:
+            self.feed.tick()
         self.callbacks += ran
         return ran
 
@@ -628,6 +640,18 @@ def wait_for_readers(nodes: Sequence[Node], timeout: float) -> bool:
     return acked
 
 
+def _record_feed(nodes: Sequence[Node]) -> RecordFeed:
+    """The :class:`RecordFeed` of ``nodes``' loop publications, published by the first."""
+    from std_msgs.msg import UInt8MultiArray
+
+    from ehs_plant.runtime import contract
+
+    publisher = nodes[0].create_publisher(
+        UInt8MultiArray, contract.TOPIC_RECORD_FEED, contract.RECORD_FEED_QOS
+    )
+    return RecordFeed(publications_of(nodes), publisher.handle.publish_raw)
+
+
 def run_node(
     factory: Callable[[], Node],
     args: Sequence[str] | None = None,
@@ -650,6 +674,7 @@ def run_nodes(
     spin_method: str | None = None,
     own_signals: bool = False,
     intra_process: bool = False,
+    record_feed: bool = False,
     start_errors: tuple[type[BaseException], ...] = (),
 ) -> int:
     """The one lifecycle of every ehs_ppc process: a node, or nodes composed in one process.
@@ -670,6 +695,10 @@ def run_nodes(
     intra_process : with ``drain``, the topics the nodes publish to each other go from node
         to node in the process, their DDS publications after each sample
         (:class:`~ehs_plant.runtime.intra_process.IntraProcessBus`).
+    record_feed : with ``drain``, publish every loop message the nodes send on
+        ``record_feed`` as well, in batches, for a recorder that takes them from there
+        (:class:`~ehs_plant.runtime.record_feed.RecordFeed`); its last batch goes out at
+        exit, before the readers are waited for.
     start_errors : further exception types that mean "bad configuration" (exit 2).
 
     Returns
@@ -691,6 +720,7 @@ def run_nodes(
         return 0
     if '--help' in own_args or '-h' in own_args:
         return print_parameter_help(factories, label)
+    use_default_profile()
     try:
         if own_signals:
             rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
@@ -701,6 +731,7 @@ def run_nodes(
         return 2
     nodes: list[tuple[str, Node]] = []
     spinner: Spinner | ExecutorSpinner | None = None
+    feed: RecordFeed | None = None
     stop = {'signal': 0}
     previous: dict[int, Any] = {}
     if own_signals:
@@ -730,8 +761,9 @@ def run_nodes(
         _held = guard([node for _, node in nodes])  # name locks, for the process's life
         if drain or len(nodes) > 1:
             spun = [node for _, node in nodes]
+            feed = _record_feed(spun) if record_feed and drain else None
             bus = IntraProcessBus(spun) if intra_process and drain else None
-            spinner = Spinner(spun, drain=drain, drain_order=drain_order, bus=bus)
+            spinner = Spinner(spun, drain=drain, drain_order=drain_order, bus=bus, feed=feed)
         else:
             spinner = make_spinner(nodes[0][1], spin_method)
         # Everything built so far lives as long as the process: out of the collector's way,
@@ -760,6 +792,8 @@ def run_nodes(
             except Exception as exc:  # noqa: BLE001 - every node must still reach its own
                 print(f'{name}: {_one_line(exc)}', file=sys.stderr)
                 code = code or 1
+        if feed is not None and nodes[0][1].context.ok():
+            feed.flush()
         if spinner is not None:
             finished = any(getattr(n, 'exit_code', None) is not None for _, n in nodes)
             wait_for_readers(

@@ -57,6 +57,7 @@ from ehs_plant.params import KINDS, FieldError, Params, Spec, field_specs
 __all__ = [
     'RuntimeParameters',
     'declare_overrides',
+    'declare_string_array',
     'declare_value',
     'descriptor_for',
     'from_parameters',
@@ -191,6 +192,20 @@ def declare_value(
         return spec.check(name, value, kind)
     except FieldError as exc:
         raise ParameterError(_field_message(name, exc)) from None
+
+
+def declare_string_array(node: Node, name: str, description: str) -> list[str]:
+    """Declare a read-only string array, unset unless overridden; return it (``[]`` unset).
+
+    (:func:`declare_value` cannot give it an empty default: rclpy declares an empty list as
+    a byte array, and then refuses a string array override.)
+    """
+    descriptor = ParameterDescriptor(description=description, read_only=True)
+    try:
+        value = node.declare_parameter(name, Parameter.Type.STRING_ARRAY, descriptor).value
+    except ParameterException as exc:
+        raise ParameterError(f'parameter {name!r}: {exc}') from None
+    return list(value or ())
 
 
 def _defaults(cls: type) -> dict[str, Any]:
