@@ -187,6 +187,18 @@ def test_lockstep_graph_equals_offline_run_at_every_sample(
     assert max(abs(v) for v in x1) > 0.0  # the disturbances moved it: a real comparison
 
 
+def _recorder(launch, bag: Path, topics: int, *params: str):
+    """A recorder writing ``bag`` with these ``name:=value`` parameters, once it records
+    its ``topics`` topics."""
+    args = [f'bag_dir:={bag.parent}', f'bag_name:={bag.name}', *params]
+    recorder = launch(
+        node_command('ehs_bringup.recorder_node', *(x for a in args for x in ('-p', a))),
+        'recorder',
+    )
+    recorder.wait_for_line(f'recording {topics} topics to', timeout=20.0)
+    return recorder
+
+
 def test_composed_run_ends_only_once_a_lagging_reader_has_every_command(
     launch, make_node, tmp_path: Path
 ):
@@ -204,19 +216,9 @@ def test_composed_run_ends_only_once_a_lagging_reader_has_every_command(
     container = launch(
         node_command('ehs_bringup.container', '--params-file', str(params)), 'container'
     )
-    recorder = launch(
-        node_command(
-            'ehs_bringup.recorder_node',
-            '-p',
-            f'bag_dir:={tmp_path}',
-            '-p',
-            'bag_name:=commands',
-            '-p',
-            f'topics:=[{contract.TOPIC_VALVE_COMMAND}]',
-        ),
-        'recorder',
+    recorder = _recorder(
+        launch, tmp_path / 'commands', 1, f'topics:=[{contract.TOPIC_VALVE_COMMAND}]'
     )
-    recorder.wait_for_line(r'recording 1 topics to', timeout=20.0)
     client = LoopClient(make_node('loop_test_client'))
     client.wait_connected(composed=True)
     readers = f'{contract.NAMESPACE}/{contract.TOPIC_VALVE_COMMAND}'
@@ -262,27 +264,16 @@ def test_composed_run_recorded_from_the_feed_equals_the_offline_run(
         'container',
     )
     fed = sorted(contract.LOOP_PUBLISHER)  # the container holds every role
-    recorder = launch(
-        node_command(
-            'ehs_bringup.recorder_node',
-            '-p',
-            f'bag_dir:={tmp_path}',
-            '-p',
-            'bag_name:=fed',
-            '-p',
-            f'params_file:={params}',
-            '-p',
-            f'scenario_file:={path}',
-            '-p',
-            f'scenario:={scenario.name}',
-            '-p',
-            f'controller:={CONTROLLER}',
-            '-p',
-            f'feed_topics:=[{", ".join(fed)}]',
-        ),
-        'recorder',
+    recorder = _recorder(
+        launch,
+        tmp_path / 'fed',
+        12,
+        f'params_file:={params}',
+        f'scenario_file:={path}',
+        f'scenario:={scenario.name}',
+        f'controller:={CONTROLLER}',
+        f'feed_topics:=[{", ".join(fed)}]',
     )
-    recorder.wait_for_line(r'recording 12 topics to', timeout=20.0)
     client = LoopClient(make_node('loop_test_client'))
     client.wait_connected(composed=True)
     feed = contract.resolve(contract.TOPIC_RECORD_FEED)
