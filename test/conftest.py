@@ -38,7 +38,9 @@ def ros_env(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[RosEnv]
         monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
         monkeypatch.setenv('ROS_LOG_DIR', str(env.log_dir))
         monkeypatch.delenv('ROS_LOCALHOST_ONLY', raising=False)
-        monkeypatch.setenv(PROFILES_ENV, use_default_profile(env.env))  # the test's own nodes
+        profile = use_default_profile(env.env)
+        if profile:
+            monkeypatch.setenv(PROFILES_ENV, profile)  # the test's own nodes too
         yield env
     cleanup_shm(before)
 

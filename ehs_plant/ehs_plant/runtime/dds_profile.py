@@ -14,9 +14,11 @@ lockstep run, any process's exit) takes about 0.1 s instead of up to 3 s.
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import MutableMapping
 
 from ehs_plant.config import config_path
+from ehs_plant.errors import ConfigError
 
 __all__ = ['PROFILES_ENV', 'PROFILE_FILE', 'use_default_profile']
 
@@ -28,8 +30,13 @@ PROFILE_FILE = 'fastdds_profiles.xml'
 
 def use_default_profile(env: MutableMapping[str, str] | None = None) -> str:
     """Point ``env`` (default: this process's environment) at the installed profile unless
-    it names one already; the file in effect."""
+    it names one already; the file in effect ('' when the installed one is missing: Fast
+    DDS's defaults then, said once on stderr)."""
     target = os.environ if env is None else env
     if not target.get(PROFILES_ENV):
-        target[PROFILES_ENV] = str(config_path('ehs_plant', PROFILE_FILE))
+        try:
+            target[PROFILES_ENV] = str(config_path('ehs_plant', PROFILE_FILE))
+        except ConfigError as exc:
+            print(f'ehs_plant: {exc}; Fast DDS runs with its own defaults', file=sys.stderr)
+            return ''
     return target[PROFILES_ENV]

@@ -615,7 +615,7 @@ NODE_HOOKS = ('parameter_help', 'exit_code', 'spin_loop', 'safe_state')
 #: the readers of its publications to acknowledge them before it destroys its nodes [s].
 FINISH_ACK_TIMEOUT = 10.0
 #: The same after Ctrl-C or SIGTERM (a reader killed with the graph never acknowledges) [s].
-STOP_ACK_TIMEOUT = 2.0
+STOP_ACK_TIMEOUT = 1.0
 
 
 def wait_for_readers(nodes: Sequence[Node], timeout: float) -> bool:
