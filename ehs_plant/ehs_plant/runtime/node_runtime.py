@@ -636,7 +636,11 @@ def wait_for_readers(nodes: Sequence[Node], timeout: float) -> bool:
             left = deadline - time.monotonic()
             if left <= 0.0:
                 return False
-            acked = publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and acked
+            try:
+                done = publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+            except Exception:  # noqa: BLE001 - a publisher gone with its context: no wait
+                done = False
+            acked = done and acked
     return acked
 
 
@@ -793,7 +797,11 @@ def run_nodes(
                 print(f'{name}: {_one_line(exc)}', file=sys.stderr)
                 code = code or 1
         if feed is not None and nodes[0][1].context.ok():
-            feed.flush()
+            try:
+                feed.flush()  # the last batch, before the readers are waited for
+            except Exception as exc:  # noqa: BLE001 - the nodes must still be destroyed
+                print(f'{label}: record_feed: {_one_line(exc)}', file=sys.stderr)
+                code = code or 1
         if spinner is not None:
             finished = any(getattr(n, 'exit_code', None) is not None for _, n in nodes)
             wait_for_readers(
