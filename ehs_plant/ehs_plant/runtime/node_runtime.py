@@ -43,7 +43,8 @@ name and watch for incompatible-QoS peers (:mod:`~ehs_plant.runtime.graph_guard`
 bad parameter or configuration into a one-line message on stderr and exit code 2, spin (or
 run a node's own ``spin_loop``), treat Ctrl-C / SIGTERM / an external shutdown as a normal
 stop, and always call every node's ``safe_state()``, then ``destroy_node()`` one after
-another (once the readers have acknowledged every publication, :func:`wait_for_readers`),
+another (a process that ended its run, or that takes SIGINT/SIGTERM itself, first waits
+until the readers have acknowledged every publication, :func:`wait_for_readers`),
 and ``rclpy.try_shutdown()``.
 With ``EHS_PROFILE=<folder>`` in the environment the spin loop runs under cProfile and its
 statistics go to ``<folder>/<label>.prof`` (:func:`profiled`; ``bench/bench_lockstep.py``
@@ -804,9 +805,17 @@ def run_nodes(
                 code = code or 1
         if spinner is not None:
             finished = any(getattr(n, 'exit_code', None) is not None for _, n in nodes)
-            wait_for_readers(
-                [node for _, node in nodes], FINISH_ACK_TIMEOUT if finished else STOP_ACK_TIMEOUT
-            )
+            # After rclpy's own SIGINT handler the context is being shut down (from its
+            # thread, while KeyboardInterrupt ends the spin): nothing more can be delivered,
+            # and a wait there was cut by the launcher's second SIGINT (exit 1).
+            if finished or own_signals:
+                try:
+                    wait_for_readers(
+                        [node for _, node in nodes],
+                        FINISH_ACK_TIMEOUT if finished else STOP_ACK_TIMEOUT,
+                    )
+                except KeyboardInterrupt:  # a second Ctrl-C: stop waiting, clean up
+                    pass
             spinner.shutdown()
         for _, node in reversed(nodes):
             node.destroy_node()
