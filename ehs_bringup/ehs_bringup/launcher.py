@@ -114,7 +114,6 @@ def launch_env(base: dict[str, str] | None = None) -> dict[str, str]:
     """
     env = dict(os.environ if base is None else base)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    use_default_profile(env)  # ehs_plant/config/fastdds_profiles.xml unless one is named
     env.setdefault('PYTHONUNBUFFERED', '1')
     env.setdefault('PYTHONFAULTHANDLER', '1')  # a crashing node leaves a stack trace
     return env
@@ -374,7 +373,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if viewer is not None and not args.foxglove_process:  # served from what it records
                 recorder = live_view.hosted_command(recorder, viewer)
             group.add(Child('recorder', [*args.recorder_prefix, *recorder], env))
-        use_default_profile()  # the monitor's too
+        use_default_profile()  # the monitor's (every child's run_nodes sets its own)
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         monitor = Monitor(
             scenario,
