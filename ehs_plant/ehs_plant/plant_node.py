@@ -528,7 +528,6 @@ class PlantNode(Node):
         self.armed = False
         if self.actuator is not None:
             self.actuator.safe_state()
-            self.actuator.wait_for_readers(1.0, publishers=(self._pub_truth,))
 
     def _report(self) -> Report:
         """Lockstep status (in real time the actuator reports)."""

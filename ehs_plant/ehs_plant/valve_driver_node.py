@@ -7,8 +7,9 @@
 Node ``valve_driver`` in ``/ehs``; disarmed at start, armed only by ``valve/arm``.
 ``safe_state()`` (every exit path of ``run_nodes``) stops the reader, sends a disarmed 0 V
 command three times, publishes the ``valve/applied`` until a period ends with the board
-reporting the amplifier disabled, closes the link and waits for every reader's
-acknowledgement (the node takes SIGINT/SIGTERM itself, so its context is up); the board's
+reporting the amplifier disabled and closes the link; the process then waits for every
+reader's acknowledgement (``run_nodes``; the node takes SIGINT/SIGTERM itself, so its
+context is up); the board's
 watchdog covers SIGKILL. ``dry_run: true``
 prints the SI readings, link quality and calibration at 1 Hz and refuses to arm.
 """

@@ -428,9 +428,10 @@ class Actuator:
 
     def safe_state(self) -> None:
         """0 V and amplifier disabled (every exit path): stop reading, put the backend in
-        its safe state, publish the ``valve/applied`` that shows it, close the backend, and
-        wait for every reader to have it all (while the context is up: the host takes
-        SIGINT/SIGTERM itself)."""
+        its safe state, publish the ``valve/applied`` that shows it and close the backend.
+        The host process then waits for every reader to have it all (``run_nodes``:
+        ``wait_for_readers``, while the context is up: the host takes SIGINT/SIGTERM
+        itself)."""
         first, self._closed = not self._closed, True
         if first:  # once, whichever exit path comes first
             self.supervisor.disarm()
@@ -442,7 +443,6 @@ class Actuator:
                 self._publish_safe_state()
             finally:
                 self.backend.close()
-            self.wait_for_readers()
 
     # -- reporting -------------------------------------------------------------------------
     def _report(self) -> Report:
@@ -535,28 +535,3 @@ class Actuator:
             if after_safe and not applied.amplifier_enabled and applied.switch_time_ns < r.time_ns:
                 break  # the periods published end in the safe state (a switch at r's own
                 # instant shows only in the period after it: one more sample)
-
-    def wait_for_readers(self, timeout: float = 3.0, publishers: tuple = ()) -> None:
-        """Wait (at most ``timeout`` [s] in all) until every reader has acknowledged what the
-        actuator published (and ``publishers``, the host's): a recorder starved by the loop
-        (seen 1.4 s behind at 500 Hz on the loaded machine) would lose the run's last
-        samples, the fault and the safe state if the process exited first. Inside the
-        launcher's 5 s SIGINT grace with the safe-state read (1 s). Nothing when the context
-        is down or nothing was published."""
-        from rclpy.duration import Duration
-
-        if self.newest is None or not self.node.context.ok():
-            return
-        deadline = time.monotonic() + timeout
-        own = (
-            self._pub_applied,
-            self._pub_encoder,
-            self._pub_pa,
-            self._pub_pb,
-            self.diagnostics.publisher,
-        )
-        for pub in (*own, *publishers):
-            left = deadline - time.monotonic()
-            if left <= 0.0:
-                return
-            pub.wait_for_all_acked(Duration(nanoseconds=round(left * 1e9)))

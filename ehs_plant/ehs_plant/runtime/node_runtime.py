@@ -615,8 +615,10 @@ NODE_HOOKS = ('parameter_help', 'exit_code', 'spin_loop', 'safe_state')
 #: After a node ended its run (``exit_code``): the longest wall time the process waits for
 #: the readers of its publications to acknowledge them before it destroys its nodes [s].
 FINISH_ACK_TIMEOUT = 10.0
-#: The same after Ctrl-C or SIGTERM (a reader killed with the graph never acknowledges) [s].
-STOP_ACK_TIMEOUT = 1.0
+#: The same after Ctrl-C or SIGTERM [s]: a recorder starved by a real-time loop was seen
+#: 1.4 s behind at 500 Hz; within the launcher's 5 s SIGINT grace with an actuator's 1 s
+#: safe-state read (a reader killed with the graph never acknowledges).
+STOP_ACK_TIMEOUT = 3.0
 
 
 def wait_for_readers(nodes: Sequence[Node], timeout: float) -> bool:
@@ -807,7 +809,7 @@ def run_nodes(
             finished = any(getattr(n, 'exit_code', None) is not None for _, n in nodes)
             # After rclpy's own SIGINT handler the context is being shut down (from its
             # thread, while KeyboardInterrupt ends the spin): nothing more can be delivered,
-            # and a wait there was cut by the launcher's second SIGINT (exit 1).
+            # and a wait there can meet a context going away or the launcher's second SIGINT.
             if finished or own_signals:
                 try:
                     wait_for_readers(
