@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Import the five real packages before pytest collects their test folders; share test helpers.
+"""Import the real packages before pytest collects their test folders; share test helpers.
 
 With ``--import-mode=importlib`` pytest registers a folder such as ``<repo>/ehs_plant`` as a
 stand-in package named ``ehs_plant`` that hides the real one (pytest issue #13257);
@@ -15,8 +15,11 @@ from pathlib import Path
 
 import ehs_bringup  # noqa: F401
 import ehs_controller  # noqa: F401
+import ehs_hardware  # noqa: F401
 import ehs_observers  # noqa: F401
 import ehs_planner  # noqa: F401
 import ehs_plant  # noqa: F401
+import ehs_runtime  # noqa: F401
+import ehs_workbench  # noqa: F401
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / 'test'))

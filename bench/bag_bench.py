@@ -9,14 +9,14 @@ Measured (CPU time, best of ``--repeat``):
 - ``rosbags``: ``rosbags.rosbag2.Writer`` (version 9, MCAP storage, chunks uncompressed);
 - ``mcap-none`` / ``mcap-zstd`` / ``mcap-lz4``: ``mcap.writer.Writer`` with that chunk
   compression;
-- ``bag_writer``: :class:`ehs_bringup.bag.writer.BagWriter` (mcap, zstd), through the
-  recorder's path :meth:`~ehs_bringup.bag.writer.BagWriter.write_many`.
+- ``bag_writer``: :class:`ehs_workbench.bag.writer.BagWriter` (mcap, zstd), through the
+  recorder's path :meth:`~ehs_workbench.bag.writer.BagWriter.write_many`.
 
 Reader. The bag of an offline run of case 1 with the proposed controller (10 s, ~100 000
-messages, :func:`ehs_bringup.bag.offline.write_offline_bag`), read by
-:func:`ehs_bringup.bag.reader.load_run` (CPU time, best of ``--repeat``), beside its parts:
+messages, :func:`ehs_workbench.bag.offline.write_offline_bag`), read by
+:func:`ehs_workbench.bag.reader.load_run` (CPU time, best of ``--repeat``), beside its parts:
 iterating the raw messages with rosbags, and decoding the loop topics with rosbags'
-deserializer or with :mod:`ehs_plant.runtime.wire` (what ``load_run`` uses).
+deserializer or with :mod:`ehs_runtime.wire` (what ``load_run`` uses).
 
 Run ``.venv/bin/python bench/bag_bench.py``; docs/recording.md quotes a run.
 """
@@ -33,8 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ehs_bringup.bag.format import LOOP_QOS_OFFER, typestore
-from ehs_plant.runtime.contract import TOPIC_TYPES, resolve
+from ehs_runtime.contract import TOPIC_TYPES, resolve
+from ehs_workbench.bag.format import LOOP_QOS_OFFER, typestore
 
 __all__ = ['WRITERS', 'main', 'measure', 'measure_reader', 'workload']
 
@@ -116,7 +116,7 @@ def _mcap(compression: str) -> Callable[[Path, list, int], float]:
     def run(folder: Path, items: list[tuple[str, str, bytes]], samples: int) -> float:
         from mcap.writer import Writer
 
-        from ehs_bringup.bag.writer import COMPRESSIONS
+        from ehs_workbench.bag.writer import COMPRESSIONS
 
         with open(folder / f'mcap_{compression}.mcap', 'wb') as stream:
             writer = Writer(stream, compression=COMPRESSIONS[compression])
@@ -140,7 +140,7 @@ def _mcap(compression: str) -> Callable[[Path, list, int], float]:
 
 
 def _bag_writer(folder: Path, items: list[tuple[str, str, bytes]], samples: int) -> float:
-    from ehs_bringup.bag.writer import BagWriter
+    from ehs_workbench.bag.writer import BagWriter
 
     bag = BagWriter(folder / 'bag_writer', custom_data={'bench': 'yes'}).open()
     chans = [(bag.add_topic(topic, msgtype, [LOOP_QOS_OFFER]), d) for topic, msgtype, d in items]
@@ -193,11 +193,11 @@ def measure_reader(repeat: int = 3) -> tuple[int, dict[str, float]]:
     """Messages of the case-1 bag and the best-of-``repeat`` CPU µs per message of reading it."""
     from rosbags.rosbag2 import Reader
 
-    from ehs_bringup.bag.offline import write_offline_bag
-    from ehs_bringup.bag.reader import load_run
-    from ehs_bringup.offline import run_offline
-    from ehs_bringup.scenario import load_scenario
-    from ehs_plant.runtime import wire
+    from ehs_runtime import wire
+    from ehs_workbench.bag.offline import write_offline_bag
+    from ehs_workbench.bag.reader import load_run
+    from ehs_workbench.offline import run_offline
+    from ehs_workbench.scenario import load_scenario
 
     scenario = load_scenario('case1')
     folder = Path(tempfile.mkdtemp(prefix='ehs_bag_bench_'))

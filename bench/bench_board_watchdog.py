@@ -29,9 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ehs_plant.board.calibration import load_calibration
-from ehs_plant.board.link import BoardLink
-from ehs_plant.board.protocol import Fault, Status
+from ehs_hardware.board.calibration import load_calibration
+from ehs_hardware.board.link import BoardLink
+from ehs_hardware.board.protocol import Fault, Status
 
 
 def main() -> int:
@@ -44,7 +44,7 @@ def main() -> int:
     zero, small = valve.zero_volt_code, valve.to_dac(0.1)[0]
     with tempfile.TemporaryDirectory() as tmp:
         record = Path(tmp) / 'record.npz'
-        cmd = [sys.executable, '-m', 'ehs_plant.board.emulator', '--port', '0',
+        cmd = [sys.executable, '-m', 'ehs_plant.emulator.board', '--port', '0',
                '--no-disturbance', '--watchdog-ms', str(args.watchdog_ms),
                '--dac-update', args.dac_update, '--record', str(record)]  # fmt: skip
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -6,7 +6,7 @@ second.
 One campaign (case 2, ``--duration`` s simulated, J, B, βe, kt, Af ±20 %, ``--draws`` Latin
 hypercube draws × the three controllers) is run four ways, and the same runs once bare:
 
-- bare: :func:`ehs_bringup.offline.run_offline` on each (draw, controller), one after the
+- bare: :func:`ehs_workbench.offline.run_offline` on each (draw, controller), one after the
   other in this process (no pool, no files);
 - the campaign on 1 and on 2 local worker processes (``ehs_campaign run --workers N``, in
   this process, from the start of the command to the merged Parquet file: pool start-up,
@@ -35,16 +35,16 @@ from pathlib import Path
 
 import yaml
 
-from ehs_bringup.campaign.cli import main as campaign_main
-from ehs_bringup.campaign.sampling import apply_draw, draws, noise_seed
-from ehs_bringup.campaign.spec import load_campaign
-from ehs_bringup.campaign.store import read_rows
-from ehs_bringup.offline import run_offline
-from ehs_plant.config import config_dir, load_yaml
+from ehs_runtime.config import config_dir, load_yaml
+from ehs_workbench.campaign.cli import main as campaign_main
+from ehs_workbench.campaign.sampling import apply_draw, draws, noise_seed
+from ehs_workbench.campaign.spec import load_campaign
+from ehs_workbench.campaign.store import read_rows
+from ehs_workbench.offline import run_offline
 
 
 def write_campaign(folder: Path, draws_n: int, duration: float) -> Path:
-    case2 = load_yaml(config_dir('ehs_bringup') / 'scenarios' / 'case2.yaml')
+    case2 = load_yaml(config_dir('ehs_workbench') / 'scenarios' / 'case2.yaml')
     case2['scenario'].update(name='case2_bench', duration=duration)
     case2['scenario']['metrics'] = {'windows': [[min(1.0, duration / 2), duration]]}
     (folder / 'case2_bench.yaml').write_text(yaml.safe_dump(case2))

@@ -41,10 +41,10 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
-from ehs_plant.board.protocol import Status
-from ehs_plant.config import config_path, load_yaml
-from ehs_plant.runtime import contract
-from ehs_plant.runtime.node_runtime import Spinner
+from ehs_hardware.board.protocol import Status
+from ehs_runtime import contract
+from ehs_runtime.config import config_path, load_yaml
+from ehs_runtime.node_runtime import Spinner
 
 
 def main() -> int:
@@ -57,12 +57,12 @@ def main() -> int:
     env = dict(os.environ, ROS_DOMAIN_ID=str(a.domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     env['PYTHONUNBUFFERED'] = '1'
     with tempfile.TemporaryDirectory() as tmp:
-        cfg = load_yaml(config_path('ehs_plant', 'board.yaml'))
+        cfg = load_yaml(config_path('ehs_hardware', 'board.yaml'))
         cfg['board'].update(port=0, watchdog_ms=a.board_watchdog_ms, max_command_age=500)
         board_yaml = Path(tmp) / 'board.yaml'
         board_yaml.write_text(yaml.safe_dump(cfg))
         record = Path(tmp) / 'record.npz'
-        emulator = [sys.executable, '-m', 'ehs_plant.board.emulator', '--no-disturbance']
+        emulator = [sys.executable, '-m', 'ehs_plant.emulator.board', '--no-disturbance']
         emu = subprocess.Popen(
             [*emulator, '--port', '0', '--config', str(board_yaml), '--record', str(record)],
             stdout=subprocess.PIPE,
@@ -85,7 +85,7 @@ def main() -> int:
             [
                 sys.executable,
                 '-m',
-                'ehs_plant.valve_driver_node',
+                'ehs_hardware.valve_driver_node',
                 '--ros-args',
                 '-r',
                 '__ns:=/ehs',

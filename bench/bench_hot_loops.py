@@ -28,9 +28,9 @@ from ehs_observers.estimators import make_estimator
 from ehs_observers.leso import Leso
 from ehs_observers.params import load_observer_params
 from ehs_observers.seso import Seso
-from ehs_plant.config import load_model
-from ehs_plant.model import x3_from_pressures
 from ehs_plant.simulator import Disturbance, PlantSimulator, derivative, rk4_step
+from ehs_runtime.config import load_model
+from ehs_runtime.model import x3_from_pressures
 
 State = tuple[float, ...]
 Deriv = Callable[[tuple[float, float], State], Sequence[float]]

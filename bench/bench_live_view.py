@@ -69,8 +69,10 @@ import time
 from pathlib import Path
 from typing import Any, NamedTuple
 
+from ehs_runtime.version import EHS_PACKAGES
+
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ('ehs_plant', 'ehs_observers', 'ehs_planner', 'ehs_controller', 'ehs_bringup')
+PACKAGES = EHS_PACKAGES
 _TICK = os.sysconf('SC_CLK_TCK')
 VIEW_MODULE = 'ehs_bringup.live_view_node'
 RECORDER_MODULE = 'ehs_bringup.recorder_node'
@@ -325,7 +327,7 @@ def _machine_speed() -> float:
     sys.path.insert(0, str(ROOT / 'bench'))
     from bench_offline import best_wall
 
-    from ehs_bringup.scenario import load_scenario
+    from ehs_workbench.scenario import load_scenario
 
     scenario = load_scenario('case1')
     return scenario.duration / best_wall(scenario, 'proposed', 1)

@@ -1,7 +1,7 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
 """Cost of a suppressed log message: rclpy's ``throttle_duration_sec`` against
-:class:`ehs_plant.runtime.throttled_log.ThrottledLog` (docs/realtime.md).
+:class:`ehs_runtime.throttled_log.ThrottledLog` (docs/realtime.md).
 
 rclpy inspects the caller's frame on every call, also when its throttle then suppresses the
 message; a node that logs once per 1 ms sample pays that every period::
@@ -18,7 +18,7 @@ import time
 import rclpy
 from rclpy.node import Node
 
-from ehs_plant.runtime.throttled_log import ThrottledLog
+from ehs_runtime.throttled_log import ThrottledLog
 
 
 def main() -> int:

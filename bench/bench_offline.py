@@ -6,7 +6,7 @@ For every scenario × controller (default: case1, case2 × proposed, deso_bc, se
 installed defaults (plant RK4 ``substeps`` of the scenario, observer sub-steps of
 ``ehs_observers/config/observers.yaml``), prints
 
-- the wall time of one run of :func:`ehs_bringup.offline.run_offline` (best of ``--repeat``),
+- the wall time of one run of :func:`ehs_workbench.offline.run_offline` (best of ``--repeat``),
   simulated seconds per wall second and whether it meets the issue's budget (one 10 s case
   for one controller in ≤ 2 s);
 - the cost split: the same run with each core wrapped in a timing proxy (best of
@@ -35,10 +35,10 @@ import time
 from typing import Any
 
 import ehs_plant.simulator as plant_simulator
-from ehs_bringup.offline import run_offline
-from ehs_bringup.scenario import BUILTIN_SCENARIOS, Scenario, load_scenario
-from ehs_bringup.setup_loop import build_loop, estimator_params
 from ehs_controller.variants import VARIANTS
+from ehs_workbench.offline import run_offline
+from ehs_workbench.scenario import BUILTIN_SCENARIOS, Scenario, load_scenario
+from ehs_workbench.setup_loop import build_loop, estimator_params
 
 #: The issue's budget for one case and one controller [s].
 BUDGET_S = 2.0

@@ -21,8 +21,8 @@ import argparse
 import math
 import time
 
-from ehs_plant.config import load_model
 from ehs_plant.simulator import Disturbance, PlantConfig, PlantSimulator
+from ehs_runtime.config import load_model
 
 PERIOD = 1e-3
 EQ60 = Disturbance(

@@ -98,7 +98,7 @@ def _child(role: str, samples: int, subscribe_all: bool) -> int:
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
     from ehs_plant import contract
-    from ehs_plant.runtime.node_runtime import make_spinner
+    from ehs_runtime.node_runtime import make_spinner
 
     qos = contract.LOOP_QOS
     rclpy.init()
@@ -309,8 +309,8 @@ def _wait_graph(env: RosEnv, subs: dict[str, int], pubs: dict[str, int], timeout
     from rclpy.context import Context
     from std_srvs.srv import Trigger
 
-    from ehs_plant.runtime.contract import SERVICE_SIM_START
-    from ehs_plant.runtime.node_runtime import Spinner
+    from ehs_runtime.contract import SERVICE_SIM_START
+    from ehs_runtime.node_runtime import Spinner
 
     os.environ.update({k: env.env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR')})
     context = Context()
@@ -428,7 +428,7 @@ def _timeline(trace_dir: Path, names: list[str]) -> list[str]:
 
     Times are in µs after the publication of the encoder sample of the same k.
     """
-    from ehs_plant.runtime.contract import TOPIC_ENCODER
+    from ehs_runtime.contract import TOPIC_ENCODER
 
     rows: dict[tuple[str, str], list[tuple[float, float, float]]] = {}
     starts: dict[int, int] = {}

@@ -13,7 +13,7 @@ configuration is one short run of case 2 with the proposed controller against th
 board (``--emulate``: the valve driver, composed beside the controllers or in its own
 process; ``--plant``: the simulated plant in real-time mode instead). Per run it prints the
 command timing at the actuator (late fraction, latency p50/p99/max: see
-:mod:`ehs_bringup.timing`), the plant's tick jitter and overruns, and the CPU seconds of
+:mod:`ehs_workbench.timing`), the plant's tick jitter and overruns, and the CPU seconds of
 each process. A figure means little without the machine's speed and load: the script prints
 the load average, and docs/realtime.md quotes ``bench/bench_offline.py`` beside it::
 

@@ -104,7 +104,7 @@ class SoakResult:
 
 
 def _scenario(folder: Path, minutes: float) -> Path:
-    from ehs_bringup.scenario import scenario_path
+    from ehs_workbench.scenario import scenario_path
 
     data = yaml.safe_load(scenario_path('case2').read_text())
     duration = minutes * 60.0
@@ -138,7 +138,7 @@ MAX_REPLAYED = 1000
 def _stamps(bag: Path, topic: str) -> set[int]:
     from rosbags.rosbag2 import Reader
 
-    from ehs_plant.runtime import contract, wire
+    from ehs_runtime import contract, wire
 
     name = contract.resolve(topic)
     stamps = set()
@@ -151,7 +151,7 @@ def _stamps(bag: Path, topic: str) -> set[int]:
 
 def missed_fraction(bag: Path, period_ns: int) -> float:
     """The fraction of periods without an encoder sample (the actuator's missed ticks)."""
-    from ehs_plant.runtime import contract
+    from ehs_runtime import contract
 
     stamps = _stamps(bag, contract.TOPIC_ENCODER)
     if len(stamps) < 2:
@@ -165,7 +165,7 @@ def applied_counts(bag: Path, period_ns: int) -> tuple[int, int, int]:
     Published: every period between the first and the last recorded sample, less the
     samples of jumps longer than :data:`MAX_REPLAYED` (skipped, never published).
     """
-    from ehs_plant.runtime import contract
+    from ehs_runtime import contract
 
     stamps = _stamps(bag, contract.TOPIC_VALVE_APPLIED)
     if not stamps:
@@ -242,7 +242,7 @@ def soak(
     meta: dict[str, Any] = {}
     if out.is_file():
         meta = json.loads(out.read_text()).get('meta', {})
-    from ehs_bringup.bag.reader import find_bags
+    from ehs_workbench.bag.reader import find_bags
 
     bags = find_bags([bag_dir]) if bag_dir.is_dir() else []
     published = recorded = skipped = 0

@@ -4,7 +4,7 @@
 (docs/realtime.md, *Delay compensation*.)
 
 Offline, deterministic: the scenario's loop with a fixed command latency ``tau`` (DAC
-written on arrival, :class:`ehs_bringup.latency.CommandPath`), once as it is and once with
+written on arrival, :class:`ehs_workbench.latency.CommandPath`), once as it is and once with
 the controller fed the state *predicted to the instant its command takes effect*: from the
 measured x1, x3 and the estimated x2 at ``t_k``, the nominal model (eq 4) with the
 estimated lumped disturbances d̂1, d̂2 held, integrated (RK4, ≤ 0.25 ms steps) over
@@ -24,13 +24,13 @@ from dataclasses import replace
 
 import numpy as np
 
-from ehs_bringup.latency import CommandPath, LatencyParams
-from ehs_bringup.scenario import load_scenario
-from ehs_bringup.setup_loop import build_loop
 from ehs_controller.variants import VARIANTS
-from ehs_plant.model import ModelParams, x3_from_pressures
 from ehs_plant.simulator import Disturbance, State, derivative, rk4_step
-from ehs_plant.timebase import sample_time
+from ehs_runtime.model import ModelParams, x3_from_pressures
+from ehs_runtime.timebase import sample_time
+from ehs_workbench.latency import CommandPath, LatencyParams
+from ehs_workbench.scenario import load_scenario
+from ehs_workbench.setup_loop import build_loop
 
 _NO_DISTURBANCE = Disturbance()
 _MAX_STEP = 2.5e-4  # [s] RK4 step of the prediction

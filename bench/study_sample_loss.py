@@ -2,13 +2,13 @@
 # SPDX-License-Identifier: Apache-2.0
 """How much sample loss the proposed controller's funnel survives, offline (docs/realtime.md).
 
-The offline cores (:func:`ehs_bringup.setup_loop.build_loop`) in the loop of
-:func:`ehs_bringup.offline.run_offline`, with what a real-time run does when the actuator's
+The offline cores (:func:`ehs_workbench.setup_loop.build_loop`) in the loop of
+:func:`ehs_workbench.offline.run_offline`, with what a real-time run does when the actuator's
 process stalls: in a stall of ``N`` periods (a gap of ``N·T`` between two answered samples)
 the ``N − 1`` samples inside it are superseded (no sensors
 published: the estimator and the controller take one step over the gap, with ``dt`` the
 stamp difference; the planner advances one period at a time over it; the valve holds the
-last command), as ``ehs_plant.actuator.actuator_node`` and the loop nodes do. Commands take
+last command), as ``ehs_hardware.actuator`` and the loop nodes do. Commands take
 effect ``--latency`` after their sample (the board writes its DAC on arrival). Printed:
 
 - **one stall** of ``N`` periods starting at each instant of a grid (``--every``): the
@@ -52,21 +52,21 @@ from pathlib import Path
 
 import numpy as np
 
-from ehs_bringup.bag.reader import bag_mcap_file, load_run
-from ehs_bringup.latency import CommandPath, LatencyParams
-from ehs_bringup.scenario import Scenario, load_scenario, write_shortened
-from ehs_bringup.setup_loop import build_loop
-from ehs_bringup.timing import note_applied
 from ehs_controller.variants import VARIANTS
-from ehs_plant.board.calibration import load_calibration
-from ehs_plant.model import x3_from_pressures
-from ehs_plant.runtime import contract, wire
-from ehs_plant.timebase import sample_time
+from ehs_hardware.board.calibration import load_calibration
+from ehs_runtime import contract, wire
+from ehs_runtime.model import x3_from_pressures
+from ehs_runtime.timebase import sample_time
+from ehs_workbench.bag.reader import bag_mcap_file, load_run
+from ehs_workbench.latency import CommandPath, LatencyParams
+from ehs_workbench.scenario import Scenario, load_scenario, write_shortened
+from ehs_workbench.setup_loop import build_loop
+from ehs_workbench.timing import note_applied
 
 
 def measured_latencies(bag: Path, period_ns: int) -> dict[int, float]:
     """Sample index after the engagement → the latency [s] of its command, from the
-    driver's switch reports on ``valve/applied`` (:mod:`ehs_bringup.timing`)."""
+    driver's switch reports on ``valve/applied`` (:mod:`ehs_workbench.timing`)."""
     from rosbags.rosbag2 import Reader
 
     applied_topic = contract.resolve(contract.TOPIC_VALVE_APPLIED)

@@ -8,11 +8,9 @@
   <license>Apache-2.0</license>
   <url type="repository">https://github.com/ehs-ppc/ehs_ppc</url>
 
+  <exec_depend>ehs_runtime</exec_depend>
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>ehs_plant</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -1,24 +1,10 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-import os
+from glob import glob
 
 from setuptools import find_packages, setup
 
 package_name = 'ehs_observers'
-
-
-def config_files():
-    """Every file under config/, keeping sub-folders (installed to share/<pkg>/config)."""
-    out = []
-    for folder, _dirs, files in os.walk('config'):
-        if files:
-            out.append(
-                (
-                    os.path.join('share', package_name, folder),
-                    [os.path.join(folder, f) for f in sorted(files)],
-                )
-            )
-    return out
 
 
 setup(
@@ -28,9 +14,9 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        *config_files(),
+        ('share/' + package_name + '/config', glob('config/*.*')),
     ],
-    install_requires=['setuptools', 'numpy'],
+    install_requires=['setuptools', 'numpy', 'ehs_runtime'],
     zip_safe=True,
     maintainer='ehs_ppc maintainers',
     maintainer_email='maintainers@ehs-ppc.org',

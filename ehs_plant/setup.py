@@ -1,25 +1,10 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-import os
+from glob import glob
 
 from setuptools import find_packages, setup
 
 package_name = 'ehs_plant'
-
-
-def config_files():
-    """Every file under config/, keeping sub-folders (installed to share/<pkg>/config)."""
-    out = []
-    for folder, _dirs, files in os.walk('config'):
-        if files:
-            out.append(
-                (
-                    os.path.join('share', package_name, folder),
-                    [os.path.join(folder, f) for f in sorted(files)],
-                )
-            )
-    return out
-
 
 setup(
     name=package_name,
@@ -28,16 +13,15 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        *config_files(),
+        ('share/' + package_name + '/config', glob('config/*.*')),
     ],
-    install_requires=['setuptools', 'numpy', 'PyYAML'],
+    install_requires=['setuptools', 'numpy', 'PyYAML', 'ehs_runtime', 'ehs_hardware'],
     zip_safe=True,
     maintainer='ehs_ppc maintainers',
     maintainer_email='maintainers@ehs-ppc.org',
     description=(
-        'Simulated electro-hydraulic rotary actuator (eqs 1-4, Table 1 of the PPC paper), '
-        'the nominal model every ehs_ppc package loads, and the node-graph contract '
-        '(topics, QoS, stamps).'
+        'Simulated electro-hydraulic rotary actuator (eqs 1-4, Table 1 of the PPC paper, eq-60 '
+        'disturbances, deviations and sensor effects), its node and the emulated I/O board.'
     ),
     license='Apache-2.0',
     python_requires='>=3.10',
@@ -45,8 +29,7 @@ setup(
     entry_points={
         'console_scripts': [
             'plant_node = ehs_plant.plant_node:main',
-            'ehs_board_emulator = ehs_plant.board.emulator:main',
-            'valve_driver_node = ehs_plant.valve_driver_node:main',
+            'ehs_board_emulator = ehs_plant.emulator.board:main',
         ],
     },
 )

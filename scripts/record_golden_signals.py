@@ -5,7 +5,7 @@
     .venv/bin/python scripts/record_golden_signals.py   # writes DEFAULT_PATH
 
 Run it only when a change is meant to alter what a run computes, and say so in the commit;
-``ehs_bringup/test/test_golden_signals.py`` compares every run against the file.
+``ehs_workbench/test/test_golden_signals.py`` compares every run against the file.
 """
 
 from __future__ import annotations
@@ -16,11 +16,11 @@ import sys
 
 import numpy as np
 
-from ehs_bringup.offline import RUN_FIELDS, run_offline
-from ehs_bringup.scenario import load_scenario
 from ehs_controller.variants import VARIANTS
+from ehs_workbench.offline import RUN_FIELDS, run_offline
+from ehs_workbench.scenario import load_scenario
 
-DEFAULT_PATH = 'ehs_bringup/test/data/golden_offline_signals.json'
+DEFAULT_PATH = 'ehs_workbench/test/data/golden_offline_signals.json'
 
 
 def main(path: str) -> None:

@@ -13,6 +13,7 @@ echo "[test] ruff check"
 echo "[test] ruff format --check"
 .venv/bin/ruff format --check .
 echo "[test] mypy (strict on the ROS-free cores; pyproject.toml)"
-.venv/bin/mypy -p ehs_plant -p ehs_observers -p ehs_planner -p ehs_controller -p ehs_bringup
+.venv/bin/mypy -p ehs_runtime -p ehs_observers -p ehs_planner -p ehs_controller -p ehs_hardware \
+  -p ehs_plant -p ehs_workbench -p ehs_bringup
 echo "[test] pytest"
 .venv/bin/python -m pytest "$@"

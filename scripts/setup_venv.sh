@@ -24,5 +24,6 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
 fi
 echo "[setup] installing the ehs_ppc packages"
 "${pip[@]}" install --no-deps --no-build-isolation --force-reinstall \
-  ./ehs_plant ./ehs_observers ./ehs_planner ./ehs_controller ./ehs_bringup
-echo "[setup] done: $(.venv/bin/python -c 'import rclpy, ehs_plant; print("rclpy and ehs_ppc import")')"
+  ./ehs_runtime ./ehs_observers ./ehs_planner ./ehs_controller ./ehs_hardware ./ehs_plant \
+  ./ehs_workbench ./ehs_bringup
+echo "[setup] done: $(.venv/bin/python -c 'import rclpy, ehs_bringup; print("rclpy and ehs_ppc import")')"

@@ -17,12 +17,12 @@ from ros_harness import node_command, spin_until
 from sensor_msgs.msg import FluidPressure, JointState
 from std_srvs.srv import SetBool
 
-from ehs_plant.runtime import contract
-from ehs_plant.runtime.node_runtime import Spinner
+from ehs_runtime import contract
+from ehs_runtime.node_runtime import Spinner
 
 T_NS = 1_000_000
 PLANT = 'ehs_plant.plant_node'
-DRIVER = 'ehs_plant.valve_driver_node'
+DRIVER = 'ehs_hardware.valve_driver_node'
 # Non-identity calibration (offsets, direction -1, unequal gains, inverted DAC with an offset):
 # a driver that ignores any of it publishes wrong SI values.
 CALIBRATION = {
@@ -75,7 +75,7 @@ def expected_code(u: float) -> int:
 
 def start_emulator(launch, tmp_path: Path, config: Path, *extra: str):
     record = tmp_path / 'board_record.npz'
-    cmd = [sys.executable, '-m', 'ehs_plant.board.emulator', '--port', '0', '--config']
+    cmd = [sys.executable, '-m', 'ehs_plant.emulator.board', '--port', '0', '--config']
     emu = launch(
         [*cmd, str(config), '--no-disturbance', '--record', str(record), *extra], name='emu'
     )

@@ -6,7 +6,7 @@ No rosbag2 runs here, so this stands in for it: :func:`validate` reads the bag b
 independent readers (rosbags, which deserializes every message with its Jazzy typestore, and
 the ``mcap`` package, which checks the chunk CRCs) and compares ``metadata.yaml``, the MCAP
 summary and the in-file ``rosbag2`` record with the version-9 layout of
-:mod:`ehs_bringup.bag.format`. It returns the problems found (none for a good bag). The tests
+:mod:`ehs_workbench.bag.format`. It returns the problems found (none for a good bag). The tests
 import it (``test/`` is on their path); by hand::
 
     .venv/bin/python test/bag_check.py bags/case1_proposed_20260102-030405
@@ -24,8 +24,8 @@ from typing import Any
 import yaml
 from rosbags.typesys import Stores, get_typestore
 
-from ehs_bringup.bag.errors import BagError
-from ehs_bringup.bag.reader import read_metadata
+from ehs_workbench.bag.errors import BagError
+from ehs_workbench.bag.reader import read_metadata
 
 __all__ = ['INFO_KEYS', 'QOS_KEYS', 'bag_summary', 'main', 'validate']
 

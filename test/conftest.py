@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from ros_harness import ManagedProcess, RosEnv, cleanup_shm, shm_files
 
-from ehs_plant.runtime.dds_profile import PROFILES_ENV, use_default_profile
+from ehs_runtime.dds_profile import PROFILES_ENV, use_default_profile
 
 
 @pytest.fixture

@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from ehs_bringup.processes import start_in_own_group
+from ehs_runtime.version import EHS_PACKAGES
 
 __all__ = [
     'PACKAGES',
@@ -50,7 +51,7 @@ __all__ = [
 ]
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ('ehs_plant', 'ehs_observers', 'ehs_planner', 'ehs_controller', 'ehs_bringup')
+PACKAGES = EHS_PACKAGES
 SHM_DIR = Path('/dev/shm')
 
 

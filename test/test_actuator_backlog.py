@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """An actuator whose spin thread fell behind answers the newest sample, not the backlog.
 
-The :class:`~ehs_plant.actuator.actuator_node.Actuator` of both actuators (the valve driver,
+The :class:`~ehs_hardware.actuator.Actuator` of both actuators (the valve driver,
 the real-time plant) on a real rclpy node, over a scripted backend: three samples wait when
 the spin thread comes to them. It publishes the sensors of the newest only, ``valve/applied``
 of every period as the backend reported it (a superseded sample's period too: the value its
@@ -20,8 +20,8 @@ import pytest
 from sensor_msgs.msg import JointState
 from test_spinner import _spin_until
 
-from ehs_plant.actuator.actuator_node import Actuator
-from ehs_plant.actuator.backend import (
+from ehs_hardware.actuator import Actuator
+from ehs_hardware.backend import (
     OK,
     ActuatorBackend,
     AppliedReport,
@@ -29,10 +29,10 @@ from ehs_plant.actuator.backend import (
     Health,
     SensorReading,
 )
-from ehs_plant.actuator.safety import SafetyLimits
-from ehs_plant.board.settings import DacUpdate
-from ehs_plant.runtime import contract
-from ehs_plant.runtime.node_runtime import Spinner
+from ehs_hardware.board.settings import DacUpdate
+from ehs_hardware.safety import SafetyLimits
+from ehs_runtime import contract
+from ehs_runtime.node_runtime import Spinner
 
 pytestmark = pytest.mark.ros
 

@@ -39,9 +39,9 @@ from actuator_harness import (
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 
-from ehs_plant.board.protocol import Fault, Status
-from ehs_plant.config import load_model
-from ehs_plant.runtime import contract
+from ehs_hardware.board.protocol import Fault, Status
+from ehs_runtime import contract
+from ehs_runtime.config import load_model
 
 pytestmark = pytest.mark.ros
 

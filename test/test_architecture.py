@@ -9,8 +9,10 @@ from pathlib import Path
 
 import pytest
 
+from ehs_runtime.version import EHS_PACKAGES
+
 REPO = Path(__file__).resolve().parents[1]
-PACKAGES = ('ehs_plant', 'ehs_observers', 'ehs_planner', 'ehs_controller', 'ehs_bringup')
+PACKAGES = EHS_PACKAGES
 NODE_MODULES = {
     'ehs_plant.plant_node',
     'ehs_observers.estimator_node',
@@ -20,10 +22,10 @@ NODE_MODULES = {
 }
 #: The ROS-free cores (docs/architecture.md): never the runtime, never a node.
 CORES = (
-    'ehs_plant.model',
+    'ehs_runtime.model',
     'ehs_plant.simulator',
-    'ehs_plant.params',
-    'ehs_plant.timebase',
+    'ehs_runtime.params',
+    'ehs_runtime.timebase',
     'ehs_observers.esmo',
     'ehs_observers.deso',
     'ehs_observers.leso',
@@ -85,7 +87,7 @@ def test_cores_import_neither_ros_nor_the_runtime(module: str) -> None:
         name
         for name in _imports(MODULES[module])
         if name.split('.')[0] in {'rclpy', 'std_msgs', 'sensor_msgs', 'trajectory_msgs'}
-        or name.startswith('ehs_plant.runtime')
+        or name.startswith('ehs_runtime')
         or name.startswith('ehs_bringup')
     }
     assert bad == set(), f'{module} imports {sorted(bad)}'

@@ -22,8 +22,10 @@ from pathlib import Path
 
 import pytest
 
+from ehs_runtime.version import EHS_PACKAGES
+
 REPO = Path(__file__).resolve().parents[1]
-PACKAGES = ('ehs_plant', 'ehs_observers', 'ehs_planner', 'ehs_controller', 'ehs_bringup')
+PACKAGES = EHS_PACKAGES
 
 pytestmark = pytest.mark.slow
 
@@ -131,11 +133,11 @@ def test_installed_code_and_config_are_the_ones_imported(workspace):
 
     exe = workspace / 'ehs_plant' / 'lib' / 'ehs_plant' / 'plant_node'
     probe = (
-        'import json, importlib.metadata as md, ehs_plant, ehs_plant.model\n'
-        'from ehs_plant.config import config_path, load_model\n'
+        'import json, importlib.metadata as md, ehs_plant, ehs_runtime.model\n'
+        'from ehs_runtime.config import config_path, load_model\n'
         'print(json.dumps({"pkg": ehs_plant.__file__,'
         ' "dist": str(md.distribution("ehs_plant").locate_file("")),'
-        ' "yaml": str(config_path("ehs_plant", "model.yaml")),'
+        ' "yaml": str(config_path("ehs_runtime", "model.yaml")),'
         ' "model": load_model().as_dict()}))\n'
     )
     with domain_coordinator.domain_id() as domain:

@@ -27,8 +27,8 @@ import pytest
 import yaml
 from ros_harness import ManagedProcess, child_processes
 
-from ehs_bringup.bag.reader import find_bags, load_run
-from ehs_bringup.scenario import scenario_path
+from ehs_workbench.bag.reader import find_bags, load_run
+from ehs_workbench.scenario import scenario_path
 
 pytestmark = pytest.mark.ros
 
@@ -68,7 +68,7 @@ def _closed_and_complete(bag_dir: Path) -> None:
 def _recover(bag: Path) -> None:
     """``ehs_bag_recover BAG`` exits 0 (it writes ``<bag>_recovered`` beside it)."""
     done = subprocess.run(
-        [sys.executable, '-m', 'ehs_bringup.bag.recover', str(bag)],
+        [sys.executable, '-m', 'ehs_workbench.bag.recover', str(bag)],
         capture_output=True,
         text=True,
         timeout=120,
@@ -185,8 +185,8 @@ def test_disk_full_while_recording_is_one_line_and_the_bag_recoverable(
     from rosbags.rosbag2 import Reader
     from sensor_msgs.msg import JointState
 
-    from ehs_bringup.bag.format import typestore
-    from ehs_plant.runtime import contract
+    from ehs_runtime import contract
+    from ehs_workbench.bag.format import typestore
 
     limit = 400_000
     recorder = launch(

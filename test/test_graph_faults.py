@@ -21,8 +21,8 @@ from pathlib import Path
 import pytest
 from ros_harness import ManagedProcess, node_command, spin_until
 
-from ehs_plant.runtime import contract
-from ehs_plant.runtime.graph_guard import START_WINDOW
+from ehs_runtime import contract
+from ehs_runtime.graph_guard import START_WINDOW
 
 pytestmark = pytest.mark.ros
 
@@ -39,7 +39,7 @@ class DiagnosticsWatch:
     def __init__(self, node) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
 
-        from ehs_plant.runtime.node_runtime import Spinner
+        from ehs_runtime.node_runtime import Spinner
 
         self.last: dict[str, object] = {}
         node.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, self._on, 100)

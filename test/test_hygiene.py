@@ -20,8 +20,10 @@ from pathlib import Path
 
 import pytest
 
+from ehs_runtime.version import EHS_PACKAGES
+
 REPO = Path(__file__).resolve().parents[1]
-PACKAGES = ('ehs_plant', 'ehs_observers', 'ehs_planner', 'ehs_controller', 'ehs_bringup')
+PACKAGES = EHS_PACKAGES
 HEADER = ('# Copyright 2026 The ehs_ppc Authors', '# SPDX-License-Identifier: Apache-2.0')
 
 # Module names (last dotted component) allowed to import rclpy: nodes and their ROS glue.
@@ -36,7 +38,7 @@ ROS_MARKERS = (
     'container',
     'graph_guard',
 )
-MUST_BE_ROS_FREE = ('ehs_plant.model', 'ehs_plant.simulator')
+MUST_BE_ROS_FREE = ('ehs_runtime.model', 'ehs_plant.simulator')
 
 
 def _python_files() -> list[Path]:

@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The composed container's in-process delivery (ehs_plant.runtime.intra_process), over real
+"""The composed container's in-process delivery (ehs_runtime.intra_process), over real
 DDS: a chain of nodes on one bus runs within one ``spin_once`` without DDS between them,
 the DDS publications for the other readers go out after the chain, in order, and a
 publication made outside the spin loop (a node's safe state at exit) goes out at once."""
@@ -13,8 +13,8 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Float64
 
-from ehs_plant.runtime.intra_process import IntraProcessBus, raw_publication
-from ehs_plant.runtime.node_runtime import Spinner
+from ehs_runtime.intra_process import IntraProcessBus, raw_publication
+from ehs_runtime.node_runtime import Spinner
 
 pytestmark = pytest.mark.ros
 

@@ -20,11 +20,11 @@ from pathlib import Path
 import pytest
 import yaml
 
-from ehs_bringup.analyze import run_result
-from ehs_bringup.bag.reader import load_run
 from ehs_bringup.isolation import DOMAIN_ENV, claim_domain, run_bag_name
-from ehs_bringup.scenario import scenario_path
-from ehs_plant.errors import ConfigError
+from ehs_runtime.errors import ConfigError
+from ehs_workbench.analyze import run_result
+from ehs_workbench.bag.reader import load_run
+from ehs_workbench.scenario import scenario_path
 
 
 def _launcher(*args: str) -> list[str]:

@@ -23,9 +23,9 @@ import numpy as np
 import pytest
 from ros_harness import child_processes
 
-from ehs_bringup.bag.reader import find_bags, load_run
-from ehs_bringup.offline import run_offline
-from ehs_bringup.scenario import load_scenario, write_shortened
+from ehs_workbench.bag.reader import find_bags, load_run
+from ehs_workbench.offline import run_offline
+from ehs_workbench.scenario import load_scenario, write_shortened
 
 pytestmark = pytest.mark.ros
 

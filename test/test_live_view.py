@@ -54,7 +54,6 @@ from typing import Any
 import pytest
 import yaml
 
-from ehs_bringup.bag.reader import find_bags
 from ehs_bringup.live_view import (
     HOST_OPTION,
     add_arguments,
@@ -65,8 +64,9 @@ from ehs_bringup.live_view import (
     launch_command,
     launch_parameters,
 )
-from ehs_bringup.scenario import scenario_path
-from ehs_plant.errors import ParameterError
+from ehs_runtime.errors import ParameterError
+from ehs_workbench.bag.reader import find_bags
+from ehs_workbench.scenario import scenario_path
 
 NS = 1_000_000_000
 TOPICS = {

@@ -35,20 +35,20 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from ehs_bringup.bag.reader import load_run
-from ehs_bringup.node_params import LOOP_NODES, node_parameters, write_params_file
-from ehs_bringup.offline import run_offline
-from ehs_bringup.scenario import load_scenario, write_shortened
 from ehs_controller.controller import BacksteppingController
 from ehs_controller.params import load_controller_params
 from ehs_observers.estimators import make_estimator
 from ehs_observers.params import load_observer_params
 from ehs_planner.config import load_planner_params
 from ehs_planner.planner import TrajectoryPlanner
-from ehs_plant.config import load_model
-from ehs_plant.model import chamber_pressures, load_pressure, x3_from_pressures
-from ehs_plant.runtime import contract
-from ehs_plant.runtime.node_runtime import Spinner
+from ehs_runtime import contract
+from ehs_runtime.config import load_model
+from ehs_runtime.model import chamber_pressures, load_pressure, x3_from_pressures
+from ehs_runtime.node_runtime import Spinner
+from ehs_workbench.bag.reader import load_run
+from ehs_workbench.node_params import LOOP_NODES, node_parameters, write_params_file
+from ehs_workbench.offline import run_offline
+from ehs_workbench.scenario import load_scenario, write_shortened
 
 pytestmark = pytest.mark.ros
 

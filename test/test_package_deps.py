@@ -18,8 +18,10 @@ from pathlib import Path
 
 import pytest
 
+from ehs_runtime.version import EHS_PACKAGES
+
 REPO = Path(__file__).resolve().parents[1]
-PACKAGES = ('ehs_plant', 'ehs_observers', 'ehs_planner', 'ehs_controller', 'ehs_bringup')
+PACKAGES = EHS_PACKAGES
 
 #: Import name -> rosdep key, for the Python libraries (PyPI-only ones have ``-pip`` keys).
 PYTHON_KEYS = {

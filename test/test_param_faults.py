@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """Every declared parameter, given a wrong type or a value out of range, is refused by name.
 
-The cases are generated from the field specs (:func:`ehs_plant.params.field_specs`) of every
+The cases are generated from the field specs (:func:`ehs_runtime.params.field_specs`) of every
 settings class a node declares, so a new parameter is covered the day it is added:
 
 - in process, for every field: a value of a wrong type, and for every finite end of a range
@@ -22,26 +22,27 @@ from typing import Any
 import pytest
 from ros_harness import node_command
 
-from ehs_bringup.latency import LatencyParams
 from ehs_bringup.live_view_node import LiveViewSettings
 from ehs_bringup.recorder_node import RecorderSettings
 from ehs_controller.controller_node import ControllerNodeSettings
 from ehs_controller.params import ControllerParams, load_controller_params
+from ehs_hardware.safety import SafetyLimits
+from ehs_hardware.valve_driver_node import ValveDriverSettings
 from ehs_observers.estimator_node import EstimatorNodeSettings
 from ehs_observers.params import ObserverParams, load_observer_params
 from ehs_planner.config import load_planner_params
 from ehs_planner.planner import PlannerParams
 from ehs_planner.planner_node import PlannerNodeSettings
-from ehs_plant.actuator.safety import SafetyLimits
-from ehs_plant.board.faults import FaultPlan
-from ehs_plant.config import load_model, load_plant_defaults
-from ehs_plant.engagement import EngagementSettings
-from ehs_plant.model import ModelParams
-from ehs_plant.params import FieldError, Params, Spec, field_specs
+from ehs_plant.defaults import load_plant_defaults
+from ehs_plant.emulator.faults import FaultPlan
 from ehs_plant.plant_node import PlantNodeSettings
-from ehs_plant.runtime.ros_params import descriptor_for
 from ehs_plant.simulator import Disturbance, PlantConfig
-from ehs_plant.valve_driver_node import ValveDriverSettings
+from ehs_runtime.config import load_model
+from ehs_runtime.engagement import EngagementSettings
+from ehs_runtime.model import ModelParams
+from ehs_runtime.params import FieldError, Params, Spec, field_specs
+from ehs_runtime.ros_params import descriptor_for
+from ehs_workbench.latency import LatencyParams
 
 _PLANT = load_plant_defaults()
 

@@ -18,11 +18,12 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, JointState
 from std_srvs.srv import Trigger
 
-from ehs_plant.config import load_model, load_plant_defaults
-from ehs_plant.model import x3_from_pressures
-from ehs_plant.runtime import contract
-from ehs_plant.runtime.node_runtime import Spinner
+from ehs_plant.defaults import load_plant_defaults
 from ehs_plant.simulator import Disturbance, PlantConfig, PlantSimulator
+from ehs_runtime import contract
+from ehs_runtime.config import load_model
+from ehs_runtime.model import x3_from_pressures
+from ehs_runtime.node_runtime import Spinner
 
 pytestmark = pytest.mark.ros
 

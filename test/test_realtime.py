@@ -27,11 +27,11 @@ import pytest
 from rosbags.rosbag2 import Reader
 from test_launcher import _short_scenario
 
-from ehs_bringup.analyze import run_result
-from ehs_bringup.bag.reader import find_bags, load_run
 from ehs_bringup.launcher import EXIT_ACTUATOR_FAULT
-from ehs_bringup.scenario import load_scenario
-from ehs_plant.runtime import contract, wire
+from ehs_runtime import contract, wire
+from ehs_workbench.analyze import run_result
+from ehs_workbench.bag.reader import find_bags, load_run
+from ehs_workbench.scenario import load_scenario
 
 pytestmark = pytest.mark.ros
 

@@ -41,9 +41,9 @@ from rosbags.rosbag2 import Reader
 from test_faults import _assert_no_child_left, _closed_or_recovered
 from test_launcher import _short_scenario
 
-from ehs_bringup.bag.reader import find_bags
 from ehs_bringup.launcher import EXIT_ACTUATOR_FAULT, EXIT_NODE_FAILED
-from ehs_plant.runtime import contract, wire
+from ehs_runtime import contract, wire
+from ehs_workbench.bag.reader import find_bags
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -32,11 +32,11 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from ehs_bringup.bag.format import message_definition, typestore
-from ehs_bringup.bag.recover import recover, salvage
-from ehs_plant.runtime import contract
-from ehs_plant.runtime.contract import TOPIC_TYPES, resolve
-from ehs_plant.runtime.node_runtime import Spinner
+from ehs_runtime import contract
+from ehs_runtime.contract import TOPIC_TYPES, resolve
+from ehs_runtime.node_runtime import Spinner
+from ehs_workbench.bag.format import message_definition, typestore
+from ehs_workbench.bag.recover import recover, salvage
 
 pytestmark = pytest.mark.ros
 
@@ -339,7 +339,7 @@ def test_recorder_killed_then_ehs_bag_recover_salvages_the_flushed_part(
 
     found = salvage(bag)
     assert not found.complete
-    tool = launch([sys.executable, '-m', 'ehs_bringup.bag.recover', str(bag)], 'ehs_bag_recover')
+    tool = launch([sys.executable, '-m', 'ehs_workbench.bag.recover', str(bag)], 'ehs_bag_recover')
     assert tool.wait(timeout=60.0) == 0, tool.output
     saved = re.search(r'saved (\d+) messages', tool.output)
     assert saved, tool.output
@@ -395,7 +395,7 @@ _LOOP_NODES = (
 )
 def test_launcher_records_the_run_and_the_bag_gives_its_metrics(launch, tmp_path: Path):
     """The full graph: ehs_launch records a bag whose metrics are the launcher's own."""
-    from ehs_bringup.analyze import analyze
+    from ehs_workbench.analyze import analyze
 
     out = tmp_path / 'launch.json'
     launcher = launch(

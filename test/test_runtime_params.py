@@ -29,10 +29,10 @@ from ehs_controller.controller import BacksteppingController
 from ehs_controller.params import load_controller_params
 from ehs_planner.config import load_planner_params
 from ehs_planner.planner import TrajectoryPlanner
-from ehs_plant.config import load_model
-from ehs_plant.runtime import contract
-from ehs_plant.runtime.node_runtime import Spinner
-from ehs_plant.timebase import sample_time
+from ehs_runtime import contract
+from ehs_runtime.config import load_model
+from ehs_runtime.node_runtime import Spinner
+from ehs_runtime.timebase import sample_time
 
 pytestmark = pytest.mark.ros
 

@@ -41,12 +41,12 @@ from ros_harness import ManagedProcess
 from rosbags.rosbag2 import Reader
 from test_launcher import _short_scenario
 
-from ehs_bringup.bag.format import typestore
-from ehs_bringup.bag.reader import find_bags
 from ehs_bringup.launcher import EXIT_ACTUATOR_FAULT
-from ehs_bringup.timing import bag_timing
-from ehs_plant.board.calibration import load_calibration
-from ehs_plant.runtime import contract, wire
+from ehs_hardware.board.calibration import load_calibration
+from ehs_runtime import contract, wire
+from ehs_workbench.bag.format import typestore
+from ehs_workbench.bag.reader import find_bags
+from ehs_workbench.timing import bag_timing
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -54,8 +54,8 @@ def test_the_launchers_monitor_does_not_keep_every_sample_while_a_recorder_recor
     from sensor_msgs.msg import JointState
 
     from ehs_bringup.monitor import Monitor
-    from ehs_bringup.scenario import load_scenario
-    from ehs_plant.runtime import contract
+    from ehs_runtime import contract
+    from ehs_workbench.scenario import load_scenario
 
     rclpy.init(domain_id=ros_env.domain_id)  # the Monitor's node is in the default context
     monitor = Monitor(load_scenario('case2'), 'proposed', True, collect=False, realtime=True)

@@ -29,28 +29,29 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ehs_bringup.latency import LatencyParams
-from ehs_bringup.offline import RUN_FIELDS, run_offline
-from ehs_bringup.scenario import load_scenario
-from ehs_bringup.setup_loop import build_loop
+from ehs_runtime.version import EHS_PACKAGES
+from ehs_workbench.latency import LatencyParams
+from ehs_workbench.offline import RUN_FIELDS, run_offline
+from ehs_workbench.scenario import load_scenario
+from ehs_workbench.setup_loop import build_loop
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ('ehs_plant', 'ehs_observers', 'ehs_planner', 'ehs_controller', 'ehs_bringup')
+PACKAGES = EHS_PACKAGES
 HOUR_NS = 3600 * 1_000_000_000
 
 #: (module, what) -> why it is not on the loop. Anything else found fails the test.
 WALL_CLOCK_USES = {
-    ('ehs_plant/runtime/diagnostics.py', 'SYSTEM_TIME'): (
+    ('ehs_runtime/diagnostics.py', 'SYSTEM_TIME'): (
         "the /diagnostics header stamp, read by people and rqt; the loop's diagnostics "
         'timers are steady'
     ),
-    ('ehs_plant/board/emulator.py', 'time.time_ns'): (
+    ('ehs_plant/emulator/board.py', 'time.time_ns'): (
         'ArrivalClock: the offset from kernel datagram stamps (CLOCK_REALTIME) to the '
         'monotonic clock (see the xfail test below)'
     ),
-    ('ehs_bringup/bag/format.py', 'datetime.now'): 'the bag folder name',
-    ('ehs_bringup/report.py', 'datetime.now'): "the report's 'created' field",
-    ('ehs_bringup/campaign/store.py', 'time.gmtime'): "a campaign's 'created_utc' field",
+    ('ehs_workbench/bag/format.py', 'datetime.now'): 'the bag folder name',
+    ('ehs_workbench/report.py', 'datetime.now'): "the report's 'created' field",
+    ('ehs_workbench/campaign/store.py', 'time.gmtime'): "a campaign's 'created_utc' field",
     ('ehs_bringup/launcher.py', 'time.time'): 'launched_at, a flag that a bag is expected',
     ('ehs_bringup/recorder_node.py', 'time.time_ns'): (
         "the bag's log time with log_time:=receive (not the default 'stamp'), as rosbag2 does"
@@ -196,7 +197,7 @@ def test_emulator_arrival_times_follow_a_wall_clock_step(
 ):
     """Found: after a step back every arrival was clamped to the last one before it (the
     offset to the steady clock was measured once, at start)."""
-    from ehs_plant.board.emulator import ArrivalClock
+    from ehs_plant.emulator.board import ArrivalClock
 
     wall = _SteppedWallClock(step_ns)
     monkeypatch.setattr(time, 'time_ns', wall.time_ns)  # the kernel's CLOCK_REALTIME too
@@ -235,7 +236,7 @@ def test_emulator_arrival_times_follow_a_wall_clock_step(
 def test_emulator_arrival_times_of_datagrams_read_late_are_their_arrivals():
     """An emulator that stalled (no step of the wall clock) dates a datagram read 2 s after
     its arrival at the arrival, not at the read (its watchdog and latency are judged there)."""
-    from ehs_plant.board.emulator import ArrivalClock
+    from ehs_plant.emulator.board import ArrivalClock
 
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         clock = ArrivalClock(sock)

@@ -25,7 +25,7 @@ from actuator_harness import (
 from diagnostic_msgs.msg import DiagnosticStatus
 from ros_harness import node_command
 
-from ehs_plant.board.protocol import Status
+from ehs_hardware.board.protocol import Status
 
 pytestmark = pytest.mark.ros
 

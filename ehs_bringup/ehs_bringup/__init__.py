@@ -1,6 +1,4 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Launcher, scenarios, offline closed-loop simulator, MCAP bag recorder and analysis.
-
-The analysis prints the paper's metrics tables and draws its figures.
-"""
+"""Bring-up of the ehs_ppc node graph: the launcher, the composed container, the board
+bring-up, the recorder, the live view, the monitor, run isolation and the study command."""

@@ -25,9 +25,9 @@ from pathlib import Path
 from typing import Any
 
 from ehs_bringup.processes import Child, ProcessGroup
-from ehs_bringup.scenario import Scenario
-from ehs_plant.config import load_plant_defaults
-from ehs_plant.errors import ConfigError
+from ehs_plant.defaults import load_plant_defaults
+from ehs_runtime.errors import ConfigError
+from ehs_workbench.scenario import Scenario
 
 __all__ = [
     'DRIVER_MODULE',
@@ -38,10 +38,10 @@ __all__ = [
     'start_emulator',
 ]
 
-DRIVER_MODULE = 'ehs_plant.valve_driver_node'
+DRIVER_MODULE = 'ehs_hardware.valve_driver_node'
 #: The driver's node name (its section in the run's params file).
 DRIVER_NODE = 'valve_driver'
-EMULATOR_MODULE = 'ehs_plant.board.emulator'
+EMULATOR_MODULE = 'ehs_plant.emulator.board'
 _LISTENING = re.compile(r'listening on udp (?P<host>[^\s:]+):(?P<port>\d+)')
 
 
@@ -50,7 +50,7 @@ def driver_parameters(
 ) -> dict[str, Any]:
     """The driver's parameters: the board address, the scenario's period, the valve limit
     (``valve_limit``, or the real-time plant's default ±10 V of plant.yaml when None)."""
-    from ehs_plant.valve_driver_node import parse_board_address  # the node's own rule (rclpy)
+    from ehs_hardware.valve_driver_node import parse_board_address  # the node's own rule (rclpy)
 
     parse_board_address(address)  # a clear error before anything starts
     limit = valve_limit
@@ -62,7 +62,7 @@ def driver_parameters(
 
 
 def emulator_command(scenario_arg: str, period: float, faults: str | None = None) -> list[str]:
-    """``python -m ehs_plant.board.emulator`` for the run's scenario on a free port (with
+    """``python -m ehs_plant.emulator.board`` for the run's scenario on a free port (with
     the fault plan ``faults``, a YAML file, when given)."""
     extra = ['--faults', str(Path(faults).resolve())] if faults else []
     return [

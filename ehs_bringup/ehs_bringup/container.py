@@ -14,13 +14,13 @@ topics, QoS, publishers and subscriptions), so the monitor, a recorder and any t
 the same graph. What differs is the delivery and the spin loop. A loop topic that one of
 these nodes publishes and another takes goes from node to node inside the process, and its
 DDS publication is held until the sample has passed through all of them
-(:mod:`~ehs_plant.runtime.intra_process`, as rclcpp's intra-process communication:
+(:mod:`~ehs_runtime.intra_process`, as rclcpp's intra-process communication:
 in real time the valve command leaves before the sample's messages go into DDS;
 ``EHS_INTRA_PROCESS=0`` turns it off). And one
-:class:`~ehs_plant.runtime.node_runtime.Spinner` over all of them, ``Spinner(nodes, drain=True)``,
+:class:`~ehs_runtime.node_runtime.Spinner` over all of them, ``Spinner(nodes, drain=True)``,
 waits on one rcl wait set over every node's entities and, after each wake-up, *drains*: it
 takes the messages of every subscription in the order one sample flows
-(:data:`~ehs_plant.runtime.contract.PIPELINE_TOPICS`: sensors, estimate, references,
+(:data:`~ehs_runtime.contract.PIPELINE_TOPICS`: sensors, estimate, references,
 command), pass after pass, until a pass finds nothing or its budget (5 ms) has elapsed. A
 message published by a callback is ready at once, so one pass is one whole sample (sensors →
 estimator and planner → controller → command → actuator; in lockstep the plant then
@@ -38,7 +38,7 @@ on a board: the hardware interface and the controllers in one process. ``--recor
 publishes every loop message the nodes send on ``record_feed`` as well, in batches of
 10 ms, for a recorder told to take those topics from there (``feed_topics``): their own DDS
 publications then have no reader in the recorder, which saves the loop some 40 µs a
-message (:mod:`~ehs_plant.runtime.record_feed`).
+message (:mod:`~ehs_runtime.record_feed`).
 
 The process exits with the plant's exit code when the lockstep run is complete (0), 2 with a
 one-line message naming the node and the parameter when a parameter is bad, 0 on Ctrl-C or
@@ -54,12 +54,12 @@ from collections.abc import Callable, Sequence
 from rclpy.node import Node
 
 from ehs_controller.controller_node import ControllerNode
+from ehs_hardware.valve_driver_node import ValveDriverNode
 from ehs_observers.estimator_node import EstimatorNode
 from ehs_planner.planner_node import PlannerNode
 from ehs_plant.plant_node import PlantNode
-from ehs_plant.runtime import contract
-from ehs_plant.runtime.node_runtime import run_nodes
-from ehs_plant.valve_driver_node import ValveDriverNode
+from ehs_runtime import contract
+from ehs_runtime.node_runtime import run_nodes
 
 __all__ = [
     'CONTROL_FACTORIES',
@@ -95,7 +95,7 @@ DRIVER_OPTION = '--driver'
 #: from ``record_feed`` (:data:`RECORD_FEED_OPTION`).
 RECORD_FEED_ENV = 'EHS_RECORD_FEED'
 #: Publish the nodes' loop messages on ``record_feed`` too, for a recorder that takes them
-#: from there (:mod:`~ehs_plant.runtime.record_feed`; ``ehs_launch`` sets it when it records).
+#: from there (:mod:`~ehs_runtime.record_feed`; ``ehs_launch`` sets it when it records).
 RECORD_FEED_OPTION = '--record-feed'
 
 
@@ -107,7 +107,7 @@ def run_container(
     """Construct the nodes, spin them together, return the exit code (see the module doc).
 
     Spinning stops when any node sets ``exit_code`` (the plant at the end of a lockstep run);
-    that code is returned. The lifecycle is :func:`~ehs_plant.runtime.node_runtime.run_nodes`;
+    that code is returned. The lifecycle is :func:`~ehs_runtime.node_runtime.run_nodes`;
     the container takes SIGINT/SIGTERM itself, so every ``safe_state()`` runs with the
     context up (the valve driver publishes the ``valve/applied`` of its safe state).
     """

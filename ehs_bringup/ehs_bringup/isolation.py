@@ -22,8 +22,8 @@ from collections.abc import MutableMapping
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 
-from ehs_bringup.bag.format import bag_name
-from ehs_plant.errors import ConfigError
+from ehs_runtime.errors import ConfigError
+from ehs_workbench.bag.format import bag_name
 
 __all__ = ['DOMAIN_ENV', 'LOCK_PORT_BASE', 'DomainClaim', 'claim_domain', 'run_bag_name']
 
@@ -59,7 +59,7 @@ def _lock(domain: int) -> socket.socket | None:
 def claim_domain(env: MutableMapping[str, str] | None = None) -> DomainClaim:
     """Claim this run's domain and write it into ``env`` (default ``os.environ``).
 
-    Raises :class:`~ehs_plant.errors.ConfigError` when ``ROS_DOMAIN_ID`` is not a domain
+    Raises :class:`~ehs_runtime.errors.ConfigError` when ``ROS_DOMAIN_ID`` is not a domain
     id, when another ehs run holds that domain, or when no domain is free.
     """
     target = os.environ if env is None else env

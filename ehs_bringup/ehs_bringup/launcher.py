@@ -4,7 +4,7 @@
 
 What ``ros2 launch`` would do, in plain Python (the launch package is not available):
 
-1. write one ``--params-file`` for the run (:mod:`ehs_bringup.node_params`: the same
+1. write one ``--params-file`` for the run (:mod:`ehs_workbench.node_params`: the same
    parameters the offline simulator uses);
 2. start plant, estimator, planner and controller (and the recorder) as child processes
    in the ``/ehs`` namespace, each in its own process group, output prefixed ``[name]``;
@@ -61,23 +61,23 @@ from ehs_bringup.container import (
     RECORD_FEED_OPTION,
 )
 from ehs_bringup.isolation import DOMAIN_ENV, claim_domain, run_bag_name
-from ehs_bringup.node_params import LOOP_NODES, node_parameters, write_params_file
 from ehs_bringup.processes import Child, ProcessGroup
-from ehs_bringup.report import format_study, study_meta
 from ehs_bringup.rt_priority import (
     DEFAULT_PRIORITY,
     board_priority,
     fifo_prefix,
     recorder_priority,
 )
-from ehs_bringup.scenario import Scenario, load_scenario
-from ehs_bringup.setup_loop import variant
-from ehs_bringup.version import command_parser
 from ehs_controller.variants import VARIANTS
-from ehs_plant.engagement import EngagementSettings
-from ehs_plant.errors import EhsError, ParameterError
-from ehs_plant.runtime.contract import LOOP_PUBLISHER, NAMESPACE
-from ehs_plant.runtime.dds_profile import use_default_profile
+from ehs_runtime.contract import LOOP_PUBLISHER, NAMESPACE
+from ehs_runtime.dds_profile import use_default_profile
+from ehs_runtime.engagement import EngagementSettings
+from ehs_runtime.errors import EhsError, ParameterError
+from ehs_runtime.version import command_parser
+from ehs_workbench.node_params import LOOP_NODES, node_parameters, write_params_file
+from ehs_workbench.report import format_study, study_meta
+from ehs_workbench.scenario import Scenario, load_scenario
+from ehs_workbench.setup_loop import variant
 
 __all__ = ['launch_env', 'main', 'node_command']
 
@@ -150,7 +150,7 @@ def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
 
 
 def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
-    parser = command_parser('ehs_launch', __doc__)
+    parser = command_parser('ehs_launch', __doc__, 'ehs_bringup')
     parser.add_argument(
         '--scenario',
         default='case1',
@@ -702,12 +702,12 @@ def _report(
     cpu: dict[str, float | None] | None = None,
 ) -> None:
     """Print (and write) the run's metrics: from the recorded bag, or the monitor's data."""
-    from ehs_bringup.offline import write_json
+    from ehs_workbench.offline import write_json
 
     bag = None
     if bag_since is not None:
-        from ehs_bringup.analyze import run_result
-        from ehs_bringup.bag.reader import load_run
+        from ehs_workbench.analyze import run_result
+        from ehs_workbench.bag.reader import load_run
 
         bag = Path(args.bag_dir).resolve() / args.bag_name  # named by this run, nobody else's
         if not bag.is_dir():
@@ -726,7 +726,7 @@ def _report(
     if args.realtime:
         extra['realtime'] = True
         if bag_since is not None and bag is not None:
-            from ehs_bringup.timing import bag_timing
+            from ehs_workbench.timing import bag_timing
 
             extra.update(bag_timing(bag, scenario.period_ns, args.namespace))
         else:

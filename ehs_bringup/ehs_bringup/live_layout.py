@@ -28,8 +28,8 @@ from typing import Literal
 import foxglove.layouts as fl
 
 from ehs_controller.params import load_controller_params
-from ehs_plant.config import load_plant_defaults
-from ehs_plant.runtime import contract
+from ehs_plant.defaults import load_plant_defaults
+from ehs_runtime import contract
 
 __all__ = ['LAYOUT_FILE', 'build_layout', 'main']
 

@@ -4,9 +4,9 @@
 
 The live view node (:mod:`ehs_bringup.live_view_node`) serves the run over the Foxglove
 WebSocket protocol with the ``foxglove-sdk`` package. What it serves is what a bag holds
-(docs/recording.md): one channel per topic of :data:`ehs_plant.runtime.contract.TOPIC_TYPES`,
+(docs/recording.md): one channel per topic of :data:`ehs_runtime.contract.TOPIC_TYPES`,
 message encoding ``cdr`` (the bytes as received), schema encoding ``ros2msg`` with the full
-message definition of :func:`ehs_bringup.bag.format.message_definition`, so the Foxglove app
+message definition of :func:`ehs_workbench.bag.format.message_definition`, so the Foxglove app
 decodes a live run and a recorded bag the same way and one layout serves both
 (``config/foxglove/ehs_layout.json``, docs/visualisation.md).
 
@@ -26,9 +26,9 @@ import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from ehs_bringup.bag.format import MESSAGE_ENCODING, message_definition
-from ehs_plant.errors import ParameterError
-from ehs_plant.runtime import contract, wire
+from ehs_runtime import contract, wire
+from ehs_runtime.errors import ParameterError
+from ehs_workbench.bag.format import MESSAGE_ENCODING, message_definition
 
 __all__ = [
     'DEFAULT_PORT',
@@ -262,6 +262,6 @@ def hosted_parameters(argv: Sequence[str]) -> list[str] | None:
 
 def layout_path() -> Path:
     """The shipped Foxglove layout (``config/foxglove/ehs_layout.json``)."""
-    from ehs_plant.config import config_path
+    from ehs_runtime.config import config_path
 
     return config_path('ehs_bringup', 'foxglove/ehs_layout.json')

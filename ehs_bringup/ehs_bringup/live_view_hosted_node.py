@@ -37,7 +37,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from ehs_bringup.live_view_node import LiveViewNode
-from ehs_plant.runtime.node_runtime import Spinner
+from ehs_runtime.node_runtime import Spinner
 
 __all__ = ['LiveViewHost']
 
@@ -116,7 +116,7 @@ class LiveViewHost:
     # -- the view's thread ----------------------------------------------------------------
 
     def _run(self) -> None:
-        from ehs_plant.runtime.graph_guard import guard
+        from ehs_runtime.graph_guard import guard
 
         host = self._host
         try:

@@ -32,7 +32,7 @@ the contract (:func:`ehs_bringup.live_view.channel_specs`: every ``/ehs`` topic,
   parameter capability: parameters ``/ehs/<node>.<name>`` of the loop nodes' run-time
   parameters, read and set with the ROS parameter services (``get_parameters`` /
   ``set_parameters``), so a change goes through the node's own validated on-set callback
-  (:class:`ehs_plant.runtime.ros_params.RuntimeParameters`). A refusal's reason goes back to
+  (:class:`ehs_runtime.ros_params.RuntimeParameters`). A refusal's reason goes back to
   the clients as a Foxglove status message (level error) and into the log.
 
 **Fed by a host** (``fed_by``, :mod:`ehs_bringup.live_view_hosted_node`: the recorder's process,
@@ -74,7 +74,6 @@ from rclpy.task import Future
 from rclpy.type_support import check_is_valid_msg_type
 from std_msgs.msg import Float64
 
-from ehs_bringup.bag.format import MESSAGE_ENCODING, SCHEMA_ENCODING
 from ehs_bringup.live_view import (
     MAX_RATE,
     channel_specs,
@@ -82,20 +81,21 @@ from ehs_bringup.live_view import (
     check_setpoint,
     decode_setpoint,
 )
-from ehs_bringup.node_params import LOOP_NODES
-from ehs_plant.config import config_path, load_yaml, section
-from ehs_plant.errors import ParameterError
-from ehs_plant.params import FieldError, Params, Spec, param
-from ehs_plant.runtime import contract, wire
-from ehs_plant.runtime.diagnostics import Diagnostics, Report, StatusRule
-from ehs_plant.runtime.node_runtime import (
+from ehs_runtime import contract, wire
+from ehs_runtime.config import config_path, load_yaml, section
+from ehs_runtime.diagnostics import Diagnostics, Report, StatusRule
+from ehs_runtime.errors import ParameterError
+from ehs_runtime.node_runtime import (
     HelpRow,
     help_row,
     help_rows,
     run_nodes,
 )
-from ehs_plant.runtime.ros_params import declare_value, from_parameters, unused_overrides
-from ehs_plant.timebase import NS_PER_S
+from ehs_runtime.params import FieldError, Params, Spec, param
+from ehs_runtime.ros_params import declare_value, from_parameters, unused_overrides
+from ehs_runtime.timebase import NS_PER_S
+from ehs_workbench.bag.format import MESSAGE_ENCODING, SCHEMA_ENCODING
+from ehs_workbench.node_params import LOOP_NODES
 
 __all__ = ['LiveViewNode', 'LiveViewSettings', 'lower_priority', 'lower_thread_priority', 'main']
 

@@ -30,15 +30,15 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from ehs_bringup.metrics import tracking_metrics
-from ehs_bringup.scenario import Scenario
-from ehs_bringup.setup_loop import paper_rho
 from ehs_controller.params import load_controller_params
 from ehs_controller.variants import VARIANTS
-from ehs_plant.runtime import contract, wire
-from ehs_plant.runtime.diagnostics import unmatched_inputs
-from ehs_plant.runtime.node_runtime import Spinner, make_spinner
-from ehs_plant.timebase import aligned_stamps, stamp_time
+from ehs_runtime import contract, wire
+from ehs_runtime.diagnostics import unmatched_inputs
+from ehs_runtime.node_runtime import Spinner, make_spinner
+from ehs_runtime.timebase import aligned_stamps, stamp_time
+from ehs_workbench.metrics import tracking_metrics
+from ehs_workbench.scenario import Scenario
+from ehs_workbench.setup_loop import paper_rho
 
 __all__ = ['Monitor']
 
@@ -106,7 +106,7 @@ class Monitor:
         rec = 1 if expect_recorder else 0
         # Minimum subscriber count per topic before time may start: the loop nodes that read
         # it over DDS (not those that take it in the composed process from a node beside
-        # them: ehs_plant.runtime.intra_process), the recorder, and this monitor where it
+        # them: ehs_runtime.intra_process), the recorder, and this monitor where it
         # follows the topic.
         readers: dict[str, tuple[str, ...]] = {
             contract.TOPIC_ENCODER: ('estimator', 'planner') if realtime else ('estimator',),
@@ -364,8 +364,8 @@ class Monitor:
         return result
 
     def timing(self) -> dict[str, Any]:
-        """Real time without a recorder: :func:`~ehs_bringup.timing.command_timing`."""
-        from ehs_bringup.timing import command_timing, note_applied
+        """Real time without a recorder: :func:`~ehs_workbench.timing.command_timing`."""
+        from ehs_workbench.timing import command_timing, note_applied
 
         def efforts(topic: str) -> dict[int, float]:
             out = {}

@@ -5,9 +5,9 @@
 Node ``recorder`` in ``/ehs``, started by ``ehs_launch`` (``--no-record`` skips it), which
 waits for its subscriptions before time starts. It subscribes with raw callbacks (the CDR
 bytes are written as received, never deserialized) and
-:data:`~ehs_plant.runtime.contract.RECORDER_QOS` (reliable, keep-all), and writes a rosbag2
+:data:`~ehs_runtime.contract.RECORDER_QOS` (reliable, keep-all), and writes a rosbag2
 version-9 MCAP bag with
-:class:`~ehs_bringup.bag.writer.BagWriter` (layout: :mod:`ehs_bringup.bag.format`,
+:class:`~ehs_workbench.bag.writer.BagWriter` (layout: :mod:`ehs_workbench.bag.format`,
 docs/recording.md):
 
 - folder ``<bag_dir>/<scenario>_<controller>_<YYYYmmdd-HHMMSS>`` (``-2``, ``-3`` … if taken);
@@ -19,7 +19,7 @@ docs/recording.md):
 - ``custom_data``: scenario (name, file and text), controller, git revision, the nodes'
   parameters and the command that repeats the run; at the end also the recorder's figures.
 
-Per wake-up the :class:`~ehs_plant.runtime.node_runtime.Spinner` hands over every ready message;
+Per wake-up the :class:`~ehs_runtime.node_runtime.Spinner` hands over every ready message;
 the callbacks only read the stamp and queue the bytes, and the batch is sorted by log time and
 written after the wake-up. Every ``flush_period`` s of wall time the chunk in progress goes to
 the OS, which bounds what a SIGKILL loses (``ehs_bag_recover`` salvages the rest).
@@ -57,30 +57,30 @@ from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import Float64, UInt8MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
-from ehs_bringup.bag.errors import BagError
-from ehs_bringup.bag.format import (
-    bag_name,
-    plant_parameters,
-    qos_profile,
-    run_custom_data,
-)
-from ehs_bringup.bag.writer import COMPRESSIONS, BagWriter
-from ehs_plant.errors import ConfigError, ParameterError
-from ehs_plant.params import FieldError, Params, param
-from ehs_plant.runtime import contract
-from ehs_plant.runtime.contract import TOPIC_TYPES
-from ehs_plant.runtime.diagnostics import Diagnostics, Report, StatusRule
-from ehs_plant.runtime.node_runtime import HelpRow, Spinner, help_rows, run_nodes
-from ehs_plant.runtime.record_feed import decode_batch
-from ehs_plant.runtime.ros_params import (
+from ehs_runtime import contract
+from ehs_runtime.contract import TOPIC_TYPES
+from ehs_runtime.diagnostics import Diagnostics, Report, StatusRule
+from ehs_runtime.errors import ConfigError, ParameterError
+from ehs_runtime.node_runtime import HelpRow, Spinner, help_rows, run_nodes
+from ehs_runtime.params import FieldError, Params, param
+from ehs_runtime.record_feed import decode_batch
+from ehs_runtime.ros_params import (
     declare_string_array,
     declare_value,
     from_parameters,
     unused_overrides,
 )
-from ehs_plant.runtime.throttled_log import ThrottledLog
-from ehs_plant.runtime.wire import MalformedMessageError
-from ehs_plant.timebase import NS_PER_S
+from ehs_runtime.throttled_log import ThrottledLog
+from ehs_runtime.timebase import NS_PER_S
+from ehs_runtime.wire import MalformedMessageError
+from ehs_workbench.bag.errors import BagError
+from ehs_workbench.bag.format import (
+    bag_name,
+    plant_parameters,
+    qos_profile,
+    run_custom_data,
+)
+from ehs_workbench.bag.writer import COMPRESSIONS, BagWriter
 
 __all__ = ['DEFAULT_TOPICS', 'RecorderNode', 'RecorderSettings', 'main', 'offered_qos']
 
@@ -250,7 +250,7 @@ class RecorderNode(Node):
         scenario_file = s.scenario_file
         if not scenario_file and s.scenario:
             try:
-                from ehs_bringup.scenario import scenario_path
+                from ehs_workbench.scenario import scenario_path
 
                 scenario_file = str(scenario_path(s.scenario))
             except ConfigError:

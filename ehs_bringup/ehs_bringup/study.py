@@ -12,7 +12,7 @@ recorder), forwarding the launcher's output line by line with a ``[study i/6 sce
 controller]`` prefix so the progress is visible. Each run records one bag into ``--bag-dir``.
 A run that fails (non-zero exit, no bag, timeout) is reported and the others still run.
 Then the bags of the successful runs are analysed in this process
-(:func:`ehs_bringup.analyze.analyze`): the paper's tables are printed, the JSON written and
+(:func:`ehs_workbench.analyze.analyze`): the paper's tables are printed, the JSON written and
 the figures drawn. The exit code is 0 only when every run succeeded.
 """
 
@@ -29,14 +29,14 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ehs_bringup.bag.errors import BagError
-from ehs_bringup.bag.format import METADATA_FILE
 from ehs_bringup.isolation import run_bag_name
-from ehs_bringup.offline import expand_choices
-from ehs_bringup.scenario import BUILTIN_SCENARIOS, load_scenario
-from ehs_bringup.version import command_parser
 from ehs_controller.variants import VARIANTS
-from ehs_plant.errors import EhsError
+from ehs_runtime.errors import EhsError
+from ehs_runtime.version import command_parser
+from ehs_workbench.bag.errors import BagError
+from ehs_workbench.bag.format import METADATA_FILE
+from ehs_workbench.offline import expand_choices
+from ehs_workbench.scenario import BUILTIN_SCENARIOS, load_scenario
 
 __all__ = ['RunOutcome', 'main', 'run_one']
 
@@ -158,7 +158,7 @@ def _stop(proc: subprocess.Popen) -> None:
 
 
 def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
-    parser = command_parser('ehs_study', __doc__)
+    parser = command_parser('ehs_study', __doc__, 'ehs_bringup')
     parser.add_argument('--bag-dir', default='bags', help='folder of the bags (default bags/)')
     parser.add_argument(
         '--plots', default='results/figures', help='folder of the figures (default %(default)s)'
@@ -236,10 +236,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _finish(outcomes: list[RunOutcome], args: argparse.Namespace) -> int:
-    from ehs_bringup.analyze import analyze
-    from ehs_bringup.offline import write_json
-    from ehs_bringup.plots import plot_runs
-    from ehs_bringup.report import format_study
+    from ehs_workbench.analyze import analyze
+    from ehs_workbench.offline import write_json
+    from ehs_workbench.plots import plot_runs
+    from ehs_workbench.report import format_study
 
     good = [o for o in outcomes if o.ok and o.bag is not None]
     failed = [o for o in outcomes if not o.ok]

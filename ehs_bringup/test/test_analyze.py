@@ -2,8 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """ehs_analyze on bags of offline runs: the offline metrics, the figures, ehs_study's runs.
 
-An offline run (:func:`ehs_bringup.offline.run_offline`) is written as the bag the node
-graph would record (:func:`ehs_bringup.bag.offline.write_offline_bag`: the messages each node
+An offline run (:func:`ehs_workbench.offline.run_offline`) is written as the bag the node
+graph would record (:func:`ehs_workbench.bag.offline.write_offline_bag`: the messages each node
 publishes, CDR-serialized, log time = stamp); the analyzer reading that bag must find the
 offline run's signals and metrics. No ROS process is started.
 """
@@ -20,16 +20,17 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from ehs_bringup import analyze as analyze_cli
 from ehs_bringup import study
-from ehs_bringup.analyze import study_document
-from ehs_bringup.bag.errors import BagFormatError
-from ehs_bringup.bag.offline import write_offline_bag
-from ehs_bringup.bag.reader import find_bags, load_run
-from ehs_bringup.metrics import METRIC_KEYS
-from ehs_bringup.offline import RUN_FIELDS, run_offline
-from ehs_bringup.plots import FIGURES, FORMATS, plot_runs
-from ehs_bringup.scenario import load_scenario
+from ehs_runtime.version import EHS_PACKAGES
+from ehs_workbench import analyze as analyze_cli
+from ehs_workbench.analyze import study_document
+from ehs_workbench.bag.errors import BagFormatError
+from ehs_workbench.bag.offline import write_offline_bag
+from ehs_workbench.bag.reader import find_bags, load_run
+from ehs_workbench.metrics import METRIC_KEYS
+from ehs_workbench.offline import RUN_FIELDS, run_offline
+from ehs_workbench.plots import FIGURES, FORMATS, plot_runs
+from ehs_workbench.scenario import load_scenario
 
 RUNS = (('case1', 'proposed'), ('case1', 'deso_bc'), ('case1', 'seso_bc'), ('case2', 'proposed'))
 REPO = Path(__file__).resolve().parents[2]
@@ -149,9 +150,9 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from ehs_bringup.bag.offline import write_offline_bag
-from ehs_bringup.offline import run_offline
-from ehs_bringup.scenario import load_scenario
+from ehs_workbench.bag.offline import write_offline_bag
+from ehs_workbench.offline import run_offline
+from ehs_workbench.scenario import load_scenario
 
 p = argparse.ArgumentParser()
 for flag in ('--scenario', '--controller', '--bag-dir', '--bag-name', '--duration'):
@@ -173,10 +174,7 @@ def test_study_runs_every_case_reports_the_failed_one_and_analyses_the_rest(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys
 ):
     (tmp_path / 'fake_launcher.py').write_text(textwrap.dedent(_FAKE_LAUNCHER).lstrip())
-    paths = [str(tmp_path)] + [
-        str(REPO / pkg)
-        for pkg in ('ehs_plant', 'ehs_observers', 'ehs_planner', 'ehs_controller', 'ehs_bringup')
-    ]
+    paths = [str(tmp_path)] + [str(REPO / pkg) for pkg in EHS_PACKAGES]
     monkeypatch.setenv('PYTHONPATH', ':'.join([*paths, *sys.path]))
     code = study.main(
         [

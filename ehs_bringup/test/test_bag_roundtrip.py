@@ -19,8 +19,9 @@ from bag_check import INFO_KEYS, validate
 from mcap.reader import make_reader
 from rosbags.rosbag2 import Reader
 
-from ehs_bringup.bag.errors import BagExistsError, BagFormatError, BagStateError
-from ehs_bringup.bag.format import (
+from ehs_runtime.contract import TOPIC_TYPES, resolve
+from ehs_workbench.bag.errors import BagExistsError, BagFormatError, BagStateError
+from ehs_workbench.bag.format import (
     LOOP_QOS_OFFER,
     message_definition,
     qos_from_yaml,
@@ -28,11 +29,10 @@ from ehs_bringup.bag.format import (
     qos_to_yaml,
     typestore,
 )
-from ehs_bringup.bag.reader import read_metadata
-from ehs_bringup.bag.recover import main as recover_main
-from ehs_bringup.bag.recover import recover, salvage
-from ehs_bringup.bag.writer import COMPRESSIONS, BagWriter
-from ehs_plant.runtime.contract import TOPIC_TYPES, resolve
+from ehs_workbench.bag.reader import read_metadata
+from ehs_workbench.bag.recover import main as recover_main
+from ehs_workbench.bag.recover import recover, salvage
+from ehs_workbench.bag.writer import COMPRESSIONS, BagWriter
 
 DOC = Path(__file__).resolve().parents[2] / 'docs' / 'recording.md'
 RMW_DURATION_INFINITE = {'sec': 9223372036, 'nsec': 854775807}
@@ -228,7 +228,7 @@ def test_offline_bags_offer_what_the_loop_publishers_offer():
     """The offer the offline bag writes is what the recorder makes of the nodes' profile."""
     pytest.importorskip('rclpy')
     from ehs_bringup.recorder_node import _MSG_CLASSES, offered_qos
-    from ehs_plant.runtime import contract
+    from ehs_runtime import contract
 
     # History, depth, reliability, durability (an rclpy profile's own durations are 0 =
     # "default"; the graph reports them as infinite).
@@ -358,10 +358,10 @@ def test_reader_takes_big_endian_cdr_and_names_a_malformed_message(tmp_path: Pat
     (a big-endian publisher) give the same signals, and a truncated message is an error."""
     from dataclasses import replace
 
-    from ehs_bringup.bag.offline import write_offline_bag
-    from ehs_bringup.bag.reader import load_run
-    from ehs_bringup.offline import run_offline
-    from ehs_bringup.scenario import load_scenario
+    from ehs_workbench.bag.offline import write_offline_bag
+    from ehs_workbench.bag.reader import load_run
+    from ehs_workbench.offline import run_offline
+    from ehs_workbench.scenario import load_scenario
 
     scenario = replace(load_scenario('case1'), duration=0.05)
     little = tmp_path / 'little'
@@ -398,9 +398,9 @@ def test_reader_takes_big_endian_cdr_and_names_a_malformed_message(tmp_path: Pat
 def test_recording_doc_examples_run(tmp_path: Path):
     from dataclasses import replace
 
-    from ehs_bringup.bag.offline import write_offline_bag
-    from ehs_bringup.offline import run_offline
-    from ehs_bringup.scenario import load_scenario
+    from ehs_workbench.bag.offline import write_offline_bag
+    from ehs_workbench.offline import run_offline
+    from ehs_workbench.scenario import load_scenario
 
     scenario = replace(load_scenario('case1'), duration=0.2)
     bag = tmp_path / 'case1_proposed_20260102-030405'

@@ -1,6 +1,7 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""What every ehs_bringup command says about itself: ``--version``, ``ehs_offline --list``."""
+"""What every console script of ehs_workbench and ehs_bringup says about itself: ``--version``,
+``ehs_offline --list``."""
 
 from __future__ import annotations
 
@@ -10,42 +11,47 @@ from pathlib import Path
 
 import pytest
 
-from ehs_bringup import offline
-from ehs_bringup.scenario import load_scenario, scenarios_dir
+from ehs_workbench import offline
+from ehs_workbench.scenario import load_scenario, scenarios_dir
 
 #: Console scripts that are ROS nodes (their --version is the nodes' own).
 NODES = {'recorder_node', 'live_view_node'}
 
 
-def _commands() -> dict[str, object]:
+#: The packages whose console scripts are commands of their own (not only nodes).
+PACKAGES = ('ehs_workbench', 'ehs_bringup')
+
+
+def _commands(package: str) -> dict[str, object]:
     scripts = entry_points(group='console_scripts')
-    return {ep.name: ep for ep in scripts if ep.dist and ep.dist.name == 'ehs_bringup'}
+    return {ep.name: ep for ep in scripts if ep.dist and ep.dist.name == package}
 
 
-def _documented() -> set[str]:
-    """The ehs_bringup executables of the README's package table."""
+def _documented(package: str) -> set[str]:
+    """The executables of ``package`` in the README's package table."""
     readme = (Path(__file__).resolve().parents[2] / 'README.md').read_text(encoding='utf-8')
-    row = next(line for line in readme.splitlines() if line.startswith('| `ehs_bringup` |'))
+    row = next(line for line in readme.splitlines() if line.startswith(f'| `{package}` |'))
     return set(re.findall(r'`([a-z_]+)`', row.split('|')[3]))
 
 
-COMMANDS = sorted(_documented() - NODES)
+COMMANDS = sorted((pkg, name) for pkg in PACKAGES for name in _documented(pkg) - NODES)
 
 
-def test_the_installed_commands_are_the_documented_ones():
-    assert set(_commands()) == _documented()
-    assert 'ehs_offline' in COMMANDS  # the table was found
+@pytest.mark.parametrize('package', PACKAGES)
+def test_the_installed_commands_are_the_documented_ones(package: str):
+    assert set(_commands(package)) == _documented(package)
+    assert ('ehs_workbench', 'ehs_offline') in COMMANDS  # the table was found
 
 
-@pytest.mark.parametrize('name', COMMANDS)
-def test_every_command_prints_the_installed_version(name: str, capsys):
-    main = _commands()[name].load()
+@pytest.mark.parametrize(('package', 'name'), COMMANDS)
+def test_every_command_prints_the_installed_version(package: str, name: str, capsys):
+    main = _commands(package)[name].load()
     try:
         code = main(['--version'])
     except SystemExit as stop:  # argparse's version action
         code = stop.code
     assert code in (0, None)
-    assert capsys.readouterr().out.strip() == f'{name} {distribution("ehs_bringup").version}'
+    assert capsys.readouterr().out.strip() == f'{name} {distribution(package).version}'
 
 
 def test_list_names_every_shipped_scenario_file(capsys):

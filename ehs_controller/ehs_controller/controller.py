@@ -59,8 +59,8 @@ from dataclasses import dataclass, fields
 from ehs_controller.discretisation import CompensatorCoefficients, compensator_coefficients
 from ehs_controller.funnel import funnel_bounds
 from ehs_controller.params import ControllerParams
-from ehs_plant.errors import ParameterError
-from ehs_plant.model import ModelParams, f2, f3, g3_clamped
+from ehs_runtime.errors import ParameterError
+from ehs_runtime.model import ModelParams, f2, f3, g3_clamped
 
 __all__ = ['BacksteppingController', 'ControllerDiagnostics']
 

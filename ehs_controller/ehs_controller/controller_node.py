@@ -3,7 +3,7 @@
 """The controller as a ROS node: step 4 of the lockstep sequence of docs/spec.md §6.
 
 Node ``controller``, run in the ``/ehs`` namespace; topic names from
-:mod:`ehs_plant.runtime.contract`.
+:mod:`ehs_runtime.contract`.
 The law is :class:`~ehs_controller.controller.BacksteppingController`, wired per
 :data:`~ehs_controller.variants.VARIANTS` exactly as the offline loop wires it:
 
@@ -16,7 +16,7 @@ same stamp** ``t_k`` it computes ``u = controller.step(t_k, x1d, ẋ1d, x1, x̂2
 and publishes ``valve/command`` (JointState ``servo_valve``, ``effort [u]``) stamped ``t_k``.
 ``mode: realtime``: the estimate and the reference carry the actuator's stamps (the planner
 steps on them too, docs/realtime.md), so they are matched by stamp as in lockstep. Before
-the engagement (:mod:`ehs_plant.engagement`, parameter ``engage_stamp``) each estimate is
+the engagement (:mod:`ehs_runtime.engagement`, parameter ``engage_stamp``) each estimate is
 answered with 0 V (standby, which feeds the actuator's watchdog); at the first matched sample
 at or after it the core is reset, so the funnel starts there; after ``duration`` the command
 ramps to 0 V over ``stop_ramp`` and 0 V is streamed. After a stamp gap (counted) the core
@@ -34,7 +34,7 @@ on the log (throttled); funnel violations are counted and reported as diagnostic
 logged once).
 
 The inputs are read and ``valve/command`` is written as serialized CDR with
-:mod:`ehs_plant.runtime.wire`: rclpy's message conversion would be most of the per-message cost
+:mod:`ehs_runtime.wire`: rclpy's message conversion would be most of the per-message cost
 of this loop.
 """
 
@@ -55,26 +55,26 @@ from trajectory_msgs.msg import JointTrajectory
 from ehs_controller.controller import BacksteppingController
 from ehs_controller.params import ControllerParams, load_controller_params
 from ehs_controller.variants import VARIANTS
-from ehs_plant.config import default_period
-from ehs_plant.engagement import ENGAGED, STANDBY, STOPPED, Engagement, EngagementSettings
-from ehs_plant.params import Params, mode_param, param, period_param
-from ehs_plant.runtime import contract, wire
-from ehs_plant.runtime.diagnostics import (
+from ehs_runtime import contract, wire
+from ehs_runtime.config import default_period
+from ehs_runtime.diagnostics import (
     Diagnostics,
     Report,
     StatusRule,
 )
-from ehs_plant.runtime.intra_process import raw_publication
-from ehs_plant.runtime.node_runtime import HelpRow, help_rows, model_file_row, run_node
-from ehs_plant.runtime.ros_params import (
+from ehs_runtime.engagement import ENGAGED, STANDBY, STOPPED, Engagement, EngagementSettings
+from ehs_runtime.intra_process import raw_publication
+from ehs_runtime.node_runtime import HelpRow, help_rows, model_file_row, run_node
+from ehs_runtime.params import Params, mode_param, param, period_param
+from ehs_runtime.ros_params import (
     RuntimeParameters,
     from_parameters,
     model_from_parameters,
     unused_overrides,
 )
-from ehs_plant.runtime.stamp_join import StampJoin
-from ehs_plant.runtime.throttled_log import ThrottledLog
-from ehs_plant.timebase import NS_PER_S
+from ehs_runtime.stamp_join import StampJoin
+from ehs_runtime.throttled_log import ThrottledLog
+from ehs_runtime.timebase import NS_PER_S
 
 __all__ = ['ControllerNode', 'ControllerNodeSettings', 'main']
 

@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ehs_plant.errors import ParameterError
+from ehs_runtime.errors import ParameterError
 
 __all__ = [
     'CompensatorCoefficients',

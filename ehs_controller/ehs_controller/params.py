@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """Controller parameters (section 3.3, docs/spec.md §4) and their YAML loader.
 
-Every field is an :func:`ehs_plant.params.param`; every number is strictly positive, so the
+Every field is an :func:`ehs_runtime.params.param`; every number is strictly positive, so the
 ranges are open at the low end (``k1 = 0`` is refused), closed at the high end.
 
 ``config/controller.yaml`` holds the paper's values under ``controller:``: a ``common:``
@@ -17,9 +17,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
-from ehs_plant.config import config_path, load_yaml, section
-from ehs_plant.errors import ConfigError
-from ehs_plant.params import FieldError, Params, param
+from ehs_runtime.config import config_path, load_yaml, section
+from ehs_runtime.errors import ConfigError
+from ehs_runtime.params import FieldError, Params, param
 
 __all__ = ['FUNNEL_POLICIES', 'ControllerParams', 'load_controller_params']
 

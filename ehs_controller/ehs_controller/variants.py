@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import NamedTuple, TypeVar
 
-from ehs_plant.errors import ParameterError
+from ehs_runtime.errors import ParameterError
 
 _T = TypeVar('_T')
 

@@ -17,7 +17,7 @@ import pytest
 
 from ehs_controller.controller import BacksteppingController
 from ehs_controller.params import ControllerParams
-from ehs_plant.model import ModelParams
+from ehs_runtime.model import ModelParams
 
 # Table 1.
 J, B, DM, BETA_E, KT, CT, PS, AF, VT = 0.2, 90.0, 5.8e-5, 7e8, 1.1969e-8, 1e-12, 1e7, 10.0, 1.16e-4

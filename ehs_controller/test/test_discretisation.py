@@ -13,7 +13,7 @@ from ehs_controller.discretisation import (
     exp_convolution,
     exp_convolution2,
 )
-from ehs_plant.errors import ParameterError
+from ehs_runtime.errors import ParameterError
 
 H = 1e-3
 

@@ -11,8 +11,8 @@ import pytest
 from ehs_controller.controller import BacksteppingController
 from ehs_controller.params import ControllerParams, load_controller_params
 from ehs_controller.variants import VARIANTS
-from ehs_plant.config import load_model
-from ehs_plant.errors import ConfigError, ParameterError
+from ehs_runtime.config import load_model
+from ehs_runtime.errors import ConfigError, ParameterError
 
 # The paper's section 4.1 (gains, Tf) and 4.2 (ρ(t), v̲, v̄), typed in from the paper.
 PAPER = {

@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 
 from ehs_controller.variants import PAPER_TABLES, VARIANTS, Variant
-from ehs_plant.errors import ParameterError
+from ehs_runtime.errors import ParameterError
 
 
 def test_variants_wire_the_papers_three_controllers():

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 from ehs_observers.mechanical_eso import MechanicalEso
 from ehs_observers.params import ObserverParams
-from ehs_plant.model import ModelParams
+from ehs_runtime.model import ModelParams
 
 __all__ = ['Esmo']
 

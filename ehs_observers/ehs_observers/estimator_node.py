@@ -3,7 +3,7 @@
 """The estimator as a ROS node: step 3 of the lockstep sequence of docs/spec.md §6.
 
 Node ``estimator``, run in the ``/ehs`` namespace; topic names are the relative names of
-:mod:`ehs_plant.runtime.contract`. The observers are
+:mod:`ehs_runtime.contract`. The observers are
 :func:`~ehs_observers.estimators.make_estimator`
 (ESMO + LESO, DESO + LESO or SESO); this module only matches messages and converts units.
 
@@ -26,7 +26,7 @@ while the plant already runs) incomplete samples are only a warning. A sample wi
 ``valve/applied`` is one that the actuator superseded (it fell behind and answered a newer
 one): counted as ``superseded_samples``, and the next estimate spans the gap.
 
-Messages are read and written as serialized CDR with :mod:`ehs_plant.runtime.wire`: rclpy's message
+Messages are read and written as serialized CDR with :mod:`ehs_runtime.wire`: rclpy's message
 conversion would be most of the per-message cost of this loop.
 """
 
@@ -44,21 +44,21 @@ from sensor_msgs.msg import FluidPressure, JointState
 
 from ehs_observers.estimators import ESTIMATOR_KINDS, make_estimator, step_switched
 from ehs_observers.params import ObserverParams, load_observer_params
-from ehs_plant.config import default_period
-from ehs_plant.model import x3_from_pressures
-from ehs_plant.params import Params, param, period_param
-from ehs_plant.runtime import contract, wire
-from ehs_plant.runtime.diagnostics import (
+from ehs_runtime import contract, wire
+from ehs_runtime.config import default_period
+from ehs_runtime.diagnostics import (
     Diagnostics,
     Report,
     StatusRule,
 )
-from ehs_plant.runtime.intra_process import raw_publication
-from ehs_plant.runtime.node_runtime import HelpRow, help_rows, model_file_row, run_node
-from ehs_plant.runtime.ros_params import from_parameters, model_from_parameters, unused_overrides
-from ehs_plant.runtime.stamp_join import StampJoin
-from ehs_plant.runtime.throttled_log import ThrottledLog
-from ehs_plant.timebase import NS_PER_S, period_ns
+from ehs_runtime.intra_process import raw_publication
+from ehs_runtime.model import x3_from_pressures
+from ehs_runtime.node_runtime import HelpRow, help_rows, model_file_row, run_node
+from ehs_runtime.params import Params, param, period_param
+from ehs_runtime.ros_params import from_parameters, model_from_parameters, unused_overrides
+from ehs_runtime.stamp_join import StampJoin
+from ehs_runtime.throttled_log import ThrottledLog
+from ehs_runtime.timebase import NS_PER_S, period_ns
 
 __all__ = ['EstimatorNode', 'EstimatorNodeSettings', 'main']
 

@@ -18,7 +18,7 @@ holding instead of interpolating multiplies the RMS velocity error by 129 (EsmoL
 2.8e-3 → 0.36 rad/s), 6.7 (DesoLeso: 8.3e-3 → 5.5e-2) and 4.2 (SESO: 2.6e-2 → 0.11); the
 LESO's ``d2`` error changes by < 10 % (test_interpolation.py).
 
-An interval longer than the installed period (``ehs_plant.config.default_period``, 1 ms;
+An interval longer than the installed period (``ehs_runtime.config.default_period``, 1 ms;
 e.g. a missed real-time sample, ``dt = 2·T``) is integrated in :func:`pieces` equal parts of
 ``substeps`` RK4 steps each, so the RK4 step stays where the gains were made stable
 (docs/spec.md §2.7). One step over ``2·T`` with the same 5 sub-steps (400 µs) multiplies the
@@ -39,9 +39,9 @@ from ehs_observers.esmo import Esmo
 from ehs_observers.leso import Leso
 from ehs_observers.params import ObserverParams
 from ehs_observers.seso import Seso
-from ehs_plant.config import default_period
-from ehs_plant.errors import ParameterError
-from ehs_plant.model import ModelParams
+from ehs_runtime.config import default_period
+from ehs_runtime.errors import ParameterError
+from ehs_runtime.model import ModelParams
 
 __all__ = [
     'ESTIMATOR_KINDS',

@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """Observer parameters (paper section 3.1, docs/spec.md §2), validated at construction.
 
-Every field is an :func:`ehs_plant.params.param` (description, unit, range), from which a ROS
+Every field is an :func:`ehs_runtime.params.param` (description, unit, range), from which a ROS
 node declares its parameters without restating anything; the paper's values live in
 ``ehs_observers/config/observers.yaml`` under ``observers:``.
 
@@ -28,8 +28,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
-from ehs_plant.config import config_path, load_yaml, section
-from ehs_plant.params import Params, param
+from ehs_runtime.config import config_path, load_yaml, section
+from ehs_runtime.params import Params, param
 
 __all__ = ['ObserverParams', 'load_observer_params']
 

@@ -27,7 +27,7 @@ import math
 
 from ehs_observers.params import ObserverParams
 from ehs_observers.rk4 import rk4_sizes
-from ehs_plant.model import ModelParams
+from ehs_runtime.model import ModelParams
 
 __all__ = ['Seso']
 

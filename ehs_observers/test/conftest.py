@@ -12,9 +12,9 @@ from typing import NamedTuple
 import pytest
 
 from ehs_observers.estimators import Estimate
-from ehs_plant.config import load_model
-from ehs_plant.model import ModelParams, x3_from_pressures
 from ehs_plant.simulator import Disturbance, PlantSimulator, Truth
+from ehs_runtime.config import load_model
+from ehs_runtime.model import ModelParams, x3_from_pressures
 
 T = 1.0e-3
 D1_AMPLITUDE = 500.0

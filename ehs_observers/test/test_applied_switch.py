@@ -9,11 +9,11 @@ import math
 
 import pytest
 
+from ehs_hardware.safety import period_mean
 from ehs_observers.estimators import ESTIMATOR_KINDS, make_estimator, step_switched
 from ehs_observers.params import load_observer_params
-from ehs_plant.actuator.safety import period_mean
-from ehs_plant.config import load_model
-from ehs_plant.runtime import contract, wire
+from ehs_runtime import contract, wire
+from ehs_runtime.config import load_model
 
 T = 1.0e-3
 BEFORE, AFTER, FRACTION = 0.0, 2.0, 0.6  # the valve switched 0.6 ms into the period

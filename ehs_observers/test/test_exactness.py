@@ -23,9 +23,9 @@ from ehs_observers.estimators import (
 from ehs_observers.leso import Leso
 from ehs_observers.params import ObserverParams
 from ehs_observers.seso import Seso
-from ehs_plant.errors import ParameterError
-from ehs_plant.model import x3_from_pressures
 from ehs_plant.simulator import PlantSimulator
+from ehs_runtime.errors import ParameterError
+from ehs_runtime.model import x3_from_pressures
 
 T = 1.0e-3
 PARAMS = ObserverParams()

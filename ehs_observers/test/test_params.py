@@ -9,7 +9,7 @@ import math
 import pytest
 
 from ehs_observers.params import ObserverParams, load_observer_params
-from ehs_plant.errors import ParameterError
+from ehs_runtime.errors import ParameterError
 
 # ω1, ω2 and the baselines' ω: the paper's section 4.1; ℓ1, δ (not in the paper): the
 # defaults of docs/spec.md §2.2.

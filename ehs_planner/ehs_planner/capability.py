@@ -64,9 +64,9 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from ehs_plant.errors import ParameterError
-from ehs_plant.model import ModelParams
-from ehs_plant.params import as_finite
+from ehs_runtime.errors import ParameterError
+from ehs_runtime.model import ModelParams
+from ehs_runtime.params import as_finite
 
 __all__ = ['PlantCapability', 'available_acceleration', 'capability_bounds', 'plant_capability']
 
@@ -206,7 +206,7 @@ def capability_bounds(
 
     Examples
     --------
-    >>> from ehs_plant.config import load_model
+    >>> from ehs_runtime.config import load_model
     >>> b = capability_bounds(load_model(), d1_peak=500.0)
     >>> round(b['v_max'], 3), round(b['a_max'], 1)
     (4.178, 376.0)

@@ -8,7 +8,7 @@ two keys that choose where the velocity and acceleration bounds come from:
 - ``bounds: explicit`` (default): ``v_max``, ``v_min``, ``a_max``, ``a_min`` as written
   (the paper's ±30 rad/s, ±40 rad/s² when omitted);
 - ``bounds: capability``: :func:`~ehs_planner.capability.capability_bounds` of the nominal
-  model (``ehs_plant/config/model.yaml`` unless a model is passed), with the options of the
+  model (``ehs_runtime/config/model.yaml`` unless a model is passed), with the options of the
   ``capability`` sub-mapping (``margin``, ``d1_peak``, ``u_max``, ``a_limit``). Explicit
   bounds in the same section are then an error, not silently overridden.
 """
@@ -21,9 +21,9 @@ from typing import Any
 
 from ehs_planner.capability import capability_bounds
 from ehs_planner.planner import PlannerParams
-from ehs_plant.config import config_path, load_model, load_yaml, section
-from ehs_plant.errors import ParameterError
-from ehs_plant.model import ModelParams
+from ehs_runtime.config import config_path, load_model, load_yaml, section
+from ehs_runtime.errors import ParameterError
+from ehs_runtime.model import ModelParams
 
 __all__ = ['BOUNDS_SOURCES', 'load_planner_params', 'planner_params_from_mapping']
 
@@ -44,7 +44,7 @@ def planner_params_from_mapping(
     values : mapping
         PlannerParams fields, optionally ``bounds`` and ``capability``.
     model : ModelParams or None
-        Nominal model for ``bounds: capability`` (default: :func:`ehs_plant.config.load_model`).
+        Nominal model for ``bounds: capability`` (default: :func:`ehs_runtime.config.load_model`).
 
     Raises
     ------

@@ -31,8 +31,8 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar, NamedTuple
 
-from ehs_plant.errors import ParameterError
-from ehs_plant.params import Params, as_finite, check_period, param
+from ehs_runtime.errors import ParameterError
+from ehs_runtime.params import Params, as_finite, check_period, param
 
 __all__ = ['LAWS', 'PlannedPoint', 'PlannerParams', 'TrajectoryPlanner']
 
@@ -46,7 +46,7 @@ _INF = math.inf
 class PlannerParams(Params):
     """Parameters of the trajectory planner (docs/spec.md §3; paper section 4 for the defaults).
 
-    Every field is an :func:`ehs_plant.params.param`; the numeric ranges are open (a bound
+    Every field is an :func:`ehs_runtime.params.param`; the numeric ranges are open (a bound
     itself is refused: ``v_max = 0`` is not a velocity bound).
 
     Parameters

@@ -3,14 +3,14 @@
 """The trajectory planner as a ROS node: step 2 of the lockstep sequence of docs/spec.md §6.
 
 Node ``planner``, run in the ``/ehs`` namespace; topic names from
-:mod:`ehs_plant.runtime.contract`.
+:mod:`ehs_runtime.contract`.
 The filter is :class:`~ehs_planner.planner.TrajectoryPlanner`, the reference a
 :mod:`ehs_planner.references` signal; this module only owns the clock and the messages.
 
 Per sample ``t_k``: ``r = reference.at(t_k)``, ``planned = planner.step(r, ṙ, T)``, then
 ``reference/raw`` and ``reference/planned`` (trajectory_msgs/JointTrajectory, joint
 ``hra_joint``, one point with positions, velocities and accelerations) stamped ``t_k``, raw
-first. ``t_k [s]`` is the integer-ns stamp through :mod:`ehs_plant.timebase` exactly as the
+first. ``t_k [s]`` is the integer-ns stamp through :mod:`ehs_runtime.timebase` exactly as the
 offline loop computes it (``sample_time(k, T)``), and ``T`` is the parameter ``period``.
 
 - ``mode: lockstep`` (default): ``t_k`` is each ``/clock`` message of the simulated plant (no
@@ -18,7 +18,7 @@ offline loop computes it (``sample_time(k, T)``), and ``T`` is the parameter ``p
   last one are counted and ignored.
 - ``mode: realtime``: ``t_k`` is each ``encoder`` stamp of the actuator (the node owns no
   clock, docs/realtime.md). Nothing is published before the engagement
-  (:mod:`ehs_plant.engagement`, parameter ``engage_stamp``); at the first sample at or after
+  (:mod:`ehs_runtime.engagement`, parameter ``engage_stamp``); at the first sample at or after
   it the filter starts at the measured position and the latest estimated velocity, and the
   reference is evaluated at ``t_k − t_engage``; after ``duration`` it stops publishing.
   Samples missed on the way (stamp gaps) are counted, and the filter advances over them one
@@ -29,7 +29,7 @@ offline loop computes it (``sample_time(k, T)``), and ``T`` is the parameter ``p
 A ``setpoint`` message (std_msgs/Float64) switches the reference to a
 :class:`~ehs_planner.references.SetpointHold` at that value, which the planner then smooths.
 
-/clock is read and the references are written as serialized CDR with :mod:`ehs_plant.runtime.wire`:
+/clock is read and the references are written as serialized CDR with :mod:`ehs_runtime.wire`:
 rclpy's message conversion would be most of the per-message cost of this loop.
 """
 
@@ -51,20 +51,20 @@ from trajectory_msgs.msg import JointTrajectory
 from ehs_planner.config import load_planner_params
 from ehs_planner.planner import PlannerParams, TrajectoryPlanner
 from ehs_planner.references import Reference, SetpointHold, reference_from_mapping
-from ehs_plant.config import load_model
-from ehs_plant.engagement import ENGAGED, Engagement, EngagementSettings
-from ehs_plant.errors import EhsError, ParameterError
-from ehs_plant.params import FieldError, Params, mode_param, param
-from ehs_plant.runtime import contract, wire
-from ehs_plant.runtime.diagnostics import Diagnostics, Report, StatusRule
-from ehs_plant.runtime.intra_process import raw_publication
-from ehs_plant.runtime.node_runtime import HelpRow, help_rows, model_file_row, run_node
-from ehs_plant.runtime.ros_params import (
+from ehs_runtime import contract, wire
+from ehs_runtime.config import load_model
+from ehs_runtime.diagnostics import Diagnostics, Report, StatusRule
+from ehs_runtime.engagement import ENGAGED, Engagement, EngagementSettings
+from ehs_runtime.errors import EhsError, ParameterError
+from ehs_runtime.intra_process import raw_publication
+from ehs_runtime.node_runtime import HelpRow, help_rows, model_file_row, run_node
+from ehs_runtime.params import FieldError, Params, mode_param, param
+from ehs_runtime.ros_params import (
     RuntimeParameters,
     model_from_parameters,
     unused_overrides,
 )
-from ehs_plant.timebase import period_ns, sample_time
+from ehs_runtime.timebase import period_ns, sample_time
 
 _X2_HAT = contract.ESTIMATE_NAMES.index('x2_hat')
 #: The fields of a message the planner steps on: the clock's or the encoder's, stamp first.

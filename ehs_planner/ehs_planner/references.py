@@ -30,8 +30,8 @@ from collections.abc import Sequence as SequenceABC
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple, Protocol, runtime_checkable
 
-from ehs_plant.errors import ParameterError
-from ehs_plant.params import as_finite
+from ehs_runtime.errors import ParameterError
+from ehs_runtime.params import as_finite
 
 __all__ = [
     'REFERENCE_TYPES',

@@ -14,8 +14,8 @@ from ehs_planner.capability import (
     plant_capability,
 )
 from ehs_planner.planner import PlannerParams
-from ehs_plant.errors import ParameterError
-from ehs_plant.model import ModelParams
+from ehs_runtime.errors import ParameterError
+from ehs_runtime.model import ModelParams
 
 # Table 1 (docs/spec.md §1), written out here
 TABLE_1 = {

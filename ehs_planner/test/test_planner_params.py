@@ -10,7 +10,7 @@ import pytest
 
 from ehs_planner.config import load_planner_params, planner_params_from_mapping
 from ehs_planner.planner import PlannerParams, TrajectoryPlanner
-from ehs_plant.errors import ConfigError, ParameterError
+from ehs_runtime.errors import ConfigError, ParameterError
 
 # The paper's planner (section 4) and docs/spec.md §3, written out here.
 PAPER = {

@@ -12,7 +12,7 @@ import pytest
 
 from ehs_planner.planner import PlannedPoint, PlannerParams, TrajectoryPlanner
 from ehs_planner.references import Reference, Sequence, Sine
-from ehs_plant.errors import ParameterError
+from ehs_runtime.errors import ParameterError
 
 T = 1.0e-3
 PAPER = {'v_max': 30.0, 'v_min': -30.0, 'a_max': 40.0, 'a_min': -40.0}

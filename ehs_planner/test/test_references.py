@@ -18,7 +18,7 @@ from ehs_planner.references import (
     Step,
     reference_from_mapping,
 )
-from ehs_plant.errors import ParameterError
+from ehs_runtime.errors import ParameterError
 
 H = 1.0e-5  # finite-difference step [s]
 

@@ -1,10 +1,10 @@
 # Defaults of the plant node (ehs_plant/plant_node.py): each key is a ROS parameter of the node
 # `plant` (section `disturbance` as `disturbance.<key>`), overridable with
-# `--ros-args -p name:=value` or a `--params-file`. The nominal model is not here: it lives
-# once in model.yaml; the true plant is that model plus the `true_<p>` overrides (0 = nominal).
+# `--ros-args -p name:=value` or a `--params-file`. The period is the shared loop period
+# (ehs_runtime/config/loop.yaml). The nominal model is not here: it lives once in
+# ehs_runtime/config/model.yaml; the true plant is that model plus the `true_<p>` overrides (0 = nominal).
 node:
   mode: lockstep          # lockstep (the plant is the time master) | realtime (steady clock)
-  period: 0.001           # control period T [s]
   duration: 0.0           # [s]; 0 = run until stopped; lockstep: exit 0 after the last sample
   autostart: false        # lockstep: start without sim/start once valve/command and encoder match
   dac_update: next_tick   # realtime: immediate (valve switches on arrival) | next_tick (at the next sample)

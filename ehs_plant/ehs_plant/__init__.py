@@ -1,4 +1,5 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Simulated electro-hydraulic rotary actuator, the nominal model (Table 1), the parameter
-mechanism every package uses (:mod:`ehs_plant.params`) and the shared node runtime."""
+"""The simulated electro-hydraulic rotary actuator: the plant (eqs 1-4 with the eq-60
+disturbances, deviations and sensor effects), its node, its backend for the actuator
+contract, and the emulated I/O board."""

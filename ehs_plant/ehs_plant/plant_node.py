@@ -3,7 +3,7 @@
 """The simulated actuator as a ROS node: its side of the node-graph contract (docs/spec.md §6).
 
 Node ``plant``, run in the ``/ehs`` namespace (``--ros-args -r __ns:=/ehs``); every topic name
-is relative and comes from :mod:`ehs_plant.runtime.contract`. The physics is
+is relative and comes from :mod:`ehs_runtime.contract`. The physics is
 :class:`~ehs_plant.simulator.PlantSimulator`; this module only owns the clock and the
 messages (docs/topic_contract.md is the reference a valve driver implements).
 
@@ -21,15 +21,15 @@ The lockstep plant is armed from the start (``valve/arm`` false makes it apply 0
 ``valve/arm`` true), so a study runs as it always has.
 
 Realtime: the one actuator implementation of the contract,
-:class:`~ehs_plant.actuator.actuator_node.Actuator` (arming, latched faults, command age,
+:class:`~ehs_hardware.actuator.Actuator` (arming, latched faults, command age,
 watchdog, applied-voltage reporting under ``dac_update``: docs/hardware.md §5), over the
 simulated plant paced on the steady wall clock
-(:class:`~ehs_plant.actuator.sim_backend.SimulatedBackend` with ``paced=True``); this node
+(:class:`~ehs_plant.sim_backend.SimulatedBackend` with ``paced=True``); this node
 adds ``sim/truth`` at each sample and the run-time ``disturbance.*``. With ``auto_arm`` (the
 default) it arms itself once the controller streams (its standby commands), as a rig operator
 would; after a fault re-arming is an explicit ``valve/arm`` true.
 
-Messages are written and valve/command is read as serialized CDR with :mod:`ehs_plant.runtime.wire`
+Messages are written and valve/command is read as serialized CDR with :mod:`ehs_runtime.wire`
 (rclpy's message conversion would be most of the plant node's cost per sample). A
 valve/command that is not a valid JointState is counted (``malformed_commands``) and ignored.
 """
@@ -48,24 +48,25 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, JointState
 from std_srvs.srv import SetBool, Trigger
 
-from ehs_plant.actuator.actuator_node import Actuator
-from ehs_plant.actuator.backend import SensorReading
-from ehs_plant.actuator.safety import SafetyLimits
-from ehs_plant.actuator.sim_backend import SimulatedBackend
-from ehs_plant.board.settings import DacUpdate
-from ehs_plant.config import config_path, load_plant_defaults, load_yaml, section
-from ehs_plant.errors import ParameterError
-from ehs_plant.model import ModelParams
-from ehs_plant.params import FieldError, Params, mode_param, param, period_param
-from ehs_plant.runtime import contract, wire
-from ehs_plant.runtime.diagnostics import (
+from ehs_hardware.actuator import Actuator
+from ehs_hardware.backend import SensorReading
+from ehs_hardware.board.settings import DacUpdate
+from ehs_hardware.safety import SafetyLimits
+from ehs_plant.defaults import load_plant_defaults
+from ehs_plant.sim_backend import SimulatedBackend
+from ehs_plant.simulator import Disturbance, PlantConfig, PlantSimulator
+from ehs_runtime import contract, wire
+from ehs_runtime.config import config_path, load_yaml, section
+from ehs_runtime.diagnostics import (
     Diagnostics,
     RateMeter,
     Report,
     StatusRule,
 )
-from ehs_plant.runtime.intra_process import raw_publication
-from ehs_plant.runtime.node_runtime import (
+from ehs_runtime.errors import ParameterError
+from ehs_runtime.intra_process import raw_publication
+from ehs_runtime.model import ModelParams
+from ehs_runtime.node_runtime import (
     HelpRow,
     help_row,
     help_rows,
@@ -73,7 +74,8 @@ from ehs_plant.runtime.node_runtime import (
     run_nodes,
     steady_clock,
 )
-from ehs_plant.runtime.ros_params import (
+from ehs_runtime.params import FieldError, Params, mode_param, param, period_param
+from ehs_runtime.ros_params import (
     RuntimeParameters,
     declare_overrides,
     from_parameters,
@@ -81,9 +83,8 @@ from ehs_plant.runtime.ros_params import (
     override_specs,
     unused_overrides,
 )
-from ehs_plant.runtime.throttled_log import ThrottledLog
-from ehs_plant.simulator import Disturbance, PlantConfig, PlantSimulator
-from ehs_plant.timebase import NS_PER_S, SampledRun
+from ehs_runtime.throttled_log import ThrottledLog
+from ehs_runtime.timebase import NS_PER_S, SampledRun
 
 __all__ = ['PlantNode', 'PlantNodeSettings', 'main']
 
@@ -252,7 +253,7 @@ class PlantNode(Node):
         self._sub_command = contract.subscribe_valve_command(self, self._on_command)
         self._srv_arm = self.create_service(SetBool, contract.SERVICE_VALVE_ARM, self._on_arm)
 
-        # The payloads' CDR templates (ehs_plant.runtime.wire) and the raw publish functions.
+        # The payloads' CDR templates (ehs_runtime.wire) and the raw publish functions.
         self._encode_applied = wire.JointStateEncoder([contract.VALVE_NAME], 'effort').encode
         self._encode_encoder = wire.JointStateEncoder([contract.JOINT_NAME], 'position').encode
         self._encode_pa = wire.FluidPressureEncoder(

@@ -16,8 +16,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import ClassVar, NamedTuple
 
-from ehs_plant.model import ModelParams, chamber_pressures
-from ehs_plant.params import Params, param
+from ehs_runtime.model import ModelParams, chamber_pressures
+from ehs_runtime.params import Params, param
 
 __all__ = [
     'Disturbance',

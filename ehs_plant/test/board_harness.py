@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from ehs_plant.board.link import Answer, BoardLink
-from ehs_plant.board.protocol import SensorFrame
+from ehs_hardware.board.link import Answer, BoardLink
+from ehs_hardware.board.protocol import SensorFrame
 
 PORT_LINE = re.compile(r'listening on udp ([\d.]+):(\d+)')
 
@@ -87,7 +87,7 @@ def emulator(
         [
             sys.executable,
             '-m',
-            'ehs_plant.board.emulator',
+            'ehs_plant.emulator.board',
             '--port',
             '0',
             '--record',

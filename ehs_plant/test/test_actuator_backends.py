@@ -19,15 +19,15 @@ from pathlib import Path
 import pytest
 from board_harness import CALIBRATION, emulator, write_board_yaml
 
-from ehs_plant.actuator.board_backend import BoardBackend
-from ehs_plant.actuator.sim_backend import SimulatedBackend
-from ehs_plant.board.calibration import load_calibration
-from ehs_plant.board.link import BoardLink
-from ehs_plant.board.protocol import Status
-from ehs_plant.board.settings import BoardSettings, DacUpdate, load_board_settings
-from ehs_plant.config import load_model
-from ehs_plant.errors import ParameterError
+from ehs_hardware.board.calibration import load_calibration
+from ehs_hardware.board.link import BoardLink
+from ehs_hardware.board.protocol import Status
+from ehs_hardware.board.settings import BoardSettings, DacUpdate, load_board_settings
+from ehs_hardware.board_backend import BoardBackend
+from ehs_plant.sim_backend import SimulatedBackend
 from ehs_plant.simulator import Disturbance, PlantSimulator
+from ehs_runtime.config import load_model
+from ehs_runtime.errors import ParameterError
 
 T = 1.0e-3
 DIST = Disturbance(True, 500.0, math.pi / 2, 5.0e5, math.pi / 2)

@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 from board_harness import drive, emulator, until, write_board_yaml
 
-from ehs_plant.board.link import BoardLink
-from ehs_plant.board.protocol import Fault, SensorFrame, Status
+from ehs_hardware.board.link import BoardLink
+from ehs_hardware.board.protocol import Fault, SensorFrame, Status
 
 PS = 1.0e7  # Table 1 supply pressure [Pa]: at rest each chamber holds Ps / 2
 ZERO_CODE = 100  # dac_offset of the test calibration: the code of 0 V
@@ -274,7 +274,7 @@ def test_sigint_ends_cleanly_with_the_record(tmp_path: Path, board_yaml: Path) -
 )
 def test_bad_arguments_exit_2_with_one_line(args: list[str], message: str) -> None:
     out = subprocess.run(
-        [sys.executable, '-m', 'ehs_plant.board.emulator', *args],
+        [sys.executable, '-m', 'ehs_plant.emulator.board', *args],
         capture_output=True,
         text=True,
         timeout=30,
@@ -297,7 +297,7 @@ def test_scenario_period_deviated_model_and_csv_record(tmp_path: Path, board_yam
         [
             sys.executable,
             '-m',
-            'ehs_plant.board.emulator',
+            'ehs_plant.emulator.board',
             '--port',
             '0',
             '--config',
@@ -328,7 +328,7 @@ def test_scenario_period_deviated_model_and_csv_record(tmp_path: Path, board_yam
 
 def test_help_lists_every_fault_flag() -> None:
     out = subprocess.run(
-        [sys.executable, '-m', 'ehs_plant.board.emulator', '--help'],
+        [sys.executable, '-m', 'ehs_plant.emulator.board', '--help'],
         capture_output=True,
         text=True,
         timeout=30,

@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import pytest
 
-from ehs_plant.board.board_state import BoardState
-from ehs_plant.board.protocol import CommandFrame, Fault, Status
-from ehs_plant.board.settings import DacUpdate
+from ehs_hardware.board.protocol import CommandFrame, Fault, Status
+from ehs_hardware.board.settings import DacUpdate
+from ehs_plant.emulator.board_state import BoardState
 
 BOOT = 7
 ZERO = 100

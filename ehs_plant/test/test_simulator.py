@@ -14,8 +14,6 @@ import statistics
 
 import pytest
 
-from ehs_plant.errors import ParameterError
-from ehs_plant.model import ModelParams
 from ehs_plant.simulator import (
     Disturbance,
     PlantConfig,
@@ -24,6 +22,8 @@ from ehs_plant.simulator import (
     derivative,
     rk4_step,
 )
+from ehs_runtime.errors import ParameterError
+from ehs_runtime.model import ModelParams
 
 # Table 1 (paper), typed in here.
 J, B, DM, BETA_E, KT, CT, PS, AF, VT = 0.2, 90.0, 5.8e-5, 7e8, 1.1969e-8, 1e-12, 1e7, 10.0, 1.16e-4

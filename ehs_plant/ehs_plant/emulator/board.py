@@ -1,0 +1,736 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""``ehs_board_emulator``: the I/O board as a separate process, over real UDP.
+
+It runs the plant physics with the same :class:`~ehs_plant.simulator.PlantSimulator` as the
+simulated actuator (nominal or deviated model, eq-60 disturbances, encoder quantisation,
+pressure noise) plus a valve null offset, on a steady wall clock (``time.monotonic_ns``;
+sample k is due at ``boot + k·T``, so it never drifts), and runs the firmware logic of
+:mod:`ehs_plant.emulator.board_state` (command acceptance, arming, latched faults, its own
+watchdog, ``dac_update`` rule). It speaks the protocol of :mod:`ehs_hardware.board.protocol`.
+
+Sensor frames go to the sender of the latest frame that decoded (a HELLO does); until one
+arrives the board samples but sends nothing. Faults are injected on request
+(:mod:`ehs_plant.emulator.faults`). On SIGINT/SIGTERM or after ``--duration`` it writes the
+per-sample record (``--record``: ``.npz`` or ``.csv``; sensor→command latency of every sample,
+applied DAC, status) and exits 0. Bad arguments: one line on stderr, exit 2.
+
+Usage::
+
+    ehs_board_emulator --port 0 --scenario case1 --dac-update next_tick --record run.npz
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import heapq
+import math
+import random
+import selectors
+import signal
+import socket
+import struct
+import sys
+import time
+from array import array
+from collections.abc import Sequence
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, NoReturn
+
+from ehs_hardware.board.calibration import BoardCalibration, load_calibration
+from ehs_hardware.board.protocol import CommandFrame, decode_command, encode_sensor
+from ehs_hardware.board.settings import BoardSettings, DacUpdate, load_board_settings
+from ehs_plant.defaults import load_plant_defaults
+from ehs_plant.emulator.board_state import BoardState, DacEvent
+from ehs_plant.emulator.faults import FaultPlan, load_fault_plan
+from ehs_plant.simulator import Disturbance, PlantConfig, PlantSimulator
+from ehs_plant.valve_segments import step_piecewise
+from ehs_runtime.config import config_dir, load_model, load_yaml, section
+from ehs_runtime.errors import ConfigError, EhsError
+from ehs_runtime.params import field_specs
+from ehs_runtime.timebase import period_ns
+from ehs_runtime.version import package_version
+
+__all__ = ['EmulatedBoard', 'Plant', 'main']
+
+_NAME = 'ehs_board_emulator'
+_I32 = (-(1 << 31), (1 << 31) - 1)
+_SYSTEM_RANDOM = random.SystemRandom()
+#: Behind by more than this many periods, the emulator skips samples instead of catching up.
+_MAX_CATCH_UP = 100
+
+
+#: Linux ``SO_TIMESTAMPNS`` / ``SCM_TIMESTAMPNS`` (absent from Python's socket module):
+#: the kernel stamps each datagram with its arrival time.
+_SO_TIMESTAMPNS = 35
+_ANC_SIZE = socket.CMSG_SPACE(16)
+
+
+class ArrivalClock:
+    """Arrival times of datagrams on the monotonic clock.
+
+    With kernel timestamps (Linux) a datagram's time is when it reached the host, not when
+    the emulator got round to reading it, so a late emulator still switches the valve, feeds
+    its watchdog and measures latency at the true arrival. Kernel stamps are CLOCK_REALTIME;
+    they are mapped to the monotonic clock with the offset between the two clocks. A mapped
+    stamp later than now or earlier than the previous datagram's cannot be an arrival: the
+    offset is measured again (counted in :attr:`remeasured`; also once a second) and the
+    stamp mapped with it.
+    If the offset moved by more than :data:`STEP_NS` the wall clock was stepped
+    (:attr:`steps`), and a stamp still implausible (the datagram was queued across the step)
+    takes its read time. Otherwise the stamp is clamped to [previous arrival, now] (an
+    emulator that stalled reads old datagrams at their true arrival).
+    """
+
+    #: An offset that moved by more than this [ns] between two measurements is a step of
+    #: the wall clock (a measurement is good to a few µs; NTP slews by at most 0.5 ms/s).
+    STEP_NS = 1_000_000
+    #: The offset is measured again at least this often [ns] (a step back by less than the
+    #: spacing of two datagrams maps plausibly; a slew drifts).
+    REMEASURE_NS = 1_000_000_000
+
+    def __init__(self, sock: socket.socket) -> None:
+        self.kernel = False
+        if sys.platform.startswith('linux'):
+            try:
+                sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
+                self.kernel = True
+            except OSError:
+                pass
+        self._offset = self._measure_offset()
+        self._measured_ns = time.monotonic_ns()
+        self._last = 0
+        self.remeasured = 0
+        self.steps = 0
+
+    @staticmethod
+    def _measure_offset() -> int:
+        """CLOCK_REALTIME minus the monotonic clock [ns], from the realtime read bracketed
+        most tightly by two monotonic ones (of five)."""
+        width, offset = -1, 0
+        for _ in range(5):
+            m1, real, m2 = time.monotonic_ns(), time.time_ns(), time.monotonic_ns()
+            if width < 0 or m2 - m1 < width:
+                width, offset = m2 - m1, real - (m1 + m2) // 2
+        return offset
+
+    def arrival_ns(self, ancillary: list[tuple[int, int, bytes]]) -> int:
+        now = time.monotonic_ns()
+        t = now
+        for level, kind, data in ancillary:
+            if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(data) >= 16:
+                sec, nsec = struct.unpack_from('qq', data)
+                t = self._mapped(sec * 1_000_000_000 + nsec, now)
+        t = min(max(t, self._last), now)
+        self._last = t
+        return t
+
+    def _mapped(self, real_ns: int, now: int) -> int:
+        """The kernel stamp ``real_ns`` (CLOCK_REALTIME) on the monotonic clock."""
+        t = real_ns - self._offset
+        if self._last <= t <= now and now - self._measured_ns < self.REMEASURE_NS:
+            return t
+        self.remeasured += 1
+        offset, previous = self._measure_offset(), self._offset
+        self._offset, self._measured_ns = offset, now
+        t = real_ns - offset
+        if abs(offset - previous) > self.STEP_NS:
+            self.steps += 1
+            if not self._last <= t <= now:
+                return now  # queued across the step: its stamp is on the old wall clock
+        return t  # no step (a slew, an old datagram): clamped by the caller
+
+
+@dataclass
+class Plant:
+    """What the board is wired to: the simulated actuator and its valve's null offset."""
+
+    sim: PlantSimulator
+    null_offset: float  # [V] input at which the valve is hydraulically centred (truth)
+
+    def valve_input(self, cal: BoardCalibration, dac: int, amp_enabled: bool) -> float:
+        """Valve input relative to the hydraulic null [V]: coil off is 0 V at the input."""
+        volts = cal.valve.to_volts(dac) if amp_enabled else 0.0
+        return volts - self.null_offset
+
+
+@dataclass
+class Record:
+    """One row per sample taken (sent or not); 8 bytes per value (~100 bytes per sample)."""
+
+    columns: dict[str, array[float]] = field(
+        default_factory=lambda: {
+            name: array('d')
+            for name in (
+                'boot_id',
+                'seq',
+                'board_time_us',
+                'sent',
+                'send_late_us',
+                'latency_us',
+                'status',
+                'faults',
+                'dac_applied',
+                'applied_seq',
+                'switch_time_us',
+                'theta',
+                'u_valve',
+            )
+        }
+    )
+
+    def add(self, **values: float) -> int:
+        for name, column in self.columns.items():
+            column.append(values[name])
+        return len(self.columns['seq']) - 1
+
+    def write(self, path: Path, summary: dict[str, float]) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.suffix == '.csv':
+            with open(path, 'w', newline='', encoding='utf-8') as stream:
+                writer = csv.writer(stream)
+                writer.writerow(list(self.columns))
+                writer.writerows(zip(*self.columns.values(), strict=True))
+            with open(path.with_suffix('.summary.csv'), 'w', encoding='utf-8') as stream:
+                stream.writelines(f'{k},{v}\n' for k, v in summary.items())
+            return
+        import numpy as np
+
+        arrays = {k: np.frombuffer(v, dtype=float) for k, v in self.columns.items()}
+        arrays.update({f'summary_{k}': np.asarray(v, dtype=float) for k, v in summary.items()})
+        np.savez(path, **arrays)  # type: ignore[arg-type]  # numpy stubs: kwds meet allow_pickle
+
+
+class EmulatedBoard:
+    """The board's loop: sample, integrate, judge commands, send frames, inject faults."""
+
+    def __init__(
+        self,
+        sock: socket.socket,
+        settings: BoardSettings,
+        calibration: BoardCalibration,
+        plant: Plant,
+        period: int,
+        faults: FaultPlan,
+        load_at_engage: bool = False,
+    ) -> None:
+        """``load_at_engage``: hold the plant's eq-60 disturbance off until the first sample
+        at which the board is armed with a DAC code other than 0 V's (the controller has
+        engaged: its standby commands are exactly 0 V), and run the disturbance's clock from
+        0 there, as the scenario's time runs from the engagement (``ehs_launch --emulate``);
+        False: from the start, on the board's clock."""
+        self.sock = sock
+        self.settings = settings
+        self.cal = calibration
+        self.plant = plant
+        self.period = period  # [ns], a whole number of µs
+        self.faults = faults
+        self.rng = faults.rng()
+        self.record = Record()
+        self.stop = False
+        self.peer: tuple[str, int] | None = None
+        self.state = self._new_state()
+        self.delayed: list[tuple[int, int, bytes]] = []
+        self.backlog: list[tuple[bytes, tuple[str, int], int]] = []
+        self.clock = ArrivalClock(sock)
+        self.last_bytes: bytes | None = None
+        self.sent_index: dict[tuple[int, int], tuple[int, int]] = {}
+        self.counts = {
+            name: 0
+            for name in (
+                'samples',
+                'frames_sent',
+                'dropped',
+                'duplicated',
+                'delayed',
+                'corrupted',
+                'frozen_resends',
+                'silent',
+                'no_peer',
+                'commands_lost',
+                'datagrams_rejected',
+                'hellos',
+                'commands_accepted',
+                'commands_rejected',
+                'overruns',
+                'skipped_samples',
+                'reboots',
+                'encoder_stuck_samples',
+            )
+        }
+        self._stuck_counts: int | None = None
+        self.trips: list[tuple[int, int]] = []
+        self._load: Disturbance | None = None
+        if load_at_engage and plant.sim.disturbance.enabled:
+            self._load = plant.sim.disturbance
+            plant.sim.disturbance = Disturbance()  # off until the engagement
+
+    def _apply_load(self, t_us: int) -> None:
+        """Switch the held-back disturbance on at the engagement (at a sample), its clock
+        from 0: d(t) of eq 60 then has the phase it has in the scenario (case 1's step meets
+        the disturbance's crest, as offline; on the board's clock it met other phases, and
+        the step needed more than the 10 V the valve has)."""
+        st = self.state
+        if st.armed and st.dac != st.zero_code:
+            self.plant.sim.t = 0.0
+            self.plant.sim.disturbance = self._load  # type: ignore[assignment]
+            self._load = None
+
+    def _new_state(self) -> BoardState:
+        v = self.cal.valve
+        return BoardState(
+            zero_code=v.zero_volt_code,
+            dac_min=v.dac_min,
+            dac_max=v.dac_max,
+            watchdog_us=round(self.settings.watchdog_ms * 1000.0),
+            max_command_age=self.settings.max_command_age,
+            dac_update=self.settings.dac_update,
+            boot_id=self._boot_id(),
+        )
+
+    def _boot_id(self) -> int:
+        """A random non-zero id, never the previous boot's (a restarted process too)."""
+        previous = getattr(self, 'state', None)
+        while True:
+            boot_id = _SYSTEM_RANDOM.randrange(1, 1 << 32)
+            if previous is None or boot_id != previous.boot_id:
+                return boot_id
+
+    # -- I/O ------------------------------------------------------------------------------
+    def _send(self, data: bytes) -> None:
+        if self.peer is None:
+            return
+        try:
+            self.sock.sendto(data, self.peer)
+            self.counts['frames_sent'] += 1
+        except OSError:
+            pass  # the peer went away: keep sampling, the next HELLO brings it back
+
+    def _chance(self, percent: float) -> bool:
+        return percent > 0.0 and self.rng.random() * 100.0 < percent
+
+    def _receive(self, boot_ns: int, due_ns: int) -> None:
+        """Read every waiting datagram with its arrival time; one that arrived before the
+        sample due at ``due_ns`` is judged now, the others after that sample (as a board's
+        timer interrupt would order them)."""
+        while True:
+            try:
+                data, anc, _flags, addr = self.sock.recvmsg(2048, _ANC_SIZE)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                return
+            arrived = self.clock.arrival_ns(anc)
+            if arrived < due_ns and not self.backlog:
+                self._datagram(data, addr, arrived, boot_ns)
+            else:
+                self.backlog.append((data, addr, arrived))
+
+    def _catch_up_input(self, due_ns: int, boot_ns: int) -> None:
+        """Before the sample due at ``due_ns``: everything that arrived before it."""
+        self._receive(boot_ns, due_ns)
+        self._take_backlog(due_ns, boot_ns)
+
+    def _take_backlog(self, due_ns: int, boot_ns: int) -> None:
+        """Judge the datagrams read late that arrived before the sample due at ``due_ns``
+        (a late emulator keeps the board's order of events: sample, then what came after)."""
+        keep = []
+        for item in self.backlog:
+            if item[2] < due_ns:
+                self._datagram(item[0], item[1], item[2], boot_ns)
+            else:
+                keep.append(item)
+        self.backlog = keep
+
+    def _datagram(self, data: bytes, addr: tuple[str, int], now_ns: int, boot_ns: int) -> None:
+        if self._chance(self.faults.drop_commands):
+            self.counts['commands_lost'] += 1
+            return
+        cmd = decode_command(data)
+        if not isinstance(cmd, CommandFrame):
+            self.counts['datagrams_rejected'] += 1
+            self.state.rejected += 1
+            return
+        self.peer = addr
+        outcome = self.state.on_command(cmd, max(0, now_ns - boot_ns) // 1000)
+        if outcome == 'hello':
+            self.counts['hellos'] += 1
+        elif outcome in ('accepted', 'arm_refused'):
+            self.counts['commands_accepted'] += 1
+            self._note_latency(cmd, now_ns)
+        else:
+            self.counts['commands_rejected'] += 1
+            key = f'rejected_{outcome}'
+            self.counts[key] = self.counts.get(key, 0) + 1
+
+    def _note_latency(self, cmd: CommandFrame, now_ns: int) -> None:
+        hit = self.sent_index.pop((cmd.boot_id, cmd.answers_seq), None)
+        if hit is not None:
+            row, sent_ns = hit
+            self.record.columns['latency_us'][row] = (now_ns - sent_ns) / 1000.0
+
+    def _flush_delayed(self, now_ns: int) -> None:
+        while self.delayed and self.delayed[0][0] <= now_ns:
+            _, _, data = heapq.heappop(self.delayed)
+            self._send(data)
+
+    def _wait_until(self, due_ns: int, boot_ns: int, selector: selectors.BaseSelector) -> None:
+        while not self.stop:
+            now = time.monotonic_ns()
+            self._flush_delayed(now)
+            if now >= due_ns:
+                return
+            wake = min(due_ns, self.delayed[0][0]) if self.delayed else due_ns
+            if selector.select(max(0.0, (wake - now) / 1e9)):
+                self._receive(boot_ns, due_ns)
+
+    # -- one sample -----------------------------------------------------------------------
+    def _integrate(self, start_us: int, end_us: int, u_start: float) -> float:
+        """Integrate the board period [start, end] with the DAC changes inside it."""
+        keep: list[DacEvent] = []
+        switches: list[tuple[float, float]] = []
+        for ev in sorted(self.state.events, key=lambda e: e.time_us):
+            if ev.time_us >= end_us:
+                keep.append(ev)
+                continue
+            offset = max(0, ev.time_us - start_us) * 1e-6
+            if switches and switches[-1][0] == offset:
+                switches.pop()
+            switches.append((offset, self.plant.valve_input(self.cal, ev.dac, ev.amp_enabled)))
+        self.state.events = keep
+        return step_piecewise(self.plant.sim, (end_us - start_us) * 1e-6, u_start, switches)
+
+    def _sample(
+        self, t_us: int, wall_s: float, late_ns: int, u_held: float, emit: bool = True
+    ) -> float:
+        """Sample instant ``t_us``: firmware tick, sensors, frame; returns the input held
+        from now on (a change at the instant itself, safe state or next_tick, included)."""
+        st = self.state
+        st.tick(t_us, self.faults.estop(wall_s))
+        if self._load is not None:
+            self._apply_load(t_us)
+        u_now = self._advance(u_held, t_us)
+        m = self.plant.sim.measure()
+        enc = self.cal.encoder.to_counts(m.theta)
+        if self.faults.encoder_stuck(wall_s):
+            if self._stuck_counts is None:
+                self._stuck_counts = enc
+            enc = self._stuck_counts
+            self.counts['encoder_stuck_samples'] += 1
+        else:
+            self._stuck_counts = None
+        adc_a = self.cal.pressure_a.to_adc(m.p_a)
+        adc_b = self.cal.pressure_b.to_adc(m.p_b)
+        frame = st.frame(t_us, *(min(max(c, _I32[0]), _I32[1]) for c in (enc, adc_a, adc_b)))
+        data = encode_sensor(frame)
+        send_ns = time.monotonic_ns()
+        sent = self._emit(data, wall_s) if emit else False
+        row = self.record.add(
+            boot_id=frame.boot_id,
+            seq=frame.seq,
+            board_time_us=t_us,
+            sent=float(sent),
+            send_late_us=late_ns / 1000.0,
+            latency_us=math.nan,
+            status=int(frame.status),
+            faults=int(frame.faults),
+            dac_applied=frame.dac_applied,
+            applied_seq=frame.applied_seq,
+            switch_time_us=frame.switch_time_us,
+            theta=m.theta,
+            u_valve=u_now,
+        )
+        if sent:
+            self.sent_index[(frame.boot_id, frame.seq)] = (row, send_ns)
+            if len(self.sent_index) > 4096:
+                self.sent_index.pop(next(iter(self.sent_index)))
+        self.counts['samples'] += 1
+        return u_now
+
+    def _advance(self, u: float, t_us: int) -> float:
+        """The input held from ``t_us`` on: ``u`` updated by the DAC changes up to ``t_us``."""
+        keep: list[DacEvent] = []
+        for ev in sorted(self.state.events, key=lambda e: e.time_us):
+            if ev.time_us <= t_us:
+                u = self.plant.valve_input(self.cal, ev.dac, ev.amp_enabled)
+            else:
+                keep.append(ev)
+        self.state.events = keep
+        return u
+
+    def _emit(self, data: bytes, wall_s: float) -> bool:
+        """Send one new sensor frame through the fault injection; whether it went out."""
+        f = self.faults
+        if f.silent(wall_s):
+            self.counts['silent'] += 1
+            return False
+        if f.frozen(wall_s) and self.last_bytes is not None:
+            self.counts['frozen_resends'] += 1
+            self._send(self.last_bytes)
+            return False
+        self.last_bytes = data
+        if self.peer is None:
+            self.counts['no_peer'] += 1
+            return False
+        if self._chance(f.drop):
+            self.counts['dropped'] += 1
+            return False
+        if self._chance(f.corrupt):
+            self.counts['corrupted'] += 1
+            i = 8 + self.rng.randrange(len(data) - 12)
+            data = data[:i] + bytes([data[i] ^ 0x5A]) + data[i + 1 :]
+        if self._chance(f.delay):
+            self.counts['delayed'] += 1
+            due = time.monotonic_ns() + round(f.delay_ms * 1e6)
+            heapq.heappush(self.delayed, (due, self.counts['delayed'], data))
+            return True
+        self._send(data)
+        if self._chance(f.duplicate):
+            self.counts['duplicated'] += 1
+            self._send(data)
+        return True
+
+    # -- the loop -------------------------------------------------------------------------
+    def run(self, duration: float = 0.0) -> None:
+        """Run until :attr:`stop` is set or ``duration`` [s] of wall time (0 = forever)."""
+        # select(2), not the default epoll: epoll's timeout counts whole milliseconds (Python
+        # rounds a wait up to the next one), so at 1 kHz a tick woke up to a period late
+        # (median 0.4 ms); select's timeout is a timeval (µs). One socket: no cost to scale.
+        selector = selectors.SelectSelector()
+        selector.register(self.sock, selectors.EVENT_READ)
+        start_ns = time.monotonic_ns()
+        boot_ns = start_ns
+        end_ns = start_ns + round(duration * 1e9) if duration > 0.0 else None
+        rebooted = False
+        k = 0
+        u_held = self.plant.valve_input(self.cal, self.state.dac, self.state.amp)
+        try:
+            while not self.stop:
+                due = boot_ns + k * self.period
+                if end_ns is not None and due > end_ns:
+                    break
+                self._take_backlog(due, boot_ns)
+                self._wait_until(due, boot_ns, selector)
+                if self.stop:
+                    break
+                self._catch_up_input(due, boot_ns)
+                now = time.monotonic_ns()
+                late = now - due
+                if late > _MAX_CATCH_UP * self.period:
+                    # a stall: take the missed samples without sending them (counted; they
+                    # are in the record with sent = 0)
+                    missed = late // self.period
+                    self.counts['skipped_samples'] += missed
+                    for _ in range(missed):
+                        t_us = (k * self.period) // 1000
+                        if k > 0:
+                            u_held = self._integrate(((k - 1) * self.period) // 1000, t_us, u_held)
+                        self._catch_up_input(boot_ns + k * self.period, boot_ns)
+                        wall_s = (boot_ns + k * self.period - start_ns) / 1e9
+                        u_held = self._sample(t_us, wall_s, late, u_held, emit=False)
+                        k += 1
+                    continue
+                if late > self.period:
+                    self.counts['overruns'] += 1
+                t_us = (k * self.period) // 1000
+                if k > 0:
+                    u_held = self._integrate(((k - 1) * self.period) // 1000, t_us, u_held)
+                wall_s = (due - start_ns) / 1e9
+                if not rebooted and wall_s >= self.faults.reboot_at:
+                    rebooted = True
+                    self.trips.extend(self.state.watchdog_trips)
+                    self.state = self._new_state()
+                    self.peer = None
+                    self.last_bytes = None
+                    self.counts['reboots'] += 1
+                    boot_ns, k, t_us = due, 0, 0
+                    u_held = self.plant.valve_input(self.cal, self.state.dac, False)
+                u_held = self._sample(t_us, wall_s, late, u_held)
+                k += 1
+        finally:
+            selector.close()
+            self.trips.extend(self.state.watchdog_trips)
+
+    def summary(self) -> dict[str, float]:
+        out: dict[str, float] = {k: float(v) for k, v in self.counts.items()}
+        out['period_s'] = self.period / 1e9
+        out['watchdog_ms'] = self.settings.watchdog_ms
+        out['dac_update_next_tick'] = float(self.settings.dac_update is DacUpdate.NEXT_TICK)
+        trips = [(trip - last) / 1000.0 for trip, last in self.trips]
+        out['watchdog_trips'] = float(len(trips))
+        out['watchdog_trip_ms_max'] = max(trips) if trips else math.nan
+        out['watchdog_trip_ms_min'] = min(trips) if trips else math.nan
+        return out
+
+
+# -- command line -------------------------------------------------------------------------
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        print(f'{_NAME}: error: {message}', file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog=_NAME, description=__doc__.split('\n\n')[0])
+    version = f'%(prog)s {package_version("ehs_plant")}'
+    p.add_argument('--version', action='version', version=version)
+    p.add_argument('--host', help='address to bind (default: board.host of the config)')
+    p.add_argument('--port', type=int, help='UDP port (0: a free one, printed on stdout)')
+    p.add_argument('--config', help='board YAML (default: the installed board.yaml)')
+    p.add_argument('--scenario', help='scenario name or YAML: period, plant, disturbance')
+    p.add_argument('--model', help='nominal model YAML (default: the installed model.yaml)')
+    p.add_argument(
+        '--true',
+        action='append',
+        default=[],
+        metavar='NAME=VALUE',
+        help='true-plant deviation of a model parameter (repeatable)',
+    )
+    p.add_argument('--period', type=float, help='sample period T [s] (overrides the scenario)')
+    p.add_argument('--dac-update', choices=[m.value for m in DacUpdate])
+    p.add_argument('--watchdog-ms', type=float, help='board watchdog [ms]')
+    p.add_argument(
+        '--max-command-age', type=int, help='a command must answer one of the last N+1 samples'
+    )
+    p.add_argument('--null-offset', type=float, help='true valve null offset [V]')
+    p.add_argument('--no-disturbance', action='store_true', help='switch eq-60 off')
+    p.add_argument(
+        '--load-at-engage',
+        action='store_true',
+        help='hold the eq-60 disturbance off until the board is armed with a command other '
+        'than 0 V (the engagement), and run its clock from 0 there',
+    )
+    p.add_argument('--theta0', type=float, default=0.0, help='initial angle, at rest [rad]')
+    p.add_argument('--duration', type=float, default=0.0, help='run length [s]; 0 = forever')
+    p.add_argument('--record', help='write the per-sample record here on exit (.npz|.csv)')
+    p.add_argument('--faults', help='fault YAML (flags below override it)')
+    for name, kind, spec in field_specs(FaultPlan):
+        unit = f' [{spec.unit}]'.replace('%', '%%') if spec.unit else ''  # argparse %-formats
+        p.add_argument(
+            f'--{name.replace("_", "-")}',
+            type=kind,
+            dest=f'fault_{name}',
+            help=f'fault injection: {spec.description}{unit} (docs/hardware.md section 2)',
+        )
+    return p
+
+
+def _scenario_sections(name: str) -> dict[str, Any]:
+    path = Path(name)
+    if path.suffix not in ('.yaml', '.yml'):
+        path = config_dir('ehs_workbench') / 'scenarios' / f'{name}.yaml'
+    if not path.is_file():
+        raise ConfigError(f'scenario {name!r} not found')
+    return section(load_yaml(path), 'scenario', path)
+
+
+def _build(args: argparse.Namespace) -> tuple[EmulatedBoard, float]:
+    base = load_board_settings(args.config)
+    values: dict[str, Any] = {f.name: getattr(base, f.name) for f in fields(base)}
+    values['dac_update'] = base.dac_update.value
+    for key in ('host', 'port', 'dac_update', 'watchdog_ms', 'max_command_age'):
+        if getattr(args, key) is not None:
+            values[key] = getattr(args, key)
+    settings = BoardSettings.from_mapping(values, 'arguments')
+    calibration = load_calibration(args.config)
+    defaults = load_plant_defaults('realtime')
+    plant_cfg, dist_cfg = defaults['plant'], defaults['disturbance']
+    period_s = float(defaults['node']['period'])
+    true_model: dict[str, Any] = {}
+    if args.scenario:
+        scen = _scenario_sections(args.scenario)
+        plant_cfg.update(section(scen, 'plant'))
+        dist_cfg = section(scen, 'disturbance')  # as a scenario: absent = off
+        period_s = float(scen.get('period', period_s))
+        true_model = section(scen, 'true_model')
+    for item in args.true:
+        name, sep, value = item.partition('=')
+        try:
+            true_model[name] = float(value)
+        except ValueError:
+            sep = ''
+        if not sep:
+            raise ConfigError(f'--true expects NAME=VALUE, got {item!r}')
+    if args.period is not None:
+        period_s = args.period
+    if args.no_disturbance:
+        dist_cfg = {**dist_cfg, 'enabled': False}
+    try:
+        period = period_ns(period_s)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    if period % 1000:
+        raise ConfigError(f'period {period_s} s is not a whole number of microseconds')
+    params = load_model(args.model).with_overrides(true_model)
+    sim = PlantSimulator(
+        params, Disturbance.from_mapping(dist_cfg), PlantConfig.from_mapping(plant_cfg)
+    )
+    sim.reset((args.theta0, 0.0, 0.0))
+    null = calibration.valve.null_offset if args.null_offset is None else args.null_offset
+    if not math.isfinite(null):
+        raise ConfigError(f'--null-offset must be finite, got {null}')
+    fault_flags = {
+        name: getattr(args, f'fault_{name}')
+        for name, _kind, _spec in field_specs(FaultPlan)
+        if getattr(args, f'fault_{name}') is not None
+    }
+    faults = (
+        load_fault_plan(args.faults, fault_flags)
+        if args.faults
+        else FaultPlan.from_mapping(fault_flags)
+    )
+    if not (math.isfinite(args.duration) and args.duration >= 0.0):
+        raise ConfigError(f'--duration must be >= 0, got {args.duration}')
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind((settings.host, settings.port))
+    except OSError as exc:
+        sock.close()
+        raise ConfigError(f'cannot bind udp {settings.host}:{settings.port}: {exc}') from None
+    sock.setblocking(False)
+    board = EmulatedBoard(
+        sock, settings, calibration, Plant(sim, null), period, faults, args.load_at_engage
+    )
+    return board, args.duration
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        board, duration = _build(args)
+    except (EhsError, ValueError, TypeError) as exc:
+        print(f'{_NAME}: error: {exc}', file=sys.stderr)
+        return 2
+
+    def _stop(_signum: int, _frame: object) -> None:
+        board.stop = True
+
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGTERM, _stop)
+    host, port = board.sock.getsockname()
+    s = board.settings
+    print(
+        f'{_NAME}: listening on udp {host}:{port} period_s={board.period / 1e9} '
+        f'dac_update={s.dac_update.value} watchdog_ms={s.watchdog_ms}',
+        flush=True,
+    )
+    try:
+        board.run(duration)
+    finally:
+        board.sock.close()
+        summary = board.summary()
+        if args.record:
+            board.record.write(Path(args.record), summary)
+        print(
+            f'{_NAME}: stopped: '
+            + ' '.join(f'{k}={v:g}' for k, v in summary.items() if v == v and v),
+            file=sys.stderr,
+            flush=True,
+        )
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

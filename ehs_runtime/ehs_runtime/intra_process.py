@@ -1,0 +1,187 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""In-process delivery of the loop topics between composed nodes, DDS after the sample.
+
+What rclcpp's intra-process communication does for C++ components, for the raw loop
+messages of the composed container (``ehs_launch --compose``, docs/realtime.md): a message
+that a node of the process publishes on a topic that another node of the process takes is
+handed to that node's callback directly, in publication order, and the DDS publication
+(for the recorder, the monitor, the live view and any tool) is held back until the sample
+has gone through the whole pipeline. In a real-time run the valve command is thus written
+to the board before any of the sample's eight messages is serialised into DDS: the
+sensor-to-valve latency is the cores' time, not the middleware's.
+
+Why it pays (``bench/bench_intra_process.py``, docs/realtime.md item 13): a raw ``publish``
+costs about a µs with no reader, some 15 µs with a reader in the same process (Fast DDS
+copies into its history and wakes its wait set), some 40 µs with one in another process;
+each ``take`` about 5 µs more. A reader that is never taken is no way out: its history
+fills, and each publication then costs up to hundreds of µs. So the bus takes the routed
+topics' DDS subscriptions of the nodes out of the graph (``destroy_subscription``) and
+hands their callbacks the messages itself; the publishers stay, for the other processes. The graph
+differs from the separate processes' only there: ``ehs_launch``'s monitor expects no DDS
+reader of a topic from a node composed beside its publisher (``Monitor(composed=...)``,
+with :data:`~ehs_runtime.contract.LOOP_PUBLISHER`), and
+:meth:`RawPublication.subscription_count` counts the in-process readers too. A message that
+another *process* publishes on a routed topic is not taken (a second source of a loop topic
+is a misconfiguration in any form).
+
+A node publishes through a :class:`RawPublication` (``raw_publication(node, publisher)``),
+which is the publisher's ``publish_raw`` until an :class:`IntraProcessBus` routes it. The
+bus is ROS-light: it touches only the rclpy objects the nodes give it.
+"""
+
+from __future__ import annotations
+
+import time
+import weakref
+from collections import deque
+from collections.abc import Callable, Sequence
+from typing import Any
+
+__all__ = ['IntraProcessBus', 'RawPublication', 'publications_of', 'raw_publication']
+
+Deliver = Callable[[bytes], Any]
+
+#: The publications each node made with :func:`raw_publication` (the bus finds them here).
+_PUBLICATIONS: weakref.WeakKeyDictionary[Any, list[RawPublication]] = weakref.WeakKeyDictionary()
+
+
+class RawPublication:
+    """A node's raw publication on one topic: call it with the serialized message.
+
+    Attributes
+    ----------
+    publisher : the rclpy publisher.
+    topic : its fully qualified topic name.
+    """
+
+    __slots__ = ('_send', 'in_process_readers', 'publisher', 'send_dds', 'topic')
+
+    def __init__(self, publisher: Any) -> None:
+        self.publisher = publisher
+        self.topic: str = publisher.topic_name
+        self.send_dds: Deliver = publisher.handle.publish_raw
+        self._send: Deliver = self.send_dds
+        self.in_process_readers = 0
+
+    def __call__(self, buf: bytes) -> None:
+        self._send(buf)
+
+    def tee(self, also: Deliver) -> None:
+        """Hand every DDS send to ``also`` as well, after it (a
+        :class:`~ehs_runtime.record_feed.RecordFeed`). Before any :meth:`route`: the
+        bus keeps the DDS send it finds."""
+        send = self.send_dds
+
+        def both(buf: bytes) -> None:
+            send(buf)
+            also(buf)
+
+        self.send_dds = both
+        if self._send is send:
+            self._send = both
+
+    def route(self, send: Deliver, readers: int) -> None:
+        """Send through ``send`` (the bus) to ``readers`` callbacks in the process."""
+        self._send = send
+        self.in_process_readers = readers
+
+    def subscription_count(self) -> int:
+        """The topic's readers: DDS subscriptions and the bus's callbacks."""
+        return int(self.publisher.get_subscription_count()) + self.in_process_readers
+
+
+def raw_publication(node: Any, publisher: Any) -> RawPublication:
+    """The :class:`RawPublication` of ``node``'s ``publisher`` (registered for a bus)."""
+    publication = RawPublication(publisher)
+    _PUBLICATIONS.setdefault(node, []).append(publication)
+    return publication
+
+
+def publications_of(nodes: Sequence[Any]) -> list[RawPublication]:
+    """Every :class:`RawPublication` that ``nodes`` made, in node order."""
+    return [p for n in nodes for p in _PUBLICATIONS.get(n, ())]
+
+
+class IntraProcessBus:
+    """Routes the topics that ``nodes`` both publish and take (raw) through the process.
+
+    Built after the nodes, before their spin loop (:class:`~ehs_runtime.node_runtime.
+    Spinner` ``bus=``); it destroys the DDS subscriptions it stands in for. While
+    :attr:`holding` (the spin loop sets it around the callbacks it runs) a routed
+    publication is queued for the nodes of the process and its DDS publication is held until
+    :meth:`flush`; outside the spin loop (a node's ``safe_state()`` at exit) the DDS
+    publication goes out at once.
+
+    Attributes
+    ----------
+    topics : the routed topics (fully qualified).
+    delivered : messages handed to a callback here.
+    holding : whether DDS publications are held (set by the spin loop).
+    """
+
+    def __init__(self, nodes: Sequence[Any]) -> None:
+        publications = publications_of(nodes)
+        produced = {p.topic for p in publications}
+        callbacks: dict[str, list[Deliver]] = {}
+        for node in nodes:
+            for sub in list(node.subscriptions):
+                if sub.raw and sub.topic_name in produced and not _with_info(sub):
+                    callbacks.setdefault(sub.topic_name, []).append(sub.callback)
+                    node.destroy_subscription(sub)
+        self.topics = tuple(sorted(callbacks))
+        self._queue: deque[tuple[tuple[Deliver, ...], bytes]] = deque()
+        self._held: list[tuple[Deliver, bytes]] = []
+        self.holding = False
+        self.delivered = 0
+        for p in publications:
+            if p.topic in callbacks:
+                readers = tuple(callbacks[p.topic])
+                p.route(self._sender(readers, p.send_dds), len(readers))
+
+    def _sender(self, callbacks: tuple[Deliver, ...], send_dds: Deliver) -> Deliver:
+        enqueue, hold = self._queue.append, self._held.append
+
+        def publish(buf: bytes) -> None:
+            enqueue((callbacks, buf))
+            if self.holding:
+                hold((send_dds, buf))
+            else:
+                send_dds(buf)
+
+        return publish
+
+    @property
+    def pending(self) -> bool:
+        """Whether messages wait for their callbacks."""
+        return bool(self._queue)
+
+    def deliver(self, deadline_ns: int) -> int:
+        """Hand the queued messages (and those their callbacks publish) to their callbacks,
+        in publication order, until none is left or ``deadline_ns`` (``time.monotonic_ns``)
+        has passed; the number of callbacks run."""
+        queue = self._queue
+        ran = 0
+        while queue:
+            callbacks, buf = queue.popleft()
+            for callback in callbacks:
+                callback(buf)
+            ran += len(callbacks)
+            if time.monotonic_ns() >= deadline_ns:
+                break
+        self.delivered += ran
+        return ran
+
+    def flush(self) -> None:
+        """Send the held DDS publications, in order."""
+        held = self._held
+        if held:
+            for send, buf in held:
+                send(buf)
+            held.clear()
+
+
+def _with_info(sub: Any) -> bool:
+    from rclpy.subscription import Subscription
+
+    return bool(sub._callback_type is Subscription.CallbackType.WithMessageInfo)

@@ -1,0 +1,195 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""``ehs_campaign``: robustness campaigns over uncertain plants, locally or on Dask.
+
+::
+
+    ehs_campaign run CAMPAIGN.yaml --out DIR [--samples N] [--workers N]
+                                   [--scheduler tcp://HOST:8786] [--resume]
+    ehs_campaign report DIR --plots DIR [--json PATH]
+
+``run`` checks the whole campaign file first (a bad key or an impossible distribution
+stops it before any run), then runs every (draw, controller) on a local process pool (all
+cores by default) or on the Dask cluster at ``--scheduler``, writing each row as it finishes
+(:mod:`~ehs_workbench.campaign.store`), with a progress bar (runs done, failures, ETA).
+Stopped (Ctrl-C, a kill, a lost machine), it continues exactly with ``--resume``.
+
+``report`` prints the tables (Markdown), writes the JSON summary and draws the figures
+(:mod:`~ehs_workbench.campaign.report`).
+
+Exit codes: 0 done (failed runs are results, not errors), 2 bad input, 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections import Counter
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from ehs_runtime.errors import EhsError
+from ehs_runtime.version import add_version_argument
+
+__all__ = ['main']
+
+_PREFIX = '[ehs_campaign]'
+
+
+def _log(message: str) -> None:
+    print(f'{_PREFIX} {message}', file=sys.stderr, flush=True)
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def _positive(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'must be >= 1, got {value}')
+    return value
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from ehs_workbench.campaign.cluster import package_fingerprint
+    from ehs_workbench.campaign.sampling import draws
+    from ehs_workbench.campaign.spec import load_campaign
+    from ehs_workbench.campaign.store import ResultStore
+
+    campaign = load_campaign(args.campaign, samples=args.samples)
+    all_draws = draws(campaign)
+    store = ResultStore(args.out, campaign, all_draws)
+    done = store.open(args.resume, package_fingerprint())
+    try:
+        return _execute(args, store, done)
+    finally:
+        store.close()
+
+
+def _execute(args: argparse.Namespace, store: Any, done: set) -> int:
+    """Run what ``store`` has not recorded yet, with a progress bar."""
+    from tqdm import tqdm
+
+    from ehs_workbench.campaign.cluster import run_dask
+    from ehs_workbench.campaign.execute import make_tasks, run_local
+    from ehs_workbench.campaign.store import read_rows
+
+    campaign, all_draws = store.campaign, store.draws
+    tasks = make_tasks(campaign, all_draws, done)
+    total = len(all_draws) * len(campaign.controllers)
+    outcomes: Counter[str] = Counter()
+    if done:
+        outcomes.update(read_rows(args.out)['outcome'].to_pylist())
+    where = args.scheduler or f'{args.workers or _cores()} local processes'
+    _log(
+        f'campaign {campaign.name} ({campaign.hash}): {len(all_draws)} draws x '
+        f'{len(campaign.controllers)} controllers = {total} runs, {len(done)} already done; '
+        f'{len(tasks)} to run on {where}; results in {args.out}'
+    )
+    bar = tqdm(
+        total=total,
+        initial=len(done),
+        unit='run',
+        desc=campaign.name,
+        smoothing=0.05,
+        mininterval=0.5,
+        dynamic_ncols=True,
+        disable=args.no_progress,
+    )
+
+    def on_row(row: dict) -> None:
+        store.append(row)
+        outcomes[row['outcome']] += 1
+        bar.update(1)
+        bar.set_postfix(failed=sum(v for k, v in outcomes.items() if k != 'ok'), refresh=False)
+
+    try:
+        if args.scheduler:
+            run_dask(tasks, args.scheduler, on_row, lambda n: _log(f'{n} Dask workers'))
+        else:
+            run_local(tasks, args.workers or _cores(), on_row)
+    except KeyboardInterrupt:
+        bar.close()
+        recorded = sum(outcomes.values())
+        _log(f'interrupted: {recorded} of {total} runs recorded; continue with --resume')
+        return 130
+    bar.close()
+    store.compact()
+    failed = {k: v for k, v in outcomes.items() if k != 'ok'}
+    _log(
+        f'done: {sum(outcomes.values())} runs, outcomes {dict(sorted(outcomes.items()))}'
+        + (f' ({sum(failed.values())} failed)' if failed else '')
+    )
+    _log(f'report: ehs_campaign report {args.out} --plots {Path(args.out) / "figures"}')
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from ehs_workbench.campaign.report import draw_figures, format_summary, summarize
+    from ehs_workbench.campaign.store import read_meta, read_rows
+    from ehs_workbench.offline import write_json
+
+    meta = read_meta(args.dir)
+    table = read_rows(args.dir)
+    doc = summarize(table, meta)
+    print(format_summary(doc))
+    if args.json:
+        write_json(doc, args.json)
+        _log(f'wrote {args.json}')
+    files = draw_figures(table, meta, doc, args.plots)
+    _log(f'drew {len(files)} files in {args.plots}')
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog='ehs_campaign',
+        description='Monte Carlo and one-factor-at-a-time robustness campaigns: every '
+        'controller on the same drawn plants, on all local cores or a Dask cluster.',
+    )
+    add_version_argument(parser, 'ehs_workbench')
+    sub = parser.add_subparsers(dest='command', required=True)
+    run = sub.add_parser('run', help='run (or --resume) a campaign')
+    run.add_argument(
+        'campaign', help='campaign YAML, or an installed campaign name (paper_robustness)'
+    )
+    run.add_argument('--out', required=True, help='results folder')
+    run.add_argument(
+        '--samples', type=_positive, help='override sampling.samples (oat: sampling.levels)'
+    )
+    run.add_argument('--workers', type=_positive, help='local processes (default: every core)')
+    run.add_argument('--scheduler', metavar='ADDR', help='Dask scheduler, e.g. tcp://HOST:8786')
+    run.add_argument('--resume', action='store_true', help='continue the campaign in --out')
+    run.add_argument('--no-progress', action='store_true', help='no progress bar')
+    run.set_defaults(func=cmd_run)
+    report = sub.add_parser('report', help='tables, JSON and figures of a campaign folder')
+    report.add_argument('dir', help='results folder of ehs_campaign run')
+    report.add_argument('--plots', metavar='DIR', required=True, help='folder of the figures')
+    report.add_argument('--json', metavar='PATH', help='write the summary as JSON')
+    report.set_defaults(func=cmd_report)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if getattr(args, 'scheduler', None) and args.workers:
+        print(
+            'ehs_campaign: error: --workers is for the local pool, not --scheduler',
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        return args.func(args)
+    except EhsError as exc:
+        print(f'ehs_campaign: error: {exc}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

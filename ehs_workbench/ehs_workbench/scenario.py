@@ -1,0 +1,194 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Scenario files: what a run simulates (reference, disturbances, plant, overrides, metrics).
+
+A scenario is a YAML mapping under the key ``scenario``::
+
+    scenario:
+      name: case1                      # the key of this run in results and bag names
+      description: free text
+      duration: 10.0                   # [s]
+      period: 1.0e-3                   # control period T [s]
+      reference: {type: step, time: 5.0, amplitude: 0.3927}   # ehs_planner.references
+      disturbance: {enabled: true, d1_amplitude: 500.0, ...}  # eq 60
+      plant: {substeps: 20, valve_limit: .inf, ...}           # ehs_plant PlantConfig
+      true_model: {J: 0.22}            # true plant = nominal model + these deviations
+      planner: {law: sat}              # overrides of ehs_planner/config/planner.yaml
+      observers: {}                    # overrides of ehs_observers/config/observers.yaml
+      controller: {}                   # overrides of ehs_controller/config/controller.yaml
+      metrics: {windows: [[1.0, 3.0], [7.0, 9.0]]}           # steady-state windows [s]
+      latency: {fixed: 4.0e-4, dac_update: next_tick}   # offline only (ehs_workbench.latency)
+
+The paper's two case studies ship as ``config/scenarios/case1.yaml`` and ``case2.yaml``
+(:data:`BUILTIN_SCENARIOS`, what ``all`` runs); every YAML in that folder is a shipped
+scenario, named by its file name (:func:`shipped_scenarios`, ``ehs_offline --list``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ehs_plant.simulator import Disturbance, PlantConfig
+from ehs_runtime.config import config_dir, load_yaml, section
+from ehs_runtime.errors import ConfigError, ParameterError
+from ehs_runtime.timebase import SampledRun, period_ns
+from ehs_workbench.latency import LatencyParams
+
+__all__ = [
+    'BUILTIN_SCENARIOS',
+    'Scenario',
+    'load_scenario',
+    'scenario_path',
+    'scenarios_dir',
+    'shipped_scenarios',
+    'write_shortened',
+]
+
+BUILTIN_SCENARIOS = ('case1', 'case2')
+
+_KEYS = {
+    'name',
+    'description',
+    'duration',
+    'period',
+    'reference',
+    'disturbance',
+    'plant',
+    'true_model',
+    'planner',
+    'observers',
+    'controller',
+    'metrics',
+    'latency',
+}
+
+
+@dataclass(frozen=True)
+class Scenario(SampledRun):
+    """A validated scenario (see the module docstring for the YAML form)."""
+
+    name: str
+    duration: float
+    period: float
+    reference: dict[str, Any]
+    disturbance: Disturbance = field(default_factory=Disturbance)
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    true_model: dict[str, Any] = field(default_factory=dict)
+    planner: dict[str, Any] = field(default_factory=dict)
+    observers: dict[str, Any] = field(default_factory=dict)
+    controller: dict[str, Any] = field(default_factory=dict)
+    windows: tuple[tuple[float, float], ...] = ()
+    description: str = ''
+    source: str = ''
+    #: Command latency of the offline loop (ehs_workbench.latency); None: none (the default).
+    latency: LatencyParams | None = None
+
+    def __post_init__(self) -> None:
+        if not self.name or not isinstance(self.name, str):
+            raise ParameterError('scenario name must be a non-empty string')
+        for what, value in (('duration', self.duration), ('period', self.period)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ParameterError(f'scenario {what} must be a positive number, got {value!r}')
+        period_ns(self.period)
+        if self.samples < 1:
+            raise ParameterError('scenario duration must cover at least one period')
+        for lo, hi in self.windows:
+            if not (0.0 <= lo < hi):
+                raise ParameterError(f'metrics window [{lo}, {hi}) is empty or negative')
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], source: str = '<mapping>') -> Scenario:
+        """Build from the mapping under ``scenario:``."""
+        unknown = set(data) - _KEYS
+        if unknown:
+            raise ParameterError(
+                f'{source}: unknown scenario key(s): {", ".join(sorted(unknown))}'
+            )
+        if 'reference' not in data or not isinstance(data['reference'], Mapping):
+            raise ParameterError(f'{source}: a scenario needs a reference mapping')
+        metrics = section(data, 'metrics', source)
+        windows = tuple((float(lo), float(hi)) for lo, hi in metrics.get('windows', []))
+        try:
+            return cls(
+                name=str(data.get('name', Path(source).stem)),
+                description=str(data.get('description', '')),
+                duration=float(data.get('duration', 10.0)),
+                period=float(data.get('period', 1.0e-3)),
+                reference=dict(data['reference']),
+                disturbance=Disturbance.from_mapping(section(data, 'disturbance', source)),
+                plant=PlantConfig.from_mapping(section(data, 'plant', source)),
+                true_model=section(data, 'true_model', source),
+                planner=section(data, 'planner', source),
+                observers=section(data, 'observers', source),
+                controller=section(data, 'controller', source),
+                windows=windows,
+                source=source,
+                latency=(
+                    LatencyParams.from_mapping(section(data, 'latency', source))
+                    if 'latency' in data
+                    else None
+                ),
+            )
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(f'{source}: {exc}') from exc
+
+
+def scenarios_dir() -> Path:
+    """The installed folder of the shipped scenario YAML files."""
+    return config_dir('ehs_workbench') / 'scenarios'
+
+
+def shipped_scenarios() -> tuple[str, ...]:
+    """Names of the shipped scenarios (the YAML files of :func:`scenarios_dir`), sorted."""
+    return tuple(sorted(p.stem for p in scenarios_dir().glob('*.yaml')))
+
+
+def scenario_path(name_or_path: str | Path) -> Path:
+    """A shipped scenario name (``case1``) or a path to a scenario YAML."""
+    path = Path(name_or_path)
+    if path.suffix in ('.yaml', '.yml'):
+        if not path.is_file():
+            problem = 'is not a file' if path.exists() else 'not found'
+            raise ConfigError(f'scenario file {path} {problem}')
+        return path
+    builtin = scenarios_dir() / f'{name_or_path}.yaml'
+    if not builtin.is_file():
+        raise ConfigError(
+            f'unknown scenario {name_or_path!r}: give a YAML path or one of the shipped '
+            f'scenarios: {", ".join(shipped_scenarios())}'
+        )
+    return builtin
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load and validate a scenario by built-in name or YAML path."""
+    path = scenario_path(name_or_path)
+    data = load_yaml(path)
+    if 'scenario' not in data:
+        raise ConfigError(f'{path}: the top-level key must be `scenario:`')
+    return Scenario.from_mapping(section(data, 'scenario', path), source=str(path))
+
+
+def write_shortened(name: str, duration: float, folder: Path, step_time: float = 0.25) -> Path:
+    """A shipped scenario shortened to ``duration`` [s], written to ``folder``; its path.
+
+    A step reference is moved to ``step_time`` so the step happens in the short run, and
+    the metrics window becomes the whole run (``<name>_short``: the shortened case 1 / case 2
+    of the tests and the studies; the other sections are the scenario's own).
+    """
+    import yaml
+
+    data = yaml.safe_load(scenario_path(name).read_text(encoding='utf-8'))
+    body = data['scenario']
+    body['name'] = f'{name}_short'
+    body['duration'] = duration
+    if body['reference']['type'] == 'step':
+        body['reference']['time'] = step_time
+    body['metrics'] = {'windows': [[0.0, duration]]}
+    path = Path(folder) / f'{name}_short.yaml'
+    path.write_text(yaml.safe_dump(data), encoding='utf-8')
+    return path

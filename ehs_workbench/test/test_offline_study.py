@@ -1,0 +1,231 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The offline study (case 1 and case 2 × the three controllers) against the paper's results.
+
+``ehs_offline`` runs once per module, in-process through :func:`ehs_workbench.offline.main` with
+``--json``; every test reads that document (or the run records behind it). The expectations
+are the paper's qualitative results (docs/spec.md §5), each checked on its own:
+
+- ordering Proposed < DESO-BC < SESO-BC in Me, μ and σ, in both cases;
+- the proposed controller never leaves its funnel;
+- absolute errors of the paper's order of magnitude (0.05× … 2× Tables 2 and 3: docs/spec.md §5
+  reports an independent implementation several times below the paper);
+- ratios between controllers of the paper's order (within a factor 3).
+
+No timing assertions here (see bench/bench_offline.py).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ehs_controller.variants import PAPER_TABLES, VARIANTS
+from ehs_workbench import offline
+from ehs_workbench.metrics import METRIC_KEYS
+
+CASES = ('case1', 'case2')
+CONTROLLERS = ('proposed', 'deso_bc', 'seso_bc')
+PAPER_KEYS = {'Me': 'me', 'mu': 'mu', 'sigma': 'sigma'}
+COUNTER_KEYS = ('funnel_violations', 'plant_sqrt_clamps', 'valve_saturations', 'samples')
+
+
+@pytest.fixture(scope='module')
+def study(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """``ehs_offline --scenario all --controller all --json …`` run in-process, once.
+
+    Returns the JSON document, the printed tables and the run records (captured from
+    :func:`ehs_workbench.offline.run_study`, which ``main`` calls).
+    """
+    out = tmp_path_factory.mktemp('study') / 'offline.json'
+    captured: dict = {}
+    real_run_study = offline.run_study
+
+    def spy(*args, **kwargs):
+        records, doc = real_run_study(*args, **kwargs)
+        captured['records'] = records
+        return records, doc
+
+    text = io.StringIO()
+    with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(text):
+        mp.setattr(offline, 'run_study', spy)
+        rc = offline.main(
+            ['--scenario', 'all', '--controller', 'all', '--json', str(out), '--quiet']
+        )
+    assert rc == 0
+    return {
+        'doc': json.loads(out.read_text(encoding='utf-8')),
+        'text': text.getvalue(),
+        'records': captured['records'],
+    }
+
+
+def test_json_has_the_offline_study_schema(study):
+    doc = study['doc']
+    assert list(doc) == [*CASES, 'meta']
+    for case in CASES:
+        assert list(doc[case]) == list(CONTROLLERS)
+        for controller in CONTROLLERS:
+            result = doc[case][controller]
+            for key in (*METRIC_KEYS, *COUNTER_KEYS, 'wall_s'):
+                assert key in result, (case, controller, key)
+            for key in METRIC_KEYS:
+                assert isinstance(result[key], float), (case, controller, key)
+                assert math.isfinite(result[key]), (case, controller, key)
+            assert result['samples'] == 10000
+    meta = doc['meta']
+    assert meta['source'] == 'offline'
+    assert set(meta['scenarios']) == set(CASES)
+    assert meta['units']['Me'] == 'rad'
+    for key in ('created', 'git', 'python'):
+        assert isinstance(meta[key], str), key
+        assert meta[key], key
+
+
+def test_printed_tables_show_ours_beside_the_paper(study):
+    text = study['text']
+    for case in CASES:
+        assert f'== {case}: tracking error in 1e-4 rad (ours | paper | ours/paper) ==' in text
+    for label in ('Proposed', 'DESO-BC', 'SESO-BC', 'ratios to Proposed'):
+        assert label in text
+
+
+@pytest.mark.parametrize('case', CASES)
+@pytest.mark.parametrize('metric', ['Me', 'mu', 'sigma'])
+def test_proposed_beats_deso_bc_beats_seso_bc(study, case, metric):
+    runs = study['doc'][case]
+    proposed, deso, seso = (runs[c][metric] for c in CONTROLLERS)
+    assert proposed < deso < seso, (case, metric, proposed, deso, seso)
+
+
+@pytest.mark.parametrize('case', CASES)
+def test_proposed_error_stays_inside_funnel(study, case):
+    result = study['doc'][case]['proposed']
+    assert result['funnel_max_ratio'] < 1.0
+    assert result['funnel_violations'] == 0
+
+
+@pytest.mark.parametrize('case', CASES)
+@pytest.mark.parametrize('controller', CONTROLLERS)
+def test_steady_error_is_of_the_papers_order_of_magnitude(study, case, controller):
+    ours = study['doc'][case][controller]
+    paper = PAPER_TABLES[case][controller]
+    for metric, field in PAPER_KEYS.items():
+        ratio = ours[metric] / getattr(paper, field)
+        assert 0.05 <= ratio <= 2.0, (case, controller, metric, ratio)
+
+
+@pytest.mark.parametrize('case', CASES)
+@pytest.mark.parametrize('baseline', ['deso_bc', 'seso_bc'])
+def test_controller_ratios_are_of_the_papers_order(study, case, baseline):
+    runs = study['doc'][case]
+    paper = PAPER_TABLES[case]
+    for metric, field in PAPER_KEYS.items():
+        ours = runs[baseline][metric] / runs['proposed'][metric]
+        theirs = getattr(paper[baseline], field) / getattr(paper['proposed'], field)
+        assert 1.0 / 3.0 <= ours / theirs <= 3.0, (case, baseline, metric, ours, theirs)
+
+
+@pytest.mark.parametrize('case', CASES)
+@pytest.mark.parametrize('controller', CONTROLLERS)
+def test_every_command_is_finite(study, case, controller):
+    record = study['records'][case][controller]
+    assert np.isfinite(record.signals['u']).all()
+    assert np.isfinite(record.signals['u_applied']).all()
+    assert np.isfinite(record.signals['x1']).all()
+    assert math.isfinite(study['doc'][case][controller]['peak_u'])
+
+
+def test_json_equals_the_run_records(study):
+    for case in CASES:
+        for controller in CONTROLLERS:
+            assert study['doc'][case][controller] == pytest.approx(
+                study['records'][case][controller].result()
+            )
+
+
+SETPOINTS_YAML = """\
+scenario:
+  name: my_setpoints
+  description: a user's sequence of setpoints
+  duration: 2.0
+  reference:
+    type: sequence
+    setpoints: [[0.2, 0.1], [1.0, -0.05]]
+  planner: {bounds: capability}
+  metrics:
+    windows: [[0.7, 1.0], [1.5, 2.0]]
+"""
+
+
+def test_user_scenario_yaml_runs_and_is_keyed_by_its_name(tmp_path: Path):
+    path = tmp_path / 'setpoints.yaml'
+    path.write_text(SETPOINTS_YAML, encoding='utf-8')
+    out = tmp_path / 'out.json'
+    argv = ['--scenario', str(path), '--controller', 'proposed', '--json', str(out), '--quiet']
+    assert offline.main(argv) == 0
+    doc = json.loads(out.read_text(encoding='utf-8'))
+    assert list(doc) == ['my_setpoints', 'meta']
+    result = doc['my_setpoints']['proposed']
+    assert result['samples'] == 2000
+    assert doc['meta']['scenarios'] == {'my_setpoints': str(path)}
+    for key in METRIC_KEYS:
+        assert math.isfinite(result[key]), key
+    assert result['funnel_max_ratio'] < 1.0
+    assert result['Me_raw'] < 1e-3  # settled on each setpoint inside the windows
+
+
+BAD_SCENARIOS = {
+    'unknown_key': (
+        'scenario:\n  name: bad\n  reference: {type: constant, value: 0.0}\n  gain: 3.0\n',
+        'unknown scenario key(s): gain',
+    ),
+    'negative_duration': (
+        'scenario:\n  name: bad\n  duration: -1.0\n  reference: {type: constant, value: 0.0}\n',
+        'duration must be a positive number',
+    ),
+    'missing_reference': (
+        'scenario:\n  name: bad\n  duration: 1.0\n',
+        'needs a reference',
+    ),
+    'unknown_reference_type': (
+        'scenario:\n  name: bad\n  duration: 0.01\n  reference: {type: ramp, slope: 1.0}\n',
+        'reference type must be one of',
+    ),
+    'not_a_scenario': ('planner: {law: sat}\n', 'top-level key must be `scenario:`'),
+}
+
+
+@pytest.mark.parametrize('kind', sorted(BAD_SCENARIOS))
+def test_bad_scenario_file_exits_2_with_a_clear_message(tmp_path: Path, capsys, kind):
+    text, message = BAD_SCENARIOS[kind]
+    path = tmp_path / f'{kind}.yaml'
+    path.write_text(text, encoding='utf-8')
+    assert offline.main(['--scenario', str(path), '--controller', 'proposed', '--quiet']) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('ehs_offline: error: ')
+    assert message in err
+    assert 'Traceback' not in err
+
+
+def test_missing_scenario_file_exits_2(tmp_path: Path, capsys):
+    missing = tmp_path / 'nowhere.yaml'
+    assert offline.main(['--scenario', str(missing), '--quiet']) == 2
+    assert f'scenario file {missing} not found' in capsys.readouterr().err
+
+
+def test_unknown_controller_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as exc:
+        offline.main(['--scenario', 'case1', '--controller', 'pid', '--quiet'])
+    assert exc.value.code == 2
+    assert "unknown controller 'pid'" in capsys.readouterr().err
+
+
+def test_every_variant_is_in_the_study():
+    assert tuple(VARIANTS) == CONTROLLERS
