@@ -44,7 +44,7 @@ from std_srvs.srv import SetBool
 from ehs_hardware.board.protocol import Status
 from ehs_runtime import contract
 from ehs_runtime.config import config_path, load_yaml
-from ehs_runtime.node_runtime import Spinner
+from ehs_runtime.spinner import Spinner
 
 
 def main() -> int:

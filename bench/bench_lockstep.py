@@ -14,7 +14,7 @@ last sample, no start-up), the CPU of every process of the graph over the runnin
 (utime + stime from ``/proc/<pid>/stat`` between the launcher's "starting time" and
 "scenario complete" lines, as µs per step and as % of one core) and the load average, which
 says how quiet the machine was. ``--profile`` then runs each form once more with
-``EHS_PROFILE`` set (:func:`ehs_runtime.node_runtime.profiled`: every node's spin loop under
+``EHS_PROFILE`` set (:func:`ehs_runtime.lifecycle.profiled`: every node's spin loop under
 cProfile) and prints the top entries of the estimator (separate) and of the container
 (composed); profiled runs are slower and are not counted in the throughput.
 

@@ -98,7 +98,7 @@ def _child(role: str, samples: int, subscribe_all: bool) -> int:
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
     from ehs_plant import contract
-    from ehs_runtime.node_runtime import make_spinner
+    from ehs_runtime.spinner import make_spinner
 
     qos = contract.LOOP_QOS
     rclpy.init()
@@ -310,7 +310,7 @@ def _wait_graph(env: RosEnv, subs: dict[str, int], pubs: dict[str, int], timeout
     from std_srvs.srv import Trigger
 
     from ehs_runtime.contract import SERVICE_SIM_START
-    from ehs_runtime.node_runtime import Spinner
+    from ehs_runtime.spinner import Spinner
 
     os.environ.update({k: env.env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR')})
     context = Context()

@@ -18,7 +18,7 @@ from sensor_msgs.msg import FluidPressure, JointState
 from std_srvs.srv import SetBool
 
 from ehs_runtime import contract
-from ehs_runtime.node_runtime import Spinner
+from ehs_runtime.spinner import Spinner
 
 T_NS = 1_000_000
 PLANT = 'ehs_plant.plant_node'

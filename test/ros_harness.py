@@ -297,7 +297,7 @@ def child_processes(pid: int) -> dict[int, str]:
 def spin_until(
     spinner: Any, condition: Callable[[], bool], timeout: float, what: str = 'condition'
 ) -> None:
-    """Spin ``spinner`` (a node_runtime spinner) until ``condition()``; fail on timeout."""
+    """Spin ``spinner`` (an ehs_runtime.spinner spinner) until ``condition()``; fail on timeout."""
     deadline = time.monotonic() + timeout
     while not condition():
         left = deadline - time.monotonic()

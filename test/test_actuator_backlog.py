@@ -32,7 +32,7 @@ from ehs_hardware.backend import (
 from ehs_hardware.board.settings import DacUpdate
 from ehs_hardware.safety import SafetyLimits
 from ehs_runtime import contract
-from ehs_runtime.node_runtime import Spinner
+from ehs_runtime.spinner import Spinner
 
 pytestmark = pytest.mark.ros
 

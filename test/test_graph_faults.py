@@ -39,7 +39,7 @@ class DiagnosticsWatch:
     def __init__(self, node) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
 
-        from ehs_runtime.node_runtime import Spinner
+        from ehs_runtime.spinner import Spinner
 
         self.last: dict[str, object] = {}
         node.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, self._on, 100)

@@ -14,7 +14,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Float64
 
 from ehs_runtime.intra_process import IntraProcessBus, raw_publication
-from ehs_runtime.node_runtime import Spinner
+from ehs_runtime.spinner import Spinner
 
 pytestmark = pytest.mark.ros
 

@@ -23,7 +23,7 @@ from ehs_plant.simulator import Disturbance, PlantConfig, PlantSimulator
 from ehs_runtime import contract
 from ehs_runtime.config import load_model
 from ehs_runtime.model import x3_from_pressures
-from ehs_runtime.node_runtime import Spinner
+from ehs_runtime.spinner import Spinner
 
 pytestmark = pytest.mark.ros
 

@@ -34,7 +34,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from ehs_runtime import contract
 from ehs_runtime.contract import TOPIC_TYPES, resolve
-from ehs_runtime.node_runtime import Spinner
+from ehs_runtime.spinner import Spinner
 from ehs_workbench.bag.format import message_definition, typestore
 from ehs_workbench.bag.recover import recover, salvage
 

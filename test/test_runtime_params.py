@@ -31,7 +31,7 @@ from ehs_planner.config import load_planner_params
 from ehs_planner.planner import TrajectoryPlanner
 from ehs_runtime import contract
 from ehs_runtime.config import load_model
-from ehs_runtime.node_runtime import Spinner
+from ehs_runtime.spinner import Spinner
 from ehs_runtime.timebase import sample_time
 
 pytestmark = pytest.mark.ros

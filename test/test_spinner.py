@@ -9,7 +9,7 @@ import time
 import pytest
 from std_msgs.msg import Float64
 
-from ehs_runtime.node_runtime import Spinner
+from ehs_runtime.spinner import Spinner
 
 pytestmark = pytest.mark.ros
 

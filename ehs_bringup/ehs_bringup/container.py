@@ -17,7 +17,7 @@ DDS publication is held until the sample has passed through all of them
 (:mod:`~ehs_runtime.intra_process`, as rclcpp's intra-process communication:
 in real time the valve command leaves before the sample's messages go into DDS;
 ``EHS_INTRA_PROCESS=0`` turns it off). And one
-:class:`~ehs_runtime.node_runtime.Spinner` over all of them, ``Spinner(nodes, drain=True)``,
+:class:`~ehs_runtime.spinner.Spinner` over all of them, ``Spinner(nodes, drain=True)``,
 waits on one rcl wait set over every node's entities and, after each wake-up, *drains*: it
 takes the messages of every subscription in the order one sample flows
 (:data:`~ehs_runtime.contract.PIPELINE_TOPICS`: sensors, estimate, references,
@@ -59,7 +59,7 @@ from ehs_observers.estimator_node import EstimatorNode
 from ehs_planner.planner_node import PlannerNode
 from ehs_plant.plant_node import PlantNode
 from ehs_runtime import contract
-from ehs_runtime.node_runtime import run_nodes
+from ehs_runtime.lifecycle import run_nodes
 
 __all__ = [
     'CONTROL_FACTORIES',
@@ -107,7 +107,7 @@ def run_container(
     """Construct the nodes, spin them together, return the exit code (see the module doc).
 
     Spinning stops when any node sets ``exit_code`` (the plant at the end of a lockstep run);
-    that code is returned. The lifecycle is :func:`~ehs_runtime.node_runtime.run_nodes`;
+    that code is returned. The lifecycle is :func:`~ehs_runtime.lifecycle.run_nodes`;
     the container takes SIGINT/SIGTERM itself, so every ``safe_state()`` runs with the
     context up (the valve driver publishes the ``valve/applied`` of its safe state).
     """

@@ -37,7 +37,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from ehs_bringup.live_view_node import LiveViewNode
-from ehs_runtime.node_runtime import Spinner
+from ehs_runtime.spinner import Spinner
 
 __all__ = ['LiveViewHost']
 

@@ -85,12 +85,8 @@ from ehs_runtime import contract, wire
 from ehs_runtime.config import config_path, load_yaml, section
 from ehs_runtime.diagnostics import Diagnostics, Report, StatusRule
 from ehs_runtime.errors import ParameterError
-from ehs_runtime.node_runtime import (
-    HelpRow,
-    help_row,
-    help_rows,
-    run_nodes,
-)
+from ehs_runtime.lifecycle import run_nodes
+from ehs_runtime.node_help import HelpRow, help_row, help_rows
 from ehs_runtime.params import FieldError, Params, Spec, param
 from ehs_runtime.ros_params import declare_value, from_parameters, unused_overrides
 from ehs_runtime.timebase import NS_PER_S

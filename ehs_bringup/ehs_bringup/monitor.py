@@ -34,7 +34,7 @@ from ehs_controller.params import load_controller_params
 from ehs_controller.variants import VARIANTS
 from ehs_runtime import contract, wire
 from ehs_runtime.diagnostics import unmatched_inputs
-from ehs_runtime.node_runtime import Spinner, make_spinner
+from ehs_runtime.spinner import Spinner, make_spinner
 from ehs_runtime.timebase import aligned_stamps, stamp_time
 from ehs_workbench.metrics import tracking_metrics
 from ehs_workbench.scenario import Scenario

@@ -19,7 +19,7 @@ docs/recording.md):
 - ``custom_data``: scenario (name, file and text), controller, git revision, the nodes'
   parameters and the command that repeats the run; at the end also the recorder's figures.
 
-Per wake-up the :class:`~ehs_runtime.node_runtime.Spinner` hands over every ready message;
+Per wake-up the :class:`~ehs_runtime.spinner.Spinner` hands over every ready message;
 the callbacks only read the stamp and queue the bytes, and the batch is sorted by log time and
 written after the wake-up. Every ``flush_period`` s of wall time the chunk in progress goes to
 the OS, which bounds what a SIGKILL loses (``ehs_bag_recover`` salvages the rest).
@@ -61,7 +61,8 @@ from ehs_runtime import contract
 from ehs_runtime.contract import TOPIC_TYPES
 from ehs_runtime.diagnostics import Diagnostics, Report, StatusRule
 from ehs_runtime.errors import ConfigError, ParameterError
-from ehs_runtime.node_runtime import HelpRow, Spinner, help_rows, run_nodes
+from ehs_runtime.lifecycle import run_nodes
+from ehs_runtime.node_help import HelpRow, help_rows
 from ehs_runtime.params import FieldError, Params, param
 from ehs_runtime.record_feed import decode_batch
 from ehs_runtime.ros_params import (
@@ -70,6 +71,7 @@ from ehs_runtime.ros_params import (
     from_parameters,
     unused_overrides,
 )
+from ehs_runtime.spinner import Spinner
 from ehs_runtime.throttled_log import ThrottledLog
 from ehs_runtime.timebase import NS_PER_S
 from ehs_runtime.wire import MalformedMessageError

@@ -64,7 +64,8 @@ from ehs_runtime.diagnostics import (
 )
 from ehs_runtime.engagement import ENGAGED, STANDBY, STOPPED, Engagement, EngagementSettings
 from ehs_runtime.intra_process import raw_publication
-from ehs_runtime.node_runtime import HelpRow, help_rows, model_file_row, run_node
+from ehs_runtime.lifecycle import run_node
+from ehs_runtime.node_help import HelpRow, help_rows, model_file_row
 from ehs_runtime.params import Params, mode_param, param, period_param
 from ehs_runtime.ros_params import (
     RuntimeParameters,

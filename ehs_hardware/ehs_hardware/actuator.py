@@ -59,7 +59,7 @@ from ehs_hardware.safety import (
 from ehs_runtime import contract, wire
 from ehs_runtime.diagnostics import Diagnostics, RateMeter, Report, StatusRule
 from ehs_runtime.intra_process import raw_publication
-from ehs_runtime.node_runtime import steady_clock
+from ehs_runtime.spinner import steady_clock
 from ehs_runtime.timebase import NS_PER_S
 
 __all__ = ['Actuator']

@@ -30,9 +30,10 @@ from ehs_hardware.board_backend import BoardBackend
 from ehs_hardware.safety import SafetyLimits
 from ehs_runtime.config import config_path
 from ehs_runtime.errors import ParameterError
-from ehs_runtime.node_runtime import run_nodes, steady_clock
+from ehs_runtime.lifecycle import run_nodes
 from ehs_runtime.params import FieldError, Params, param, period_param
 from ehs_runtime.ros_params import from_parameters
+from ehs_runtime.spinner import steady_clock
 from ehs_runtime.timebase import NS_PER_S
 
 __all__ = ['ValveDriverNode', 'ValveDriverSettings', 'main', 'parse_board_address']

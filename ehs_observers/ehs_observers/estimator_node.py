@@ -52,8 +52,9 @@ from ehs_runtime.diagnostics import (
     StatusRule,
 )
 from ehs_runtime.intra_process import raw_publication
+from ehs_runtime.lifecycle import run_node
 from ehs_runtime.model import x3_from_pressures
-from ehs_runtime.node_runtime import HelpRow, help_rows, model_file_row, run_node
+from ehs_runtime.node_help import HelpRow, help_rows, model_file_row
 from ehs_runtime.params import Params, param, period_param
 from ehs_runtime.ros_params import from_parameters, model_from_parameters, unused_overrides
 from ehs_runtime.stamp_join import StampJoin

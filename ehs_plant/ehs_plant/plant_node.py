@@ -65,15 +65,9 @@ from ehs_runtime.diagnostics import (
 )
 from ehs_runtime.errors import ParameterError
 from ehs_runtime.intra_process import raw_publication
+from ehs_runtime.lifecycle import run_nodes
 from ehs_runtime.model import ModelParams
-from ehs_runtime.node_runtime import (
-    HelpRow,
-    help_row,
-    help_rows,
-    model_file_row,
-    run_nodes,
-    steady_clock,
-)
+from ehs_runtime.node_help import HelpRow, help_row, help_rows, model_file_row
 from ehs_runtime.params import FieldError, Params, mode_param, param, period_param
 from ehs_runtime.ros_params import (
     RuntimeParameters,
@@ -83,6 +77,7 @@ from ehs_runtime.ros_params import (
     override_specs,
     unused_overrides,
 )
+from ehs_runtime.spinner import steady_clock
 from ehs_runtime.throttled_log import ThrottledLog
 from ehs_runtime.timebase import NS_PER_S, SampledRun
 

@@ -16,8 +16,9 @@ ROS-free foundation (imported by the cores too):
 
 The ROS 2 node runtime (rclpy; imported by nodes, hardware and bring-up, never by a core):
 
-- :mod:`~ehs_runtime.node_runtime`: the reused wait set (``Spinner``), steady clock and the
-  ``main()`` lifecycle of a node process or container.
+- :mod:`~ehs_runtime.spinner`: the reused wait set (``Spinner``) and the steady clock;
+  :mod:`~ehs_runtime.lifecycle`: the ``main()`` lifecycle of a node process or container
+  (``run_nodes``); :mod:`~ehs_runtime.node_help`: its ``--help``, without DDS.
 - :mod:`~ehs_runtime.ros_params`: ROS parameters declared and changed at run time from the
   field specs of :mod:`ehs_runtime.params`.
 - :mod:`~ehs_runtime.diagnostics`: the ``/diagnostics`` reporter;

@@ -4,7 +4,7 @@
 
 Fast DDS reads ``FASTRTPS_DEFAULT_PROFILES_FILE`` when the process creates its first
 participant. :func:`use_default_profile` sets it to the installed file, unless the
-environment already names one, before ``rclpy.init``: :func:`~ehs_runtime.node_runtime.
+environment already names one, before ``rclpy.init``: :func:`~ehs_runtime.lifecycle.
 run_nodes` (every node process, ``ros2 run`` too), the launcher and the tests' own clients
 call it. What the file changes and why is written in it: a writer's periodic heartbeat every
 100 ms instead of 3 s, so that a wait for every reader's acknowledgement (the end of a

@@ -35,7 +35,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from ehs_runtime.contract import TOPIC_DIAGNOSTICS
-from ehs_runtime.node_runtime import steady_clock
+from ehs_runtime.spinner import steady_clock
 
 __all__ = [
     'ERROR',

@@ -54,7 +54,7 @@ from rclpy.qos import qos_policy_name_from_kind
 
 from ehs_runtime.diagnostics import ERROR, WARN, Diagnostics
 from ehs_runtime.errors import ConfigError
-from ehs_runtime.node_runtime import steady_clock
+from ehs_runtime.spinner import steady_clock
 
 __all__ = [
     'CHECK_PERIOD',

@@ -106,7 +106,7 @@ def publications_of(nodes: Sequence[Any]) -> list[RawPublication]:
 class IntraProcessBus:
     """Routes the topics that ``nodes`` both publish and take (raw) through the process.
 
-    Built after the nodes, before their spin loop (:class:`~ehs_runtime.node_runtime.
+    Built after the nodes, before their spin loop (:class:`~ehs_runtime.spinner.
     Spinner` ``bus=``); it destroys the DDS subscriptions it stands in for. While
     :attr:`holding` (the spin loop sets it around the callbacks it runs) a routed
     publication is queued for the nodes of the process and its DDS publication is held until

@@ -20,7 +20,7 @@ The values read back are checked by the same :class:`~ehs_runtime.params.Spec` a
 constructed (its cross-field ``validate`` included). Any failure, rclpy's own exceptions
 included, becomes a :class:`~ehs_runtime.errors.ParameterError` whose message is one line naming
 the parameter, the value and what is allowed: ``parameter 'v_max' must be a number in
-(0, inf) rad/s, got 0.0``; :func:`ehs_runtime.node_runtime.run_node` prints it and exits 2.
+(0, inf) rad/s, got 0.0``; :func:`ehs_runtime.lifecycle.run_node` prints it and exits 2.
 
 Run time (:class:`RuntimeParameters`): one on-set callback per node checks a
 ``set_parameters`` request with the same metadata and either refuses it with that reason

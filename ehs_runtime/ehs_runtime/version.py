@@ -4,7 +4,7 @@
 
 Read from the package metadata (``version`` in each setup.py), so a command never disagrees
 with what pip or colcon installed. The nodes answer ``--version`` in
-:func:`ehs_runtime.node_runtime.run_nodes`; the console scripts of the tooling and bring-up
+:func:`ehs_runtime.lifecycle.run_nodes`; the console scripts of the tooling and bring-up
 packages add it with :func:`add_version_argument` or :func:`command_parser`.
 """
 

@@ -1,22 +1,21 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Shared runtime of the ehs_ppc nodes: a fast spin loop and the ``main()`` boilerplate.
+"""The spin loop of every ehs_ppc process: one reused rcl wait set (:class:`Spinner`).
 
 Why not the stock executor: in these rclpy wheels a ``SingleThreadedExecutor`` rebuilds its
-wait set in Python on every ``spin_once`` and runs one callback per wait: ~300-380 µs per
-hop between two processes against ~80-130 µs for a reused wait set, and 3x the CPU per
-lockstep step (``bench/bench_plant_lockstep.py``; numbers in docs/topic_contract.md).
-:class:`Spinner` keeps one rcl wait set for the node's whole life and, on each wake-up, takes
-*every* message that is ready on every ready subscription before waiting again. The
-experimental ``EventsExecutor`` driven by ``spin_once`` costs the same within the noise
-(``EHS_SPIN=events`` selects it); the wait set is the default because it needs nothing
+wait set in Python on every ``spin_once`` and runs one callback per wait, several times the
+cost of a reused wait set per hop between two processes (``bench/bench_plant_lockstep.py``;
+figures in docs/performance.md). :class:`Spinner` keeps one rcl wait set for the node's whole
+life and, on each wake-up, takes *every* message that is ready on every ready subscription
+before waiting again. The experimental ``EventsExecutor`` driven by ``spin_once`` costs the
+same within the noise (``EHS_SPIN=events`` selects it, ``EHS_SPIN=stock`` the stock
+executor: :func:`make_spinner`); the wait set is the default because it needs nothing
 experimental and its behaviour is all in this file.
 
-The cost model behind the design (measured here):
+The design follows two costs of rmw_fastrtps:
 
 - a blocking wait that is woken by a message is cheap, but a wait with timeout 0 that finds
-  nothing ready costs ~90 µs in rmw_fastrtps: :class:`Spinner` never polls with a zero
-  timeout;
+  nothing ready is not: :class:`Spinner` never polls with a zero timeout;
 - the entities that are rarely ready (services, clients, QoS event handlers, the
   parameter services) are added to the wait set only every ``slow_period`` (50 ms), so
   the per-wake-up cost does not grow with them; subscriptions, timers and guard conditions
@@ -28,82 +27,35 @@ each wake-up that ran something: it takes the messages of every subscription, in
 order, pass after pass, until a pass finds nothing (or ``drain_budget`` has elapsed, or the
 context is shut down). A message published by a callback to a subscription in the same
 process is ready at once, so in a composed lockstep graph one pass is one whole sample and
-no wait is needed between the nodes; an empty ``take`` costs ~0.5 µs against ~90 µs for a
-wait that finds nothing.
+no wait is needed between the nodes (an empty ``take`` is far cheaper than a wait that finds
+nothing).
 
 Callbacks must be plain functions (no ``await``): that is what every ehs_ppc node uses.
 Nodes that need futures of service clients can still use them, since responses are
 delivered to the futures; waiting on one is ``spin(until=future.done)``.
-
-:func:`run_nodes` is the one lifecycle of every process, one node (:func:`run_node`, the
-``main()`` of each node), the composed container or the recorder: ``--version``, ``--help``
-(each node's ``parameter_help()`` rows, printed without creating a node), init with
-the command-line arguments, construct the nodes, refuse to run beside a node of the same
-name and watch for incompatible-QoS peers (:mod:`~ehs_runtime.graph_guard`), turn a
-bad parameter or configuration into a one-line message on stderr and exit code 2, spin (or
-run a node's own ``spin_loop``), treat Ctrl-C / SIGTERM / an external shutdown as a normal
-stop, and always call every node's ``safe_state()``, then ``destroy_node()`` one after
-another (a process that ended its run, or that takes SIGINT/SIGTERM itself, first waits
-until the readers have acknowledged every publication, :func:`wait_for_readers`),
-and ``rclpy.try_shutdown()``.
-With ``EHS_PROFILE=<folder>`` in the environment the spin loop runs under cProfile and its
-statistics go to ``<folder>/<label>.prof`` (:func:`profiled`; ``bench/bench_lockstep.py``
-reads them).
 """
 
 from __future__ import annotations
 
-import cProfile
-import dataclasses
-import gc
 import os
-import signal
-import sys
 import time
-from collections.abc import Callable, Mapping, Sequence
-from typing import Any, NamedTuple
+from collections.abc import Callable, Sequence
+from typing import Any
 
-import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerGuardCondition, SignalHandlerOptions
+from rclpy.signals import SignalHandlerGuardCondition
 from rclpy.subscription import Subscription
 
-from ehs_runtime.dds_profile import use_default_profile
-from ehs_runtime.errors import ConfigError, ParameterError
-from ehs_runtime.intra_process import IntraProcessBus, publications_of
-from ehs_runtime.params import Spec, field_specs
+from ehs_runtime.errors import ParameterError
+from ehs_runtime.intra_process import IntraProcessBus
 from ehs_runtime.record_feed import RecordFeed
-from ehs_runtime.version import package_version
-
-__all__ = [
-    'FINISH_ACK_TIMEOUT',
-    'NODE_HOOKS',
-    'PROFILE_ENV',
-    'SPIN_METHODS',
-    'STOP_ACK_TIMEOUT',
-    'ExecutorSpinner',
-    'HelpRow',
-    'Spinner',
-    'make_spinner',
-    'print_parameter_help',
-    'profiled',
-    'run_node',
-    'run_nodes',
-    'steady_clock',
-    'wait_for_readers',
-]
 
 #: Spin methods :func:`make_spinner` knows; ``EHS_SPIN`` in the environment picks one.
 SPIN_METHODS = ('waitset', 'events', 'stock')
-
-#: Environment variable: a folder where :func:`run_node` and the container write a cProfile
-#: of their spin loop (``<label>.prof``) when they stop.
-PROFILE_ENV = 'EHS_PROFILE'
 
 _MAX_TAKES_PER_WAKE = 1000  # per subscription and wake-up: a flood cannot starve the rest
 
@@ -572,361 +524,3 @@ def make_spinner(node: Node, method: str | None = None) -> Spinner | ExecutorSpi
     if chosen == 'waitset':
         return Spinner(node)
     return ExecutorSpinner(node, chosen)
-
-
-def _node_label(factory: Callable[[], Node], name: str | None) -> str:
-    return name or str(getattr(factory, '__name__', 'node'))
-
-
-def profiled(label: str, spin: Callable[[], None]) -> None:
-    """Run ``spin()``; under cProfile when ``$EHS_PROFILE`` names a folder.
-
-    The profile goes to ``$EHS_PROFILE/<label>.prof`` (pstats format) however ``spin``
-    ends, so a node stopped by SIGINT still writes it. Without ``EHS_PROFILE`` this is
-    ``spin()``.
-    """
-    folder = os.environ.get(PROFILE_ENV, '')
-    if not folder:
-        spin()
-        return
-    profile = cProfile.Profile()
-    try:
-        profile.runcall(spin)
-    finally:
-        os.makedirs(folder, exist_ok=True)
-        profile.dump_stats(os.path.join(folder, f'{label}.prof'))
-
-
-#: What a node may define for :func:`run_nodes` (all optional):
-#:
-#: - ``parameter_help()`` (on the node *class*, a staticmethod): the :class:`HelpRow` of
-#:   every parameter the node declares, built from its settings classes without creating the
-#:   node (``--help`` prints them);
-#: - ``exit_code``: ``None`` while running; the process stops once a node sets it, and
-#:   returns the first code set;
-#: - ``spin_loop(spinner, stopped)``: the node's own loop instead of ``spinner.spin`` (the
-#:   recorder drains its queue after a stop); it must return once ``stopped()`` is true;
-#: - ``safe_state()``: called on every exit, before any node is destroyed (the plant puts the
-#:   valve at 0 V, the recorder closes its bag); an exception in it is printed and makes the
-#:   exit code 1, and the other nodes still reach theirs.
-NODE_HOOKS = ('parameter_help', 'exit_code', 'spin_loop', 'safe_state')
-
-
-#: After a node ended its run (``exit_code``): the longest wall time the process waits for
-#: the readers of its publications to acknowledge them before it destroys its nodes [s].
-FINISH_ACK_TIMEOUT = 10.0
-#: The same after Ctrl-C or SIGTERM [s]: a recorder starved by a real-time loop was seen
-#: 1.4 s behind at 500 Hz; within the launcher's 5 s SIGINT grace with an actuator's 1 s
-#: safe-state read (a reader killed with the graph never acknowledges).
-STOP_ACK_TIMEOUT = 3.0
-
-
-def wait_for_readers(nodes: Sequence[Node], timeout: float) -> bool:
-    """Wait until every reliable reader has acknowledged every publication of ``nodes``, at
-    most ``timeout`` [s] in all; whether all were acknowledged.
-
-    A process that destroys its nodes right after its last publication loses what the DDS
-    writers still hold for a reader that has not acknowledged it yet (the composed
-    container ended a lockstep run that way with some of the last valve/commands never
-    reaching the test's reader). Nothing to wait for once the context is shut down.
-    """
-    deadline = time.monotonic() + timeout
-    acked = True
-    for node in nodes:
-        if not node.context.ok():
-            return False
-        for publisher in node.publishers:
-            left = deadline - time.monotonic()
-            if left <= 0.0:
-                return False
-            try:
-                done = publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
-            except Exception:  # noqa: BLE001 - a publisher gone with its context: no wait
-                done = False
-            acked = done and acked
-    return acked
-
-
-def _record_feed(nodes: Sequence[Node]) -> RecordFeed:
-    """The :class:`RecordFeed` of ``nodes``' loop publications, published by the first."""
-    from std_msgs.msg import UInt8MultiArray
-
-    from ehs_runtime import contract
-
-    publisher = nodes[0].create_publisher(
-        UInt8MultiArray, contract.TOPIC_RECORD_FEED, contract.RECORD_FEED_QOS
-    )
-    return RecordFeed(publications_of(nodes), publisher.handle.publish_raw)
-
-
-def run_node(
-    factory: Callable[[], Node],
-    args: Sequence[str] | None = None,
-    *,
-    name: str | None = None,
-    spin_method: str | None = None,
-) -> int:
-    """``main()`` of a one-node process: :func:`run_nodes` with ``[(name, factory)]``."""
-    label = _node_label(factory, name)
-    return run_nodes([(label, factory)], args, label=label, spin_method=spin_method)
-
-
-def run_nodes(
-    factories: Sequence[tuple[str, Callable[[], Node]]],
-    args: Sequence[str] | None = None,
-    *,
-    label: str,
-    drain: bool = False,
-    drain_order: Sequence[str] = (),
-    spin_method: str | None = None,
-    own_signals: bool = False,
-    intra_process: bool = False,
-    record_feed: bool = False,
-    start_errors: tuple[type[BaseException], ...] = (),
-) -> int:
-    """The one lifecycle of every ehs_ppc process: a node, or nodes composed in one process.
-
-    Parameters
-    ----------
-    factories : ``(name, factory)`` pairs; each factory builds a node (after ``rclpy.init``),
-        declares its parameters and raises :class:`~ehs_runtime.errors.ParameterError` (or
-        ``ConfigError``, or one of ``start_errors``) when one is bad.
-    args : command-line arguments (``None``: ``sys.argv``).
-    label : the process's name in messages (``--version``, bad ``--ros-args``).
-    drain : spin all nodes on one :class:`Spinner` that drains (the composed container);
-        otherwise one node is spun by :func:`make_spinner` (``spin_method`` or ``$EHS_SPIN``).
-    drain_order : with ``drain``, the topics the drain takes first, in this order
-        (:class:`Spinner`).
-    own_signals : take SIGINT/SIGTERM from rclpy: they only set the ``stopped()`` flag that
-        a node's ``spin_loop`` watches (the recorder keeps its context alive to drain).
-    intra_process : with ``drain``, the topics the nodes publish to each other go from node
-        to node in the process, their DDS publications after each sample
-        (:class:`~ehs_runtime.intra_process.IntraProcessBus`).
-    record_feed : with ``drain``, publish every loop message the nodes send on
-        ``record_feed`` as well, in batches, for a recorder that takes them from there
-        (:class:`~ehs_runtime.record_feed.RecordFeed`); its last batch goes out at
-        exit, before the readers are waited for.
-    start_errors : further exception types that mean "bad configuration" (exit 2).
-
-    Returns
-    -------
-    int
-        0 after a normal stop (Ctrl-C, SIGTERM, external shutdown, or ``exit_code = 0``) and
-        for ``--version``; 2 for a bad parameter, configuration or ``--ros-args``, with one
-        line on stderr naming the node; the first ``exit_code`` a node set; 1 if a
-        ``safe_state()`` failed. Other exceptions propagate (exit 1 with a traceback) after
-        the clean-up. The hooks a node may define are :data:`NODE_HOOKS`.
-
-    Nodes are constructed in order and destroyed one after another in reverse order (Fast
-    DDS has hung when several participants were destroyed at the same instant).
-    """
-    argv = list(sys.argv if args is None else args)
-    own_args = argv[1 : argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
-    if '--version' in own_args:
-        print(f'{label} {_version_of(factories[0][1])}')
-        return 0
-    if '--help' in own_args or '-h' in own_args:
-        return print_parameter_help(factories, label)
-    use_default_profile()
-    try:
-        if own_signals:
-            rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-        else:
-            rclpy.init(args=argv)
-    except Exception as exc:  # noqa: BLE001 - rcl reports bad --ros-args as RCLError
-        print(f'{label}: invalid command-line arguments: {_one_line(exc)}', file=sys.stderr)
-        return 2
-    nodes: list[tuple[str, Node]] = []
-    spinner: Spinner | ExecutorSpinner | None = None
-    feed: RecordFeed | None = None
-    stop = {'signal': 0}
-    previous: dict[int, Any] = {}
-    if own_signals:
-
-        def on_signal(signum: int, _frame: Any) -> None:
-            stop['signal'] = signum
-            if spinner is not None:
-                spinner.wake()
-
-        previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-
-    def stopped() -> bool:
-        return bool(stop['signal']) or any(
-            getattr(node, 'exit_code', None) is not None for _, node in nodes
-        )
-
-    config_errors: tuple[type[BaseException], ...] = (ParameterError, ConfigError, *start_errors)
-    current = label
-    code = 0
-    try:
-        for name, factory in factories:
-            current = name
-            nodes.append((name, factory()))
-        current = label
-        from ehs_runtime.graph_guard import guard  # imports diagnostics, which imports us
-
-        _held = guard([node for _, node in nodes])  # name locks, for the process's life
-        if drain or len(nodes) > 1:
-            spun = [node for _, node in nodes]
-            feed = _record_feed(spun) if record_feed and drain else None
-            bus = IntraProcessBus(spun) if intra_process and drain else None
-            spinner = Spinner(spun, drain=drain, drain_order=drain_order, bus=bus, feed=feed)
-        else:
-            spinner = make_spinner(nodes[0][1], spin_method)
-        # Everything built so far lives as long as the process: out of the collector's way,
-        # so a full collection in the loop scans only what the loop allocated since.
-        gc.collect()
-        gc.freeze()
-        loop = getattr(nodes[0][1], 'spin_loop', None) if len(nodes) == 1 else None
-        if loop is not None:
-            profiled(label, lambda: loop(spinner, stopped))
-        else:
-            profiled(label, lambda: spinner.spin(until=stopped))
-        codes = (getattr(n, 'exit_code', None) for _, n in nodes)
-        code = next((int(c) for c in codes if c is not None), 0)
-    except config_errors as exc:
-        print(f'{current}: {_one_line(exc)}', file=sys.stderr)
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        code = 0
-    finally:
-        for name, node in nodes:
-            safe_state = getattr(node, 'safe_state', None)
-            if safe_state is None:
-                continue
-            try:
-                safe_state()
-            except Exception as exc:  # noqa: BLE001 - every node must still reach its own
-                print(f'{name}: {_one_line(exc)}', file=sys.stderr)
-                code = code or 1
-        if feed is not None and nodes[0][1].context.ok():
-            try:
-                feed.flush()  # the last batch, before the readers are waited for
-            except Exception as exc:  # noqa: BLE001 - the nodes must still be destroyed
-                print(f'{label}: record_feed: {_one_line(exc)}', file=sys.stderr)
-                code = code or 1
-        if spinner is not None:
-            finished = any(getattr(n, 'exit_code', None) is not None for _, n in nodes)
-            # After rclpy's own SIGINT handler the context is being shut down (from its
-            # thread, while KeyboardInterrupt ends the spin): nothing more can be delivered,
-            # and a wait there can meet a context going away or the launcher's second SIGINT.
-            if finished or own_signals:
-                try:
-                    wait_for_readers(
-                        [node for _, node in nodes],
-                        FINISH_ACK_TIMEOUT if finished else STOP_ACK_TIMEOUT,
-                    )
-                except KeyboardInterrupt:  # a second Ctrl-C: stop waiting, clean up
-                    pass
-            spinner.shutdown()
-        for _, node in reversed(nodes):
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-    return code
-
-
-class HelpRow(NamedTuple):
-    """One parameter as ``--help`` prints it (what its ROS descriptor says)."""
-
-    name: str
-    type: str
-    default: Any
-    range: str
-    unit: str
-    description: str
-    read_only: bool
-
-
-_HELP_TYPES = {bool: 'bool', int: 'integer', float: 'double', str: 'string'}
-
-
-def _help_range(spec: Spec, kind: type) -> str:
-    if spec.choices:
-        return ' | '.join(map(str, spec.choices))
-    if kind in (int, float) and (spec.bounded or kind is float):
-        return spec.interval(kind) if spec.bounded else 'finite'
-    return ''
-
-
-def help_rows(
-    cls: type,
-    *,
-    prefix: str = '',
-    defaults: Mapping[str, Any] | None = None,
-    writable: bool = False,
-) -> list[HelpRow]:
-    """The rows of a settings class declared as ``from_parameters`` / ``RuntimeParameters``
-    would (``writable``: its ``runtime`` fields may change while the node runs)."""
-    given = dict(defaults or {})
-    own = {
-        f.name: f.default for f in dataclasses.fields(cls) if f.default is not dataclasses.MISSING
-    }
-    return [
-        help_row(prefix + name, kind, given.get(name, own.get(name)), spec, writable=writable)
-        for name, kind, spec in field_specs(cls)
-    ]
-
-
-def help_row(
-    name: str, kind: type, default: Any, spec: Spec, *, writable: bool = False
-) -> HelpRow:
-    """One row: a field (or a lone value declared with ``declare_value``)."""
-    return HelpRow(
-        name,
-        _HELP_TYPES.get(kind, kind.__name__),
-        float(default) if kind is float and isinstance(default, int) else default,
-        _help_range(spec, kind),
-        spec.unit,
-        ' '.join(spec.description.split()),
-        not (writable and spec.runtime),
-    )
-
-
-def model_file_row() -> HelpRow:
-    """``model_file`` as ``ros_params.model_from_parameters`` declares it."""
-    return HelpRow(
-        'model_file',
-        'string',
-        '',
-        '',
-        '',
-        'YAML file with the nominal model (section "model"); empty = the installed '
-        'ehs_runtime/config/model.yaml',
-        True,
-    )
-
-
-def print_parameter_help(factories: Sequence[tuple[str, Callable[[], Node]]], label: str) -> int:
-    """``--help``: every node's parameters from its settings classes; no node, no DDS.
-
-    Returns 0. A factory without ``parameter_help`` is named as not describing its
-    parameters (the ROS parameter services still do once it runs).
-    """
-    print(f'usage: {label} [--help] [--version] [--ros-args -p NAME:=VALUE | --params-file FILE]')
-    for name, factory in factories:
-        describe = getattr(factory, 'parameter_help', None)
-        print(f'\n{name} parameters (name  type  default  range  unit  access  description):')
-        if describe is None:
-            print(
-                '  (this node does not describe its parameters before it runs: use '
-                '`ros2 param describe` on the running node)'
-            )
-            continue
-        for row in describe():
-            access = 'read-only' if row.read_only else 'runtime'
-            print(
-                f'  {row.name}  {row.type}  {row.default!r}  {row.range or "-"}  '
-                f'{row.unit or "-"}  {access}  {row.description}'
-            )
-    return 0
-
-
-def _version_of(factory: Callable[[], Node]) -> str:
-    """The installed version of the package that defines ``factory``."""
-    return package_version(getattr(factory, '__module__', '').split('.')[0])
-
-
-def _one_line(exc: BaseException) -> str:
-    return ' '.join(str(exc).split())
