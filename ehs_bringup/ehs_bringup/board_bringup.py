@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from ehs_bringup.processes import Child, ProcessGroup
+from ehs_hardware.board.settings import parse_board_address
 from ehs_plant.defaults import load_plant_defaults
 from ehs_runtime.errors import ConfigError
 from ehs_workbench.scenario import Scenario
@@ -50,7 +51,6 @@ def driver_parameters(
 ) -> dict[str, Any]:
     """The driver's parameters: the board address, the scenario's period, the valve limit
     (``valve_limit``, or the real-time plant's default ±10 V of plant.yaml when None)."""
-    from ehs_hardware.valve_driver_node import parse_board_address  # the node's own rule (rclpy)
 
     parse_board_address(address)  # a clear error before anything starts
     limit = valve_limit

@@ -25,30 +25,17 @@ from rclpy.node import Node
 
 from ehs_hardware.actuator import Actuator
 from ehs_hardware.board.calibration import load_calibration
-from ehs_hardware.board.settings import BoardSettings, load_board_settings
+from ehs_hardware.board.settings import BoardSettings, load_board_settings, parse_board_address
 from ehs_hardware.board_backend import BoardBackend
 from ehs_hardware.safety import SafetyLimits
 from ehs_runtime.config import config_path
-from ehs_runtime.errors import ParameterError
 from ehs_runtime.lifecycle import run_nodes
 from ehs_runtime.params import FieldError, Params, param, period_param
 from ehs_runtime.ros_params import from_parameters
 from ehs_runtime.spinner import steady_clock
 from ehs_runtime.timebase import NS_PER_S
 
-__all__ = ['ValveDriverNode', 'ValveDriverSettings', 'main', 'parse_board_address']
-
-
-def parse_board_address(value: str) -> tuple[str, int]:
-    """``udp://HOST:PORT`` → (host, port); a ParameterError naming ``board`` otherwise."""
-    rest = value.removeprefix('udp://')
-    host, sep, port = rest.rpartition(':')
-    if not value.startswith('udp://') or not sep or not host or not port.isdigit():
-        raise ParameterError(f"parameter 'board' must be 'udp://HOST:PORT', got {value!r}")
-    number = int(port)
-    if not 0 < number <= 65535:
-        raise ParameterError(f"parameter 'board': port must be in [1, 65535], got {number}")
-    return host, number
+__all__ = ['ValveDriverNode', 'ValveDriverSettings', 'main']
 
 
 @dataclass(frozen=True)

@@ -11,9 +11,9 @@ from pathlib import Path
 from typing import Any
 
 from ehs_runtime.config import config_path, load_yaml, section
-from ehs_runtime.errors import ConfigError
+from ehs_runtime.errors import ConfigError, ParameterError
 
-__all__ = ['BoardSettings', 'DacUpdate', 'load_board_settings']
+__all__ = ['BoardSettings', 'DacUpdate', 'load_board_settings', 'parse_board_address']
 
 
 class DacUpdate(str, enum.Enum):
@@ -83,3 +83,15 @@ def load_board_settings(path: str | Path | None = None) -> BoardSettings:
     """The ``board`` section of ``path`` (default: the installed ``board.yaml``)."""
     path = config_path('ehs_hardware', 'board.yaml') if path is None else Path(path)
     return BoardSettings.from_mapping(section(load_yaml(path), 'board', path), f'{path}: board')
+
+
+def parse_board_address(value: str) -> tuple[str, int]:
+    """``udp://HOST:PORT`` → (host, port); a ParameterError naming ``board`` otherwise."""
+    rest = value.removeprefix('udp://')
+    host, sep, port = rest.rpartition(':')
+    if not value.startswith('udp://') or not sep or not host or not port.isdigit():
+        raise ParameterError(f"parameter 'board' must be 'udp://HOST:PORT', got {value!r}")
+    number = int(port)
+    if not 0 < number <= 65535:
+        raise ParameterError(f"parameter 'board': port must be in [1, 65535], got {number}")
+    return host, number
