@@ -36,6 +36,9 @@ numbers are the same either way.
 Time origin: ``ρ(t)`` is evaluated at ``t − t_first``, ``t_first`` the time of the first step
 after reset (0 in the paper's scenarios), so wall-clock stamps work as well.
 
+The funnel arithmetic is that of :mod:`ehs_controller.funnel`, written out inline in
+:meth:`~BacksteppingController.step` (``test_funnel.py`` checks they agree bit for bit).
+
 Funnel (docs/spec.md §4): λ is saturated ``lambda_margin·(v̲ + v̄)`` inside ``(−v̲, v̄)`` and each
 sample that needed it is counted in ``funnel_violations``. With PPC, ``ε1·ρ'/ρ`` in ``α1``
 uses the saturated ``λ·ρ'`` (the error as the saturated funnel sees it), so every PPC term is
@@ -272,6 +275,7 @@ class BacksteppingController:
         float
             ``u`` [V] (eq 58), always finite; 0.0 for invalid inputs.
         """
+        # Safety (docs/spec.md §4): NaN/inf inputs or dt ≤ 0 leave the state untouched, u = 0.
         if not (
             _isfinite(t + x1d + x1d_dot + x1 + x2_hat + x3 + d1_hat + d2_hat + dt) and dt > 0.0
         ):
@@ -283,7 +287,8 @@ class BacksteppingController:
         if not started:
             self._t_origin = t
 
-        # Funnel, eq 34 (time since the origin or the last restart, never negative).
+        # ε1 = x1 − x1d; ρ, ρ' of eq 34 at τ = time since the origin or the last restart (≥ 0).
+        # Eqs 34, 39, 41 are ehs_controller.funnel's, inline for speed (test_funnel.py: bit-equal).
         e1 = x1 - x1d
         tau = t - self._t_origin
         if tau < 0.0:
@@ -303,6 +308,7 @@ class BacksteppingController:
         if ratio > self.max_funnel_ratio:
             self.max_funnel_ratio = ratio
         ppc = p.ppc
+        # Funnel, eq 36: λ saturated inside (−v̲, v̄) under PPC, counted (docs/spec.md §4).
         if lam > high or lam < low:
             self.funnel_violations += 1
             if ppc:
@@ -316,15 +322,15 @@ class BacksteppingController:
             zeta = (0.5 / rho) * (1.0 / (vu - lam) + 1.0 / (lam + vl))  # eq 41
             s1 = z1
             alpha1 = x1d_dot + lam * rho_dot - k1 * z1 / zeta  # eq 45, ε1·ρ'/ρ = λ·ρ'
-        else:
+        else:  # no PPC: s1 = ε1, ζ = 1, α1 = ẋ1d − k1·ε1
             z1 = e1
             zeta = 1.0
             s1 = e1
             alpha1 = x1d_dot - k1 * e1
 
         if started:
-            # Exact transition over [t_(k-1), t_k] with α1, α2, ζ of sample k−1 held (eqs
-            # 43, 47 and the filters).
+            # Exact transition over [t_(k-1), t_k], α1, α2, ζ of sample k−1 held: ξ1 (eq 43), ξ2
+            # (eq 47, ξ3 ≡ 0 by eq 55), filters Tf·x_c' + x_c = α (ehs_controller.discretisation).
             c = self._coeff
             if c is None or c.dt != dt:
                 c = self.coefficients(dt)
@@ -340,11 +346,12 @@ class BacksteppingController:
             decay_f = c.filter_decay
             x2c = held_alpha1 + decay_f * w1
             x3c_advanced = held_alpha2 + decay_f * w2
-        else:
+        else:  # sample 0: ξ = 0, x2c = α1, x3c = α2
             xi1 = xi2 = 0.0
             x2c = alpha1
             x3c_advanced = 0.0
 
+        # α2 (eq 51) with v1 = s1 − ξ1 (eq 42) and the filter equation x2c' = (α1 − x2c)/Tf.
         inv_tf = self._inv_tf
         model = self.model
         x2c_dot = (alpha1 - x2c) * inv_tf
@@ -352,12 +359,13 @@ class BacksteppingController:
         alpha2 = -f2(x2_hat, model) - d1_hat + x2c_dot - zeta * (s1 - xi1) - p.k2 * e2  # eq 51
         x3c = x3c_advanced if started else alpha2
         x3c_dot = (alpha2 - x3c) * inv_tf
+        # u = N/g3(x3, sgn N) (eq 58) with e3 = x3 − x3c (eq 53), x3c' = (α2 − x3c)/Tf.
         n = (
             -f3(x2_hat, x3, model) - d2_hat + x3c_dot - (e2 - xi2) - p.k3 * (x3 - x3c)
         )  # eq 58, numerator
         g, clamped = g3_clamped(x3, n, model)
         u = n / g
-        limit = p.u_limit
+        limit = p.u_limit  # symmetric clip of u (inf: none)
         clipped = False
         if u > limit:
             u = limit
@@ -366,6 +374,7 @@ class BacksteppingController:
             u = -limit
             clipped = True
 
+        # Safety (docs/spec.md §4): a non-finite result keeps the old state and returns 0.
         if not _isfinite(u + xi1 + xi2 + x2c + x3c + alpha1 + alpha2 + zeta + z1):
             self.nonfinite_outputs += 1
             self.u = 0.0
@@ -380,7 +389,7 @@ class BacksteppingController:
         self._alpha1 = alpha1
         self._alpha2 = alpha2
         self._zeta_held = zeta
-        self.epsilon1 = e1  # the last values (plain stores: a tuple assignment took ~6 % more)
+        self.epsilon1 = e1  # the last values (plain stores, for speed)
         self.rho = rho
         self.rho_dot = rho_dot
         self.lambda_ = lam

@@ -14,7 +14,9 @@ docs/spec.md §4: λ must never reach ``−v̲`` or ``v̄``. :func:`saturate_lam
 whether it had to, so that the controller can count the violation and keep controlling with
 finite numbers.
 
-Plain float functions, no numpy: they run once per control sample.
+Plain float functions, no numpy. :meth:`~ehs_controller.controller.BacksteppingController.step`
+writes eqs 34, 39 and 41 out inline; ``test_funnel.py`` checks at every sample of a trajectory
+that it gives exactly the floats these functions give.
 """
 
 from __future__ import annotations

@@ -4,11 +4,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 
 import pytest
 
+from ehs_controller.controller import BacksteppingController
 from ehs_controller.funnel import (
     funnel_bounds,
     inverse_transform,
@@ -19,6 +21,8 @@ from ehs_controller.funnel import (
     transform,
     zeta,
 )
+from ehs_controller.params import load_controller_params
+from ehs_runtime.config import load_model
 
 # Eq 34 with the paper's values (section 4.2): ρ = (π/4 − 0.002)·e^(−10t) + 0.002.
 PAPER = {'rho0': math.pi / 4.0, 'rho_inf': 0.002, 'phi': 10.0}
@@ -123,3 +127,73 @@ def test_saturate_lambda_keeps_lambda_just_inside_and_reports():
     for lam in (high, low):
         assert math.isfinite(transform(lam, 1.0, 1.0))
         assert math.isfinite(zeta(lam, 0.002, 1.0, 1.0))
+
+
+def _funnel_trajectory(params, t0: float, period: float, n: int):
+    """``(t, x1d, ẋ1d, x1)``: ``ε1 = 0.7·ρ(τ)·sin(6τ + …)`` of the paper's funnel, with pulses
+    of ``1.2·ρ(τ)`` every 0.5 s (outside the funnel, alternately above and below)."""
+    for k in range(n):
+        tau = k * period
+        t = t0 + tau
+        x1d = 0.5 * math.sin(0.5 * math.pi * t)
+        fill = 1.2 if k % 500 in range(300, 305) else 0.7
+        e1 = fill * rho(tau, params.rho0, params.rho_inf, params.phi)
+        yield (
+            t,
+            x1d,
+            0.25 * math.pi * math.cos(0.5 * math.pi * t),
+            x1d + e1 * math.sin(6.0 * tau + 0.3 * (k // 500)),
+        )
+
+
+@pytest.mark.parametrize(('ppc', 'policy'), [(True, 'fixed'), (False, 'fixed'), (True, 'restart')])
+def test_controller_inline_funnel_equals_these_functions_bit_for_bit(ppc, policy):
+    """``BacksteppingController.step`` writes eqs 34, 39 and 41 inline (for speed): at every
+    sample of a trajectory that leaves the funnel on both sides, its ρ, ρ', λ, z1 and ζ equal
+    those of :func:`performance`, :func:`saturate_lambda`, :func:`transform` and :func:`zeta`
+    exactly (``==``, not approx)."""
+    params = dataclasses.replace(load_controller_params('proposed'), ppc=ppc, funnel_policy=policy)
+    ctrl = BacksteppingController(load_model(), params)
+    vl, vu = params.v_lower, params.v_upper
+    low, high = funnel_bounds(vl, vu, params.lambda_margin)
+    t0 = 3.0  # ρ runs from the first sample's time, not from t = 0
+    origin, rho_start = t0, params.rho0
+    saturated: list[float] = []
+    restarts = 0
+    for k, (t, x1d, x1d_dot, x1) in enumerate(_funnel_trajectory(params, t0, 1e-3, 3000)):
+        if k == 1500:
+            ctrl.request_funnel_restart()
+        ctrl.step(t, x1d, x1d_dot, x1, x1d_dot, 0.0, 0.0, 0.0, 1e-3)
+        assert ctrl.steps == k + 1
+        e1 = x1 - x1d
+        assert ctrl.epsilon1 == e1
+        if ctrl.funnel_restarts > restarts:  # restarted at this sample: ρ = ρs, τ = 0
+            restarts += 1
+            origin = t
+            side = vu if e1 >= 0.0 else vl
+            rho_start = max(params.rho0, abs(e1) / (params.restart_fill * side))
+            expected_rho = rho_start
+            expected_rho_dot = performance(0.0, rho_start, params.rho_inf, params.phi)[1]
+        else:
+            expected_rho, expected_rho_dot = performance(
+                t - origin, rho_start, params.rho_inf, params.phi
+            )
+        assert ctrl.rho == expected_rho, k
+        assert ctrl.rho_dot == expected_rho_dot, k
+        lam, violated = saturate_lambda(e1 / expected_rho, low, high)
+        if violated:
+            saturated.append(lam)
+        assert ctrl.funnel_violations == len(saturated), k
+        if ppc:
+            assert ctrl.lambda_ == lam, k
+            assert ctrl.z1 == transform(lam, vl, vu), k
+            assert ctrl.zeta == zeta(lam, expected_rho, vl, vu), k
+        else:
+            assert ctrl.lambda_ == e1 / expected_rho, k
+            assert (ctrl.z1, ctrl.zeta) == (e1, 1.0), k
+    if policy == 'restart':  # restarts before the edge: the request and the pulses
+        assert restarts >= 2
+        assert not saturated
+    else:
+        assert low in saturated
+        assert high in saturated

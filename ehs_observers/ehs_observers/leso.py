@@ -118,7 +118,7 @@ class Leso:
             clamped = True
         wa = gu * sqrt(arg) - cx3 * za
         j = 0
-        # Kept unrolled: ESMO/DESO + LESO step 2.1x/4.1x faster (bench/bench_hot_loops.py).
+        # Kept unrolled for speed (bench/bench_hot_loops.py, docs/architecture.md).
         for i in range(n):
             zm = za + hx3
             ze = x3_0 + dx3 * (i + 1)

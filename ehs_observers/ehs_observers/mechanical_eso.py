@@ -131,7 +131,7 @@ class MechanicalEso:
         p2 = self.x2_hat
         pe = self.xe1_hat
         j = 0
-        # Kept unrolled: ESMO/DESO + LESO step 2.1x/4.1x faster (bench/bench_hot_loops.py).
+        # Kept unrolled for speed (bench/bench_hot_loops.py, docs/architecture.md).
         for i in range(n):
             ya = x1_0 + dx1 * i
             ym = ya + hx1

@@ -15,7 +15,7 @@ linearised ESMO (eq 13 with ``sign`` → ``tanh(·/δ)``, effective injection ga
 ``λ ≈ −7709 ± 1891j`` near zero speed (``a = −5450``). One RK4 step per 1 ms amplifies that
 mode ~180-fold per step; 3 sub-steps still give ``|R(hλ)| = 1.36`` at speed; 4 are stable
 but only up to ``ℓ1/δ ≈ 1.2e4``; 5 give ``|R(hλ)| ≤ 0.29`` (``h·|λ| ≤ 1.8``) and stay stable
-up to ``ℓ1/δ ≈ 1.5e4``, for ~10 µs per EsmoLeso step. Against 40 sub-steps the estimates
+up to ``ℓ1/δ ≈ 1.5e4``. Against 40 sub-steps the estimates
 differ by < 1e-4 rad/s (x̂2), 0.02 rad/s² (d̂1) and 8 rad/s³ (d̂2), under 3 % of the
 estimation errors themselves. The DESO (fastest pole ≈ −5300 1/s), the SESO (≈ −5000) and the LESO
 (−450, double) need 2, 2 and 1 sub-steps, so 5 serves every estimator. Raise ``substeps``

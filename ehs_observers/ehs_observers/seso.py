@@ -123,22 +123,24 @@ class Seso:
         p2 = self.x2_hat
         p3 = self.x3_hat
         p4 = self.x4_hat
-        # Kept unrolled: the SESO step 4.3x faster than shared RK4 (bench/bench_hot_loops.py).
+        # Kept unrolled for speed (bench/bench_hot_loops.py, docs/architecture.md).
         for i in range(n):
             ya = x1_0 + dx1 * i
             ym = ya + hx1
             ye = ya + dx1
-            # stage 1 at the sub-step start
-            e = ya - p1
-            arg = ps - sgn * p3
+            # stage 1 at the sub-step start: the ESO of docs/spec.md §2.5 (f2, f3, g3 of eq 4)
+            e = ya - p1  # e = x1 − x̂1
+            arg = ps - sgn * p3  # g3's root Ps − sgn(u)·P_L, clamped at sqrt_floor
             if arg < floor:
                 arg = floor
                 clamped = True
+            # x̂1' = x̂2 + 4ω·e, x̂2' = x̂3 + f2(x̂2) + 6ω²·e,
+            # x̂3' = f3(x̂2, x̂3) + g3(x̂3, u)·u + x̂4 + 4ω³·e, x̂4' = ω⁴·e
             a1 = p2 + k1 * e
             a2 = p3 - bj * p2 - afj * tanh(fg * p2) + k2 * e
             a3 = gu * sqrt(arg) - cx2 * p2 - cx3 * p3 + p4 + k3 * e
             a4 = k4 * e
-            # stage 2 at the midpoint
+            # stage 2 at the midpoint (same right-hand side)
             q1 = p1 + h2 * a1
             q2 = p2 + h2 * a2
             q3 = p3 + h2 * a3
@@ -180,6 +182,7 @@ class Seso:
             d2 = q3 - bj * q2 - afj * tanh(fg * q2) + k2 * e
             d3 = gu * sqrt(arg) - cx2 * q2 - cx3 * q3 + q4 + k3 * e
             d4 = k4 * e
+            # classical RK4 combination (docs/spec.md §2.6)
             p1 += h6 * (a1 + 2.0 * (b1 + c1) + d1)
             p2 += h6 * (a2 + 2.0 * (b2 + c2) + d2)
             p3 += h6 * (a3 + 2.0 * (b3 + c3) + d3)

@@ -21,8 +21,8 @@ docs/spec.md §3, implemented step by step:
 7. Output ``(x1d, ẋ1d, ẍ1d) = (p, q, u_k)``, then (eq 31)
    ``p ← p + T·q + T²·u_k/2``, ``q ← q + T·u_k``.
 
-The step is scalar float math (about 1-2 µs per call in CPython): it runs at 1 kHz inside the
-offline simulator and the planner node alike, so both give the same numbers.
+The step is scalar float math: it runs at 1 kHz inside the offline simulator and the planner
+node alike, so both give the same numbers.
 """
 
 from __future__ import annotations
@@ -278,11 +278,11 @@ class TrajectoryPlanner:
         T = self._T
         p = self._p
         q = self._q
-        # 1. tracking errors and the one-sample-ahead distance w
+        # 1. (eq 33 as read in docs/spec.md §3) y = p − r_k, ẏ = q − ṙ_k, w = y/T + ẏ/2
         y = p - r
         y_dot = q - r_dot
         w = y / T + y_dot / 2.0
-        # 2. the acceleration that brakes the motion towards the reference
+        # 2. the braking acceleration b = a⁺ if w > 0 else |a⁻|; z = w/(T·b)
         if w > 0.0:
             b = self._a_max
             Tb = self._T_amax
@@ -290,7 +290,7 @@ class TrajectoryPlanner:
             b = self._a_min_abs
             Tb = self._T_amin
         z = w / Tb
-        # 3. velocity clamps Z(c⁺), Z(c⁻) and the saturated distance γ
+        # 3. velocity clamps Z(c⁺), Z(c⁻), γ = min(max(z, −Z(c⁺)), +Z(c⁻)) (velocity bounds)
         c = (self._v_max - r_dot) / self._T_amin
         if c > 0.0:
             n = math.ceil(c)
@@ -308,7 +308,7 @@ class TrajectoryPlanner:
         elif z > 0.0:
             z = 0.0
         gamma = z
-        # 4. number of braking samples m and the velocity v_c of the switching curve
+        # 4. braking samples m, ν and the switching-curve velocity v_c = T·b·ν
         if gamma > 0.0:
             m = math.floor((1.0 + math.sqrt(1.0 + 8.0 * gamma)) / 2.0)
             nu = -gamma / m - (m - 1) / 2.0
@@ -318,7 +318,7 @@ class TrajectoryPlanner:
         else:
             nu = 0.0
         v_c = T * b * nu
-        # 5. distance of the velocity error from the switching curve, in samples of A
+        # 5. Δ = ẏ − v_c, σ = Δ/(T·A): distance from the switching curve, in samples of A
         delta = y_dot - v_c
         if delta >= 0.0:
             A = self._a_min_abs
@@ -326,7 +326,7 @@ class TrajectoryPlanner:
         else:
             A = self._a_max
             sigma = delta / self._T_amax
-        # 6. control law
+        # 6. control law: u_k = −A·tanh(C·σ) (eq 32, law tanh) or −A·clip(σ, −1, 1) (sat)
         if self._use_tanh:
             u = -A * math.tanh(self._gain * sigma)
         elif sigma > 1.0:
@@ -335,7 +335,7 @@ class TrajectoryPlanner:
             u = A
         else:
             u = -A * sigma
-        # 7. output before the update of eq 31
+        # 7. output (p_k, q_k, u_k), then the double integrator of eq 31
         self._p = p + T * q + T * T * u / 2.0
         self._q = q + T * u
         return PlannedPoint(p, q, u)
