@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """The workspace builds with colcon (as a ROS user would) and a built executable runs.
 
-Builds all five packages into a temporary build/install base with the venv's colcon, checks
+Builds every package into a temporary build/install base with the venv's colcon, checks
 that every console script, package.xml and config file is installed where ROS tools look for
 them, then starts the installed plant node with a bad parameter: it must refuse to start with a
 message naming the parameter, and it must be running the installed code, not the sources.

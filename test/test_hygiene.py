@@ -37,8 +37,19 @@ ROS_MARKERS = (
     'monitor',
     'container',
     'graph_guard',
+    'spinner',
+    'lifecycle',
+    'actuator',
 )
-MUST_BE_ROS_FREE = ('ehs_runtime.model', 'ehs_plant.simulator')
+MUST_BE_ROS_FREE = (
+    'ehs_runtime.model',
+    'ehs_runtime.params',
+    'ehs_runtime.wire',
+    'ehs_plant.simulator',
+    'ehs_hardware.board.protocol',
+    'ehs_workbench.offline',
+    'ehs_workbench.bag.reader',
+)
 
 
 def _python_files() -> list[Path]:

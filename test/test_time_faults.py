@@ -4,7 +4,7 @@
 
 The host clock is never stepped here. Instead:
 
-- every time source of the five packages is listed from their source (AST): no module
+- every time source of the packages is listed from their source (AST): no module
   reads the wall clock (``time.time``, ``datetime.now``, an rclpy ``SYSTEM_TIME`` or
   ``ROS_TIME`` clock, ``node.get_clock()``, a timer on the node's default ROS clock) except
   the few listed in :data:`WALL_CLOCK_USES`, none of which is on the loop; everything else
