@@ -8,6 +8,7 @@ wheels for those linters are not all on PyPI.
 
 from __future__ import annotations
 
+import ast
 import configparser
 import json
 import os
@@ -26,21 +27,6 @@ REPO = Path(__file__).resolve().parents[1]
 PACKAGES = EHS_PACKAGES
 HEADER = ('# Copyright 2026 The ehs_ppc Authors', '# SPDX-License-Identifier: Apache-2.0')
 
-# Module names (last dotted component) allowed to import rclpy: nodes and their ROS glue.
-ROS_MARKERS = (
-    'node',
-    'contract',
-    'ros_',
-    'diagnostics',
-    'launcher',
-    'recorder',
-    'monitor',
-    'container',
-    'graph_guard',
-    'spinner',
-    'lifecycle',
-    'actuator',
-)
 MUST_BE_ROS_FREE = (
     'ehs_runtime.model',
     'ehs_runtime.params',
@@ -50,6 +36,66 @@ MUST_BE_ROS_FREE = (
     'ehs_workbench.offline',
     'ehs_workbench.bag.reader',
 )
+
+
+#: Top-level names that are ROS: rclpy and every message or ROS Python package.
+_ROS_TOP = ('rclpy', 'rosidl_runtime_py', 'rosidl_parser', 'rmw', 'builtin_interfaces')
+
+
+def _top_level(body: list[ast.stmt]) -> list[ast.stmt]:
+    """The statements run at import: the body, into ``try`` blocks, not ``if TYPE_CHECKING``
+    blocks nor functions (a lazy import inside a function is not loaded by importing)."""
+    out: list[ast.stmt] = []
+    for node in body:
+        if isinstance(node, ast.Try):
+            out += _top_level(node.body + node.orelse + node.finalbody)
+            for handler in node.handlers:
+                out += _top_level(handler.body)
+        elif isinstance(node, ast.If) and 'TYPE_CHECKING' not in ast.unparse(node.test):
+            out += _top_level(node.body + node.orelse)
+        else:
+            out.append(node)
+    return out
+
+
+def _module_imports() -> dict[str, set[str]]:
+    """{module: what it imports when imported} for every module of the packages (sources)."""
+    out: dict[str, set[str]] = {}
+    for pkg in PACKAGES:
+        for path in sorted((REPO / pkg / pkg).rglob('*.py')):
+            parts = path.relative_to(REPO / pkg).with_suffix('').parts
+            name = '.'.join(parts[:-1] if parts[-1] == '__init__' else parts)
+            names: set[str] = set()
+            for node in _top_level(ast.parse(path.read_text(encoding='utf-8')).body):
+                if isinstance(node, ast.Import):
+                    names.update(alias.name for alias in node.names)
+                elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                    names.add(node.module)
+                    names.update(f'{node.module}.{alias.name}' for alias in node.names)
+            out[name] = names
+    return out
+
+
+def _ros_modules() -> list[str]:
+    """The modules that import ROS, directly or through another module of ours (``ast``)."""
+    imports = _module_imports()
+    ros = {
+        mod
+        for mod, names in imports.items()
+        if any(n.split('.')[0] in _ROS_TOP or n.split('.')[0].endswith('_msgs') for n in names)
+        or any(n.split('.')[0].endswith('_srvs') for n in names)
+    }
+    grew = True
+    while grew:
+        before = len(ros)
+        ros |= {mod for mod, names in imports.items() if names & ros}
+        grew = len(ros) > before
+    return sorted(ros)
+
+
+#: Modules allowed to import rclpy: those whose imports reach ROS (nodes and their ROS glue).
+#: Every other module must import with rclpy unimportable (the probe below).
+ROS_MODULES = _ros_modules()
 
 
 def _python_files() -> list[Path]:
@@ -108,7 +154,7 @@ _PROBE = textwrap.dedent(
     except ImportError:
         sanity = 'ok'
 
-    repo, packages, markers = sys.argv[1], sys.argv[2].split(','), sys.argv[3].split(',')
+    repo, packages, ros = sys.argv[1], sys.argv[2].split(','), set(sys.argv[3].split(','))
 
     def modules(pkg):
         root = os.path.join(repo, pkg, pkg)
@@ -124,8 +170,7 @@ _PROBE = textwrap.dedent(
     checked, skipped, failed = [], [], {}
     for pkg in packages:
         for mod in modules(pkg):
-            leaf = mod.rsplit('.', 1)[-1]
-            if any(m in leaf for m in markers):
+            if mod in ros:
                 skipped.append(mod)
                 continue
             checked.append(mod)
@@ -141,13 +186,18 @@ _PROBE = textwrap.dedent(
 )
 
 
+def _ros_path(module: str) -> list[str]:
+    """The modules of ours that ``module`` imports and that import ROS."""
+    return sorted(set(_module_imports().get(module, set())) & set(ROS_MODULES))
+
+
 @pytest.fixture(scope='module')
 def ros_free_probe() -> dict:
     env = dict(os.environ)
     sources = [str(REPO / pkg) for pkg in PACKAGES]  # the sources, not an installed copy
     env['PYTHONPATH'] = os.pathsep.join(sources)
     proc = subprocess.run(
-        [sys.executable, '-c', _PROBE, str(REPO), ','.join(PACKAGES), ','.join(ROS_MARKERS)],
+        [sys.executable, '-c', _PROBE, str(REPO), ','.join(PACKAGES), ','.join(ROS_MODULES)],
         env=env,
         capture_output=True,
         text=True,
@@ -166,7 +216,7 @@ def test_ros_free_module_list_is_nonempty_and_holds_the_plant_core(ros_free_prob
     checked = ros_free_probe['checked']
     assert checked
     for name in MUST_BE_ROS_FREE:
-        assert name in checked
+        assert name in checked, f'{name} imports ROS (through {_ros_path(name)})'
     for pkg in PACKAGES:
         assert pkg in checked
 
