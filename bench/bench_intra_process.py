@@ -1,7 +1,7 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
 """What a raw publication costs in rclpy + Fast DDS, by where its readers are
-(why ``ehs_runtime.intra_process`` exists; docs/realtime.md item 13).
+(why ``ehs_runtime.intra_process`` exists; docs/notes/2026-realtime-notebook.md item 13).
 
 One sensor_msgs/JointState of one joint, published raw (``publish_raw``) in a loop, µs per
 publication (best of ``--repeat`` blocks of ``--count``):

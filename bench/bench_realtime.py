@@ -15,7 +15,7 @@ process; ``--plant``: the simulated plant in real-time mode instead). Per run it
 command timing at the actuator (late fraction, latency p50/p99/max: see
 :mod:`ehs_workbench.timing`), the plant's tick jitter and overruns, and the CPU seconds of
 each process. A figure means little without the machine's speed and load: the script prints
-the load average, and docs/realtime.md quotes ``bench/bench_offline.py`` beside it::
+the load average, and docs/performance.md quotes ``bench/bench_offline.py`` beside it::
 
     .venv/bin/python bench/bench_realtime.py [--duration 4] [--only composed-1000-rec]
         [--plant] [--rt-priority 50] [--rounds 1]

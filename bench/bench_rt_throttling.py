@@ -1,7 +1,7 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
 """What the kernel's real-time throttling does to a SCHED_FIFO process that wants a whole
-core (docs/realtime.md, *What holds it back*).
+core (docs/realtime.md, section 1; the record: docs/notes/2026-realtime-notebook.md).
 
 Linux gives the ``SCHED_FIFO`` tasks of a CPU at most ``sched_rt_runtime_us`` of every
 ``sched_rt_period_us`` (950 ms of 1 s by default) and stops them for the rest of the

@@ -1,7 +1,7 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
 """Does delay compensation extend the command latency the proposed controller tolerates?
-(docs/realtime.md, *Delay compensation*.)
+(docs/notes/2026-realtime-notebook.md, *Delay compensation*.)
 
 Offline, deterministic: the scenario's loop with a fixed command latency ``tau`` (DAC
 written on arrival, :class:`ehs_workbench.latency.CommandPath`), once as it is and once with

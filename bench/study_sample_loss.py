@@ -1,6 +1,7 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""How much sample loss the proposed controller's funnel survives, offline (docs/realtime.md).
+"""How much sample loss the proposed controller's funnel survives, offline
+(docs/notes/2026-realtime-notebook.md).
 
 The offline cores (:func:`ehs_workbench.setup_loop.build_loop`) in the loop of
 :func:`ehs_workbench.offline.run_offline`, with what a real-time run does when the actuator's
@@ -29,7 +30,7 @@ effect ``--latency`` after their sample (the board writes its DAC on arrival). P
 ``--lambda-margin`` sets the controller's saturation margin (docs/spec.md §4) and
 ``--estimator-sees-all`` gives the estimator every sample's sensors (a superseded one's
 too) while the planner and the controller answer only the others: the two changes
-docs/realtime.md weighs.
+docs/notes/2026-realtime-notebook.md weighs.
 
 |ε1| is measured at every sample (the superseded ones too: the plant moves on), against the
 paper's funnel ρ(t), for the shortened scenarios of ``test/test_realtime.py`` (3 s, case 1's

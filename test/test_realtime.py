@@ -11,7 +11,8 @@ bag and the tracking error stayed inside the paper's funnel. A run that missed s
 stalled beyond the limits below is a skip that names its figures and its funnel ratio: a
 gap of a few periods leaves the valve unattended while the hydraulic mode rings, and on
 this machine's kernel (a VM, HZ 250, no preemption) the gaps come in clusters of 3-4
-periods that can tip the funnel controller over (docs/realtime.md items 11 and 14).
+periods that can tip the funnel controller over
+(docs/notes/2026-realtime-notebook.md items 11 and 14).
 """
 
 from __future__ import annotations
@@ -42,7 +43,8 @@ FUNNEL_OVERRUN_LIMIT = 0.01
 FUNNEL_STALL_LIMIT = 3
 #: On the board (DAC written on arrival) a command later than its period is latency, not a
 #: missed period: there the 99th percentile of the sensor-to-valve latency is judged, against
-#: what the offline study found the controller tolerates (docs/realtime.md: up to 2 ms).
+#: what the offline study found the controller tolerates
+#: (docs/notes/2026-realtime-notebook.md: up to 2 ms).
 FUNNEL_BOARD_LATENCY_P99 = 2.0e-3
 
 
@@ -50,7 +52,7 @@ def _longest_stall(bag: Path, since: int) -> int:
     """The longest gap between two encoder samples from ``since`` on, in nanoseconds (a
     stall of the actuator: one 32 ms stall in a run that missed under 1 % of its samples
     broke the funnel of case 1; a cluster of three 3-4-period gaps within 12 ms broke case
-    2's, docs/realtime.md item 14)."""
+    2's, docs/notes/2026-realtime-notebook.md item 14)."""
     stamps = []
     with Reader(bag) as reader:
         conns = [

@@ -22,7 +22,8 @@ An interval longer than the installed period (``ehs_runtime.config.default_perio
 e.g. a missed real-time sample, ``dt = 2·T``) is integrated in :func:`pieces` equal parts of
 ``substeps`` RK4 steps each, so the RK4 step stays where the gains were made stable
 (docs/spec.md §2.7). One step over ``2·T`` with the same 5 sub-steps (400 µs) multiplies the
-ESMO's fast error mode by about 290 (docs/realtime.md). At ``dt ≤ T`` nothing changes.
+ESMO's fast error mode by about 290
+(docs/notes/2026-realtime-notebook.md). At ``dt ≤ T`` nothing changes.
 
 The mechanical observer and the LESO are integrated as a cascade on the same RK4 grid: the LESO
 reads the mechanical observer's stage values of ``x̂2``, which is exactly RK4 on the joint
