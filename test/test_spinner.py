@@ -98,3 +98,34 @@ def test_a_polled_topic_does_not_wake_the_spinner(make_node) -> None:
     assert got == [1.0]
     assert waited >= 0.25, f'the polled message woke the wait after {waited:.3f} s'
     spinner.shutdown()
+
+
+def test_services_and_clients_are_served_only_in_the_slow_waits(make_node) -> None:
+    """A service and a client of the spun nodes: the request is answered and the response
+    resolves the client's future, both within ``slow_period``; a timer keeps waking it."""
+    from std_srvs.srv import Trigger
+
+    server = make_node('spinner_server')
+    caller = make_node('spinner_caller')
+    calls: list[int] = []
+
+    def on_trigger(_request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        calls.append(1)
+        response.success = True
+        response.message = 'served'
+        return response
+
+    server.create_service(Trigger, 'spinner_trigger', on_trigger)
+    client = caller.create_client(Trigger, 'spinner_trigger')
+    ticks: list[int] = []
+    caller.create_timer(0.01, lambda: ticks.append(1))
+    spinner = Spinner([server, caller], slow_period=0.2)
+    _spin_until(spinner, lambda: client.service_is_ready())
+    future = client.call_async(Trigger.Request())
+    start = time.monotonic()
+    _spin_until(spinner, future.done)
+    assert time.monotonic() - start < 5.0
+    assert calls == [1]
+    assert future.result().message == 'served'
+    assert len(ticks) > 1  # the timer is in every wait, the services only in the slow ones
+    spinner.shutdown()

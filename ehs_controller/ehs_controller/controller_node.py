@@ -65,14 +65,10 @@ from ehs_runtime.diagnostics import (
 from ehs_runtime.engagement import ENGAGED, STANDBY, STOPPED, Engagement, EngagementSettings
 from ehs_runtime.intra_process import raw_publication
 from ehs_runtime.lifecycle import run_node
-from ehs_runtime.node_help import HelpRow, help_rows, model_file_row
+from ehs_runtime.node_help import HelpRow
+from ehs_runtime.node_parameters import Declared, ModelFile, NodeParameters, Settings
 from ehs_runtime.params import Params, mode_param, param, period_param
-from ehs_runtime.ros_params import (
-    RuntimeParameters,
-    from_parameters,
-    model_from_parameters,
-    unused_overrides,
-)
+from ehs_runtime.ros_params import RuntimeParameters, unused_overrides
 from ehs_runtime.stamp_join import StampJoin
 from ehs_runtime.throttled_log import ThrottledLog
 from ehs_runtime.timebase import NS_PER_S
@@ -110,39 +106,48 @@ class ControllerNodeSettings(Params):
     )
 
 
+def _gains_defaults(done: Declared) -> dict[str, object]:
+    """The gains' defaults: those of the declared variant (controller.yaml)."""
+    return load_controller_params(done[SETTINGS].controller).as_dict()
+
+
+SETTINGS = Settings(ControllerNodeSettings, defaults=lambda _: {'period': default_period()})
+#: The gains, Tf, u_limit and the restart fractions may change at run time.
+GAINS = Settings(ControllerParams, writable=True, defaults=_gains_defaults)
+MODEL = ModelFile()
+#: Real time only (ignored in lockstep): engagement, run length, safe stop.
+ENGAGEMENT = Settings(EngagementSettings, writable=True)
+
+
 class ControllerNode(Node):
     """Answers each sample's estimate and reference with a valve command."""
 
-    @staticmethod
-    def parameter_help() -> list[HelpRow]:
-        """What ``__init__`` declares, for ``--help`` (gains: those of the default variant)."""
-        settings = ControllerNodeSettings(period=default_period())
-        gains = load_controller_params(settings.controller).as_dict()
-        return [
-            *help_rows(ControllerNodeSettings, defaults=settings.as_dict()),
-            *help_rows(ControllerParams, defaults=gains, writable=True),
-            model_file_row(),
-            *help_rows(EngagementSettings, writable=True),
-        ]
+    #: Every parameter ``__init__`` declares, in order (``--help`` lists the same; the gains
+    #: there are those of the default variant).
+    PARAMETERS = NodeParameters(SETTINGS, GAINS, MODEL, ENGAGEMENT)
+
+    @classmethod
+    def parameter_help(cls) -> list[HelpRow]:
+        """What ``__init__`` declares, for ``--help`` (no node is created)."""
+        return cls.PARAMETERS.help()
 
     def __init__(self) -> None:
         super().__init__('controller')
-        # Per-sample messages: throttled before the logger (rclpy's throttle costs ~2 ms).
+        # Per-sample messages: throttled before the logger (rclpy's own throttle is slower).
         self._log_error = ThrottledLog(self.get_logger())
-        # The gains, Tf, u_limit and the restart fractions may change at run time.
         self.live_params = RuntimeParameters(self)
-        defaults = {'period': default_period()}
-        self.settings = from_parameters(self, ControllerNodeSettings, defaults=defaults)
+        declared = self.PARAMETERS.declare(
+            self,
+            self.live_params,
+            on_change={GAINS: self._set_params, ENGAGEMENT: self._set_engagement},
+            check={ENGAGEMENT: self._engagement_refusal},
+        )
+        self.settings = declared[SETTINGS]
+        self.params = declared[GAINS]
+        self.nominal = declared[MODEL]
+        self.engagement = Engagement(declared[ENGAGEMENT])
         name = self.settings.controller
         self.variant = VARIANTS[name]
-        self.params: ControllerParams = self.live_params.declare(
-            ControllerParams,
-            defaults=load_controller_params(name).as_dict(),
-            on_change=self._set_params,
-        )
-        self.nominal = model_from_parameters(self)
-        # Real time only (ignored in lockstep): engagement, run length, safe stop.
-        self.engagement = Engagement.declare(self.live_params)
         for unused in unused_overrides(self):
             self.get_logger().warning(f'parameter {unused!r} is not a parameter of the controller')
         self.controller = BacksteppingController(self.nominal, self.params)
@@ -318,6 +323,14 @@ class ControllerNode(Node):
         """A run-time change of the gains (at a sample boundary)."""
         self.params = params
         self.controller.set_params(params)
+
+    def _set_engagement(self, settings: EngagementSettings) -> None:
+        """A run-time change of the engagement (a new ``engage_stamp``: engage again)."""
+        self.engagement.set(settings)
+
+    def _engagement_refusal(self, settings: EngagementSettings) -> str | None:
+        """Why the engagement cannot change now (a stamp already passed); None if it can."""
+        return self.engagement.refusal(settings)
 
     def _on_unmatched(self, _stamp: int, _rec: list[Any]) -> None:
         """Half a sample that will never be matched (counted, in the diagnostics)."""

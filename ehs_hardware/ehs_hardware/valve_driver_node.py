@@ -30,8 +30,9 @@ from ehs_hardware.board_backend import BoardBackend
 from ehs_hardware.safety import SafetyLimits
 from ehs_runtime.config import config_path
 from ehs_runtime.lifecycle import run_nodes
+from ehs_runtime.node_help import HelpRow
+from ehs_runtime.node_parameters import NodeParameters, Settings
 from ehs_runtime.params import FieldError, Params, param, period_param
-from ehs_runtime.ros_params import from_parameters
 from ehs_runtime.spinner import steady_clock
 from ehs_runtime.timebase import NS_PER_S
 
@@ -72,14 +73,26 @@ class ValveDriverSettings(Params):
             )
 
 
+SETTINGS = Settings(ValveDriverSettings)
+LIMITS = Settings(SafetyLimits)
+
+
 class ValveDriverNode(Node):
     """Drive the I/O board's valve from ``valve/command``; publish its sensors."""
 
+    #: Every parameter ``__init__`` declares, in order (``--help`` lists the same).
+    PARAMETERS = NodeParameters(SETTINGS, LIMITS)
+
+    @classmethod
+    def parameter_help(cls) -> list[HelpRow]:
+        """What ``__init__`` declares, for ``--help`` (no node is created)."""
+        return cls.PARAMETERS.help()
+
     def __init__(self) -> None:
         super().__init__('valve_driver')
-        s = from_parameters(self, ValveDriverSettings)
-        self.settings = s
-        self.limits = from_parameters(self, SafetyLimits)
+        declared = self.PARAMETERS.declare(self)
+        self.settings = s = declared[SETTINGS]
+        self.limits = declared[LIMITS]
         cfg = Path(s.board_config) if s.board_config else config_path('ehs_hardware', 'board.yaml')
         board = load_board_settings(cfg)
         if s.board:

@@ -54,9 +54,10 @@ from ehs_runtime.diagnostics import (
 from ehs_runtime.intra_process import raw_publication
 from ehs_runtime.lifecycle import run_node
 from ehs_runtime.model import x3_from_pressures
-from ehs_runtime.node_help import HelpRow, help_rows, model_file_row
+from ehs_runtime.node_help import HelpRow
+from ehs_runtime.node_parameters import ModelFile, NodeParameters, Settings
 from ehs_runtime.params import Params, param, period_param
-from ehs_runtime.ros_params import from_parameters, model_from_parameters, unused_overrides
+from ehs_runtime.ros_params import unused_overrides
 from ehs_runtime.stamp_join import StampJoin
 from ehs_runtime.throttled_log import ThrottledLog
 from ehs_runtime.timebase import NS_PER_S, period_ns
@@ -72,9 +73,14 @@ _read_fluid_pressure = wire.read_fluid_pressure
 _labelled = wire.labelled
 _isfinite = math.isfinite
 #: The parts of sample k in the join: the sensors at t_k and the command applied from t_(k-1).
-_PARTS = ('encoder', 'pressure/a', 'pressure/b', 'valve/applied')
+_PARTS = (
+    contract.TOPIC_ENCODER,
+    contract.TOPIC_PRESSURE_A,
+    contract.TOPIC_PRESSURE_B,
+    contract.TOPIC_VALVE_APPLIED,
+)
 #: The mask of a sample that has only its ``valve/applied``: one the actuator superseded.
-_APPLIED_ONLY = 1 << _PARTS.index('valve/applied')
+_APPLIED_ONLY = 1 << _PARTS.index(contract.TOPIC_VALVE_APPLIED)
 _SENSORS = 0b0111  # what the first sample needs (the observers start from it)
 _COMPLETE = 0b1111  # what every later sample needs
 #: Buffered samples beyond which the oldest are given up: twice the loop QoS depth, so a
@@ -99,30 +105,32 @@ class EstimatorNodeSettings(Params):
     )
 
 
+#: The node's settings, the observer gains and the nominal model (all read-only).
+SETTINGS = Settings(EstimatorNodeSettings, defaults=lambda _: {'period': default_period()})
+GAINS = Settings(ObserverParams, defaults=lambda _: load_observer_params().as_dict())
+MODEL = ModelFile()
+
+
 class EstimatorNode(Node):
     """Matches the plant's sensors and applied command by stamp and publishes ``estimate``."""
 
-    @staticmethod
-    def parameter_help() -> list[HelpRow]:
+    #: Every parameter ``__init__`` declares, in order (``--help`` lists the same).
+    PARAMETERS = NodeParameters(SETTINGS, GAINS, MODEL)
+
+    @classmethod
+    def parameter_help(cls) -> list[HelpRow]:
         """What ``__init__`` declares, for ``--help`` (no node is created)."""
-        return [
-            *help_rows(EstimatorNodeSettings, defaults={'period': default_period()}),
-            *help_rows(ObserverParams, defaults=load_observer_params().as_dict()),
-            model_file_row(),
-        ]
+        return cls.PARAMETERS.help()
 
     def __init__(self) -> None:
         super().__init__('estimator')
-        # Per-sample messages: throttled before the logger (rclpy's throttle costs ~2 ms).
+        # Per-sample messages: throttled before the logger (rclpy's own throttle is slower).
         self._log_startup = ThrottledLog(self.get_logger())
         self._log_error = ThrottledLog(self.get_logger())
-        self.settings = from_parameters(
-            self, EstimatorNodeSettings, defaults={'period': default_period()}
-        )
-        self.params = from_parameters(
-            self, ObserverParams, defaults=load_observer_params().as_dict()
-        )
-        self.nominal = model_from_parameters(self)
+        declared = self.PARAMETERS.declare(self)
+        self.settings = declared[SETTINGS]
+        self.params = declared[GAINS]
+        self.nominal = declared[MODEL]
         for name in unused_overrides(self):
             self.get_logger().warning(f'parameter {name!r} is not a parameter of the estimator')
         self.estimator = make_estimator(self.settings.estimator, self.nominal, self.params)

@@ -52,19 +52,15 @@ from ehs_planner.config import load_planner_params
 from ehs_planner.planner import PlannerParams, TrajectoryPlanner
 from ehs_planner.references import Reference, SetpointHold, reference_from_mapping
 from ehs_runtime import contract, wire
-from ehs_runtime.config import load_model
 from ehs_runtime.diagnostics import Diagnostics, Report, StatusRule
 from ehs_runtime.engagement import ENGAGED, Engagement, EngagementSettings
 from ehs_runtime.errors import EhsError, ParameterError
 from ehs_runtime.intra_process import raw_publication
 from ehs_runtime.lifecycle import run_node
-from ehs_runtime.node_help import HelpRow, help_rows, model_file_row
+from ehs_runtime.node_help import HelpRow
+from ehs_runtime.node_parameters import Declared, ModelFile, NodeParameters, Settings
 from ehs_runtime.params import FieldError, Params, mode_param, param
-from ehs_runtime.ros_params import (
-    RuntimeParameters,
-    model_from_parameters,
-    unused_overrides,
-)
+from ehs_runtime.ros_params import RuntimeParameters, unused_overrides
 from ehs_runtime.timebase import period_ns, sample_time
 
 _X2_HAT = contract.ESTIMATE_NAMES.index('x2_hat')
@@ -125,33 +121,47 @@ def parse_reference(text: str) -> Reference:
         raise ParameterError(f'reference {text!r}: {exc}') from None
 
 
+def _filter_defaults(done: Declared) -> dict[str, object]:
+    """The filter's defaults: planner.yaml, with the bounds of the declared model."""
+    return load_planner_params(model=done[MODEL]).as_dict()
+
+
+#: reference and the filter's bounds and law may change at run time (next sample).
+SETTINGS = Settings(PlannerNodeSettings, writable=True)
+MODEL = ModelFile()
+FILTER = Settings(PlannerParams, writable=True, defaults=_filter_defaults)
+#: Real time only (ignored in lockstep): engagement, run length, safe stop.
+ENGAGEMENT = Settings(EngagementSettings, writable=True)
+
+
 class PlannerNode(Node):
     """Publishes the raw and the planned reference for every sample."""
 
-    @staticmethod
-    def parameter_help() -> list[HelpRow]:
+    #: Every parameter ``__init__`` declares, in order (``--help`` lists the same).
+    PARAMETERS = NodeParameters(SETTINGS, MODEL, FILTER, ENGAGEMENT)
+
+    @classmethod
+    def parameter_help(cls) -> list[HelpRow]:
         """What ``__init__`` declares, for ``--help`` (no node is created)."""
-        defaults = load_planner_params(model=load_model()).as_dict()
-        return [
-            *help_rows(PlannerNodeSettings, writable=True),
-            model_file_row(),
-            *help_rows(PlannerParams, defaults=defaults, writable=True),
-            *help_rows(EngagementSettings, writable=True),
-        ]
+        return cls.PARAMETERS.help()
 
     def __init__(self) -> None:
         super().__init__('planner')
-        # reference and the filter's bounds and law may change at run time (next sample).
         self.live_params = RuntimeParameters(self)
-        self.settings = self.live_params.declare(PlannerNodeSettings, on_change=self._set_settings)
-        self.nominal = model_from_parameters(self)
-        self.params: PlannerParams = self.live_params.declare(
-            PlannerParams,
-            defaults=load_planner_params(model=self.nominal).as_dict(),
-            on_change=self._set_params,
+        declared = self.PARAMETERS.declare(
+            self,
+            self.live_params,
+            on_change={
+                SETTINGS: self._set_settings,
+                FILTER: self._set_params,
+                ENGAGEMENT: self._set_engagement,
+            },
+            check={ENGAGEMENT: self._engagement_refusal},
         )
-        # Real time only (ignored in lockstep): engagement, run length, safe stop.
-        self.engagement = Engagement.declare(self.live_params)
+        self.settings = declared[SETTINGS]
+        self.nominal = declared[MODEL]
+        self.params = declared[FILTER]
+        self.engagement = Engagement(declared[ENGAGEMENT])
         for name in unused_overrides(self):
             self.get_logger().warning(f'parameter {name!r} is not a parameter of the planner')
         self.reference: Reference = parse_reference(self.settings.reference)
@@ -296,6 +306,14 @@ class PlannerNode(Node):
         self.params = params
         self.planner = TrajectoryPlanner(params)
         self.planner.reset(position, velocity)
+
+    def _set_engagement(self, settings: EngagementSettings) -> None:
+        """A run-time change of the engagement (a new ``engage_stamp``: engage again)."""
+        self.engagement.set(settings)
+
+    def _engagement_refusal(self, settings: EngagementSettings) -> str | None:
+        """Why the engagement cannot change now (a stamp already passed); None if it can."""
+        return self.engagement.refusal(settings)
 
     def _on_setpoint(self, buf: bytes) -> None:
         try:

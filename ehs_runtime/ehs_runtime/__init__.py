@@ -16,11 +16,13 @@ ROS-free foundation (imported by the cores too):
 
 The ROS 2 node runtime (rclpy; imported by nodes, hardware and bring-up, never by a core):
 
-- :mod:`~ehs_runtime.spinner`: the reused wait set (``Spinner``) and the steady clock;
+- :mod:`~ehs_runtime.spinner`: the reused wait set (``Spinner``) and the steady clock
+  (:mod:`~ehs_runtime.wait_set`: what it waits on, its rarely ready entities);
   :mod:`~ehs_runtime.lifecycle`: the ``main()`` lifecycle of a node process or container
   (``run_nodes``); :mod:`~ehs_runtime.node_help`: its ``--help``, without DDS.
 - :mod:`~ehs_runtime.ros_params`: ROS parameters declared and changed at run time from the
-  field specs of :mod:`ehs_runtime.params`.
+  field specs of :mod:`ehs_runtime.params`; :mod:`~ehs_runtime.node_parameters`: a node's
+  declarations stated once, for its ``__init__`` and its ``--help``.
 - :mod:`~ehs_runtime.diagnostics`: the ``/diagnostics`` reporter;
   :mod:`~ehs_runtime.throttled_log`: per-sample log messages, throttled before the logger.
 - :mod:`~ehs_runtime.graph_guard`: a second node of the same name refused, incompatible-QoS

@@ -37,14 +37,17 @@ __all__ = [
     'CHAMBER_B_FRAME',
     'COMMAND_QOS',
     'COMMAND_QOS_POLICY',
+    'DIAGNOSTICS_MONITOR_QOS_POLICY',
     'DIAGNOSTICS_QOS',
     'DIAGNOSTICS_QOS_POLICY',
     'ESTIMATE_NAMES',
     'JOINT_NAME',
+    'LIVE_VIEW_QOS_POLICY',
     'LOOP_PUBLISHER',
     'LOOP_QOS',
     'LOOP_QOS_POLICY',
     'NAMESPACE',
+    'NEWEST_SAMPLE_QOS_POLICY',
     'PIPELINE_TOPICS',
     'RECORDER_QOS',
     'RECORDER_QOS_POLICY',
@@ -187,8 +190,8 @@ class QosPolicy(NamedTuple):
 
 
 #: Every loop topic: reliable, volatile, deep enough that a lagging reader loses nothing
-#: (docs/spec.md §6 asks depth ≥ 1000; 10 000 samples = 10 s at 1 kHz: a recorder frozen for 1 s
-#: under load lost ~420 samples per topic at depth 1000).
+#: (docs/spec.md §6 asks depth ≥ 1000; 10 000 samples = 10 s at 1 kHz, so a reader frozen
+#: for a while under load catches up; docs/performance.md).
 LOOP_QOS_POLICY = QosPolicy('keep_last', 10000)
 #: An actuator's ``valve/command`` subscription: reliable, only the newest few samples, so a
 #: backlog can never replay old commands onto the valve (the recorder keeps its keep-all).
@@ -199,6 +202,17 @@ RECORDER_QOS_POLICY = QosPolicy('keep_all', 10000)
 RECORD_FEED_QOS_POLICY = QosPolicy('keep_last', 1000)
 #: ``/diagnostics``: rclpy's default profile of depth 10 (reliable, volatile, keep-last).
 DIAGNOSTICS_QOS_POLICY = QosPolicy('keep_last', 10)
+#: The launcher's ``/diagnostics`` reader: reliable, depth 100, so the statuses of every node
+#: published between two of its wake-ups are all kept.
+DIAGNOSTICS_MONITOR_QOS_POLICY = QosPolicy('keep_last', 100)
+#: A reader that wants only the newest sample (the launcher's encoder reader in a real-time
+#: run with a recorder: progress and the engagement stamp): best-effort, depth 1, so a busy
+#: reader never holds the publisher back nor sees a stale sample.
+NEWEST_SAMPLE_QOS_POLICY = QosPolicy('keep_last', 1, 'best_effort')
+#: The live view's DDS readers: best-effort (a reader never holds a publisher back), volatile,
+#: the newest sample only; its ``depth`` parameter replaces the depth for ``/diagnostics``,
+#: ``setpoint`` and every topic with ``max_rate`` 0 (``QosPolicy._replace(depth=...)``).
+LIVE_VIEW_QOS_POLICY = QosPolicy('keep_last', 1, 'best_effort')
 
 _PROFILES = {
     'LOOP_QOS': LOOP_QOS_POLICY,

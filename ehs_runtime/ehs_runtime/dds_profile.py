@@ -24,7 +24,7 @@ __all__ = ['PROFILES_ENV', 'PROFILE_FILE', 'use_default_profile']
 
 #: The environment variable Fast DDS 2.x reads its default profiles from.
 PROFILES_ENV = 'FASTRTPS_DEFAULT_PROFILES_FILE'
-#: The file in ``ehs_plant``'s config folder.
+#: The file in ``ehs_runtime``'s config folder.
 PROFILE_FILE = 'fastdds_profiles.xml'
 
 

@@ -24,7 +24,7 @@ watchdog fed. ROS-free: the nodes only feed it stamps.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import ClassVar
 
 from ehs_runtime.params import Params, param
 from ehs_runtime.timebase import NS_PER_S
@@ -91,20 +91,6 @@ class Engagement:
     def late(self, t_ns: int, arrival_ns: int) -> bool:
         """True when the sample is too late to be answered (see ``max_sample_age``)."""
         return self.age(t_ns, arrival_ns) > self.settings.max_sample_age
-
-    @classmethod
-    def declare(cls, live_params: Any) -> Engagement:
-        """A node's engagement, its settings declared as run-time parameters on
-        ``live_params`` (a :class:`~ehs_runtime.ros_params.RuntimeParameters`): a
-        new ``engage_stamp`` is applied at the next sample, one already passed refused."""
-        box: list[Engagement] = []
-        settings = live_params.declare(
-            EngagementSettings,
-            on_change=lambda new: box[0].set(new),
-            check=lambda new: box[0].refusal(new),
-        )
-        box.append(cls(settings))
-        return box[0]
 
     def refusal(self, settings: EngagementSettings) -> str | None:
         """Why ``settings`` cannot be taken now: an ``engage_stamp`` this node has already

@@ -12,10 +12,8 @@ on one domain; both would publish the valve command. Three checks, from the sure
    /ehs/controller is already running on ROS_DOMAIN_ID 7: refusing to start a second``);
 2. on the domain, at start: :func:`refuse_duplicates` polls the ROS graph for up to
    :data:`DUPLICATE_WAIT` and raises the same error when a namesake is listed. This catches
-   a namesake on another host only when discovery is quick: ``bench/bench_graph_discovery.py``
-   measured 1.7-4.2 s (median 2.3 s) from a new process's node to a running node being
-   listed, with localhost discovery on a loaded 2-core machine, so waiting for certainty
-   would delay every start by seconds;
+   a namesake on another host only when discovery is quick: discovery can take seconds
+   (docs/performance.md), so waiting for certainty would delay every start by that;
 3. while running: :class:`GraphGuard` checks the graph every :data:`CHECK_PERIOD` of steady
    time. A node that sees a namesake within :data:`START_WINDOW` of its own start takes
    itself for the newcomer: the error leaves its spin loop, and ``run_nodes`` prints the

@@ -11,19 +11,17 @@ has gone through the whole pipeline. In a real-time run the valve command is thu
 to the board before any of the sample's eight messages is serialised into DDS: the
 sensor-to-valve latency is the cores' time, not the middleware's.
 
-Why it pays (``bench/bench_intra_process.py``, docs/realtime.md item 13): a raw ``publish``
-costs about a µs with no reader, some 15 µs with a reader in the same process (Fast DDS
-copies into its history and wakes its wait set), some 40 µs with one in another process;
-each ``take`` about 5 µs more. A reader that is never taken is no way out: its history
-fills, and each publication then costs up to hundreds of µs. So the bus takes the routed
-topics' DDS subscriptions of the nodes out of the graph (``destroy_subscription``) and
-hands their callbacks the messages itself; the publishers stay, for the other processes. The graph
-differs from the separate processes' only there: ``ehs_launch``'s monitor expects no DDS
-reader of a topic from a node composed beside its publisher (``Monitor(composed=...)``,
-with :data:`~ehs_runtime.contract.LOOP_PUBLISHER`), and
-:meth:`RawPublication.subscription_count` counts the in-process readers too. A message that
-another *process* publishes on a routed topic is not taken (a second source of a loop topic
-is a misconfiguration in any form).
+Why (docs/realtime.md item 13, docs/performance.md): a raw ``publish`` to a DDS reader, even
+one in the same process, is far dearer than to none (Fast DDS copies into its history and wakes
+the reader's wait set), and each ``take`` adds to it. A reader that is never taken is no way
+out: its history fills, and each publication then gets dearer still. So the bus takes the
+routed topics' DDS subscriptions of the nodes out of the graph (``destroy_subscription``) and
+hands their callbacks the messages itself; the publishers stay, for the other processes. The
+graph differs from the separate processes' only there: ``ehs_launch``'s monitor expects no DDS
+reader of a topic from a node composed beside its publisher (``Monitor(composed=...)``, with
+:data:`~ehs_runtime.contract.LOOP_PUBLISHER`), and :meth:`RawPublication.subscription_count`
+counts the in-process readers too. A message that another *process* publishes on a routed topic
+is not taken (a second source of a loop topic is a misconfiguration in any form).
 
 A node publishes through a :class:`RawPublication` (``raw_publication(node, publisher)``),
 which is the publisher's ``publish_raw`` until an :class:`IntraProcessBus` routes it. The

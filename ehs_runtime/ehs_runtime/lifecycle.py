@@ -72,10 +72,10 @@ def profiled(label: str, spin: Callable[[], None]) -> None:
 
 #: What a node may define for :func:`run_nodes` (all optional):
 #:
-#: - ``parameter_help()`` (on the node *class*, a staticmethod): the
-#:   :class:`~ehs_runtime.node_help.HelpRow` of
-#:   every parameter the node declares, built from its settings classes without creating the
-#:   node (``--help`` prints them);
+#: - ``parameter_help()`` (on the node *class*, a static or class method): the
+#:   :class:`~ehs_runtime.node_help.HelpRow` of every parameter the node declares, without
+#:   creating the node (``--help`` prints them): the ``help()`` of the node's
+#:   :class:`~ehs_runtime.node_parameters.NodeParameters`;
 #: - ``exit_code``: ``None`` while running; the process stops once a node sets it, and
 #:   returns the first code set;
 #: - ``spin_loop(spinner, stopped)``: the node's own loop instead of ``spinner.spin`` (the
@@ -210,61 +210,113 @@ def run_nodes(
     except Exception as exc:  # noqa: BLE001 - rcl reports bad --ros-args as RCLError
         print(f'{label}: invalid command-line arguments: {_one_line(exc)}', file=sys.stderr)
         return 2
-    nodes: list[tuple[str, Node]] = []
-    spinner: Spinner | ExecutorSpinner | None = None
-    feed: RecordFeed | None = None
-    stop = {'signal': 0}
-    previous: dict[int, Any] = {}
-    if own_signals:
-
-        def on_signal(signum: int, _frame: Any) -> None:
-            stop['signal'] = signum
-            if spinner is not None:
-                spinner.wake()
-
-        previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-
-    def stopped() -> bool:
-        return bool(stop['signal']) or any(
-            getattr(node, 'exit_code', None) is not None for _, node in nodes
-        )
-
+    run = _Run(label, own_signals)
     config_errors: tuple[type[BaseException], ...] = (ParameterError, ConfigError, *start_errors)
-    current = label
     code = 0
     try:
-        for name, factory in factories:
-            current = name
-            nodes.append((name, factory()))
-        current = label
-        from ehs_runtime.graph_guard import guard  # imports diagnostics, which imports us
-
-        _held = guard([node for _, node in nodes])  # name locks, for the process's life
-        if drain or len(nodes) > 1:
-            spun = [node for _, node in nodes]
-            feed = _record_feed(spun) if record_feed and drain else None
-            bus = IntraProcessBus(spun) if intra_process and drain else None
-            spinner = Spinner(spun, drain=drain, drain_order=drain_order, bus=bus, feed=feed)
-        else:
-            spinner = make_spinner(nodes[0][1], spin_method)
-        # Everything built so far lives as long as the process: out of the collector's way,
-        # so a full collection in the loop scans only what the loop allocated since.
-        gc.collect()
-        gc.freeze()
-        loop = getattr(nodes[0][1], 'spin_loop', None) if len(nodes) == 1 else None
-        if loop is not None:
-            profiled(label, lambda: loop(spinner, stopped))
-        else:
-            profiled(label, lambda: spinner.spin(until=stopped))
-        codes = (getattr(n, 'exit_code', None) for _, n in nodes)
-        code = next((int(c) for c in codes if c is not None), 0)
+        run.start(factories, drain, drain_order, spin_method, intra_process, record_feed)
+        code = run.spin()
     except config_errors as exc:
-        print(f'{current}: {_one_line(exc)}', file=sys.stderr)
+        print(f'{run.current}: {_one_line(exc)}', file=sys.stderr)
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     finally:
-        for name, node in nodes:
+        code = run.exit(code)
+    return code
+
+
+class _Run:
+    """One :func:`run_nodes` process after ``rclpy.init``: its nodes, its spinner, its stop
+    flag, and the exit sequence every path ends with (:meth:`exit`)."""
+
+    def __init__(self, label: str, own_signals: bool) -> None:
+        self.label = label
+        self.current = label  # who a configuration error is reported for
+        self.own_signals = own_signals
+        self.nodes: list[tuple[str, Node]] = []
+        self.spinner: Spinner | ExecutorSpinner | None = None
+        self.feed: RecordFeed | None = None
+        self.held: Any = None  # the graph guard's name locks, for the process's life
+        self.signal = 0
+        self.previous: dict[int, Any] = {}
+        if own_signals:
+            self.previous = {
+                sig: signal.signal(sig, self._on_signal) for sig in (signal.SIGINT, signal.SIGTERM)
+            }
+
+    def _on_signal(self, signum: int, _frame: Any) -> None:
+        self.signal = signum
+        if self.spinner is not None:
+            self.spinner.wake()
+
+    def stopped(self) -> bool:
+        """A signal came (``own_signals``) or a node set its ``exit_code``."""
+        return bool(self.signal) or any(
+            getattr(node, 'exit_code', None) is not None for _, node in self.nodes
+        )
+
+    def start(
+        self,
+        factories: Sequence[tuple[str, Callable[[], Node]]],
+        drain: bool,
+        drain_order: Sequence[str],
+        spin_method: str | None,
+        intra_process: bool,
+        record_feed: bool,
+    ) -> None:
+        """Construct the nodes in order, guard their names, build the spinner."""
+        for name, factory in factories:
+            self.current = name
+            self.nodes.append((name, factory()))
+        self.current = self.label
+        from ehs_runtime.graph_guard import guard  # imports diagnostics, which imports us
+
+        self.held = guard([node for _, node in self.nodes])
+        if drain or len(self.nodes) > 1:
+            spun = [node for _, node in self.nodes]
+            self.feed = _record_feed(spun) if record_feed and drain else None
+            bus = IntraProcessBus(spun) if intra_process and drain else None
+            self.spinner = Spinner(
+                spun, drain=drain, drain_order=drain_order, bus=bus, feed=self.feed
+            )
+        else:
+            self.spinner = make_spinner(self.nodes[0][1], spin_method)
+
+    def spin(self) -> int:
+        """Spin until stopped; the first ``exit_code`` a node set, else 0."""
+        spinner = self.spinner
+        assert spinner is not None
+        # Everything built so far lives as long as the process: out of the collector's way,
+        # so a full collection in the loop scans only what the loop allocated since.
+        gc.collect()
+        gc.freeze()
+        loop = getattr(self.nodes[0][1], 'spin_loop', None) if len(self.nodes) == 1 else None
+        if loop is not None:
+            profiled(self.label, lambda: loop(spinner, self.stopped))
+        else:
+            profiled(self.label, lambda: spinner.spin(until=self.stopped))
+        codes = (getattr(n, 'exit_code', None) for _, n in self.nodes)
+        return next((int(c) for c in codes if c is not None), 0)
+
+    def exit(self, code: int) -> int:
+        """Every node's ``safe_state()``, the feed's last batch, the readers' wait, the
+        spinner, the nodes destroyed in reverse order, rclpy shut down, the signal handlers
+        restored; ``code``, or 1 if a safe state or the feed failed."""
+        code = self._safe_states(code)
+        code = self._flush_feed(code)
+        if self.spinner is not None:
+            self._wait_for_readers()
+            self.spinner.shutdown()
+        for _, node in reversed(self.nodes):
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+        return code
+
+    def _safe_states(self, code: int) -> int:
+        for name, node in self.nodes:
             safe_state = getattr(node, 'safe_state', None)
             if safe_state is None:
                 continue
@@ -273,32 +325,30 @@ def run_nodes(
             except Exception as exc:  # noqa: BLE001 - every node must still reach its own
                 print(f'{name}: {_one_line(exc)}', file=sys.stderr)
                 code = code or 1
-        if feed is not None and nodes[0][1].context.ok():
+        return code
+
+    def _flush_feed(self, code: int) -> int:
+        if self.feed is not None and self.nodes[0][1].context.ok():
             try:
-                feed.flush()  # the last batch, before the readers are waited for
+                self.feed.flush()  # the last batch, before the readers are waited for
             except Exception as exc:  # noqa: BLE001 - the nodes must still be destroyed
-                print(f'{label}: record_feed: {_one_line(exc)}', file=sys.stderr)
+                print(f'{self.label}: record_feed: {_one_line(exc)}', file=sys.stderr)
                 code = code or 1
-        if spinner is not None:
-            finished = any(getattr(n, 'exit_code', None) is not None for _, n in nodes)
-            # After rclpy's own SIGINT handler the context is being shut down (from its
-            # thread, while KeyboardInterrupt ends the spin): nothing more can be delivered,
-            # and a wait there can meet a context going away or the launcher's second SIGINT.
-            if finished or own_signals:
-                try:
-                    wait_for_readers(
-                        [node for _, node in nodes],
-                        FINISH_ACK_TIMEOUT if finished else STOP_ACK_TIMEOUT,
-                    )
-                except KeyboardInterrupt:  # a second Ctrl-C: stop waiting, clean up
-                    pass
-            spinner.shutdown()
-        for _, node in reversed(nodes):
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-    return code
+        return code
+
+    def _wait_for_readers(self) -> None:
+        finished = any(getattr(n, 'exit_code', None) is not None for _, n in self.nodes)
+        # After rclpy's own SIGINT handler the context is being shut down (from its
+        # thread, while KeyboardInterrupt ends the spin): nothing more can be delivered,
+        # and a wait there can meet a context going away or the launcher's second SIGINT.
+        if finished or self.own_signals:
+            try:
+                wait_for_readers(
+                    [node for _, node in self.nodes],
+                    FINISH_ACK_TIMEOUT if finished else STOP_ACK_TIMEOUT,
+                )
+            except KeyboardInterrupt:  # a second Ctrl-C: stop waiting, clean up
+                pass
 
 
 def _version_of(factory: Callable[[], Node]) -> str:

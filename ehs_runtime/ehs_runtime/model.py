@@ -16,7 +16,7 @@ with ``P_L = P1 − P2`` the load pressure [Pa].
 violated. The Coulomb shape ``S_f`` is not given by the paper: ``tanh(friction_gain·x2)``.
 
 Everything here is plain Python on floats: the functions are called hundreds of thousands of
-times per simulated second, where scalar float math is several times faster than tiny arrays.
+times per simulated second, where scalar float math beats tiny arrays.
 """
 
 from __future__ import annotations

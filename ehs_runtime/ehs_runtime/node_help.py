@@ -2,22 +2,24 @@
 # SPDX-License-Identifier: Apache-2.0
 """``--help`` of a node process: every parameter a node declares, without creating it.
 
-Each node class has a ``parameter_help()`` staticmethod returning :class:`HelpRow` rows
-(:func:`help_rows` of its settings classes, as ``from_parameters`` / ``RuntimeParameters``
-declare them); :func:`print_parameter_help` prints them for
-:func:`~ehs_runtime.lifecycle.run_nodes`.
+Each node class has a ``parameter_help()`` hook returning :class:`HelpRow` rows: the
+``help()`` of its :class:`~ehs_runtime.node_parameters.NodeParameters`, the very items its
+``__init__`` declares (or, until a node adopts those, :func:`help_rows` of its settings
+classes as ``from_parameters`` / ``RuntimeParameters`` declare them);
+:func:`print_parameter_help` prints them for :func:`~ehs_runtime.lifecycle.run_nodes`.
 No DDS participant is created.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, NamedTuple
 
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
-from ehs_runtime.params import Spec, field_specs
+from ehs_runtime.params import Params, Spec
+from ehs_runtime.ros_params import MODEL_FILE_SPEC, field_defaults
 
 
 class HelpRow(NamedTuple):
@@ -44,7 +46,7 @@ def _help_range(spec: Spec, kind: type) -> str:
 
 
 def help_rows(
-    cls: type,
+    cls: type[Params],
     *,
     prefix: str = '',
     defaults: Mapping[str, Any] | None = None,
@@ -52,13 +54,11 @@ def help_rows(
 ) -> list[HelpRow]:
     """The rows of a settings class declared as ``from_parameters`` / ``RuntimeParameters``
     would (``writable``: its ``runtime`` fields may change while the node runs)."""
-    given = dict(defaults or {})
-    own = {
-        f.name: f.default for f in dataclasses.fields(cls) if f.default is not dataclasses.MISSING
-    }
     return [
-        help_row(prefix + name, kind, given.get(name, own.get(name)), spec, writable=writable)
-        for name, kind, spec in field_specs(cls)
+        help_row(name, kind, default, spec, writable=writable)
+        for _field, name, kind, spec, default in field_defaults(
+            cls, prefix=prefix, defaults=defaults
+        )
     ]
 
 
@@ -77,18 +77,26 @@ def help_row(
     )
 
 
-def model_file_row() -> HelpRow:
-    """``model_file`` as ``ros_params.model_from_parameters`` declares it."""
+def value_row(name: str, default: Any, spec: Spec, *, read_only: bool = True) -> HelpRow:
+    """A lone value as ``ros_params.declare_value`` declares it; an array's type is the ROS
+    parameter type of ``default`` (e.g. ``string_array``)."""
+    kind = type(default)
+    if kind in _HELP_TYPES:
+        return help_row(name, kind, default, spec)._replace(read_only=read_only)
+    type_name = Parameter.Type.from_parameter_value(default).name.lower()
     return HelpRow(
-        'model_file',
-        'string',
-        '',
-        '',
-        '',
-        'YAML file with the nominal model (section "model"); empty = the installed '
-        'ehs_runtime/config/model.yaml',
-        True,
+        name, type_name, default, '', spec.unit, ' '.join(spec.description.split()), read_only
     )
+
+
+def string_array_row(name: str, description: str) -> HelpRow:
+    """A string array as ``ros_params.declare_string_array`` declares it (unset)."""
+    return HelpRow(name, 'string_array', None, '', '', ' '.join(description.split()), True)
+
+
+def model_file_row(name: str = 'model_file') -> HelpRow:
+    """``model_file`` as ``ros_params.model_from_parameters`` declares it."""
+    return help_row(name, str, '', MODEL_FILE_SPEC)
 
 
 def print_parameter_help(factories: Sequence[tuple[str, Callable[[], Node]]], label: str) -> int:

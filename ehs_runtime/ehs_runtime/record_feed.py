@@ -2,15 +2,15 @@
 # SPDX-License-Identifier: Apache-2.0
 """The composed process's loop messages for the recorder, a batch every few milliseconds.
 
-Why (docs/realtime.md item 16): a raw ``publish`` with a reader in another process costs
-some 40 µs of the publishing process (Fast DDS copies the sample, wakes the reader and keeps
-the GIL meanwhile), about a µs with no reader. The recorder reads every loop topic, so at
-1 kHz the composed control process spent about 8 × 40 µs of each 1 ms period publishing for
-it, and the recorder a take and a wake-up per message. With the feed the process publishes
+Why (docs/realtime.md item 16, docs/performance.md): a raw ``publish`` with a reader in
+another process is far dearer to the publishing process than one with no reader (Fast DDS
+copies the sample, wakes the reader and keeps the GIL meanwhile). The recorder reads every
+loop topic, so the composed control process spent a large part of each period publishing
+for it, and the recorder a take and a wake-up per message. With the feed the process publishes
 every loop message it sends on ``record_feed`` as well, in one ``std_msgs/UInt8MultiArray``
 per :data:`FEED_PERIOD` (after the sample's command, as the held DDS publications), and the
 recorder takes those topics from the feed instead of subscribing to them: their own DDS
-publications then have no reader from the recorder and cost a µs. The bag is the same: the
+publications then have no reader from the recorder. The bag is the same: the
 recorder records each message under its own topic, with its own stamp.
 
 A node's loop publications are :class:`~ehs_runtime.intra_process.RawPublication`
@@ -50,8 +50,8 @@ __all__ = [
 #: The feed's message type.
 FEED_TYPE = 'std_msgs/msg/UInt8MultiArray'
 #: How long [s] the feed collects messages before it publishes them (10 samples at 1 kHz):
-#: long enough that its one publication costs the loop a few µs per sample, short enough
-#: that the recorder and a hosted live view stay within 10 ms of the loop.
+#: long enough that its one publication is a small part of the loop's time per sample,
+#: short enough that the recorder and a hosted live view stay within 10 ms of the loop.
 FEED_PERIOD = 0.01
 #: A batch is sent early once it holds this many bytes (a burst must not make one huge).
 FEED_MAX_BYTES = 256 * 1024

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from typing import Any, TypeVar
 
 from rcl_interfaces.msg import (
@@ -55,11 +55,14 @@ from ehs_runtime.model import ModelParams
 from ehs_runtime.params import KINDS, FieldError, Params, Spec, field_specs
 
 __all__ = [
+    'MODEL_FILE_SPEC',
     'RuntimeParameters',
+    'construct',
     'declare_overrides',
     'declare_string_array',
     'declare_value',
     'descriptor_for',
+    'field_defaults',
     'from_parameters',
     'model_from_parameters',
     'override_specs',
@@ -218,6 +221,38 @@ def _defaults(cls: type) -> dict[str, Any]:
     return out
 
 
+def field_defaults(
+    cls: type[Params],
+    *,
+    prefix: str = '',
+    defaults: Mapping[str, Any] | None = None,
+    exclude: Iterable[str] = (),
+) -> Iterator[tuple[str, str, type, Spec, Any]]:
+    """``(field, name, type, spec, default)`` of every parameter ``<prefix><field>`` of
+    ``cls`` as it is declared, in order: the default from ``defaults`` (e.g. a YAML section)
+    or else the field's, in the field's type.
+
+    An unknown key in ``defaults`` (a typo in YAML), a field without a default or a default
+    of the wrong type is a :class:`ParameterError`. What :func:`from_parameters` and
+    :meth:`RuntimeParameters.declare` declare, and what ``--help`` lists
+    (:mod:`ehs_runtime.node_parameters`).
+    """
+    excluded = set(exclude)
+    given = dict(defaults or {})
+    unknown = set(given) - set(cls.field_names()) - excluded
+    if unknown:
+        names = ', '.join(sorted(prefix + n for n in unknown))
+        raise ParameterError(f'unknown {cls.what} default(s): {names}')
+    own = _defaults(cls)
+    for name, kind, spec in field_specs(cls):
+        if name in excluded:
+            continue
+        full = prefix + name
+        if name not in given and name not in own:
+            raise ParameterError(f'parameter {full!r} has no default')
+        yield name, full, kind, spec, _coerce(full, given.get(name, own.get(name)), kind)
+
+
 def _declare_fields(
     node: Node,
     cls: type[Params],
@@ -227,27 +262,17 @@ def _declare_fields(
     writable: bool,
 ) -> dict[str, Any]:
     """Declare ``<prefix><field>`` for each field of ``cls``; return {field: value}."""
-    excluded = set(exclude)
-    given = dict(defaults or {})
-    unknown = set(given) - set(cls.field_names()) - excluded
-    if unknown:
-        names = ', '.join(sorted(prefix + n for n in unknown))
-        raise ParameterError(f'unknown {cls.what} default(s): {names}')
-    own = _defaults(cls)
     values: dict[str, Any] = {}
-    for name, kind, spec in field_specs(cls):
-        if name in excluded:
-            continue
-        full = prefix + name
-        if name not in given and name not in own:
-            raise ParameterError(f'parameter {full!r} has no default')
-        default = _coerce(full, given.get(name, own.get(name)), kind)
+    fields = field_defaults(cls, prefix=prefix, defaults=defaults, exclude=exclude)
+    for name, full, _kind, spec, default in fields:
         read_only = not (writable and spec.runtime)
         values[name] = declare_value(node, full, default, spec, read_only=read_only)
     return values
 
 
-def _construct(cls: type[P], values: Mapping[str, Any], prefix: str) -> P:
+def construct(cls: type[P], values: Mapping[str, Any], prefix: str = '') -> P:
+    """``cls(**values)``; a refused value as a one-line :class:`ParameterError` naming the
+    parameter ``<prefix><field>``."""
     try:
         return cls(**values)
     except FieldError as exc:
@@ -275,7 +300,7 @@ def from_parameters(
     """
     values = _declare_fields(node, cls, prefix, defaults, exclude, writable=False)
     values.update(extra or {})
-    return _construct(cls, values, prefix)
+    return construct(cls, values, prefix)
 
 
 class _Group:
@@ -337,7 +362,7 @@ class RuntimeParameters:
         refuses it (e.g. an engagement stamp that has already passed).
         """
         values = _declare_fields(self.node, cls, prefix, defaults, (), writable=True)
-        instance = _construct(cls, values, prefix)
+        instance = construct(cls, values, prefix)
         group = _Group(prefix, instance, on_change, check)
         self._groups.append(group)
         for name in cls.runtime_fields():
@@ -426,22 +451,21 @@ def override_specs(cls: type[Params], what: str = '') -> list[tuple[str, Spec]]:
     ]
 
 
+#: The ``model_file`` parameter (a string, read-only; '' = the installed model.yaml).
+MODEL_FILE_SPEC = Spec(
+    'YAML file with the nominal model (section "model"); empty = the installed '
+    'ehs_runtime/config/model.yaml'
+)
+
+
 def model_from_parameters(node: Node, *, name: str = 'model_file') -> ModelParams:
     """Declare ``model_file`` (string, '' = the installed model.yaml) and load the model.
 
-    The one way every node gets the nominal model (it lives once, in ehs_plant). A missing
-    file or an invalid model becomes a :class:`ParameterError` naming ``model_file`` and the
-    offending field.
+    The one way every node gets the nominal model (it lives once, in
+    ehs_runtime/config/model.yaml). A missing file or an invalid model becomes a
+    :class:`ParameterError` naming ``model_file`` and the offending field.
     """
-    path = declare_value(
-        node,
-        name,
-        '',
-        Spec(
-            'YAML file with the nominal model (section "model"); empty = the installed '
-            'ehs_runtime/config/model.yaml'
-        ),
-    )
+    path = declare_value(node, name, '', MODEL_FILE_SPEC)
     try:
         return load_model(path or None)
     except ConfigError as exc:

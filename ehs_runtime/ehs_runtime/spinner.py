@@ -3,14 +3,14 @@
 """The spin loop of every ehs_ppc process: one reused rcl wait set (:class:`Spinner`).
 
 Why not the stock executor: in these rclpy wheels a ``SingleThreadedExecutor`` rebuilds its
-wait set in Python on every ``spin_once`` and runs one callback per wait, several times the
-cost of a reused wait set per hop between two processes (``bench/bench_plant_lockstep.py``;
-figures in docs/performance.md). :class:`Spinner` keeps one rcl wait set for the node's whole
+wait set in Python on every ``spin_once`` and runs one callback per wait, far dearer than a
+reused wait set per hop between two processes (``bench/bench_plant_lockstep.py``; figures
+in docs/performance.md). :class:`Spinner` keeps one rcl wait set for the node's whole
 life and, on each wake-up, takes *every* message that is ready on every ready subscription
 before waiting again. The experimental ``EventsExecutor`` driven by ``spin_once`` costs the
 same within the noise (``EHS_SPIN=events`` selects it, ``EHS_SPIN=stock`` the stock
 executor: :func:`make_spinner`); the wait set is the default because it needs nothing
-experimental and its behaviour is all in this file.
+experimental and its behaviour is all here (and in :mod:`~ehs_runtime.wait_set`).
 
 The design follows two costs of rmw_fastrtps:
 
@@ -45,14 +45,13 @@ from typing import Any
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.guard_condition import GuardCondition
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerGuardCondition
-from rclpy.subscription import Subscription
 
 from ehs_runtime.errors import ParameterError
 from ehs_runtime.intra_process import IntraProcessBus
 from ehs_runtime.record_feed import RecordFeed
+from ehs_runtime.wait_set import WaitPlan, run_to_completion, serve_slow
 
 #: Spin methods :func:`make_spinner` knows; ``EHS_SPIN`` in the environment picks one.
 SPIN_METHODS = ('waitset', 'events', 'stock')
@@ -63,26 +62,6 @@ _MAX_TAKES_PER_WAKE = 1000  # per subscription and wake-up: a flood cannot starv
 def steady_clock() -> Clock:
     """A steady (monotonic wall) clock for timers that must never run on sim time."""
     return Clock(clock_type=ClockType.STEADY_TIME)
-
-
-def _flatten(groups: tuple[tuple[Any, ...], ...]) -> tuple[Any, ...]:
-    """Every entity of ``groups`` in order, each group closed by a ``None`` separator."""
-    out: list[Any] = []
-    for group in groups:
-        out.extend(group)
-        out.append(None)
-    return tuple(out)
-
-
-def _run_to_completion(result: Any) -> None:
-    """Run a coroutine returned by a callback; it must not really wait on anything."""
-    if hasattr(result, 'send'):
-        try:
-            result.send(None)
-        except StopIteration:
-            return
-        result.close()
-        raise RuntimeError('Spinner callbacks must not await (use plain functions)')
 
 
 class _SpinUntil:
@@ -179,92 +158,24 @@ class Spinner(_SpinUntil):
         self._sigint_gc = SignalHandlerGuardCondition(self.context)
         self._wake_gc = GuardCondition(None, None, context=self.context)
         self.context.on_shutdown(self._on_shutdown)
-        self._signature: tuple[Any, ...] = ()
         self._destroyed = False
         self._build()
 
     # -- construction -----------------------------------------------------------------
 
-    def _entities(self) -> tuple:
-        groups: tuple[list, ...] = ([], [], [], [], [], [])
-        for n in self.nodes:
-            groups[0].extend(n.subscriptions)
-            groups[1].extend(n.timers)
-            groups[2].extend(n.guards)
-            groups[3].extend(n.services)
-            groups[4].extend(n.clients)
-            groups[5].extend(n.waitables)
-        return tuple(tuple(group) for group in groups)
-
     def _build(self) -> None:
-        groups = self._entities()
-        subs, timers, guards, services, clients, waitables = groups
-        self._signature = _flatten(groups)
-        self._subs = [
-            (
-                s.handle.pointer,
-                s.handle,
-                s.msg_type,
-                s.raw,
-                s.callback,
-                s._callback_type is Subscription.CallbackType.WithMessageInfo,
-            )
-            for s in subs
-        ]
-        rank: dict[tuple[int, str], int] = {}
-        for n in self.nodes:
-            for i, topic in enumerate(self._drain_order):
-                rank[(id(n), n.resolve_topic_name(topic))] = i
-        owner = {id(s): id(n) for n in self.nodes for s in n.subscriptions}
-        last = len(self._drain_order)
-        order = sorted(
-            range(len(subs)),
-            key=lambda i: rank.get((owner.get(id(subs[i]), 0), subs[i].topic_name), last),
-        )
-        self._drain_subs = [self._subs[i] for i in order]
-        polled = {n.resolve_topic_name(t) for n in self.nodes for t in self._polled}
-        self._polled_subs = [
-            e for e, s in zip(self._subs, subs, strict=True) if s.topic_name in polled
-        ]
-        self._sub_handles = [s.handle for s in subs if s.topic_name not in polled]
-        self._timers = [(t.handle.pointer, t.handle, t) for t in timers]
-        self._timer_handles = [t.handle for t in timers]
-        self._guards = {g.handle.pointer: g for g in guards}
-        self._guard_handles = [self._sigint_gc.handle, self._wake_gc.handle]
-        self._guard_handles += [g.handle for g in guards]
-        self._services = [(s.handle.pointer, s.handle, s) for s in services]
-        self._clients = [(c.handle.pointer, c.handle, c) for c in clients]
-        self._waitables = list(waitables)
-        counts = [0, 0, 0, 0, 0, 0]  # subs, guards, timers, clients, services, events
-        for w in self._waitables:
-            e = w.get_num_entities()
-            counts[0] += e.num_subscriptions
-            counts[1] += e.num_guard_conditions
-            counts[2] += e.num_timers
-            counts[3] += e.num_clients
-            counts[4] += e.num_services
-            counts[5] += e.num_events
-        self._wait_set = _rclpy.WaitSet(
-            len(self._subs) + counts[0],
-            len(self._guard_handles) + counts[1],
-            len(self._timers) + counts[2],
-            len(self._clients) + counts[3],
-            len(self._services) + counts[4],
-            counts[5],
-            self.context.handle,
+        self._plan = WaitPlan(
+            self.nodes,
+            self.context,
+            drain_order=self._drain_order,
+            polled=self._polled,
+            own_guards=(self._sigint_gc, self._wake_gc),
         )
 
     def refresh(self) -> None:
-        """Rebuild the wait set if the nodes' entities are not the very ones it was built on.
-
-        Compared by identity, not by count: an entity destroyed and another created between
-        two checks leaves the count unchanged but the old handle stale. The signature holds
-        the entity objects themselves, so none of them can be freed and its id reused.
-        """
-        signature = _flatten(self._entities())
-        if len(signature) != len(self._signature) or any(
-            new is not old for new, old in zip(signature, self._signature, strict=True)
-        ):
+        """Rebuild the wait set if the nodes' entities are not the very ones it was built on
+        (:meth:`~ehs_runtime.wait_set.WaitPlan.is_current`)."""
+        if not self._plan.is_current(self.nodes):
             self._build()
 
     def _on_shutdown(self) -> None:
@@ -291,20 +202,21 @@ class Spinner(_SpinUntil):
                 raise ExternalShutdownException()
             self.refresh()
             self._next_slow_ns = now + self._slow_period_ns
-        ws = self._wait_set
+        plan = self._plan
+        ws = plan.wait_set
         ws.clear_entities()
-        for h in self._sub_handles:
+        for h in plan.sub_handles:
             ws.add_subscription(h)
-        for h in self._guard_handles:
+        for h in plan.guard_handles:
             ws.add_guard_condition(h)
-        for h in self._timer_handles:
+        for h in plan.timer_handles:
             ws.add_timer(h)
         if slow:
-            for _, h, _ in self._services:
+            for _, h, _ in plan.services:
                 ws.add_service(h)
-            for _, h, _ in self._clients:
+            for _, h, _ in plan.clients:
                 ws.add_client(h)
-            for w in self._waitables:
+            for w in plan.waitables:
                 w.add_to_wait_set(ws)
         limit = self._next_slow_ns - now
         if timeout_sec is not None and timeout_sec >= 0.0:
@@ -330,34 +242,35 @@ class Spinner(_SpinUntil):
         """Run what the wait found ready (and drain); the number of callbacks run."""
         ready = ws.get_ready_entities('guard_condition')
         # Shutdown (Ctrl-C, SIGTERM, rclpy.shutdown) always triggers one of our guard
-        # conditions, so the context is checked only then (Context.ok() costs ~7 µs).
+        # conditions, so the context is checked only then (Context.ok() is not free).
         if ready and not self._context_handle.ok():
             raise ExternalShutdownException()
         guards_ready = ready
+        plan = self._plan
         ran = 0
-        for _ptr, handle, msg_type, raw, callback, with_info in self._polled_subs:
+        for _ptr, handle, msg_type, raw, callback, with_info in plan.polled_subs:
             ran += self._take_messages(handle, msg_type, raw, callback, with_info)
         ready = ws.get_ready_entities('subscription')
         if ready:
             take = self._take_messages
-            for ptr, handle, msg_type, raw, callback, with_info in self._subs:
+            for ptr, handle, msg_type, raw, callback, with_info in plan.subs:
                 if ptr in ready:
                     ran += take(handle, msg_type, raw, callback, with_info)
         ready = ws.get_ready_entities('timer')
         if ready:
-            for ptr, handle, timer in self._timers:
+            for ptr, handle, timer in plan.timers:
                 if ptr in ready and handle.is_timer_ready():
                     handle.call_timer()
-                    _run_to_completion(timer.callback())
+                    run_to_completion(timer.callback())
                     ran += 1
         if guards_ready:
             for ptr in guards_ready:
-                guard = self._guards.get(ptr)
+                guard = plan.guards.get(ptr)
                 if guard is not None and guard.callback is not None:
-                    _run_to_completion(guard.callback())
+                    run_to_completion(guard.callback())
                     ran += 1
         if slow:
-            ran += self._serve_slow(ws)
+            ran += serve_slow(ws, plan)
         if ran or (self.bus is not None and self.bus.pending):
             self.wakeups += 1
             if self.drain:
@@ -387,7 +300,7 @@ class Spinner(_SpinUntil):
         return ran
 
     def _take_all(self) -> int:
-        subs = self._drain_subs
+        subs = self._plan.drain_subs
         ok = self._context_handle.ok
         deadline = time.monotonic_ns() + self._drain_ns
         take = self._take_messages
@@ -421,57 +334,9 @@ class Spinner(_SpinUntil):
                 break
             result = callback(*taken) if with_info else callback(taken[0])
             if result is not None:
-                _run_to_completion(result)
+                run_to_completion(result)
             n += 1
         return n
-
-    def _serve_slow(self, ws: Any) -> int:
-        ran = 0
-        for kind, entries, take, deliver in (
-            ('service', self._services, self._take_request, self._answer_request),
-            ('client', self._clients, self._take_response, self._resolve_response),
-        ):
-            ready = ws.get_ready_entities(kind)
-            if not ready:
-                continue
-            for ptr, handle, entity in entries:
-                if ptr not in ready:
-                    continue
-                while True:
-                    header, msg = take(handle, entity)
-                    if header is None:
-                        break
-                    ran += deliver(entity, header, msg)
-        for w in self._waitables:
-            if w.is_ready(ws):
-                _run_to_completion(w.execute(w.take_data()))
-                ran += 1
-        return ran
-
-    @staticmethod
-    def _take_request(handle: Any, srv: Any) -> tuple[Any, Any]:
-        """``(header, request)`` waiting at a service (``header`` None: nothing waits)."""
-        request, header = handle.service_take_request(srv.srv_type.Request)
-        return header, request
-
-    @staticmethod
-    def _take_response(handle: Any, client: Any) -> tuple[Any, Any]:
-        """``(header, response)`` waiting at a client (``header`` None: nothing waits)."""
-        return handle.take_response(client.srv_type.Response)
-
-    @staticmethod
-    def _answer_request(srv: Any, header: Any, request: Any) -> int:
-        srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
-        return 1
-
-    @staticmethod
-    def _resolve_response(client: Any, header: Any, response: Any) -> int:
-        try:
-            future = client.get_pending_request(header.request_id.sequence_number)
-        except KeyError:  # the request was cancelled
-            return 0
-        future.set_result(response)
-        return 1
 
     def shutdown(self) -> None:
         """Release the guard conditions (the node itself is left alone)."""

@@ -4,12 +4,12 @@
 every sample.
 
 rclpy's ``logger.error(msg, throttle_duration_sec=…)`` looks up the caller's frame with
-``inspect`` on every call, also when it then suppresses the message: 1.9 ms per call on this
-machine (``bench/bench_log_throttle.py``), against a 1 ms period. A node that logged an
-incomplete sample with it every period spent more time in the logger than in its loop, fell
-further behind and logged more (the real-time runs of docs/realtime.md). :class:`ThrottledLog`
-decides on the steady clock *before* calling the logger, so a suppressed message costs one
-``time.monotonic`` call; the next message it lets through says how many it suppressed.
+``inspect`` on every call, also when it then suppresses the message, which can take longer than
+a control period (docs/performance.md). A node that logged an incomplete sample with it every
+period spent more time in the logger than in its loop, fell further behind and logged more (the
+real-time runs of docs/realtime.md). :class:`ThrottledLog` decides on the steady clock *before*
+calling the logger, so a suppressed message costs one ``time.monotonic`` call; the next message
+it lets through says how many it suppressed.
 """
 
 from __future__ import annotations

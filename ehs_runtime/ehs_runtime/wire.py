@@ -4,8 +4,8 @@
 
 The loop nodes take their inputs raw (``create_subscription(..., raw=True)``) and publish
 bytes (``publisher.handle.publish_raw``): rclpy's message conversion runs the generated
-classes' Python ``__init__``s and property setters, about 10 µs a message (measured), while
-the readers and encoders here take 0.5-2 µs. They cover what the loop exchanges:
+classes' Python ``__init__``s and property setters, far dearer per message than the readers
+and encoders here (docs/performance.md). They cover what the loop exchanges:
 
 - sensor_msgs/JointState (encoder, valve/command, valve/applied, estimate, sim/truth):
   :func:`read_joint_state`, :class:`JointStateEncoder`;
