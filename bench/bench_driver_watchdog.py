@@ -62,7 +62,7 @@ def main() -> int:
         board_yaml = Path(tmp) / 'board.yaml'
         board_yaml.write_text(yaml.safe_dump(cfg))
         record = Path(tmp) / 'record.npz'
-        emulator = [sys.executable, '-m', 'ehs_plant.emulator.board', '--no-disturbance']
+        emulator = [sys.executable, '-m', 'ehs_plant.emulator.cli', '--no-disturbance']
         emu = subprocess.Popen(
             [*emulator, '--port', '0', '--config', str(board_yaml), '--record', str(record)],
             stdout=subprocess.PIPE,

@@ -23,7 +23,7 @@ import yaml
 from ehs_bringup.isolation import DOMAIN_ENV, claim_domain, run_bag_name
 from ehs_runtime.errors import ConfigError
 from ehs_workbench.analyze import run_result
-from ehs_workbench.bag.reader import load_run
+from ehs_workbench.bag.run import load_run
 from ehs_workbench.scenario import scenario_path
 
 

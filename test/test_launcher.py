@@ -23,7 +23,8 @@ import numpy as np
 import pytest
 from ros_harness import child_processes
 
-from ehs_workbench.bag.reader import find_bags, load_run
+from ehs_workbench.bag.reader import find_bags
+from ehs_workbench.bag.run import load_run
 from ehs_workbench.offline import run_offline
 from ehs_workbench.scenario import load_scenario, write_shortened
 

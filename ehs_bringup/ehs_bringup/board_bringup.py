@@ -42,7 +42,7 @@ __all__ = [
 DRIVER_MODULE = 'ehs_hardware.valve_driver_node'
 #: The driver's node name (its section in the run's params file).
 DRIVER_NODE = 'valve_driver'
-EMULATOR_MODULE = 'ehs_plant.emulator.board'
+EMULATOR_MODULE = 'ehs_plant.emulator.cli'
 _LISTENING = re.compile(r'listening on udp (?P<host>[^\s:]+):(?P<port>\d+)')
 
 
@@ -62,7 +62,7 @@ def driver_parameters(
 
 
 def emulator_command(scenario_arg: str, period: float, faults: str | None = None) -> list[str]:
-    """``python -m ehs_plant.emulator.board`` for the run's scenario on a free port (with
+    """``python -m ehs_plant.emulator.cli`` for the run's scenario on a free port (with
     the fault plan ``faults``, a YAML file, when given)."""
     extra = ['--faults', str(Path(faults).resolve())] if faults else []
     return [

@@ -37,7 +37,7 @@ valve driver (first, so its sensors are taken before the controllers run) for a 
 on a board: the hardware interface and the controllers in one process. ``--record-feed``
 publishes every loop message the nodes send on ``record_feed`` as well, in batches of
 10 ms, for a recorder told to take those topics from there (``feed_topics``): their own DDS
-publications then have no reader in the recorder, which saves the loop some 40 µs a
+publications then have no reader in the recorder, which saves the loop a DDS delivery per
 message (:mod:`~ehs_runtime.record_feed`).
 
 The process exits with the plant's exit code when the lockstep run is complete (0), 2 with a
@@ -53,6 +53,13 @@ from collections.abc import Callable, Sequence
 
 from rclpy.node import Node
 
+from ehs_bringup.compose_options import (
+    CONTROL_OPTION,
+    DRIVER_OPTION,
+    INTRA_PROCESS_ENV,
+    RECORD_FEED_ENV,
+    RECORD_FEED_OPTION,
+)
 from ehs_controller.controller_node import ControllerNode
 from ehs_hardware.valve_driver_node import ValveDriverNode
 from ehs_observers.estimator_node import EstimatorNode
@@ -73,10 +80,6 @@ __all__ = [
     'run_container',
 ]
 
-#: Environment variable: ``0`` sends the loop topics between the composed nodes through DDS
-#: as between processes (for comparison, ``bench/bench_realtime.py``); default: in-process.
-INTRA_PROCESS_ENV = 'EHS_INTRA_PROCESS'
-
 #: The loop nodes in pipeline order (the drain serves their subscriptions in this order).
 LOOP_FACTORIES: tuple[tuple[str, Callable[[], Node]], ...] = (
     ('plant', PlantNode),
@@ -86,17 +89,6 @@ LOOP_FACTORIES: tuple[tuple[str, Callable[[], Node]], ...] = (
 )
 #: The control nodes of a real-time run (every loop node but the actuator).
 CONTROL_FACTORIES = LOOP_FACTORIES[1:]
-#: The option that selects :data:`CONTROL_FACTORIES`.
-CONTROL_OPTION = '--control'
-#: With :data:`CONTROL_OPTION`: the valve driver too, first (the actuator on a board).
-DRIVER_OPTION = '--driver'
-#: Environment variable: ``0`` makes ``ehs_launch`` record the composed process's topics
-#: from their own DDS publications (for comparison, ``bench/bench_realtime.py``); default:
-#: from ``record_feed`` (:data:`RECORD_FEED_OPTION`).
-RECORD_FEED_ENV = 'EHS_RECORD_FEED'
-#: Publish the nodes' loop messages on ``record_feed`` too, for a recorder that takes them
-#: from there (:mod:`~ehs_runtime.record_feed`; ``ehs_launch`` sets it when it records).
-RECORD_FEED_OPTION = '--record-feed'
 
 
 def run_container(

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
-from collections.abc import Callable, MutableSequence
+from collections.abc import Callable, Mapping, MutableSequence, Sequence
 from typing import Any
 
 import numpy as np
@@ -24,7 +24,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
@@ -42,7 +41,59 @@ from ehs_workbench.setup_loop import paper_rho
 
 __all__ = ['Monitor']
 
-_NEWEST_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+def _followed_topics(collect: bool, realtime: bool) -> dict[str, type]:
+    """The topics the monitor subscribes to and their types: the encoder, and with
+    ``collect`` what the metrics need (in real time also ``valve/applied``: command timing)."""
+    types: dict[str, type] = {contract.TOPIC_ENCODER: JointState}
+    if collect:
+        types[contract.TOPIC_REFERENCE_RAW] = JointTrajectory
+        types[contract.TOPIC_REFERENCE_PLANNED] = JointTrajectory
+        types[contract.TOPIC_VALVE_COMMAND] = JointState
+        if realtime:
+            types[contract.TOPIC_VALVE_APPLIED] = JointState
+    return types
+
+
+def _expected_subscribers(
+    realtime: bool,
+    tracked: str,
+    composed: frozenset[str],
+    fed: frozenset[str],
+    expect_recorder: bool,
+    followed: Mapping[str, type],
+) -> dict[str, int]:
+    """Minimum subscriber count per topic before time may start: the loop nodes that read it
+    over DDS (not those that take it in the composed process from a node beside them:
+    ehs_runtime.intra_process), the recorder (unless it takes the topic from ``record_feed``),
+    and the monitor where it follows the topic."""
+    readers: dict[str, tuple[str, ...]] = {
+        contract.TOPIC_ENCODER: ('estimator', 'planner') if realtime else ('estimator',),
+        contract.TOPIC_PRESSURE_A: ('estimator',),
+        contract.TOPIC_PRESSURE_B: ('estimator',),
+        contract.TOPIC_VALVE_APPLIED: ('estimator',),
+        contract.TOPIC_ESTIMATE: ('controller', 'planner') if realtime else ('controller',),
+        tracked: ('controller',),
+        contract.TOPIC_VALVE_COMMAND: ('actuator',),
+    }
+    if not realtime:
+        readers[contract.TOPIC_CLOCK] = ('planner',)
+    over_dds = {
+        topic: sum(
+            1
+            for role in roles
+            if not (role in composed and contract.LOOP_PUBLISHER[topic] in composed)
+        )
+        for topic, roles in readers.items()
+    }
+    rec = 1 if expect_recorder else 0
+    expected = {
+        topic: n + (0 if topic in fed else rec) + (1 if topic in followed else 0)
+        for topic, n in over_dds.items()
+    }
+    if fed and expect_recorder:
+        expected[contract.TOPIC_RECORD_FEED] = 1
+    return expected
 
 
 class Monitor:
@@ -71,69 +122,35 @@ class Monitor:
         self.namespace = namespace
         #: The last /diagnostics values of each node (e.g. the plant's jitter and overruns).
         self.last_diagnostics: dict[str, dict[str, str]] = {}
+        #: Why the nodes refused, of the latest :meth:`set_parameters` call (node: reason).
+        self.refusals: dict[str, str] = {}
         self.scenario = scenario
         self._period_ns = scenario.period_ns
         self.controller = controller
         self.variant = VARIANTS[controller]
         self.wall_s = 0.0
         self.node = Node('launcher', namespace=namespace)
-        self._raw: dict[str, MutableSequence[bytes]] = {}
         self._encoder_count = 0
         self._last_rx = time.monotonic()
         self._first_sample_rx: float | None = None
         self._last_sample_rx = 0.0
-        tracked = self.variant.tracked(
+        self._first_stamp: int | None = None
+        self._tracked = self.variant.tracked(
             contract.TOPIC_REFERENCE_RAW, contract.TOPIC_REFERENCE_PLANNED
         )
-        self._types: dict[str, type] = {contract.TOPIC_ENCODER: JointState}
-        if collect:
-            self._types[contract.TOPIC_REFERENCE_RAW] = JointTrajectory
-            self._types[contract.TOPIC_REFERENCE_PLANNED] = JointTrajectory
-            self._types[contract.TOPIC_VALVE_COMMAND] = JointState
-            if realtime:
-                self._types[contract.TOPIC_VALVE_APPLIED] = JointState  # command timing
+        self._types = _followed_topics(collect, realtime)
         # Real time with a recorder: only the newest encoder sample matters (progress, the
         # engagement stamp); a keep-all queue behind a busy launcher would give a stale one.
-        newest_only = realtime and not collect
-        self._newest_only = newest_only
-        self._first_stamp: int | None = None
-        for topic, msg_type in self._types.items():
-            # Without collecting, only the newest encoder sample is kept (progress, stamps):
-            # a run of hours must not grow the launcher by every sample.
-            self._raw[topic] = [] if collect else deque(maxlen=1)
-            qos = _NEWEST_QOS if newest_only else contract.RECORDER_QOS
-            self.node.create_subscription(msg_type, topic, self._collector(topic), qos, raw=True)
-        rec = 1 if expect_recorder else 0
-        # Minimum subscriber count per topic before time may start: the loop nodes that read
-        # it over DDS (not those that take it in the composed process from a node beside
-        # them: ehs_runtime.intra_process), the recorder, and this monitor where it
-        # follows the topic.
-        readers: dict[str, tuple[str, ...]] = {
-            contract.TOPIC_ENCODER: ('estimator', 'planner') if realtime else ('estimator',),
-            contract.TOPIC_PRESSURE_A: ('estimator',),
-            contract.TOPIC_PRESSURE_B: ('estimator',),
-            contract.TOPIC_VALVE_APPLIED: ('estimator',),
-            contract.TOPIC_ESTIMATE: ('controller', 'planner') if realtime else ('controller',),
-            tracked: ('controller',),
-            contract.TOPIC_VALVE_COMMAND: ('actuator',),
+        self._newest_only = realtime and not collect
+        # Without collecting, only the newest encoder sample is kept (progress, stamps): a
+        # run of hours must not grow the launcher by every sample.
+        self._raw: dict[str, MutableSequence[bytes]] = {
+            topic: [] if collect else deque(maxlen=1) for topic in self._types
         }
-        if not realtime:
-            readers[contract.TOPIC_CLOCK] = ('planner',)
-        over_dds = {
-            topic: sum(
-                1
-                for role in roles
-                if not (role in composed and contract.LOOP_PUBLISHER[topic] in composed)
-            )
-            for topic, roles in readers.items()
-        }
-        self._expected = {
-            topic: n + (0 if topic in fed else rec) + (1 if topic in self._types else 0)
-            for topic, n in over_dds.items()
-        }
-        if fed and expect_recorder:
-            self._expected[contract.TOPIC_RECORD_FEED] = 1
-        self._tracked = tracked
+        self._subscribe_samples()
+        self._expected = _expected_subscribers(
+            realtime, self._tracked, composed, fed, expect_recorder, self._types
+        )
         self._absent = {contract.TOPIC_CLOCK}
         if actuator != 'plant':
             self._absent.add(contract.resolve(contract.TOPIC_SIM_TRUTH, namespace))
@@ -144,14 +161,27 @@ class Monitor:
         if expect_recorder:
             self._nodes_matched['recorder'] = False
         self.node.create_subscription(
-            DiagnosticArray, contract.TOPIC_DIAGNOSTICS, self._on_diagnostics, 100
+            DiagnosticArray,
+            contract.TOPIC_DIAGNOSTICS,
+            self._on_diagnostics,
+            contract.qos_profile(contract.DIAGNOSTICS_MONITOR_QOS_POLICY),
         )
         self._start = self.node.create_client(Trigger, 'sim/start')
         self._arm = self.node.create_client(SetBool, contract.SERVICE_VALVE_ARM)
         # The newest encoder sample is taken at each wake-up (at least every 50 ms), not
-        # waited on: no wake-up of the launcher per sample, which cost ~10 % of a core at 1 kHz.
-        polled = (contract.TOPIC_ENCODER,) if newest_only else ()
+        # waited on: the launcher does not wake up for every sample.
+        polled = (contract.TOPIC_ENCODER,) if self._newest_only else ()
         self._spinner = Spinner(self.node, polled=polled) if polled else make_spinner(self.node)
+
+    def _subscribe_samples(self) -> None:
+        """Raw subscriptions to the followed topics, into their stores of serialized
+        messages (the newest sample only, best-effort, when only that matters)."""
+        if self._newest_only:
+            qos = contract.qos_profile(contract.NEWEST_SAMPLE_QOS_POLICY)
+        else:
+            qos = contract.RECORDER_QOS
+        for topic, msg_type in self._types.items():
+            self.node.create_subscription(msg_type, topic, self._collector(topic), qos, raw=True)
 
     def _collector(self, topic: str) -> Callable[[bytes], None]:
         store = self._raw[topic]
@@ -258,7 +288,6 @@ class Monitor:
         deadline = time.monotonic() + timeout
         while not all(f.done() for f in futures) and time.monotonic() < deadline:
             self._spinner.spin_once(0.05)
-        #: Why the nodes refused, of the latest call (node: reason).
         self.refusals = {
             name: (
                 'no reply'
@@ -348,52 +377,68 @@ class Monitor:
         if tracked is None:
             tracked = self._series(contract.TOPIC_REFERENCE_PLANNED)
         cmd = self._series(contract.TOPIC_VALVE_COMMAND)
-        stamps = aligned_stamps(enc, raw, tracked, cmd)
-        origin = min(raw) if raw else 0  # the engagement (0 in lockstep)
-        t = np.array([stamp_time(s - origin) for s in stamps])
-        x1 = np.array([enc[s].position[0] for s in stamps])
-        r = np.array([raw[s].points[0].positions[0] for s in stamps])
-        x1d = np.array([tracked[s].points[0].positions[0] for s in stamps])
-        u = np.array([cmd[s].effort[0] for s in stamps])
-        rho_of_t = paper_rho(load_controller_params('proposed'))
-        rho = np.array([rho_of_t(ti) for ti in t])
-        result: dict[str, Any] = tracking_metrics(t, x1, x1d, r, u, rho, self.scenario.windows)
-        result['samples'] = len(stamps)
-        result['samples_missing'] = self.scenario.samples - len(stamps)
+        result = _tracking_result(self.scenario, enc, raw, tracked, cmd)
         result['wall_s'] = self.wall_s
         return result
 
     def timing(self) -> dict[str, Any]:
         """Real time without a recorder: :func:`~ehs_workbench.timing.command_timing`."""
-        from ehs_workbench.timing import command_timing, note_applied
-
-        def efforts(topic: str) -> dict[int, float]:
-            out = {}
-            for data in self._raw.get(topic, []):
-                t, _n, _p, _v, effort = wire.read_joint_state(data)
-                if effort:
-                    out[t] = effort[0]
-            return out
-
-        applied: dict[int, float] = {}
-        effect: dict[int, int] = {}  # exact, from a hardware actuator's detailed reports
-        for data in self._raw.get(contract.TOPIC_VALVE_APPLIED, []):
-            t, _n, _p, _v, effort = wire.read_joint_state(data)
-            note_applied(applied, effect, t, effort, self.scenario.period_ns)
-
-        encoder = {wire.read_joint_state(d)[0] for d in self._raw[contract.TOPIC_ENCODER]}
-        engaged = [
-            wire.read_trajectory_point(d)[0]
-            for d in self._raw.get(contract.TOPIC_REFERENCE_RAW, [])
-        ]
-        return command_timing(
-            [s for s in engaged if s in encoder],
-            efforts(contract.TOPIC_VALVE_COMMAND),
-            applied,
-            self.scenario.period_ns,
-            effect if effect else None,
-        )
+        return _command_timing(self._raw, self.scenario.period_ns)
 
     def close(self) -> None:
         self._spinner.shutdown()
         self.node.destroy_node()
+
+
+def _tracking_result(
+    scenario: Scenario,
+    enc: Mapping[int, Any],
+    raw: Mapping[int, Any],
+    tracked: Mapping[int, Any],
+    cmd: Mapping[int, Any],
+) -> dict[str, Any]:
+    """:func:`~ehs_workbench.metrics.tracking_metrics` of the samples found in every series
+    (messages by stamp), with the count of samples found and missing."""
+    stamps = aligned_stamps(enc, raw, tracked, cmd)
+    origin = min(raw) if raw else 0  # the engagement (0 in lockstep)
+    t = np.array([stamp_time(s - origin) for s in stamps])
+    x1 = np.array([enc[s].position[0] for s in stamps])
+    r = np.array([raw[s].points[0].positions[0] for s in stamps])
+    x1d = np.array([tracked[s].points[0].positions[0] for s in stamps])
+    u = np.array([cmd[s].effort[0] for s in stamps])
+    rho_of_t = paper_rho(load_controller_params('proposed'))
+    rho = np.array([rho_of_t(ti) for ti in t])
+    result: dict[str, Any] = tracking_metrics(t, x1, x1d, r, u, rho, scenario.windows)
+    result['samples'] = len(stamps)
+    result['samples_missing'] = scenario.samples - len(stamps)
+    return result
+
+
+def _command_timing(raw: Mapping[str, Sequence[bytes]], period_ns: int) -> dict[str, Any]:
+    """:func:`~ehs_workbench.timing.command_timing` of the serialized messages ``raw``
+    (topic: messages) of a real-time run."""
+    from ehs_workbench.timing import command_timing, note_applied
+
+    def efforts(topic: str) -> dict[int, float]:
+        out = {}
+        for data in raw.get(topic, []):
+            t, _n, _p, _v, effort = wire.read_joint_state(data)
+            if effort:
+                out[t] = effort[0]
+        return out
+
+    applied: dict[int, float] = {}
+    effect: dict[int, int] = {}  # exact, from a hardware actuator's detailed reports
+    for data in raw.get(contract.TOPIC_VALVE_APPLIED, []):
+        t, _n, _p, _v, effort = wire.read_joint_state(data)
+        note_applied(applied, effect, t, effort, period_ns)
+
+    encoder = {wire.read_joint_state(d)[0] for d in raw[contract.TOPIC_ENCODER]}
+    engaged = [wire.read_trajectory_point(d)[0] for d in raw.get(contract.TOPIC_REFERENCE_RAW, [])]
+    return command_timing(
+        [s for s in engaged if s in encoder],
+        efforts(contract.TOPIC_VALVE_COMMAND),
+        applied,
+        period_ns,
+        effect if effect else None,
+    )

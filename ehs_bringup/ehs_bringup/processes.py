@@ -128,8 +128,8 @@ class ProcessGroup:
         SIGTERM, then SIGKILL, each after a grace period. Returns the exit codes.
 
         One after another, not all at once: Fast DDS participants destroyed at the same
-        instant by several processes have hung in ``destroy_participant`` (about one run in
-        fifteen here), which the grace periods then turn into a SIGKILL.
+        instant by several processes can hang in ``destroy_participant``, which the grace
+        periods would then turn into a SIGKILL.
         """
         order = [c for c in reversed(self.children) if c.name not in last]
         order += [c for c in self.children if c.name in last]

@@ -10,8 +10,7 @@ stands for hardware), the way a ROS launch file does it,
 with a ``chrt --fifo N`` prefix on their command lines. The recorder runs
 :data:`RECORDER_BELOW` priorities lower, so that nothing else on the machine can starve it
 (nothing recorded may be lost) but it never delays a sample; the live view and the launcher
-stay at normal priority and take what is left. On this 2-core machine that
-is what keeps the 1 kHz loop on time (docs/realtime.md).
+stay at normal priority and take what is left (docs/realtime.md).
 
 A process may only ask for ``SCHED_FIFO`` with CAP_SYS_NICE or an ``RLIMIT_RTPRIO`` limit
 (``/etc/security/limits.conf``: ``@realtime - rtprio 98``). Without it the run goes on at
@@ -42,7 +41,7 @@ RECORDER_BELOW = 10
 
 
 #: The emulated board runs this far above the loop: it stands for hardware, which the host's
-#: software never delays (at the loop's priority it was starved for 100 ms at start-up).
+#: software never delays (at the loop's priority the loop could starve it).
 BOARD_ABOVE = 10
 
 
