@@ -85,8 +85,8 @@ TOPICS = {
 }
 STAMPED = [t for t in TOPICS if t not in ('/ehs/setpoint', '/diagnostics')]
 SETPOINT = 0.2  # [rad], inside the default soft limits ±π
-#: [s] simulated: 8-16 s of wall time at 500-1000 steps/s; the client needs ~3 s once the
-#: first samples are there (it connects before time starts).
+#: [s] simulated: several seconds of wall time in lockstep, long enough for the client once
+#: the first samples are there (it connects before time starts).
 DURATION = 8.0
 #: The live view's default max_rate (config/live_view.yaml): it forwards the newest message
 #: of each topic 100 times per second of wall time.
@@ -353,7 +353,7 @@ def test_foxglove_client_sees_the_bag_and_controls_the_run(
         assert len(received) > 20, f'{topic}: {len(received)} messages'
         # At most one message per topic and tick: in any second of the client's time no more
         # than RATE_HZ, with room for the client (Python, on the same loaded cores) taking
-        # them in bursts. Every message forwarded would be the loop's rate, ~500-1000/s.
+        # them in bursts. Forwarding every message would come at the loop's rate, far above.
         most = _most_in_a_second(session.arrivals[topic])
         assert most <= 1.5 * RATE_HZ, f'{topic}: {most} messages within a second'
         stamps = [timestamp for timestamp, _ in received]
@@ -466,7 +466,7 @@ def _policy_and_nice(tid: int) -> tuple[int, int]:
 
 
 def test_live_view_thread_leaves_the_hosts_real_time_class():
-    from ehs_bringup.live_view_node import lower_thread_priority
+    from ehs_bringup.live_view_priority import lower_thread_priority
 
     seen: dict[str, Any] = {}
 

@@ -162,18 +162,17 @@ export default function script(event: Input<"{command}">) {{
 """
 
 
-def build_layout() -> fl.Layout:
-    """The layout, from the contract and the installed config."""
-    funnel = load_controller_params('proposed')
-    valve_limit = float(load_plant_defaults('realtime')['plant']['valve_limit'])
+def _column(*panels: fl.PlotPanel) -> fl.SplitContainer:
+    return fl.SplitContainer(direction='column', items=[fl.SplitItem(content=p) for p in panels])
+
+
+def _loop_plots(valve_limit: float) -> list[fl.PlotPanel]:
+    """Tracking, tracking error against ±ρ(t), valve command against its range."""
     encoder = _topic(contract.TOPIC_ENCODER)
     planned = _topic(contract.TOPIC_REFERENCE_PLANNED)
     raw = _topic(contract.TOPIC_REFERENCE_RAW)
     command = _topic(contract.TOPIC_VALVE_COMMAND)
     applied = _topic(contract.TOPIC_VALVE_APPLIED)
-    estimate = _topic(contract.TOPIC_ESTIMATE)
-    truth = _topic(contract.TOPIC_SIM_TRUTH)
-
     tracking = _plot(
         'Tracking: θ against the references',
         'rad',
@@ -197,9 +196,16 @@ def build_layout() -> fl.Layout:
     valve = _plot(
         'Valve command and its limits', 'V', voltages + _band(_VALVE_TOPIC, 'limit', 'valve range')
     )
+    return [tracking, error, valve]
+
+
+def _estimate_plots() -> list[fl.PlotPanel]:
+    """Each estimate against the simulated truth."""
+    estimate = _topic(contract.TOPIC_ESTIMATE)
+    truth = _topic(contract.TOPIC_SIM_TRUTH)
     pairs = [('x2_hat', 'x2', 'rad/s'), ('x3_hat', 'x3', 'rad/s²')]
     pairs += [('d1_hat', 'd1', 'rad/s²'), ('d2_hat', 'd2', 'rad/s³')]
-    estimates = [
+    return [
         _plot(
             f'{est} against {true}',
             unit,
@@ -212,6 +218,10 @@ def build_layout() -> fl.Layout:
         )
         for est, true, unit in pairs
     ]
+
+
+def _control_column() -> fl.SplitContainer:
+    """Diagnostics, the run-time parameters and the setpoint publisher."""
     diagnostics = fl.DiagnosticsSummaryPanel(
         title='Diagnostics',
         config=fl.DiagnosticsSummaryConfig(
@@ -227,7 +237,7 @@ def build_layout() -> fl.Layout:
             value='{\n  "data": 0.2\n}',
         ),
     )
-    control = fl.SplitContainer(
+    return fl.SplitContainer(
         direction='column',
         items=[
             fl.SplitItem(proportion=2, content=diagnostics),
@@ -236,18 +246,19 @@ def build_layout() -> fl.Layout:
         ],
     )
 
-    def column(*panels: fl.PlotPanel) -> fl.SplitContainer:
-        return fl.SplitContainer(
-            direction='column', items=[fl.SplitItem(content=p) for p in panels]
-        )
 
+def build_layout() -> fl.Layout:
+    """The layout, from the contract and the installed config."""
+    funnel = load_controller_params('proposed')
+    valve_limit = float(load_plant_defaults('realtime')['plant']['valve_limit'])
+    estimates = _estimate_plots()
     loop = fl.TabItem(
         title='Loop',
         content=fl.SplitContainer(
             direction='row',
             items=[
-                fl.SplitItem(proportion=3, content=column(tracking, error, valve)),
-                fl.SplitItem(proportion=1, content=control),
+                fl.SplitItem(proportion=3, content=_column(*_loop_plots(valve_limit))),
+                fl.SplitItem(proportion=1, content=_control_column()),
             ],
         ),
     )
@@ -256,8 +267,8 @@ def build_layout() -> fl.Layout:
         content=fl.SplitContainer(
             direction='row',
             items=[
-                fl.SplitItem(content=column(*estimates[:2])),
-                fl.SplitItem(content=column(*estimates[2:])),
+                fl.SplitItem(content=_column(*estimates[:2])),
+                fl.SplitItem(content=_column(*estimates[2:])),
             ],
         ),
     )

@@ -4,11 +4,11 @@
 
 A live view with readers of its own (:mod:`ehs_bringup.live_view_node` as a process) is one
 more DDS reader of every topic a client subscribes: every sample is pushed to it and
-received by its DDS thread, which cost a lockstep loop ~12 % with a client on every topic
-(docs/visualisation.md, *Cost*). The recorder already takes every sample of every topic as
-raw CDR. :class:`LiveViewHost` runs the same :class:`~ehs_bringup.live_view_node.LiveViewNode`
-(node ``live_view``: its parameters, server, control and diagnostics unchanged) inside the
-host's process with no reader at all: the host hands it each batch it has taken
+received by its DDS thread, which costs the loop CPU (docs/visualisation.md, *Cost*). The
+recorder already takes every sample of every topic as raw CDR. :class:`LiveViewHost` runs the
+same view (:class:`~ehs_bringup.live_view_core.LiveView` on a node ``live_view``: its
+parameters, server, control and diagnostics unchanged) inside the host's process with no
+reader at all: the host hands it each batch it has taken
 (:meth:`LiveViewHost.offer`), and the view sends the newest message of each subscribed topic
 at most ``max_rate`` times per second. The graph gains no subscription, no DDS reader and no
 wake-up per message.
@@ -19,8 +19,8 @@ the view's niceness, so that the WebSocket server's threads, started there, inhe
 the host's threads keep theirs. That thread serves the view's parameter services, its
 diagnostics timer and the control jobs. :meth:`LiveViewHost.offer` runs on the host's thread:
 with no client subscribed it is one attribute test, else a pass over the batch and a few
-``Channel.log`` calls (~1.3 µs each, which copy the bytes into each client's queue and never
-block: the SDK drops a full queue's oldest message).
+``Channel.log`` calls (which copy the bytes into each client's queue and never block: the SDK
+drops a full queue's oldest message).
 
 A bad parameter of the view, a port in use or a namesake node raise at start, in the host's
 constructor (the host exits 2 as for its own parameters); a failure later stops the view,
@@ -36,7 +36,8 @@ from typing import Any
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from ehs_bringup.live_view_node import LiveViewNode
+from ehs_bringup.live_view_core import LiveView
+from ehs_bringup.live_view_forwarding import HostFeed
 from ehs_runtime.spinner import Spinner
 
 __all__ = ['LiveViewHost']
@@ -49,7 +50,7 @@ STOP_TIMEOUT = 5.0
 
 
 class LiveViewHost:
-    """The live view node in ``host``'s process, fed by ``host``.
+    """The live view (its node ``live_view``) in ``host``'s process, fed by ``host``.
 
     Parameters
     ----------
@@ -68,7 +69,7 @@ class LiveViewHost:
         self._ready = threading.Event()
         self._stopping = False
         self._error: BaseException | None = None
-        self.node: LiveViewNode | None = None
+        self._feed: HostFeed | None = None  # while the view is served
         self._spinner: Spinner | None = None
         self._thread = threading.Thread(target=self._run, name='live_view', daemon=True)
         self._thread.start()
@@ -83,19 +84,19 @@ class LiveViewHost:
 
     def bind(self, key: int, topic: str) -> None:
         """The host's messages under ``key`` are those of ``topic`` (absolute name)."""
-        node = self.node
-        if node is not None:
-            node.bind(key, topic)
+        feed = self._feed
+        if feed is not None:
+            feed.bind(key, topic)
 
     def offer(
         self, batch: Sequence[tuple[int, int, bytes]], unstamped: Sequence[tuple[int, bytes]] = ()
     ) -> None:
-        """Hand the host's batch to the view (:meth:`LiveViewNode.offer`); never raises."""
-        node = self.node
-        if node is None:
+        """Hand the host's batch to the view (:meth:`HostFeed.offer`); never raises."""
+        feed = self._feed
+        if feed is None:
             return
         try:
-            node.offer(batch, unstamped)
+            feed.offer(batch, unstamped)
         except Exception as exc:  # noqa: BLE001 - the view must never stop its host
             self._host.get_logger().error(f'live view stopped: forwarding failed: {exc!r}')
             self.close()
@@ -103,7 +104,7 @@ class LiveViewHost:
     def close(self) -> None:
         """Stop the view: its clients are disconnected, its node destroyed (idempotent)."""
         self._stopping = True
-        self.node = None  # no more offers
+        self._feed = None  # no more offers
         spinner = self._spinner
         if spinner is not None:
             try:
@@ -115,18 +116,28 @@ class LiveViewHost:
 
     # -- the view's thread ----------------------------------------------------------------
 
+    def _start(self) -> tuple[Node, LiveView]:
+        """The view's node (node ``live_view`` in the host's context and namespace, with the
+        view's own arguments) and the view on it; raises what they raise."""
+        host = self._host
+        node = Node(
+            'live_view',
+            context=host.context,
+            namespace=host.get_namespace(),
+            cli_args=self._arguments,
+            use_global_arguments=False,
+        )
+        try:
+            return node, LiveView(node, fed_by=host.get_name())
+        except BaseException:
+            node.destroy_node()
+            raise
+
     def _run(self) -> None:
         from ehs_runtime.graph_guard import guard
 
-        host = self._host
         try:
-            node = LiveViewNode(
-                fed_by=host.get_name(),
-                context=host.context,
-                namespace=host.get_namespace(),
-                cli_args=self._arguments,
-                use_global_arguments=False,
-            )
+            node, view = self._start()
         except BaseException as exc:  # noqa: BLE001 - raised again on the host's thread
             self._error = exc
             self._ready.set()
@@ -136,27 +147,27 @@ class LiveViewHost:
             held: list[Any] = guard([node])  # the name lock, for the view's life
         except BaseException as exc:  # noqa: BLE001 - raised again on the host's thread
             self._error = exc
-            self._end(node, spinner)
+            self._end(node, view, spinner)
             self._ready.set()
             return
         self._spinner = spinner
-        self.node = node
+        self._feed = view.feed
         self._ready.set()
         try:
-            node.spin_loop(spinner, lambda: self._stopping)
+            view.spin_loop(spinner, lambda: self._stopping)
         except ExternalShutdownException:
             pass
         except Exception as exc:  # noqa: BLE001 - e.g. a namesake appeared: the view stops
-            host.get_logger().error(f'live view stopped: {exc}')
+            self._host.get_logger().error(f'live view stopped: {exc}')
         finally:
-            self.node = None
+            self._feed = None
             del held
-            self._end(node, spinner)
+            self._end(node, view, spinner)
 
     @staticmethod
-    def _end(node: LiveViewNode, spinner: Spinner) -> None:
+    def _end(node: Node, view: LiveView, spinner: Spinner) -> None:
         try:
-            node.safe_state()
+            view.safe_state()
         finally:
             spinner.shutdown()
             node.destroy_node()

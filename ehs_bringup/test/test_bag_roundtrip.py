@@ -227,15 +227,15 @@ def test_channel_qos_text_round_trips_finite_and_unknown_policies():
 def test_offline_bags_offer_what_the_loop_publishers_offer():
     """The offer the offline bag writes is what the recorder makes of the nodes' profile."""
     pytest.importorskip('rclpy')
-    from ehs_bringup.recorder_node import _MSG_CLASSES, offered_qos
+    from ehs_bringup.recorder_capture import MSG_CLASSES, offered_qos
     from ehs_runtime import contract
 
     # History, depth, reliability, durability (an rclpy profile's own durations are 0 =
     # "default"; the graph reports them as infinite).
     assert offered_qos(contract.LOOP_QOS)[:4] == LOOP_QOS_OFFER[:4]
     # The recorder can subscribe to every topic of the contract with its message class.
-    assert set(_MSG_CLASSES) == set(TOPIC_TYPES.values())
-    for msgtype, cls in _MSG_CLASSES.items():
+    assert set(MSG_CLASSES) == set(TOPIC_TYPES.values())
+    for msgtype, cls in MSG_CLASSES.items():
         package = cls.__module__.split('.')[0]
         assert msgtype == f'{package}/msg/{cls.__name__}'
 
@@ -359,7 +359,7 @@ def test_reader_takes_big_endian_cdr_and_names_a_malformed_message(tmp_path: Pat
     from dataclasses import replace
 
     from ehs_workbench.bag.offline import write_offline_bag
-    from ehs_workbench.bag.reader import load_run
+    from ehs_workbench.bag.run import load_run
     from ehs_workbench.offline import run_offline
     from ehs_workbench.scenario import load_scenario
 
