@@ -44,7 +44,7 @@ def main() -> int:
     zero, small = valve.zero_volt_code, valve.to_dac(0.1)[0]
     with tempfile.TemporaryDirectory() as tmp:
         record = Path(tmp) / 'record.npz'
-        cmd = [sys.executable, '-m', 'ehs_plant.emulator.board', '--port', '0',
+        cmd = [sys.executable, '-m', 'ehs_plant.emulator.cli', '--port', '0',
                '--no-disturbance', '--watchdog-ms', str(args.watchdog_ms),
                '--dac-update', args.dac_update, '--record', str(record)]  # fmt: skip
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -29,7 +29,7 @@ setup(
     entry_points={
         'console_scripts': [
             'plant_node = ehs_plant.plant_node:main',
-            'ehs_board_emulator = ehs_plant.emulator.board:main',
+            'ehs_board_emulator = ehs_plant.emulator.cli:main',
         ],
     },
 )

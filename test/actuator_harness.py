@@ -75,7 +75,7 @@ def expected_code(u: float) -> int:
 
 def start_emulator(launch, tmp_path: Path, config: Path, *extra: str):
     record = tmp_path / 'board_record.npz'
-    cmd = [sys.executable, '-m', 'ehs_plant.emulator.board', '--port', '0', '--config']
+    cmd = [sys.executable, '-m', 'ehs_plant.emulator.cli', '--port', '0', '--config']
     emu = launch(
         [*cmd, str(config), '--no-disturbance', '--record', str(record), *extra], name='emu'
     )

@@ -33,42 +33,39 @@ streaming), never after an operator disarm or a fault. Every fault
 logs an error and holds diagnostics ERROR *latched* until an explicit ``valve/arm`` true after
 the cause has cleared. :meth:`Actuator.safe_state` (every exit path of ``run_nodes``) stops
 the reader and closes the backend (0 V, amplifier disabled).
+
+The actuator keeps the sample grid, the engagement and the faults; its parts are the
+:class:`~ehs_hardware.sample_reader.SampleReader` (reader thread or polling), the
+:class:`~ehs_hardware.command_judge.CommandJudge` (which command answers which sample), the
+:class:`~ehs_hardware.sensor_publisher.SensorPublisher` (sensor topics, ``valve/applied``) and
+the :class:`~ehs_hardware.actuator_status.ActuatorStatus` (``/diagnostics``).
 """
 
 from __future__ import annotations
 
 import collections
 import math
-import threading
 import time
 from collections.abc import Callable
 
 from rclpy.node import Node
-from sensor_msgs.msg import FluidPressure, JointState
 from std_srvs.srv import SetBool
 
-from ehs_hardware.backend import ERROR, ActuatorBackend, SensorReading
+from ehs_hardware.actuator_status import ActuatorStatus
+from ehs_hardware.backend import ActuatorBackend, SensorReading
 from ehs_hardware.board.protocol import seq_diff
-from ehs_hardware.safety import (
-    CommandVerdict,
-    SafetyLimits,
-    SafetySupervisor,
-    command_verdict,
-    period_mean,
-)
-from ehs_runtime import contract, wire
-from ehs_runtime.diagnostics import Diagnostics, RateMeter, Report, StatusRule
-from ehs_runtime.intra_process import raw_publication
+from ehs_hardware.command_judge import CommandJudge
+from ehs_hardware.safety import CommandVerdict, SafetyLimits, SafetySupervisor
+from ehs_hardware.sample_reader import READ_TIMEOUT, SampleReader
+from ehs_hardware.sensor_publisher import SensorPublisher
+from ehs_runtime import contract
+from ehs_runtime.diagnostics import Diagnostics, Report
 from ehs_runtime.spinner import steady_clock
 from ehs_runtime.timebase import NS_PER_S
 
 __all__ = ['Actuator']
 
-_VALVE = contract.VALVE_NAME.encode()
-_REMEMBERED_SAMPLES = 64  # stamp -> sample, for judging commands
-_READ_TIMEOUT = 0.05  # [s] the reader thread's wait, so it sees a stop within this
 _SUPERVISE_PERIOD = 0.005  # [s] steady-clock checks: watchdog, stale sensors, link loss
-_NAN = math.nan
 
 #: The counters of /diagnostics (the command verdicts by their names).
 COUNTERS = (
@@ -133,92 +130,42 @@ class Actuator:
         self.supervisor = SafetySupervisor(limits, backend.period)
         self.arm_blocker = arm_blocker
         self.auto_arm = auto_arm and not arm_blocker
-        self._health_prefix = health_prefix
         self._on_sample_hook = on_sample
-        self._extra_values = extra_values
         self._T = round(backend.period * NS_PER_S)
-        self._max_age_ns = round(limits.max_command_age * self._T)
         self._log = node.get_logger()
-
-        qos = contract.LOOP_QOS
-        pub = node.create_publisher
-        self._pub_applied = pub(JointState, contract.TOPIC_VALVE_APPLIED, qos)
-        self._pub_encoder = pub(JointState, contract.TOPIC_ENCODER, qos)
-        self._pub_pa = pub(FluidPressure, contract.TOPIC_PRESSURE_A, qos)
-        self._pub_pb = pub(FluidPressure, contract.TOPIC_PRESSURE_B, qos)
-        self._encode_applied = wire.JointStateEncoder(
-            contract.APPLIED_DETAIL_NAMES, 'effort'
-        ).encode
-        self._encode_encoder = wire.JointStateEncoder([contract.JOINT_NAME], 'position').encode
-        variance = pressure_variance
-        self._encode_pa = wire.FluidPressureEncoder(contract.CHAMBER_A_FRAME, variance).encode
-        self._encode_pb = wire.FluidPressureEncoder(contract.CHAMBER_B_FRAME, variance).encode
-        self._send_applied = raw_publication(node, self._pub_applied)
-        self._send_encoder = raw_publication(node, self._pub_encoder)
-        self._send_pa = raw_publication(node, self._pub_pa)
-        self._send_pb = raw_publication(node, self._pub_pb)
+        self.counters: dict[str, int] = dict.fromkeys(COUNTERS, 0)
+        self._judge = CommandJudge(self._T, limits.max_command_age, self.counters)
+        self._publisher = SensorPublisher(node, self._T, pressure_variance)
         self._sub_command = contract.subscribe_valve_command(node, self._on_command)
         self._srv_arm = node.create_service(SetBool, contract.SERVICE_VALVE_ARM, self._on_arm)
 
-        # Samples: newest, the one before, stamps, and the sent commands' stamps.
-        self._inbox: collections.deque[SensorReading] = collections.deque()
+        # The newest sample and the grid's anchor.
         self.newest: SensorReading | None = None
         self.newest_stamp: int | None = None
-        self._samples: collections.OrderedDict[int, SensorReading] = collections.OrderedDict()
         self._anchor: tuple[int, int, int] | None = None  # (boot_id, seq, stamp)
-        self._sent_stamps: collections.OrderedDict[int, int] = collections.OrderedDict()
-        self._last_valid_stamp: int | None = None
-        self.counters: dict[str, int] = dict.fromkeys(COUNTERS, 0)
-        self._lat_sum = self._lat_max = 0.0
-        self._lat_n = 0
-        self._rate = RateMeter()
-        self._status = StatusRule()
+        self._status = ActuatorStatus(
+            backend,
+            self.counters,
+            arm_blocker=arm_blocker,
+            health_prefix=health_prefix,
+            extra_values=extra_values,
+        )
         self.diagnostics = Diagnostics(
             node, self._report, task=task, hardware_id=backend.hardware_id
         )
-        self._wake = node.create_guard_condition(self._on_samples)
+        self._reader = SampleReader(node, backend, self._on_samples, self._on_sample, polled)
+        self._inbox = self._reader.inbox  # samples read, not yet taken
         self._supervise_timer = node.create_timer(
             _SUPERVISE_PERIOD, self._supervise, clock=steady_clock()
         )
-        self._polled = polled
-        self._stop = threading.Event()
         self._closed = False
-        self._reader = threading.Thread(
-            target=self._read_loop, name='actuator-reader', daemon=True
-        )
 
     def start(self) -> None:
         """Open the backend and start reading samples."""
         self.backend.open()
-        if self._polled:
-            # sample 0 first (the backend's clock starts there), then the timer, whose ticks
-            # then fall just after each due time
-            self._poll()
-            self._poll_timer = self.node.create_timer(
-                self.backend.period, self._poll, clock=steady_clock()
-            )
-        else:
-            self._reader.start()
+        self._reader.start()
 
-    def _poll(self) -> None:
-        reading = self.backend.read(0.0)
-        if reading is not None and self.node.context.ok():
-            self._on_sample(reading)
-
-    # -- the backend side (reader thread → spin thread) ----------------------------------
-    def _read_loop(self) -> None:
-        backend, inbox, stop, wake = self.backend, self._inbox, self._stop, self._wake
-        while not stop.is_set():
-            try:
-                reading = backend.read(_READ_TIMEOUT)
-            except (OSError, RuntimeError):
-                if stop.is_set():
-                    return
-                raise
-            if reading is not None:
-                inbox.append(reading)
-                wake.trigger()
-
+    # -- samples (spin thread) -------------------------------------------------------------
     def _stamp_of(self, r: SensorReading) -> int:
         """Sample-grid stamp of ``r``: k·T from the first sample, continued across reboots."""
         anchor = self._anchor
@@ -252,7 +199,7 @@ class Actuator:
         self.counters['superseded_samples'] += 1
         self.newest, self.newest_stamp = r, stamp
         if prev is not None and prev_stamp is not None and prev.boot_id == r.boot_id:
-            self._publish_applied(prev, prev_stamp, r, stamp)
+            self._publisher.applied(prev, prev_stamp, r, stamp)
         cause = self.supervisor.sample_fault(r, prev)
         if cause:
             self._fault(cause)
@@ -263,16 +210,11 @@ class Actuator:
         if prev_stamp is not None and stamp <= prev_stamp:
             return  # the link hands out only newer frames; a guard against a bad anchor
         self.newest, self.newest_stamp = r, stamp
-        samples = self._samples
-        samples[stamp] = r
-        while len(samples) > _REMEMBERED_SAMPLES:
-            samples.popitem(last=False)
+        self._judge.remember(stamp, r)
         self.counters['samples'] += 1
         if prev is not None and prev_stamp is not None and prev.boot_id == r.boot_id:
-            self._publish_applied(prev, prev_stamp, r, stamp)
-        self._send_encoder(self._encode_encoder(stamp, r.theta))
-        self._send_pa(self._encode_pa(stamp, r.p_a))
-        self._send_pb(self._encode_pb(stamp, r.p_b))
+            self._publisher.applied(prev, prev_stamp, r, stamp)
+        self._publisher.sensors(stamp, r)
         if self._on_sample_hook is not None:
             self._on_sample_hook(stamp, r)
         sup = self.supervisor
@@ -284,73 +226,19 @@ class Actuator:
             self.backend.write(0.0, arm=False, answers=r)
             self.counters['standby_commands'] += 1
 
-    def _publish_applied(
-        self, prev: SensorReading, prev_stamp: int, r: SensorReading, stamp: int
-    ) -> None:
-        """``valve/applied`` of each period in [prev, r] (one, or more when samples were
-        skipped): what the backend reported, with a switch inside a period where it lies."""
-        before, after = prev.applied.u, r.applied.u
-        switch, span = r.applied.switch_time_ns, r.time_ns - prev.time_ns
-        if span > 0 and prev.time_ns < switch < r.time_ns:
-            at = prev_stamp + (switch - prev.time_ns) * (stamp - prev_stamp) // span
-        elif switch <= prev.time_ns:
-            at = prev_stamp  # switched before the span: constant at the value after
-        else:
-            at = stamp  # switches at r's own instant (next_tick): constant before it
-        sent = self._sent_stamps
-        seq_after, seq_before = r.applied.command_seq, prev.applied.command_seq
-        origin_after = sent.get(seq_after, -1) if seq_after is not None else -1
-        origin_before = sent.get(seq_before, -1) if seq_before is not None else -1
-        T = self._T
-        encode, publish = self._encode_applied, self._send_applied
-        for start in range(prev_stamp, stamp, T):
-            if at <= start:
-                u, origin, offset, b = after, origin_after, _NAN, after
-            elif at >= start + T:
-                u, origin, offset, b = before, origin_before, _NAN, before
-            else:
-                fraction = (at - start) / T
-                u = period_mean(before, after, fraction)
-                origin, offset, b = origin_after, (at - start) / NS_PER_S, before
-            a = after if at < start + T else before
-            publish(encode(start, u, b, a, offset, float(origin) if origin >= 0 else _NAN))
-
     # -- commands --------------------------------------------------------------------------
     def _on_command(self, buf: bytes) -> None:
+        judged = self._judge.judge(buf, self.newest_stamp)
+        if judged is None:
+            return
+        t_ns, u = judged
         c = self.counters
-        try:
-            t_ns, names, _position, _velocity, effort = wire.read_joint_state(buf)
-        except wire.MalformedMessageError:
-            c['malformed_commands'] += 1
-            return
-        if names and _VALVE not in names:
-            c['wrong_joint_commands'] += 1
-            return
-        u = wire.labelled(names, effort, _VALVE)
-        if not effort or (names and len(effort) <= names.index(_VALVE)):
-            c['empty_commands'] += 1
-            return
-        verdict = command_verdict(
-            t_ns,
-            self.newest_stamp,
-            self._last_valid_stamp,
-            self._max_age_ns,
-            t_ns in self._samples,
-        )
-        if verdict != CommandVerdict.VALID:
-            c[verdict] += 1
-            return
         if not math.isfinite(u):
             c['nonfinite_commands'] += 1
             self._fault(f'non-finite valve/command {u!r} at t = {t_ns} ns')
             return
         now = time.monotonic_ns()
-        answered = self._samples[t_ns]
-        latency = (now - answered.received_ns) * 1e-9
-        self._lat_sum += latency
-        self._lat_max = max(self._lat_max, latency)
-        self._lat_n += 1
-        self._last_valid_stamp = t_ns
+        answered = self._judge.accept(t_ns, now)
         self.supervisor.command_valid(now)
         c['valid_commands'] += 1
         if not self.supervisor.armed:
@@ -359,10 +247,7 @@ class Actuator:
         c['armed_commands'] += 1
         if report.saturated:
             c['valve_saturations'] += 1
-        sent = self._sent_stamps
-        sent[report.seq] = t_ns
-        while len(sent) > _REMEMBERED_SAMPLES:
-            sent.popitem(last=False)
+        self._publisher.command_sent(report.seq, t_ns)
 
     # -- safety ----------------------------------------------------------------------------
     def _fault(self, cause: str) -> None:
@@ -394,7 +279,7 @@ class Actuator:
         """Why arming would be refused now ('' when it would not)."""
         if self.arm_blocker:
             return self.arm_blocker
-        prev = self._samples.get((self.newest_stamp or 0) - self._T)
+        prev = self._judge.samples.get((self.newest_stamp or 0) - self._T)
         return self.supervisor.arm_refusal(now_ns, self.newest, prev, self.backend.silent())
 
     def _on_arm(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
@@ -435,9 +320,7 @@ class Actuator:
         first, self._closed = not self._closed, True
         if first:  # once, whichever exit path comes first
             self.supervisor.disarm()
-            self._stop.set()
-            if self._reader.is_alive():
-                self._reader.join(timeout=2.0 * _READ_TIMEOUT + 1.0)
+            self._reader.stop()
             try:
                 self.backend.safe()
                 self._publish_safe_state()
@@ -446,50 +329,8 @@ class Actuator:
 
     # -- reporting -------------------------------------------------------------------------
     def _report(self) -> Report:
-        sup = self.supervisor
-        health = self.backend.health()
-        c = self.counters
-        values: dict[str, object] = {
-            'armed': sup.armed,
-            'auto_arm': self.auto_arm,
-            'dac_update': self.backend.dac_update.value,
-            'latched_fault': sup.latched or 'none',
-            'rate_hz': self._rate.rate(c['samples']),
-            **c,
-        }
-        if self._extra_values is not None:
-            values.update(self._extra_values())
-        prefix = self._health_prefix
-        for key, value in health.values.items():
-            values.setdefault(prefix + key, value)
-        if self.newest is not None:
-            values['valve_applied'] = self.newest.applied.u
-        if self._lat_n:
-            values['latency_mean_s'] = self._lat_sum / self._lat_n
-            values['latency_max_s'] = self._lat_max
-        self._lat_sum = self._lat_max = 0.0
-        self._lat_n = 0
-        fault = f'latched: {sup.latched}' if sup.latched else ''
-        if not fault and health.level == ERROR:
-            fault = health.message
-        if self.arm_blocker:
-            state = self.arm_blocker.split(':')[0]
-        else:
-            state = 'armed' if sup.armed else 'disarmed'
-        return self._status.report(
-            values,
-            state,
-            fault=fault,
-            anomalies=(
-                (c['nonfinite_commands'], 'non-finite commands'),
-                (c[CommandVerdict.OLD], 'old commands'),
-                (c[CommandVerdict.STALE] + c[CommandVerdict.FUTURE], 'off-sample commands'),
-                (
-                    c['malformed_commands'] + c['wrong_joint_commands'] + c['empty_commands'],
-                    'malformed commands',
-                ),
-            ),
-        )
+        latency = self._judge.take_latency()
+        return self._status.report(self.supervisor, self.auto_arm, self.newest, latency)
 
     def _publish_safe_state(self, timeout: float = 1.0) -> None:
         """After the safe command, the record's end: ``valve/applied`` of every period from
@@ -499,7 +340,7 @@ class Actuator:
         report, logged); nothing when the context is down, no sample was published, or the
         reader thread did not stop (two readers of one backend)."""
         prev, prev_stamp = self.newest, self.newest_stamp
-        if prev is None or prev_stamp is None or self._reader.is_alive():
+        if prev is None or prev_stamp is None or self._reader.alive:
             return
         if not self.node.context.ok():
             return
@@ -519,7 +360,7 @@ class Actuator:
                     )
                     break  # nothing more is claimed
                 try:
-                    r = self.backend.read(min(left, _READ_TIMEOUT))
+                    r = self.backend.read(min(left, READ_TIMEOUT))
                 except (OSError, RuntimeError):
                     break
             if r is None:
@@ -529,7 +370,7 @@ class Actuator:
             stamp = self._stamp_of(r)
             if stamp <= prev_stamp:
                 continue
-            self._publish_applied(prev, prev_stamp, r, stamp)
+            self._publisher.applied(prev, prev_stamp, r, stamp)
             prev, prev_stamp = r, stamp
             applied = r.applied
             if after_safe and not applied.amplifier_enabled and applied.switch_time_ns < r.time_ns:

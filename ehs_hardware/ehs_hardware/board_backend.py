@@ -31,8 +31,8 @@ __all__ = ['BoardBackend']
 _SAFE_REPEAT = 3
 
 
-#: ``fault_names`` of the fault sets seen (a frame's usually has none): iterating the flag
-#: costs ~7 µs, a lookup well under 1 µs, on every sample of the driver's reader thread.
+#: ``fault_names`` of the fault sets seen (a frame's usually has none): a lookup instead of
+#: iterating the flag on every sample of the driver's reader thread.
 _FAULT_NAMES: dict[Fault, tuple[str, ...]] = {}
 
 

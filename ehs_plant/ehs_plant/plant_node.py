@@ -7,10 +7,11 @@ is relative and comes from :mod:`ehs_runtime.contract`. The physics is
 :class:`~ehs_plant.simulator.PlantSimulator`; this module only owns the clock and the
 messages (docs/topic_contract.md is the reference a valve driver implements).
 
-Lockstep (default): the plant is the time master. ``sim/start`` (std_srvs/Trigger), or
-``autostart``, publishes sample 0; for each sample k it publishes valve/applied (stamp
-t_(k-1), not at k = 0), then encoder, pressure/a, pressure/b, sim/truth and /clock at t_k,
-and waits for the valve/command stamped t_k, which it integrates over [t_k, t_k + T].
+Lockstep (default, :class:`~ehs_plant.lockstep.LockstepLoop`): the plant is the time master.
+``sim/start`` (std_srvs/Trigger), or ``autostart``, publishes sample 0; for each sample k it
+publishes valve/applied (stamp t_(k-1), not at k = 0), then encoder, pressure/a, pressure/b,
+sim/truth and /clock at t_k, and waits for the valve/command stamped t_k, which it integrates
+over [t_k, t_k + T].
 Commands with another stamp are counted and ignored. With ``duration`` > 0 the run is
 ``duration / period`` samples; after the last command it publishes the final diagnostics
 status (and waits up to 1 s for every reader to hold it), the last valve/applied, logs
@@ -37,34 +38,24 @@ valve/command that is not a valid JointState is counted (``malformed_commands``)
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 from typing import ClassVar
 
-from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import FluidPressure, JointState
-from std_srvs.srv import SetBool, Trigger
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 from ehs_hardware.actuator import Actuator
 from ehs_hardware.backend import SensorReading
 from ehs_hardware.board.settings import DacUpdate
 from ehs_hardware.safety import SafetyLimits
 from ehs_plant.defaults import load_plant_defaults
+from ehs_plant.lockstep import LockstepLoop
 from ehs_plant.sim_backend import SimulatedBackend
 from ehs_plant.simulator import Disturbance, PlantConfig, PlantSimulator
 from ehs_runtime import contract, wire
 from ehs_runtime.config import config_path, load_yaml, section
-from ehs_runtime.diagnostics import (
-    Diagnostics,
-    RateMeter,
-    Report,
-    StatusRule,
-)
 from ehs_runtime.errors import ParameterError
-from ehs_runtime.intra_process import raw_publication
 from ehs_runtime.lifecycle import run_nodes
 from ehs_runtime.model import ModelParams
 from ehs_runtime.node_help import HelpRow, help_row, help_rows, model_file_row
@@ -77,15 +68,9 @@ from ehs_runtime.ros_params import (
     override_specs,
     unused_overrides,
 )
-from ehs_runtime.spinner import steady_clock
-from ehs_runtime.throttled_log import ThrottledLog
-from ehs_runtime.timebase import NS_PER_S, SampledRun
+from ehs_runtime.timebase import SampledRun
 
 __all__ = ['PlantNode', 'PlantNodeSettings', 'main']
-
-_HARDWARE_ID = 'ehs_sim'
-_STATUS_ACK_TIMEOUT = 1.0  # [s] for the final status, before the last valve/applied
-_VALVE = contract.VALVE_NAME.encode()
 
 
 @dataclass(frozen=True)
@@ -194,10 +179,40 @@ class PlantNode(Node):
 
     def __init__(self) -> None:
         super().__init__('plant')
-        # Per-sample messages: throttled before the logger (rclpy's throttle costs ~2 ms).
-        self._log_command = ThrottledLog(self.get_logger())
         # disturbance.* may change at run time (applied before the next integrated period).
         self.live_params = RuntimeParameters(self)
+        config, disturbance = self._declare_parameters()
+        self.sim = PlantSimulator(self.true_params, disturbance, config)
+        self.exit_code: int | None = None
+        s = self.settings
+        self._lockstep = s.mode == 'lockstep'
+        self._T = s.period_ns
+        self._samples = s.samples
+        self._noise_variance = config.pressure_noise_std**2
+        self.actuator: Actuator | None = None
+        self.lockstep: LockstepLoop | None = None
+        self.k = 0  # realtime: index of the last published sample
+        self._srv_start = self.create_service(Trigger, contract.SERVICE_SIM_START, self._on_start)
+        if not self._lockstep:
+            self._start_realtime(config)
+            return
+        self.lockstep = LockstepLoop(
+            self,
+            self.sim,
+            self.live_params,
+            period=s.period,
+            samples=s.samples,
+            autostart=s.autostart,
+            resend_timeout=s.resend_timeout,
+            lockstep_timeout=s.lockstep_timeout,
+            noise_variance=self._noise_variance,
+            on_complete=self._complete,
+        )
+
+    def _declare_parameters(self) -> tuple[PlantConfig, Disturbance]:
+        """Declare every parameter (as :meth:`parameter_help` lists them): sets
+        :attr:`settings`, :attr:`limits`, :attr:`nominal` and :attr:`true_params`; returns
+        the plant's configuration and its initial disturbance."""
         self.settings = from_parameters(
             self, PlantNodeSettings, defaults=load_plant_defaults()['node']
         )
@@ -219,90 +234,13 @@ class PlantNode(Node):
             raise ParameterError(f'parameters {names}: {exc}') from None
         for name in unused_overrides(self):
             self.get_logger().warning(f'parameter {name!r} is not a parameter of the plant')
+        return config, disturbance
 
-        self.sim = PlantSimulator(self.true_params, disturbance, config)
-        self.exit_code: int | None = None
-        s = self.settings
-        self._lockstep = s.mode == 'lockstep'
-        self._T = s.period_ns
-        self._dt = self._T / NS_PER_S
-        self._samples = s.samples
-        self._noise_variance = config.pressure_noise_std**2
-        self.armed = True  # lockstep: armed from the start (valve/arm false: 0 V applied)
-        self.actuator: Actuator | None = None
-        self.k = 0  # index of the sample whose command is awaited (lockstep) / last published
-        qos = contract.LOOP_QOS
-        self._srv_start = self.create_service(Trigger, contract.SERVICE_SIM_START, self._on_start)
-        if not self._lockstep:
-            self._start_realtime(config, qos)
-            return
+    def _complete(self) -> None:
+        """The lockstep run is complete: the process exits 0."""
+        self.exit_code = 0
 
-        self._pub_applied = self.create_publisher(JointState, contract.TOPIC_VALVE_APPLIED, qos)
-        self._pub_encoder = self.create_publisher(JointState, contract.TOPIC_ENCODER, qos)
-        self._pub_pa = self.create_publisher(FluidPressure, contract.TOPIC_PRESSURE_A, qos)
-        self._pub_pb = self.create_publisher(FluidPressure, contract.TOPIC_PRESSURE_B, qos)
-        self._pub_truth = self.create_publisher(JointState, contract.TOPIC_SIM_TRUTH, qos)
-        self._pub_clock = (
-            self.create_publisher(Clock, contract.TOPIC_CLOCK, qos) if self._lockstep else None
-        )
-        self._sub_command = contract.subscribe_valve_command(self, self._on_command)
-        self._srv_arm = self.create_service(SetBool, contract.SERVICE_VALVE_ARM, self._on_arm)
-
-        # The payloads' CDR templates (ehs_runtime.wire) and the raw publish functions.
-        self._encode_applied = wire.JointStateEncoder([contract.VALVE_NAME], 'effort').encode
-        self._encode_encoder = wire.JointStateEncoder([contract.JOINT_NAME], 'position').encode
-        self._encode_pa = wire.FluidPressureEncoder(
-            contract.CHAMBER_A_FRAME, self._noise_variance
-        ).encode
-        self._encode_pb = wire.FluidPressureEncoder(
-            contract.CHAMBER_B_FRAME, self._noise_variance
-        ).encode
-        self._encode_truth = wire.JointStateEncoder(contract.TRUTH_NAMES, 'position').encode
-        self._encode_clock = wire.ClockEncoder().encode
-        self._send_applied = raw_publication(self, self._pub_applied)
-        self._send_encoder = raw_publication(self, self._pub_encoder)
-        self._send_pa = raw_publication(self, self._pub_pa)
-        self._send_pb = raw_publication(self, self._pub_pb)
-        self._send_truth = raw_publication(self, self._pub_truth)
-        self._send_clock = (
-            raw_publication(self, self._pub_clock) if self._pub_clock is not None else None
-        )
-
-        # Loop state and counters (reported on /diagnostics).
-        self.started = False
-        self.finished = False
-        self.steps = 0
-        self.stale_commands = 0  # stamp older than awaited (lockstep) / than the last taken
-        self.future_commands = 0  # stamp beyond the current sample
-        self.early_commands = 0  # before the start or after the end
-        self.rejected_commands = 0  # NaN/inf (or no valve effort): 0 V applied
-        self.malformed_commands = 0  # not a serialized JointState: ignored
-        self.stalls = 0  # lockstep_timeout expiries
-        self._stalled = False
-        self._published_at = 0  # steady ns when the awaited sample went out
-        self.resends = 0  # awaited samples published once more (resend_timeout)
-        self._resent_at = 0  # steady ns of the last resend of the awaited sample
-        self._last_sample: tuple[bytes, bytes, bytes, bytes, bytes | None] = (
-            b'',
-            b'',
-            b'',
-            b'',
-            None,
-        )
-        self._rate = RateMeter()
-        self._status = StatusRule()
-        self.diagnostics = Diagnostics(
-            self, self._report, task='plant loop', hardware_id=_HARDWARE_ID
-        )
-
-        self._supervisor = self.create_timer(0.05, self._supervise, clock=steady_clock())
-        self.get_logger().info(
-            f'lockstep plant ready: T = {s.period} s, '
-            f'{self._samples or "unbounded"} samples; waiting for '
-            f'{"a valve/command publisher" if s.autostart else contract.SERVICE_SIM_START}'
-        )
-
-    def _start_realtime(self, config: PlantConfig, qos: QoSProfile) -> None:
+    def _start_realtime(self, config: PlantConfig) -> None:
         """The real-time plant: the generic actuator over the paced simulated plant."""
         s = self.settings
         self.backend = SimulatedBackend(
@@ -313,7 +251,9 @@ class PlantNode(Node):
             paced=True,
             max_command_age=math.ceil(self.limits.max_command_age),
         )
-        self._pub_truth = self.create_publisher(JointState, contract.TOPIC_SIM_TRUTH, qos)
+        self._pub_truth = self.create_publisher(
+            JointState, contract.TOPIC_SIM_TRUTH, contract.LOOP_QOS
+        )
         self._encode_truth = wire.JointStateEncoder(contract.TRUTH_NAMES, 'position').encode
         self.actuator = Actuator(
             self,
@@ -347,167 +287,12 @@ class PlantNode(Node):
             self.get_logger().info(f'realtime run complete: {self.k} samples')
             self.exit_code = 0
 
-    # -- publishing ---------------------------------------------------------------------
-
-    def _publish_applied(self, t_ns: int, u: float) -> None:
-        self._send_applied(self._encode_applied(t_ns, u))
-
-    def _publish_sample(self, k: int) -> None:
-        """Sensors, truth and (lockstep) /clock at t_k, in the contract's order."""
-        t_ns = k * self._T
-        y = self.sim.measure()
-        x1, x2, x3, d1, d2 = self.sim.truth()
-        encoder = self._encode_encoder(t_ns, y.theta)
-        pa = self._encode_pa(t_ns, y.p_a)
-        pb = self._encode_pb(t_ns, y.p_b)
-        truth = self._encode_truth(t_ns, x1, x2, x3, d1, d2)
-        send_clock = self._send_clock
-        clock = self._encode_clock(t_ns) if send_clock is not None else None
-        self._last_sample = (encoder, pa, pb, truth, clock)
-        self._send_encoder(encoder)
-        self._send_pa(pa)
-        self._send_pb(pb)
-        self._send_truth(truth)
-        if send_clock is not None and clock is not None:
-            send_clock(clock)
-
-    def _resend_sample(self) -> None:
-        """The awaited sample once more: the very bytes (same stamp, same values)."""
-        encoder, pa, pb, truth, clock = self._last_sample
-        self._send_encoder(encoder)
-        self._send_pa(pa)
-        self._send_pb(pb)
-        self._send_truth(truth)
-        if self._send_clock is not None and clock is not None:
-            self._send_clock(clock)
-
-    # -- lockstep -----------------------------------------------------------------------
-
     def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        if not self._lockstep:
+        if self.lockstep is None:
             response.success = True
             response.message = 'realtime plant: already running'
             return response
-        if self.started:
-            response.success = False
-            response.message = f'already started (awaiting sample {self.k})'
-            return response
-        self._start()
-        response.success = True
-        response.message = f'started: {self._samples or "unbounded"} samples of {self._dt} s'
-        return response
-
-    def _start(self) -> None:
-        self.started = True
-        self.k = 0
-        self._published_at = time.monotonic_ns()
-        self._publish_sample(0)
-        self.get_logger().info('lockstep run started (sample 0 published)')
-
-    def _on_command(self, buf: bytes) -> None:
-        try:
-            t_ns, names, _position, _velocity, effort = wire.read_joint_state(buf)
-        except wire.MalformedMessageError as exc:
-            self.malformed_commands += 1
-            self._log_command.warning(f'ignored a malformed valve/command: {exc}')
-            return
-        u = wire.labelled(names, effort, _VALVE)  # NaN without a servo_valve effort: rejected
-        self._lockstep_command(t_ns, u)
-
-    def _on_arm(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        """Lockstep: armed from the start; false applies 0 V until true again."""
-        self.armed = bool(request.data)
-        response.success = True
-        response.message = 'armed' if self.armed else 'disarmed: 0 V applied'
-        self.get_logger().info(f'valve/arm: {response.message}')
-        return response
-
-    def _lockstep_command(self, t_ns: int, u: float) -> None:
-        if not self.started or self.finished:
-            self.early_commands += 1
-            return
-        awaited = self.k * self._T
-        if t_ns != awaited:
-            if t_ns < awaited:
-                self.stale_commands += 1
-            else:
-                self.future_commands += 1
-            return
-        if not math.isfinite(u):
-            self.rejected_commands += 1
-            self._log_command.warning(
-                f'rejected non-finite command {u!r} at t = {t_ns} ns: 0 V applied'
-            )
-        if self.live_params.pending:
-            self.live_params.apply_pending()
-        u_applied = self.sim.step(u if self.armed else 0.0, self._dt)
-        self.steps += 1
-        if self._stalled:
-            self._stalled = False
-            self.get_logger().info(f'command for sample {self.k} arrived: loop resumed')
-        self.k += 1
-        if self._samples and self.k >= self._samples:
-            self._finish(awaited, u_applied)
-            return
-        self._publish_applied(awaited, u_applied)
-        self._published_at = time.monotonic_ns()
-        self._publish_sample(self.k)
-
-    def _finish(self, t_last: int, u_last: float) -> None:
-        """End of a lockstep run: the final status (acknowledged), then the last valve/applied."""
-        self.finished = True
-        # The final status goes first and is acknowledged (held by every reader) before the
-        # last valve/applied is sent, so whoever has seen the last sample has the status too.
-        self.diagnostics.publish()
-        self.diagnostics.publisher.wait_for_all_acked(
-            Duration(nanoseconds=int(_STATUS_ACK_TIMEOUT * 1e9))
-        )
-        # Every reader (the recorder too, possibly lagging under load) acknowledges the
-        # process's publications before its nodes go (run_nodes: wait_for_readers); composed,
-        # the last samples' are still held by the in-process bus here.
-        self._publish_applied(t_last, u_last)
-        self.get_logger().info(
-            f'lockstep run complete: {self.k} samples ({self.k * self._dt:g} s), '
-            f'{self.rejected_commands} rejected, {self.stale_commands} stale commands'
-        )
-        self.exit_code = 0
-
-    def _supervise(self) -> None:
-        """Steady-clock check: autostart, and the lockstep command timeout."""
-        s = self.settings
-        if not self.started:
-            if (
-                s.autostart
-                and self.count_publishers(contract.TOPIC_VALVE_COMMAND) > 0
-                and self._send_encoder.subscription_count() > 0  # in-process readers too
-            ):
-                self._start()
-            return
-        if self.finished:
-            return
-        now = time.monotonic_ns()
-        since = (now - max(self._published_at, self._resent_at)) * 1e-9
-        if since > s.resend_timeout:
-            # a sample lost on the way (seen at t = 0 under load) would stall the graph:
-            # receivers judge by stamp, so a sample they already have is stale to them
-            self._resent_at = now
-            self.resends += 1
-            self._resend_sample()
-            self._log_command.warning(
-                f'no valve/command for sample {self.k} after {since:.2f} s: published it '
-                'once more (same stamp, same values)'
-            )
-        if self._stalled:
-            return
-        waited = (now - self._published_at) * 1e-9
-        if waited > s.lockstep_timeout:
-            self._stalled = True
-            self.stalls += 1
-            self.get_logger().error(
-                f'no valve/command stamped t = {self.k * self._T} ns (sample {self.k}) '
-                f'for {waited:.2f} s: nothing applied, waiting'
-            )
-            self.diagnostics.publish()
+        return self.lockstep.on_start(response)
 
     def _set_disturbance(self, disturbance: Disturbance) -> None:
         """A run-time change of ``disturbance.*`` (at a sample boundary). In real time the
@@ -517,50 +302,14 @@ class PlantNode(Node):
             self.sim.t = 0.0
         self.sim.disturbance = disturbance
 
-    # -- safety and diagnostics ---------------------------------------------------------
+    # -- safety -------------------------------------------------------------------------
 
     def safe_state(self) -> None:
         """Valve to 0 V (called on every exit): real time, the actuator's safe state."""
-        self.armed = False
+        if self.lockstep is not None:
+            self.lockstep.armed = False
         if self.actuator is not None:
             self.actuator.safe_state()
-
-    def _report(self) -> Report:
-        """Lockstep status (in real time the actuator reports)."""
-        sim = self.sim
-        values: dict[str, object] = {
-            'mode': self.settings.mode,
-            'armed': self.armed,
-            'sample': self.k,
-            'rate_hz': self._rate.rate(self.steps),
-            'steps': self.steps,
-            'stale_commands': self.stale_commands,
-            'future_commands': self.future_commands,
-            'early_commands': self.early_commands,
-            'rejected_commands': self.rejected_commands,
-            'malformed_commands': self.malformed_commands,
-            'valve_saturations': sim.saturation_count,
-            'sqrt_clamps': sim.clamp_count,
-            'stalls': self.stalls,
-            'resends': self.resends,
-        }
-        state, fault = 'running', ''
-        if not self.started:
-            state = 'waiting for sim/start'
-        elif self.finished:
-            state = 'run complete'
-        if self._stalled:
-            fault = f'no valve/command for sample {self.k}'
-        return self._status.report(
-            values,
-            state,
-            fault=fault,
-            anomalies=(
-                (self.rejected_commands, 'rejected commands'),
-                (self.stale_commands + self.future_commands, 'off-sample commands'),
-                (self.malformed_commands, 'malformed commands'),
-            ),
-        )
 
 
 def main(args: list[str] | None = None) -> int:

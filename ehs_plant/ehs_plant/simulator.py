@@ -191,7 +191,7 @@ def _integrate_held(
     a1, w1, a2, w2 = dist.d1_amplitude, dist.d1_frequency, dist.d2_amplitude, dist.d2_frequency
     x1, x2, x3 = x
     clamps = 0
-    # Kept unrolled: the plant step 3.3x faster than rk4_step(derivative) (bench_hot_loops.py).
+    # Unrolled rather than rk4_step(derivative): the hot loop (bench/bench_hot_loops.py).
     for i in range(n):
         t_sub = t0 + i * h_nominal
         arg = Ps - sgn * x3 * inv_c

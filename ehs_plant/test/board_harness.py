@@ -87,7 +87,7 @@ def emulator(
         [
             sys.executable,
             '-m',
-            'ehs_plant.emulator.board',
+            'ehs_plant.emulator.cli',
             '--port',
             '0',
             '--record',

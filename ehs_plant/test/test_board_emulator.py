@@ -274,7 +274,7 @@ def test_sigint_ends_cleanly_with_the_record(tmp_path: Path, board_yaml: Path) -
 )
 def test_bad_arguments_exit_2_with_one_line(args: list[str], message: str) -> None:
     out = subprocess.run(
-        [sys.executable, '-m', 'ehs_plant.emulator.board', *args],
+        [sys.executable, '-m', 'ehs_plant.emulator.cli', *args],
         capture_output=True,
         text=True,
         timeout=30,
@@ -297,7 +297,7 @@ def test_scenario_period_deviated_model_and_csv_record(tmp_path: Path, board_yam
         [
             sys.executable,
             '-m',
-            'ehs_plant.emulator.board',
+            'ehs_plant.emulator.cli',
             '--port',
             '0',
             '--config',
@@ -328,7 +328,7 @@ def test_scenario_period_deviated_model_and_csv_record(tmp_path: Path, board_yam
 
 def test_help_lists_every_fault_flag() -> None:
     out = subprocess.run(
-        [sys.executable, '-m', 'ehs_plant.emulator.board', '--help'],
+        [sys.executable, '-m', 'ehs_plant.emulator.cli', '--help'],
         capture_output=True,
         text=True,
         timeout=30,

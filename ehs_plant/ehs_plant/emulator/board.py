@@ -1,6 +1,7 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""``ehs_board_emulator``: the I/O board as a separate process, over real UDP.
+"""The emulated I/O board: the board's loop over real UDP (its command line:
+:mod:`ehs_plant.emulator.cli`, ``ehs_board_emulator``).
 
 It runs the plant physics with the same :class:`~ehs_plant.simulator.PlantSimulator` as the
 simulated actuator (nominal or deviated model, eq-60 disturbances, encoder quantisation,
@@ -11,55 +12,61 @@ watchdog, ``dac_update`` rule). It speaks the protocol of :mod:`ehs_hardware.boa
 
 Sensor frames go to the sender of the latest frame that decoded (a HELLO does); until one
 arrives the board samples but sends nothing. Faults are injected on request
-(:mod:`ehs_plant.emulator.faults`). On SIGINT/SIGTERM or after ``--duration`` it writes the
-per-sample record (``--record``: ``.npz`` or ``.csv``; sensor→command latency of every sample,
-applied DAC, status) and exits 0. Bad arguments: one line on stderr, exit 2.
-
-Usage::
-
-    ehs_board_emulator --port 0 --scenario case1 --dac-update next_tick --record run.npz
+(:mod:`ehs_plant.emulator.faults`, :mod:`ehs_plant.emulator.uplink`). Every sample taken is a
+row of the per-sample :class:`Record` (sensor→command latency, applied DAC, status).
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
-import heapq
 import math
 import random
 import selectors
-import signal
 import socket
 import struct
 import sys
 import time
 from array import array
-from collections.abc import Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NoReturn
 
-from ehs_hardware.board.calibration import BoardCalibration, load_calibration
+from ehs_hardware.board.calibration import BoardCalibration
 from ehs_hardware.board.protocol import CommandFrame, decode_command, encode_sensor
-from ehs_hardware.board.settings import BoardSettings, DacUpdate, load_board_settings
-from ehs_plant.defaults import load_plant_defaults
+from ehs_hardware.board.settings import BoardSettings, DacUpdate
 from ehs_plant.emulator.board_state import BoardState, DacEvent
-from ehs_plant.emulator.faults import FaultPlan, load_fault_plan
-from ehs_plant.simulator import Disturbance, PlantConfig, PlantSimulator
+from ehs_plant.emulator.faults import FaultPlan
+from ehs_plant.emulator.uplink import Uplink
+from ehs_plant.simulator import Disturbance, PlantSimulator
 from ehs_plant.valve_segments import step_piecewise
-from ehs_runtime.config import config_dir, load_model, load_yaml, section
-from ehs_runtime.errors import ConfigError, EhsError
-from ehs_runtime.params import field_specs
-from ehs_runtime.timebase import period_ns
-from ehs_runtime.version import package_version
 
-__all__ = ['EmulatedBoard', 'Plant', 'main']
+__all__ = ['ArrivalClock', 'EmulatedBoard', 'Plant', 'Record']
 
-_NAME = 'ehs_board_emulator'
 _I32 = (-(1 << 31), (1 << 31) - 1)
 _SYSTEM_RANDOM = random.SystemRandom()
 #: Behind by more than this many periods, the emulator skips samples instead of catching up.
 _MAX_CATCH_UP = 100
+
+#: The board's counters (the summary's first values, in this order).
+COUNTERS = (
+    'samples',
+    'frames_sent',
+    'dropped',
+    'duplicated',
+    'delayed',
+    'corrupted',
+    'frozen_resends',
+    'silent',
+    'no_peer',
+    'commands_lost',
+    'datagrams_rejected',
+    'hellos',
+    'commands_accepted',
+    'commands_rejected',
+    'overruns',
+    'skipped_samples',
+    'reboots',
+    'encoder_stuck_samples',
+)
 
 
 #: Linux ``SO_TIMESTAMPNS`` / ``SCM_TIMESTAMPNS`` (absent from Python's socket module):
@@ -85,7 +92,7 @@ class ArrivalClock:
     """
 
     #: An offset that moved by more than this [ns] between two measurements is a step of
-    #: the wall clock (a measurement is good to a few µs; NTP slews by at most 0.5 ms/s).
+    #: the wall clock (far above a measurement's error; NTP slews by at most 0.5 ms/s).
     STEP_NS = 1_000_000
     #: The offset is measured again at least this often [ns] (a step back by less than the
     #: spacing of two datagrams maps plausibly; a slew drifts).
@@ -227,39 +234,14 @@ class EmulatedBoard:
         self.plant = plant
         self.period = period  # [ns], a whole number of µs
         self.faults = faults
-        self.rng = faults.rng()
         self.record = Record()
         self.stop = False
-        self.peer: tuple[str, int] | None = None
         self.state = self._new_state()
-        self.delayed: list[tuple[int, int, bytes]] = []
         self.backlog: list[tuple[bytes, tuple[str, int], int]] = []
         self.clock = ArrivalClock(sock)
-        self.last_bytes: bytes | None = None
         self.sent_index: dict[tuple[int, int], tuple[int, int]] = {}
-        self.counts = {
-            name: 0
-            for name in (
-                'samples',
-                'frames_sent',
-                'dropped',
-                'duplicated',
-                'delayed',
-                'corrupted',
-                'frozen_resends',
-                'silent',
-                'no_peer',
-                'commands_lost',
-                'datagrams_rejected',
-                'hellos',
-                'commands_accepted',
-                'commands_rejected',
-                'overruns',
-                'skipped_samples',
-                'reboots',
-                'encoder_stuck_samples',
-            )
-        }
+        self.counts = dict.fromkeys(COUNTERS, 0)
+        self.uplink = Uplink(sock, faults, faults.rng(), self.counts)
         self._stuck_counts: int | None = None
         self.trips: list[tuple[int, int]] = []
         self._load: Disturbance | None = None
@@ -298,19 +280,7 @@ class EmulatedBoard:
             if previous is None or boot_id != previous.boot_id:
                 return boot_id
 
-    # -- I/O ------------------------------------------------------------------------------
-    def _send(self, data: bytes) -> None:
-        if self.peer is None:
-            return
-        try:
-            self.sock.sendto(data, self.peer)
-            self.counts['frames_sent'] += 1
-        except OSError:
-            pass  # the peer went away: keep sampling, the next HELLO brings it back
-
-    def _chance(self, percent: float) -> bool:
-        return percent > 0.0 and self.rng.random() * 100.0 < percent
-
+    # -- input ----------------------------------------------------------------------------
     def _receive(self, boot_ns: int, due_ns: int) -> None:
         """Read every waiting datagram with its arrival time; one that arrived before the
         sample due at ``due_ns`` is judged now, the others after that sample (as a board's
@@ -345,7 +315,7 @@ class EmulatedBoard:
         self.backlog = keep
 
     def _datagram(self, data: bytes, addr: tuple[str, int], now_ns: int, boot_ns: int) -> None:
-        if self._chance(self.faults.drop_commands):
+        if self.uplink.chance(self.faults.drop_commands):
             self.counts['commands_lost'] += 1
             return
         cmd = decode_command(data)
@@ -353,7 +323,7 @@ class EmulatedBoard:
             self.counts['datagrams_rejected'] += 1
             self.state.rejected += 1
             return
-        self.peer = addr
+        self.uplink.peer = addr
         outcome = self.state.on_command(cmd, max(0, now_ns - boot_ns) // 1000)
         if outcome == 'hello':
             self.counts['hellos'] += 1
@@ -371,18 +341,14 @@ class EmulatedBoard:
             row, sent_ns = hit
             self.record.columns['latency_us'][row] = (now_ns - sent_ns) / 1000.0
 
-    def _flush_delayed(self, now_ns: int) -> None:
-        while self.delayed and self.delayed[0][0] <= now_ns:
-            _, _, data = heapq.heappop(self.delayed)
-            self._send(data)
-
     def _wait_until(self, due_ns: int, boot_ns: int, selector: selectors.BaseSelector) -> None:
         while not self.stop:
             now = time.monotonic_ns()
-            self._flush_delayed(now)
+            self.uplink.flush_delayed(now)
             if now >= due_ns:
                 return
-            wake = min(due_ns, self.delayed[0][0]) if self.delayed else due_ns
+            delayed = self.uplink.next_delayed_ns()
+            wake = due_ns if delayed is None else min(due_ns, delayed)
             if selector.select(max(0.0, (wake - now) / 1e9)):
                 self._receive(boot_ns, due_ns)
 
@@ -426,7 +392,7 @@ class EmulatedBoard:
         frame = st.frame(t_us, *(min(max(c, _I32[0]), _I32[1]) for c in (enc, adc_a, adc_b)))
         data = encode_sensor(frame)
         send_ns = time.monotonic_ns()
-        sent = self._emit(data, wall_s) if emit else False
+        sent = self.uplink.emit(data, wall_s) if emit else False
         row = self.record.add(
             boot_id=frame.boot_id,
             seq=frame.seq,
@@ -460,44 +426,12 @@ class EmulatedBoard:
         self.state.events = keep
         return u
 
-    def _emit(self, data: bytes, wall_s: float) -> bool:
-        """Send one new sensor frame through the fault injection; whether it went out."""
-        f = self.faults
-        if f.silent(wall_s):
-            self.counts['silent'] += 1
-            return False
-        if f.frozen(wall_s) and self.last_bytes is not None:
-            self.counts['frozen_resends'] += 1
-            self._send(self.last_bytes)
-            return False
-        self.last_bytes = data
-        if self.peer is None:
-            self.counts['no_peer'] += 1
-            return False
-        if self._chance(f.drop):
-            self.counts['dropped'] += 1
-            return False
-        if self._chance(f.corrupt):
-            self.counts['corrupted'] += 1
-            i = 8 + self.rng.randrange(len(data) - 12)
-            data = data[:i] + bytes([data[i] ^ 0x5A]) + data[i + 1 :]
-        if self._chance(f.delay):
-            self.counts['delayed'] += 1
-            due = time.monotonic_ns() + round(f.delay_ms * 1e6)
-            heapq.heappush(self.delayed, (due, self.counts['delayed'], data))
-            return True
-        self._send(data)
-        if self._chance(f.duplicate):
-            self.counts['duplicated'] += 1
-            self._send(data)
-        return True
-
     # -- the loop -------------------------------------------------------------------------
     def run(self, duration: float = 0.0) -> None:
         """Run until :attr:`stop` is set or ``duration`` [s] of wall time (0 = forever)."""
         # select(2), not the default epoll: epoll's timeout counts whole milliseconds (Python
-        # rounds a wait up to the next one), so at 1 kHz a tick woke up to a period late
-        # (median 0.4 ms); select's timeout is a timeval (µs). One socket: no cost to scale.
+        # rounds a wait up to the next one), so at 1 kHz a tick would wake up to a period
+        # late; select's timeout is a timeval (µs). One socket: no cost to scale.
         selector = selectors.SelectSelector()
         selector.register(self.sock, selectors.EVENT_READ)
         start_ns = time.monotonic_ns()
@@ -542,8 +476,7 @@ class EmulatedBoard:
                     rebooted = True
                     self.trips.extend(self.state.watchdog_trips)
                     self.state = self._new_state()
-                    self.peer = None
-                    self.last_bytes = None
+                    self.uplink.reset()
                     self.counts['reboots'] += 1
                     boot_ns, k, t_us = due, 0, 0
                     u_held = self.plant.valve_input(self.cal, self.state.dac, False)
@@ -563,174 +496,3 @@ class EmulatedBoard:
         out['watchdog_trip_ms_max'] = max(trips) if trips else math.nan
         out['watchdog_trip_ms_min'] = min(trips) if trips else math.nan
         return out
-
-
-# -- command line -------------------------------------------------------------------------
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        print(f'{_NAME}: error: {message}', file=sys.stderr)
-        raise SystemExit(2)
-
-
-def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog=_NAME, description=__doc__.split('\n\n')[0])
-    version = f'%(prog)s {package_version("ehs_plant")}'
-    p.add_argument('--version', action='version', version=version)
-    p.add_argument('--host', help='address to bind (default: board.host of the config)')
-    p.add_argument('--port', type=int, help='UDP port (0: a free one, printed on stdout)')
-    p.add_argument('--config', help='board YAML (default: the installed board.yaml)')
-    p.add_argument('--scenario', help='scenario name or YAML: period, plant, disturbance')
-    p.add_argument('--model', help='nominal model YAML (default: the installed model.yaml)')
-    p.add_argument(
-        '--true',
-        action='append',
-        default=[],
-        metavar='NAME=VALUE',
-        help='true-plant deviation of a model parameter (repeatable)',
-    )
-    p.add_argument('--period', type=float, help='sample period T [s] (overrides the scenario)')
-    p.add_argument('--dac-update', choices=[m.value for m in DacUpdate])
-    p.add_argument('--watchdog-ms', type=float, help='board watchdog [ms]')
-    p.add_argument(
-        '--max-command-age', type=int, help='a command must answer one of the last N+1 samples'
-    )
-    p.add_argument('--null-offset', type=float, help='true valve null offset [V]')
-    p.add_argument('--no-disturbance', action='store_true', help='switch eq-60 off')
-    p.add_argument(
-        '--load-at-engage',
-        action='store_true',
-        help='hold the eq-60 disturbance off until the board is armed with a command other '
-        'than 0 V (the engagement), and run its clock from 0 there',
-    )
-    p.add_argument('--theta0', type=float, default=0.0, help='initial angle, at rest [rad]')
-    p.add_argument('--duration', type=float, default=0.0, help='run length [s]; 0 = forever')
-    p.add_argument('--record', help='write the per-sample record here on exit (.npz|.csv)')
-    p.add_argument('--faults', help='fault YAML (flags below override it)')
-    for name, kind, spec in field_specs(FaultPlan):
-        unit = f' [{spec.unit}]'.replace('%', '%%') if spec.unit else ''  # argparse %-formats
-        p.add_argument(
-            f'--{name.replace("_", "-")}',
-            type=kind,
-            dest=f'fault_{name}',
-            help=f'fault injection: {spec.description}{unit} (docs/hardware.md section 2)',
-        )
-    return p
-
-
-def _scenario_sections(name: str) -> dict[str, Any]:
-    path = Path(name)
-    if path.suffix not in ('.yaml', '.yml'):
-        path = config_dir('ehs_workbench') / 'scenarios' / f'{name}.yaml'
-    if not path.is_file():
-        raise ConfigError(f'scenario {name!r} not found')
-    return section(load_yaml(path), 'scenario', path)
-
-
-def _build(args: argparse.Namespace) -> tuple[EmulatedBoard, float]:
-    base = load_board_settings(args.config)
-    values: dict[str, Any] = {f.name: getattr(base, f.name) for f in fields(base)}
-    values['dac_update'] = base.dac_update.value
-    for key in ('host', 'port', 'dac_update', 'watchdog_ms', 'max_command_age'):
-        if getattr(args, key) is not None:
-            values[key] = getattr(args, key)
-    settings = BoardSettings.from_mapping(values, 'arguments')
-    calibration = load_calibration(args.config)
-    defaults = load_plant_defaults('realtime')
-    plant_cfg, dist_cfg = defaults['plant'], defaults['disturbance']
-    period_s = float(defaults['node']['period'])
-    true_model: dict[str, Any] = {}
-    if args.scenario:
-        scen = _scenario_sections(args.scenario)
-        plant_cfg.update(section(scen, 'plant'))
-        dist_cfg = section(scen, 'disturbance')  # as a scenario: absent = off
-        period_s = float(scen.get('period', period_s))
-        true_model = section(scen, 'true_model')
-    for item in args.true:
-        name, sep, value = item.partition('=')
-        try:
-            true_model[name] = float(value)
-        except ValueError:
-            sep = ''
-        if not sep:
-            raise ConfigError(f'--true expects NAME=VALUE, got {item!r}')
-    if args.period is not None:
-        period_s = args.period
-    if args.no_disturbance:
-        dist_cfg = {**dist_cfg, 'enabled': False}
-    try:
-        period = period_ns(period_s)
-    except ValueError as exc:
-        raise ConfigError(str(exc)) from None
-    if period % 1000:
-        raise ConfigError(f'period {period_s} s is not a whole number of microseconds')
-    params = load_model(args.model).with_overrides(true_model)
-    sim = PlantSimulator(
-        params, Disturbance.from_mapping(dist_cfg), PlantConfig.from_mapping(plant_cfg)
-    )
-    sim.reset((args.theta0, 0.0, 0.0))
-    null = calibration.valve.null_offset if args.null_offset is None else args.null_offset
-    if not math.isfinite(null):
-        raise ConfigError(f'--null-offset must be finite, got {null}')
-    fault_flags = {
-        name: getattr(args, f'fault_{name}')
-        for name, _kind, _spec in field_specs(FaultPlan)
-        if getattr(args, f'fault_{name}') is not None
-    }
-    faults = (
-        load_fault_plan(args.faults, fault_flags)
-        if args.faults
-        else FaultPlan.from_mapping(fault_flags)
-    )
-    if not (math.isfinite(args.duration) and args.duration >= 0.0):
-        raise ConfigError(f'--duration must be >= 0, got {args.duration}')
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    try:
-        sock.bind((settings.host, settings.port))
-    except OSError as exc:
-        sock.close()
-        raise ConfigError(f'cannot bind udp {settings.host}:{settings.port}: {exc}') from None
-    sock.setblocking(False)
-    board = EmulatedBoard(
-        sock, settings, calibration, Plant(sim, null), period, faults, args.load_at_engage
-    )
-    return board, args.duration
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
-    try:
-        board, duration = _build(args)
-    except (EhsError, ValueError, TypeError) as exc:
-        print(f'{_NAME}: error: {exc}', file=sys.stderr)
-        return 2
-
-    def _stop(_signum: int, _frame: object) -> None:
-        board.stop = True
-
-    signal.signal(signal.SIGINT, _stop)
-    signal.signal(signal.SIGTERM, _stop)
-    host, port = board.sock.getsockname()
-    s = board.settings
-    print(
-        f'{_NAME}: listening on udp {host}:{port} period_s={board.period / 1e9} '
-        f'dac_update={s.dac_update.value} watchdog_ms={s.watchdog_ms}',
-        flush=True,
-    )
-    try:
-        board.run(duration)
-    finally:
-        board.sock.close()
-        summary = board.summary()
-        if args.record:
-            board.record.write(Path(args.record), summary)
-        print(
-            f'{_NAME}: stopped: '
-            + ' '.join(f'{k}={v:g}' for k, v in summary.items() if v == v and v),
-            file=sys.stderr,
-            flush=True,
-        )
-    return 0
-
-
-if __name__ == '__main__':
-    raise SystemExit(main())

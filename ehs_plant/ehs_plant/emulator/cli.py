@@ -1,0 +1,212 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""``ehs_board_emulator``: the I/O board as a separate process, over real UDP.
+
+The command line of :class:`~ehs_plant.emulator.board.EmulatedBoard`: it builds the board
+from the board YAML, a scenario (period, plant, disturbance, true model), the nominal model and
+the flags, binds the UDP socket and runs the board. On SIGINT/SIGTERM or after ``--duration``
+it writes the per-sample record (``--record``: ``.npz`` or ``.csv``; sensor→command latency of
+every sample, applied DAC, status) and exits 0. Bad arguments: one line on stderr, exit 2.
+
+Usage::
+
+    ehs_board_emulator --port 0 --scenario case1 --dac-update next_tick --record run.npz
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import socket
+import sys
+from collections.abc import Sequence
+from dataclasses import fields
+from pathlib import Path
+from typing import Any, NoReturn
+
+from ehs_hardware.board.calibration import load_calibration
+from ehs_hardware.board.settings import BoardSettings, DacUpdate, load_board_settings
+from ehs_plant.defaults import load_plant_defaults
+from ehs_plant.emulator.board import EmulatedBoard, Plant
+from ehs_plant.emulator.faults import FaultPlan, load_fault_plan
+from ehs_plant.simulator import Disturbance, PlantConfig, PlantSimulator
+from ehs_runtime.config import config_dir, load_model, load_yaml, section
+from ehs_runtime.errors import ConfigError, EhsError
+from ehs_runtime.params import field_specs
+from ehs_runtime.timebase import period_ns
+from ehs_runtime.version import package_version
+
+__all__ = ['main']
+
+_NAME = 'ehs_board_emulator'
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        print(f'{_NAME}: error: {message}', file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog=_NAME, description=__doc__.split('\n\n')[0])
+    version = f'%(prog)s {package_version("ehs_plant")}'
+    p.add_argument('--version', action='version', version=version)
+    p.add_argument('--host', help='address to bind (default: board.host of the config)')
+    p.add_argument('--port', type=int, help='UDP port (0: a free one, printed on stdout)')
+    p.add_argument('--config', help='board YAML (default: the installed board.yaml)')
+    p.add_argument('--scenario', help='scenario name or YAML: period, plant, disturbance')
+    p.add_argument('--model', help='nominal model YAML (default: the installed model.yaml)')
+    p.add_argument(
+        '--true',
+        action='append',
+        default=[],
+        metavar='NAME=VALUE',
+        help='true-plant deviation of a model parameter (repeatable)',
+    )
+    p.add_argument('--period', type=float, help='sample period T [s] (overrides the scenario)')
+    p.add_argument('--dac-update', choices=[m.value for m in DacUpdate])
+    p.add_argument('--watchdog-ms', type=float, help='board watchdog [ms]')
+    p.add_argument(
+        '--max-command-age', type=int, help='a command must answer one of the last N+1 samples'
+    )
+    p.add_argument('--null-offset', type=float, help='true valve null offset [V]')
+    p.add_argument('--no-disturbance', action='store_true', help='switch eq-60 off')
+    p.add_argument(
+        '--load-at-engage',
+        action='store_true',
+        help='hold the eq-60 disturbance off until the board is armed with a command other '
+        'than 0 V (the engagement), and run its clock from 0 there',
+    )
+    p.add_argument('--theta0', type=float, default=0.0, help='initial angle, at rest [rad]')
+    p.add_argument('--duration', type=float, default=0.0, help='run length [s]; 0 = forever')
+    p.add_argument('--record', help='write the per-sample record here on exit (.npz|.csv)')
+    p.add_argument('--faults', help='fault YAML (flags below override it)')
+    for name, kind, spec in field_specs(FaultPlan):
+        unit = f' [{spec.unit}]'.replace('%', '%%') if spec.unit else ''  # argparse %-formats
+        p.add_argument(
+            f'--{name.replace("_", "-")}',
+            type=kind,
+            dest=f'fault_{name}',
+            help=f'fault injection: {spec.description}{unit} (docs/hardware.md section 2)',
+        )
+    return p
+
+
+def _scenario_sections(name: str) -> dict[str, Any]:
+    path = Path(name)
+    if path.suffix not in ('.yaml', '.yml'):
+        path = config_dir('ehs_workbench') / 'scenarios' / f'{name}.yaml'
+    if not path.is_file():
+        raise ConfigError(f'scenario {name!r} not found')
+    return section(load_yaml(path), 'scenario', path)
+
+
+def _build(args: argparse.Namespace) -> tuple[EmulatedBoard, float]:
+    base = load_board_settings(args.config)
+    values: dict[str, Any] = {f.name: getattr(base, f.name) for f in fields(base)}
+    values['dac_update'] = base.dac_update.value
+    for key in ('host', 'port', 'dac_update', 'watchdog_ms', 'max_command_age'):
+        if getattr(args, key) is not None:
+            values[key] = getattr(args, key)
+    settings = BoardSettings.from_mapping(values, 'arguments')
+    calibration = load_calibration(args.config)
+    defaults = load_plant_defaults('realtime')
+    plant_cfg, dist_cfg = defaults['plant'], defaults['disturbance']
+    period_s = float(defaults['node']['period'])
+    true_model: dict[str, Any] = {}
+    if args.scenario:
+        scen = _scenario_sections(args.scenario)
+        plant_cfg.update(section(scen, 'plant'))
+        dist_cfg = section(scen, 'disturbance')  # as a scenario: absent = off
+        period_s = float(scen.get('period', period_s))
+        true_model = section(scen, 'true_model')
+    for item in args.true:
+        name, sep, value = item.partition('=')
+        try:
+            true_model[name] = float(value)
+        except ValueError:
+            sep = ''
+        if not sep:
+            raise ConfigError(f'--true expects NAME=VALUE, got {item!r}')
+    if args.period is not None:
+        period_s = args.period
+    if args.no_disturbance:
+        dist_cfg = {**dist_cfg, 'enabled': False}
+    try:
+        period = period_ns(period_s)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    if period % 1000:
+        raise ConfigError(f'period {period_s} s is not a whole number of microseconds')
+    params = load_model(args.model).with_overrides(true_model)
+    sim = PlantSimulator(
+        params, Disturbance.from_mapping(dist_cfg), PlantConfig.from_mapping(plant_cfg)
+    )
+    sim.reset((args.theta0, 0.0, 0.0))
+    null = calibration.valve.null_offset if args.null_offset is None else args.null_offset
+    if not math.isfinite(null):
+        raise ConfigError(f'--null-offset must be finite, got {null}')
+    fault_flags = {
+        name: getattr(args, f'fault_{name}')
+        for name, _kind, _spec in field_specs(FaultPlan)
+        if getattr(args, f'fault_{name}') is not None
+    }
+    faults = (
+        load_fault_plan(args.faults, fault_flags)
+        if args.faults
+        else FaultPlan.from_mapping(fault_flags)
+    )
+    if not (math.isfinite(args.duration) and args.duration >= 0.0):
+        raise ConfigError(f'--duration must be >= 0, got {args.duration}')
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind((settings.host, settings.port))
+    except OSError as exc:
+        sock.close()
+        raise ConfigError(f'cannot bind udp {settings.host}:{settings.port}: {exc}') from None
+    sock.setblocking(False)
+    board = EmulatedBoard(
+        sock, settings, calibration, Plant(sim, null), period, faults, args.load_at_engage
+    )
+    return board, args.duration
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        board, duration = _build(args)
+    except (EhsError, ValueError, TypeError) as exc:
+        print(f'{_NAME}: error: {exc}', file=sys.stderr)
+        return 2
+
+    def _stop(_signum: int, _frame: object) -> None:
+        board.stop = True
+
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGTERM, _stop)
+    host, port = board.sock.getsockname()
+    s = board.settings
+    print(
+        f'{_NAME}: listening on udp {host}:{port} period_s={board.period / 1e9} '
+        f'dac_update={s.dac_update.value} watchdog_ms={s.watchdog_ms}',
+        flush=True,
+    )
+    try:
+        board.run(duration)
+    finally:
+        board.sock.close()
+        summary = board.summary()
+        if args.record:
+            board.record.write(Path(args.record), summary)
+        print(
+            f'{_NAME}: stopped: '
+            + ' '.join(f'{k}={v:g}' for k, v in summary.items() if v == v and v),
+            file=sys.stderr,
+            flush=True,
+        )
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
