@@ -14,7 +14,7 @@ Measured (CPU time, best of ``--repeat``):
 
 Reader. The bag of an offline run of case 1 with the proposed controller (10 s, ~100 000
 messages, :func:`ehs_workbench.bag.offline.write_offline_bag`), read by
-:func:`ehs_workbench.bag.reader.load_run` (CPU time, best of ``--repeat``), beside its parts:
+:func:`ehs_workbench.bag.run.load_run` (CPU time, best of ``--repeat``), beside its parts:
 iterating the raw messages with rosbags, and decoding the loop topics with rosbags'
 deserializer or with :mod:`ehs_runtime.wire` (what ``load_run`` uses).
 
@@ -195,7 +195,7 @@ def measure_reader(repeat: int = 3) -> tuple[int, dict[str, float]]:
 
     from ehs_runtime import wire
     from ehs_workbench.bag.offline import write_offline_bag
-    from ehs_workbench.bag.reader import load_run
+    from ehs_workbench.bag.run import load_run
     from ehs_workbench.offline import run_offline
     from ehs_workbench.scenario import load_scenario
 

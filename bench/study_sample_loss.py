@@ -58,7 +58,8 @@ from ehs_hardware.board.calibration import load_calibration
 from ehs_runtime import contract, wire
 from ehs_runtime.model import x3_from_pressures
 from ehs_runtime.timebase import sample_time
-from ehs_workbench.bag.reader import bag_mcap_file, load_run
+from ehs_workbench.bag.reader import bag_mcap_file
+from ehs_workbench.bag.run import load_run
 from ehs_workbench.latency import CommandPath, LatencyParams
 from ehs_workbench.scenario import Scenario, load_scenario, write_shortened
 from ehs_workbench.setup_loop import build_loop

@@ -27,7 +27,8 @@ import pytest
 import yaml
 from ros_harness import ManagedProcess, child_processes
 
-from ehs_workbench.bag.reader import find_bags, load_run
+from ehs_workbench.bag.reader import find_bags
+from ehs_workbench.bag.run import load_run
 from ehs_workbench.scenario import scenario_path
 
 pytestmark = pytest.mark.ros

@@ -35,6 +35,8 @@ MUST_BE_ROS_FREE = (
     'ehs_hardware.board.protocol',
     'ehs_workbench.offline',
     'ehs_workbench.bag.reader',
+    'ehs_workbench.bag.run',
+    'ehs_workbench.provenance',
 )
 
 

@@ -45,7 +45,7 @@ from ehs_runtime import contract
 from ehs_runtime.config import load_model
 from ehs_runtime.model import chamber_pressures, load_pressure, x3_from_pressures
 from ehs_runtime.spinner import Spinner
-from ehs_workbench.bag.reader import load_run
+from ehs_workbench.bag.run import load_run
 from ehs_workbench.node_params import LOOP_NODES, node_parameters, write_params_file
 from ehs_workbench.offline import run_offline
 from ehs_workbench.scenario import load_scenario, write_shortened

@@ -31,7 +31,8 @@ from test_launcher import _short_scenario
 from ehs_bringup.launcher import EXIT_ACTUATOR_FAULT
 from ehs_runtime import contract, wire
 from ehs_workbench.analyze import run_result
-from ehs_workbench.bag.reader import find_bags, load_run
+from ehs_workbench.bag.reader import find_bags
+from ehs_workbench.bag.run import load_run
 from ehs_workbench.scenario import load_scenario
 
 pytestmark = pytest.mark.ros

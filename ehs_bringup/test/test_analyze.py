@@ -26,7 +26,8 @@ from ehs_workbench import analyze as analyze_cli
 from ehs_workbench.analyze import study_document
 from ehs_workbench.bag.errors import BagFormatError
 from ehs_workbench.bag.offline import write_offline_bag
-from ehs_workbench.bag.reader import find_bags, load_run
+from ehs_workbench.bag.reader import find_bags
+from ehs_workbench.bag.run import load_run
 from ehs_workbench.metrics import METRIC_KEYS
 from ehs_workbench.offline import RUN_FIELDS, run_offline
 from ehs_workbench.plots import FIGURES, FORMATS, plot_runs

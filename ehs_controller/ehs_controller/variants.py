@@ -71,7 +71,7 @@ class Variant:
             )
 
     # The one place that maps a variant to its inputs: the offline loop, the controller node,
-    # the launcher's monitor and the bag reader all pick with these two.
+    # the launcher's monitor and the bag's run loader (bag.run) all pick with these two.
 
     def tracked(self, raw: _T, planned: _T) -> _T:
         """Of the raw reference and the planner output, the one this controller tracks (x1d)."""

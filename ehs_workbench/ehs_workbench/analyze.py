@@ -6,7 +6,7 @@
 
     ehs_analyze bags/ --json results/from_bags.json --plots results/figures
 
-Each bag is read with rosbags (:func:`ehs_workbench.bag.reader.load_run`); its scenario and
+Each bag is read with rosbags (:func:`ehs_workbench.bag.run.load_run`); its scenario and
 controller come from the bag's own ``custom_data``. The metrics are
 :func:`ehs_workbench.metrics.tracking_metrics` on the samples aligned by header stamp, exactly
 as the launcher computes them live and the offline simulator computes them from its arrays,
@@ -29,7 +29,8 @@ from ehs_controller.variants import VARIANTS
 from ehs_runtime.errors import EhsError
 from ehs_runtime.version import add_version_argument
 from ehs_workbench.bag.errors import BagError, BagFormatError
-from ehs_workbench.bag.reader import BagRun, find_bags, load_run
+from ehs_workbench.bag.reader import find_bags
+from ehs_workbench.bag.run import BagRun, load_run
 from ehs_workbench.metrics import tracking_metrics
 from ehs_workbench.report import format_study, study_meta
 

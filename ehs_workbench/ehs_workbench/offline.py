@@ -158,6 +158,15 @@ def run_offline(scenario: Scenario, controller: str, parts: LoopParts | None = N
             rho_paper(t),
         )
     wall = time.perf_counter() - wall0
+    return _record(scenario, controller, parts, rows, wall)
+
+
+def _record(
+    scenario: Scenario, controller: str, parts: LoopParts, rows: np.ndarray, wall: float
+) -> RunRecord:
+    """The :class:`RunRecord` of a finished run: its rows (one per sample, in the order of
+    :data:`RUN_FIELDS`) as signals, the metrics on them and the cores' counters."""
+    ctrl, plant = parts.controller, parts.plant
     signals = {name: rows[:, i].copy() for i, name in enumerate(RUN_FIELDS)}
     metrics = tracking_metrics(
         signals['t'],
@@ -172,7 +181,7 @@ def run_offline(scenario: Scenario, controller: str, parts: LoopParts | None = N
         'funnel_violations': int(getattr(ctrl, 'funnel_violations', 0)),
         'plant_sqrt_clamps': int(plant.clamp_count),
         'valve_saturations': int(plant.saturation_count),
-        'samples': n,
+        'samples': scenario.samples,
     }
     return RunRecord(
         scenario.name, controller, signals, metrics, counters, wall, ctrl.diagnostics()

@@ -25,7 +25,7 @@ data switches to a symmetric-log scale (linear near zero), and says so.
 
 Drawing uses matplotlib's object API on the Agg canvas: headless, no pyplot state. Runs are
 anything with ``scenario``, ``controller``, ``signals`` and ``path`` (:class:`PlotRun`, e.g.
-:class:`ehs_bringup.bag_reader.BagRun`).
+:class:`ehs_workbench.bag.run.BagRun`).
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ _SYMLOG_RATIO = 20.0  # an error panel whose peak exceeds this x its bulk goes s
 
 
 class PlotRun(Protocol):
-    """What a figure needs of one run (a :class:`~ehs_workbench.bag.reader.BagRun` is one)."""
+    """What a figure needs of one run (a :class:`~ehs_workbench.bag.run.BagRun` is one)."""
 
     @property
     def path(self) -> Path: ...

@@ -10,36 +10,18 @@ from __future__ import annotations
 
 import datetime as _dt
 import platform
-import subprocess
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import Any
 
 from ehs_controller.variants import PAPER_TABLES
+from ehs_workbench.provenance import git_revision
 
-__all__ = ['PAPER_SCALE', 'format_study', 'git_revision', 'study_meta']
+__all__ = ['PAPER_SCALE', 'format_study', 'study_meta']
 
 #: The paper reports errors in units of 1e-4 rad.
 PAPER_SCALE = 1e-4
 
 _LABELS = {'proposed': 'Proposed', 'deso_bc': 'DESO-BC', 'seso_bc': 'SESO-BC'}
-
-
-def git_revision(start: Path | None = None) -> str:
-    """``git describe --always --dirty`` of the checkout holding this file, or 'unknown'."""
-    here = start or Path(__file__).resolve().parent
-    try:
-        out = subprocess.run(
-            ['git', 'describe', '--always', '--dirty', '--abbrev=12'],
-            cwd=here,
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=True,
-        )
-    except (OSError, subprocess.SubprocessError):
-        return 'unknown'
-    return out.stdout.strip() or 'unknown'
 
 
 def study_meta(scenarios: Sequence[Any], source: str, **extra: Any) -> dict[str, Any]:

@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Campaign files, draws, run outcomes and report statistics (no process pool, ~5 s).
+"""Campaign files, draws, run outcomes and report statistics (no process pool).
 
 The end-to-end runs (local pool, Dask, resume, a killed worker) are in test_campaign_runs.py.
 """

@@ -3,16 +3,37 @@
 """The offline study (case 1 and case 2 × the three controllers) against the paper's results.
 
 ``ehs_offline`` runs once per module, in-process through :func:`ehs_workbench.offline.main` with
-``--json``; every test reads that document (or the run records behind it). The expectations
-are the paper's qualitative results (docs/spec.md §5), each checked on its own:
+``--json``; every test reads that document (or the run records behind it).
 
-- ordering Proposed < DESO-BC < SESO-BC in Me, μ and σ, in both cases;
-- the proposed controller never leaves its funnel;
-- absolute errors of the paper's order of magnitude (0.05× … 2× Tables 2 and 3: docs/spec.md §5
-  reports an independent implementation several times below the paper);
-- ratios between controllers of the paper's order (within a factor 3).
+What carries over from the paper (section 4, Tables 2 and 3), each checked on its own:
 
-No timing assertions here (see bench/bench_offline.py).
+- **ordering**: the paper states that the proposed controller beats both baselines in every
+  index (Me, μ, σ) in both cases; that SESO-BC is the worst it says in words for case 1 (the
+  zooms of Fig. 5), and both tables show DESO-BC below SESO-BC in all six figures. So
+  Proposed < DESO-BC < SESO-BC per metric and case: ours hold all 18 comparisons
+  (docs/results.md);
+- **ratios between controllers** (DESO-BC/Proposed, SESO-BC/Proposed, SESO-BC/DESO-BC, per
+  metric and case) against the same ratio of the paper's tables: all three controllers run on
+  one plant, so these carry over where the absolute level does not. Ours are 0.75-1.41× the
+  paper's, except the two case-2 Me ratios to the proposed controller, 0.44× and 0.51×: its
+  maximum is inflated by the tanh planner's chatter on the sine (docs/results.md; with
+  ``law: sat`` they are of the paper's order). Tolerance: a factor 1.6 (the measured extremes
+  with 13 % to spare), 2.5 for those two;
+- **funnel**: the proposed controller stays inside ρ(t) in both cases; the baselines, which
+  have no funnel, leave it at the case-1 step (the paper: they "violate the output tracking
+  error constraint"; ours by a factor of about 200);
+- **control effort** at the case-1 step: the baselines, without the planner, "must produce much
+  higher control efforts" (Fig. 7): asserted as at least 100× the proposed controller's peak
+  (ours: kilovolts against 6 V).
+
+Not asserted, because they do not carry over (docs/results.md): the absolute level, 0.12-0.31×
+the paper's for all three controllers alike (only recorded below, as 0.1-0.4×, so that a
+change of level is noticed and documented); the baselines leaving the funnel in case 2 (the
+paper's Fig. 12; ours stay inside, at 0.19 and 0.54 of ρ); the proposed controller's smallest
+overshoot at the step (ours: DESO-BC 0.50 mrad below its 0.91 mrad, of which the tanh planner
+itself makes 0.66 mrad).
+
+No timing assertions here.
 """
 
 from __future__ import annotations
@@ -111,25 +132,52 @@ def test_proposed_error_stays_inside_funnel(study, case):
     assert result['funnel_violations'] == 0
 
 
+@pytest.mark.parametrize('baseline', ['deso_bc', 'seso_bc'])
+def test_baselines_leave_the_papers_funnel_at_the_step(study, baseline):
+    assert study['doc']['case1'][baseline]['funnel_max_ratio'] > 1.0
+
+
+@pytest.mark.parametrize('baseline', ['deso_bc', 'seso_bc'])
+def test_baselines_ask_much_more_effort_at_the_step(study, baseline):
+    runs = study['doc']['case1']
+    assert runs[baseline]['peak_u'] >= 100.0 * runs['proposed']['peak_u'], (
+        runs[baseline]['peak_u'],
+        runs['proposed']['peak_u'],
+    )
+
+
+#: How far our ratio between two controllers may be from the paper's (a factor either way).
+RATIO_TOLERANCE = 1.6
+#: Wider, for (case, metric, denominator): the proposed controller's case-2 maximum, inflated by
+#: the tanh planner's chatter (module docstring).
+RATIO_TOLERANCE_WIDER = {('case2', 'Me', 'proposed'): 2.5}
+PAIRS = (('deso_bc', 'proposed'), ('seso_bc', 'proposed'), ('seso_bc', 'deso_bc'))
+
+
+@pytest.mark.parametrize('case', CASES)
+@pytest.mark.parametrize(('worse', 'better'), PAIRS)
+def test_ratios_between_controllers_are_the_papers(study, case, worse, better):
+    runs = study['doc'][case]
+    paper = PAPER_TABLES[case]
+    off = []
+    for metric, field in PAPER_KEYS.items():
+        ours = runs[worse][metric] / runs[better][metric]
+        theirs = getattr(paper[worse], field) / getattr(paper[better], field)
+        tolerance = RATIO_TOLERANCE_WIDER.get((case, metric, better), RATIO_TOLERANCE)
+        if not 1.0 / tolerance <= ours / theirs <= tolerance:
+            off.append(f'{metric}: ours {ours:.3f}, paper {theirs:.3f} (factor {tolerance})')
+    assert not off, f'{case} {worse}/{better}: ' + '; '.join(off)
+
+
 @pytest.mark.parametrize('case', CASES)
 @pytest.mark.parametrize('controller', CONTROLLERS)
-def test_steady_error_is_of_the_papers_order_of_magnitude(study, case, controller):
+def test_level_below_the_papers_is_the_documented_one(study, case, controller):
+    """A record, not the paper's claim: 0.12-0.31× Tables 2 and 3 (docs/results.md)."""
     ours = study['doc'][case][controller]
     paper = PAPER_TABLES[case][controller]
     for metric, field in PAPER_KEYS.items():
         ratio = ours[metric] / getattr(paper, field)
-        assert 0.05 <= ratio <= 2.0, (case, controller, metric, ratio)
-
-
-@pytest.mark.parametrize('case', CASES)
-@pytest.mark.parametrize('baseline', ['deso_bc', 'seso_bc'])
-def test_controller_ratios_are_of_the_papers_order(study, case, baseline):
-    runs = study['doc'][case]
-    paper = PAPER_TABLES[case]
-    for metric, field in PAPER_KEYS.items():
-        ours = runs[baseline][metric] / runs['proposed'][metric]
-        theirs = getattr(paper[baseline], field) / getattr(paper['proposed'], field)
-        assert 1.0 / 3.0 <= ours / theirs <= 3.0, (case, baseline, metric, ours, theirs)
+        assert 0.1 <= ratio <= 0.4, (case, controller, metric, ratio)
 
 
 @pytest.mark.parametrize('case', CASES)

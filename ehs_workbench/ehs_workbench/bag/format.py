@@ -48,7 +48,7 @@ from rosbags.rosbag2.errors import ReaderError
 from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
 
 from ehs_runtime.contract import DIAGNOSTICS_QOS_POLICY, LOOP_QOS_POLICY, QosPolicy
-from ehs_workbench.report import git_revision
+from ehs_workbench.provenance import git_revision
 
 __all__ = [
     'BAG_VERSION',
@@ -112,7 +112,7 @@ def run_custom_data(
     """The ``custom_data`` of a run's bag: what is needed to repeat the run.
 
     Keys: ``scenario`` (name), ``controller``, ``git`` (``git describe`` of the code;
-    by default of this checkout, :func:`ehs_workbench.report.git_revision`),
+    by default of this checkout, :func:`ehs_workbench.provenance.git_revision`),
     ``source`` ('node_graph' or 'offline'), ``scenario_file`` and ``scenario_yaml`` (its
     text, so a scenario of your own travels with the bag), ``params_file`` and ``params``
     (the nodes' ``--params-file`` text), ``repeat`` (the command that runs it again), and

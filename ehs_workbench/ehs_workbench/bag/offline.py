@@ -92,140 +92,77 @@ def _planner_and_reference(scenario: Scenario, controller: str, t: np.ndarray) -
     return out
 
 
-def write_offline_bag(
-    record: RunRecord,
-    scenario: Scenario,
-    path: str | Path,
-    *,
-    namespace: str = contract.NAMESPACE,
-    compression: str = 'zstd',
-) -> dict[str, Any]:
-    """Write ``record`` (a run of ``scenario``) as a bag at ``path``; return its information."""
-    store = typestore()
-    types = store.types
-    Time = types['builtin_interfaces/msg/Time']
-    Header = types['std_msgs/msg/Header']
-    JointState = types['sensor_msgs/msg/JointState']
-    FluidPressure = types['sensor_msgs/msg/FluidPressure']
-    JointTrajectory = types['trajectory_msgs/msg/JointTrajectory']
-    Point = types['trajectory_msgs/msg/JointTrajectoryPoint']
-    Duration = types['builtin_interfaces/msg/Duration']
-    Clock = types['rosgraph_msgs/msg/Clock']
-    DiagnosticArray = types['diagnostic_msgs/msg/DiagnosticArray']
-    DiagnosticStatus = types['diagnostic_msgs/msg/DiagnosticStatus']
-    KeyValue = types['diagnostic_msgs/msg/KeyValue']
-    ser = store.serialize_cdr
-    empty = np.empty(0, dtype=np.float64)
-    nominal = load_model()
-    s = record.signals
-    n = len(s['t'])
-    period = scenario.period_ns
-    refs = _planner_and_reference(scenario, record.controller, s['t'])
+class _Messages:
+    """The nodes' messages, built in the rosbags Jazzy typestore and serialized as CDR."""
 
-    def header(t_ns: int, frame: str = '') -> Any:
+    def __init__(self) -> None:
+        store = typestore()
+        types = store.types
+        self.serialize = store.serialize_cdr
+        self.Time = types['builtin_interfaces/msg/Time']
+        self.Header = types['std_msgs/msg/Header']
+        self.JointState = types['sensor_msgs/msg/JointState']
+        self.FluidPressure = types['sensor_msgs/msg/FluidPressure']
+        self.JointTrajectory = types['trajectory_msgs/msg/JointTrajectory']
+        self.Point = types['trajectory_msgs/msg/JointTrajectoryPoint']
+        self.Duration = types['builtin_interfaces/msg/Duration']
+        self.Clock = types['rosgraph_msgs/msg/Clock']
+        self.DiagnosticArray = types['diagnostic_msgs/msg/DiagnosticArray']
+        self.DiagnosticStatus = types['diagnostic_msgs/msg/DiagnosticStatus']
+        self.KeyValue = types['diagnostic_msgs/msg/KeyValue']
+        self.empty = np.empty(0, dtype=np.float64)
+
+    def cdr(self, msg: Any) -> Any:
+        """``msg`` serialized as CDR."""
+        return self.serialize(msg, msg.__msgtype__)
+
+    def header(self, t_ns: int, frame: str = '') -> Any:
         sec, nsec = divmod(t_ns, NS_PER_S)
-        return Header(stamp=Time(sec=sec, nanosec=nsec), frame_id=frame)
+        return self.Header(stamp=self.Time(sec=sec, nanosec=nsec), frame_id=frame)
 
-    def joint(t_ns: int, names: Sequence[str], position: Any = empty, effort: Any = empty) -> Any:
-        return JointState(
-            header=header(t_ns),
+    def joint(
+        self, t_ns: int, names: Sequence[str], position: Any = None, effort: Any = None
+    ) -> Any:
+        """A JointState of ``names`` (no velocity; position or effort empty if not given)."""
+        return self.JointState(
+            header=self.header(t_ns),
             name=list(names),
-            position=np.asarray(position, dtype=np.float64),
-            velocity=empty,
-            effort=np.asarray(effort, dtype=np.float64),
+            position=np.asarray(self.empty if position is None else position, dtype=np.float64),
+            velocity=self.empty,
+            effort=np.asarray(self.empty if effort is None else effort, dtype=np.float64),
         )
 
-    def trajectory(t_ns: int, p: float, v: float, a: float) -> Any:
-        point = Point(
+    def valve(self, t_ns: int, volts: float) -> Any:
+        """A valve command (``valve/command``, ``valve/applied``): the valve's effort [V]."""
+        return self.joint(t_ns, [VALVE_NAME], effort=[volts])
+
+    def trajectory(self, t_ns: int, p: float, v: float, a: float) -> Any:
+        """A one-point JointTrajectory of the joint (a reference as the planner publishes)."""
+        point = self.Point(
             positions=np.array([p]),
             velocities=np.array([v]),
             accelerations=np.array([a]),
-            effort=empty,
-            time_from_start=Duration(sec=0, nanosec=0),
+            effort=self.empty,
+            time_from_start=self.Duration(sec=0, nanosec=0),
         )
-        return JointTrajectory(header=header(t_ns), joint_names=[JOINT_NAME], points=[point])
+        return self.JointTrajectory(
+            header=self.header(t_ns), joint_names=[JOINT_NAME], points=[point]
+        )
 
-    source = scenario.source
-    text = Path(source).read_text(encoding='utf-8') if source and Path(source).is_file() else ''
-    custom = run_custom_data(
-        scenario=scenario.name,
-        controller=record.controller,
-        source='offline',
-        scenario_file=source,
-        scenario_yaml=text,
-        params_yaml=_params_yaml(scenario, record.controller),
-    )
-    with BagWriter(path, compression=compression, custom_data=custom) as bag:
-        ch = {}
-        for topic, msgtype in TOPIC_TYPES.items():
-            if topic == contract.TOPIC_SETPOINT:
-                continue
-            offer = (
-                DIAGNOSTICS_QOS_OFFER if topic == contract.TOPIC_DIAGNOSTICS else LOOP_QOS_OFFER
-            )
-            ch[topic] = bag.add_topic(resolve(topic, namespace), msgtype, [offer])
-        for k in range(n):
-            t_ns = k * period
-            if k > 0:
-                prev = t_ns - period
-                msg = joint(prev, [VALVE_NAME], effort=[s['u_applied'][k - 1]])
-                bag.write(ch[contract.TOPIC_VALVE_APPLIED], prev, ser(msg, JointState.__msgtype__))
-            p1, p2 = chamber_pressures(load_pressure(float(s['x3_meas'][k]), nominal), nominal)
-            items = [
-                (contract.TOPIC_ENCODER, joint(t_ns, [JOINT_NAME], [s['x1'][k]])),
-                (
-                    contract.TOPIC_PRESSURE_A,
-                    FluidPressure(
-                        header=header(t_ns, CHAMBER_A_FRAME), fluid_pressure=p1, variance=0.0
-                    ),
-                ),
-                (
-                    contract.TOPIC_PRESSURE_B,
-                    FluidPressure(
-                        header=header(t_ns, CHAMBER_B_FRAME), fluid_pressure=p2, variance=0.0
-                    ),
-                ),
-                (
-                    contract.TOPIC_SIM_TRUTH,
-                    joint(
-                        t_ns,
-                        TRUTH_NAMES,
-                        [s['x1'][k], s['x2'][k], s['x3'][k], s['d1'][k], s['d2'][k]],
-                    ),
-                ),
-                (contract.TOPIC_CLOCK, Clock(clock=header(t_ns).stamp)),
-                (contract.TOPIC_REFERENCE_RAW, trajectory(t_ns, *refs[k, 0:3])),
-                (contract.TOPIC_REFERENCE_PLANNED, trajectory(t_ns, *refs[k, 3:6])),
-                (
-                    contract.TOPIC_ESTIMATE,
-                    joint(
-                        t_ns,
-                        ESTIMATE_NAMES,
-                        [
-                            s['x1'][k],
-                            s['x3_meas'][k],
-                            s['x2_hat'][k],
-                            s['d1_hat'][k],
-                            s['x3_hat'][k],
-                            s['d2_hat'][k],
-                        ],
-                    ),
-                ),
-                (contract.TOPIC_VALVE_COMMAND, joint(t_ns, [VALVE_NAME], effort=[s['u'][k]])),
-            ]
-            for topic, msg in items:
-                bag.write(ch[topic], t_ns, ser(msg, msg.__msgtype__))
-        last = (n - 1) * period
-        msg = joint(last, [VALVE_NAME], effort=[s['u_applied'][n - 1]])
-        bag.write(ch[contract.TOPIC_VALVE_APPLIED], last, ser(msg, JointState.__msgtype__))
-        counters = record.counters
+    def pressure(self, t_ns: int, frame: str, value: float) -> Any:
+        return self.FluidPressure(
+            header=self.header(t_ns, frame), fluid_pressure=value, variance=0.0
+        )
+
+    def diagnostics(self, t_ns: int, counters: dict[str, int]) -> Any:
+        """The last ``/diagnostics`` array of a run: the plant's and controller's counters."""
         statuses = [
-            DiagnosticStatus(
+            self.DiagnosticStatus(
                 level=0,
                 name=name,
                 message='run complete',
                 hardware_id='ehs_sim',
-                values=[KeyValue(key=k, value=str(v)) for k, v in values.items()],
+                values=[self.KeyValue(key=k, value=str(v)) for k, v in values.items()],
             )
             for name, values in (
                 (
@@ -241,8 +178,92 @@ def write_offline_bag(
                 ),
             )
         ]
-        array = DiagnosticArray(header=header(last), status=statuses)
-        bag.write(ch[contract.TOPIC_DIAGNOSTICS], last, ser(array, DiagnosticArray.__msgtype__))
+        return self.DiagnosticArray(header=self.header(t_ns), status=statuses)
+
+
+def _sample_messages(
+    m: _Messages, s: dict[str, np.ndarray], k: int, t_ns: int, refs: np.ndarray, nominal: Any
+) -> list[tuple[str, Any]]:
+    """``(topic, message)`` of sample ``k`` at ``t_ns`` after ``valve/applied``, in the order
+    of the lockstep sequence; ``refs``: that sample's ``(r, ṙ, r̈, x1d, ẋ1d, ẍ1d)``."""
+    p1, p2 = chamber_pressures(load_pressure(float(s['x3_meas'][k]), nominal), nominal)
+    truth = [s['x1'][k], s['x2'][k], s['x3'][k], s['d1'][k], s['d2'][k]]
+    estimate = [
+        s['x1'][k],
+        s['x3_meas'][k],
+        s['x2_hat'][k],
+        s['d1_hat'][k],
+        s['x3_hat'][k],
+        s['d2_hat'][k],
+    ]
+    return [
+        (contract.TOPIC_ENCODER, m.joint(t_ns, [JOINT_NAME], [s['x1'][k]])),
+        (contract.TOPIC_PRESSURE_A, m.pressure(t_ns, CHAMBER_A_FRAME, p1)),
+        (contract.TOPIC_PRESSURE_B, m.pressure(t_ns, CHAMBER_B_FRAME, p2)),
+        (contract.TOPIC_SIM_TRUTH, m.joint(t_ns, TRUTH_NAMES, truth)),
+        (contract.TOPIC_CLOCK, m.Clock(clock=m.header(t_ns).stamp)),
+        (contract.TOPIC_REFERENCE_RAW, m.trajectory(t_ns, *refs[0:3])),
+        (contract.TOPIC_REFERENCE_PLANNED, m.trajectory(t_ns, *refs[3:6])),
+        (contract.TOPIC_ESTIMATE, m.joint(t_ns, ESTIMATE_NAMES, estimate)),
+        (contract.TOPIC_VALVE_COMMAND, m.valve(t_ns, s['u'][k])),
+    ]
+
+
+def _custom_data(scenario: Scenario, controller: str) -> dict[str, str]:
+    """The bag's ``custom_data``: the run, its scenario's text and the nodes' parameters."""
+    source = scenario.source
+    text = Path(source).read_text(encoding='utf-8') if source and Path(source).is_file() else ''
+    return run_custom_data(
+        scenario=scenario.name,
+        controller=controller,
+        source='offline',
+        scenario_file=source,
+        scenario_yaml=text,
+        params_yaml=_params_yaml(scenario, controller),
+    )
+
+
+def _add_topics(bag: BagWriter, namespace: str) -> dict[str, Any]:
+    """Every topic of the contract a node graph run records, with its publishers' QoS."""
+    channels = {}
+    for topic, msgtype in TOPIC_TYPES.items():
+        if topic == contract.TOPIC_SETPOINT:
+            continue
+        offer = DIAGNOSTICS_QOS_OFFER if topic == contract.TOPIC_DIAGNOSTICS else LOOP_QOS_OFFER
+        channels[topic] = bag.add_topic(resolve(topic, namespace), msgtype, [offer])
+    return channels
+
+
+def write_offline_bag(
+    record: RunRecord,
+    scenario: Scenario,
+    path: str | Path,
+    *,
+    namespace: str = contract.NAMESPACE,
+    compression: str = 'zstd',
+) -> dict[str, Any]:
+    """Write ``record`` (a run of ``scenario``) as a bag at ``path``; return its information."""
+    m = _Messages()
+    nominal = load_model()
+    s = record.signals
+    n = len(s['t'])
+    period = scenario.period_ns
+    refs = _planner_and_reference(scenario, record.controller, s['t'])
+    custom = _custom_data(scenario, record.controller)
+    with BagWriter(path, compression=compression, custom_data=custom) as bag:
+        ch = _add_topics(bag, namespace)
+        applied = ch[contract.TOPIC_VALVE_APPLIED]
+        for k in range(n):
+            t_ns = k * period
+            if k > 0:
+                prev = t_ns - period
+                bag.write(applied, prev, m.cdr(m.valve(prev, s['u_applied'][k - 1])))
+            for topic, msg in _sample_messages(m, s, k, t_ns, refs[k], nominal):
+                bag.write(ch[topic], t_ns, m.cdr(msg))
+        last = (n - 1) * period
+        bag.write(applied, last, m.cdr(m.valve(last, s['u_applied'][n - 1])))
+        diagnostics = m.diagnostics(last, record.counters)
+        bag.write(ch[contract.TOPIC_DIAGNOSTICS], last, m.cdr(diagnostics))
         bag.set_custom_data('samples', str(n))
     return bag.info()
 

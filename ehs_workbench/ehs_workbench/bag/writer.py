@@ -2,12 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """Write a rosbag2 (Jazzy, version 9) MCAP bag from serialized CDR messages.
 
-The MCAP stream is written by the ``mcap`` package's writer, which was measured against
-rosbags' ``Writer`` for this workload (``bench/bag_bench.py``; both cost a few µs per
-message) and chosen because it lets the bag carry exactly what rosbag2 writes
-(:mod:`ehs_workbench.bag.format`): ``ros_distro: jazzy``, the ``topic_type_hash`` channel
-metadata, the ``rosbag2`` metadata record, compressed chunks with CRCs, and an explicit
-:meth:`BagWriter.flush` that bounds what a SIGKILL can lose.
+The MCAP stream is written by the ``mcap`` package's writer, because it lets the bag carry
+exactly what rosbag2 writes (:mod:`ehs_workbench.bag.format`): ``ros_distro: jazzy``, the
+``topic_type_hash`` channel metadata, the ``rosbag2`` metadata record, compressed chunks with
+CRCs, and an explicit :meth:`BagWriter.flush` that bounds what a SIGKILL can lose.
 
 Crash safety: the run's ``custom_data`` goes into an MCAP Metadata record named
 ``ehs_ppc`` as soon as the bag is opened, and every :meth:`~BagWriter.flush` ends the chunk
