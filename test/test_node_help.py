@@ -1,6 +1,6 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""``<node> --help``: the node's parameters, from its settings classes, with no DDS at all.
+"""``<node> --help``: the node's parameters, from its declarations, with no DDS at all.
 
 - each node's ``--help`` exits 0, prints every parameter row and writes nothing into the
   working directory (the recorder used to create a bag there); it runs with
@@ -10,10 +10,10 @@
   the overrides of :data:`OVERRIDES` from a parameters file: the live view with
   ``port := 0`` and ``nice := 0``, so that it takes a free port and leaves the test
   process's priority alone; the valve driver with a finite ``valve_limit`` and a board
-  address nothing answers at; those are compared with the overrides). For a node whose
-  ``--help`` comes from its :class:`~ehs_runtime.node_parameters.NodeParameters`, the
-  types and descriptions as well: a declaration added to ``__init__`` and not to
-  ``PARAMETERS`` fails here.
+  address nothing answers at; those are compared with the overrides), and the types and
+  descriptions as well: every node's ``--help`` comes from its
+  :class:`~ehs_runtime.node_parameters.NodeParameters` (``PARAMETERS``), so a declaration
+  added to ``__init__`` and not to ``PARAMETERS`` fails here.
 """
 
 from __future__ import annotations
@@ -71,6 +71,12 @@ def test_help_lists_every_parameter_without_dds_or_files(ros_env, tmp_path: Path
         assert repr(row.default) in line
 
 
+@pytest.mark.parametrize('module', sorted(NODES))
+def test_help_is_the_help_of_the_node_parameters(module: str):
+    cls = NODES[module]
+    assert cls.parameter_help() == cls.PARAMETERS.help()
+
+
 def _declared(node) -> dict[str, tuple[object, bool, str, str]]:
     """``name -> (value, read_only, type, description)`` of every parameter ``node``
     declared (not rclpy's own)."""
@@ -119,10 +125,8 @@ def test_help_rows_are_what_the_running_node_declares(ros_env, tmp_path, monkeyp
         rclpy.try_shutdown()
     rows = {r.name: r for r in cls.parameter_help()}
     assert set(rows) == set(declared), f'{cls.__name__}: {set(rows) ^ set(declared)}'
-    derived = hasattr(cls, 'PARAMETERS')  # --help from the declarations themselves
     for name, (value, read_only, kind, description) in declared.items():
         row = rows[name]
         assert (given.get(name, row.default), row.read_only) == (value, read_only), name
-        if derived:
-            assert row.type == kind, name
-            assert row.description in ' '.join(description.split()), name
+        assert row.type == kind, name
+        assert row.description in ' '.join(description.split()), name

@@ -24,11 +24,10 @@ from ehs_bringup.live_view_forwarding import HostFeed, ReaderForwarding
 from ehs_bringup.live_view_parameters import ParameterBridge
 from ehs_bringup.live_view_priority import lower_priority, lower_thread_priority
 from ehs_bringup.live_view_server import ViewServer
-from ehs_bringup.live_view_settings import PARAMETER_NODES, LiveViewSettings, live_view_defaults
+from ehs_bringup.live_view_settings import LIVE_VIEW_PARAMETERS, NODES, SETTINGS
 from ehs_runtime.diagnostics import Diagnostics, Report, StatusRule
-from ehs_runtime.ros_params import declare_value, from_parameters, unused_overrides
+from ehs_runtime.ros_params import unused_overrides
 from ehs_runtime.timebase import NS_PER_S
-from ehs_workbench.node_params import LOOP_NODES
 
 __all__ = ['LiveView']
 
@@ -45,8 +44,9 @@ class LiveView:
 
     def __init__(self, node: Node, fed_by: str = '') -> None:
         self.node = node
-        self.settings = s = from_parameters(node, LiveViewSettings, defaults=live_view_defaults())
-        nodes = declare_value(node, 'parameter_nodes', list(LOOP_NODES), PARAMETER_NODES)
+        declared = LIVE_VIEW_PARAMETERS.declare(node)
+        self.settings = s = declared[SETTINGS]
+        nodes = declared[NODES]
         for name in unused_overrides(node):
             node.get_logger().warning(f'parameter {name!r} is not a parameter of the live view')
         self.fed_by = fed_by

@@ -61,10 +61,9 @@ from rclpy.node import Node
 
 from ehs_bringup.live_view_core import LiveView
 from ehs_bringup.live_view_priority import lower_priority, lower_thread_priority
-from ehs_bringup.live_view_settings import PARAMETER_NODES, LiveViewSettings, live_view_defaults
+from ehs_bringup.live_view_settings import LIVE_VIEW_PARAMETERS, LiveViewSettings
 from ehs_runtime.lifecycle import run_nodes
-from ehs_runtime.node_help import HelpRow, help_row, help_rows
-from ehs_workbench.node_params import LOOP_NODES
+from ehs_runtime.node_help import HelpRow
 
 __all__ = ['LiveViewNode', 'LiveViewSettings', 'lower_priority', 'lower_thread_priority', 'main']
 
@@ -73,13 +72,13 @@ class LiveViewNode(Node):
     """Serves the run to Foxglove clients; optionally takes setpoints and parameter changes
     (the node around a :class:`~ehs_bringup.live_view_core.LiveView` with its own readers)."""
 
-    @staticmethod
-    def parameter_help() -> list[HelpRow]:
+    #: Every parameter ``__init__`` declares, in order (``--help`` lists the same).
+    PARAMETERS = LIVE_VIEW_PARAMETERS
+
+    @classmethod
+    def parameter_help(cls) -> list[HelpRow]:
         """What ``__init__`` declares, for ``--help`` (no node is created)."""
-        return [
-            *help_rows(LiveViewSettings, defaults=live_view_defaults()),
-            help_row('parameter_nodes', list, list(LOOP_NODES), PARAMETER_NODES),
-        ]
+        return cls.PARAMETERS.help()
 
     def __init__(self, **node_options: Any) -> None:
         super().__init__('live_view', **node_options)

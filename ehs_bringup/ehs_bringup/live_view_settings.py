@@ -2,9 +2,9 @@
 # SPDX-License-Identifier: Apache-2.0
 """The parameters of the live view (node ``live_view``, :mod:`ehs_bringup.live_view_node`).
 
-:class:`LiveViewSettings` is what the view declares from its settings class; the loop nodes
-whose run-time parameters clients may get and set are the string array ``parameter_nodes``
-(:data:`PARAMETER_NODES`). Defaults: section ``live_view`` of
+:data:`LIVE_VIEW_PARAMETERS` declares them, in order: :class:`LiveViewSettings`, then the
+loop nodes whose run-time parameters clients may get and set, the string array
+``parameter_nodes`` (:data:`PARAMETER_NODES`). Defaults: section ``live_view`` of
 ``ehs_bringup/config/live_view.yaml`` (:func:`live_view_defaults`).
 """
 
@@ -17,9 +17,18 @@ from typing import Any, ClassVar
 from ehs_bringup.live_view import MAX_RATE, check_control
 from ehs_runtime.config import config_path, load_yaml, section
 from ehs_runtime.errors import ParameterError
+from ehs_runtime.node_parameters import NodeParameters, Settings, Value
 from ehs_runtime.params import FieldError, Params, Spec, param
+from ehs_workbench.node_params import LOOP_NODES
 
-__all__ = ['PARAMETER_NODES', 'LiveViewSettings', 'live_view_defaults']
+__all__ = [
+    'LIVE_VIEW_PARAMETERS',
+    'NODES',
+    'PARAMETER_NODES',
+    'SETTINGS',
+    'LiveViewSettings',
+    'live_view_defaults',
+]
 
 #: The parameter ``parameter_nodes`` (declared apart from :class:`LiveViewSettings`).
 PARAMETER_NODES = Spec(
@@ -98,3 +107,9 @@ class LiveViewSettings(Params):
                 'from Foxglove with a hardware actuator',
                 self.control,
             ) from None
+
+
+SETTINGS = Settings(LiveViewSettings, defaults=lambda _: live_view_defaults())
+NODES = Value('parameter_nodes', list(LOOP_NODES), PARAMETER_NODES)
+#: Every parameter of the live view, in declaration order (``--help`` lists the same).
+LIVE_VIEW_PARAMETERS = NodeParameters(SETTINGS, NODES)

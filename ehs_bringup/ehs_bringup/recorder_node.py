@@ -52,17 +52,19 @@ from ehs_bringup.recorder_bag import new_bag
 from ehs_bringup.recorder_capture import Capture, offered_qos
 from ehs_bringup.recorder_settings import (
     DEFAULT_TOPICS,
-    FEED_HELP,
-    TOPICS_HELP,
+    FEED_TOPICS,
+    RECORDER_PARAMETERS,
+    SETTINGS,
+    TOPICS,
     RecorderSettings,
-    declare_topics,
+    check_topics,
 )
 from ehs_runtime import contract
 from ehs_runtime.diagnostics import Diagnostics, Report, StatusRule
 from ehs_runtime.errors import ParameterError
 from ehs_runtime.lifecycle import run_nodes
-from ehs_runtime.node_help import HelpRow, help_rows
-from ehs_runtime.ros_params import from_parameters, unused_overrides
+from ehs_runtime.node_help import HelpRow
+from ehs_runtime.ros_params import unused_overrides
 from ehs_runtime.spinner import Spinner
 from ehs_workbench.bag.errors import BagError
 
@@ -72,19 +74,22 @@ __all__ = ['DEFAULT_TOPICS', 'RecorderNode', 'RecorderSettings', 'main', 'offere
 class RecorderNode(Node):
     """Records the node graph's topics into one rosbag2 MCAP bag."""
 
-    @staticmethod
-    def parameter_help() -> list[HelpRow]:
+    #: Every parameter ``__init__`` declares, in order (``--help`` lists the same).
+    PARAMETERS = RECORDER_PARAMETERS
+
+    @classmethod
+    def parameter_help(cls) -> list[HelpRow]:
         """What ``__init__`` declares, for ``--help`` (no node, no bag is created)."""
-        topics = HelpRow('topics', 'string_array', list(DEFAULT_TOPICS), '', '', TOPICS_HELP, True)
-        fed = HelpRow('feed_topics', 'string_array', None, '', '', FEED_HELP, True)  # unset
-        return [*help_rows(RecorderSettings), topics, fed]
+        return cls.PARAMETERS.help()
 
     def __init__(self, live_view: Sequence[str] | None = None) -> None:
         """``live_view``: host the live view in this process, with these ``name:=value``
         parameters (:mod:`ehs_bringup.live_view_hosted_node`); ``None``: no live view."""
         super().__init__('recorder')
-        self.settings = s = from_parameters(self, RecorderSettings)
-        topics, fed_topics = declare_topics(self, s)
+        declared = self.PARAMETERS.declare(self)
+        self.settings = s = declared[SETTINGS]
+        topics, fed_topics = declared[TOPICS], declared[FEED_TOPICS]
+        check_topics(s, topics, fed_topics)
         for name in unused_overrides(self):
             self.get_logger().warning(f'parameter {name!r} is not a parameter of the recorder')
         self.exit_code: int | None = None

@@ -2,9 +2,9 @@
 # SPDX-License-Identifier: Apache-2.0
 """The parameters of the recorder (node ``recorder``, :mod:`ehs_bringup.recorder_node`).
 
-:class:`RecorderSettings` is declared from its settings class; the string arrays ``topics``
-(what to record, default :data:`DEFAULT_TOPICS`) and ``feed_topics`` (those taken from the
-composed process's ``record_feed``) are declared and checked by :func:`declare_topics`.
+:data:`RECORDER_PARAMETERS` declares them, in order: :class:`RecorderSettings`, then the
+string arrays ``topics`` (what to record, default :data:`DEFAULT_TOPICS`) and ``feed_topics``
+(those taken from the composed process's ``record_feed``), which :func:`check_topics` checks.
 """
 
 from __future__ import annotations
@@ -12,20 +12,26 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from rclpy.node import Node
-
 from ehs_runtime.contract import TOPIC_TYPES
 from ehs_runtime.errors import ParameterError
-from ehs_runtime.params import FieldError, Params, param
-from ehs_runtime.ros_params import declare_string_array, declare_value
+from ehs_runtime.node_parameters import NodeParameters, Settings, StringArray, Value
+from ehs_runtime.params import FieldError, Params, Spec, param
 from ehs_workbench.bag.writer import COMPRESSIONS
 
-__all__ = ['DEFAULT_TOPICS', 'FEED_HELP', 'TOPICS_HELP', 'RecorderSettings', 'declare_topics']
+__all__ = [
+    'DEFAULT_TOPICS',
+    'FEED_TOPICS',
+    'RECORDER_PARAMETERS',
+    'SETTINGS',
+    'TOPICS',
+    'RecorderSettings',
+    'check_topics',
+]
 
 #: What the recorder records by default: every topic of docs/spec.md §6.
 DEFAULT_TOPICS = tuple(TOPIC_TYPES)
-TOPICS_HELP = 'topics to record (relative names resolve in the node namespace)'
-FEED_HELP = (
+_TOPICS_HELP = 'topics to record (relative names resolve in the node namespace)'
+_FEED_HELP = (
     "of those, the ones to take from the composed process's record_feed instead of their "
     'own topic (ehs_launch sets them; empty: every topic from its own)'
 )
@@ -86,20 +92,25 @@ class RecorderSettings(Params):
             raise FieldError('bag_dir', 'must not be empty', self.bag_dir)
 
 
-def declare_topics(node: Node, settings: RecorderSettings) -> tuple[list[str], list[str]]:
-    """Declare ``topics`` and ``feed_topics`` on ``node``; ``(topics, feed_topics)``.
+SETTINGS = Settings(RecorderSettings)
+TOPICS = Value('topics', list(DEFAULT_TOPICS), Spec(_TOPICS_HELP))
+FEED_TOPICS = StringArray('feed_topics', _FEED_HELP)
+#: Every parameter of the recorder, in declaration order (``--help`` lists the same).
+RECORDER_PARAMETERS = NodeParameters(SETTINGS, TOPICS, FEED_TOPICS)
+
+
+def check_topics(settings: RecorderSettings, topics: list[str], fed_topics: list[str]) -> None:
+    """Check the declared ``topics`` and ``feed_topics``.
 
     Raises :class:`ParameterError` for a topic the recorder does not know, a fed topic that
     is not recorded, or fed topics with ``log_time`` 'receive'.
     """
-    topics = declare_value(node, 'topics', list(DEFAULT_TOPICS), description=TOPICS_HELP)
     unknown = [t for t in topics if t not in TOPIC_TYPES]
     if unknown:
         raise ParameterError(
             f"parameter 'topics': unknown topic(s) {', '.join(unknown)} (the recorder "
             f'knows {", ".join(TOPIC_TYPES)})'
         )
-    fed_topics = declare_string_array(node, 'feed_topics', FEED_HELP)
     not_recorded = [t for t in fed_topics if t not in topics]
     if not_recorded:
         raise ParameterError(
@@ -110,4 +121,3 @@ def declare_topics(node: Node, settings: RecorderSettings) -> tuple[list[str], l
             "parameter 'feed_topics': needs log_time 'stamp' (a fed message is received "
             'with its batch, up to 10 ms after it was published)'
         )
-    return topics, fed_topics

@@ -58,16 +58,10 @@ from ehs_runtime.config import config_path, load_yaml, section
 from ehs_runtime.errors import ParameterError
 from ehs_runtime.lifecycle import run_nodes
 from ehs_runtime.model import ModelParams
-from ehs_runtime.node_help import HelpRow, help_row, help_rows, model_file_row
+from ehs_runtime.node_help import HelpRow
+from ehs_runtime.node_parameters import ModelFile, NodeParameters, Overrides, Settings
 from ehs_runtime.params import FieldError, Params, mode_param, param, period_param
-from ehs_runtime.ros_params import (
-    RuntimeParameters,
-    declare_overrides,
-    from_parameters,
-    model_from_parameters,
-    override_specs,
-    unused_overrides,
-)
+from ehs_runtime.ros_params import RuntimeParameters, unused_overrides
 from ehs_runtime.timebase import SampledRun
 
 __all__ = ['PlantNode', 'PlantNodeSettings', 'main']
@@ -156,30 +150,34 @@ def safety_defaults() -> dict[str, object]:
     return section(load_yaml(path), 'safety', path)
 
 
+SETTINGS = Settings(PlantNodeSettings, defaults=lambda _: load_plant_defaults()['node'])
+LIMITS = Settings(SafetyLimits, defaults=lambda _: safety_defaults())
+#: The plant's defaults depend on the mode (valve_limit in real time).
+CONFIG = Settings(PlantConfig, defaults=lambda d: load_plant_defaults(d[SETTINGS].mode)['plant'])
+#: disturbance.* may change at run time (applied before the next integrated period).
+DISTURBANCE = Settings(
+    Disturbance,
+    prefix='disturbance.',
+    writable=True,
+    defaults=lambda d: load_plant_defaults(d[SETTINGS].mode)['disturbance'],
+)
+MODEL = ModelFile()
+TRUE = Overrides(ModelParams, prefix='true_', what=_TRUE_WHAT)
+
+
 class PlantNode(Node):
     """Simulated plant: publishes sensors and ground truth, applies valve commands."""
 
-    @staticmethod
-    def parameter_help() -> list[HelpRow]:
+    #: Every parameter ``__init__`` declares, in order (``--help`` lists the same).
+    PARAMETERS = NodeParameters(SETTINGS, LIMITS, CONFIG, DISTURBANCE, MODEL, TRUE)
+
+    @classmethod
+    def parameter_help(cls) -> list[HelpRow]:
         """What ``__init__`` declares, for ``--help`` (no node is created; lockstep defaults)."""
-        defaults = load_plant_defaults()
-        return [
-            *help_rows(PlantNodeSettings, defaults=defaults['node']),
-            *help_rows(SafetyLimits, defaults=safety_defaults()),
-            *help_rows(PlantConfig, defaults=defaults['plant']),
-            *help_rows(
-                Disturbance, prefix='disturbance.', defaults=defaults['disturbance'], writable=True
-            ),
-            model_file_row(),
-            *(
-                help_row(f'true_{name}', float, 0.0, spec)
-                for name, spec in override_specs(ModelParams, _TRUE_WHAT)
-            ),
-        ]
+        return cls.PARAMETERS.help()
 
     def __init__(self) -> None:
         super().__init__('plant')
-        # disturbance.* may change at run time (applied before the next integrated period).
         self.live_params = RuntimeParameters(self)
         config, disturbance = self._declare_parameters()
         self.sim = PlantSimulator(self.true_params, disturbance, config)
@@ -210,23 +208,16 @@ class PlantNode(Node):
         )
 
     def _declare_parameters(self) -> tuple[PlantConfig, Disturbance]:
-        """Declare every parameter (as :meth:`parameter_help` lists them): sets
-        :attr:`settings`, :attr:`limits`, :attr:`nominal` and :attr:`true_params`; returns
-        the plant's configuration and its initial disturbance."""
-        self.settings = from_parameters(
-            self, PlantNodeSettings, defaults=load_plant_defaults()['node']
+        """Declare every parameter (:attr:`PARAMETERS`): sets :attr:`settings`,
+        :attr:`limits`, :attr:`nominal` and :attr:`true_params`; returns the plant's
+        configuration and its initial disturbance."""
+        declared = self.PARAMETERS.declare(
+            self, self.live_params, on_change={DISTURBANCE: self._set_disturbance}
         )
-        self.limits = from_parameters(self, SafetyLimits, defaults=safety_defaults())
-        defaults = load_plant_defaults(self.settings.mode)  # valve_limit depends on the mode
-        config = from_parameters(self, PlantConfig, defaults=defaults['plant'])
-        disturbance = self.live_params.declare(
-            Disturbance,
-            prefix='disturbance.',
-            defaults=defaults['disturbance'],
-            on_change=self._set_disturbance,
-        )
-        self.nominal = model_from_parameters(self)
-        overrides = declare_overrides(self, ModelParams, prefix='true_', what=_TRUE_WHAT)
+        self.settings = declared[SETTINGS]
+        self.limits = declared[LIMITS]
+        self.nominal = declared[MODEL]
+        overrides = declared[TRUE]
         try:
             self.true_params = self.nominal.with_overrides(overrides)
         except ValueError as exc:
@@ -234,7 +225,7 @@ class PlantNode(Node):
             raise ParameterError(f'parameters {names}: {exc}') from None
         for name in unused_overrides(self):
             self.get_logger().warning(f'parameter {name!r} is not a parameter of the plant')
-        return config, disturbance
+        return declared[CONFIG], declared[DISTURBANCE]
 
     def _complete(self) -> None:
         """The lockstep run is complete: the process exits 0."""

@@ -51,18 +51,14 @@ from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from ehs_runtime.config import load_model
 from ehs_runtime.model import ModelParams
-from ehs_runtime.node_help import (
-    HelpRow,
-    help_row,
-    model_file_row,
-    string_array_row,
-    value_row,
-)
+from ehs_runtime.node_help import HelpRow
 from ehs_runtime.params import Params, Spec
 from ehs_runtime.ros_params import (
+    MODEL_FILE_SPEC,
     RuntimeParameters,
     construct,
     declare_overrides,
@@ -90,6 +86,29 @@ P = TypeVar('P', bound=Params)
 
 #: A writable item's run-time changes: ``(live_params, on_change(new), check(new) -> reason)``.
 _Change = tuple[RuntimeParameters, Callable[[Any], None], Callable[[Any], str | None] | None]
+
+_HELP_TYPES = {bool: 'bool', int: 'integer', float: 'double', str: 'string'}
+
+
+def _help_range(spec: Spec, kind: type) -> str:
+    if spec.choices:
+        return ' | '.join(map(str, spec.choices))
+    if kind in (int, float) and (spec.bounded or kind is float):
+        return spec.interval(kind) if spec.bounded else 'finite'
+    return ''
+
+
+def _row(name: str, kind: type, default: Any, spec: Spec, *, read_only: bool = True) -> HelpRow:
+    """The row of a ``bool``/``int``/``float``/``str`` parameter checked by ``spec``."""
+    return HelpRow(
+        name,
+        _HELP_TYPES.get(kind, kind.__name__),
+        float(default) if kind is float and isinstance(default, int) else default,
+        _help_range(spec, kind),
+        spec.unit,
+        ' '.join(spec.description.split()),
+        read_only,
+    )
 
 
 class Declaration(Generic[T]):
@@ -143,7 +162,7 @@ class Settings(Declaration[P]):
 
     def rows(self, done: Declared) -> list[HelpRow]:
         return [
-            help_row(name, kind, default, spec, writable=self.writable)
+            _row(name, kind, default, spec, read_only=not (self.writable and spec.runtime))
             for _field, name, kind, spec, default in self._fields(done)
         ]
 
@@ -166,7 +185,7 @@ class ModelFile(Declaration[ModelParams]):
         return model_from_parameters(node, name=self.name)
 
     def rows(self, done: Declared) -> list[HelpRow]:
-        return [model_file_row(self.name)]
+        return [_row(self.name, str, '', MODEL_FILE_SPEC)]
 
     def default(self, done: Declared) -> ModelParams:
         return load_model(None)
@@ -185,7 +204,12 @@ class Value(Declaration[Any]):
         return declare_value(node, self.name, self.value, self.spec)
 
     def rows(self, done: Declared) -> list[HelpRow]:
-        return [value_row(self.name, self.value, self.spec)]
+        kind = type(self.value)
+        if kind in _HELP_TYPES:
+            return [_row(self.name, kind, self.value, self.spec)]
+        kind_name = Parameter.Type.from_parameter_value(self.value).name.lower()  # an array
+        description = ' '.join(self.spec.description.split())
+        return [HelpRow(self.name, kind_name, self.value, '', self.spec.unit, description, True)]
 
     def default(self, done: Declared) -> Any:
         return self.value
@@ -203,7 +227,8 @@ class StringArray(Declaration[list[str]]):
         return declare_string_array(node, self.name, self.description)
 
     def rows(self, done: Declared) -> list[HelpRow]:
-        return [string_array_row(self.name, self.description)]
+        description = ' '.join(self.description.split())
+        return [HelpRow(self.name, 'string_array', None, '', '', description, True)]
 
     def default(self, done: Declared) -> list[str]:
         return []
@@ -223,7 +248,7 @@ class Overrides(Declaration[dict[str, float]]):
 
     def rows(self, done: Declared) -> list[HelpRow]:
         return [
-            help_row(self.prefix + name, float, 0.0, spec)
+            _row(self.prefix + name, float, 0.0, spec)
             for name, spec in override_specs(self.cls, self.what)
         ]
 

@@ -11,7 +11,7 @@ from typing import ClassVar
 
 import pytest
 
-from ehs_runtime.node_help import help_rows
+from ehs_runtime.node_help import HelpRow
 from ehs_runtime.node_parameters import (
     Declared,
     ModelFile,
@@ -59,7 +59,10 @@ def test_help_rows_come_from_the_items_with_the_defaults_of_the_earlier_ones() -
     assert not by_name['g.k'].read_only  # writable and runtime
     assert by_name['g.tau'].read_only  # writable group, but not a runtime field
     assert by_name['rate'].read_only  # runtime field of a read-only group
-    assert rows[:2] == help_rows(Mode, defaults={'rate': 20})
+    assert rows[:2] == [
+        HelpRow('mode', 'string', 'slow', 'slow | fast', '', 'how fast', True),
+        HelpRow('rate', 'integer', 20, '[1, inf)', 'Hz', 'a rate', True),
+    ]
     assert by_name['model_file'].type == 'string'
     assert 'model.yaml' in by_name['model_file'].description
 
