@@ -34,7 +34,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from ehs_bringup.container import INTRA_PROCESS_ENV, RECORD_FEED_ENV
+from ehs_bringup.compose_options import INTRA_PROCESS_ENV, RECORD_FEED_ENV
 
 CONFIGS = [
     (form, rate, record)

@@ -105,11 +105,17 @@ def interpreter_of(script: Path) -> str:
     return first[2:].strip()
 
 
-@pytest.mark.parametrize('pkg', PACKAGES)
+#: The packages with executables (ehs_runtime, the foundation, has none).
+WITH_EXECUTABLES = tuple(pkg for pkg in PACKAGES if console_scripts(REPO / pkg / 'setup.py'))
+
+
+def test_every_package_but_the_foundation_has_executables():
+    assert set(PACKAGES) - set(WITH_EXECUTABLES) == {'ehs_runtime'}
+
+
+@pytest.mark.parametrize('pkg', WITH_EXECUTABLES)
 def test_every_console_script_is_installed_under_lib_pkg(workspace, pkg):
-    names = console_scripts(REPO / pkg / 'setup.py')
-    assert names, f'{pkg}/setup.py declares no console_scripts'
-    for name in names:
+    for name in console_scripts(REPO / pkg / 'setup.py'):
         exe = workspace / pkg / 'lib' / pkg / name
         assert exe.is_file(), exe
         assert os.access(exe, os.X_OK), exe
@@ -124,8 +130,16 @@ def test_package_xml_marker_and_config_are_installed_in_share(workspace, pkg):
         assert (share / pkg / 'config' / rel).is_file(), rel
 
 
-def test_plant_config_is_among_installed_files(workspace):
-    assert (workspace / 'ehs_plant' / 'share' / 'ehs_plant' / 'config' / 'model.yaml').is_file()
+def test_each_config_is_installed_with_the_package_that_reads_it(workspace):
+    for pkg, name in (
+        ('ehs_runtime', 'model.yaml'),
+        ('ehs_runtime', 'loop.yaml'),
+        ('ehs_runtime', 'fastdds_profiles.xml'),
+        ('ehs_hardware', 'board.yaml'),
+        ('ehs_plant', 'plant.yaml'),
+        ('ehs_workbench', 'scenarios/case1.yaml'),
+    ):
+        assert (workspace / pkg / 'share' / pkg / 'config' / name).is_file(), (pkg, name)
 
 
 def test_installed_code_and_config_are_the_ones_imported(workspace):
@@ -152,9 +166,9 @@ def test_installed_code_and_config_are_the_ones_imported(workspace):
         )
     assert proc.returncode == 0, proc.stderr
     found = json.loads(proc.stdout.strip().splitlines()[-1])
-    ehs_plant_install = (workspace / 'ehs_plant').resolve()
-    for key in ('pkg', 'dist', 'yaml'):
-        assert Path(found[key]).resolve().is_relative_to(ehs_plant_install), (key, found[key])
+    for key, pkg in (('pkg', 'ehs_plant'), ('dist', 'ehs_plant'), ('yaml', 'ehs_runtime')):
+        install = (workspace / pkg).resolve()
+        assert Path(found[key]).resolve().is_relative_to(install), (key, found[key])
     assert found['model'] == {
         'J': 0.2,
         'B': 90.0,
@@ -191,12 +205,14 @@ def test_installed_plant_node_refuses_negative_inertia(workspace):
 
 
 def test_installed_board_emulator_streams_and_exits(workspace):
-    """The colcon-installed ehs_board_emulator finds its installed board.yaml, binds a free
-    port, runs its sample loop and ends by itself after --duration."""
+    """The colcon-installed ehs_board_emulator finds the installed board.yaml (ehs_hardware's),
+    binds a free port, runs its sample loop and ends by itself after --duration."""
     import domain_coordinator
 
     exe = workspace / 'ehs_plant' / 'lib' / 'ehs_plant' / 'ehs_board_emulator'
-    assert (workspace / 'ehs_plant' / 'share' / 'ehs_plant' / 'config' / 'board.yaml').is_file()
+    assert (
+        workspace / 'ehs_hardware' / 'share' / 'ehs_hardware' / 'config' / 'board.yaml'
+    ).is_file()
     with domain_coordinator.domain_id() as domain:
         proc = subprocess.run(
             [str(exe), '--port', '0', '--duration', '0.2', '--no-disturbance'],
@@ -218,10 +234,11 @@ def test_installed_valve_driver_drives_the_installed_emulator(workspace):
     import domain_coordinator
 
     lib = workspace / 'ehs_plant' / 'lib' / 'ehs_plant'
+    driver_exe = workspace / 'ehs_hardware' / 'lib' / 'ehs_hardware' / 'valve_driver_node'
     with domain_coordinator.domain_id() as domain:
         env = installed_env(workspace, domain)
         refused = subprocess.run(
-            [str(lib / 'valve_driver_node'), '--ros-args', '-p', 'board:=udp://127.0.0.1:9'],
+            [str(driver_exe), '--ros-args', '-p', 'board:=udp://127.0.0.1:9'],
             env=env,
             cwd=workspace.parent,
             capture_output=True,
@@ -244,7 +261,7 @@ def test_installed_valve_driver_drives_the_installed_emulator(workspace):
             port = re.search(r'udp [\d.]+:(\d+)', emulator.stdout.readline()).group(1)
             driver = subprocess.Popen(
                 [
-                    str(lib / 'valve_driver_node'),
+                    str(driver_exe),
                     '--ros-args',
                     '-p',
                     f'board:=udp://127.0.0.1:{port}',

@@ -22,8 +22,8 @@ from typing import Any
 import pytest
 from ros_harness import node_command
 
-from ehs_bringup.live_view_node import LiveViewSettings
-from ehs_bringup.recorder_node import RecorderSettings
+from ehs_bringup.live_view_settings import LiveViewSettings
+from ehs_bringup.recorder_settings import RecorderSettings
 from ehs_controller.controller_node import ControllerNodeSettings
 from ehs_controller.params import ControllerParams, load_controller_params
 from ehs_hardware.safety import SafetyLimits

@@ -28,7 +28,7 @@ import pytest
 from rosbags.rosbag2 import Reader
 from test_launcher import _short_scenario
 
-from ehs_bringup.launcher import EXIT_ACTUATOR_FAULT
+from ehs_bringup.launch_run import EXIT_ACTUATOR_FAULT
 from ehs_runtime import contract, wire
 from ehs_workbench.analyze import run_result
 from ehs_workbench.bag.reader import find_bags

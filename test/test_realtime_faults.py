@@ -41,7 +41,7 @@ from rosbags.rosbag2 import Reader
 from test_faults import _assert_no_child_left, _closed_or_recovered
 from test_launcher import _short_scenario
 
-from ehs_bringup.launcher import EXIT_ACTUATOR_FAULT, EXIT_NODE_FAILED
+from ehs_bringup.launch_run import EXIT_ACTUATOR_FAULT, EXIT_NODE_FAILED
 from ehs_runtime import contract, wire
 from ehs_workbench.bag.reader import find_bags
 

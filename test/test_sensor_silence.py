@@ -41,7 +41,7 @@ from ros_harness import ManagedProcess
 from rosbags.rosbag2 import Reader
 from test_launcher import _short_scenario
 
-from ehs_bringup.launcher import EXIT_ACTUATOR_FAULT
+from ehs_bringup.launch_run import EXIT_ACTUATOR_FAULT
 from ehs_hardware.board.calibration import load_calibration
 from ehs_runtime import contract, wire
 from ehs_workbench.bag.format import typestore

@@ -57,7 +57,6 @@ from ehs_bringup.compose_options import (
     CONTROL_OPTION,
     DRIVER_OPTION,
     INTRA_PROCESS_ENV,
-    RECORD_FEED_ENV,
     RECORD_FEED_OPTION,
 )
 from ehs_controller.controller_node import ControllerNode
@@ -68,17 +67,7 @@ from ehs_plant.plant_node import PlantNode
 from ehs_runtime import contract
 from ehs_runtime.lifecycle import run_nodes
 
-__all__ = [
-    'CONTROL_FACTORIES',
-    'CONTROL_OPTION',
-    'DRIVER_OPTION',
-    'INTRA_PROCESS_ENV',
-    'LOOP_FACTORIES',
-    'RECORD_FEED_ENV',
-    'RECORD_FEED_OPTION',
-    'main',
-    'run_container',
-]
+__all__ = ['CONTROL_FACTORIES', 'LOOP_FACTORIES', 'main', 'run_container']
 
 #: The loop nodes in pipeline order (the drain serves their subscriptions in this order).
 LOOP_FACTORIES: tuple[tuple[str, Callable[[], Node]], ...] = (

@@ -60,12 +60,11 @@ from typing import Any
 from rclpy.node import Node
 
 from ehs_bringup.live_view_core import LiveView
-from ehs_bringup.live_view_priority import lower_priority, lower_thread_priority
-from ehs_bringup.live_view_settings import LIVE_VIEW_PARAMETERS, LiveViewSettings
+from ehs_bringup.live_view_settings import LIVE_VIEW_PARAMETERS
 from ehs_runtime.lifecycle import run_nodes
 from ehs_runtime.node_help import HelpRow
 
-__all__ = ['LiveViewNode', 'LiveViewSettings', 'lower_priority', 'lower_thread_priority', 'main']
+__all__ = ['LiveViewNode', 'main']
 
 
 class LiveViewNode(Node):

@@ -49,14 +49,12 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from ehs_bringup.recorder_bag import new_bag
-from ehs_bringup.recorder_capture import Capture, offered_qos
+from ehs_bringup.recorder_capture import Capture
 from ehs_bringup.recorder_settings import (
-    DEFAULT_TOPICS,
     FEED_TOPICS,
     RECORDER_PARAMETERS,
     SETTINGS,
     TOPICS,
-    RecorderSettings,
     check_topics,
 )
 from ehs_runtime import contract
@@ -68,7 +66,7 @@ from ehs_runtime.ros_params import unused_overrides
 from ehs_runtime.spinner import Spinner
 from ehs_workbench.bag.errors import BagError
 
-__all__ = ['DEFAULT_TOPICS', 'RecorderNode', 'RecorderSettings', 'main', 'offered_qos']
+__all__ = ['RecorderNode', 'main']
 
 
 class RecorderNode(Node):
