@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ehs_hardware.board.calibration import load_calibration
+from ehs_hardware.board.keys import load_key, write_new_key
 from ehs_hardware.board.link import BoardLink
 from ehs_hardware.board.protocol import Fault, Status
 
@@ -44,15 +45,17 @@ def main() -> int:
     zero, small = valve.zero_volt_code, valve.to_dac(0.1)[0]
     with tempfile.TemporaryDirectory() as tmp:
         record = Path(tmp) / 'record.npz'
+        key_file = write_new_key(Path(tmp) / 'rig.key')
         cmd = [sys.executable, '-m', 'ehs_plant.emulator.cli', '--port', '0',
                '--no-disturbance', '--watchdog-ms', str(args.watchdog_ms),
-               '--dac-update', args.dac_update, '--record', str(record)]  # fmt: skip
+               '--dac-update', args.dac_update, '--record', str(record),
+               '--key-file', str(key_file)]  # fmt: skip
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         assert proc.stdout is not None
         port = int(re.search(r'udp [\d.]+:(\d+)', proc.stdout.readline()).group(1))  # type: ignore[union-attr]
         trips = []
         early = 0
-        with BoardLink('127.0.0.1', port) as link:
+        with BoardLink('127.0.0.1', port, key=load_key(key_file)) as link:
             for _ in range(args.repeat):
                 link.serve(lambda f: (zero, False), 5.0, until=lambda f: f.faults == Fault(0))
                 link.serve(

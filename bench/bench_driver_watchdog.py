@@ -41,6 +41,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
+from ehs_hardware.board.keys import write_new_key
 from ehs_hardware.board.protocol import Status
 from ehs_runtime import contract
 from ehs_runtime.config import config_path, load_yaml
@@ -62,7 +63,15 @@ def main() -> int:
         board_yaml = Path(tmp) / 'board.yaml'
         board_yaml.write_text(yaml.safe_dump(cfg))
         record = Path(tmp) / 'record.npz'
-        emulator = [sys.executable, '-m', 'ehs_plant.emulator.cli', '--no-disturbance']
+        key_file = write_new_key(Path(tmp) / 'rig.key')
+        emulator = [
+            sys.executable,
+            '-m',
+            'ehs_plant.emulator.cli',
+            '--no-disturbance',
+            '--key-file',
+            str(key_file),
+        ]
         emu = subprocess.Popen(
             [*emulator, '--port', '0', '--config', str(board_yaml), '--record', str(record)],
             stdout=subprocess.PIPE,
@@ -75,6 +84,7 @@ def main() -> int:
             f'board:=udp://127.0.0.1:{port}',
             f'board_config:={board_yaml}',
             'valve_limit:=1.0',
+            f'key_file:={key_file}',
             f'watchdog_timeout:={a.watchdog}',
             'max_sensor_age:=0.2',  # link loss must not trip first on a loaded machine
             'theta_min:=-100.0',

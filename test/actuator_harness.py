@@ -2,7 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """What the actuator tests share: a stand-in controller and the commands that start either
 actuator (the simulated plant in real time, or valve_driver_node on ehs_board_emulator over
-real UDP), with test limits loose enough for a loaded 2-core machine."""
+real UDP, protocol version 2 under the test's rig key), with test limits loose enough for a
+loaded 2-core machine."""
 
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ from ros_harness import node_command, spin_until
 from sensor_msgs.msg import FluidPressure, JointState
 from std_srvs.srv import SetBool
 
+from ehs_hardware.board.keys import write_new_key
 from ehs_runtime import contract
 from ehs_runtime.spinner import Spinner
 
@@ -68,6 +70,13 @@ def board_yaml(tmp_path: Path, **board: object) -> Path:
     return path
 
 
+def rig_key_file(folder: Path) -> Path:
+    """The test's rig key in ``folder`` (made at the first call): the emulator and the
+    driver started with a board.yaml of that folder share it."""
+    path = folder / 'rig.key'
+    return path if path.exists() else write_new_key(path)
+
+
 def expected_code(u: float) -> int:
     v = CALIBRATION['valve']
     return math.floor(v['dac_offset'] + v['dac_per_volt'] * (u + v['null_offset']) + 0.5)
@@ -76,6 +85,8 @@ def expected_code(u: float) -> int:
 def start_emulator(launch, tmp_path: Path, config: Path, *extra: str):
     record = tmp_path / 'board_record.npz'
     cmd = [sys.executable, '-m', 'ehs_plant.emulator.cli', '--port', '0', '--config']
+    if '--insecure' not in extra and '--key-file' not in extra:
+        extra = ('--key-file', str(rig_key_file(config.parent)), *extra)
     emu = launch(
         [*cmd, str(config), '--no-disturbance', '--record', str(record), *extra], name='emu'
     )
@@ -85,6 +96,8 @@ def start_emulator(launch, tmp_path: Path, config: Path, *extra: str):
 
 def start_driver(launch, port: int, config: Path, *params: str):
     args = [f'board:=udp://127.0.0.1:{port}', f'board_config:={config}']
+    if not any(p.startswith(('insecure:=', 'key_file:=')) for p in params):
+        args.append(f'key_file:={rig_key_file(config.parent)}')
     args += [f'valve_limit:={VALVE_LIMIT}', *TEST_LIMITS, *params]
     return launch(node_command(DRIVER, *ros_params(args)), name='driver')
 

@@ -215,7 +215,7 @@ def test_installed_board_emulator_streams_and_exits(workspace):
     ).is_file()
     with domain_coordinator.domain_id() as domain:
         proc = subprocess.run(
-            [str(exe), '--port', '0', '--duration', '0.2', '--no-disturbance'],
+            [str(exe), '--port', '0', '--duration', '0.2', '--no-disturbance', '--insecure'],
             env=installed_env(workspace, domain),
             cwd=workspace.parent,
             capture_output=True,
@@ -230,7 +230,8 @@ def test_installed_board_emulator_streams_and_exits(workspace):
 
 def test_installed_valve_driver_drives_the_installed_emulator(workspace):
     """The colcon-installed valve_driver_node refuses to start without a valve_limit (exit 2,
-    one line), and in a dry run reads the installed emulator's frames in SI units."""
+    one line), and in a dry run reads the installed emulator's authenticated frames in SI
+    units, under a rig key the installed emulator wrote (``--new-key``)."""
     import domain_coordinator
 
     lib = workspace / 'ehs_plant' / 'lib' / 'ehs_plant'
@@ -249,8 +250,20 @@ def test_installed_valve_driver_drives_the_installed_emulator(workspace):
         assert refused.returncode == 2, refused.stdout + refused.stderr
         assert refused.stderr.strip().count('\n') == 0
         assert 'valve_limit' in refused.stderr
+        key = workspace.parent / 'rig.key'
+        made = subprocess.run(
+            [str(lib / 'ehs_board_emulator'), '--key-file', str(key), '--new-key'],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=30,
+            check=False,
+        )
+        assert made.returncode == 0, made.stderr
+        assert key.stat().st_mode & 0o077 == 0  # readable by its owner only
+        board = ['--port', '0', '--duration', '20', '--key-file', str(key)]
         emulator = subprocess.Popen(
-            [str(lib / 'ehs_board_emulator'), '--port', '0', '--duration', '20'],
+            [str(lib / 'ehs_board_emulator'), *board],
             env=env,
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
@@ -267,6 +280,8 @@ def test_installed_valve_driver_drives_the_installed_emulator(workspace):
                     f'board:=udp://127.0.0.1:{port}',
                     '-p',
                     'valve_limit:=1.0',
+                    '-p',
+                    f'key_file:={key}',
                     '-p',
                     'dry_run:=true',
                 ],

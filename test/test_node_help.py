@@ -44,7 +44,7 @@ NODES = {
 #: Parameters given to a node built in the test (name -> value), per node name.
 OVERRIDES: dict[str, dict[str, object]] = {
     'live_view': {'port': 0, 'nice': 0},
-    'valve_driver': {'valve_limit': 1.0, 'board': 'udp://127.0.0.1:9'},  # discard port
+    'valve_driver': {'valve_limit': 1.0, 'board': 'udp://127.0.0.1:9', 'insecure': True},
 }
 
 

@@ -1,10 +1,11 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
 """What only the hardware actuator has, as real processes (valve_driver_node +
-ehs_board_emulator over real UDP on 127.0.0.1, real DDS, own domain): the mandatory
-valve_limit, the board's injected faults (E-stop, silent board, reboot, stuck encoder), the
-dry run. The contract both actuators share is test_actuator_contract.py (calibration and
-lost command frames included)."""
+ehs_board_emulator over real UDP on 127.0.0.1, protocol version 2 under the test's rig key,
+real DDS, own domain): the mandatory valve_limit, the board's injected faults (E-stop,
+silent board, reboot, stuck encoder), the dry run, the insecure version 1. The contract
+both actuators share is test_actuator_contract.py (calibration and lost command frames
+included); the board's ownership is test_board_ownership.py."""
 
 from __future__ import annotations
 
@@ -149,3 +150,14 @@ def test_stuck_encoder_is_a_latched_fault(launch, make_node, tmp_path: Path) -> 
     print(f'stuck encoder (0.05 s at >= 1 V) detected {detection:.3f} s of sample time after')
     assert 0.05 - 2 * T_NS / 1e9 <= detection <= 0.05 + 0.1  # ~stuck_encoder_time, a few T
     assert emu.stop() == 0
+
+
+def test_insecure_drives_a_version_1_board_and_both_warn(launch, tmp_path: Path) -> None:
+    config = board_yaml(tmp_path)
+    emu, port, _record = start_emulator(launch, tmp_path, config, '--insecure')
+    driver = start_driver(launch, port, config, 'insecure:=true', 'dry_run:=true')
+    driver.wait_for_line(r'dry run: seq \d+ .*theta', timeout=30.0)
+    assert 'insecure: true: protocol version 1, nothing authenticated' in driver.output
+    assert driver.stop() == 0
+    assert emu.stop() == 0
+    assert 'warning: --insecure: protocol version 1' in emu.output

@@ -22,7 +22,7 @@ from types import MappingProxyType
 from typing import Any
 
 from ehs_bringup import live_view
-from ehs_bringup.board_bringup import DRIVER_NODE, driver_parameters
+from ehs_bringup.board_bringup import DRIVER_NODE, driver_parameters, run_key_file
 from ehs_bringup.compose_options import INTRA_PROCESS_ENV, RECORD_FEED_ENV
 from ehs_bringup.isolation import run_bag_name
 from ehs_bringup.rt_priority import (
@@ -54,11 +54,13 @@ def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
 
 
 def parse_arguments(
-    argv: Sequence[str] | None, doc: str | None
+    argv: Sequence[str] | None, doc: str | None, epilog: str | None = None
 ) -> tuple[argparse.Namespace, list[str]]:
     """The checked options of ``argv`` (default ``sys.argv[1:]``) and the ``--ros-args`` for
-    every node. ``doc``: the command's docstring (its first paragraph is the description)."""
+    every node. ``doc``: the command's docstring (its first paragraph is the description);
+    ``epilog``: the text after the options in ``--help`` (the exit codes)."""
     parser = command_parser('ehs_launch', doc, 'ehs_bringup')
+    parser.epilog = epilog
     _add_run_options(parser)
     _add_actuator_options(parser)
     _add_ros_options(parser)
@@ -114,6 +116,12 @@ def _add_actuator_options(parser: argparse.ArgumentParser) -> None:
         metavar='YAML',
         help='with --emulate: the emulated board injects the faults of this file '
         '(ehs_board_emulator --faults; docs/hardware.md section 2)',
+    )
+    parser.add_argument(
+        '--key-file',
+        metavar='PATH',
+        help="with --hardware: the rig's key file, the board's (mandatory; docs/hardware.md "
+        'section 1.10; --emulate makes a fresh key for each run)',
     )
     parser.add_argument(
         '--valve-limit',
@@ -174,6 +182,8 @@ def _check(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
         parser.error('--hardware and --emulate need --realtime')
     if args.emulator_faults and not args.emulate:
         parser.error('--emulator-faults needs --emulate')
+    if args.key_file and not args.hardware:
+        parser.error('--key-file needs --hardware (--emulate makes a fresh key for each run)')
     if args.hardware and args.valve_limit is None:
         parser.error('--hardware needs --valve-limit V (a finite valve command limit)')
     if args.valve_limit is not None and not (
@@ -201,6 +211,9 @@ class LaunchPlan:
     emulate: bool
     emulator_faults: str | None
     valve_limit: float | None
+    #: ``--key-file``: the rig's key file with ``--hardware`` (None with ``--emulate``: the
+    #: run's fresh key, ``board_bringup.run_key_file``).
+    key_file: str | None
     #: ``{node: {parameter: value}}`` of the run's params file (with ``--hardware``: the
     #: driver's; with ``--emulate`` they come with the board's address, :meth:`node_params`).
     params: NodeParams
@@ -279,7 +292,8 @@ class LaunchPlan:
         valve driver's parameters for that board, the controller's limit no wider."""
         params = {node: dict(values) for node, values in self.params.items()}
         if board_address is not None:
-            driver = driver_parameters(self.scenario, board_address, self.valve_limit)
+            key_file = self.key_file or str(run_key_file())
+            driver = driver_parameters(self.scenario, board_address, self.valve_limit, key_file)
             _add_driver(params, driver)
         return params
 
@@ -320,7 +334,8 @@ def build_plan(args: argparse.Namespace, ros_args: Sequence[str] = ()) -> Launch
     )
     viewer = live_view.launch_parameters(args, LOOP_NODES['plant'])
     if args.hardware:
-        _add_driver(params, driver_parameters(scenario, args.hardware, args.valve_limit))
+        driver = driver_parameters(scenario, args.hardware, args.valve_limit, args.key_file)
+        _add_driver(params, driver)
     priority = args.rt_priority if args.realtime else 0
     loop_prefix, warning = fifo_prefix(priority)
     namespace = args.namespace if args.namespace.startswith('/') else '/' + args.namespace
@@ -334,6 +349,7 @@ def build_plan(args: argparse.Namespace, ros_args: Sequence[str] = ()) -> Launch
         emulate=args.emulate,
         emulator_faults=args.emulator_faults,
         valve_limit=args.valve_limit,
+        key_file=args.key_file,
         params=MappingProxyType(params),
         namespace=namespace,
         domain_id=args.domain_id,

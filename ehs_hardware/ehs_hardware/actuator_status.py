@@ -89,5 +89,6 @@ class ActuatorStatus:
                     c['malformed_commands'] + c['wrong_joint_commands'] + c['empty_commands'],
                     'malformed commands',
                 ),
+                *health.anomalies,
             ),
         )

@@ -117,11 +117,14 @@ class CommandReport:
 
 @dataclass(frozen=True)
 class Health:
-    """Level (:data:`OK`, :data:`WARN`, :data:`ERROR`), one-line message, diagnostics values."""
+    """Level (:data:`OK`, :data:`WARN`, :data:`ERROR`), one-line message, diagnostics values,
+    and the anomalies counted so far as ``(count, what)`` pairs (the actuator's status is WARN
+    while one is not 0: e.g. the intrusions a board reports)."""
 
     level: int
     message: str
     values: dict[str, Any] = field(default_factory=dict)
+    anomalies: tuple[tuple[int, str], ...] = ()
 
 
 class ActuatorBackend(abc.ABC):

@@ -1,7 +1,12 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
 """The I/O board as an actuator backend: :class:`~ehs_hardware.board.link.BoardLink` plus the
-calibration of board.yaml, ROS-free."""
+calibration of board.yaml, ROS-free.
+
+With the rig key it claims the board when it opens (a refusal by another owner is
+:class:`~ehs_hardware.board.link.BoardOwnedError`, or later :meth:`BoardBackend.owned`) and
+releases it when it closes, after the safe state. The board's refused claims and dropped
+unauthenticated datagrams are a WARN naming the intruder's address."""
 
 from __future__ import annotations
 
@@ -19,7 +24,7 @@ from ehs_hardware.backend import (
     SensorReading,
 )
 from ehs_hardware.board.calibration import BoardCalibration
-from ehs_hardware.board.link import BoardLink
+from ehs_hardware.board.link import BoardLink, BoardOwnedError
 from ehs_hardware.board.protocol import Fault, SensorFrame, Status
 from ehs_hardware.board.settings import BoardSettings
 from ehs_runtime.errors import ParameterError
@@ -29,6 +34,13 @@ __all__ = ['BoardBackend']
 #: A safe-state command is sent this many times (UDP may lose one; the board watchdog
 #: covers the rest).
 _SAFE_REPEAT = 3
+#: How long :meth:`BoardBackend.open` waits for the board's answer to its claim [s] (none:
+#: the claims go on while the link is silent, and a later refusal is :meth:`owned`).
+CLAIM_TIMEOUT = 0.5
+#: Link counters that are no news in /diagnostics (every healthy run has them).
+_ROUTINE = frozenset(
+    ('datagrams', 'frames', 'commands_sent', 'hellos_sent', 'claims_accepted', 'releases_sent')
+)
 
 
 #: ``fault_names`` of the fault sets seen (a frame's usually has none): a lookup instead of
@@ -54,6 +66,8 @@ class BoardBackend(ActuatorBackend):
     calibration : codes ↔ SI.
     valve_limit : symmetric saturation of ``u`` [V]; must be finite (hardware).
     period : the board's sample period [s].
+    key : the rig's key (protocol version 2); None: the unauthenticated version 1 (the
+        driver's ``insecure: true``).
     silence_timeout : no frame for this long → health ERROR [s] (default 5 periods).
     """
 
@@ -66,6 +80,7 @@ class BoardBackend(ActuatorBackend):
         *,
         valve_limit: float,
         period: float,
+        key: bytes | None,
         silence_timeout: float | None = None,
     ) -> None:
         if not (isinstance(valve_limit, (int, float)) and math.isfinite(valve_limit)):
@@ -80,7 +95,7 @@ class BoardBackend(ActuatorBackend):
         self.period = float(period)
         self.dac_update = settings.dac_update
         timeout = 5.0 * period if silence_timeout is None else silence_timeout
-        self.link = BoardLink(settings.host, settings.port, silence_timeout=timeout)
+        self.link = BoardLink(settings.host, settings.port, key=key, silence_timeout=timeout)
         self.rejected_commands = 0
         self.saturations = 0
         self._reboots_seen = 0
@@ -88,7 +103,12 @@ class BoardBackend(ActuatorBackend):
         self._opened = False
 
     def open(self) -> None:
-        self.link.open()
+        """Claim the board; :class:`BoardOwnedError` when another driver owns it."""
+        try:
+            self.link.claim(CLAIM_TIMEOUT)
+        except BoardOwnedError:
+            self.link.close()
+            raise
         self._opened = True
 
     def close(self) -> None:
@@ -96,9 +116,15 @@ class BoardBackend(ActuatorBackend):
             return
         try:
             self.safe()
+            self.link.release()
         finally:
             self.link.close()
             self._opened = False
+
+    def owned(self) -> str | None:
+        """Why this driver cannot have the board (another owner refused a later claim), in
+        one line; None while it is not refused."""
+        return self.link.owned_message() if self.link.refused is not None else None
 
     # -- sensors --------------------------------------------------------------------------
     def reading(self, f: SensorFrame, received_ns: int, rebooted: bool) -> SensorReading:
@@ -179,11 +205,12 @@ class BoardBackend(ActuatorBackend):
         new = {
             k: v - self._last_counts.get(k, 0)
             for k, v in counts.items()
-            if k not in ('datagrams', 'frames', 'commands_sent', 'hellos_sent')
-            and v != self._last_counts.get(k, 0)
+            if k not in _ROUTINE and v != self._last_counts.get(k, 0)
         }
         self._last_counts = counts
         values: dict[str, object] = dict(counts)
+        values['protocol'] = 'v1 (insecure)' if self.link.insecure else 'v2'
+        values['intruder'] = self.link.intruder or 'none'
         last = self.link.last
         level, message = OK, 'link ok'
         if last is not None:
@@ -198,7 +225,25 @@ class BoardBackend(ActuatorBackend):
             level, message = ERROR, 'E-stop pressed'
         elif last is not None and last.faults & ~Fault.BOOT:
             level, message = ERROR, f'board fault latched: {values["faults"]}'
+        elif new.keys() & {'board_claims_refused', 'board_unauthenticated'}:
+            level, message = WARN, self._intrusion(new)
         elif new:
             level = WARN
             message = 'new: ' + ', '.join(f'{k} +{v}' for k, v in sorted(new.items()))
-        return Health(level, message, values)
+        intrusions = counts['board_claims_refused'] + counts['board_unauthenticated']
+        anomalies = (
+            ((intrusions, f'intrusions at the board (the latest from {self.link.intruder})'),)
+            if intrusions
+            else ()
+        )
+        return Health(level, message, values, anomalies)
+
+    def _intrusion(self, new: dict[str, int]) -> str:
+        """The WARN message when the board refused claims or dropped unauthenticated
+        datagrams since the previous report: who, and how many."""
+        refused = new.get('board_claims_refused', 0)
+        dropped = new.get('board_unauthenticated', 0)
+        return (
+            f'intruder {self.link.intruder or "unknown"}: the board refused {refused} '
+            f'claim(s) and dropped {dropped} unauthenticated datagram(s)'
+        )

@@ -1,21 +1,44 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The board protocol v1 against the layout tables of docs/hardware.md, typed in here.
+"""The board protocol, versions 1 and 2, against the layout tables of docs/hardware.md,
+typed in here.
 
 Frames are built byte by byte from the documented offsets (not with the module's struct
 formats), the CRC is checked against the CRC-32/ISO-HDLC check value and a bitwise CRC
-written here, and sequence arithmetic against RFC 1982 cases worked by hand.
+written here, the version-2 MAC against HMAC-SHA256 computed here and the documented test
+vector, and sequence arithmetic against RFC 1982 cases worked by hand.
 """
 
 from __future__ import annotations
 
+import hashlib
+import hmac
+import random
+import socket
 import struct
+from pathlib import Path
 
 import pytest
 
+from ehs_hardware.board.claim import (
+    Claim,
+    ClaimAccepted,
+    ClaimRefused,
+    Refusal,
+    Release,
+    decode_board_frame,
+    decode_driver_frame,
+    encode_accepted,
+    encode_claim,
+    encode_refused,
+    encode_release,
+)
+from ehs_hardware.board.mac import FrameMac
 from ehs_hardware.board.protocol import (
     COMMAND_SIZE,
+    COMMAND_V2_SIZE,
     SENSOR_SIZE,
+    SENSOR_V2_SIZE,
     CommandFrame,
     Fault,
     Reject,
@@ -65,12 +88,12 @@ SENSOR = SensorFrame(
 COMMAND = CommandFrame(boot_id=0xDEADBEEF, seq=5, answers_seq=0xFFFFFFFE, dac=-1234, arm=True)
 
 
-def sensor_bytes_by_hand(f: SensorFrame) -> bytes:
+def sensor_bytes_by_hand(f: SensorFrame, version: int = 1) -> bytes:
     body = (
         b'EHSS'  # 0  magic
-        + le(1, 1)  # 4  version
+        + le(version, 1)  # 4  version
         + le(0, 1)  # 5  flags
-        + le(72, 2)  # 6  length
+        + le(72 if version == 1 else 96, 2)  # 6  length
         + le(f.boot_id, 4)  # 8
         + le(f.seq, 4)  # 12
         + le(f.board_time_us, 8)  # 16
@@ -86,6 +109,8 @@ def sensor_bytes_by_hand(f: SensorFrame) -> bytes:
         + le(f.commands_accepted, 2)  # 64
         + le(f.commands_rejected, 2)  # 66
     )
+    if version == 2:
+        return body  # the caller appends the version-2 fields and the MAC
     return body + le(bitwise_crc32(body), 4)  # 68 crc
 
 
@@ -198,3 +223,158 @@ def test_struct_reads_documented_offsets() -> None:
     assert struct.unpack_from('<i', data, 36)[0] == SENSOR.dac_applied
     assert struct.unpack_from('<Q', data, 48)[0] == SENSOR.switch_time_us
     assert struct.unpack_from('<I', data, 68)[0] == crc32(data[:68])
+
+
+# -- version 2 -------------------------------------------------------------------------------
+DOCS = Path(__file__).resolve().parents[2] / 'docs' / 'hardware.md'
+#: The test vector of docs/hardware.md §1.12.
+VECTOR_KEY = bytes(range(0x00, 0x20))
+VECTOR_DRIVER_NONCE = bytes(range(0x20, 0x30))
+VECTOR_BOARD_NONCE = bytes(range(0x30, 0x40))
+VECTOR_SESSION_KEY = '5f332e13318e9702728c8e22791e675c8b1a6d6f639048746df514baf02a08b4'
+VECTOR_CLAIM = '4548534802002800202122232425262728292a2b2c2d2e2fad14cd764f705cb677144a88343b47ce'
+VECTOR_ACCEPTED = (
+    '45485341020040000d0c0b0a00000000202122232425262728292a2b2c2d2e2f'
+    '303132333435363738393a3b3c3d3e3fbb4721708dde0d9b1bba67884966f84c'
+)
+VECTOR_COMMAND = '45485343020128000d0c0b0a05000000070000002efbffff27d0725c9bb70abf7fe34cca43e5d616'
+SENSOR_2 = SensorFrame(
+    **{
+        **SENSOR.__dict__,
+        'claims_refused': 3,
+        'unauthenticated': 65535,
+        'intruder_ip': socket.inet_aton('192.168.1.77'),
+        'intruder_port': 50123,
+    }
+)
+
+
+def hmac16(key: bytes, data: bytes) -> bytes:
+    """The MAC field by its definition: HMAC-SHA256, the first 16 bytes."""
+    return hmac.new(key, data, hashlib.sha256).digest()[:16]
+
+
+def session_key_by_hand(rig: bytes, driver_nonce: bytes, board_nonce: bytes) -> bytes:
+    return hmac.new(rig, b'EHS2 session' + driver_nonce + board_nonce, hashlib.sha256).digest()
+
+
+def sensor_v2_bytes_by_hand(f: SensorFrame, key: bytes) -> bytes:
+    body = (
+        sensor_bytes_by_hand(f, version=2)
+        + le(f.claims_refused, 2)  # 68
+        + le(f.unauthenticated, 2)  # 70
+        + f.intruder_ip  # 72 (network order)
+        + le(f.intruder_port, 2)  # 76
+        + le(0, 2)  # 78 reserved
+    )
+    return body + hmac16(key, body)  # 80 mac
+
+
+def command_v2_bytes_by_hand(c: CommandFrame, key: bytes) -> bytes:
+    body = (
+        b'EHSC'
+        + le(2, 1)
+        + le(1 if c.arm else 0, 1)
+        + le(40, 2)
+        + le(c.boot_id, 4)
+        + le(c.seq, 4)
+        + le(c.answers_seq, 4)
+        + le(c.dac, 4, True)
+    )
+    return body + hmac16(key, body)  # 24 mac
+
+
+SESSION = session_key_by_hand(VECTOR_KEY, VECTOR_DRIVER_NONCE, VECTOR_BOARD_NONCE)
+AUTH = FrameMac(SESSION)
+
+
+def test_v2_sizes_and_layouts_match_the_documented_tables() -> None:
+    assert (SENSOR_V2_SIZE, COMMAND_V2_SIZE) == (96, 40)
+    assert encode_sensor(SENSOR_2, AUTH) == sensor_v2_bytes_by_hand(SENSOR_2, SESSION)
+    assert encode_command(COMMAND, AUTH) == command_v2_bytes_by_hand(COMMAND, SESSION)
+    assert decode_sensor(sensor_v2_bytes_by_hand(SENSOR_2, SESSION), AUTH) == SENSOR_2
+    assert decode_command(command_v2_bytes_by_hand(COMMAND, SESSION), AUTH) == COMMAND
+    assert SENSOR_2.intruder == '192.168.1.77:50123'
+    assert SENSOR.intruder is None
+
+
+def test_the_documented_test_vector() -> None:
+    session = FrameMac.session(VECTOR_KEY, VECTOR_DRIVER_NONCE, VECTOR_BOARD_NONCE)
+    assert session.key.hex() == VECTOR_SESSION_KEY == SESSION.hex()
+    rig = FrameMac(VECTOR_KEY)
+    assert encode_claim(Claim(VECTOR_DRIVER_NONCE), rig).hex() == VECTOR_CLAIM
+    accepted = ClaimAccepted(0x0A0B0C0D, VECTOR_DRIVER_NONCE, VECTOR_BOARD_NONCE)
+    assert encode_accepted(accepted, rig).hex() == VECTOR_ACCEPTED
+    command = CommandFrame(boot_id=0x0A0B0C0D, seq=5, answers_seq=7, dac=-1234, arm=True)
+    assert encode_command(command, session).hex() == VECTOR_COMMAND
+    assert command_v2_bytes_by_hand(command, SESSION).hex() == VECTOR_COMMAND
+    docs = ''.join(DOCS.read_text(encoding='utf-8').split())  # hex may wrap in the docs
+    for value in (VECTOR_SESSION_KEY, VECTOR_CLAIM, VECTOR_ACCEPTED, VECTOR_COMMAND):
+        assert value in docs
+
+
+@pytest.mark.parametrize('which', ['sensor', 'command'])
+def test_every_single_bit_flip_of_a_v2_frame_is_rejected(which: str) -> None:
+    if which == 'sensor':
+        good, decode = sensor_v2_bytes_by_hand(SENSOR_2, SESSION), decode_sensor
+    else:
+        good, decode = command_v2_bytes_by_hand(COMMAND, SESSION), decode_command
+    for i in range(len(good)):
+        for bit in range(8):
+            bad = bytearray(good)
+            bad[i] ^= 1 << bit
+            out = decode(bytes(bad), AUTH)
+            assert isinstance(out, Rejected), (i, bit)
+            expected = {4: Reject.VERSION, 6: Reject.LENGTH, 7: Reject.LENGTH}.get(i, Reject.MAC)
+            assert out.reason is (Reject.MAGIC if i < 4 else expected), (i, bit)
+
+
+def test_a_v2_frame_under_another_key_or_version_is_rejected() -> None:
+    other = FrameMac(session_key_by_hand(VECTOR_KEY, VECTOR_DRIVER_NONCE, bytes(16)))
+    assert decode_sensor(encode_sensor(SENSOR_2, other), AUTH).reason is Reject.MAC  # type: ignore[union-attr]
+    assert decode_command(encode_command(COMMAND, other), AUTH).reason is Reject.MAC  # type: ignore[union-attr]
+    # a version-1 frame is never taken in version 2, nor the other way round
+    assert decode_command(encode_command(COMMAND), AUTH).reason is Reject.VERSION  # type: ignore[union-attr]
+    assert decode_command(encode_command(COMMAND, AUTH)).reason is Reject.VERSION  # type: ignore[union-attr]
+
+
+def test_claim_frames_round_trip_and_are_told_apart() -> None:
+    rig = FrameMac(VECTOR_KEY)
+    claim = Claim(VECTOR_DRIVER_NONCE)
+    accepted = ClaimAccepted(7, VECTOR_DRIVER_NONCE, VECTOR_BOARD_NONCE)
+    refused = ClaimRefused(
+        7, socket.inet_aton('10.1.2.3'), 50700, Refusal.ARMED | Refusal.OWNER_LIVE, bytes(16)
+    )
+    release = Release(7, 42)
+    command = encode_command(COMMAND, AUTH)
+    assert decode_driver_frame(encode_claim(claim, rig), rig, None) == claim
+    assert decode_driver_frame(encode_release(release, AUTH), rig, AUTH) == release
+    assert decode_driver_frame(command, rig, AUTH) == COMMAND
+    assert decode_board_frame(encode_accepted(accepted, rig), rig, None) == accepted
+    assert decode_board_frame(encode_refused(refused, rig), rig, None) == refused
+    assert refused.owner == '10.1.2.3:50700'
+    sensor = encode_sensor(SENSOR_2, AUTH)
+    assert decode_board_frame(sensor, rig, AUTH) == SENSOR_2
+    # without the right key, or without a session, nothing is taken
+    wrong = FrameMac(bytes(32))
+    assert decode_driver_frame(encode_claim(claim, wrong), rig, None).reason is Reject.MAC  # type: ignore[union-attr]
+    assert decode_driver_frame(command, rig, None).reason is Reject.MAC  # type: ignore[union-attr]
+    assert decode_driver_frame(encode_release(release, AUTH), rig, None).reason is Reject.MAC  # type: ignore[union-attr]
+    assert decode_board_frame(sensor, rig, None).reason is Reject.MAC  # type: ignore[union-attr]
+    assert decode_board_frame(encode_accepted(accepted, wrong), rig, None).reason is Reject.MAC  # type: ignore[union-attr]
+    # a claim is not what a driver receives, a sensor frame not what a board receives
+    assert decode_board_frame(encode_claim(claim, rig), rig, AUTH).reason is Reject.MAGIC  # type: ignore[union-attr]
+    assert decode_driver_frame(sensor, rig, AUTH).reason is Reject.MAGIC  # type: ignore[union-attr]
+
+
+def test_the_dispatching_decoders_never_raise_on_bad_bytes() -> None:
+    rig = FrameMac(VECTOR_KEY)
+    rng = random.Random(26)
+    heads = [b'EHSH', b'EHSA', b'EHSN', b'EHSX', b'EHSS', b'EHSC', b'XXXX']
+    for _ in range(3000):
+        head = rng.choice(heads) + bytes([rng.randrange(4), rng.randrange(256)])
+        size = rng.choice([0, 8, 32, 40, 52, 64, 96, rng.randrange(200)])
+        data = (head + struct.pack('<H', size) + rng.randbytes(size))[: rng.randrange(110)]
+        for decode in (decode_driver_frame, decode_board_frame):
+            out = decode(data, rig, rng.choice([None, AUTH]))
+            assert isinstance(out, Rejected), data

@@ -1,6 +1,8 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Start ``ehs_board_emulator`` as a real process on 127.0.0.1 and drive it over UDP."""
+"""Start ``ehs_board_emulator`` as a real process on 127.0.0.1 and drive it over UDP
+(protocol version 2 under a fresh rig key per emulator, unless the arguments say
+``--insecure`` or name a ``--key-file``)."""
 
 from __future__ import annotations
 
@@ -19,6 +21,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ehs_hardware.board.keys import load_key, write_new_key
 from ehs_hardware.board.link import Answer, BoardLink
 from ehs_hardware.board.protocol import SensorFrame
 
@@ -59,13 +62,28 @@ def write_board_yaml(path: Path, calibration: dict[str, Any] | None = None, **bo
     return path
 
 
+def new_key_file(tmp_path: Path) -> Path:
+    """A fresh rig key in a new file of ``tmp_path`` (mode 0600)."""
+    return write_new_key(tmp_path / f'rig_{time.monotonic_ns()}.key')
+
+
 @dataclass
 class Emulator:
     proc: subprocess.Popen[str]
     port: int
     record_path: Path
+    key_file: Path | None = None  # None: --insecure
     stderr: str = ''
     record: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def key(self) -> bytes | None:
+        """The rig key the emulator was started with (None: insecure)."""
+        return None if self.key_file is None else load_key(self.key_file)
+
+    def link(self, **options: Any) -> BoardLink:
+        """A driver link to this board, with its key."""
+        return BoardLink('127.0.0.1', self.port, key=self.key, **options)
 
     def summary(self) -> dict[str, float]:
         return {
@@ -79,10 +97,17 @@ class Emulator:
 def emulator(
     args: Sequence[str], tmp_path: Path, stop: int = signal.SIGTERM
 ) -> Iterator[Emulator]:
-    """The emulator with ``args`` (plus ``--port 0 --record``); stopped with ``stop`` on
-    exit, which must end it with code 0 and a record."""
+    """The emulator with ``args`` (plus ``--port 0 --record`` and, unless ``args`` has
+    ``--insecure`` or ``--key-file``, a fresh ``--key-file``); stopped with ``stop`` on exit,
+    which must end it with code 0 and a record."""
     record = tmp_path / f'record_{time.monotonic_ns()}.npz'
     env = dict(os.environ, PYTHONUNBUFFERED='1')
+    key_file: Path | None = None
+    if '--key-file' in args:
+        key_file = Path(args[list(args).index('--key-file') + 1])
+    elif '--insecure' not in args:
+        key_file = new_key_file(tmp_path)
+        args = [*args, '--key-file', str(key_file)]
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -105,7 +130,7 @@ def emulator(
         if match is None:
             proc.kill()
             raise AssertionError(f'no port line: {line!r} {proc.communicate()[1]!r}')
-        emu = Emulator(proc, int(match.group(2)), record)
+        emu = Emulator(proc, int(match.group(2)), record, key_file)
         yield emu
     finally:
         if proc.poll() is None:

@@ -17,10 +17,9 @@ import time
 from pathlib import Path
 
 import pytest
-from board_harness import CALIBRATION, emulator, write_board_yaml
+from board_harness import CALIBRATION, Emulator, emulator, write_board_yaml
 
 from ehs_hardware.board.calibration import load_calibration
-from ehs_hardware.board.link import BoardLink
 from ehs_hardware.board.protocol import Status
 from ehs_hardware.board.settings import BoardSettings, DacUpdate, load_board_settings
 from ehs_hardware.board_backend import BoardBackend
@@ -113,12 +112,13 @@ def test_board_backend_requires_a_finite_valve_limit() -> None:
     settings = load_board_settings()
     for bad in (math.inf, math.nan, 0.0, -1.0):
         with pytest.raises(ParameterError, match='valve_limit'):
-            BoardBackend(settings, cal, valve_limit=bad, period=T)
+            BoardBackend(settings, cal, valve_limit=bad, period=T, key=None)
 
 
-def _backend(yaml_path: Path, port: int, valve_limit: float = 5.0) -> BoardBackend:
-    settings = BoardSettings(host='127.0.0.1', port=port, dac_update=DacUpdate.IMMEDIATE)
-    return BoardBackend(settings, load_calibration(yaml_path), valve_limit=valve_limit, period=T)
+def _backend(yaml_path: Path, emu: Emulator, valve_limit: float = 5.0) -> BoardBackend:
+    settings = BoardSettings(host='127.0.0.1', port=emu.port, dac_update=DacUpdate.IMMEDIATE)
+    cal = load_calibration(yaml_path)
+    return BoardBackend(settings, cal, valve_limit=valve_limit, period=T, key=emu.key)
 
 
 def _read(backend: BoardBackend, timeout: float = 2.0):
@@ -143,7 +143,7 @@ def test_board_backend_reads_si_and_reports_what_was_applied(tmp_path: Path) -> 
     cfg = write_board_yaml(tmp_path / 'board.yaml')
     args = ['--config', str(cfg), '--theta0', '0.3', '--no-disturbance', '--duration', '20']
     with emulator(args, tmp_path) as emu:
-        backend = _backend(cfg, emu.port, valve_limit=0.5)
+        backend = _backend(cfg, emu, valve_limit=0.5)
         backend.open()
         r = _read(backend)
         assert r.theta == pytest.approx(0.3, abs=1e-12)  # -1e-4 * (2000 - 5000)
@@ -174,14 +174,16 @@ def test_board_backend_reads_si_and_reports_what_was_applied(tmp_path: Path) -> 
         assert h.values['rejected_commands'] == 1
         assert h.values['valve_saturations'] >= 1
         backend.close()
-        with BoardLink('127.0.0.1', emu.port) as probe:  # a second peer sees the board's state
-            end = time.monotonic() + 2.0
-            f = None
-            while time.monotonic() < end and f is None:
-                f = probe.poll(0.05)
+        # close() released the board: a second driver claims it at once, well within the
+        # board watchdog (300 ms), and finds the valve safe
+        with emu.link() as probe:
+            assert probe.claim(2.0)
+            f = probe.poll(2.0)
             assert f is not None
             assert Status.AMP_ENABLED not in f.status  # close() left the valve safe
             assert f.dac_applied == 100
+    assert emu.summary()['releases'] == 1
+    assert emu.summary()['claims_refused'] == 0
 
 
 @pytest.mark.parametrize(('driver_null', 'moves'), [(0.5, False), (0.0, True)])
@@ -199,7 +201,7 @@ def test_the_valve_null_offset_must_be_calibrated(
     driver_cfg = write_board_yaml(tmp_path / 'driver.yaml', cal)
     args = ['--config', str(board_cfg), '--null-offset', '0.5', '--no-disturbance']
     with emulator([*args, '--duration', '20'], tmp_path) as emu:
-        backend = _backend(driver_cfg, emu.port)
+        backend = _backend(driver_cfg, emu)
         backend.open()
         _stream(backend, 0.0, False, 0.05)
         _stream(backend, 0.0, True, 0.1)

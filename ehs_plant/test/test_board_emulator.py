@@ -1,6 +1,7 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""``ehs_board_emulator`` as a real process over real UDP on 127.0.0.1.
+"""``ehs_board_emulator`` as a real process over real UDP on 127.0.0.1, protocol version 2
+under a fresh rig key (the insecure version 1 where a test says so).
 
 Expectations come from outside the emulator: the plant at rest stays at rest (eq 4 has an
 equilibrium at x = 0, u = 0), readings through the hand-worked calibration of
@@ -13,14 +14,16 @@ from __future__ import annotations
 
 import math
 import signal
+import stat
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from board_harness import drive, emulator, until, write_board_yaml
+from board_harness import drive, emulator, new_key_file, until, write_board_yaml
 
+from ehs_hardware.board.keys import load_key, write_new_key
 from ehs_hardware.board.link import BoardLink
 from ehs_hardware.board.protocol import Fault, SensorFrame, Status
 
@@ -52,7 +55,7 @@ def test_streams_on_the_period_grid_and_rests_at_zero_volts(
     tmp_path: Path, board_yaml: Path
 ) -> None:
     args = ['--config', str(board_yaml), '--theta0', '0.3', *QUIET]
-    with emulator(args, tmp_path) as emu, BoardLink('127.0.0.1', emu.port) as link:
+    with emulator(args, tmp_path) as emu, emu.link() as link:
         frames = drive(link, 0.4, standby)
     assert len(frames) > 50
     for f in frames:
@@ -88,7 +91,7 @@ def test_dac_update_rules_report_value_sequence_and_switch_time(
     args = ['--config', str(board_yaml), '--dac-update', rule, *QUIET]
     sent: dict[int, tuple[int, int]] = {}  # command seq -> (answered board time, dac)
 
-    with emulator(args, tmp_path) as emu, BoardLink('127.0.0.1', emu.port) as link:
+    with emulator(args, tmp_path) as emu, emu.link() as link:
         clear_boot(link)
         frames: list[SensorFrame] = []
 
@@ -127,7 +130,7 @@ def test_dac_update_rules_report_value_sequence_and_switch_time(
 
 def test_watchdog_trips_to_zero_volts_and_latches(tmp_path: Path, board_yaml: Path) -> None:
     args = ['--config', str(board_yaml), '--watchdog-ms', '50', *QUIET]
-    with emulator(args, tmp_path) as emu, BoardLink('127.0.0.1', emu.port) as link:
+    with emulator(args, tmp_path) as emu, emu.link() as link:
         clear_boot(link)
         armed = until(
             link,
@@ -166,7 +169,7 @@ def test_estop_disables_and_latches_until_released_and_disarmed(
 ) -> None:
     args = ['--config', str(board_yaml), '--estop-at', '1.0', '--estop-for', '0.3', *QUIET]
     arm = lambda f: (code_of(0.3), True)  # noqa: E731
-    with emulator(args, tmp_path) as emu, BoardLink('127.0.0.1', emu.port) as link:
+    with emulator(args, tmp_path) as emu, emu.link() as link:
         until(
             link,
             lambda f: Status.AMP_ENABLED in f.status,
@@ -193,7 +196,7 @@ def test_injected_link_faults_show_in_the_link_counters(tmp_path: Path, board_ya
         ' drop_commands: 10}\n'
     )
     args = ['--config', str(board_yaml), '--faults', str(faults), '--seed', '7', *QUIET]
-    with emulator(args, tmp_path) as emu, BoardLink('127.0.0.1', emu.port) as link:
+    with emulator(args, tmp_path) as emu, emu.link() as link:
         frames = drive(link, 0.6, standby)
     c = link.counters
     s = emu.summary()
@@ -203,7 +206,7 @@ def test_injected_link_faults_show_in_the_link_counters(tmp_path: Path, board_ya
     assert s['commands_accepted'] + s['commands_rejected'] + s['commands_lost'] <= (
         c.commands_sent + c.hellos_sent
     )
-    assert c.rejected_crc >= 1
+    assert c.rejected_mac >= 1  # version 2: a corrupt frame's MAC does not verify
     assert c.duplicates >= 1
     assert c.reordered >= 1
     assert c.lost >= 1
@@ -231,7 +234,7 @@ def test_freeze_silence_and_reboot(tmp_path: Path, board_yaml: Path) -> None:
     def decide(f: SensorFrame) -> tuple[int, bool]:
         return (ZERO_CODE, False) if Fault.BOOT in f.faults else (code_of(0.0), True)
 
-    with emulator(args, tmp_path) as emu, BoardLink('127.0.0.1', emu.port) as link:
+    with emulator(args, tmp_path) as emu, emu.link() as link:
         before = until(link, lambda f: Status.AMP_ENABLED in f.status, decide, 2.0)
         frames = drive(link, 1.5, lambda f: (code_of(0.0), True))  # never re-arms by itself
         c = link.counters
@@ -254,7 +257,7 @@ def test_freeze_silence_and_reboot(tmp_path: Path, board_yaml: Path) -> None:
 
 def test_sigint_ends_cleanly_with_the_record(tmp_path: Path, board_yaml: Path) -> None:
     with emulator(['--config', str(board_yaml), *QUIET], tmp_path, stop=signal.SIGINT) as emu:
-        with BoardLink('127.0.0.1', emu.port) as link:
+        with emu.link() as link:
             drive(link, 0.1, standby)
     assert emu.record['seq'].size > 0
     assert 'stopped' in emu.stderr
@@ -308,6 +311,8 @@ def test_scenario_period_deviated_model_and_csv_record(tmp_path: Path, board_yam
             '0.3',
             '--record',
             str(record),
+            '--key-file',
+            str(new_key_file(tmp_path)),
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -336,3 +341,63 @@ def test_help_lists_every_fault_flag() -> None:
     assert out.returncode == 0, out.stderr
     for flag in ('--drop-commands', '--freeze-at', '--reboot-at', '--silent-for', '--estop-at'):
         assert flag in out.stdout
+
+
+def test_insecure_speaks_version_1_and_warns_at_start(tmp_path: Path, board_yaml: Path) -> None:
+    args = ['--config', str(board_yaml), '--insecure', *QUIET]
+    with emulator(args, tmp_path) as emu, emu.link() as link:
+        assert link.insecure
+        frames = drive(link, 0.3, standby)
+    assert len(frames) > 20
+    assert frames[-1].faults == Fault(0)  # its version-1 commands were judged
+    assert link.counters.claims_accepted == 0  # no claim frames in version 1
+    assert 'warning: --insecure: protocol version 1, nothing authenticated' in emu.stderr
+
+
+def _run_emulator(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, '-m', 'ehs_plant.emulator.cli', *args],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+
+
+def test_key_file_errors_are_one_line_and_exit_2(tmp_path: Path) -> None:
+    missing = tmp_path / 'typo.key'
+    readable = write_new_key(tmp_path / 'readable.key')
+    readable.chmod(0o640)
+    garbage = tmp_path / 'garbage.key'
+    garbage.write_text('not a key\n')
+    garbage.chmod(0o600)
+    cases = [
+        ([], 'needs --key-file PATH'),
+        (['--key-file', str(missing)], f'key file {missing} not found'),
+        (['--key-file', str(readable)], 'is open to group or others (mode 0640)'),
+        (['--key-file', str(garbage)], 'must hold 64 hexadecimal digits'),
+        (['--key-file', str(readable), '--insecure'], '--insecure excludes --key-file'),
+        (['--new-key'], '--new-key needs --key-file'),
+        (['--key-file', str(readable), '--new-key'], 'exists already'),
+    ]
+    for args, message in cases:
+        out = _run_emulator('--port', '0', *args)
+        lines = out.stderr.strip().splitlines()
+        assert out.returncode == 2, (args, out.stderr)
+        assert len(lines) == 1, out.stderr
+        assert lines[0].startswith('ehs_board_emulator: error: ')
+        assert message in lines[0]
+    assert not missing.exists()  # a typo never makes a key
+    assert stat.S_IMODE(readable.stat().st_mode) == 0o640  # and no key is overwritten
+
+
+def test_new_key_writes_a_fresh_key_of_mode_0600(tmp_path: Path) -> None:
+    keys = []
+    for name in ('a.key', 'b.key'):
+        path = tmp_path / name
+        out = _run_emulator('--key-file', str(path), '--new-key')
+        assert out.returncode == 0, out.stderr
+        assert f'wrote a new rig key to {path}' in out.stdout
+        assert stat.S_IMODE(path.stat().st_mode) == 0o600
+        keys.append(load_key(path))
+    assert all(len(k) == 32 for k in keys)
+    assert keys[0] != keys[1]

@@ -1,20 +1,27 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The I/O-board protocol over UDP, version 1 (docs/hardware.md is its reference).
+"""The I/O-board protocol over UDP, versions 1 and 2 (docs/hardware.md §1 is its reference).
 
-Two frames, both little-endian ``struct`` layouts ending in a CRC-32:
+Two frames carry the loop, both little-endian ``struct`` layouts:
 
-- the **sensor frame** (board → driver, one per sample, 72 bytes): boot id, sample sequence,
+- the **sensor frame** (board → driver, one per sample): boot id, sample sequence,
   board time [µs], encoder counts, two pressure ADC codes, the DAC code applied, the command
   sequence it came from and when it switched, status and latched fault bits, the board's
-  command counters;
-- the **command frame** (driver → board, 28 bytes): the boot id and sensor sequence it
-  answers, its own sequence, the DAC code and the arm flag.
+  command counters; version 2 adds the board's claim and authentication counters and the
+  address of the latest intruder;
+- the **command frame** (driver → board): the boot id and sensor sequence it answers, its
+  own sequence, the DAC code and the arm flag.
 
-CRC: CRC-32/ISO-HDLC as computed by :func:`zlib.crc32` (polynomial 0x04C11DB7, reflected
-input and output, init 0xFFFFFFFF, final xor 0xFFFFFFFF; check value 0xCBF43926 for the
-ASCII bytes ``123456789``), over every byte of the frame before the CRC field, stored as a
-little-endian u32 in the last four bytes.
+**Version 2** (the default): every frame ends in a 16-byte MAC under the session's key
+(:mod:`ehs_hardware.board.mac`; the claim frames that open a session are
+:mod:`ehs_hardware.board.claim`). Pass the session's :class:`~ehs_hardware.board.mac.FrameMac`
+as ``auth`` to the encoders and decoders. **Version 1** (``auth=None``, only behind an
+explicit insecure mode) ends in a CRC-32 instead and authenticates nothing.
+
+CRC (version 1): CRC-32/ISO-HDLC as computed by :func:`zlib.crc32` (polynomial 0x04C11DB7,
+reflected input and output, init 0xFFFFFFFF, final xor 0xFFFFFFFF; check value 0xCBF43926
+for the ASCII bytes ``123456789``), over every byte of the frame before the CRC field, stored
+as a little-endian u32 in the last four bytes.
 
 Sequences are u32 serial numbers (RFC 1982 arithmetic, :func:`seq_diff`): they wrap from
 2³² − 1 to 0 and are compared by signed distance, never with ``<``.
@@ -26,27 +33,38 @@ Sequences are u32 serial numbers (RFC 1982 arithmetic, :func:`seq_diff`): they w
 from __future__ import annotations
 
 import enum
+import socket
 import struct
 import zlib
 from dataclasses import dataclass
+
+from ehs_hardware.board.mac import FrameMac
 
 __all__ = [
     'COMMAND_FORMAT',
     'COMMAND_MAGIC',
     'COMMAND_SIZE',
+    'COMMAND_V2_FORMAT',
+    'COMMAND_V2_SIZE',
     'FLAG_ARM',
     'HELLO_BOOT_ID',
     'PROTOCOL_VERSION',
     'SENSOR_FORMAT',
     'SENSOR_MAGIC',
     'SENSOR_SIZE',
+    'SENSOR_V2_FORMAT',
+    'SENSOR_V2_SIZE',
     'SEQ_MODULUS',
+    'VERSION_1',
+    'VERSION_2',
     'CommandFrame',
     'Fault',
     'Reject',
     'Rejected',
     'SensorFrame',
     'Status',
+    'check_header',
+    'check_mac',
     'crc32',
     'decode_command',
     'decode_sensor',
@@ -56,14 +74,18 @@ __all__ = [
     'seq_diff',
 ]
 
-PROTOCOL_VERSION = 1
+#: Version 1: CRC-32, no authentication (insecure mode only); version 2: MAC (the default).
+VERSION_1 = 1
+VERSION_2 = 2
+PROTOCOL_VERSION = VERSION_2
 SENSOR_MAGIC = b'EHSS'
 COMMAND_MAGIC = b'EHSC'
 #: Sequences and the board's command counters wrap at these moduli.
 SEQ_MODULUS = 1 << 32
 COUNTER_MODULUS = 1 << 16
-#: A command frame with this boot id is a HELLO: it registers its sender as the board's peer
-#: and is never a command (a board never boots with id 0).
+#: Version 1: a command frame with this boot id is a HELLO: it claims the board for its
+#: sender and is never a command (a board never boots with id 0). Version 2 claims with a
+#: claim frame (:mod:`ehs_hardware.board.claim`).
 HELLO_BOOT_ID = 0
 #: Bit 0 of the command frame's flags byte: amplifier enable requested.
 FLAG_ARM = 0x01
@@ -74,11 +96,21 @@ FLAG_ARM = 0x01
 SENSOR_FORMAT = '<4sBBHIIQiiiiIIQIIHHI'
 # magic, version, flags, length, boot_id, seq, answers_seq, dac, (crc)
 COMMAND_FORMAT = '<4sBBHIIIiI'
+# version 2: the version-1 fields up to commands_rejected, then claims_refused,
+# unauthenticated, intruder_ip, intruder_port, reserved, (mac)
+SENSOR_V2_FORMAT = '<4sBBHIIQiiiiIIQIIHHHH4sHH16s'
+# version 2: magic, version, flags, length, boot_id, seq, answers_seq, dac, (mac)
+COMMAND_V2_FORMAT = '<4sBBHIIIi16s'
 SENSOR_SIZE = struct.calcsize(SENSOR_FORMAT)
 COMMAND_SIZE = struct.calcsize(COMMAND_FORMAT)
+SENSOR_V2_SIZE = struct.calcsize(SENSOR_V2_FORMAT)
+COMMAND_V2_SIZE = struct.calcsize(COMMAND_V2_FORMAT)
 _SENSOR = struct.Struct(SENSOR_FORMAT)
 _COMMAND = struct.Struct(COMMAND_FORMAT)
+_SENSOR_V2 = struct.Struct(SENSOR_V2_FORMAT[:-3])  # without the MAC
+_COMMAND_V2 = struct.Struct(COMMAND_V2_FORMAT[:-3])
 _HEADER = struct.Struct('<4sBBH')
+_NO_ADDRESS = bytes(4)
 
 _U16 = (0, (1 << 16) - 1)
 _U32 = (0, (1 << 32) - 1)
@@ -117,6 +149,7 @@ class Reject(enum.Enum):
     MAGIC = 'magic'
     VERSION = 'version'
     CRC = 'crc'
+    MAC = 'mac'  # version 2: no valid MAC (forged, corrupt, another session, or none)
 
 
 @dataclass(frozen=True)
@@ -145,6 +178,20 @@ class SensorFrame:
     faults: Fault
     commands_accepted: int = 0
     commands_rejected: int = 0
+    #: Version 2 only (0 in version 1): claims the board refused since boot, mod 2¹⁶;
+    #: datagrams it dropped as unauthenticated since boot, mod 2¹⁶; the IPv4 address (4
+    #: bytes, network order) and port of the latest sender of either, other than the owner.
+    claims_refused: int = 0
+    unauthenticated: int = 0
+    intruder_ip: bytes = _NO_ADDRESS
+    intruder_port: int = 0
+
+    @property
+    def intruder(self) -> str | None:
+        """``'HOST:PORT'`` of the latest intruder the board reports (None: none)."""
+        if self.intruder_ip == _NO_ADDRESS and self.intruder_port == 0:
+            return None
+        return f'{socket.inet_ntoa(self.intruder_ip)}:{self.intruder_port}'
 
 
 @dataclass(frozen=True)
@@ -189,14 +236,9 @@ def _check(name: str, value: int, bounds: tuple[int, int]) -> int:
     return value
 
 
-def encode_sensor(frame: SensorFrame) -> bytes:
-    """The wire bytes of a sensor frame (raises on a field that does not fit its width)."""
-    f = frame
-    body = _SENSOR.pack(
-        SENSOR_MAGIC,
-        PROTOCOL_VERSION,
-        0,
-        SENSOR_SIZE,
+def _sensor_fields(f: SensorFrame) -> tuple[int, ...]:
+    """The checked fields of ``f`` common to both versions, after the header."""
+    return (
         _check('boot_id', f.boot_id, _U32),
         _check('seq', f.seq, _U32),
         _check('board_time_us', f.board_time_us, _U64),
@@ -211,40 +253,83 @@ def encode_sensor(frame: SensorFrame) -> bytes:
         _check('faults', int(f.faults), _U32),
         _check('commands_accepted', f.commands_accepted, _U16),
         _check('commands_rejected', f.commands_rejected, _U16),
-        0,
     )
+
+
+def encode_sensor(frame: SensorFrame, auth: FrameMac | None = None) -> bytes:
+    """The wire bytes of a sensor frame: version 2 with the MAC of ``auth`` (the session's
+    key), version 1 without (raises on a field that does not fit its width)."""
+    f = frame
+    if auth is not None:
+        if not isinstance(f.intruder_ip, bytes) or len(f.intruder_ip) != 4:
+            raise ValueError(f'intruder_ip must be 4 bytes, got {f.intruder_ip!r}')
+        body = _SENSOR_V2.pack(
+            SENSOR_MAGIC,
+            VERSION_2,
+            0,
+            SENSOR_V2_SIZE,
+            *_sensor_fields(f),
+            _check('claims_refused', f.claims_refused, _U16),
+            _check('unauthenticated', f.unauthenticated, _U16),
+            f.intruder_ip,
+            _check('intruder_port', f.intruder_port, _U16),
+            0,
+        )
+        return auth.sign(body)
+    body = _SENSOR.pack(SENSOR_MAGIC, VERSION_1, 0, SENSOR_SIZE, *_sensor_fields(f), 0)
     return body[:-4] + struct.pack('<I', crc32(body[:-4]))
 
 
-def encode_command(frame: CommandFrame) -> bytes:
-    """The wire bytes of a command frame (raises on a field that does not fit its width)."""
+def encode_command(frame: CommandFrame, auth: FrameMac | None = None) -> bytes:
+    """The wire bytes of a command frame: version 2 with the MAC of ``auth`` (the session's
+    key), version 1 without (raises on a field that does not fit its width)."""
     f = frame
-    body = _COMMAND.pack(
-        COMMAND_MAGIC,
-        PROTOCOL_VERSION,
-        FLAG_ARM if f.arm else 0,
-        COMMAND_SIZE,
+    fields = (
         _check('boot_id', f.boot_id, _U32),
         _check('seq', f.seq, _U32),
         _check('answers_seq', f.answers_seq, _U32),
         _check('dac', f.dac, _I32),
-        0,
     )
+    flags = FLAG_ARM if f.arm else 0
+    if auth is not None:
+        return auth.sign(
+            _COMMAND_V2.pack(COMMAND_MAGIC, VERSION_2, flags, COMMAND_V2_SIZE, *fields)
+        )
+    body = _COMMAND.pack(COMMAND_MAGIC, VERSION_1, flags, COMMAND_SIZE, *fields, 0)
     return body[:-4] + struct.pack('<I', crc32(body[:-4]))
 
 
-def _validate(data: bytes, magic: bytes, size: int) -> Rejected | None:
+def check_header(data: bytes, magic: bytes, version: int, size: int) -> Rejected | None:
+    """Why ``data`` is not a frame of this magic, version and size by its header (None: it
+    may be one; its CRC or MAC is checked next)."""
     if len(data) < _HEADER.size:
         return Rejected(Reject.LENGTH, f'{len(data)} bytes, shorter than the 8-byte header')
-    got_magic, version, _flags, length = _HEADER.unpack_from(data)
+    got_magic, got_version, _flags, length = _HEADER.unpack_from(data)
     if got_magic != magic:
         return Rejected(Reject.MAGIC, f'magic {got_magic!r}, expected {magic!r}')
-    if version != PROTOCOL_VERSION:
-        return Rejected(Reject.VERSION, f'version {version}, expected {PROTOCOL_VERSION}')
+    if got_version != version:
+        return Rejected(Reject.VERSION, f'version {got_version}, expected {version}')
     if length != size or len(data) != size:
         return Rejected(
             Reject.LENGTH, f'{len(data)} bytes, length field {length}, expected {size}'
         )
+    return None
+
+
+def check_mac(data: bytes, auth: FrameMac | None) -> Rejected | None:
+    """Why the MAC of the version-2 frame ``data`` is not valid under ``auth`` (None: valid;
+    no key at all is a rejection too: a sender without a session)."""
+    if auth is None:
+        return Rejected(Reject.MAC, 'no session: nothing is authenticated')
+    if not auth.verify(data):
+        return Rejected(Reject.MAC, 'MAC does not verify')
+    return None
+
+
+def _validate(data: bytes, magic: bytes, size: int) -> Rejected | None:
+    bad = check_header(data, magic, VERSION_1, size)
+    if bad is not None:
+        return bad
     (stored,) = struct.unpack_from('<I', data, size - 4)
     computed = crc32(data[: size - 4])
     if stored != computed:
@@ -252,12 +337,26 @@ def _validate(data: bytes, magic: bytes, size: int) -> Rejected | None:
     return None
 
 
-def decode_sensor(data: bytes) -> SensorFrame | Rejected:
-    """A sensor frame from its wire bytes, or why they are not one."""
-    bad = _validate(data, SENSOR_MAGIC, SENSOR_SIZE)
-    if bad is not None:
-        return bad
-    v = _SENSOR.unpack(data)
+def _validate_v2(data: bytes, magic: bytes, size: int, auth: FrameMac | None) -> Rejected | None:
+    bad = check_header(data, magic, VERSION_2, size)
+    return bad if bad is not None else check_mac(data, auth)
+
+
+def decode_sensor(data: bytes, auth: FrameMac | None = None) -> SensorFrame | Rejected:
+    """A sensor frame from its wire bytes, or why they are not one: version 2 under the
+    session key ``auth``, version 1 (CRC, insecure mode) without."""
+    if auth is not None:
+        bad = _validate_v2(data, SENSOR_MAGIC, SENSOR_V2_SIZE, auth)
+        if bad is not None:
+            return bad
+        v = _SENSOR_V2.unpack_from(data)
+        v2 = v[18:22]
+    else:
+        bad = _validate(data, SENSOR_MAGIC, SENSOR_SIZE)
+        if bad is not None:
+            return bad
+        v = _SENSOR.unpack(data)
+        v2 = (0, 0, _NO_ADDRESS, 0)
     return SensorFrame(
         boot_id=v[4],
         seq=v[5],
@@ -273,13 +372,24 @@ def decode_sensor(data: bytes) -> SensorFrame | Rejected:
         faults=Fault(v[15]),
         commands_accepted=v[16],
         commands_rejected=v[17],
+        claims_refused=v2[0],
+        unauthenticated=v2[1],
+        intruder_ip=v2[2],
+        intruder_port=v2[3],
     )
 
 
-def decode_command(data: bytes) -> CommandFrame | Rejected:
-    """A command frame from its wire bytes, or why they are not one."""
-    bad = _validate(data, COMMAND_MAGIC, COMMAND_SIZE)
-    if bad is not None:
-        return bad
-    v = _COMMAND.unpack(data)
+def decode_command(data: bytes, auth: FrameMac | None = None) -> CommandFrame | Rejected:
+    """A command frame from its wire bytes, or why they are not one: version 2 under the
+    session key ``auth``, version 1 (CRC, insecure mode) without."""
+    if auth is not None:
+        bad = _validate_v2(data, COMMAND_MAGIC, COMMAND_V2_SIZE, auth)
+        if bad is not None:
+            return bad
+        v = _COMMAND_V2.unpack_from(data)
+    else:
+        bad = _validate(data, COMMAND_MAGIC, COMMAND_SIZE)
+        if bad is not None:
+            return bad
+        v = _COMMAND.unpack(data)
     return CommandFrame(boot_id=v[4], seq=v[5], answers_seq=v[6], dac=v[7], arm=bool(v[2] & 1))

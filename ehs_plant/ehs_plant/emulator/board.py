@@ -10,8 +10,10 @@ sample k is due at ``boot + k·T``, so it never drifts), and runs the firmware l
 :mod:`ehs_plant.emulator.board_state` (command acceptance, arming, latched faults, its own
 watchdog, ``dac_update`` rule). It speaks the protocol of :mod:`ehs_hardware.board.protocol`.
 
-Sensor frames go to the sender of the latest frame that decoded (a HELLO does); until one
-arrives the board samples but sends nothing. Faults are injected on request
+Sensor frames go to the board's owner (:mod:`ehs_plant.emulator.ownership`: one driver
+session at a time, claimed and authenticated by protocol version 2 under the rig key, or
+version 1 in the insecure mode); without one the board samples but sends nothing. Faults are
+injected on request
 (:mod:`ehs_plant.emulator.faults`, :mod:`ehs_plant.emulator.uplink`). Every sample taken is a
 row of the per-sample :class:`Record` (sensor→command latency, applied DAC, status).
 """
@@ -31,10 +33,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ehs_hardware.board.calibration import BoardCalibration
-from ehs_hardware.board.protocol import CommandFrame, decode_command, encode_sensor
+from ehs_hardware.board.protocol import CommandFrame
 from ehs_hardware.board.settings import BoardSettings, DacUpdate
 from ehs_plant.emulator.board_state import BoardState, DacEvent
 from ehs_plant.emulator.faults import FaultPlan
+from ehs_plant.emulator.ownership import Ownership
 from ehs_plant.emulator.uplink import Uplink
 from ehs_plant.simulator import Disturbance, PlantSimulator
 from ehs_plant.valve_segments import step_piecewise
@@ -43,6 +46,13 @@ __all__ = ['ArrivalClock', 'EmulatedBoard', 'Plant', 'Record']
 
 _I32 = (-(1 << 31), (1 << 31) - 1)
 _SYSTEM_RANDOM = random.SystemRandom()
+
+
+def _i32(code: int) -> int:
+    """``code`` clipped to the i32 range of the sensor frame's code fields."""
+    return min(max(code, _I32[0]), _I32[1])
+
+
 #: Behind by more than this many periods, the emulator skips samples instead of catching up.
 _MAX_CATCH_UP = 100
 
@@ -59,7 +69,13 @@ COUNTERS = (
     'no_peer',
     'commands_lost',
     'datagrams_rejected',
-    'hellos',
+    'unauthenticated',
+    'claims_accepted',
+    'claims_repeated',
+    'claims_refused',
+    'claims_deferred',
+    'releases',
+    'replies_sent',
     'commands_accepted',
     'commands_rejected',
     'overruns',
@@ -222,8 +238,11 @@ class EmulatedBoard:
         period: int,
         faults: FaultPlan,
         load_at_engage: bool = False,
+        key: bytes | None = None,
     ) -> None:
-        """``load_at_engage``: hold the plant's eq-60 disturbance off until the first sample
+        """``key``: the rig key (protocol version 2); None: version 1, unauthenticated (the
+        insecure mode). ``load_at_engage``: hold the plant's eq-60 disturbance off until the
+        first sample
         at which the board is armed with a DAC code other than 0 V's (the controller has
         engaged: its standby commands are exactly 0 V), and run the disturbance's clock from
         0 there, as the scenario's time runs from the engagement (``ehs_launch --emulate``);
@@ -242,6 +261,7 @@ class EmulatedBoard:
         self.sent_index: dict[tuple[int, int], tuple[int, int]] = {}
         self.counts = dict.fromkeys(COUNTERS, 0)
         self.uplink = Uplink(sock, faults, faults.rng(), self.counts)
+        self.owners = Ownership(key, self.state.watchdog_us)
         self._stuck_counts: int | None = None
         self.trips: list[tuple[int, int]] = []
         self._load: Disturbance | None = None
@@ -318,16 +338,19 @@ class EmulatedBoard:
         if self.uplink.chance(self.faults.drop_commands):
             self.counts['commands_lost'] += 1
             return
-        cmd = decode_command(data)
-        if not isinstance(cmd, CommandFrame):
-            self.counts['datagrams_rejected'] += 1
-            self.state.rejected += 1
+        now_us = max(0, now_ns - boot_ns) // 1000
+        admitted = self.owners.admit(data, addr, self.state, now_us)
+        if admitted.reply is not None:
+            self.uplink.reply(admitted.reply, addr)
+        self.uplink.peer = self.owners.peer
+        cmd = admitted.command
+        if cmd is None:
+            self.counts[admitted.counter] += 1
+            if admitted.counter == 'unauthenticated':
+                self.counts['datagrams_rejected'] += 1
             return
-        self.uplink.peer = addr
-        outcome = self.state.on_command(cmd, max(0, now_ns - boot_ns) // 1000)
-        if outcome == 'hello':
-            self.counts['hellos'] += 1
-        elif outcome in ('accepted', 'arm_refused'):
+        outcome = self.state.on_command(cmd, now_us)
+        if outcome in ('accepted', 'arm_refused'):
             self.counts['commands_accepted'] += 1
             self._note_latency(cmd, now_ns)
         else:
@@ -389,8 +412,8 @@ class EmulatedBoard:
             self._stuck_counts = None
         adc_a = self.cal.pressure_a.to_adc(m.p_a)
         adc_b = self.cal.pressure_b.to_adc(m.p_b)
-        frame = st.frame(t_us, *(min(max(c, _I32[0]), _I32[1]) for c in (enc, adc_a, adc_b)))
-        data = encode_sensor(frame)
+        frame = st.frame(t_us, _i32(enc), _i32(adc_a), _i32(adc_b), self.owners.report())
+        data = self.owners.encode_sensor(frame)
         send_ns = time.monotonic_ns()
         sent = self.uplink.emit(data, wall_s) if emit else False
         row = self.record.add(
@@ -477,6 +500,7 @@ class EmulatedBoard:
                     self.trips.extend(self.state.watchdog_trips)
                     self.state = self._new_state()
                     self.uplink.reset()
+                    self.owners.reset()
                     self.counts['reboots'] += 1
                     boot_ns, k, t_us = due, 0, 0
                     u_held = self.plant.valve_input(self.cal, self.state.dac, False)

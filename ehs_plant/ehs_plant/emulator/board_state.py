@@ -6,8 +6,10 @@ This is what docs/hardware.md asks a firmware to do, written once so the emulate
 it; times are board microseconds since boot. Rules:
 
 - A command is *valid* when it decodes, carries this boot's id, answers one of the last
-  ``max_command_age + 1`` sensor samples, and its sequence is newer than the last valid one.
-  Only a valid command feeds the watchdog. A HELLO (boot id 0) only registers the peer.
+  ``max_command_age + 1`` sensor samples, and its sequence is newer than the last valid one
+  of the session. Only a valid command feeds the watchdog. Who may send commands at all (the
+  owner, the claims) is :mod:`ehs_plant.emulator.ownership`; a session that begins or ends
+  puts the board in the safe state and starts the command sequence over.
 - The amplifier is enabled only by a valid command with the arm flag while no fault is
   latched and the E-stop is released. Disarmed: DAC at the 0 V code, amplifier disabled.
 - Faults (E-stop, watchdog while armed, boot) latch; a valid *disarmed* command clears
@@ -147,6 +149,12 @@ class BoardState:
             self.switch_us = t_us
             self.events.append(DacEvent(t_us, self.zero_code, False))
 
+    def new_session(self, now_us: int) -> None:
+        """A driver session begins (claim accepted) or ends (release): the safe state, and
+        the command sequence starts over (a new driver counts from 1)."""
+        self._safe(now_us)
+        self.last_cmd_seq = None
+
     # -- sample instant -----------------------------------------------------------------
     def watchdog_expired(self, now_us: int) -> bool:
         return self.last_valid_us is None or now_us - self.last_valid_us > self.watchdog_us
@@ -186,8 +194,17 @@ class BoardState:
             s |= Status.NEXT_TICK
         return s
 
-    def frame(self, now_us: int, encoder_counts: int, adc_a: int, adc_b: int) -> SensorFrame:
-        """The sensor frame of the sample just taken by :meth:`tick` at ``now_us``."""
+    def frame(
+        self,
+        now_us: int,
+        encoder_counts: int,
+        adc_a: int,
+        adc_b: int,
+        owners: tuple[int, int, bytes, int] = (0, 0, bytes(4), 0),
+    ) -> SensorFrame:
+        """The sensor frame of the sample just taken by :meth:`tick` at ``now_us``;
+        ``owners``: the ownership's report (claims refused, unauthenticated datagrams,
+        intruder address and port; version 2)."""
         assert self.seq is not None
         return SensorFrame(
             boot_id=self.boot_id,
@@ -204,4 +221,8 @@ class BoardState:
             faults=self.faults,
             commands_accepted=self.accepted % COUNTER_MODULUS,
             commands_rejected=self.rejected % COUNTER_MODULUS,
+            claims_refused=owners[0],
+            unauthenticated=owners[1],
+            intruder_ip=owners[2],
+            intruder_port=owners[3],
         )

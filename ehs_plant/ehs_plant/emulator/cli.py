@@ -8,9 +8,14 @@ the flags, binds the UDP socket and runs the board. On SIGINT/SIGTERM or after `
 it writes the per-sample record (``--record``: ``.npz`` or ``.csv``; sensor→command latency of
 every sample, applied DAC, status) and exits 0. Bad arguments: one line on stderr, exit 2.
 
+The board speaks protocol version 2 under the rig key of ``--key-file`` (a missing file, or
+one that group or others may access, is exit 2; ``--key-file PATH --new-key`` writes a fresh
+key and exits); ``--insecure`` speaks the unauthenticated version 1 instead, with a warning.
+
 Usage::
 
-    ehs_board_emulator --port 0 --scenario case1 --dac-update next_tick --record run.npz
+    ehs_board_emulator --key-file rig.key --new-key
+    ehs_board_emulator --port 0 --key-file rig.key --scenario case1 --record run.npz
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from ehs_hardware.board.calibration import load_calibration
+from ehs_hardware.board.keys import load_key, write_new_key
 from ehs_hardware.board.settings import BoardSettings, DacUpdate, load_board_settings
 from ehs_plant.defaults import load_plant_defaults
 from ehs_plant.emulator.board import EmulatedBoard, Plant
@@ -55,6 +61,24 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--host', help='address to bind (default: board.host of the config)')
     p.add_argument('--port', type=int, help='UDP port (0: a free one, printed on stdout)')
     p.add_argument('--config', help='board YAML (default: the installed board.yaml)')
+    p.add_argument(
+        '--key-file',
+        metavar='PATH',
+        help="the rig's key file: protocol version 2, every frame authenticated "
+        '(docs/hardware.md section 1.10)',
+    )
+    p.add_argument(
+        '--new-key',
+        action='store_true',
+        help='write a fresh random key to --key-file (mode 0600; never over an existing '
+        'file) and exit',
+    )
+    p.add_argument(
+        '--insecure',
+        action='store_true',
+        help='speak the unauthenticated protocol version 1 instead: any host that reaches '
+        'the port can command the board',
+    )
     p.add_argument('--scenario', help='scenario name or YAML: period, plant, disturbance')
     p.add_argument('--model', help='nominal model YAML (default: the installed model.yaml)')
     p.add_argument(
@@ -100,6 +124,20 @@ def _scenario_sections(name: str) -> dict[str, Any]:
     if not path.is_file():
         raise ConfigError(f'scenario {name!r} not found')
     return section(load_yaml(path), 'scenario', path)
+
+
+def _rig_key(args: argparse.Namespace) -> bytes | None:
+    """The rig key of ``--key-file``, or None with ``--insecure``."""
+    if args.insecure:
+        if args.key_file:
+            raise ConfigError('--insecure excludes --key-file: give one of them')
+        return None
+    if not args.key_file:
+        raise ConfigError(
+            'needs --key-file PATH, the rig key (--key-file PATH --new-key makes one), '
+            'or --insecure for the unauthenticated protocol version 1'
+        )
+    return load_key(args.key_file)
 
 
 def _build(args: argparse.Namespace) -> tuple[EmulatedBoard, float]:
@@ -159,6 +197,7 @@ def _build(args: argparse.Namespace) -> tuple[EmulatedBoard, float]:
     )
     if not (math.isfinite(args.duration) and args.duration >= 0.0):
         raise ConfigError(f'--duration must be >= 0, got {args.duration}')
+    rig_key = _rig_key(args)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         sock.bind((settings.host, settings.port))
@@ -167,14 +206,25 @@ def _build(args: argparse.Namespace) -> tuple[EmulatedBoard, float]:
         raise ConfigError(f'cannot bind udp {settings.host}:{settings.port}: {exc}') from None
     sock.setblocking(False)
     board = EmulatedBoard(
-        sock, settings, calibration, Plant(sim, null), period, faults, args.load_at_engage
+        sock, settings, calibration, Plant(sim, null), period, faults, args.load_at_engage, rig_key
     )
     return board, args.duration
+
+
+def _new_key(args: argparse.Namespace) -> int:
+    """``--new-key``: a fresh key in the new file ``--key-file``."""
+    if not args.key_file:
+        raise ConfigError('--new-key needs --key-file PATH (the file to write)')
+    path = write_new_key(args.key_file)
+    print(f'{_NAME}: wrote a new rig key to {path} (mode 0600)', flush=True)
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
+        if args.new_key:
+            return _new_key(args)
         board, duration = _build(args)
     except (EhsError, ValueError, TypeError) as exc:
         print(f'{_NAME}: error: {exc}', file=sys.stderr)
@@ -187,9 +237,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _stop)
     host, port = board.sock.getsockname()
     s = board.settings
+    insecure = board.owners.rig is None
+    if insecure:
+        print(
+            f'{_NAME}: warning: --insecure: protocol version 1, nothing authenticated: any '
+            f'host that reaches udp {host}:{port} can command the board',
+            file=sys.stderr,
+            flush=True,
+        )
     print(
         f'{_NAME}: listening on udp {host}:{port} period_s={board.period / 1e9} '
-        f'dac_update={s.dac_update.value} watchdog_ms={s.watchdog_ms}',
+        f'dac_update={s.dac_update.value} watchdog_ms={s.watchdog_ms} '
+        f'protocol={"1-insecure" if insecure else "2"}',
         flush=True,
     )
     try:

@@ -1,8 +1,9 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The emulated board's sensor-frame uplink: the peer, the fault injection on the way out
-(:class:`~ehs_plant.emulator.faults.FaultPlan`: silence, frozen frames, drops, corruption,
-delays, duplicates) and the frames held back by a delay."""
+"""The emulated board's sensor-frame uplink: the peer (the board's owner), the fault
+injection on the way out (:class:`~ehs_plant.emulator.faults.FaultPlan`: silence, frozen
+frames, drops, corruption, delays, duplicates), the frames held back by a delay, and the
+answers to claims (sent to their sender, without fault injection)."""
 
 from __future__ import annotations
 
@@ -39,9 +40,17 @@ class Uplink:
         self.last_bytes: bytes | None = None
 
     def reset(self) -> None:
-        """A reboot: no peer until the next HELLO, no frame to freeze on."""
+        """A reboot: no peer until the next claim, no frame to freeze on."""
         self.peer = None
         self.last_bytes = None
+
+    def reply(self, data: bytes, addr: tuple[str, int]) -> None:
+        """Answer a claim (accepted or refused) to its sender."""
+        try:
+            self.sock.sendto(data, addr)
+            self.counts['replies_sent'] += 1
+        except OSError:
+            pass  # the claimer went away; it claims again
 
     def chance(self, percent: float) -> bool:
         """True with probability ``percent`` %."""
@@ -66,8 +75,9 @@ class Uplink:
             _, _, data = heapq.heappop(self.delayed)
             self.send(data)
 
-    def emit(self, data: bytes, wall_s: float) -> bool:
-        """Send one new sensor frame through the fault injection; whether it went out."""
+    def emit(self, data: bytes | None, wall_s: float) -> bool:
+        """Send one new sensor frame through the fault injection; whether it went out
+        (``data`` None: there is no owner to encode it for)."""
         f = self.faults
         if f.silent(wall_s):
             self.counts['silent'] += 1
@@ -75,6 +85,9 @@ class Uplink:
         if f.frozen(wall_s) and self.last_bytes is not None:
             self.counts['frozen_resends'] += 1
             self.send(self.last_bytes)
+            return False
+        if data is None:
+            self.counts['no_peer'] += 1
             return False
         self.last_bytes = data
         if self.peer is None:
