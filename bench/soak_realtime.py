@@ -18,13 +18,15 @@ the recorder beside them) on case 2 lengthened to ``--minutes``, and prints:
   (more than :data:`MAX_REPLAYED` ticks at once are skipped, and counted apart).
 
 ``--emulate`` runs the actuator as the valve driver on the emulated board instead
-(``ehs_launch --realtime --emulate``) with ``--frame-loss`` of the board's frames lost each
-way (the emulator's fault plan, :data:`EMULATOR_FAULTS_FLAG`); with the simulated plant (the
-default) there are no frames, and frame loss does not apply.
+(``ehs_launch --realtime --emulate``: authenticated protocol version 2, a fresh rig key per
+run) with ``--frame-loss`` of the board's frames lost each way and ``--corrupt`` of its sensor
+frames with a byte flipped (the emulator's fault plan, :data:`EMULATOR_FAULTS_FLAG`; the
+driver drops a frame whose MAC fails); the board's own watchdog trips are counted too. With
+the simulated plant (the default) there are no frames, and loss and corruption do not apply.
 
 Example::
 
-    .venv/bin/python bench/soak_realtime.py --minutes 10
+    .venv/bin/python bench/soak_realtime.py --minutes 10 --emulate   # 1 % lost, 0.1 % corrupted
     .venv/bin/python bench/soak_realtime.py --minutes 1 --json soak.json
 
 Run ``bench/bench_offline.py`` beside it for the machine's speed.
@@ -50,8 +52,11 @@ sys.path.insert(0, str(ROOT / 'test'))
 
 from ros_harness import ManagedProcess, RosEnv, child_processes  # noqa: E402
 
-#: The actuator's error line when its watchdog trips (plant_node).
-WATCHDOG_TRIP = re.compile(r'\[plant\].*no fresh valve/command for')
+#: The actuator's fault when its watchdog trips (plant_node or valve_driver_node:
+#: ``SafetySupervisor``'s reason, logged when the fault latches).
+WATCHDOG_TRIP = re.compile(r'watchdog: no valid valve/command for')
+#: The emulated board's summary when it stops: its own watchdog trips (only when non-zero).
+BOARD_TRIPS = re.compile(r'ehs_board_emulator: stopped: .*\bwatchdog_trips=(\d+)')
 #: How ``ehs_launch --emulate`` is given the emulator's fault plan (``ehs_board_emulator
 #: --faults YAML``).
 EMULATOR_FAULTS_FLAG = '--emulator-faults'
@@ -61,6 +66,7 @@ CHILDREN = {
     'plant_node': 'plant',
     'valve_driver_node': 'valve_driver',
     'recorder_node': 'recorder',
+    'ehs_plant.emulator.cli': 'board',
 }
 
 
@@ -75,6 +81,8 @@ class SoakResult:
     watchdog_trips: int
     late_fraction: float | None
     overruns: int | None
+    corrupt: float | None = None
+    board_watchdog_trips: int = 0
     missed_fraction: float = float('nan')
     rss_mib: dict[str, list[float]] = field(default_factory=dict)
     rss_growth_mib_per_min: dict[str, float] = field(default_factory=dict)
@@ -86,13 +94,16 @@ class SoakResult:
 
     def lines(self) -> list[str]:
         loss = 'n/a (simulated plant)' if self.frame_loss is None else f'{self.frame_loss:.1%}'
+        if self.corrupt is not None:
+            loss += f' each way, {self.corrupt:.1%} of sensor frames corrupted'
         growth = ', '.join(f'{n} {g:+.3f}' for n, g in sorted(self.rss_growth_mib_per_min.items()))
         final = ', '.join(f'{n} {v[-1]:.1f}' for n, v in sorted(self.rss_mib.items()) if v)
         late = 'n/a' if self.late_fraction is None else f'{self.late_fraction:.2%}'
         return [
             f'soak: {self.minutes:g} min real time, actuator {self.actuator}, '
             f'frame loss {loss}, launcher exit {self.exit_code}',
-            f'watchdog trips: {self.watchdog_trips}',
+            f'watchdog trips: {self.watchdog_trips} (actuator), '
+            f'{self.board_watchdog_trips} (board)',
             f'late fraction: {late}; missed actuator samples: {self.overruns} (launcher), '
             f'{self.missed_fraction:.1%} of the periods without an encoder sample (bag)',
             f'RSS growth [MiB/min]: {growth}',
@@ -181,6 +192,7 @@ def soak(
     *,
     emulate: bool = False,
     frame_loss: float = 0.01,
+    corrupt: float = 0.001,
     rss_period: float = 5.0,
     warmup: float = 20.0,
     work: Path | None = None,
@@ -197,7 +209,8 @@ def soak(
     if emulate:
         faults = work / 'faults.yaml'  # the emulator's fault plan: % of frames lost each way
         pct = 100.0 * frame_loss
-        faults.write_text(yaml.safe_dump({'drop': pct, 'drop_commands': pct, 'seed': 1}))
+        plan = {'drop': pct, 'drop_commands': pct, 'corrupt': 100.0 * corrupt, 'seed': 1}
+        faults.write_text(yaml.safe_dump(plan))
         argv += ['--emulate', EMULATOR_FAULTS_FLAG, str(faults)]
     # The launcher claims a free domain itself; RosEnv gives the discovery range and logs.
     env = RosEnv.create(0, work / 'ros_log').env
@@ -254,8 +267,12 @@ def soak(
         minutes=minutes,
         actuator='valve driver on the emulated board' if emulate else 'simulated plant',
         frame_loss=frame_loss if emulate else None,
+        corrupt=corrupt if emulate else None,
         exit_code=code,
         watchdog_trips=sum(1 for line in proc.lines if WATCHDOG_TRIP.search(line)),
+        board_watchdog_trips=sum(
+            int(m.group(1)) for line in proc.lines if (m := BOARD_TRIPS.search(line))
+        ),
         late_fraction=meta.get('late_fraction'),
         overruns=meta.get('overruns'),
         missed_fraction=missed,
@@ -278,6 +295,12 @@ def main() -> int:
     parser.add_argument(
         '--frame-loss', type=float, default=0.01, help='with --emulate: board frames lost'
     )
+    parser.add_argument(
+        '--corrupt',
+        type=float,
+        default=0.001,
+        help='with --emulate: sensor frames with a byte flipped (fraction)',
+    )
     parser.add_argument('--rss-period', type=float, default=5.0, help='RSS sampling [s]')
     parser.add_argument('--warmup', type=float, default=20.0, help='RSS ignored before [s]')
     parser.add_argument('--json', type=Path, help='write the figures here')
@@ -286,6 +309,7 @@ def main() -> int:
         args.minutes,
         emulate=args.emulate,
         frame_loss=args.frame_loss,
+        corrupt=args.corrupt,
         rss_period=args.rss_period,
         warmup=args.warmup,
         log=lambda m: print(m, flush=True),

@@ -2,11 +2,13 @@
 # SPDX-License-Identifier: Apache-2.0
 """A 60 s real-time soak (``bench/soak_realtime.py``; docs/reliability.md §7).
 
-``ehs_launch --realtime --compose`` against the simulated plant at 1 kHz for one minute:
-nothing recorded is lost (every ``valve/applied`` sample the actuator published is in the
-bag), and, when the machine kept up with the loop, the actuator's watchdog never tripped and
-no process's RSS grew by 1 MiB per minute or more after the warm-up. A machine too loaded
-for the 1 kHz loop (the launcher could not engage, or the actuator missed more than
+``ehs_launch --realtime --compose --emulate`` at 1 kHz for one minute: the valve driver on the
+emulated board over the authenticated protocol, with 1 % of the board's frames lost each way
+and 0.1 % of its sensor frames corrupted (the driver drops them on their MAC). Nothing
+recorded is lost (every ``valve/applied`` sample the actuator published is in the bag), and,
+when the machine kept up with the loop, neither the actuator's watchdog nor the board's ever
+tripped and no process's RSS grew by 1 MiB per minute or more after the warm-up. A machine
+too loaded for the 1 kHz loop (the launcher could not engage, or the actuator missed more than
 :data:`MISSED_LIMIT` of its ticks) is reported as a skip naming the figures, as
 ``test_realtime`` does: no 1 kHz loop holds its watchdog through that.
 """
@@ -31,7 +33,15 @@ RSS_GROWTH_LIMIT = 1.0
 
 
 def test_a_minute_in_real_time_loses_nothing_trips_nothing_and_does_not_grow(tmp_path: Path):
-    result = soak(1.0, rss_period=2.0, warmup=20.0, work=tmp_path)
+    result = soak(
+        1.0,
+        emulate=True,
+        frame_loss=0.01,
+        corrupt=0.001,
+        rss_period=2.0,
+        warmup=20.0,
+        work=tmp_path,
+    )
     figures = '; '.join(result.lines())
     assert result.bag, f'no bag: {figures}'
     assert result.applied_recorded > 0, figures
@@ -39,7 +49,9 @@ def test_a_minute_in_real_time_loses_nothing_trips_nothing_and_does_not_grow(tmp
     if result.exit_code != 0 or result.missed_fraction > MISSED_LIMIT:
         pytest.skip(f'machine too loaded for the 1 kHz loop (nothing lost): {figures}')
     assert result.watchdog_trips == 0, figures
-    assert set(result.rss_growth_mib_per_min) >= {'control', 'plant', 'recorder'}, figures
+    assert result.board_watchdog_trips == 0, figures
+    expected = {'control', 'board', 'recorder'}  # composed: the driver runs in control
+    assert set(result.rss_growth_mib_per_min) >= expected, figures
     for name, growth in result.rss_growth_mib_per_min.items():
         assert growth < RSS_GROWTH_LIMIT, f'{name}: {figures}'
 

@@ -181,7 +181,12 @@ class Plant:
 
 @dataclass
 class Record:
-    """One row per sample taken (sent or not); 8 bytes per value (~100 bytes per sample)."""
+    """One row per sample taken (sent or not); 8 bytes per value (~100 bytes per sample).
+
+    Kept only when it will be written (``ehs_board_emulator --record``, the tests): a board
+    that runs for hours without one keeps no row (``keep=False``), so it does not grow."""
+
+    keep: bool = True
 
     columns: dict[str, array[float]] = field(
         default_factory=lambda: {
@@ -205,6 +210,9 @@ class Record:
     )
 
     def add(self, **values: float) -> int:
+        """Append a row and return its index; -1 (nothing kept) when not ``keep``."""
+        if not self.keep:
+            return -1
         for name, column in self.columns.items():
             column.append(values[name])
         return len(self.columns['seq']) - 1
@@ -360,7 +368,7 @@ class EmulatedBoard:
 
     def _note_latency(self, cmd: CommandFrame, now_ns: int) -> None:
         hit = self.sent_index.pop((cmd.boot_id, cmd.answers_seq), None)
-        if hit is not None:
+        if hit is not None and hit[0] >= 0:
             row, sent_ns = hit
             self.record.columns['latency_us'][row] = (now_ns - sent_ns) / 1000.0
 

@@ -208,6 +208,7 @@ def _build(args: argparse.Namespace) -> tuple[EmulatedBoard, float]:
     board = EmulatedBoard(
         sock, settings, calibration, Plant(sim, null), period, faults, args.load_at_engage, rig_key
     )
+    board.record.keep = bool(args.record)  # no --record: keep no per-sample rows
     return board, args.duration
 
 
