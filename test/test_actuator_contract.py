@@ -45,6 +45,55 @@ from ehs_runtime.config import load_model
 
 pytestmark = pytest.mark.ros
 
+#: Re-arms a phase may need after a watchdog trip (a starved test client, see _settle_armed).
+ATTEMPTS = 5
+#: How long [s] a re-arm is asked again while the actuator refuses it because the client's
+#: commands are not valid yet: a test process starved by real-time processes of another test
+#: sent none for over 10 s.
+ARM_PATIENCE = 30.0
+
+
+class NewestSampleController(Controller):
+    """The stand-in controller answering, after each wake-up of its spinner, only the newest
+    encoder sample it holds (once). On a loaded machine the test process is descheduled and
+    finds a backlog of samples when it runs: answering each in turn, it answered samples older
+    than the actuator's command age, which the actuator rightly rejects, and its watchdog
+    tripped although the client was running. The real controller skips to the newest sample
+    too. Every received sample is still recorded."""
+
+    def __init__(self, node, status_prefix: str) -> None:
+        super().__init__(node, status_prefix)
+        self._answered = -1
+        self.spinner = _AnswerAfterWake(self.spinner, self._answer_newest)
+
+    def _on_encoder(self, msg) -> None:
+        t = contract.stamp_to_ns(msg.header.stamp)
+        self.encoder.append((t, msg.position[0], time.monotonic()))
+        if len(self.encoder_msgs) < 200:
+            self.encoder_msgs.append(msg)
+
+    def _answer_newest(self) -> None:
+        if self.u is None or not self.encoder or self.encoder[-1][0] <= self._answered:
+            return
+        self._answered = t = self.encoder[-1][0]
+        u = math.nan if self.nan_next else self.u
+        self.nan_next = max(0, self.nan_next - 1)
+        self.command(t, u)
+
+
+class _AnswerAfterWake:
+    """A spinner whose ``spin_once`` calls ``answer`` after each wake-up."""
+
+    def __init__(self, spinner, answer) -> None:
+        self._spinner = spinner
+        self._answer = answer
+
+    def spin_once(self, timeout_sec: float | None = None) -> int:
+        ran = self._spinner.spin_once(timeout_sec)
+        self._answer()
+        return ran
+
+
 RUNS = [
     pytest.param('simulated', 'immediate', id='simulated-immediate'),
     pytest.param('simulated', 'next_tick', id='simulated-next_tick'),
@@ -106,7 +155,7 @@ def _contract(launch, make_node, tmp_path: Path, kind: str, dac_update: str, pro
         actuator = start_plant(launch, dac_update, 'max_command_age:=500.0', 'auto_arm:=false')
         prefix = 'plant'
     procs.append(actuator)
-    c = Controller(make_node('controller_stub'), prefix)
+    c = NewestSampleController(make_node('controller_stub'), prefix)
     c.wait(lambda: len(c.encoder) > 50 and bool(c.status), 30.0, 'actuator samples')
     assert c.values()['dac_update'] == dac_update
 
@@ -132,10 +181,10 @@ def _contract(launch, make_node, tmp_path: Path, kind: str, dac_update: str, pro
     # -- armed with a streaming controller: the valve applies exactly the command ------------
     c.u = 0.5
     c.spin(0.3)
-    armed = c.arm_until(10.0)
+    armed = c.arm_until(ARM_PATIENCE)
     assert armed.success, armed.message
     tol = DAC_STEP if kind == 'board' else 0.0
-    c.settle_at('servo_valve/after', 0.5, tol, n=100)
+    _settle_armed(c, 0.5, tol, n=100)
     sent_stamps = {t for t, _, _ in c.sent}
     on = [(t, v) for t, v in c.applied[-300:] if abs(v['servo_valve/after'] - 0.5) <= tol]
     assert len(on) > 50
@@ -181,13 +230,12 @@ def _contract(launch, make_node, tmp_path: Path, kind: str, dac_update: str, pro
     status = c.wait_status(lambda s: True, 5.0, 'a status after the flood')
     if {kv.key: kv.value for kv in status.values}['armed'] != 'True':
         assert 'latched' in status.message
-        assert c.arm_until(10.0).success
+        assert c.arm_until(ARM_PATIENCE).success
     # -- saturation at valve_limit -------------------------------------------------------------
     c.u = 5.0
     _settle_armed(c, VALVE_LIMIT, tol)
-    status = c.wait_status(lambda s: True, 5.0, 'a status')
+    status = c.wait_status(lambda s: True, 5.0, 'a status')  # armed: it drove the limit
     values = {kv.key: kv.value for kv in status.values}
-    assert values['armed'] == 'True', status.message
     assert int(values['wrong_joint_commands']) >= 1
     assert int(values['empty_commands']) >= 1
     assert int(values['stale_commands']) + int(values['old_commands']) >= 1
@@ -198,15 +246,14 @@ def _contract(launch, make_node, tmp_path: Path, kind: str, dac_update: str, pro
 
     # -- a NaN command is a fault: disarmed, 0 V, ERROR latched --------------------------------
     c.u = 0.5
-    c.nan_next = 20  # one late NaN would be rejected as old; a valid one must trip
-    error = c.wait_status(lambda s: s.level == DiagnosticStatus.ERROR, 15.0, 'ERROR after NaN')
+    error = _nan_fault(c, tol)
     assert 'non-finite' in error.message
     assert 'latched' in error.message
     c.settle_at('servo_valve', 0.0)  # amplifier off, null offset 0
     c.wait(lambda: c.nan_next == 0, 10.0, 'the NaNs sent')
     c.spin(0.3)
     assert c.values()['armed'] == 'False'  # latched: nothing re-arms by itself
-    rearmed = c.arm_until(10.0)  # the cause has cleared: explicit re-arm
+    rearmed = c.arm_until(ARM_PATIENCE)  # the cause has cleared: explicit re-arm
     assert rearmed.success, rearmed.message
     assert 'cleared latched fault' in rearmed.message
     _settle_armed(c, 0.5, tol)
@@ -219,7 +266,11 @@ def _contract(launch, make_node, tmp_path: Path, kind: str, dac_update: str, pro
         'watchdog ERROR',
     )
     seen = next(t for t, s in reversed(c.status) if s is error)
-    trip_s = seen - c.sent[-1][2]
+    # Judged from the newest command the actuator applied (so took as valid), from when the
+    # client first sent that stamp: a lagging client may have sent later ones it rejected.
+    origins = [v['servo_valve/command_stamp'] for _, v in c.applied]
+    newest = max(t for t in origins if math.isfinite(t))  # NaN: the safe value
+    trip_s = seen - min(s for t, _, s in c.sent if t == newest)
     print(f'{kind}/{dac_update}: watchdog 1.0 s tripped {trip_s:.3f} s after the last command')
     assert trip_s >= 1.0 - 0.05  # never before the timeout (the host clocks agree)
     c.settle_at('servo_valve', 0.0)
@@ -228,7 +279,7 @@ def _contract(launch, make_node, tmp_path: Path, kind: str, dac_update: str, pro
     # -- armed, then Ctrl-C: the actuator's safe state ------------------------------------------
     c.u = 0.5
     c.spin(0.3)
-    assert c.arm_until(10.0).success
+    assert c.arm_until(ARM_PATIENCE).success
     c.spin(0.3)
     assert actuator.stop() == 0  # SIGINT
     assert 'Traceback' not in actuator.output
@@ -240,17 +291,35 @@ def _contract(launch, make_node, tmp_path: Path, kind: str, dac_update: str, pro
     _check_board_record(c, record_path)
 
 
-def _settle_armed(c: Controller, u: float, tol: float) -> None:
-    """Armed, the valve settles at ``u``. A test client that stalls longer than the 1 s
-    watchdog on this loaded machine makes the rig go safe (the allowed outcome, checked in
-    the watchdog case): then it is re-armed once."""
-    try:
-        c.settle_at('servo_valve/after', u, tol)
-    except AssertionError as exc:
-        if 'latched: watchdog' not in str(exc):
-            raise
-        assert c.arm_until(10.0).success
-        c.settle_at('servo_valve/after', u, tol)
+def _settle_armed(c: Controller, u: float, tol: float, n: int = 30) -> None:
+    """Armed, the valve settles at ``u`` (the last ``n`` periods). A test client starved
+    for longer than the 1 s watchdog (a loaded machine) makes the rig go safe, the allowed
+    outcome checked in the watchdog case: then it is re-armed and settles again (ATTEMPTS
+    tries in all)."""
+    for _ in range(ATTEMPTS - 1):
+        try:
+            c.settle_at('servo_valve/after', u, tol, n=n)
+            return
+        except AssertionError as exc:
+            if 'latched: watchdog' not in str(exc):
+                raise
+            assert c.arm_until(ARM_PATIENCE).success
+    c.settle_at('servo_valve/after', u, tol, n=n)
+
+
+def _nan_fault(c: Controller, tol: float) -> DiagnosticStatus:
+    """The first ERROR after NaN commands (20: one late NaN would be rejected as old; a
+    valid one must trip). A watchdog trip that came first (the client starved, as above)
+    is not the NaN's fault: the rig is re-armed and the NaNs sent again."""
+    for _ in range(ATTEMPTS):
+        c.nan_next = 20
+        error = c.wait_status(lambda s: s.level == DiagnosticStatus.ERROR, 15.0, 'ERROR after NaN')
+        if 'watchdog' not in error.message:
+            return error
+        c.wait(lambda: c.nan_next == 0, 10.0, 'the NaNs sent')
+        assert c.arm_until(ARM_PATIENCE).success
+        _settle_armed(c, 0.5, tol)
+    return error
 
 
 def _check_board_record(c: Controller, record_path: Path) -> None:
@@ -321,7 +390,7 @@ def test_simulated_plant_arms_itself_once_the_controller_streams(launch, make_no
     """``auto_arm`` (the simulated plant's default): disarmed until the controller streams,
     then armed by itself, once; after ``valve/arm`` false it stays disarmed."""
     plant = start_plant(launch, 'next_tick', 'max_command_age:=500.0')  # a lagging client
-    c = Controller(make_node('controller_stub'), 'plant')
+    c = NewestSampleController(make_node('controller_stub'), 'plant')
     c.wait(lambda: len(c.encoder) > 50 and bool(c.status), 30.0, 'plant samples')
     c.spin(0.3)
     assert c.values()['armed'] == 'False'  # no controller yet
@@ -330,7 +399,7 @@ def test_simulated_plant_arms_itself_once_the_controller_streams(launch, make_no
     c.wait(lambda: 'armed by itself' in plant.output, 15.0, 'the plant to arm itself')
     c.wait_status(lambda s: {kv.key: kv.value for kv in s.values}['armed'] == 'True', 5.0, 'armed')
     c.u = 0.4
-    c.settle_at('servo_valve/after', 0.4)
+    _settle_armed(c, 0.4, 0.0)  # a watchdog trip (a starved client) is re-armed explicitly
     assert c.arm(False).success
     c.settle_at('servo_valve', 0.0)
     c.spin(0.5)

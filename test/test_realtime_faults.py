@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 import os
 import signal
+import subprocess
 import sys
 from pathlib import Path
 
@@ -41,7 +42,7 @@ from rosbags.rosbag2 import Reader
 from test_faults import _assert_no_child_left, _closed_or_recovered
 from test_launcher import _short_scenario
 
-from ehs_bringup.launch_run import EXIT_ACTUATOR_FAULT, EXIT_NODE_FAILED
+from ehs_bringup.launch_run import EXIT_ACTUATOR_FAULT, EXIT_NODE_FAILED, EXIT_NOT_CONNECTED
 from ehs_runtime import contract, wire
 from ehs_workbench.bag.reader import find_bags
 
@@ -70,9 +71,32 @@ KILLED = {
 
 
 def _running(launch, tmp_path: Path, compose: bool) -> tuple[ManagedProcess, Path]:
-    """A real-time launcher about a second into its scenario (its first progress line)."""
-    path = _short_scenario(tmp_path, 'case2', duration=DURATION)
-    bag_dir = tmp_path / 'bags'
+    """A real-time launcher about a second into its scenario (its first progress line).
+
+    On a loaded 2-core machine a run of four 1 kHz processes can end by itself before that:
+    the actuator's watchdog latches a fault (exit 5), the launcher, at normal priority behind
+    them, misses a service answer (exit 3), or planner and controller get the engagement
+    stamp after it has passed, four times (exit 4, measured in the soak, docs/reliability.md
+    §7). That path too must end at 0 V with the bag closed (checked), and then there is
+    nothing to kill: a fresh run is started, once. A machine on which two runs in a row
+    cannot reach their first second of real time is a skip that names what each launcher said
+    (the kill needs a run in progress; whether the loop keeps up is timing itself).
+    """
+    said = []
+    for attempt in range(2):
+        folder = tmp_path / f'run{attempt}'
+        folder.mkdir()
+        proc, bag_dir = _start(launch, folder, compose)
+        if proc.running():
+            return proc, bag_dir
+        said.append(_ended_by_itself(proc, bag_dir))
+    pytest.skip(f'both runs ended before the kill on this machine: {said} (0 V checked)')
+
+
+def _start(launch, folder: Path, compose: bool) -> tuple[ManagedProcess, Path]:
+    """``ehs_launch --realtime`` on case 2, until its first progress line or its end."""
+    path = _short_scenario(folder, 'case2', duration=DURATION)
+    bag_dir = folder / 'bags'
     argv = [sys.executable, '-m', 'ehs_bringup.launcher', '--realtime', '--scenario', str(path)]
     argv += ['--controller', 'proposed', '--bag-dir', str(bag_dir), '--period', str(PERIOD)]
     if compose:
@@ -80,24 +104,28 @@ def _running(launch, tmp_path: Path, compose: bool) -> tuple[ManagedProcess, Pat
     proc = launch(argv, 'launch')
     try:
         proc.wait_for_line(_PROGRESS, timeout=180.0)
-    except TimeoutError:
-        if proc.running():
-            raise
-        # The run ended before the fault could be injected. On a loaded 2-core machine a
-        # run of four 1 kHz processes can go wrong by itself (the actuator's watchdog
-        # latches a fault, or the launcher, at normal priority behind them, misses a
-        # service answer): that path too must end at 0 V with the bag closed, and then
-        # there is nothing to kill.
-        code = proc.wait(timeout=10.0)
-        assert code in (EXIT_ACTUATOR_FAULT, EXIT_NODE_FAILED), proc.output
-        (bag,) = find_bags([bag_dir])
-        assert (bag / 'metadata.yaml').is_file(), proc.output
-        _sent, applied = _valve_series(bag)
-        assert applied[max(applied)] == 0.0
-        said = [line for line in proc.output.splitlines() if line.startswith('[ehs_launch]')]
-        pytest.skip(f'the run ended before the kill on this machine: {said[-1]} (0 V checked)')
-    assert proc.running(), proc.output
+    except TimeoutError as exc:
+        # Its output ended: it exits (judged by its exit status: just after its output ends
+        # it can still be running, seen on a loaded machine); else 180 s went by silently.
+        try:
+            proc.wait(timeout=10.0)
+        except subprocess.TimeoutExpired:
+            raise exc from None
     return proc, bag_dir
+
+
+def _ended_by_itself(proc: ManagedProcess, bag_dir: Path) -> str:
+    """A run that ended before its kill: a fault or a refusal, 0 V last, the bag closed;
+    the launcher's last word."""
+    code = proc.wait(timeout=10.0)
+    assert code in (EXIT_ACTUATOR_FAULT, EXIT_NODE_FAILED, EXIT_NOT_CONNECTED), proc.output
+    (bag,) = find_bags([bag_dir])
+    assert (bag / 'metadata.yaml').is_file(), proc.output
+    _sent, applied = _valve_series(bag)
+    if applied:  # none: the actuator never published (the graph did not connect)
+        assert applied[max(applied)] == 0.0
+    said = [line for line in proc.output.splitlines() if line.startswith('[ehs_launch]')]
+    return said[-1]
 
 
 #: The real-time plant's valve saturation [V] (ehs_plant's plant defaults, mode realtime).
@@ -237,8 +265,14 @@ def test_the_actuator_stopped_while_driving_the_valve_publishes_0v(
     c.spin(2.0)
     t_last, last = c.applied[-1]
     assert last[AFTER] == 0.0, f'the last voltage the actuator published is {last[AFTER]} V'
-    held = [v for t, v in c.applied if t < t_last]
-    assert abs(held[-1][AFTER] - DRIVEN) <= DAC_STEP, 'it drove the valve until the stop'
+    # the safe state may span several periods (the driver reads on until the board reports
+    # the amplifier disabled: more frames on a loaded machine); before it, the driven value
+    afters = [v[AFTER] for _, v in c.applied]
+    safe = len(afters) - max(i for i, a in enumerate(afters) if a != 0.0) - 1
+    held = afters[: len(afters) - safe]
+    assert abs(held[-1] - DRIVEN) <= DAC_STEP, 'it drove the valve until the stop'
+    first_safe = c.applied[len(held)][0]
+    assert first_safe >= c.encoder[-1][0], 'at 0 V only from the period of its last sample on'
     if actuator == 'plant':  # the safe state from the period's start: its mean is 0 V too
         assert last[contract.VALVE_NAME] == 0.0
     # the record has no hole: one valve/applied per period, on to the one after the last
