@@ -7,7 +7,10 @@
   run of the same cores at every sample (to 1e-9 rad; same order of operations, so it is
   in fact exact);
 - a node that dies stops the rest, and the launcher exits non-zero naming it;
-- Ctrl-C stops every node cleanly (exit 0 each), the bag is closed, the launcher says so.
+- Ctrl-C stops every node cleanly (exit 0 each), the bag is closed, the launcher says so;
+  Ctrl-C after the scenario completed, while the launcher stops the nodes, exits 130 too;
+- a run that diverges (case 2 at T = 2 ms, the proposed controller) completes, says when it
+  diverged and exits 6.
 """
 
 from __future__ import annotations
@@ -21,12 +24,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from ros_harness import child_processes
 
 from ehs_workbench.bag.reader import find_bags
 from ehs_workbench.bag.run import load_run
 from ehs_workbench.offline import run_offline
-from ehs_workbench.scenario import load_scenario, write_shortened
+from ehs_workbench.scenario import load_scenario, scenarios_dir, write_shortened
 
 pytestmark = pytest.mark.ros
 
@@ -125,6 +129,80 @@ def test_ctrl_c_stops_every_node_cleanly_and_closes_the_bag(launch, tmp_path: Pa
     assert (bags[0] / 'metadata.yaml').is_file(), 'the recorder closed its bag'
     run = load_run(bags[0])
     assert run.signals['x1'].size > 100
+
+
+def test_ctrl_c_after_the_scenario_completed_exits_130(launch, tmp_path: Path):
+    """The defect: a SIGINT that came after the plant had finished (while the launcher
+    drained the tail and stopped the nodes) was recorded and never read: exit 0.
+
+    Held deterministically: the recorder is stopped (SIGSTOP) once time starts, so the
+    launcher, which stops the recorder last and waits for it, cannot exit before the test
+    lets the recorder go on (SIGCONT), which it does only after its Ctrl-C.
+    """
+    path = _short_scenario(tmp_path, 'case2', duration=0.3)
+    bag_dir = tmp_path / 'bags'
+    proc = launch(
+        _launcher('--scenario', str(path), '--controller', 'deso_bc', '--bag-dir', str(bag_dir)),
+        'launch',
+    )
+    proc.wait_for_line(r'graph connected: starting time', timeout=120.0)
+    recorder = [pid for pid, cmd in child_processes(proc.pid).items() if 'recorder_node' in cmd]
+    assert len(recorder) == 1, child_processes(proc.pid)
+    os.kill(recorder[0], signal.SIGSTOP)
+    try:
+        proc.wait_for_line(r'scenario complete', timeout=120.0)
+        os.killpg(proc.pid, signal.SIGINT)  # the terminal's Ctrl-C
+    finally:
+        os.kill(recorder[0], signal.SIGCONT)
+    code = proc.wait(timeout=60.0)
+    assert code == 130, proc.output
+    assert 'stop requested after the scenario completed: no report' in proc.output
+    assert 'exited with code' not in proc.output, 'every node exits 0'
+    assert '== case2_short' not in proc.output, 'no table after a stop request'
+    bags = find_bags([bag_dir])
+    assert len(bags) == 1
+    assert (bags[0] / 'metadata.yaml').is_file(), 'the recorder closed its bag'
+
+
+#: Case 2 at T = 2 ms is cut to this [s]: the proposed controller diverges at 0.678 s. Not
+#: much longer: from 0.83 s on its state overflows, and the graph stalls (docs/reliability.md).
+DIVERGING_DURATION = 0.75
+
+
+def _case2_at_2ms(folder: Path) -> Path:
+    """The installed case 2 at ``period: 2.0e-3``, cut to :data:`DIVERGING_DURATION`."""
+    doc = yaml.safe_load((scenarios_dir() / 'case2.yaml').read_text(encoding='utf-8'))
+    doc['scenario'].update(name='case2_2ms', period=2.0e-3, duration=DIVERGING_DURATION)
+    doc['scenario']['metrics'] = {'windows': [[0.2, DIVERGING_DURATION]]}
+    path = folder / 'case2_2ms.yaml'
+    path.write_text(yaml.safe_dump(doc), encoding='utf-8')
+    return path
+
+
+def test_a_diverged_lockstep_run_says_when_and_exits_6(launch, tmp_path: Path):
+    path = _case2_at_2ms(tmp_path)
+    offline = run_offline(load_scenario(path), 'proposed')
+    assert offline.outcome is not None
+    at = offline.outcome.diverged_at  # the offline verdict on the same cores
+    assert at is not None
+    out = tmp_path / 'run.json'
+    proc = launch(
+        _launcher(
+            *('--scenario', str(path), '--controller', 'proposed'),
+            *('--bag-dir', str(tmp_path / 'bags'), '--json', str(out)),
+        ),
+        'launch',
+    )
+    code = proc.wait(timeout=180.0)
+    assert code == 6, proc.output
+    assert 'scenario complete' in proc.output
+    assert 'exited with code' not in proc.output, 'every node exits 0'
+    assert f'Proposed   diverged at t = {at:.3f} s' in proc.output
+    assert f'the run diverged at t = {at:.3f} s: exit code 6' in proc.output
+    result = json.loads(out.read_text())['case2_2ms']['proposed']
+    assert result['outcome'] == 'diverged'
+    assert result['diverged_at'] == pytest.approx(at, abs=1e-9)
+    assert result['Me'] is None
 
 
 def test_bad_scenario_is_rejected_before_any_node_starts(launch, tmp_path: Path):

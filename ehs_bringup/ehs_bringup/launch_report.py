@@ -4,7 +4,9 @@
 
 From the run's recorded bag when there is one (:func:`ehs_workbench.analyze.run_result`),
 else from what the launcher's monitor collected; the document is the offline study's schema
-(:func:`ehs_workbench.report.study_meta`) with ``source: node_graph``.
+(:func:`ehs_workbench.report.study_meta`) with ``source: node_graph``. The result carries the
+run's ``outcome`` (:func:`ehs_workbench.metrics.run_outcome`): a diverged run's table says
+``diverged at t = … s`` and the launcher exits ``EXIT_DIVERGED``.
 """
 
 from __future__ import annotations
@@ -24,16 +26,16 @@ def report_run(
     plan: LaunchPlan,
     bag_since: float | None,
     cpu: dict[str, float | None] | None = None,
-) -> None:
+) -> dict[str, Any] | None:
     """Print (and write) the run's metrics: from the recorded bag (``bag_since`` not None:
-    a bag is expected), or the monitor's data."""
+    a bag is expected), or the monitor's data. Returns the run's result (None: no bag)."""
     from ehs_workbench.offline import write_json
 
     recorded = bag_since is not None
     if recorded:
         if not plan.bag_path.is_dir():
             log(f'the bag of this run, {plan.bag_path}, was not written')
-            return
+            return None
         result = _bag_result(plan)
         result['wall_s'] = monitor.wall_s
     else:
@@ -56,6 +58,7 @@ def report_run(
     if plan.json_path:
         write_json(doc, plan.json_path)
         log(f'wrote {plan.json_path}')
+    return result
 
 
 def _bag_result(plan: LaunchPlan) -> dict[str, Any]:

@@ -20,9 +20,12 @@ from typing import Any
 from ehs_bringup.launch_plan import LaunchPlan
 from ehs_bringup.processes import ProcessGroup
 from ehs_runtime.engagement import EngagementSettings
+from ehs_workbench.offline import EXIT_DIVERGED
 
 __all__ = [
     'EXIT_ACTUATOR_FAULT',
+    'EXIT_DIVERGED',
+    'EXIT_HELP',
     'EXIT_NODE_FAILED',
     'EXIT_NOT_CONNECTED',
     'StopRequest',
@@ -39,6 +42,18 @@ EXIT_NODE_FAILED = 3
 EXIT_NOT_CONNECTED = 4
 #: Exit code when the actuator latched a fault during a real-time run (it is at 0 V).
 EXIT_ACTUATOR_FAULT = 5
+#: ``ehs_launch``'s exit codes (its ``--help`` epilog; :data:`EXIT_DIVERGED` is 6).
+EXIT_HELP = (
+    'exit status: 0 the scenario completed and every node exited cleanly; 2 bad input, '
+    'refused before any node starts; '
+    f'{EXIT_NODE_FAILED} a node died or failed, or the run timed out; '
+    f'{EXIT_NOT_CONNECTED} the graph did not connect in time, or the engagement was refused; '
+    f'{EXIT_ACTUATOR_FAULT} the actuator latched a fault in a real-time run (valve at 0 V); '
+    f'{EXIT_DIVERGED} the run completed and diverged (a state or the command non-finite, or '
+    '|x1 - x1d| beyond 0.5 rad more than the reference travel and the initial error '
+    'explain): the table says "diverged at t = ... s"; 130 / 143 stopped by SIGINT (Ctrl-C) / '
+    'SIGTERM, also after the scenario completed (docs/reliability.md)'
+)
 #: The real-time actuator's sensors are checked over this many samples before engaging.
 SENSOR_CHECK_SAMPLES = 50
 #: Engage this long [s] of actuator time after the latest sample seen (the parameter set

@@ -35,6 +35,10 @@ The command line first becomes one immutable :class:`~ehs_bringup.launch_plan.La
 its metrics.
 
 Exit code 0 only when every node exited cleanly; otherwise non-zero, naming the node.
+A run that completed and diverged (:func:`ehs_workbench.metrics.run_outcome` on its bag) exits
+``EXIT_DIVERGED`` (6), its table saying ``diverged at t = … s``; Ctrl-C (SIGTERM) exits 130
+(143) at any point, also after the scenario completed, and then prints no table (the bag is
+closed: ``ehs_analyze`` reads it). The codes are listed in ``--help``.
 """
 
 from __future__ import annotations
@@ -47,6 +51,7 @@ import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from ehs_bringup import live_view
 from ehs_bringup.board_bringup import (
@@ -61,6 +66,8 @@ from ehs_bringup.launch_plan import LaunchPlan, build_plan, parse_arguments
 from ehs_bringup.launch_report import report_run
 from ehs_bringup.launch_run import (
     EXIT_ACTUATOR_FAULT,
+    EXIT_DIVERGED,
+    EXIT_HELP,
     EXIT_NODE_FAILED,
     EXIT_NOT_CONNECTED,
     StopRequest,
@@ -75,10 +82,13 @@ from ehs_bringup.rt_priority import board_priority, recorder_priority
 from ehs_runtime.contract import NAMESPACE
 from ehs_runtime.dds_profile import use_default_profile
 from ehs_runtime.errors import EhsError
+from ehs_workbench.metrics import is_diverged
 from ehs_workbench.node_params import LOOP_NODES, write_params_file
+from ehs_workbench.report import diverged_text
 
 __all__ = [
     'EXIT_ACTUATOR_FAULT',
+    'EXIT_DIVERGED',
     'EXIT_NODE_FAILED',
     'EXIT_NOT_CONNECTED',
     'launch_env',
@@ -122,7 +132,7 @@ def node_command(
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args, ros_args = parse_arguments(argv, __doc__)
+    args, ros_args = parse_arguments(argv, __doc__, EXIT_HELP)
     try:
         plan = build_plan(args, ros_args)
         if plan.domain_id is not None:
@@ -152,7 +162,9 @@ def _launch(plan: LaunchPlan, claim: DomainClaim) -> int:
     """Start the run's processes, follow the run, stop them all, report: the exit code.
 
     A real-time run's code, and the lockstep codes before time started, are those of the
-    run; a finished lockstep run fails too when a node exits non-zero on the stop."""
+    run; a finished lockstep run fails too when a node exits non-zero on the stop. A stop
+    request (SIGINT/SIGTERM) at any point before the report makes the code 130/143; a
+    completed run that diverged is :data:`EXIT_DIVERGED`."""
     # Imported here: the ROS side (rclpy) is only needed once the arguments are valid.
     import rclpy
     from rclpy.signals import SignalHandlerOptions
@@ -190,13 +202,32 @@ def _launch(plan: LaunchPlan, claim: DomainClaim) -> int:
         code = follow_lockstep(monitor, group, plan, stop)
     finally:
         code, cpu = session.close(code)
+        if code == 0 and session.stop.requested:  # after the end: while draining, stopping
+            log('stop requested after the scenario completed: no report')
+            code = session.stop.exit_code()
         if monitor is not None:
             if code == 0 and monitor.complete():
-                report_run(monitor, plan, launched_at if plan.record else None, cpu)
+                code = _report(monitor, plan, launched_at if plan.record else None, cpu)
             monitor.close()
         rclpy.try_shutdown()
         claim.release()
     return code
+
+
+def _report(
+    monitor: Any, plan: LaunchPlan, bag_since: float | None, cpu: dict[str, float | None]
+) -> int:
+    """Print the run's metrics (:func:`~ehs_bringup.launch_report.report_run`): 0,
+    :data:`EXIT_DIVERGED` for a run that diverged, 130 for a Ctrl-C during the report."""
+    try:
+        result = report_run(monitor, plan, bag_since, cpu)
+    except KeyboardInterrupt:  # the launcher's handlers are restored by now
+        log('stop requested during the report')
+        return 130
+    if result is not None and is_diverged(result):
+        log(f'the run {diverged_text(result.get("diverged_at"))}: exit code {EXIT_DIVERGED}')
+        return EXIT_DIVERGED
+    return 0
 
 
 class _Session:

@@ -13,7 +13,10 @@ controller]`` prefix so the progress is visible. Each run records one bag into `
 A run that fails (non-zero exit, no bag, timeout) is reported and the others still run.
 Then the bags of the successful runs are analysed in this process
 (:func:`ehs_workbench.analyze.analyze`): the paper's tables are printed, the JSON written and
-the figures drawn. The exit code is 0 only when every run succeeded.
+the figures drawn. A run that diverged (the launcher's exit code 6) is a result, not a
+failure: its bag is analysed, its rows say ``diverged at t = … s``. The exit code is 0 only
+when every run succeeded and none diverged; 1 when a run failed; 6 (``EXIT_DIVERGED``) when
+every run succeeded and one diverged; 2 bad input; 130 interrupted.
 """
 
 from __future__ import annotations
@@ -35,12 +38,20 @@ from ehs_runtime.errors import EhsError
 from ehs_runtime.version import command_parser
 from ehs_workbench.bag.errors import BagError
 from ehs_workbench.bag.format import METADATA_FILE
-from ehs_workbench.offline import expand_choices
+from ehs_workbench.offline import EXIT_DIVERGED, diverged_runs, expand_choices
 from ehs_workbench.scenario import BUILTIN_SCENARIOS, load_scenario
 
 __all__ = ['RunOutcome', 'main', 'run_one']
 
 EXIT_RUN_FAILED = 1
+#: ``ehs_study``'s exit codes (its ``--help`` epilog).
+EXIT_HELP = (
+    f'exit status: 0 every run succeeded and none diverged; {EXIT_RUN_FAILED} a run failed '
+    '(the others are still run and analysed); 2 bad input; '
+    f'{EXIT_DIVERGED} every run succeeded and a run diverged (ehs_launch exit code '
+    f'{EXIT_DIVERGED}: its bag is analysed, its rows say "diverged at t = ... s"); '
+    '130 interrupted (docs/reliability.md)'
+)
 _PREFIX = '[ehs_study]'
 
 
@@ -135,7 +146,7 @@ def run_one(
     outcome.wall_s = time.monotonic() - wall0
     if (bag_dir / name).is_dir():
         outcome.bag = bag_dir / name
-    if not outcome.problem and outcome.code != 0:
+    if not outcome.problem and outcome.code not in (0, EXIT_DIVERGED):
         outcome.problem = f'ehs_launch exited with code {outcome.code}'
     if not outcome.problem and outcome.bag is None:
         outcome.problem = f'no bag {name} appeared in {bag_dir}'
@@ -159,6 +170,7 @@ def _stop(proc: subprocess.Popen) -> None:
 
 def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
     parser = command_parser('ehs_study', __doc__, 'ehs_bringup')
+    parser.epilog = EXIT_HELP
     parser.add_argument('--bag-dir', default='bags', help='folder of the bags (default bags/)')
     parser.add_argument(
         '--plots', default='results/figures', help='folder of the figures (default %(default)s)'
@@ -229,7 +241,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 130
         outcomes.append(outcome)
         if outcome.ok:
-            _log(f'run {i}/{len(plan)} done in {outcome.wall_s:.1f} s: {outcome.bag}')
+            how = ' (diverged)' if outcome.code == EXIT_DIVERGED else ''
+            _log(f'run {i}/{len(plan)} done{how} in {outcome.wall_s:.1f} s: {outcome.bag}')
         else:
             _log(f'run {i}/{len(plan)} FAILED ({outcome.problem})')
     return _finish(outcomes, args)
@@ -239,7 +252,7 @@ def _finish(outcomes: list[RunOutcome], args: argparse.Namespace) -> int:
     from ehs_workbench.analyze import analyze
     from ehs_workbench.offline import write_json
     from ehs_workbench.plots import plot_runs
-    from ehs_workbench.report import format_study
+    from ehs_workbench.report import diverged_text, format_study
 
     good = [o for o in outcomes if o.ok and o.bag is not None]
     failed = [o for o in outcomes if not o.ok]
@@ -257,13 +270,17 @@ def _finish(outcomes: list[RunOutcome], args: argparse.Namespace) -> int:
             for o in failed
         ]
         print(format_study(doc))
+        for scenario, controller, at in diverged_runs(doc):
+            _log(f'{scenario} / {controller} {diverged_text(at)}')
+            code = code or EXIT_DIVERGED
         write_json(doc, args.json)
         _log(f'wrote {args.json}')
         files = plot_runs(runs, args.plots)
         _log(f'drew {len(files)} figure files (PDF, SVG, PNG) in {args.plots}')
     _log('runs:')
     for o in outcomes:
-        status = 'ok' if o.ok else f'FAILED: {o.problem}'
+        status = f'FAILED: {o.problem}' if not o.ok else 'ok'
+        status = 'diverged' if o.ok and o.code == EXIT_DIVERGED else status
         _log(f'  {o.scenario:<8} {o.controller:<9} {o.wall_s:7.1f} s  {status}  {o.bag or ""}')
     if failed:
         _log(f'{len(failed)} of {len(outcomes)} runs failed')

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from matplotlib.image import imread
 
 from ehs_bringup import study
@@ -31,7 +32,7 @@ from ehs_workbench.bag.run import load_run
 from ehs_workbench.metrics import METRIC_KEYS
 from ehs_workbench.offline import RUN_FIELDS, run_offline
 from ehs_workbench.plots import FIGURES, FORMATS, plot_runs
-from ehs_workbench.scenario import load_scenario
+from ehs_workbench.scenario import load_scenario, scenarios_dir
 
 RUNS = (('case1', 'proposed'), ('case1', 'deso_bc'), ('case1', 'seso_bc'), ('case2', 'proposed'))
 REPO = Path(__file__).resolve().parents[2]
@@ -153,7 +154,7 @@ from pathlib import Path
 
 from ehs_workbench.bag.offline import write_offline_bag
 from ehs_workbench.offline import run_offline
-from ehs_workbench.scenario import load_scenario
+from ehs_workbench.scenario import load_scenario, scenarios_dir
 
 p = argparse.ArgumentParser()
 for flag in ('--scenario', '--controller', '--bag-dir', '--bag-name', '--duration'):
@@ -166,8 +167,10 @@ if a.controller == 'seso_bc':
     sys.exit(3)
 scenario = replace(load_scenario(a.scenario), duration=float(a.duration))
 bag = Path(a.bag_dir) / a.bag_name
-write_offline_bag(run_offline(scenario, a.controller), scenario, bag)
+record = run_offline(scenario, a.controller)
+write_offline_bag(record, scenario, bag)
 print('[ehs_launch] scenario complete', flush=True)
+sys.exit(6 if record.outcome.diverged else 0)  # as ehs_launch: 6 for a diverged run
 '''
 
 
@@ -211,3 +214,71 @@ def test_study_runs_every_case_reports_the_failed_one_and_analyses_the_rest(
     for fmt in FORMATS:
         assert len(list((tmp_path / 'figures').glob(f'*.{fmt}'))) == 2 * len(FIGURES), fmt
     assert len(list((tmp_path / 'bags').iterdir())) == 4
+
+
+#: Case 2 at T = 2 ms is cut to this [s]: the proposed controller diverges before it.
+DIVERGING_DURATION = 1.0
+
+
+def _case2_at_2ms(folder: Path) -> Path:
+    """The installed case 2 at ``period: 2.0e-3`` (the proposed controller diverges)."""
+    doc = yaml.safe_load((scenarios_dir() / 'case2.yaml').read_text(encoding='utf-8'))
+    doc['scenario'].update(name='case2_2ms', period=2.0e-3, duration=DIVERGING_DURATION)
+    doc['scenario']['metrics'] = {'windows': [[0.2, DIVERGING_DURATION]]}
+    path = folder / 'case2_2ms.yaml'
+    path.write_text(yaml.safe_dump(doc), encoding='utf-8')
+    return path
+
+
+def test_a_bag_of_a_diverged_run_says_when_and_exits_6(tmp_path: Path, capsys):
+    scenario = load_scenario(_case2_at_2ms(tmp_path))
+    records = {}
+    for controller in ('proposed', 'deso_bc'):
+        records[controller] = run_offline(scenario, controller)
+        bag = tmp_path / 'bags' / f'case2_2ms_{controller}_20260101-000000'
+        write_offline_bag(records[controller], scenario, bag)
+    at = records['proposed'].outcome.diverged_at  # the offline verdict on the same run
+    assert at is not None
+    assert 0.0 < at < DIVERGING_DURATION
+    assert not records['deso_bc'].outcome.diverged
+    out = tmp_path / 'from_bags.json'
+    assert analyze_cli.main([str(tmp_path / 'bags'), '--json', str(out), '--quiet']) == 6
+    captured = capsys.readouterr()
+    rows = [line for line in captured.out.splitlines() if line.startswith('Proposed')]
+    assert rows == [f'Proposed   diverged at t = {at:.3f} s'] * 2
+    assert f'case2_2ms / proposed diverged at t = {at:.3f} s' in captured.err
+    doc = json.loads(out.read_text())
+    assert doc['case2_2ms']['proposed']['outcome'] == 'diverged'
+    assert doc['case2_2ms']['proposed']['diverged_at'] == pytest.approx(at, abs=1e-9)
+    assert doc['case2_2ms']['proposed']['Me'] is None
+    assert doc['case2_2ms']['deso_bc']['outcome'] == 'ok'
+    assert doc['case2_2ms']['deso_bc']['Me'] == pytest.approx(
+        records['deso_bc'].metrics['Me'], rel=1e-12
+    )
+
+
+def test_study_reports_a_diverged_run_as_a_result_and_exits_6(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys
+):
+    (tmp_path / 'fake_launcher.py').write_text(textwrap.dedent(_FAKE_LAUNCHER).lstrip())
+    paths = [str(tmp_path)] + [str(REPO / pkg) for pkg in EHS_PACKAGES]
+    monkeypatch.setenv('PYTHONPATH', ':'.join([*paths, *sys.path]))
+    scenario = _case2_at_2ms(tmp_path)
+    code = study.main(
+        [
+            *('--scenario', str(scenario), '--controller', 'proposed', '--controller', 'deso_bc'),
+            *('--bag-dir', str(tmp_path / 'bags'), '--plots', str(tmp_path / 'figures')),
+            *('--json', str(tmp_path / 'study.json'), '--duration', str(DIVERGING_DURATION)),
+            *('--launcher', 'fake_launcher'),
+        ]
+    )
+    captured = capsys.readouterr()
+    assert code == 6, captured.err
+    assert 'run 1/2 done (diverged)' in captured.err
+    assert 'FAILED' not in captured.err
+    doc = json.loads((tmp_path / 'study.json').read_text())
+    assert doc['case2_2ms']['proposed']['outcome'] == 'diverged'
+    assert doc['case2_2ms']['deso_bc']['outcome'] == 'ok'
+    assert doc['meta']['failed_runs'] == []
+    at = doc['case2_2ms']['proposed']['diverged_at']
+    assert f'Proposed   diverged at t = {at:.3f} s' in captured.out

@@ -100,3 +100,26 @@ def test_launcher_refuses_a_malformed_board_address(capsys):
     assert launcher.main(argv) == 2
     err = capsys.readouterr().err
     assert "parameter 'board' must be 'udp://HOST:PORT'" in err
+
+
+@pytest.mark.parametrize(
+    ('module', 'diverged'),
+    [
+        ('ehs_workbench.offline', '6 a run diverged'),
+        ('ehs_workbench.analyze', '6 every bag read and a run diverged'),
+        ('ehs_bringup.launcher', '6 the run completed and diverged'),
+        ('ehs_bringup.study', '6 every run succeeded and a run diverged'),
+        ('ehs_workbench.campaign.cli', '0 done (a run that diverged'),
+    ],
+)
+def test_help_lists_the_exit_status_of_a_diverged_run(module: str, diverged: str, capsys):
+    import importlib
+
+    with pytest.raises(SystemExit) as stop:
+        importlib.import_module(module).main(['--help'])
+    assert stop.value.code == 0
+    text = ' '.join(capsys.readouterr().out.split())
+    assert 'exit status: 0 ' in text
+    assert diverged in text
+    if module == 'ehs_bringup.launcher':
+        assert '130 / 143 stopped by SIGINT (Ctrl-C) / SIGTERM, also after the scenario' in text

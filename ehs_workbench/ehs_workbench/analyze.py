@@ -15,6 +15,15 @@ so the same run gives the same numbers all three ways. The tables are
 offline study's schema (``{scenario: {controller: result}, "meta": …}``); ``--plots`` draws
 :mod:`ehs_workbench.plots`. Several bags of the same scenario are overlaid in its figures; when
 one scenario and controller appear twice, the table and JSON keep the last one named.
+
+Each run's outcome is :func:`ehs_workbench.metrics.run_outcome` on the bag's position,
+tracked reference and command (the plant's truth may be missing from a bag: a rig has none,
+so a missing sample is not taken for a non-finite one): a diverged run says
+``diverged at t = … s`` in the table, ``outcome: diverged`` and ``diverged_at`` in the JSON,
+and is marked in the figures.
+
+Exit status: 0 every bag read; 1 some bags could not be read (the others are reported);
+2 no bag could be read; 6 (``EXIT_DIVERGED``) every bag read and a run diverged.
 """
 
 from __future__ import annotations
@@ -31,8 +40,8 @@ from ehs_runtime.version import add_version_argument
 from ehs_workbench.bag.errors import BagError, BagFormatError
 from ehs_workbench.bag.reader import find_bags
 from ehs_workbench.bag.run import BagRun, load_run
-from ehs_workbench.metrics import tracking_metrics
-from ehs_workbench.report import format_study, study_meta
+from ehs_workbench.metrics import run_outcome, tracking_metrics, with_outcome
+from ehs_workbench.report import diverged_text, format_study, study_meta
 
 __all__ = ['analyze', 'main', 'run_result', 'study_document']
 
@@ -41,8 +50,13 @@ def _log(message: str) -> None:
     print(f'[ehs_analyze] {message}', file=sys.stderr, flush=True)
 
 
+#: The signals of a bag that every analysed sample has (the outcome is judged on them).
+OUTCOME_SIGNALS = ('t', 'x1', 'x1d', 'r', 'u')
+
+
 def run_result(run: BagRun) -> dict[str, Any]:
-    """The metrics of one run in the offline study's schema (plus ``samples_missing``)."""
+    """The metrics of one run in the offline study's schema (plus ``samples_missing``), with
+    its ``outcome`` and ``diverged_at`` (a diverged run's metrics are None)."""
     s = run.signals
     result: dict[str, Any] = tracking_metrics(
         s['t'], s['x1'], s['x1d'], s['r'], s['u'], s['rho_paper'], run.scenario.windows
@@ -52,7 +66,9 @@ def run_result(run: BagRun) -> dict[str, Any]:
     result['samples_missing'] = run.samples_missing
     wall = run.custom_data.get('recorder_wall_s')
     result['wall_s'] = float(wall) if wall else None
-    return result
+    signals = {k: s[k] for k in OUTCOME_SIGNALS}
+    violations = int(run.counters.get('funnel_violations', 0) or 0)
+    return with_outcome(result, run_outcome(signals, run.controller, violations))
 
 
 def study_document(runs: Sequence[BagRun]) -> dict[str, Any]:
@@ -110,6 +126,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         'as JSON and draw the paper figures (PDF, SVG and 300-dpi PNG).',
     )
     add_version_argument(parser, 'ehs_workbench')
+    parser.epilog = (
+        'exit status: 0 every bag read; 1 some bags could not be read (the others are '
+        'reported); 2 no bag could be read; 6 every bag read and a run diverged (its rows say '
+        '"diverged at t = ... s", its JSON result has outcome: diverged; docs/reliability.md)'
+    )
     parser.add_argument('bags', nargs='+', metavar='BAG', help='bag folders, or folders of bags')
     parser.add_argument('--json', metavar='PATH', help='write the metrics (offline study schema)')
     parser.add_argument('--plots', metavar='DIR', help='draw the figures into this folder')
@@ -125,6 +146,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'ehs_analyze: error: {error}', file=sys.stderr)
     if not runs:
         return 2
+    from ehs_workbench.offline import EXIT_DIVERGED, diverged_runs
+
     print(format_study(doc))
     if args.json:
         from ehs_workbench.offline import write_json
@@ -136,9 +159,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         files = plot_runs(runs, args.plots)
         _log(f'drew {len(files)} figure files (PDF, SVG, PNG) in {args.plots}')
+    diverged = diverged_runs(doc)
+    for scenario, controller, at in diverged:
+        _log(f'{scenario} / {controller} {diverged_text(at)}')
     if errors:
         _log(f'{len(errors)} bag(s) skipped (see above)')
-    return 1 if errors else 0
+        return 1
+    return EXIT_DIVERGED if diverged else 0
 
 
 if __name__ == '__main__':

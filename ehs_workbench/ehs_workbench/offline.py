@@ -9,6 +9,10 @@ compared with sample by sample.
 Console script ``ehs_offline``::
 
     ehs_offline --scenario all --controller all --json results/offline.json
+
+A run that diverges (:func:`ehs_workbench.metrics.run_outcome`) is reported as such: its rows
+say ``diverged at t = … s`` instead of metrics, its JSON result has ``outcome: diverged`` and
+``diverged_at`` (its metrics null), and the command exits :data:`EXIT_DIVERGED` (6).
 """
 
 from __future__ import annotations
@@ -31,8 +35,14 @@ from ehs_runtime.model import x3_from_pressures
 from ehs_runtime.timebase import sample_time
 from ehs_runtime.version import add_version_argument
 from ehs_workbench.latency import CommandPath
-from ehs_workbench.metrics import tracking_metrics
-from ehs_workbench.report import format_study, study_meta
+from ehs_workbench.metrics import (
+    RunOutcome,
+    is_diverged,
+    run_outcome,
+    tracking_metrics,
+    with_outcome,
+)
+from ehs_workbench.report import diverged_text, format_study, study_meta
 from ehs_workbench.scenario import (
     BUILTIN_SCENARIOS,
     Scenario,
@@ -42,7 +52,30 @@ from ehs_workbench.scenario import (
 )
 from ehs_workbench.setup_loop import LoopParts, build_loop
 
-__all__ = ['RUN_FIELDS', 'RunRecord', 'expand_choices', 'main', 'run_offline', 'run_study']
+__all__ = [
+    'EXIT_DIVERGED',
+    'EXIT_HELP',
+    'RUN_FIELDS',
+    'RunRecord',
+    'diverged_runs',
+    'expand_choices',
+    'main',
+    'run_offline',
+    'run_study',
+]
+
+#: Exit code of ``ehs_offline``, ``ehs_launch``, ``ehs_analyze`` and ``ehs_study`` when a run
+#: diverged (its tables and JSON say when).
+EXIT_DIVERGED = 6
+
+#: The exit codes of ``ehs_offline`` (its ``--help`` epilog).
+EXIT_HELP = (
+    'exit status: 0 every run completed; 2 bad input (a scenario file, an option); '
+    f'{EXIT_DIVERGED} a run diverged (a state or the command non-finite, or |x1 - x1d| beyond '
+    '0.5 rad more than the reference travel and the initial error explain): its rows say '
+    '"diverged at t = ... s" and its JSON result has outcome: diverged and diverged_at '
+    '(docs/reliability.md)'
+)
 
 #: The per-sample signals a run records, all at t_k (u and u_applied: from t_k on).
 RUN_FIELDS = (
@@ -74,7 +107,8 @@ class RunRecord:
 
     ``controller_diagnostics`` is the controller's final
     :class:`~ehs_controller.controller.ControllerDiagnostics` (funnel restarts, output clamps,
-    …); it is not part of :meth:`result`.
+    …); it is not part of :meth:`result`. ``outcome``: the run's
+    :func:`~ehs_workbench.metrics.run_outcome` (``ok``, ``left_funnel`` or ``diverged``).
     """
 
     scenario: str
@@ -84,27 +118,27 @@ class RunRecord:
     counters: dict[str, int]
     wall_s: float
     controller_diagnostics: Any = None
+    outcome: RunOutcome | None = None
 
     def result(self) -> dict[str, Any]:
-        """The JSON form of this run (the offline study's schema)."""
-        return {**self.metrics, **self.counters, 'wall_s': self.wall_s}
+        """The JSON form of this run (the offline study's schema): metrics, counters,
+        ``wall_s``, ``outcome`` and ``diverged_at`` (a diverged run's metrics are None)."""
+        result = {**self.metrics, **self.counters, 'wall_s': self.wall_s}
+        return result if self.outcome is None else with_outcome(result, self.outcome)
 
 
 def run_offline(scenario: Scenario, controller: str, parts: LoopParts | None = None) -> RunRecord:
     """Run ``scenario`` with ``controller`` ('proposed', 'deso_bc', 'seso_bc').
 
     ``parts``: cores already built by :func:`~ehs_workbench.setup_loop.build_loop` (e.g.
-    wrapped for timing by ``bench/bench_offline.py``); default: built here.
+    wrapped for timing by ``bench/bench_offline.py``); default: built here. A plant whose
+    state became non-finite (the estimator refuses it) ends the run at that sample: the rows
+    from it on are NaN but their time, and the record's outcome is ``diverged``.
     """
     if parts is None:
         parts = build_loop(scenario, controller)
-    plant, estimator, planner, ctrl, reference = (
-        parts.plant,
-        parts.estimator,
-        parts.planner,
-        parts.controller,
-        parts.reference,
-    )
+    plant, estimator, planner = parts.plant, parts.estimator, parts.planner
+    ctrl, reference = parts.controller, parts.reference
     nominal = parts.nominal
     variant = VARIANTS[controller]
     tracked, x3_of = variant.tracked, variant.x3
@@ -117,48 +151,63 @@ def run_offline(scenario: Scenario, controller: str, parts: LoopParts | None = N
     # Real-time conditions (scenario key latency:); None keeps the loop exactly as it was.
     path = None if scenario.latency is None else CommandPath(scenario.latency, dt)
     wall0 = time.perf_counter()
-    for k in range(n):
-        t = sample_time(k, period)
-        y = plant.measure()
-        x3m = x3_from_pressures(y.p_a, y.p_b, nominal)
-        if k == 0:
-            est = estimator.reset(y.theta, x3m)
-        else:
-            est = estimator.step(y.theta, x3m, u_applied, dt)
-        ref = reference.at(t)
-        plan = planner.step(ref.position, ref.velocity, dt)
-        xd, xd_dot, xd_ddot = tracked(ref, plan)
-        x3_used = x3_of(x3m, est.x3_hat)
-        u = ctrl.step(t, xd, xd_dot, y.theta, est.x2_hat, x3_used, est.d1_hat, est.d2_hat, dt)
-        truth = plant.truth()
-        if path is None:
-            u_applied = plant.step(u, dt)
-        else:
-            path.submit(k, u)
-            u_applied = path.advance(plant, k)
-        rows[k] = (
-            t,
-            y.theta,
-            truth.x2,
-            truth.x3,
-            truth.d1,
-            truth.d2,
-            ref.position,
-            ref.velocity,
-            xd,
-            xd_dot,
-            xd_ddot,
-            x3m,
-            est.x2_hat,
-            est.d1_hat,
-            est.x3_hat,
-            est.d2_hat,
-            u,
-            u_applied,
-            rho_paper(t),
-        )
+    try:
+        for k in range(n):
+            t = sample_time(k, period)
+            y = plant.measure()
+            x3m = x3_from_pressures(y.p_a, y.p_b, nominal)
+            if k == 0:
+                est = estimator.reset(y.theta, x3m)
+            else:
+                est = estimator.step(y.theta, x3m, u_applied, dt)
+            ref = reference.at(t)
+            plan = planner.step(ref.position, ref.velocity, dt)
+            xd, xd_dot, xd_ddot = tracked(ref, plan)
+            x3_used = x3_of(x3m, est.x3_hat)
+            u = ctrl.step(t, xd, xd_dot, y.theta, est.x2_hat, x3_used, est.d1_hat, est.d2_hat, dt)
+            truth = plant.truth()
+            if path is None:
+                u_applied = plant.step(u, dt)
+            else:
+                path.submit(k, u)
+                u_applied = path.advance(plant, k)
+            rows[k] = (
+                t,
+                y.theta,
+                truth.x2,
+                truth.x3,
+                truth.d1,
+                truth.d2,
+                ref.position,
+                ref.velocity,
+                xd,
+                xd_dot,
+                xd_ddot,
+                x3m,
+                est.x2_hat,
+                est.d1_hat,
+                est.x3_hat,
+                est.d2_hat,
+                u,
+                u_applied,
+                rho_paper(t),
+            )
+    except ValueError:  # a core refused a non-finite input
+        if not _blank_diverged(plant, rows, k, period):
+            raise
     wall = time.perf_counter() - wall0
     return _record(scenario, controller, parts, rows, wall)
+
+
+def _blank_diverged(plant: Any, rows: np.ndarray, k: int, period_ns: int) -> bool:
+    """When the plant's state is non-finite (it diverged before sample ``k``): ``rows`` from
+    ``k`` on become NaN but their time, and True; else False (the error is a real one)."""
+    y, truth = plant.measure(), plant.truth()
+    if all(math.isfinite(v) for v in (y.theta, y.p_a, y.p_b, truth.x2, truth.x3)):
+        return False
+    rows[k:] = np.nan
+    rows[k:, 0] = [sample_time(j, period_ns) for j in range(k, len(rows))]
+    return True
 
 
 def _record(
@@ -183,8 +232,9 @@ def _record(
         'valve_saturations': int(plant.saturation_count),
         'samples': scenario.samples,
     }
+    outcome = run_outcome(signals, controller, counters['funnel_violations'])
     return RunRecord(
-        scenario.name, controller, signals, metrics, counters, wall, ctrl.diagnostics()
+        scenario.name, controller, signals, metrics, counters, wall, ctrl.diagnostics(), outcome
     )
 
 
@@ -207,6 +257,17 @@ def run_study(
             doc[scenario.name][controller] = record.result()
     doc['meta'] = study_meta(scenarios, source='offline')
     return records, doc
+
+
+def diverged_runs(doc: dict[str, Any]) -> list[tuple[str, str, float | None]]:
+    """(scenario, controller, diverged_at) of every diverged run of a study document."""
+    return [
+        (scenario, controller, result.get('diverged_at'))
+        for scenario, runs in doc.items()
+        if scenario != 'meta' and isinstance(runs, dict)
+        for controller, result in runs.items()
+        if isinstance(result, dict) and is_diverged(result)
+    ]
 
 
 def expand_choices(values: Sequence[str] | None, everything: Sequence[str]) -> list[str]:
@@ -252,6 +313,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog='ehs_offline',
         description='Run the closed loop (plant + estimator + planner + controller) in one '
         'process and print the paper metrics beside the paper tables.',
+        epilog=EXIT_HELP,
     )
     add_version_argument(parser, 'ehs_workbench')
     parser.add_argument(
@@ -286,7 +348,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.json:
         write_json(doc, args.json)
         print(f'[ehs_offline] wrote {args.json}', file=sys.stderr)
-    return 0
+    diverged = diverged_runs(doc)
+    for scenario, controller, at in diverged:
+        print(f'[ehs_offline] {scenario} / {controller} {diverged_text(at)}', file=sys.stderr)
+    return EXIT_DIVERGED if diverged else 0
 
 
 if __name__ == '__main__':

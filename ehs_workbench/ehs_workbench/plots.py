@@ -23,6 +23,12 @@ Nothing is clipped silently: an axis narrower than its data marks every excursio
 edge (▲/▼ in the run's colour); an error panel whose peaks are far above the bulk of the
 data switches to a symmetric-log scale (linear near zero), and says so.
 
+A run that diverged (:func:`ehs_workbench.metrics.run_outcome` on the signals
+:func:`ehs_workbench.analyze.run_result` judges) is drawn up to the sample before it
+diverged, not out to its astronomical values: a dotted vertical line in its colour marks the
+time on every panel, its legend entry says ``(diverged)`` and the legend's title
+``Proposed diverged at t = … s``.
+
 Drawing uses matplotlib's object API on the Agg canvas: headless, no pyplot state. Runs are
 anything with ``scenario``, ``controller``, ``signals`` and ``path`` (:class:`PlotRun`, e.g.
 :class:`ehs_workbench.bag.run.BagRun`).
@@ -32,6 +38,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -49,10 +56,13 @@ from matplotlib.ticker import (
 )
 
 from ehs_plant.defaults import load_plant_defaults
+from ehs_workbench.analyze import OUTCOME_SIGNALS
+from ehs_workbench.metrics import run_outcome
 from ehs_workbench.plot_style import FORMATS, figure_style, new_figure, save_figure, series_style
+from ehs_workbench.report import diverged_text
 from ehs_workbench.scenario import Scenario
 
-__all__ = ['FIGURES', 'FORMATS', 'PlotRun', 'draw', 'plot_runs', 'valve_limit']
+__all__ = ['FIGURES', 'FORMATS', 'PlotRun', 'diverged_at', 'draw', 'plot_runs', 'valve_limit']
 
 #: Figure kinds drawn per scenario, in file-name order.
 FIGURES = ('tracking', 'error', 'input', 'velocity', 'disturbance')
@@ -144,7 +154,7 @@ def _step_window(runs: Sequence[PlotRun]) -> tuple[float, float] | None:
     for run in runs:
         rt, x1, rr = run.signals['t'], run.signals['x1'], run.signals['r']
         after = (rt > t0) & (rt < end)
-        off = np.flatnonzero(after & ~(np.abs(x1 - rr) <= 0.02 * size))
+        off = np.flatnonzero(after & np.isfinite(x1) & ~(np.abs(x1 - rr) <= 0.02 * size))
         if off.size:
             settle = max(settle, float(rt[off[-1]]) - t0)
     width = min(max(1.5 * settle, 0.1), 1.0, end - t0)
@@ -558,11 +568,73 @@ def _ordered(runs: Sequence[PlotRun]) -> list[PlotRun]:
     return sorted(runs, key=lambda run: order.get(run.controller, len(order)))
 
 
+#: Signals of a run that depend on time only (the reference and the planner's output, the
+#: funnel): drawn whole for a diverged run too.
+_TIME_SIGNALS = ('t', 'r', 'r_dot', 'x1d', 'x1d_dot', 'x1d_ddot', 'planned', 'rho_paper')
+
+
+@dataclass(frozen=True)
+class _CutRun:
+    """A diverged run as drawn: its state signals blank (NaN) from the diverging sample on."""
+
+    path: Path
+    scenario: Scenario
+    controller: str
+    signals: Mapping[str, np.ndarray]
+
+
+def diverged_at(run: PlotRun) -> float | None:
+    """When ``run`` diverged [s] (None: it did not)."""
+    s = run.signals
+    return run_outcome({k: s[k] for k in OUTCOME_SIGNALS}, run.controller).diverged_at
+
+
+def _cut(run: PlotRun, at: float) -> _CutRun:
+    t = np.asarray(run.signals['t'])
+    k = int(np.searchsorted(t, at))
+    signals = {}
+    for name, values in run.signals.items():
+        values = np.asarray(values, dtype=float)
+        if name not in _TIME_SIGNALS:
+            values = values.copy()
+            values[k:] = np.nan
+        signals[name] = values
+    return _CutRun(run.path, run.scenario, run.controller, signals)
+
+
+def _mark_divergence(fig: Figure, marks: Sequence[tuple[str, float, Mapping[str, Any]]]) -> None:
+    """A dotted line at each diverged run's time on every panel; the legend's title says
+    who diverged when."""
+    for _name, at, style in marks:
+        for ax in fig.axes:
+            ax.axvline(at, color=style['color'], linestyle=':', linewidth=1.0, gid='diverged')
+    title = fig.legends[0].get_title()
+    notes = '; '.join(f'{name} {diverged_text(at)}' for name, at, _style in marks)
+    title.set_text(f'{title.get_text()}\n{notes}')
+
+
 def draw(kind: str, runs: Sequence[PlotRun]) -> Figure:
     """Figure ``kind`` (one of :data:`FIGURES`) of runs of one scenario, in the paper's
     controller order. Call it inside :func:`ehs_workbench.plot_style.figure_style`."""
     group = _ordered(runs)
-    return _DRAW[kind](group, _labels(group), _styles(group))
+    times = [diverged_at(run) for run in group]
+    labels = [
+        label if at is None else f'{label} (diverged)'
+        for label, at in zip(_labels(group), times, strict=True)
+    ]
+    drawn: list[PlotRun] = [
+        run if at is None else _cut(run, at) for run, at in zip(group, times, strict=True)
+    ]
+    styles = _styles(group)
+    fig = _DRAW[kind](drawn, labels, styles)
+    marks = [
+        (_LABELS.get(run.controller, run.controller), at, style)
+        for run, at, style in zip(group, times, styles, strict=True)
+        if at is not None
+    ]
+    if marks:
+        _mark_divergence(fig, marks)
+    return fig
 
 
 def plot_runs(runs: Sequence[PlotRun], folder: str | Path) -> list[Path]:

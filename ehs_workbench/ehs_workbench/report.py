@@ -3,7 +3,10 @@
 """Tables of a study: our metrics beside the paper's Tables 2 and 3, with the ratio.
 
 Shared by ``ehs_offline``, ``ehs_launch`` and ``ehs_analyze`` so the three print the same
-thing for the same numbers.
+thing for the same numbers. A diverged run (``outcome: diverged``,
+:func:`ehs_workbench.metrics.run_outcome`) has no figures: its rows say ``diverged at t = … s``
+and it is left out of the ratios. A number too large for its column is printed with an
+exponent, never with hundreds of digits.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from typing import Any
 from ehs_controller.variants import PAPER_TABLES
 from ehs_workbench.provenance import git_revision
 
-__all__ = ['PAPER_SCALE', 'format_study', 'study_meta']
+__all__ = ['PAPER_SCALE', 'diverged_text', 'format_study', 'study_meta']
 
 #: The paper reports errors in units of 1e-4 rad.
 PAPER_SCALE = 1e-4
@@ -37,10 +40,29 @@ def study_meta(scenarios: Sequence[Any], source: str, **extra: Any) -> dict[str,
     }
 
 
+#: A fixed-point cell longer than its column by more than this is printed with an exponent.
+_SPILL = 4
+
+
 def _fmt(value: Any, scale: float = 1.0, width: int = 9, digits: int = 4) -> str:
     if value is None:
         return '—'.rjust(width)
-    return f'{value / scale:{width}.{digits}f}'
+    text = f'{value / scale:{width}.{digits}f}'
+    return text if len(text) <= width + _SPILL else f'{value / scale:{width}.4g}'
+
+
+def _ratio(value: float) -> str:
+    text = f'{value:.2f}'
+    return text if len(text) <= 6 + _SPILL else f'{value:.3g}'
+
+
+def diverged_text(at: float | None) -> str:
+    """``diverged at t = 1.234 s`` (``diverged`` when the time is unknown)."""
+    return 'diverged' if at is None else f'diverged at t = {at:.3f} s'
+
+
+def _diverged(m: Mapping[str, Any]) -> bool:
+    return m.get('outcome') == 'diverged'
 
 
 def format_study(doc: Mapping[str, Any]) -> str:
@@ -57,6 +79,9 @@ def format_study(doc: Mapping[str, Any]) -> str:
             f'{"sigma":>8} | {"Me":>6} {"mu":>6} {"sigma":>6}'
         )
         for controller, m in runs.items():
+            if _diverged(m):
+                lines.append(_diverged_row(controller, m))
+                continue
             p = paper.get(controller)
             ours = [m.get('Me'), m.get('mu'), m.get('sigma')]
             row = f'{_LABELS.get(controller, controller):<10} '
@@ -74,6 +99,9 @@ def format_study(doc: Mapping[str, Any]) -> str:
             f'{"peak|u| V":>10} {"overshoot":>10} {"violations":>10}'
         )
         for controller, m in runs.items():
+            if _diverged(m):
+                lines.append(_diverged_row(controller, m))
+                continue
             lines.append(
                 f'{_LABELS.get(controller, controller):<10} '
                 + ' '.join(
@@ -90,15 +118,19 @@ def format_study(doc: Mapping[str, Any]) -> str:
     return '\n'.join(lines).lstrip('\n')
 
 
+def _diverged_row(controller: str, m: Mapping[str, Any]) -> str:
+    return f'{_LABELS.get(controller, controller):<10} {diverged_text(m.get("diverged_at"))}'
+
+
 def _controller_ratios(runs: Mapping[str, Any], paper: Mapping[str, Any]) -> list[str]:
     base = runs.get('proposed')
-    if not base:
+    if not base or _diverged(base):
         return []
     out = []
     for controller, m in runs.items():
-        if controller == 'proposed':
+        if controller == 'proposed' or _diverged(m):
             continue
-        ours = '/'.join(f'{m[k] / base[k]:.2f}' for k in ('Me', 'mu', 'sigma') if base.get(k))
+        ours = '/'.join(_ratio(m[k] / base[k]) for k in ('Me', 'mu', 'sigma') if base.get(k))
         text = f'{_LABELS.get(controller, controller)} {ours}'
         if controller in paper and 'proposed' in paper:
             theirs = '/'.join(

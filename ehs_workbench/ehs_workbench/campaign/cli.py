@@ -17,7 +17,8 @@ Stopped (Ctrl-C, a kill, a lost machine), it continues exactly with ``--resume``
 ``report`` prints the tables (Markdown), writes the JSON summary and draws the figures
 (:mod:`~ehs_workbench.campaign.report`).
 
-Exit codes: 0 done (failed runs are results, not errors), 2 bad input, 130 interrupted.
+Exit codes: 0 done (failed runs, diverged ones too, are results, not errors: each row records
+its outcome), 2 bad input, 130 interrupted.
 """
 
 from __future__ import annotations
@@ -152,6 +153,9 @@ def _parser() -> argparse.ArgumentParser:
         prog='ehs_campaign',
         description='Monte Carlo and one-factor-at-a-time robustness campaigns: every '
         'controller on the same drawn plants, on all local cores or a Dask cluster.',
+        epilog='exit status: 0 done (a run that diverged, left the funnel, raised or was lost '
+        'is a result: its row records the outcome); 2 bad input; 130 interrupted (continue '
+        'with --resume)',
     )
     add_version_argument(parser, 'ehs_workbench')
     sub = parser.add_subparsers(dest='command', required=True)

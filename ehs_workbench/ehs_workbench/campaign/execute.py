@@ -14,8 +14,11 @@ Outcome of a run (column ``outcome``; ``failed`` is every outcome but ``ok``):
 - ``lost``: the run killed its worker process every time it was tried (3 tries);
 - ``ok``: none of the above.
 
-The first that applies wins, in that order. A run is a pure function of its task: the same
-task gives the same row (but ``wall_s`` and ``worker``) on any worker.
+The first that applies wins, in that order. ``diverged``, ``left_funnel`` and ``ok`` are
+:func:`ehs_workbench.metrics.run_outcome`, the rule of every single run too (``ehs_offline``,
+``ehs_launch``, ``ehs_analyze``), with the campaign's bound. A campaign records the outcome
+and exits 0 (a diverged run is a result, not an error). A run is a pure function of its
+task: the same task gives the same row (but ``wall_s`` and ``worker``) on any worker.
 """
 
 from __future__ import annotations
@@ -33,11 +36,9 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from ehs_workbench.campaign.sampling import Draw, apply_draw, noise_seed
 from ehs_workbench.campaign.spec import Campaign
-from ehs_workbench.metrics import METRIC_KEYS
+from ehs_workbench.metrics import METRIC_KEYS, run_outcome
 from ehs_workbench.offline import run_offline
 from ehs_workbench.scenario import Scenario
 
@@ -61,7 +62,6 @@ DIAGNOSTIC_KEYS = ('funnel_restarts', 'nonfinite_outputs', 'invalid_inputs', 'ou
 #: Tries of a run whose worker process dies under it.
 MAX_ATTEMPTS = 3
 
-_STATE_SIGNALS = ('x1', 'x2', 'x3', 'u', 'u_applied')
 
 Row = dict[str, Any]
 
@@ -144,22 +144,19 @@ def run_task(task: RunTask) -> Row:
         row['outcome'] = 'raised'
         row['error'] = f'{type(exc).__name__}: {exc}'
     else:
-        s = record.signals
         row.update(record.metrics)
         row.update(record.counters)
         diag = record.controller_diagnostics
         row.update({k: int(getattr(diag, k)) for k in DIAGNOSTIC_KEYS})
-        with np.errstate(invalid='ignore', over='ignore'):
-            eps = np.abs(s['x1'] - s['x1d'])
-        finite = all(bool(np.isfinite(s[k]).all()) for k in _STATE_SIGNALS)
-        row['max_abs_eps1'] = float(np.max(eps)) if finite else math.inf
+        outcome = run_outcome(
+            record.signals,
+            task.controller,
+            record.counters['funnel_violations'],
+            bound=task.divergence_bound,
+        )
+        row['max_abs_eps1'] = outcome.max_abs_eps1
         row['sim_s'] = scenario.samples * scenario.period
-        if not finite or row['max_abs_eps1'] > task.divergence_bound:
-            row['outcome'] = 'diverged'
-        elif task.controller == 'proposed' and record.counters['funnel_violations'] > 0:
-            row['outcome'] = 'left_funnel'
-        else:
-            row['outcome'] = 'ok'
+        row['outcome'] = outcome.outcome
     row['failed'] = row['outcome'] != 'ok'
     row['wall_s'] = time.perf_counter() - wall0
     row['worker'] = _worker_name()
