@@ -179,7 +179,9 @@ def _case2_at_2ms(folder: Path) -> Path:
     return path
 
 
-def test_a_diverged_lockstep_run_says_when_and_exits_6(launch, tmp_path: Path):
+@pytest.mark.parametrize('record', [True, False], ids=['from the bag', 'no-record'])
+def test_a_diverged_lockstep_run_says_when_and_exits_6(launch, tmp_path: Path, record: bool):
+    """From the bag (the recorder) or, with ``--no-record``, from the launcher's monitor."""
     path = _case2_at_2ms(tmp_path)
     offline = run_offline(load_scenario(path), 'proposed')
     assert offline.outcome is not None
@@ -190,6 +192,7 @@ def test_a_diverged_lockstep_run_says_when_and_exits_6(launch, tmp_path: Path):
         _launcher(
             *('--scenario', str(path), '--controller', 'proposed'),
             *('--bag-dir', str(tmp_path / 'bags'), '--json', str(out)),
+            *(() if record else ('--no-record',)),
         ),
         'launch',
     )

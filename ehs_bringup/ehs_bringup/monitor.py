@@ -35,7 +35,7 @@ from ehs_runtime import contract, wire
 from ehs_runtime.diagnostics import unmatched_inputs
 from ehs_runtime.spinner import Spinner, make_spinner
 from ehs_runtime.timebase import aligned_stamps, stamp_time
-from ehs_workbench.metrics import tracking_metrics
+from ehs_workbench.metrics import run_outcome, tracking_metrics, with_outcome
 from ehs_workbench.scenario import Scenario
 from ehs_workbench.setup_loop import paper_rho
 
@@ -377,7 +377,7 @@ class Monitor:
         if tracked is None:
             tracked = self._series(contract.TOPIC_REFERENCE_PLANNED)
         cmd = self._series(contract.TOPIC_VALVE_COMMAND)
-        result = _tracking_result(self.scenario, enc, raw, tracked, cmd)
+        result = _tracking_result(self.scenario, self.controller, enc, raw, tracked, cmd)
         result['wall_s'] = self.wall_s
         return result
 
@@ -392,13 +392,15 @@ class Monitor:
 
 def _tracking_result(
     scenario: Scenario,
+    controller: str,
     enc: Mapping[int, Any],
     raw: Mapping[int, Any],
     tracked: Mapping[int, Any],
     cmd: Mapping[int, Any],
 ) -> dict[str, Any]:
     """:func:`~ehs_workbench.metrics.tracking_metrics` of the samples found in every series
-    (messages by stamp), with the count of samples found and missing."""
+    (messages by stamp), with the count of samples found and missing, and the run's outcome
+    (:func:`~ehs_workbench.metrics.run_outcome`: a diverged run has no metrics)."""
     stamps = aligned_stamps(enc, raw, tracked, cmd)
     origin = min(raw) if raw else 0  # the engagement (0 in lockstep)
     t = np.array([stamp_time(s - origin) for s in stamps])
@@ -411,7 +413,8 @@ def _tracking_result(
     result: dict[str, Any] = tracking_metrics(t, x1, x1d, r, u, rho, scenario.windows)
     result['samples'] = len(stamps)
     result['samples_missing'] = scenario.samples - len(stamps)
-    return result
+    signals = {'t': t, 'x1': x1, 'x1d': x1d, 'r': r, 'u': u}
+    return with_outcome(result, run_outcome(signals, controller))
 
 
 def _command_timing(raw: Mapping[str, Sequence[bytes]], period_ns: int) -> dict[str, Any]:
