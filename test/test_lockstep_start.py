@@ -247,24 +247,17 @@ GRAPH_DURATION = 0.1  # [s]: 100 samples of case 1
     'hop',
     [
         pytest.param(contract.TOPIC_PRESSURE_B, id='plant-pressure_b'),
-        pytest.param(
-            contract.TOPIC_VALVE_COMMAND,
-            id='controller-valve_command',
-            marks=pytest.mark.xfail(
-                raises=AssertionError,
-                strict=True,
-                reason='known defect (docs/reliability.md §8): the estimator and the planner '
-                'count a resent sample they have used as stale, so a first command lost on '
-                'its way is never sent again',
-            ),
-        ),
+        pytest.param(contract.TOPIC_VALVE_COMMAND, id='controller-valve_command'),
     ],
 )
 def test_the_lockstep_graph_recovers_a_first_sample_lost_on_a_hop(
     launch, make_node, tmp_path: Path, hop: str
 ):
     """The four loop nodes, their sample 0 lost on one hop (a relay in this process drops
-    the first message): the run completes and equals the offline run."""
+    the first message): the run completes and equals the offline run. A lost pressure is
+    made up by the resent sample itself; a lost command by the estimator, the planner and
+    the controller answering the resent sample they have already answered once more, with
+    the same bytes (their cores do not step again: the offline comparison would fail)."""
     scenario = replace(load_scenario('case1'), duration=GRAPH_DURATION)
     params = write_params_file(node_parameters(scenario, CONTROLLER), tmp_path / 'params.yaml')
     producer, msg_type = HOPS[hop]

@@ -14,6 +14,10 @@ The law is :class:`~ehs_controller.controller.BacksteppingController`, wired per
 ``mode: lockstep`` (default): once ``estimate`` and the tracked reference are held **at the
 same stamp** ``t_k`` it computes ``u = controller.step(t_k, x1d, ẋ1d, x1, x̂2, x3, d̂1, d̂2, T)``
 and publishes ``valve/command`` (JointState ``servo_valve``, ``effort [u]``) stamped ``t_k``.
+Inputs for an answered sample are stale, but for a resend in lockstep: estimate and
+reference of the last answered sample once more, equal to those used (the plant resent it,
+docs/topic_contract.md, *Resend*), are answered with the last command again, the same bytes,
+without stepping the core (counted as ``answered_again``).
 ``mode: realtime``: the estimate and the reference carry the actuator's stamps (the planner
 steps on them too, docs/realtime.md), so they are matched by stamp as in lockstep. Before
 the engagement (:mod:`ehs_runtime.engagement`, parameter ``engage_stamp``) each estimate is
@@ -181,6 +185,11 @@ class ControllerNode(Node):
         self._T = round(self._dt * NS_PER_S)
         self._last_step: int | None = None  # realtime: stamp of the last core step
         self.gaps = self.standby_commands = self.late_samples = 0
+        # Lockstep: the inputs and the command of the last sample answered, and the parts
+        # of it received once more since (a resend).
+        self._answered: tuple[tuple, tuple, bytes] | None = None
+        self._again = 0
+        self.answered_again = 0
 
         self.commands = self.unmatched = self.bad_messages = self.funnel_restart_requests = 0
         self._invalid_seen = self._invalid_inputs_seen = 0
@@ -219,6 +228,9 @@ class ControllerNode(Node):
             if late:
                 self.late_samples += 1  # answering it would apply a stale command
                 return
+        if t == join.last and self._lockstep:
+            self._resent(0, tuple(values))
+            return
         rec = join.put(t, 0, values)
         if rec is not None and rec[2] == _BOTH:
             join.take(t)
@@ -229,10 +241,26 @@ class ControllerNode(Node):
         xd = positions[0] if positions else _NAN
         xd_dot = velocities[0] if velocities else _NAN
         join = self._join
+        if t == join.last and self._lockstep:
+            self._resent(1, (xd, xd_dot))
+            return
         rec = join.put(t, 1, (xd, xd_dot))
         if rec is not None and rec[2] == _BOTH:
             join.take(t)
             self._command(t, xd, xd_dot, rec[0])
+
+    def _resent(self, index: int, value: tuple) -> None:
+        """Lockstep: part ``index`` of the sample last answered, once more (the plant resent
+        it). With both parts again, equal to those used, the last command is published
+        again, the same bytes (the core does not step); anything else is stale."""
+        if self._answered is None or value != self._answered[index]:
+            self._join.stale += 1
+            return
+        self._again |= 1 << index
+        if self._again == _BOTH:
+            self._again = 0
+            self._publish_raw(self._answered[2])
+            self.answered_again += 1
 
     def _on_setpoint(self, value: float) -> None:
         if math.isfinite(value) and self.controller.request_funnel_restart():
@@ -298,8 +326,12 @@ class ControllerNode(Node):
         if ctrl.steps != steps:  # a valid step: the core's states are at t now
             self._last_step = t
         self._join.used(t)
-        self._publish_raw(self._encode(t, u))
+        data = self._encode(t, u)
+        self._publish_raw(data)
         self.commands += 1
+        if self._lockstep:  # what a resend of this sample is answered with again
+            self._answered = (tuple(values), (xd, xd_dot), data)
+            self._again = 0
         invalid = ctrl.invalid_inputs + ctrl.nonfinite_outputs
         if invalid != self._invalid_seen:
             what = 'output' if ctrl.invalid_inputs == self._invalid_inputs_seen else 'input'
@@ -367,6 +399,8 @@ class ControllerNode(Node):
             'unmatched_samples': self.unmatched,
             'bad_messages': self.bad_messages,
         }
+        if self._lockstep:
+            values['answered_again'] = self.answered_again
         if not self._lockstep:
             values['engaged_at_ns'] = (
                 -1 if self.engagement.origin is None else self.engagement.origin

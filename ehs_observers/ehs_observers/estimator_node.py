@@ -21,10 +21,14 @@ Faults: a non-finite input or estimate, or a sample whose inputs never complete 
 sample still pending when a newer one completes) gives no estimate for that sample, an error
 on the log (throttled) and diagnostics ERROR; the controller then sends nothing for it and
 the plant's watchdog makes the valve safe. Inputs stamped at or before the last estimated
-sample are stale: counted and ignored. Before the first step (a real-time graph starting
-while the plant already runs) incomplete samples are only a warning. A sample with only its
-``valve/applied`` is one that the actuator superseded (it fell behind and answered a newer
-one): counted as ``superseded_samples``, and the next estimate spans the gap.
+sample are stale: counted and ignored, but for a resend: the sensors of the last estimated
+sample once more, all three equal to those used (the lockstep plant publishes an unanswered
+sample again, docs/topic_contract.md, *Resend*), are answered with the last estimate again,
+the same bytes, without stepping the observers (counted as ``answered_again``).
+Before the first step (a real-time graph starting while the plant already runs) incomplete
+samples are only a warning. A sample with only its ``valve/applied`` is one that the actuator
+superseded (it fell behind and answered a newer one): counted as ``superseded_samples``, and
+the next estimate spans the gap.
 
 Messages are read and written as serialized CDR with :mod:`ehs_runtime.wire`: rclpy's message
 conversion would be most of the per-message cost of this loop.
@@ -163,6 +167,11 @@ class EstimatorNode(Node):
         self._switches: dict[int, tuple[float, float, float]] = {}
         self._previous: tuple[float, float] = (_NAN, _NAN)
         self.switched_periods = 0
+        # The sensors and the estimate of the last sample estimated, and the parts of it
+        # received once more since (a resend).
+        self._answered: tuple[float, float, float, bytes] = (_NAN, _NAN, _NAN, b'')
+        self._again = 0
+        self.answered_again = 0
 
         self._status = StatusRule(
             '{new} samples without estimate',
@@ -216,9 +225,25 @@ class EstimatorNode(Node):
         self.malformed_inputs += 1
 
     def _put(self, t: int, index: int, value: float) -> None:
+        if t == self._join.last:
+            self._resent(index, value)
+            return
         rec = self._join.put(t, index, value)
         if rec is not None and rec[4] & self._need == self._need:
             self._complete(t)
+
+    def _resent(self, index: int, value: float) -> None:
+        """Part ``index`` of the sample last estimated, once more (the lockstep plant resent
+        it). Its three sensors again, equal to those used, publish the last estimate again,
+        the same bytes (the observers do not step); anything else is stale."""
+        if index == 3 or value != self._answered[index]:
+            self._join.stale += 1
+            return
+        self._again |= 1 << index
+        if self._again == _SENSORS:
+            self._again = 0
+            self._publish_raw(self._answered[3])
+            self.answered_again += 1
 
     # -- one sample ---------------------------------------------------------------------
 
@@ -263,8 +288,11 @@ class EstimatorNode(Node):
         join.used(t)
         self._previous = (x1, x3)
         self._need = _COMPLETE
-        self._publish_raw(self._encode(t, x1, x3, x2_hat, d1_hat, x3_hat, d2_hat))
+        data = self._encode(t, x1, x3, x2_hat, d1_hat, x3_hat, d2_hat)
+        self._publish_raw(data)
         self.estimates += 1
+        self._answered = (x1, p_a, p_b, data)
+        self._again = 0
         self._last_wall_ns = time.monotonic_ns()
         if self._fault:
             self._fault = ''
@@ -320,6 +348,7 @@ class EstimatorNode(Node):
             'nonfinite_estimates': self.nonfinite_estimates,
             'stale_inputs': self.stale_inputs,
             'duplicate_inputs': self.duplicate_inputs,
+            'answered_again': self.answered_again,
             'malformed_inputs': self.malformed_inputs,
             'gaps': self.gaps,
             'switched_periods': self.switched_periods,

@@ -15,7 +15,9 @@ offline loop computes it (``sample_time(k, T)``), and ``T`` is the parameter ``p
 
 - ``mode: lockstep`` (default): ``t_k`` is each ``/clock`` message of the simulated plant (no
   sim-time timers: rclpy's drop ticks). Clock stamps off the sample grid or not after the
-  last one are counted and ignored.
+  last one are counted and ignored, but for the last one once more (the plant resent an
+  unanswered sample, docs/topic_contract.md, *Resend*): it is answered with the same
+  references again, the same bytes, without stepping the filter (``answered_again``).
 - ``mode: realtime``: ``t_k`` is each ``encoder`` stamp of the actuator (the node owns no
   clock, docs/realtime.md). Nothing is published before the engagement
   (:mod:`ehs_runtime.engagement`, parameter ``engage_stamp``); at the first sample at or after
@@ -191,6 +193,8 @@ class PlannerNode(Node):
         self.setpoints = 0
         self.rejected_setpoints = 0
         self._last_t = -1
+        self._answered: tuple[bytes, bytes] | None = None  # the last sample's references
+        self.answered_again = 0  # lockstep: resent samples answered once more
         self._status = StatusRule(
             anomalies={
                 'off_grid_clock': 'off-grid /clock stamps',
@@ -221,21 +225,33 @@ class PlannerNode(Node):
 
     # -- samples ------------------------------------------------------------------------
 
-    def _newer_sample(self, read: Callable[[bytes], _Fields], buf: bytes) -> _Fields | None:
+    def _newer_sample(
+        self, read: Callable[[bytes], _Fields], buf: bytes, resend: bool = False
+    ) -> _Fields | None:
         """The fields (stamp first) of a clock or encoder message that is well formed and
-        newer than the last sample; ``None`` (counted as malformed or stale) otherwise."""
+        newer than the last sample; ``None`` (counted as malformed or stale) otherwise.
+
+        With ``resend`` (lockstep), the stamp of the last sample once more (the plant resent
+        it) is answered again with that sample's references, the same bytes (the filter does
+        not step), and counted in ``answered_again``."""
         try:
             fields = read(buf)
         except wire.MalformedMessageError:
             self.malformed_clock += 1
             return None
         if fields[0] <= self._last_t:
-            self.stale_clock += 1
+            if resend and fields[0] == self._last_t and self._answered:
+                raw, planned = self._answered
+                self._publish_raw_ref(raw)
+                self._publish_planned(planned)
+                self.answered_again += 1
+            else:
+                self.stale_clock += 1
             return None
         return fields
 
     def _on_clock(self, buf: bytes) -> None:
-        fields = self._newer_sample(_clock_fields, buf)
+        fields = self._newer_sample(_clock_fields, buf, resend=True)
         if fields is None:
             return
         t_ns = fields[0]
@@ -291,9 +307,12 @@ class PlannerNode(Node):
         ref = self.reference.at(t)
         plan = self.planner.step(ref.position, ref.velocity, dt)
         encode = self._encode
-        self._publish_raw_ref(encode(t_ns, ref.position, ref.velocity, ref.acceleration))
-        self._publish_planned(encode(t_ns, plan.position, plan.velocity, plan.acceleration))
+        raw = encode(t_ns, ref.position, ref.velocity, ref.acceleration)
+        planned = encode(t_ns, plan.position, plan.velocity, plan.acceleration)
+        self._publish_raw_ref(raw)
+        self._publish_planned(planned)
         self.steps += 1
+        self._answered = (raw, planned)
 
     def _set_settings(self, settings: PlannerNodeSettings) -> None:
         """A run-time change of ``reference`` (at a sample boundary)."""
@@ -350,6 +369,7 @@ class PlannerNode(Node):
         if self._lockstep:
             values['last_stamp_ns'] = self._last_t
             values['off_grid_clock'] = self.off_grid
+            values['answered_again'] = self.answered_again
         else:
             values['overruns'] = self.overruns
             values['engaged_at_ns'] = (
