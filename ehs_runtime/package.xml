@@ -20,6 +20,7 @@
   <exec_depend>trajectory_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
   <test_depend>domain_coordinator</test_depend>
 
   <export>

@@ -36,7 +36,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Mapping
+import sys
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any, ClassVar, TypeVar
 
 from ehs_runtime.errors import ParameterError
@@ -50,6 +51,7 @@ __all__ = [
     'as_finite',
     'check_period',
     'field_specs',
+    'key_list',
     'mode_param',
     'param',
     'period_param',
@@ -60,6 +62,9 @@ P = TypeVar('P', bound='Params')
 #: The field types a parameter may have (the ROS parameter types).
 KINDS: dict[str, type] = {'float': float, 'int': int, 'bool': bool, 'str': str}
 
+#: The range of a ROS integer parameter, and the largest finite double.
+_INT64 = (-(2**63), 2**63 - 1)
+_FLOAT_MAX = sys.float_info.max
 _YAML_HINT = ' (in YAML write floats with a dot and a signed exponent, e.g. 1.0e+5)'
 
 
@@ -74,6 +79,13 @@ class FieldError(ParameterError):
         self.requirement = requirement
         self.value = value
         super().__init__(f'{name} {requirement}, got {value!r}')
+
+
+def key_list(keys: Iterable[Any]) -> str:
+    """Keys of a YAML mapping for a one-line message: sorted, comma-separated, a key that
+    is not a printable string (a newline in it, a number) in its ``repr``."""
+    names = {k if isinstance(k, str) and k.isprintable() else repr(k) for k in keys}
+    return ', '.join(sorted(names))
 
 
 def _fmt(bound: float, kind: type) -> str:
@@ -147,6 +159,12 @@ class Spec:
         if not self._admits(value, kind):
             hint = _YAML_HINT if isinstance(value, str) and kind is float else ''
             raise FieldError(name, self.requirement(kind) + hint, value)
+        if kind is int and not _INT64[0] <= value <= _INT64[1]:
+            raise FieldError(name, 'must fit a 64-bit signed integer (a ROS integer)', value)
+        if kind is float and isinstance(value, int) and not -_FLOAT_MAX <= value <= _FLOAT_MAX:
+            raise FieldError(
+                name, self.requirement(kind) + ' (beyond the range of a double)', value
+            )
         if self.rule is not None:
             self.rule(name, value)
         return float(value) if kind is float else value
@@ -280,7 +298,7 @@ class Params:
         unknown = set(keys) - set(cls.field_names())
         if unknown:
             raise ParameterError(
-                f'unknown {cls.what} parameter(s): {", ".join(sorted(map(str, unknown)))} '
+                f'unknown {cls.what} parameter(s): {key_list(unknown)} '
                 f'(known: {", ".join(cls.field_names())})'
             )
 

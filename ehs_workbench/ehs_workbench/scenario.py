@@ -27,6 +27,7 @@ scenario, named by its file name (:func:`shipped_scenarios`, ``ehs_offline --lis
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,6 +36,7 @@ from typing import Any
 from ehs_plant.simulator import Disturbance, PlantConfig
 from ehs_runtime.config import config_dir, load_yaml, section
 from ehs_runtime.errors import ConfigError, ParameterError
+from ehs_runtime.params import key_list
 from ehs_runtime.timebase import SampledRun, period_ns
 from ehs_workbench.latency import LatencyParams
 
@@ -103,21 +105,22 @@ class Scenario(SampledRun):
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], source: str = '<mapping>') -> Scenario:
         """Build from the mapping under ``scenario:``."""
+        if not isinstance(data, Mapping):
+            raise ParameterError(f'{source}: a scenario must be a mapping, got {data!r:.80}')
         unknown = set(data) - _KEYS
         if unknown:
-            raise ParameterError(
-                f'{source}: unknown scenario key(s): {", ".join(sorted(unknown))}'
-            )
+            raise ParameterError(f'{source}: unknown scenario key(s): {key_list(unknown)}')
         if 'reference' not in data or not isinstance(data['reference'], Mapping):
             raise ParameterError(f'{source}: a scenario needs a reference mapping')
-        metrics = section(data, 'metrics', source)
-        windows = tuple((float(lo), float(hi)) for lo, hi in metrics.get('windows', []))
+        for key in ('name', 'description'):
+            if data.get(key) is not None and not isinstance(data[key], str):
+                raise ParameterError(f'{source}: scenario {key} must be a string')
         try:
             return cls(
-                name=str(data.get('name', Path(source).stem)),
-                description=str(data.get('description', '')),
-                duration=float(data.get('duration', 10.0)),
-                period=float(data.get('period', 1.0e-3)),
+                name=data.get('name') or Path(source).stem,
+                description=data.get('description') or '',
+                duration=_number(data.get('duration', 10.0), 'duration'),
+                period=_number(data.get('period', 1.0e-3), 'period'),
                 reference=dict(data['reference']),
                 disturbance=Disturbance.from_mapping(section(data, 'disturbance', source)),
                 plant=PlantConfig.from_mapping(section(data, 'plant', source)),
@@ -125,7 +128,7 @@ class Scenario(SampledRun):
                 planner=section(data, 'planner', source),
                 observers=section(data, 'observers', source),
                 controller=section(data, 'controller', source),
-                windows=windows,
+                windows=_windows(section(data, 'metrics', source).get('windows', [])),
                 source=source,
                 latency=(
                     LatencyParams.from_mapping(section(data, 'latency', source))
@@ -133,8 +136,26 @@ class Scenario(SampledRun):
                     else None
                 ),
             )
-        except (TypeError, ValueError) as exc:
-            raise ParameterError(f'{source}: {exc}') from exc
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise ParameterError(f'{source}: {exc}') from None
+
+
+def _number(value: Any, what: str) -> float:
+    """A number of the scenario as a float (a bool is not a number)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        raise ParameterError(f'scenario {what} must be a positive number, got {value!r:.80}')
+    if isinstance(value, int) and not -sys.float_info.max <= value <= sys.float_info.max:
+        raise ParameterError(f'scenario {what} must be a number, got an integer beyond a double')
+    return float(value)
+
+
+def _windows(raw: Any) -> tuple[tuple[float, float], ...]:
+    """``metrics.windows``: a list of ``[lo, hi]`` pairs of numbers."""
+    if not isinstance(raw, (list, tuple)) or not all(
+        isinstance(pair, (list, tuple)) and len(pair) == 2 for pair in raw
+    ):
+        raise ParameterError(f'metrics windows must be a list of [lo, hi] pairs, got {raw!r:.80}')
+    return tuple((_number(lo, 'window end'), _number(hi, 'window end')) for lo, hi in raw)
 
 
 def scenarios_dir() -> Path:
@@ -151,17 +172,32 @@ def scenario_path(name_or_path: str | Path) -> Path:
     """A shipped scenario name (``case1``) or a path to a scenario YAML."""
     path = Path(name_or_path)
     if path.suffix in ('.yaml', '.yml'):
-        if not path.is_file():
-            problem = 'is not a file' if path.exists() else 'not found'
+        if not _is_file(path):
+            problem = 'is not a file' if _exists(path) else 'not found'
             raise ConfigError(f'scenario file {path} {problem}')
         return path
     builtin = scenarios_dir() / f'{name_or_path}.yaml'
-    if not builtin.is_file():
+    if not _is_file(builtin):
         raise ConfigError(
             f'unknown scenario {name_or_path!r}: give a YAML path or one of the shipped '
             f'scenarios: {", ".join(shipped_scenarios())}'
         )
     return builtin
+
+
+def _is_file(path: Path) -> bool:
+    """``path.is_file()``, False for a name the system refuses (too long, NUL, …)."""
+    try:
+        return path.is_file()
+    except (OSError, ValueError):
+        return False
+
+
+def _exists(path: Path) -> bool:
+    try:
+        return path.exists()
+    except (OSError, ValueError):
+        return False
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:

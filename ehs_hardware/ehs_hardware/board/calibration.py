@@ -17,13 +17,15 @@ same numbers a driver turns codes into SI.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+import sys
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
 from ehs_runtime.config import config_path, load_yaml, section
 from ehs_runtime.errors import ConfigError
+from ehs_runtime.params import key_list
 
 __all__ = [
     'BoardCalibration',
@@ -35,6 +37,10 @@ __all__ = [
 ]
 
 
+#: The range of the frames' 32-bit signed codes (encoder counts, ADC and DAC codes).
+_I32 = (-(2**31), 2**31 - 1)
+
+
 def round_half_up(x: float) -> int:
     """Nearest integer, ties towards +∞ (``floor(x + 0.5)``)."""
     return math.floor(x + 0.5)
@@ -43,22 +49,37 @@ def round_half_up(x: float) -> int:
 def _number(where: str, name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(f'{where}.{name} must be a number, got {value!r}')
+    if isinstance(value, int) and not -sys.float_info.max <= value <= sys.float_info.max:
+        raise ConfigError(f'{where}.{name} must be finite, got an integer beyond a double')
     if not math.isfinite(value):
         raise ConfigError(f'{where}.{name} must be finite, got {value!r}')
     return float(value)
 
 
 def _integer(where: str, name: str, value: Any) -> int:
+    """An integer code: it must fit the frames' 32-bit signed fields."""
     if isinstance(value, bool) or not isinstance(value, int):
         raise ConfigError(f'{where}.{name} must be an integer, got {value!r}')
+    if not _I32[0] <= value <= _I32[1]:
+        raise ConfigError(
+            f"{where}.{name} = {value} does not fit the frames' 32-bit codes "
+            f'[{_I32[0]}, {_I32[1]}]'
+        )
     return value
+
+
+def _finite_over_codes(where: str, what: str, convert: Callable[[int], float]) -> None:
+    """Refuse a calibration that turns a 32-bit code into inf (a value too large or small)."""
+    for code in _I32:
+        if not math.isfinite(convert(code)):
+            raise ConfigError(f'{where}: {what} of code {code} is not finite: out of range')
 
 
 def _keys(cls: type, values: Mapping[str, Any], where: str) -> None:
     names = [f.name for f in fields(cls)]
-    unknown = sorted(set(values) - set(names))
+    unknown = set(values) - set(names)
     if unknown:
-        raise ConfigError(f'{where}: unknown key(s) {", ".join(unknown)}')
+        raise ConfigError(f'{where}: unknown key(s) {key_list(unknown)}')
     missing = [n for n in names if n not in values]
     if missing:
         raise ConfigError(f'{where}: missing key(s) {", ".join(missing)}')
@@ -81,7 +102,9 @@ class EncoderCalibration:
         direction = _integer(where, 'direction', values['direction'])
         if direction not in (1, -1):
             raise ConfigError(f'{where}.direction must be 1 or -1, got {direction}')
-        return cls(resolution, _integer(where, 'zero_count', values['zero_count']), direction)
+        out = cls(resolution, _integer(where, 'zero_count', values['zero_count']), direction)
+        _finite_over_codes(where, 'the angle', out.to_rad)
+        return out
 
     def to_rad(self, counts: int) -> float:
         return self.direction * self.resolution * (counts - self.zero_count)
@@ -104,7 +127,9 @@ class PressureCalibration:
         gain = _number(where, 'gain', values['gain'])
         if gain == 0.0:
             raise ConfigError(f'{where}.gain must be non-zero Pa/count')
-        return cls(gain, _number(where, 'offset', values['offset']))
+        out = cls(gain, _number(where, 'offset', values['offset']))
+        _finite_over_codes(where, 'the pressure', out.to_pa)
+        return out
 
     def to_pa(self, adc: int) -> float:
         return self.gain * adc + self.offset
@@ -158,6 +183,9 @@ class ValveCalibration:
                     f'{where}.{name} = {getattr(out, name)} V maps to DAC code {code:.1f}, '
                     f'outside [{out.dac_min}, {out.dac_max}]'
                 )
+        for code in (out.dac_min, out.dac_max):
+            if not math.isfinite(out.to_command(code)):
+                raise ConfigError(f'{where}: DAC code {code} maps to a voltage out of range')
         return out
 
     @property

@@ -12,6 +12,7 @@ from typing import Any
 
 from ehs_runtime.config import config_path, load_yaml, section
 from ehs_runtime.errors import ConfigError, ParameterError
+from ehs_runtime.params import key_list
 
 __all__ = ['BoardSettings', 'DacUpdate', 'load_board_settings', 'parse_board_address']
 
@@ -46,9 +47,9 @@ class BoardSettings:
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any], where: str = 'board') -> BoardSettings:
         known = {'host', 'port', 'dac_update', 'watchdog_ms', 'max_command_age'}
-        unknown = sorted(set(values) - known)
+        unknown = set(values) - known
         if unknown:
-            raise ConfigError(f'{where}: unknown key(s) {", ".join(unknown)}')
+            raise ConfigError(f'{where}: unknown key(s) {key_list(unknown)}')
         d = cls()
         host = values.get('host', d.host)
         port = values.get('port', d.port)

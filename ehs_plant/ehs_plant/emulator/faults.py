@@ -18,7 +18,7 @@ from typing import Any, ClassVar
 
 from ehs_runtime.config import load_yaml, section
 from ehs_runtime.errors import ConfigError, ParameterError
-from ehs_runtime.params import Params, param
+from ehs_runtime.params import Params, key_list, param
 
 __all__ = ['FaultPlan', 'load_fault_plan']
 
@@ -83,8 +83,12 @@ class FaultPlan(Params):
 
 
 def load_fault_plan(path: str | Path, overrides: Mapping[str, Any]) -> FaultPlan:
-    """A fault YAML (keys at the top level or under ``faults:``) with ``overrides`` on top."""
+    """A fault YAML (keys at the top level or under ``faults:``, not both) with ``overrides``
+    on top."""
     data = load_yaml(path)
+    if 'faults' in data and len(data) > 1:
+        others = key_list(k for k in data if k != 'faults')
+        raise ConfigError(f'{path}: keys beside `faults:` ({others}): put them under it')
     values = section(data, 'faults', path) if 'faults' in data else dict(data)
     values.update(overrides)
     try:

@@ -140,8 +140,8 @@ def run_custom_data(
 def plant_parameters(params_yaml: str) -> dict[str, Any]:
     """The plant node's ``ros__parameters`` in a ``--params-file`` text ({} if absent)."""
     try:
-        doc = yaml.safe_load(params_yaml) if params_yaml else None
-    except yaml.YAMLError:
+        doc = yaml.safe_load(params_yaml) if isinstance(params_yaml, str) and params_yaml else None
+    except (yaml.YAMLError, RecursionError):
         return {}
     if not isinstance(doc, dict):
         return {}

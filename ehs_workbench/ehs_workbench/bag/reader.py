@@ -93,15 +93,33 @@ def read_metadata(path: str | Path) -> dict[str, Any]:
         )
     try:
         data = yaml.safe_load(meta.read_text(encoding='utf-8'))
-        return dict(data['rosbag2_bagfile_information'])
-    except (yaml.YAMLError, KeyError, TypeError) as exc:
-        raise BagFormatError(f'{meta}: not a rosbag2 metadata file ({exc})') from None
+        info = data['rosbag2_bagfile_information']
+    except (yaml.YAMLError, KeyError, TypeError, ValueError, RecursionError, OSError) as exc:
+        why = ' '.join(str(exc).split()) or type(exc).__name__
+        raise BagFormatError(f'{meta}: not a rosbag2 metadata file ({why:.200})') from None
+    if not isinstance(info, dict):
+        raise BagFormatError(f'{meta}: rosbag2_bagfile_information is not a mapping')
+    out = dict(info)
+    if 'custom_data' in info:
+        out['custom_data'] = _custom_data(info['custom_data'], meta)
+    return out
+
+
+def _custom_data(custom: Any, meta: Path) -> dict[str, str]:
+    """``custom_data`` as strings (YAML reads an unquoted ``200`` as a number)."""
+    if custom is None:
+        return {}
+    scalar = (str, int, float)
+    if not isinstance(custom, dict) or not all(
+        isinstance(k, scalar) and isinstance(v, (*scalar, type(None))) for k, v in custom.items()
+    ):
+        raise BagFormatError(f'{meta}: custom_data must map strings to strings')
+    return {str(k): '' if v is None else str(v) for k, v in custom.items()}
 
 
 def _raw_messages(path: Path, topics: Sequence[str]) -> Iterator[tuple[str, str, bytes]]:
     """``(topic, type, CDR bytes)`` of ``topics`` (absolute names) in log-time order."""
     from rosbags.rosbag2 import Reader
-    from rosbags.rosbag2.errors import ReaderError
 
     try:
         with Reader(path) as reader:
@@ -110,7 +128,10 @@ def _raw_messages(path: Path, topics: Sequence[str]) -> Iterator[tuple[str, str,
                 yield conn.topic, conn.msgtype, raw
     except FileNotFoundError as exc:
         raise BagFormatError(f'{path}: {exc}') from None
-    except (ReaderError, OSError, EOFError, ValueError) as exc:  # a file cut short, or not MCAP
+    # A file cut short or not MCAP (ReaderError, OSError, EOFError, ValueError), and what
+    # rosbags raises on a metadata.yaml or an MCAP summary holding values of the wrong type
+    # or size (TypeError, AttributeError, KeyError, IndexError, struct.error, zstd errors).
+    except Exception as exc:  # noqa: BLE001 - every one of them is a damaged bag
         raise BagFormatError(
             f'{path}: cannot be read ({" ".join(str(exc).split())}); if the recording was cut '
             f'short, `ehs_bag_recover {path}` salvages what it holds'
@@ -184,10 +205,12 @@ class BagTopics:
         ``(position, velocity, acceleration)`` (``reference/*``) or the named entries in
         contract order (``estimate``, ``sim/truth``; NaN for a name the message lacks).
     counters : last values reported on ``/diagnostics`` (see :data:`COUNTER_KEYS`).
+    counts : messages read per topic (absolute names; those series and ``/diagnostics``).
     """
 
     series: dict[str, dict[int, Any]]
     counters: dict[str, int] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
 
 
 def read_topics(path: str | Path, namespace: str = contract.NAMESPACE) -> BagTopics:
@@ -200,28 +223,38 @@ def read_topics(path: str | Path, namespace: str = contract.NAMESPACE) -> BagTop
     series: dict[str, dict[int, Any]] = {key: {} for key in _DECODERS}
     counters: dict[str, int] = {}
     diag = contract.resolve(contract.TOPIC_DIAGNOSTICS, namespace)
+    counts = dict.fromkeys([*by_topic, diag], 0)
     store = typestore()
     for topic, msgtype, raw in _raw_messages(path, [*by_topic, diag]):
-        if topic == diag:
-            _count(store.deserialize_cdr(raw, msgtype), counters)
-            continue
-        key = by_topic[topic]
-        if not wire.is_plain_cdr(raw):  # big-endian or XCDR2: re-encode for the reader
-            raw = bytes(store.serialize_cdr(store.deserialize_cdr(raw, msgtype), msgtype))
+        counts[topic] += 1
         try:
+            if topic == diag:
+                _count(store.deserialize_cdr(raw, msgtype), counters)
+                continue
+            key = by_topic[topic]
+            if not wire.is_plain_cdr(raw):  # big-endian or XCDR2: re-encode for the reader
+                raw = bytes(store.serialize_cdr(store.deserialize_cdr(raw, msgtype), msgtype))
             t_ns, value = _DECODERS[key](raw)
-        except wire.MalformedMessageError as exc:
-            raise BagFormatError(f'{path}: a {topic} message is malformed: {exc}') from None
+        except Exception as exc:  # noqa: BLE001 - rosbags' CDR reader, wire's MalformedMessageError
+            why = ' '.join(str(exc).split()) or type(exc).__name__
+            raise BagFormatError(f'{path}: a {topic} message is malformed: {why}') from None
         series[key][t_ns] = value
-    return BagTopics(series, counters)
+    return BagTopics(series, counters, counts)
 
 
 def topic_counts(meta: dict[str, Any]) -> dict[str, int]:
-    """Messages per topic (absolute names) in a bag's :func:`read_metadata`."""
-    return {
-        t['topic_metadata']['name']: int(t['message_count'])
-        for t in meta.get('topics_with_message_count', [])
-    }
+    """Messages per topic (absolute names) in a bag's :func:`read_metadata`.
+
+    Raises :class:`BagFormatError` when ``topics_with_message_count`` is not a list of
+    topics with a name and a count.
+    """
+    try:
+        return {
+            str(t['topic_metadata']['name']): int(t['message_count'])
+            for t in meta.get('topics_with_message_count') or []
+        }
+    except (KeyError, TypeError, ValueError, OverflowError) as exc:
+        raise BagFormatError(f'metadata: topics_with_message_count is malformed ({exc})') from None
 
 
 def _count(array: Any, counters: dict[str, int]) -> None:

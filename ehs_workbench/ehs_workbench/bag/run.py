@@ -15,6 +15,7 @@ adds what needs the scenario and the controller variants.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -72,8 +73,11 @@ def _scenario_of(custom: dict[str, str], path: Path) -> Scenario:
         try:
             data = yaml.safe_load(text)
             scenario = Scenario.from_mapping(data['scenario'], source=source)
-        except (yaml.YAMLError, KeyError, TypeError) as exc:
-            raise BagFormatError(f'{path}: custom_data scenario_yaml is invalid ({exc})') from None
+        except (yaml.YAMLError, KeyError, TypeError, RecursionError) as exc:
+            why = ' '.join(str(exc).split()) or type(exc).__name__
+            raise BagFormatError(
+                f'{path}: custom_data scenario_yaml is invalid ({why:.200})'
+            ) from None
         except EhsError as exc:
             raise BagFormatError(f'{path}: custom_data scenario_yaml: {exc}') from None
     else:
@@ -88,14 +92,23 @@ def _scenario_of(custom: dict[str, str], path: Path) -> Scenario:
             raise BagFormatError(f'{path}: scenario {name!r} of the bag: {exc}') from None
     duration = _plant_duration(custom.get('params', ''))
     if duration and duration != scenario.duration:
-        scenario = replace(scenario, duration=duration)
+        try:
+            scenario = replace(scenario, duration=duration)
+        except EhsError as exc:
+            raise BagFormatError(f'{path}: custom_data params: plant duration: {exc}') from None
     return scenario
 
 
 def _plant_duration(params_yaml: str) -> float | None:
     """``duration`` of the plant node in a ``--params-file`` text (None if absent)."""
     value = plant_parameters(params_yaml).get('duration')
-    return float(value) if isinstance(value, (int, float)) and value > 0 else None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        duration = float(value)
+    except OverflowError:
+        return None
+    return duration if math.isfinite(duration) and duration > 0 else None
 
 
 def load_run(path: str | Path, namespace: str = contract.NAMESPACE) -> BagRun:
@@ -111,6 +124,8 @@ def load_run(path: str | Path, namespace: str = contract.NAMESPACE) -> BagRun:
         raise BagFormatError(f'{path}: custom_data controller: {exc}') from None
 
     topics = read_topics(path, namespace)
+    listed = topic_counts(meta)
+    _check_counts(path, listed, topics.counts)
     series = topics.series
     raw_ref = series[contract.TOPIC_REFERENCE_RAW]
     tracked = controller_variant.tracked(raw_ref, series[contract.TOPIC_REFERENCE_PLANNED])
@@ -127,9 +142,20 @@ def load_run(path: str | Path, namespace: str = contract.NAMESPACE) -> BagRun:
         signals=_signals(stamps, series, tracked),
         counters=topics.counters,
         custom_data=custom,
-        topic_counts=topic_counts(meta),
+        topic_counts=listed,
         samples_missing=scenario.samples - len(stamps),
     )
+
+
+def _check_counts(path: Path, listed: dict[str, int], read: dict[str, int]) -> None:
+    """Refuse a bag whose MCAP file holds another number of messages on a topic read than
+    its metadata.yaml lists (a file or a metadata.yaml damaged or from another bag)."""
+    for topic, count in read.items():
+        if topic in listed and listed[topic] != count:
+            raise BagFormatError(
+                f'{path}: metadata.yaml lists {listed[topic]} messages on {topic}, the MCAP '
+                f'file holds {count} that can be read'
+            )
 
 
 def _signals(

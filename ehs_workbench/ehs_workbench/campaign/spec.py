@@ -36,6 +36,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -46,6 +47,7 @@ import numpy as np
 from ehs_controller.variants import VARIANTS
 from ehs_runtime.config import config_dir, load_model, load_yaml, section
 from ehs_runtime.errors import ConfigError, ParameterError
+from ehs_runtime.params import key_list
 from ehs_workbench.scenario import Scenario, load_scenario, scenario_path
 
 __all__ = [
@@ -257,6 +259,8 @@ class Campaign:
 def _number(where: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ParameterError(f'{where} must be a number, got {value!r}')
+    if isinstance(value, int) and not -sys.float_info.max <= value <= sys.float_info.max:
+        raise ParameterError(f'{where} must be a number, got an integer beyond a double')
     return float(value)
 
 
@@ -270,8 +274,7 @@ def _unknown(where: str, data: Mapping[str, Any], allowed: set[str]) -> None:
     unknown = set(data) - allowed
     if unknown:
         raise ParameterError(
-            f'{where}: unknown key(s) {", ".join(sorted(map(str, unknown)))}; '
-            f'allowed: {", ".join(sorted(allowed))}'
+            f'{where}: unknown key(s) {key_list(unknown)}; allowed: {", ".join(sorted(allowed))}'
         )
 
 
@@ -293,7 +296,7 @@ def parse_factor(name: str, data: Any, base: float, where: str) -> Factor:
     if not isinstance(data, Mapping):
         raise ParameterError(f'{where}: must be a mapping with `dist`, got {data!r}')
     kind = data.get('dist')
-    if kind not in _FACTOR_KEYS:
+    if not isinstance(kind, str) or kind not in _FACTOR_KEYS:
         raise ParameterError(f'{where}: dist must be one of {", ".join(_FACTOR_KEYS)}')
     _unknown(where, data, _FACTOR_KEYS[kind])
     if kind == 'values':
@@ -393,6 +396,20 @@ def campaign_path(name_or_path: str | Path) -> Path:
     return installed
 
 
+def _controllers(controllers: Any, where: str) -> list[str]:
+    """``campaign.controllers``: a non-empty list of distinct controller names."""
+    if isinstance(controllers, str) or not isinstance(controllers, Sequence) or not controllers:
+        raise ParameterError(f'{where}: controllers must be a non-empty list')
+    for c in controllers:
+        if not isinstance(c, str) or c not in VARIANTS:
+            raise ParameterError(
+                f'{where}: unknown controller {c!r}; choose from {", ".join(VARIANTS)}'
+            )
+    if len(set(controllers)) != len(controllers):
+        raise ParameterError(f'{where}: a controller is listed twice')
+    return list(controllers)
+
+
 def load_campaign(path: str | Path, samples: int | None = None) -> Campaign:
     """Load and validate a campaign file (a path or an installed name, see
     :func:`campaign_path`); ``samples`` overrides ``sampling.samples`` (``sampling.levels``
@@ -404,21 +421,15 @@ def load_campaign(path: str | Path, samples: int | None = None) -> Campaign:
     data = section(doc, 'campaign', path)
     where = str(path)
     _unknown(where, data, _TOP_KEYS)
+    for key in ('name', 'description'):
+        if not isinstance(data.get(key, ''), str):
+            raise ParameterError(f'{where}: campaign.{key} must be a string')
     spath = _resolve_scenario(data.get('scenario', ''), path.parent)
     scenario = load_scenario(spath)
     scenario_doc = section(load_yaml(spath), 'scenario', spath)
     nominal = load_model().as_dict()
 
-    controllers = data.get('controllers', list(VARIANTS))
-    if isinstance(controllers, str) or not isinstance(controllers, Sequence) or not controllers:
-        raise ParameterError(f'{where}: controllers must be a non-empty list')
-    for c in controllers:
-        if c not in VARIANTS:
-            raise ParameterError(
-                f'{where}: unknown controller {c!r}; choose from {", ".join(VARIANTS)}'
-            )
-    if len(set(controllers)) != len(controllers):
-        raise ParameterError(f'{where}: a controller is listed twice')
+    controllers = _controllers(data.get('controllers', list(VARIANTS)), where)
 
     sampling = section(data, 'sampling', where)
     _unknown(f'{where}: sampling', sampling, _SAMPLING_KEYS)
