@@ -26,8 +26,12 @@ from soak_realtime import soak
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-#: Beyond this fraction of periods without a sensor sample the loop is not judged.
+#: Beyond this fraction of periods without a sensor sample (besides the frames the board
+#: loses on purpose, :data:`FRAME_LOSS`) the loop is not judged.
 MISSED_LIMIT = 0.01
+#: The board's frames lost each way, and its sensor frames corrupted (fractions).
+FRAME_LOSS = 0.01
+CORRUPT = 0.001
 #: The most any process may grow after the warm-up [MiB/min].
 RSS_GROWTH_LIMIT = 1.0
 
@@ -46,7 +50,8 @@ def test_a_minute_in_real_time_loses_nothing_trips_nothing_and_does_not_grow(tmp
     assert result.bag, f'no bag: {figures}'
     assert result.applied_recorded > 0, figures
     assert result.messages_lost == 0, figures
-    if result.exit_code != 0 or result.missed_fraction > MISSED_LIMIT:
+    # the board's injected frame loss leaves its share of periods without a sample too
+    if result.exit_code != 0 or result.missed_fraction > MISSED_LIMIT + FRAME_LOSS:
         pytest.skip(f'machine too loaded for the 1 kHz loop (nothing lost): {figures}')
     assert result.watchdog_trips == 0, figures
     assert result.board_watchdog_trips == 0, figures
