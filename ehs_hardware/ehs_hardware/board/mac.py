@@ -53,16 +53,13 @@ class FrameMac:
 
     def sign(self, data: bytes) -> bytes:
         """``data`` with its MAC appended: the frame's wire bytes."""
-        return data + hmac.digest(self.key, data, hashlib.sha256)[:MAC_SIZE]
+        return data + self.tag(data)
 
     def verify(self, frame: bytes) -> bool:
         """The last :data:`MAC_SIZE` bytes of ``frame`` are the MAC of the bytes before."""
         if len(frame) < MAC_SIZE:
             return False
-        body = frame[:-MAC_SIZE]
-        return hmac.compare_digest(
-            hmac.digest(self.key, body, hashlib.sha256)[:MAC_SIZE], frame[-MAC_SIZE:]
-        )
+        return hmac.compare_digest(self.tag(frame[:-MAC_SIZE]), frame[-MAC_SIZE:])
 
     def __repr__(self) -> str:
         return 'FrameMac(<key hidden>)'
