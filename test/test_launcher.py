@@ -9,8 +9,8 @@
 - a node that dies stops the rest, and the launcher exits non-zero naming it;
 - Ctrl-C stops every node cleanly (exit 0 each), the bag is closed, the launcher says so;
   Ctrl-C after the scenario completed, while the launcher stops the nodes, exits 130 too;
-- a run that diverges (case 2 at T = 2 ms, the proposed controller) completes, says when it
-  diverged and exits 6.
+- a run that diverges (case 2 at T = 2 ms, the proposed controller) says when it diverged and
+  exits 6, whether it completes or its graph stalls after the divergence.
 """
 
 from __future__ import annotations
@@ -164,41 +164,56 @@ def test_ctrl_c_after_the_scenario_completed_exits_130(launch, tmp_path: Path):
     assert (bags[0] / 'metadata.yaml').is_file(), 'the recorder closed its bag'
 
 
-#: Case 2 at T = 2 ms is cut to this [s]: the proposed controller diverges at 0.678 s. Not
-#: much longer: from 0.83 s on its state overflows, and the graph stalls (docs/reliability.md).
-DIVERGING_DURATION = 0.75
+#: Case 2 at T = 2 ms: the proposed controller diverges at 0.678 s, and from 0.83 s on the
+#: estimate overflows: the estimator does not publish it and the lockstep graph stalls. Cut to
+#: 0.75 s the run completes; to 1.2 s it stalls, and the launcher ends it after the stall time.
+COMPLETES, STALLS = 0.75, 1.2
+#: ``--stall-timeout`` of the stalling runs [s] (the default is 10 s).
+STALL_TIMEOUT = 4.0
 
 
-def _case2_at_2ms(folder: Path) -> Path:
-    """The installed case 2 at ``period: 2.0e-3``, cut to :data:`DIVERGING_DURATION`."""
+def _case2_at_2ms(folder: Path, duration: float) -> Path:
+    """The installed case 2 at ``period: 2.0e-3``, cut to ``duration``."""
     doc = yaml.safe_load((scenarios_dir() / 'case2.yaml').read_text(encoding='utf-8'))
-    doc['scenario'].update(name='case2_2ms', period=2.0e-3, duration=DIVERGING_DURATION)
-    doc['scenario']['metrics'] = {'windows': [[0.2, DIVERGING_DURATION]]}
+    doc['scenario'].update(name='case2_2ms', period=2.0e-3, duration=duration)
+    doc['scenario']['metrics'] = {'windows': [[0.2, duration]]}
     path = folder / 'case2_2ms.yaml'
     path.write_text(yaml.safe_dump(doc), encoding='utf-8')
     return path
 
 
 @pytest.mark.parametrize('record', [True, False], ids=['from the bag', 'no-record'])
-def test_a_diverged_lockstep_run_says_when_and_exits_6(launch, tmp_path: Path, record: bool):
-    """From the bag (the recorder) or, with ``--no-record``, from the launcher's monitor."""
-    path = _case2_at_2ms(tmp_path)
+@pytest.mark.parametrize('duration', [COMPLETES, STALLS], ids=['completes', 'stalls'])
+def test_a_diverged_lockstep_run_says_when_and_exits_6(
+    launch, tmp_path: Path, record: bool, duration: float
+):
+    """From the bag (the recorder) or, with ``--no-record``, from the launcher's monitor;
+    whether the run completes or its graph stalls after the divergence."""
+    path = _case2_at_2ms(tmp_path, duration)
     offline = run_offline(load_scenario(path), 'proposed')
     assert offline.outcome is not None
     at = offline.outcome.diverged_at  # the offline verdict on the same cores
     assert at is not None
+    assert at < COMPLETES
     out = tmp_path / 'run.json'
     proc = launch(
         _launcher(
             *('--scenario', str(path), '--controller', 'proposed'),
             *('--bag-dir', str(tmp_path / 'bags'), '--json', str(out)),
+            *('--stall-timeout', str(STALL_TIMEOUT)),
             *(() if record else ('--no-record',)),
         ),
         'launch',
     )
     code = proc.wait(timeout=180.0)
     assert code == 6, proc.output
-    assert 'scenario complete' in proc.output
+    if duration == COMPLETES:
+        assert 'scenario complete' in proc.output
+        assert 'stalled' not in proc.output
+    else:
+        assert 'scenario complete' not in proc.output
+        assert f'no new sample for {STALL_TIMEOUT:.1f} s (--stall-timeout)' in proc.output
+        assert 'non-finite estimate' in proc.output, 'the estimator says why'
     assert 'exited with code' not in proc.output, 'every node exits 0'
     assert f'Proposed   diverged at t = {at:.3f} s' in proc.output
     assert f'the run diverged at t = {at:.3f} s: exit code 6' in proc.output

@@ -174,6 +174,12 @@ def _add_output_options(parser: argparse.ArgumentParser) -> None:
         default=0.0,
         help='stop with an error after this wall time [s] (0: 60 s + 10x the scenario)',
     )
+    parser.add_argument(
+        '--stall-timeout',
+        type=float,
+        default=10.0,
+        help='lockstep: end the run when no new sample has come for this wall time [s]',
+    )
 
 
 def _check(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
@@ -192,6 +198,8 @@ def _check(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
         parser.error(f'--valve-limit must be finite and > 0 V, got {args.valve_limit}')
     if not (args.rt_priority == 0 or 1 <= args.rt_priority <= 99):
         parser.error(f'--rt-priority must be 0 or in [1, 99], got {args.rt_priority}')
+    if not (math.isfinite(args.stall_timeout) and args.stall_timeout > 1.0):
+        parser.error(f'--stall-timeout must be finite and > 1 s, got {args.stall_timeout}')
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         parser.error(f'--domain-id must be in [0, 232], got {args.domain_id}')
 
@@ -231,6 +239,8 @@ class LaunchPlan:
     connect_timeout: float
     #: The run's wall-time limit [s] (``--run-timeout``, or 60 s + 10x the scenario).
     run_timeout: float
+    #: Lockstep: the run ends as stalled when no new sample has come for this long [s].
+    stall_timeout: float
     #: The live view's node parameters (None without ``--foxglove``).
     viewer: Mapping[str, str | int | float] | None
     foxglove_process: bool
@@ -361,6 +371,7 @@ def build_plan(args: argparse.Namespace, ros_args: Sequence[str] = ()) -> Launch
         json_path=args.json,
         connect_timeout=args.connect_timeout,
         run_timeout=args.run_timeout or 60.0 + 10.0 * scenario.duration,
+        stall_timeout=args.stall_timeout,
         viewer=None if viewer is None else MappingProxyType(dict(viewer)),
         foxglove_process=bool(args.foxglove_process),
         rt_priority=priority,

@@ -28,6 +28,7 @@ __all__ = [
     'EXIT_HELP',
     'EXIT_NODE_FAILED',
     'EXIT_NOT_CONNECTED',
+    'EXIT_STALLED',
     'StopRequest',
     'connect_lockstep',
     'follow_lockstep',
@@ -42,6 +43,9 @@ EXIT_NODE_FAILED = 3
 EXIT_NOT_CONNECTED = 4
 #: Exit code when the actuator latched a fault during a real-time run (it is at 0 V).
 EXIT_ACTUATOR_FAULT = 5
+#: Exit code when a lockstep graph stalled (no new sample for ``--stall-timeout``) and the
+#: run up to there had not diverged (one that had exits :data:`EXIT_DIVERGED`).
+EXIT_STALLED = 7
 #: ``ehs_launch``'s exit codes (its ``--help`` epilog; :data:`EXIT_DIVERGED` is 6).
 EXIT_HELP = (
     'exit status: 0 the scenario completed and every node exited cleanly; 2 bad input, '
@@ -49,9 +53,12 @@ EXIT_HELP = (
     f'{EXIT_NODE_FAILED} a node died or failed, or the run timed out; '
     f'{EXIT_NOT_CONNECTED} the graph did not connect in time, or the engagement was refused; '
     f'{EXIT_ACTUATOR_FAULT} the actuator latched a fault in a real-time run (valve at 0 V); '
-    f'{EXIT_DIVERGED} the run completed and diverged (a state or the command non-finite, or '
+    f'{EXIT_DIVERGED} the run diverged (a state or the command non-finite, or '
     '|x1 - x1d| beyond 0.5 rad more than the reference travel and the initial error '
-    'explain): the table says "diverged at t = ... s"; 130 / 143 stopped by SIGINT (Ctrl-C) / '
+    'explain), whether it completed or its lockstep graph stalled after it (a node refuses '
+    'to pass on a non-finite value): the table says "diverged at t = ... s"; '
+    f'{EXIT_STALLED} the lockstep graph stalled (no new sample for --stall-timeout) in a run '
+    'that had not diverged; 130 / 143 stopped by SIGINT (Ctrl-C) / '
     'SIGTERM, also after the scenario completed (docs/reliability.md)'
 )
 #: The real-time actuator's sensors are checked over this many samples before engaging.
@@ -145,7 +152,8 @@ def start_time(monitor: Any) -> bool:
 
 
 def follow_lockstep(monitor: Any, group: ProcessGroup, plan: LaunchPlan, stop: StopRequest) -> int:
-    """Spin the monitor until the plant finishes, a node dies, Ctrl-C, or the timeout."""
+    """Spin the monitor until the plant finishes, a node dies, Ctrl-C, the graph stalls
+    (:data:`EXIT_STALLED`: the caller judges the run up to there), or the timeout."""
     watch = RunWatch(plan.run_timeout)
     wall0 = watch.start
     plant_name = 'loop' if any(c.name == 'loop' for c in group.children) else 'plant'
@@ -171,6 +179,15 @@ def follow_lockstep(monitor: Any, group: ProcessGroup, plan: LaunchPlan, stop: S
             return EXIT_NODE_FAILED
         if watch.expired(now, monitor.sim_time()):
             return EXIT_NODE_FAILED
+        quiet = min(monitor.since_new_sample(), now - wall0)
+        if quiet > plan.stall_timeout:
+            at = monitor.latest_stamp() * 1e-9
+            log(
+                f'the graph stalled at t = {at:.3f} s: no new sample for {quiet:.1f} s '
+                '(--stall-timeout): stopping'
+            )
+            monitor.wall_s = now - wall0
+            return EXIT_STALLED
         if watch.progress_due(now):
             rate = monitor.steps_per_s() or 0.0
             log(f't = {monitor.sim_time():6.3f} / {duration:.3f} s ({rate:.0f} steps/s)')

@@ -35,8 +35,11 @@ The command line first becomes one immutable :class:`~ehs_bringup.launch_plan.La
 its metrics.
 
 Exit code 0 only when every node exited cleanly; otherwise non-zero, naming the node.
-A run that completed and diverged (:func:`ehs_workbench.metrics.run_outcome` on its bag) exits
-``EXIT_DIVERGED`` (6), its table saying ``diverged at t = … s``; Ctrl-C (SIGTERM) exits 130
+A run that diverged (:func:`ehs_workbench.metrics.run_outcome` on its bag) exits
+``EXIT_DIVERGED`` (6), its table saying ``diverged at t = … s``, whether it completed or its
+lockstep graph stalled after the divergence (a node refuses to pass a non-finite value on); a
+stall in a run that had not diverged is ``EXIT_STALLED`` (7), with the table of the run up to
+there; Ctrl-C (SIGTERM) exits 130
 (143) at any point, also after the scenario completed, and then prints no table (the bag is
 closed: ``ehs_analyze`` reads it). The codes are listed in ``--help``.
 """
@@ -70,6 +73,7 @@ from ehs_bringup.launch_run import (
     EXIT_HELP,
     EXIT_NODE_FAILED,
     EXIT_NOT_CONNECTED,
+    EXIT_STALLED,
     StopRequest,
     connect_lockstep,
     follow_lockstep,
@@ -91,6 +95,7 @@ __all__ = [
     'EXIT_DIVERGED',
     'EXIT_NODE_FAILED',
     'EXIT_NOT_CONNECTED',
+    'EXIT_STALLED',
     'launch_env',
     'main',
     'node_command',
@@ -206,8 +211,9 @@ def _launch(plan: LaunchPlan, claim: DomainClaim) -> int:
             log('stop requested after the scenario completed: no report')
             code = session.stop.exit_code()
         if monitor is not None:
-            if code == 0 and monitor.complete():
-                code = _report(monitor, plan, launched_at if plan.record else None, cpu)
+            reported = code == 0 or (code == EXIT_STALLED and not session.stop.requested)
+            if reported and monitor.complete():
+                code = _report(monitor, plan, launched_at if plan.record else None, cpu, code)
             monitor.close()
         rclpy.try_shutdown()
         claim.release()
@@ -215,10 +221,15 @@ def _launch(plan: LaunchPlan, claim: DomainClaim) -> int:
 
 
 def _report(
-    monitor: Any, plan: LaunchPlan, bag_since: float | None, cpu: dict[str, float | None]
+    monitor: Any,
+    plan: LaunchPlan,
+    bag_since: float | None,
+    cpu: dict[str, float | None],
+    code: int,
 ) -> int:
-    """Print the run's metrics (:func:`~ehs_bringup.launch_report.report_run`): 0,
-    :data:`EXIT_DIVERGED` for a run that diverged, 130 for a Ctrl-C during the report."""
+    """Print the run's metrics (:func:`~ehs_bringup.launch_report.report_run`): ``code`` (0,
+    or :data:`EXIT_STALLED` for the part before a stall), :data:`EXIT_DIVERGED` for a run
+    that diverged, 130 for a Ctrl-C during the report."""
     try:
         result = report_run(monitor, plan, bag_since, cpu)
     except KeyboardInterrupt:  # the launcher's handlers are restored by now
@@ -227,7 +238,7 @@ def _report(
     if result is not None and is_diverged(result):
         log(f'the run {diverged_text(result.get("diverged_at"))}: exit code {EXIT_DIVERGED}')
         return EXIT_DIVERGED
-    return 0
+    return code
 
 
 class _Session:

@@ -131,10 +131,11 @@ class Monitor:
         self.wall_s = 0.0
         self.node = Node('launcher', namespace=namespace)
         self._encoder_count = 0
-        self._last_rx = time.monotonic()
+        self._last_rx = self._created = time.monotonic()
         self._first_sample_rx: float | None = None
         self._last_sample_rx = 0.0
         self._first_stamp: int | None = None
+        self._newest_stamp = -1
         self._tracked = self.variant.tracked(
             contract.TOPIC_REFERENCE_RAW, contract.TOPIC_REFERENCE_PLANNED
         )
@@ -192,11 +193,16 @@ class Monitor:
 
         def collect_sample(data: bytes) -> None:
             store.append(data)
+            now = time.monotonic()
+            self._last_rx = now
+            stamp = wire.read_joint_state(data)[0]
+            if stamp <= self._newest_stamp:  # a lockstep resend: the same sample once more
+                return
+            self._newest_stamp = stamp
             self._encoder_count += 1
             if self._first_stamp is None:
-                self._first_stamp = wire.read_joint_state(data)[0]
-            now = time.monotonic()
-            self._last_rx = self._last_sample_rx = now
+                self._first_stamp = stamp
+            self._last_sample_rx = now
             if self._first_sample_rx is None:
                 self._first_sample_rx = now
 
@@ -347,6 +353,11 @@ class Monitor:
                 return 0
             return (self.latest_stamp() - self._first_stamp) // self._period_ns + 1
         return self._encoder_count
+
+    def since_new_sample(self) -> float:
+        """Seconds since the newest sample arrived (a resent one does not count), or since
+        the monitor was made before the first."""
+        return time.monotonic() - (self._last_sample_rx or self._created)
 
     def steps_per_s(self) -> float | None:
         """Lockstep rate from the first to the last sample seen (no start-up, no tail)."""
