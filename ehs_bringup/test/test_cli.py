@@ -107,7 +107,7 @@ def test_launcher_refuses_a_malformed_board_address(capsys):
     [
         ('ehs_workbench.offline', '6 a run diverged'),
         ('ehs_workbench.analyze', '6 every bag read and a run diverged'),
-        ('ehs_bringup.launcher', '6 the run completed and diverged'),
+        ('ehs_bringup.launcher', '6 the run diverged (a state'),
         ('ehs_bringup.study', '6 every run succeeded and a run diverged'),
         ('ehs_workbench.campaign.cli', '0 done (a run that diverged'),
     ],
