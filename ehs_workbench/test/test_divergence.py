@@ -216,8 +216,14 @@ def test_a_campaign_records_the_divergence_and_exits_0(tmp_path: Path):
         expected = 'diverged' if row['controller'] == 'proposed' else 'ok'
         assert row['outcome'] == expected, row
         assert row['failed'] == (expected != 'ok')
+        if expected == 'ok':
+            assert row['diverged_at'] is None
     for row in (r for r in rows if r['controller'] == 'proposed'):
         assert row['max_abs_eps1'] > 0.5  # the campaign's own bound (0.5 rad)
+        # J within 1 % of the nominal run's (0.678 s by the single run's rule): on the
+        # 2 ms grid, past the start and not after the state overflows (0.83 s)
+        assert 0.6 <= row['diverged_at'] <= 0.83
+        assert row['diverged_at'] / 2e-3 == pytest.approx(round(row['diverged_at'] / 2e-3))
 
 
 def test_the_rule_is_the_campaigns(study):

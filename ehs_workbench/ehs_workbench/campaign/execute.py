@@ -7,7 +7,8 @@ Outcome of a run (column ``outcome``; ``failed`` is every outcome but ``ok``):
 - ``raised``: building or running the loop raised (the message is in ``error``);
 - ``diverged``: a state (x1, x2, x3) or the command (u, u_applied) became non-finite, or
   ``max |ε1| = max |x1 − x1d|`` over the whole run exceeded the campaign's
-  ``divergence_bound`` [rad];
+  ``divergence_bound`` [rad]; ``diverged_at`` [s] is the first sample that did (None for
+  every other outcome);
 - ``left_funnel``: the proposed controller counted funnel violations (samples whose λ = ε1/ρ
   left the saturation interval). The baselines have no funnel to keep: for them the count is
   only recorded;
@@ -129,7 +130,7 @@ def _base_row(task: RunTask) -> Row:
     row.update(task.values)
     row.update({k: math.nan for k in METRIC_KEYS})
     row.update({k: None for k in COUNTER_KEYS + DIAGNOSTIC_KEYS})
-    row.update(max_abs_eps1=math.nan, sim_s=math.nan, error='')
+    row.update(max_abs_eps1=math.nan, sim_s=math.nan, diverged_at=None, error='')
     return row
 
 
@@ -157,6 +158,7 @@ def run_task(task: RunTask) -> Row:
         row['max_abs_eps1'] = outcome.max_abs_eps1
         row['sim_s'] = scenario.samples * scenario.period
         row['outcome'] = outcome.outcome
+        row['diverged_at'] = outcome.diverged_at
     row['failed'] = row['outcome'] != 'ok'
     row['wall_s'] = time.perf_counter() - wall0
     row['worker'] = _worker_name()

@@ -65,6 +65,7 @@ def row_schema(factor_names: Sequence[str]) -> pa.Schema:
         pa.field('max_abs_eps1', pa.float64()),
         pa.field('sim_s', pa.float64()),
         pa.field('outcome', pa.string()),
+        pa.field('diverged_at', pa.float64()),
         pa.field('failed', pa.bool_()),
         pa.field('error', pa.string()),
         pa.field('wall_s', pa.float64()),
