@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 from ehs_runtime.errors import ParameterError
-from ehs_runtime.params import as_finite
+from ehs_runtime.params import as_finite, key_list
 
 __all__ = [
     'REFERENCE_TYPES',
@@ -300,7 +300,7 @@ def reference_from_mapping(values: Mapping[str, Any]) -> Reference:
     if not isinstance(values, Mapping):
         raise ParameterError(f'a reference must be a mapping with a type key, got {values!r}')
     kind = values.get('type')
-    if kind not in _KEYS:
+    if not isinstance(kind, str) or kind not in _KEYS:
         raise ParameterError(
             f'reference type must be one of {", ".join(REFERENCE_TYPES)}, got {kind!r}'
         )
@@ -312,7 +312,7 @@ def reference_from_mapping(values: Mapping[str, Any]) -> Reference:
     unknown = given - set(required) - set(optional)
     if unknown:
         raise ParameterError(
-            f'{kind} reference: unknown key(s) {", ".join(sorted(map(str, unknown)))} '
+            f'{kind} reference: unknown key(s) {key_list(unknown)} '
             f'(allowed: {", ".join(required + optional)})'
         )
     reference: Reference = _CLASSES[kind](**{key: values[key] for key in given})

@@ -139,6 +139,8 @@ def test_reference_from_mapping_builds_a_setpoint_hold():
         ([1, 2], 'mapping'),
         ({'time': 5.0}, 'type must be one of'),
         ({'type': 'ramp'}, 'type must be one of'),
+        ({'type': ['step']}, 'type must be one of'),
+        ({'type': 'constant', 'value': 0.0, 3: 1, 'a\nb': 2}, r"unknown key\(s\) 'a\\nb', 3 "),
         ({'type': 'step', 'time': 5.0}, 'missing key.*amplitude'),
         ({'type': 'step', 'time': 5.0, 'amplitude': 1.0, 'height': 2.0}, 'unknown key.*height'),
         ({'type': 'step', 'time': 'soon', 'amplitude': 1.0}, 'step time must be a number'),
