@@ -10,9 +10,7 @@ installs no data_files).
 
 from __future__ import annotations
 
-import dataclasses
 import importlib.util
-import math
 import sys
 from collections.abc import Mapping
 from pathlib import Path
@@ -21,7 +19,7 @@ from typing import Any
 import yaml
 
 from ehs_runtime.errors import ConfigError, ParameterError
-from ehs_runtime.model import ModelParams
+from ehs_runtime.model import DerivedOverflowError, ModelParams
 
 __all__ = [
     'config_dir',
@@ -123,23 +121,14 @@ def load_model(path: str | Path | None = None) -> ModelParams:
     """The nominal model (Table 1) from ``ehs_runtime/config/model.yaml`` or ``path``.
 
     Refused with a :class:`ParameterError`, besides what the fields refuse: values whose
-    derived coefficients (``b_over_j`` …) overflow to inf.
+    derived coefficients (``b_over_j`` …) overflow (:class:`DerivedOverflowError`).
     """
     path = config_path('ehs_runtime', 'model.yaml') if path is None else Path(path)
+    values = section(load_yaml(path), 'model', path)
     try:
-        model = ModelParams.from_mapping(section(load_yaml(path), 'model', path))
-    except ArithmeticError as exc:  # Dm**2 of a huge Dm, …
-        raise ParameterError(
-            f"{path}: the model's derived coefficients overflow ({exc})"
-        ) from None
-    for f in dataclasses.fields(model):
-        value = getattr(model, f.name)
-        if not f.init and not math.isfinite(value):
-            raise ParameterError(
-                f"{path}: the model's derived coefficient {f.name} is {value}: the values "
-                f'are too far apart for a double'
-            )
-    return model
+        return ModelParams.from_mapping(values)
+    except DerivedOverflowError as exc:
+        raise ParameterError(f'{path}: {exc}') from None
 
 
 def default_period() -> float:

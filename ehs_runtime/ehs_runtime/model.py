@@ -26,9 +26,11 @@ from collections.abc import Mapping
 from dataclasses import MISSING, dataclass, field
 from typing import Any, ClassVar
 
+from ehs_runtime.errors import ParameterError
 from ehs_runtime.params import FieldError, Params, param
 
 __all__ = [
+    'DerivedOverflowError',
     'ModelParams',
     'chamber_pressures',
     'f2',
@@ -44,6 +46,10 @@ __all__ = [
 def _positive(description: str, unit: str, default: Any = MISSING) -> Any:
     """A physical parameter: > 0 and finite."""
     return param(default, description, unit=unit, gt=0.0)
+
+
+class DerivedOverflowError(ParameterError):
+    """Model values whose derived coefficients (``b_over_j`` …) overflow a double."""
 
 
 @dataclass(frozen=True)
@@ -65,7 +71,8 @@ class ModelParams(Params):
     sqrt_floor : lower clamp of ``Ps − sgn(u)·P_L`` under the square root of ``g3`` [Pa].
 
     The derived coefficients (``b_over_j`` …) are computed once here, so the model
-    functions do no divisions on the hot path.
+    functions do no divisions on the hot path; values whose coefficients overflow a double
+    are refused (:class:`DerivedOverflowError`).
     """
 
     what: ClassVar[str] = 'model'
@@ -97,15 +104,24 @@ class ModelParams(Params):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        derived = {
-            'b_over_j': self.B / self.J,
-            'af_over_j': self.Af / self.J,
-            'f3_x2': 4.0 * self.beta_e * self.Dm**2 / (self.J * self.Vt),
-            'f3_x3': 4.0 * self.beta_e * self.Ct / self.Vt,
-            'g3_gain': 4.0 * self.beta_e * self.Dm * self.kt / (self.J * self.Vt),
-            'x3_per_pa': self.Dm / self.J,
-        }
+        try:
+            derived = {
+                'b_over_j': self.B / self.J,
+                'af_over_j': self.Af / self.J,
+                'f3_x2': 4.0 * self.beta_e * self.Dm**2 / (self.J * self.Vt),
+                'f3_x3': 4.0 * self.beta_e * self.Ct / self.Vt,
+                'g3_gain': 4.0 * self.beta_e * self.Dm * self.kt / (self.J * self.Vt),
+                'x3_per_pa': self.Dm / self.J,
+            }
+        except ArithmeticError as exc:  # Dm**2 of a huge Dm, …
+            why = f"the model's derived coefficients overflow ({exc})"
+            raise DerivedOverflowError(why) from None
         for name, value in derived.items():
+            if not math.isfinite(value):
+                raise DerivedOverflowError(
+                    f"the model's derived coefficient {name} is {value}: the values are too "
+                    'far apart for a double'
+                )
             object.__setattr__(self, name, value)
 
     def validate(self) -> None:

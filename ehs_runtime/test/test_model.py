@@ -284,3 +284,19 @@ def test_invalid_override_rejected_naming_it(nominal):
 def test_model_params_is_frozen(nominal):
     with pytest.raises(AttributeError):
         nominal.J = 1.0  # type: ignore[misc]
+
+
+@pytest.mark.parametrize(
+    ('values', 'coefficient'),
+    [
+        ({'J': 1e-300, 'B': 1e300}, 'b_over_j'),  # 1e600 is beyond a double
+        ({'Dm': 1e200}, 'overflow'),  # Dm**2 raises OverflowError
+        ({'beta_e': 1e300, 'Ct': 1e300}, 'f3_x3'),
+    ],
+)
+def test_values_whose_derived_coefficients_overflow_are_refused(values, coefficient):
+    """Built directly (a campaign's draw, the true plant's deviations), not only from YAML."""
+    with pytest.raises(ParameterError, match=coefficient):
+        ModelParams(**{**TABLE1, **values})
+    with pytest.raises(ParameterError, match=coefficient):
+        ModelParams(**TABLE1).with_overrides(values)
