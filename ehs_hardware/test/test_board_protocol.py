@@ -203,6 +203,10 @@ def test_field_widths_are_enforced_on_encode() -> None:
         encode_command(replace(COMMAND, dac=-(1 << 31) - 1))
     with pytest.raises(TypeError):
         encode_command(replace(COMMAND, dac=1.5))  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match='status 0x80 sets reserved bits 0x80'):
+        encode_sensor(replace(SENSOR, status=Status(1 << 7)))
+    with pytest.raises(ValueError, match='faults 0x40 sets reserved bits'):
+        encode_sensor(replace(SENSOR, faults=Fault(1 << 6)), AUTH)
 
 
 def test_serial_number_arithmetic_across_the_wrap() -> None:
@@ -378,3 +382,83 @@ def test_the_dispatching_decoders_never_raise_on_bad_bytes() -> None:
         for decode in (decode_driver_frame, decode_board_frame):
             out = decode(data, rig, rng.choice([None, AUTH]))
             assert isinstance(out, Rejected), data
+
+
+def _set(frame: bytes, offset: int, value: bytes, key: bytes | None) -> bytes:
+    """``frame`` with ``value`` at ``offset``, its CRC (``key`` None) or MAC made again: a
+    valid frame of another protocol revision, not a corrupt one."""
+    tail = 4 if key is None else 16
+    body = bytearray(frame[:-tail])
+    body[offset : offset + len(value)] = value
+    if key is None:
+        return bytes(body) + le(bitwise_crc32(bytes(body)), 4)
+    return bytes(body) + hmac16(key, bytes(body))
+
+
+def _reserved(out: object) -> str:
+    assert isinstance(out, Rejected), out
+    assert out.reason is Reject.RESERVED, out
+    return out.detail
+
+
+@pytest.mark.parametrize(
+    ('offset', 'value', 'field'),
+    [
+        (5, b'\x80', 'flags'),
+        (56, le(int(SENSOR.status) | 1 << 7, 4), 'status'),  # bits 7-31 reserved
+        (60, le(1 << 6, 4), 'faults'),  # bits 6-31 reserved
+    ],
+)
+@pytest.mark.parametrize('version', [1, 2])
+def test_a_sensor_frame_with_a_reserved_bit_set_is_rejected(
+    version: int, offset: int, value: bytes, field: str
+) -> None:
+    if version == 1:
+        data, key, auth = sensor_bytes_by_hand(SENSOR), None, None
+    else:
+        data, key, auth = sensor_v2_bytes_by_hand(SENSOR_2, SESSION), SESSION, AUTH
+    same = _set(data, offset, data[offset : offset + len(value)], key)
+    assert isinstance(decode_sensor(same, auth), SensorFrame)
+    assert _reserved(decode_sensor(_set(data, offset, value, key), auth)).startswith(field)
+
+
+def test_the_reserved_field_of_a_v2_sensor_frame_must_be_0() -> None:
+    data = sensor_v2_bytes_by_hand(SENSOR_2, SESSION)
+    assert 'reserved 0x1 ' in _reserved(decode_sensor(_set(data, 78, le(1, 2), SESSION), AUTH))
+
+
+@pytest.mark.parametrize('version', [1, 2])
+def test_a_command_with_a_reserved_flag_bit_set_is_rejected(version: int) -> None:
+    """Only bit 0 (ARM) of a command's flags has a meaning: a command asking for more than
+    this driver knows moves nothing."""
+    if version == 1:
+        data, key, auth = command_bytes_by_hand(COMMAND), None, None
+    else:
+        data, key, auth = command_v2_bytes_by_hand(COMMAND, SESSION), SESSION, AUTH
+    for flags in (0x00, 0x01):
+        frame = decode_command(_set(data, 5, bytes([flags]), key), auth)
+        assert isinstance(frame, CommandFrame)
+        assert frame.arm is bool(flags)
+    for flags in (0x02, 0x03, 0x80):
+        detail = _reserved(decode_command(_set(data, 5, bytes([flags]), key), auth))
+        assert detail == f'flags 0x{flags:x} sets reserved bits 0x{flags & ~1:x}'
+
+
+def test_claim_phase_frames_with_a_reserved_bit_or_field_set_are_rejected() -> None:
+    rig = FrameMac(VECTOR_KEY)
+    claim = encode_claim(Claim(VECTOR_DRIVER_NONCE), rig)
+    accepted = encode_accepted(ClaimAccepted(7, VECTOR_DRIVER_NONCE, VECTOR_BOARD_NONCE), rig)
+    refused = encode_refused(
+        ClaimRefused(7, socket.inet_aton('10.1.2.3'), 50700, Refusal.ARMED, bytes(16)), rig
+    )
+    release = encode_release(Release(7, 42), AUTH)
+    bad = [
+        (decode_driver_frame, _set(claim, 5, b'\x01', VECTOR_KEY), None, 'flags'),
+        (decode_driver_frame, _set(release, 5, b'\x04', SESSION), AUTH, 'flags'),
+        (decode_board_frame, _set(accepted, 5, b'\x01', VECTOR_KEY), None, 'flags'),
+        (decode_board_frame, _set(accepted, 12, le(9, 4), VECTOR_KEY), None, 'reserved'),
+        (decode_board_frame, _set(refused, 18, b'\x08', VECTOR_KEY), None, 'reasons'),
+        (decode_board_frame, _set(refused, 19, b'\x01', VECTOR_KEY), None, 'reserved'),
+    ]
+    for decode, data, session, field in bad:
+        assert _reserved(decode(data, rig, session)).startswith(field), (data.hex(), field)

@@ -73,26 +73,19 @@ SENSOR_FRAMES = st.builds(
     rx_command_seq=U32,
     applied_seq=U32,
     switch_time_us=U64,
-    status=U32.map(Status),
-    faults=U32.map(Fault),
+    status=st.integers(0, sum(Status)).map(Status),  # the bits beyond are reserved
+    faults=st.integers(0, sum(Fault)).map(Fault),
     commands_accepted=U16,
     commands_rejected=U16,
 )
 COMMAND_FRAMES = st.builds(
     CommandFrame, boot_id=U32, seq=U32, answers_seq=U32, dac=I32, arm=st.booleans()
 )
-#: Offset of the flags byte (after the 4-byte magic and the version byte).
-FLAGS = 5
 
 
 def _recrc(data: bytes) -> bytes:
     """``data`` with its last four bytes replaced by the CRC-32 of the rest."""
     return data[:-4] + struct.pack('<I', crc32(data[:-4]))
-
-
-def _without_flags(data: bytes) -> bytes:
-    """The frame's fields but the flags byte and the CRC over it."""
-    return data[:FLAGS] + data[FLAGS + 1 : -4]
 
 
 @fuzz(300)
@@ -162,10 +155,7 @@ def test_a_frame_with_a_recomputed_crc_is_refused_or_encodes_back_to_its_bytes(
     if isinstance(decoded, Rejected):
         return
     again = encode_sensor(decoded) if isinstance(decoded, SensorFrame) else encode_command(decoded)
-    assert _without_flags(again) == _without_flags(forged)
-    if again[FLAGS] == forged[FLAGS]:
-        assert again == forged
-    assert (decode_sensor(again) if sensor else decode_command(again)) == decoded
+    assert again == forged  # reserved bits set are refused, so nothing is ignored
 
 
 @fuzz(300)

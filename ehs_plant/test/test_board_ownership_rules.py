@@ -214,3 +214,20 @@ def test_version_1_claims_by_address() -> None:
     taken = owners.admit(intruder, B, state, 100_001)
     assert taken.command is not None  # B claimed it, and its command is judged
     assert owners.peer == B
+
+
+def test_the_owners_command_with_a_reserved_flag_bit_is_rejected_not_an_intrusion() -> None:
+    """Authentic (its MAC verifies) but of another protocol revision: not applied, counted in
+    ``commands_rejected``, and neither unauthenticated nor an intruder."""
+    owners, state = board()
+    claim(owners, state, A, NONCE_A, 1000)
+    mac = session(NONCE_A)
+    good = encode_command(CommandFrame(BOOT, 1, state.seq or 0, 500, True), mac)
+    body = bytearray(good[:-16])
+    body[5] |= 0x02  # a flag this board does not know
+    data = mac.sign(bytes(body))
+    got = owners.admit(data, A, state, 2000)
+    assert (got.command, got.counter, got.reply) == (None, 'datagrams_rejected', None)
+    assert state.rejected == 1
+    assert owners.report() == (0, 0, bytes(4), 0)
+    assert owners.admit(good, A, state, 2100).command is not None  # the same, flags 0x01

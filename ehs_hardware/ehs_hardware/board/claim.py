@@ -34,6 +34,7 @@ from ehs_hardware.board.protocol import (
     SensorFrame,
     check_header,
     check_mac,
+    check_reserved,
     decode_command,
     decode_sensor,
 )
@@ -200,9 +201,19 @@ def encode_release(release: Release, session: FrameMac) -> bytes:
     return session.sign(body)
 
 
-def _checked(data: bytes, magic: bytes, size: int, mac: FrameMac | None) -> Rejected | None:
-    bad = check_header(data, magic, VERSION_2, size)
-    return bad if bad is not None else check_mac(data, mac)
+def _checked(
+    data: bytes, magic: bytes, size: int, mac: FrameMac | None, **reserved: int
+) -> Rejected | None:
+    """Header, MAC, then the flags byte and the ``reserved`` fields (name: value, with no
+    bit allowed) of a claim-phase frame."""
+    bad = check_header(data, magic, VERSION_2, size) or check_mac(data, mac)
+    if bad is not None:
+        return bad
+    for name, value in {'flags': data[5], **reserved}.items():
+        bad = check_reserved(name, value)
+        if bad is not None:
+            return bad
+    return None
 
 
 def decode_driver_frame(
@@ -242,16 +253,17 @@ def decode_board_frame(
             return _no_session(data, SENSOR_MAGIC, SENSOR_V2_SIZE)
         return decode_sensor(data, auth=session)
     if magic == ACCEPTED_MAGIC:
-        bad = _checked(data, ACCEPTED_MAGIC, ACCEPTED_SIZE, rig)
+        v = _ACCEPTED.unpack_from(data) if len(data) == ACCEPTED_SIZE else ()
+        bad = _checked(data, ACCEPTED_MAGIC, ACCEPTED_SIZE, rig, reserved=v[5] if v else 0)
         if bad is not None:
             return bad
-        v = _ACCEPTED.unpack_from(data)
         return ClaimAccepted(boot_id=v[4], driver_nonce=v[6], board_nonce=v[7])
     if magic == REFUSED_MAGIC:
-        bad = _checked(data, REFUSED_MAGIC, REFUSED_SIZE, rig)
+        v = _REFUSED.unpack_from(data) if len(data) == REFUSED_SIZE else ()
+        bad = _checked(data, REFUSED_MAGIC, REFUSED_SIZE, rig, reserved=v[8] if v else 0)
+        bad = bad or check_reserved('reasons', v[7], sum(Refusal))
         if bad is not None:
             return bad
-        v = _REFUSED.unpack_from(data)
         return ClaimRefused(
             boot_id=v[4], owner_ip=v[5], owner_port=v[6], reasons=Refusal(v[7]), driver_nonce=v[9]
         )

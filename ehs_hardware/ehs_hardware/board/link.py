@@ -13,7 +13,7 @@ sensor frames of the current boot, newest first; everything else is counted in
 :class:`LinkCounters` and dropped, so no lost, duplicated, reordered or corrupt frame, no
 frame of a previous boot, can ever be answered with a command:
 
-- undecodable datagrams: by reason (length, magic, version, CRC, MAC);
+- undecodable datagrams: by reason (length, magic, version, CRC, MAC, reserved bits set);
 - same sequence again: ``duplicates``; an older one: ``reordered`` (if it was counted lost
   before, it is taken off ``lost``: it was late, not lost);
 - a gap in the sequence: ``lost`` (the missing ones);
@@ -82,6 +82,7 @@ class LinkCounters:
     rejected_version: int = 0
     rejected_crc: int = 0
     rejected_mac: int = 0  # version 2: forged, corrupt, of another session
+    rejected_reserved: int = 0  # valid, but a reserved bit set: another protocol revision
     duplicates: int = 0
     reordered: int = 0
     lost: int = 0

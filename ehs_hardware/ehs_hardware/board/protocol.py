@@ -37,6 +37,7 @@ import socket
 import struct
 import zlib
 from dataclasses import dataclass
+from typing import Any
 
 from ehs_hardware.board.mac import FrameMac
 
@@ -65,6 +66,7 @@ __all__ = [
     'Status',
     'check_header',
     'check_mac',
+    'check_reserved',
     'crc32',
     'decode_command',
     'decode_sensor',
@@ -142,6 +144,10 @@ class Fault(enum.IntFlag):
     AMPLIFIER = 1 << 5  # the amplifier's fault output is active
 
 
+_STATUS_BITS = sum(Status)
+_FAULT_BITS = sum(Fault)
+
+
 class Reject(enum.Enum):
     """Why a datagram is not a frame."""
 
@@ -150,6 +156,7 @@ class Reject(enum.Enum):
     VERSION = 'version'
     CRC = 'crc'
     MAC = 'mac'  # version 2: no valid MAC (forged, corrupt, another session, or none)
+    RESERVED = 'reserved'  # a valid frame with a reserved bit or field not 0 (another revision)
 
 
 @dataclass(frozen=True)
@@ -236,6 +243,13 @@ def _check(name: str, value: int, bounds: tuple[int, int]) -> int:
     return value
 
 
+def _bits(name: str, value: int, allowed: int) -> int:
+    _check(name, value, _U32)
+    if value & ~allowed:
+        raise ValueError(f'{name} 0x{value:x} sets reserved bits 0x{value & ~allowed:x}')
+    return value
+
+
 def _sensor_fields(f: SensorFrame) -> tuple[int, ...]:
     """The checked fields of ``f`` common to both versions, after the header."""
     return (
@@ -249,8 +263,8 @@ def _sensor_fields(f: SensorFrame) -> tuple[int, ...]:
         _check('rx_command_seq', f.rx_command_seq, _U32),
         _check('applied_seq', f.applied_seq, _U32),
         _check('switch_time_us', f.switch_time_us, _U64),
-        _check('status', int(f.status), _U32),
-        _check('faults', int(f.faults), _U32),
+        _bits('status', int(f.status), _STATUS_BITS),
+        _bits('faults', int(f.faults), _FAULT_BITS),
         _check('commands_accepted', f.commands_accepted, _U16),
         _check('commands_rejected', f.commands_rejected, _U16),
     )
@@ -326,6 +340,27 @@ def check_mac(data: bytes, auth: FrameMac | None) -> Rejected | None:
     return None
 
 
+def check_reserved(field: str, value: int, allowed: int = 0) -> Rejected | None:
+    """Why ``value`` of a frame's ``field`` sets a reserved bit (one outside ``allowed``;
+    None: it sets none). A frame of another protocol revision is not guessed at."""
+    extra = value & ~allowed
+    if extra:
+        return Rejected(Reject.RESERVED, f'{field} 0x{value:x} sets reserved bits 0x{extra:x}')
+    return None
+
+
+def _sensor_reserved(v: tuple[Any, ...], reserved: int) -> Rejected | None:
+    for bad in (
+        check_reserved('flags', v[2]),
+        check_reserved('status', v[14], _STATUS_BITS),
+        check_reserved('faults', v[15], _FAULT_BITS),
+        check_reserved('reserved', reserved),
+    ):
+        if bad is not None:
+            return bad
+    return None
+
+
 def _validate(data: bytes, magic: bytes, size: int) -> Rejected | None:
     bad = check_header(data, magic, VERSION_1, size)
     if bad is not None:
@@ -350,13 +385,16 @@ def decode_sensor(data: bytes, auth: FrameMac | None = None) -> SensorFrame | Re
         if bad is not None:
             return bad
         v = _SENSOR_V2.unpack_from(data)
-        v2 = v[18:22]
+        v2, reserved = v[18:22], v[22]
     else:
         bad = _validate(data, SENSOR_MAGIC, SENSOR_SIZE)
         if bad is not None:
             return bad
         v = _SENSOR.unpack(data)
-        v2 = (0, 0, _NO_ADDRESS, 0)
+        v2, reserved = (0, 0, _NO_ADDRESS, 0), 0
+    bad = _sensor_reserved(v, reserved)
+    if bad is not None:
+        return bad
     return SensorFrame(
         boot_id=v[4],
         seq=v[5],
@@ -392,4 +430,7 @@ def decode_command(data: bytes, auth: FrameMac | None = None) -> CommandFrame | 
         if bad is not None:
             return bad
         v = _COMMAND.unpack(data)
+    bad = check_reserved('flags', v[2], FLAG_ARM)
+    if bad is not None:
+        return bad
     return CommandFrame(boot_id=v[4], seq=v[5], answers_seq=v[6], dac=v[7], arm=bool(v[2] & 1))

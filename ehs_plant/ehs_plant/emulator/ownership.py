@@ -40,6 +40,7 @@ from ehs_hardware.board.mac import NONCE_SIZE, FrameMac
 from ehs_hardware.board.protocol import (
     COUNTER_MODULUS,
     CommandFrame,
+    Reject,
     Rejected,
     SensorFrame,
     decode_command,
@@ -177,9 +178,10 @@ class Ownership:
     def _rejected(self, bad: Rejected, addr: Address, state: BoardState) -> Admission:
         """A datagram that is no frame: counted in ``commands_rejected``; in version 2 it is
         also unauthenticated (whatever else is wrong with it, it has no valid MAC): an
-        intrusion when it comes from another address than the owner's."""
+        intrusion when it comes from another address than the owner's. One with a valid MAC
+        but a reserved bit set (another protocol revision) is only rejected."""
         state.rejected += 1
-        if self.rig is None:
+        if self.rig is None or bad.reason is Reject.RESERVED:
             return Admission(None, 'datagrams_rejected')
         if self._intrusion(addr):
             self.unauthenticated += 1
