@@ -10,6 +10,7 @@ from __future__ import annotations
 
 __all__ = [
     'CONTROL_OPTION',
+    'DIRECT_LOOP_ENV',
     'DRIVER_OPTION',
     'INTRA_PROCESS_ENV',
     'RECORD_FEED_ENV',
@@ -23,6 +24,10 @@ INTRA_PROCESS_ENV = 'EHS_INTRA_PROCESS'
 CONTROL_OPTION = '--control'
 #: With :data:`CONTROL_OPTION`: the valve driver too, first (the actuator on a board).
 DRIVER_OPTION = '--driver'
+#: Environment variable: ``0`` runs the composed driver and control nodes on the spin loop,
+#: the driver reading the board in a thread of its own (for comparison,
+#: ``bench/bench_realtime.py``); default: the direct loop (:mod:`~ehs_runtime.direct_loop`).
+DIRECT_LOOP_ENV = 'EHS_DIRECT_LOOP'
 #: Environment variable: ``0`` makes ``ehs_launch`` record the composed process's topics
 #: from their own DDS publications (for comparison, ``bench/bench_realtime.py``); default:
 #: from ``record_feed`` (:data:`RECORD_FEED_OPTION`).

@@ -34,11 +34,13 @@ under cProfile and writes ``<folder>/container.prof``.
 in real-time mode, or a valve driver) is a process of its own, as ros2_control's controller
 manager holds the controllers beside a hardware interface. ``--control --driver`` adds the
 valve driver (first, so its sensors are taken before the controllers run) for a real-time run
-on a board: the hardware interface and the controllers in one process. ``--record-feed``
-publishes every loop message the nodes send on ``record_feed`` as well, in batches of
-10 ms, for a recorder told to take those topics from there (``feed_topics``): their own DDS
-publications then have no reader in the recorder, which saves the loop a DDS delivery per
-message (:mod:`~ehs_runtime.record_feed`).
+on a board: the hardware interface and the controllers in one process, run as one loop of
+direct calls, read → update → write, in one thread (:mod:`~ehs_runtime.direct_loop`;
+``EHS_DIRECT_LOOP=0``: the spin loop above, the driver reading the board in a thread).
+``--record-feed`` publishes every loop message the nodes send on ``record_feed`` as well, in
+batches of 10 ms, for a recorder told to take those topics from there (``feed_topics``): their
+own DDS publications then have no reader in the recorder, which saves the loop a DDS delivery
+per message (:mod:`~ehs_runtime.record_feed`).
 
 The process exits with the plant's exit code when the lockstep run is complete (0), 2 with a
 one-line message naming the node and the parameter when a parameter is bad, 0 on Ctrl-C or
@@ -55,6 +57,7 @@ from rclpy.node import Node
 
 from ehs_bringup.compose_options import (
     CONTROL_OPTION,
+    DIRECT_LOOP_ENV,
     DRIVER_OPTION,
     INTRA_PROCESS_ENV,
     RECORD_FEED_OPTION,
@@ -78,6 +81,14 @@ LOOP_FACTORIES: tuple[tuple[str, Callable[[], Node]], ...] = (
 )
 #: The control nodes of a real-time run (every loop node but the actuator).
 CONTROL_FACTORIES = LOOP_FACTORIES[1:]
+
+
+class DirectValveDriverNode(ValveDriverNode):
+    """The valve driver without a reader thread: the process's direct loop reads the board
+    (:mod:`~ehs_runtime.direct_loop`)."""
+
+    def __init__(self) -> None:
+        super().__init__(direct=True)
 
 
 def run_container(
@@ -116,7 +127,11 @@ def main(args: list[str] | None = None) -> int:
         factories = CONTROL_FACTORIES
         if DRIVER_OPTION in argv:
             argv.remove(DRIVER_OPTION)
-            factories = (('valve_driver', ValveDriverNode), *CONTROL_FACTORIES)
+            direct = all(
+                os.environ.get(v, '1') != '0' for v in (DIRECT_LOOP_ENV, INTRA_PROCESS_ENV)
+            )
+            driver = DirectValveDriverNode if direct else ValveDriverNode
+            factories = (('valve_driver', driver), *CONTROL_FACTORIES)
         return run_container(argv, factories, record_feed)
     return run_container(argv, record_feed=record_feed)
 

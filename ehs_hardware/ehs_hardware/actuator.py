@@ -107,6 +107,8 @@ class Actuator:
     polled : read the backend from a steady timer at its period in the spin thread instead
         of a reader thread (a backend whose read does not block on I/O, the paced simulated
         plant: one thread, no wake-up waiting for the GIL).
+    driven : no reader of its own: the process's loop calls :meth:`read_direct` (the
+        composed real-time loop, :class:`~ehs_runtime.direct_loop.DirectLoop`).
     """
 
     def __init__(
@@ -123,6 +125,7 @@ class Actuator:
         extra_values: Callable[[], dict[str, object]] | None = None,
         pressure_variance: float = 0.0,
         polled: bool = False,
+        driven: bool = False,
     ) -> None:
         self.node = node
         self.backend = backend
@@ -153,7 +156,8 @@ class Actuator:
         self.diagnostics = Diagnostics(
             node, self._report, task=task, hardware_id=backend.hardware_id
         )
-        self._reader = SampleReader(node, backend, self._on_samples, self._on_sample, polled)
+        mode = 'driven' if driven else 'polled' if polled else 'thread'
+        self._reader = SampleReader(node, backend, self._on_samples, self._on_sample, mode)
         self._inbox = self._reader.inbox  # samples read, not yet taken
         self._supervise_timer = node.create_timer(
             _SUPERVISE_PERIOD, self._supervise, clock=steady_clock()
@@ -164,6 +168,30 @@ class Actuator:
         """Open the backend and start reading samples."""
         self.backend.open()
         self._reader.start()
+
+    def read_direct(self, timeout: float) -> bool:
+        """``driven``: wait up to ``timeout`` [s] for new samples and answer them in this
+        thread (published, judged, the standby or the controller's command written as the
+        bus delivers it); whether any came."""
+        return self._reader.read_driven(timeout)
+
+    @property
+    def period(self) -> float:
+        """The sample period [s]."""
+        return self.backend.period
+
+    @property
+    def newest_received_ns(self) -> int | None:
+        """When the newest sample's frame arrived (``time.monotonic_ns()``)."""
+        return None if self.newest is None else self.newest.received_ns
+
+    @property
+    def armed(self) -> bool:
+        return self.supervisor.armed
+
+    def attach_timing(self, timing: Callable[[], dict[str, object]]) -> None:
+        """Report a direct loop's ``timing()`` on /diagnostics."""
+        self._status.timing = timing
 
     # -- samples (spin thread) -------------------------------------------------------------
     def _stamp_of(self, r: SensorReading) -> int:

@@ -41,6 +41,8 @@ class ActuatorStatus:
         self.arm_blocker = arm_blocker
         self._health_prefix = health_prefix
         self._extra_values = extra_values
+        #: The direct loop's timing (:class:`~ehs_runtime.direct_loop.DirectLoop`), if any.
+        self.timing: Callable[[], dict[str, object]] | None = None
         self._rate = RateMeter()
         self._status = StatusRule()
 
@@ -64,6 +66,8 @@ class ActuatorStatus:
         }
         if self._extra_values is not None:
             values.update(self._extra_values())
+        if self.timing is not None:
+            values.update(self.timing())
         prefix = self._health_prefix
         for key, value in health.values.items():
             values.setdefault(prefix + key, value)

@@ -148,6 +148,13 @@ class ActuatorBackend(abc.ABC):
     def read(self, timeout: float) -> SensorReading | None:
         """The next new sample, waiting up to ``timeout`` [s]; None if none came."""
 
+    def read_all(self, timeout: float) -> list[SensorReading]:
+        """Every new sample, oldest first, waiting up to ``timeout`` [s] for the first (a
+        loop that reads between its own work: none is passed over). This default has
+        :meth:`read`'s newest one only."""
+        reading = self.read(timeout)
+        return [] if reading is None else [reading]
+
     @abc.abstractmethod
     def write(self, u: float, *, arm: bool, answers: SensorReading) -> CommandReport:
         """Send valve command ``u`` [V, relative to the hydraulic null] answering ``answers``.

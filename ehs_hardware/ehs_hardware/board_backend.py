@@ -168,6 +168,18 @@ class BoardBackend(ActuatorBackend):
         assert self.link.last_received_ns is not None
         return self.reading(frame, self.link.last_received_ns, rebooted)
 
+    def read_all(self, timeout: float) -> list[SensorReading]:
+        frames = self.link.poll_all(timeout)
+        if not frames:
+            return []
+        reboots = self.link.counters.reboots
+        rebooted = reboots != self._reboots_seen
+        self._reboots_seen = reboots
+        assert self.link.last_received_ns is not None
+        received = self.link.last_received_ns
+        restart = _restart_index(frames) if rebooted else -1
+        return [self.reading(f, received, i == restart) for i, f in enumerate(frames)]
+
     # -- valve ----------------------------------------------------------------------------
     def write(self, u: float, *, arm: bool, answers: SensorReading) -> CommandReport:
         valve = self.calibration.valve
@@ -247,3 +259,14 @@ class BoardBackend(ActuatorBackend):
             f'intruder {self.link.intruder or "unknown"}: the board refused {refused} '
             f'claim(s) and dropped {dropped} unauthenticated datagram(s)'
         )
+
+
+def _restart_index(frames: list[SensorFrame]) -> int:
+    """Which of ``frames`` (new frames, oldest first, a reboot among them) is the first of
+    the new boot: the first whose boot id differs from, or whose sequence or board time is
+    not after, the one before it; the first frame when none is (the reboot came before)."""
+    for i in range(1, len(frames)):
+        a, b = frames[i - 1], frames[i]
+        if b.boot_id != a.boot_id or b.board_time_us <= a.board_time_us:
+            return i
+    return 0

@@ -2,10 +2,17 @@
 # SPDX-License-Identifier: Apache-2.0
 """How an actuator's sensor samples reach the spin thread of its host node.
 
-Either a reader thread blocks on :meth:`~ehs_hardware.backend.ActuatorBackend.read`, queues
-each new sample in :attr:`SampleReader.inbox` and wakes the spin thread (a guard condition),
-or (``polled``, a backend whose read does not block on I/O) a steady timer at the backend's
-period reads it in the spin thread itself.
+One of three ways:
+
+- ``thread``: a reader thread blocks on :meth:`~ehs_hardware.backend.ActuatorBackend.read`,
+  queues each new sample in :attr:`SampleReader.inbox` and wakes the spin thread (a guard
+  condition);
+- ``polled`` (a backend whose read does not block on I/O): a steady timer at the backend's
+  period reads it in the spin thread itself;
+- ``driven``: nothing of its own; the process's loop calls :meth:`SampleReader.read_driven`,
+  which waits on the backend and hands the new samples on in that thread
+  (:class:`~ehs_runtime.direct_loop.DirectLoop`: no thread hand-over, no wait set on the
+  path).
 """
 
 from __future__ import annotations
@@ -19,7 +26,10 @@ from rclpy.node import Node
 from ehs_hardware.backend import ActuatorBackend, SensorReading
 from ehs_runtime.spinner import steady_clock
 
-__all__ = ['READ_TIMEOUT', 'SampleReader']
+__all__ = ['MODES', 'READ_TIMEOUT', 'SampleReader']
+
+#: How samples reach the host (see the module doc).
+MODES = ('thread', 'polled', 'driven')
 
 READ_TIMEOUT = 0.05  # [s] the reader thread's wait, so it sees a stop within this
 
@@ -29,9 +39,10 @@ class SampleReader:
 
     Parameters
     ----------
-    on_samples : called in the spin thread when the reader thread has queued samples.
+    on_samples : called in the spin thread when the reader thread has queued samples (and
+        by :meth:`read_driven` once it has).
     on_sample : polled: called in the spin thread with each sample read.
-    polled : read from a steady timer in the spin thread instead of a reader thread.
+    mode : ``thread``, ``polled`` or ``driven`` (see the module doc).
     """
 
     def __init__(
@@ -40,14 +51,17 @@ class SampleReader:
         backend: ActuatorBackend,
         on_samples: Callable[[], None],
         on_sample: Callable[[SensorReading], None],
-        polled: bool,
+        mode: str = 'thread',
     ) -> None:
+        if mode not in MODES:
+            raise ValueError(f'mode must be one of {", ".join(MODES)}, got {mode!r}')
         self.node = node
         self.backend = backend
         self.inbox: collections.deque[SensorReading] = collections.deque()
+        self.mode = mode
         self._on_sample = on_sample
+        self._on_samples = on_samples
         self._wake = node.create_guard_condition(on_samples)
-        self._polled = polled
         self._stop = threading.Event()
         self._thread = threading.Thread(
             target=self._read_loop, name='actuator-reader', daemon=True
@@ -59,8 +73,10 @@ class SampleReader:
         return self._thread.is_alive()
 
     def start(self) -> None:
-        """Start reading (the backend is open)."""
-        if self._polled:
+        """Start reading (the backend is open; ``driven``: nothing to start)."""
+        if self.mode == 'driven':
+            return
+        if self.mode == 'polled':
             # sample 0 first (the backend's clock starts there), then the timer, whose ticks
             # then fall just after each due time
             self._poll()
@@ -75,6 +91,16 @@ class SampleReader:
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join(timeout=2.0 * READ_TIMEOUT + 1.0)
+
+    def read_driven(self, timeout: float) -> bool:
+        """``driven``: wait up to ``timeout`` [s] for new samples, queue them all and hand
+        them on (``on_samples``) in this thread; whether any came."""
+        readings = self.backend.read_all(timeout)
+        if not readings or not self.node.context.ok():
+            return False
+        self.inbox.extend(readings)
+        self._on_samples()
+        return True
 
     def _poll(self) -> None:
         reading = self.backend.read(0.0)

@@ -122,7 +122,9 @@ class ValveDriverNode(Node):
         """What ``__init__`` declares, for ``--help`` (no node is created)."""
         return cls.PARAMETERS.help()
 
-    def __init__(self) -> None:
+    def __init__(self, direct: bool = False) -> None:
+        """``direct``: no reader thread; the composed process's loop reads the board through
+        :attr:`direct_source` (:class:`~ehs_runtime.direct_loop.DirectLoop`)."""
         super().__init__('valve_driver')
         declared = self.PARAMETERS.declare(self)
         self.settings = s = declared[SETTINGS]
@@ -154,7 +156,10 @@ class ValveDriverNode(Node):
             arm_blocker='dry run: never arms' if s.dry_run else '',
             health_prefix='board_',
             extra_values=lambda: {'dry_run': s.dry_run},
+            driven=direct,
         )
+        #: What a direct loop reads (None: the actuator's own reader thread reads).
+        self.direct_source = self.actuator if direct else None
         if s.dry_run:
             self._dry_timer = self.create_timer(1.0, self._print_dry_run, clock=steady_clock())
         if s.insecure:

@@ -238,6 +238,20 @@ def test_superseded_frames_are_counted_and_only_the_newest_is_handed_out(
     assert (link.counters.superseded, link.counters.frames, link.counters.lost) == (4, 5, 0)
 
 
+def test_poll_all_hands_out_every_new_frame_in_order_none_superseded(
+    pair: tuple[FakeBoard, BoardLink],
+) -> None:
+    """What a direct loop reads after its own work: every frame that came meanwhile, so
+    the record keeps each period's valve/applied (a duplicate and an old frame dropped)."""
+    board, link = pair
+    board.send(frame(0), frame(1), frame(1), frame(3), frame(2), frame(4))
+    time.sleep(0.05)
+    assert [f.seq for f in link.poll_all(0.1)] == [0, 1, 3, 4]
+    c = link.counters
+    assert (c.superseded, c.frames, c.duplicates, c.reordered) == (0, 4, 1, 1)
+    assert link.poll_all(0.0) == []
+
+
 @pytest.mark.parametrize(
     'restart',
     [

@@ -53,13 +53,16 @@ class RawPublication:
     topic : its fully qualified topic name.
     """
 
-    __slots__ = ('_send', 'in_process_readers', 'publisher', 'send_dds', 'topic')
+    __slots__ = ('_send', 'also', 'in_process_readers', 'publisher', 'send_dds', 'topic')
 
     def __init__(self, publisher: Any) -> None:
         self.publisher = publisher
         self.topic: str = publisher.topic_name
         self.send_dds: Deliver = publisher.handle.publish_raw
         self._send: Deliver = self.send_dds
+        #: What :meth:`tee` added to each DDS send (None: nothing): it gets every message,
+        #: also those whose DDS publication a busy loop skips (:meth:`IntraProcessBus.flush`).
+        self.also: Deliver | None = None
         self.in_process_readers = 0
 
     def __call__(self, buf: bytes) -> None:
@@ -75,6 +78,7 @@ class RawPublication:
             send(buf)
             also(buf)
 
+        self.also = also
         self.send_dds = both
         if self._send is send:
             self._send = both
@@ -129,21 +133,24 @@ class IntraProcessBus:
                     node.destroy_subscription(sub)
         self.topics = tuple(sorted(callbacks))
         self._queue: deque[tuple[tuple[Deliver, ...], bytes]] = deque()
-        self._held: list[tuple[Deliver, bytes]] = []
+        self._held: list[tuple[RawPublication, bytes]] = []
         self.holding = False
         self.delivered = 0
+        #: DDS publications :meth:`flush` skipped (``skip_dds``).
+        self.skipped = 0
         for p in publications:
             if p.topic in callbacks:
                 readers = tuple(callbacks[p.topic])
-                p.route(self._sender(readers, p.send_dds), len(readers))
+                p.route(self._sender(readers, p), len(readers))
 
-    def _sender(self, callbacks: tuple[Deliver, ...], send_dds: Deliver) -> Deliver:
+    def _sender(self, callbacks: tuple[Deliver, ...], publication: RawPublication) -> Deliver:
         enqueue, hold = self._queue.append, self._held.append
+        send_dds = publication.send_dds
 
         def publish(buf: bytes) -> None:
             enqueue((callbacks, buf))
             if self.holding:
-                hold((send_dds, buf))
+                hold((publication, buf))
             else:
                 send_dds(buf)
 
@@ -170,13 +177,22 @@ class IntraProcessBus:
         self.delivered += ran
         return ran
 
-    def flush(self) -> None:
-        """Send the held DDS publications, in order."""
+    def flush(self, skip_dds: bool = False) -> None:
+        """Send the held DDS publications, in order; with ``skip_dds`` (a loop that is
+        late) only to what :meth:`RawPublication.tee` added (the record feed: nothing of
+        the record is lost), their DDS publications counted in :attr:`skipped`."""
         held = self._held
-        if held:
-            for send, buf in held:
-                send(buf)
-            held.clear()
+        if not held:
+            return
+        if skip_dds:
+            for publication, buf in held:
+                if publication.also is not None:
+                    publication.also(buf)
+            self.skipped += len(held)
+        else:
+            for publication, buf in held:
+                publication.send_dds(buf)
+        held.clear()
 
 
 def _with_info(sub: Any) -> bool:

@@ -292,8 +292,15 @@ class _Run:
         gc.collect()
         gc.freeze()
         loop = getattr(self.nodes[0][1], 'spin_loop', None) if len(self.nodes) == 1 else None
+        sources = (getattr(n, 'direct_source', None) for _, n in self.nodes)
+        source = next((s for s in sources if s is not None), None)
         if loop is not None:
             profiled(self.label, lambda: loop(spinner, self.stopped))
+        elif source is not None:  # the composed real-time loop: read → update → write
+            from ehs_runtime.direct_loop import DirectLoop
+
+            direct = DirectLoop(spinner, source)
+            profiled(self.label, lambda: direct.run(until=self.stopped))
         else:
             profiled(self.label, lambda: spinner.spin(until=self.stopped))
         codes = (getattr(n, 'exit_code', None) for _, n in self.nodes)

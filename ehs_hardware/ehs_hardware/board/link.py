@@ -318,6 +318,22 @@ class BoardLink:
         self._watch_silence()
         return newest
 
+    def poll_all(self, timeout: float) -> list[SensorFrame]:
+        """Every new sensor frame, oldest first, waiting up to ``timeout`` [s] for the
+        first; none is counted as superseded (the caller sees them all)."""
+        if self._selector is None:
+            raise RuntimeError('link is not open')
+        deadline = time.monotonic_ns() + round(max(0.0, timeout) * 1e9)
+        frames: list[SensorFrame] = []
+        while True:
+            frames += self._drain()
+            now = time.monotonic_ns()
+            if frames or now >= deadline:
+                break
+            self._selector.select((deadline - now) / 1e9)
+        self._watch_silence()
+        return frames
+
     def serve(
         self,
         answer: Answer | None,
