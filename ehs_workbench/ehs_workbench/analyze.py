@@ -68,6 +68,11 @@ def run_result(run: BagRun) -> dict[str, Any]:
     result['wall_s'] = float(wall) if wall else None
     signals = {k: s[k] for k in OUTCOME_SIGNALS}
     violations = int(run.counters.get('funnel_violations', 0) or 0)
+    ratio = result.get('funnel_max_ratio')
+    if ratio is not None and ratio > 1.0:
+        # The record left ρ(t) where the controller did not see it (a real-time sample it
+        # did not answer): the run left its funnel however the controller counted.
+        violations = max(violations, 1)
     return with_outcome(result, run_outcome(signals, run.controller, violations))
 
 

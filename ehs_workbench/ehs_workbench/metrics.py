@@ -92,11 +92,14 @@ def overshoot(t: np.ndarray, x1: np.ndarray, r: np.ndarray) -> float:
     A jump is a sample-to-sample change of the raw reference larger than 1e-6 rad and more
     than 10 times the changes on either side of it (a sampled sine changes at every sample,
     by nearly the same amount as its neighbours: no jump); for a smooth reference (no jump)
-    the overshoot is reported as 0.
+    the overshoot is reported as 0. A change across a gap in the samples (a real-time record
+    that misses some: more than 1.5 sample periods) is no jump: a sine moves far in a gap.
     """
     d = np.abs(np.diff(r))
     side = np.maximum(np.concatenate(([0.0], d[:-1])), np.concatenate((d[1:], [0.0])))
-    jumps = np.flatnonzero((d > 1e-6) & (d > 10.0 * side))
+    steps = np.diff(t)
+    regular = steps <= 1.5 * np.min(steps) if steps.size else np.zeros(0, dtype=bool)
+    jumps = np.flatnonzero((d > 1e-6) & (d > 10.0 * side) & regular)
     if jumps.size == 0:
         return 0.0
     k = int(jumps[-1]) + 1

@@ -257,3 +257,26 @@ def test_a_run_whose_plant_state_becomes_nan_ends_there_and_is_diverged():
     assert record.outcome.diverged_at is not None
     assert record.outcome.diverged_at <= s['t'][blank[0]]
     assert record.result()['outcome'] == 'diverged'
+
+
+def test_a_record_whose_error_left_the_funnel_is_left_funnel_whatever_the_controller_counted(
+    tmp_path: Path,
+):
+    """A real-time record where the controller did not see every sample: its diagnostics
+    say 0 violations, the record says |ε1| > ρ (it was 'max |e|/ρ 3.26, 0 violations')."""
+    from ehs_workbench.analyze import run_result
+    from ehs_workbench.bag.run import BagRun
+
+    scenario = load_scenario(case2_at_2ms(tmp_path, duration=1.0))
+    t = np.arange(1000) * 1e-3
+    rho = np.full(t.size, 1e-3)
+    x1d = np.zeros(t.size)
+    x1 = np.where((t > 0.5) & (t < 0.51), 2e-3, 0.0)  # |ε1|/ρ = 2 for 10 samples
+    signals = {'t': t, 'x1': x1, 'x1d': x1d, 'r': x1d, 'u': np.zeros(t.size), 'rho_paper': rho}
+    run = BagRun(tmp_path, scenario, 'proposed', signals, counters={'funnel_violations': 0})
+    result = run_result(run)
+    assert result['funnel_max_ratio'] == pytest.approx(2.0)
+    assert result['outcome'] == 'left_funnel'
+    held = {**signals, 'x1': x1 * 0.25}  # 0.5 of ρ: held
+    assert run_result(BagRun(tmp_path, scenario, 'proposed', held))['outcome'] == 'ok'
+    assert run_result(BagRun(tmp_path, scenario, 'deso_bc', signals))['outcome'] == 'ok'

@@ -121,6 +121,17 @@ def test_sampled_sine_has_no_jump_and_no_overshoot():
     assert overshoot(t, r + 0.05, r) == 0.0
 
 
+def test_a_sine_sampled_with_gaps_has_no_jump_and_no_overshoot():
+    """A real-time record missing samples: across a 40-sample gap the sine moves 40 times
+    its per-sample change, which is no jump (it read as one: 'overshoot 1.57 rad')."""
+    t = np.arange(10000) * 1e-3
+    keep = np.ones(t.size, dtype=bool)
+    keep[3000:3040] = keep[8000:8040] = False  # the last one as the sine rises
+    t = t[keep]
+    r = (math.pi / 4) * np.sin(math.pi / 2 * t)
+    assert overshoot(t, r + 0.05, r) == 0.0
+
+
 def test_step_sampled_like_case1_is_a_jump():
     t = np.arange(10000) * 1e-3
     r = np.where(t >= 5.0, math.pi / 8, 0.0)
