@@ -138,7 +138,12 @@ def test_realtime_run_engages_from_rest_ends_at_0v_and_records_the_run(
         assert (bags[0] / 'metadata.yaml').is_file()
         assert _last_valve(bags[0])[1] == 0.0
         pytest.skip(f'the actuator faulted on this machine: {fault.group(1)} (0 V checked)')
-    assert code == 0, proc.output
+    # The verdict agrees with the exit status: 6 when the run did not keep time (more than
+    # --max-late of the commands late) or the proposed controller left its funnel, else 0.
+    verdict = re.search(r'verdict: (kept time|did NOT keep time) \(.*\); (.*)$', proc.output, re.M)
+    assert verdict is not None, proc.output
+    failed = verdict.group(1) != 'kept time' or verdict.group(2) != 'the funnel held'
+    assert code == (6 if failed else 0), proc.output
     assert 'engaging at actuator stamp' in proc.output
     if emulate:
         assert 'valve driver: armed' in proc.output
@@ -164,6 +169,14 @@ def test_realtime_run_engages_from_rest_ends_at_0v_and_records_the_run(
 
     meta = json.loads(out.read_text())['meta']
     assert meta['realtime'] is True
+    assert meta['kept_time'] is (verdict.group(1) == 'kept time')
+    assert meta['kept_time'] is (meta['late_fraction'] <= meta['max_late'])
+    assert 0.0 < meta['loop_cpu_fraction'] < 4.0  # the loop's processes, in cores
+    if compose and emulate:  # the direct loop: read -> update -> write in one thread
+        assert meta['loop'] == 'direct'
+        assert meta['loop_samples'] > 0
+        assert 0 < meta['loop_path_p50_us'] <= meta['loop_busy_p50_us']
+        assert meta['loop_path_p99_us'] <= meta['loop_path_max_us']
     # ehs_analyze reads the bag, and every command in it is finite.
     run = load_run(bags[0])
     result = run_result(run)  # what ehs_analyze computes

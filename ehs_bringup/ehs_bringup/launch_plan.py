@@ -39,7 +39,12 @@ from ehs_workbench.node_params import LOOP_NODES, node_parameters
 from ehs_workbench.scenario import Scenario, load_scenario
 from ehs_workbench.setup_loop import variant
 
-__all__ = ['LaunchPlan', 'build_plan', 'parse_arguments', 'split_ros_args']
+__all__ = ['MAX_LATE', 'LaunchPlan', 'build_plan', 'parse_arguments', 'split_ros_args']
+
+#: ``--max-late``'s default: a real-time run kept time when at most 0.5 % of its engaged
+#: samples got their command late (the offline latency model: 0.5 % of samples lost with
+#: 0.6 ms of delay cost 1.75x in Me, docs/realtime.md).
+MAX_LATE = 0.005
 
 NodeParams = Mapping[str, Mapping[str, Any]]
 
@@ -175,6 +180,13 @@ def _add_output_options(parser: argparse.ArgumentParser) -> None:
         help='stop with an error after this wall time [s] (0: 60 s + 10x the scenario)',
     )
     parser.add_argument(
+        '--max-late',
+        type=float,
+        default=MAX_LATE,
+        help='real time: the run kept time when at most this fraction of the engaged samples '
+        f'got their command late (default {MAX_LATE:g}); more is exit status 6',
+    )
+    parser.add_argument(
         '--stall-timeout',
         type=float,
         default=10.0,
@@ -198,6 +210,8 @@ def _check(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
         parser.error(f'--valve-limit must be finite and > 0 V, got {args.valve_limit}')
     if not (args.rt_priority == 0 or 1 <= args.rt_priority <= 99):
         parser.error(f'--rt-priority must be 0 or in [1, 99], got {args.rt_priority}')
+    if not (math.isfinite(args.max_late) and 0.0 <= args.max_late <= 1.0):
+        parser.error(f'--max-late must be a fraction in [0, 1], got {args.max_late}')
     if not (math.isfinite(args.stall_timeout) and args.stall_timeout > 1.0):
         parser.error(f'--stall-timeout must be finite and > 1 s, got {args.stall_timeout}')
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
@@ -239,6 +253,8 @@ class LaunchPlan:
     connect_timeout: float
     #: The run's wall-time limit [s] (``--run-timeout``, or 60 s + 10x the scenario).
     run_timeout: float
+    #: Real time: the largest fraction of late samples of a run that kept time.
+    max_late: float
     #: Lockstep: the run ends as stalled when no new sample has come for this long [s].
     stall_timeout: float
     #: The live view's node parameters (None without ``--foxglove``).
@@ -372,6 +388,7 @@ def build_plan(args: argparse.Namespace, ros_args: Sequence[str] = ()) -> Launch
         connect_timeout=args.connect_timeout,
         run_timeout=args.run_timeout or 60.0 + 10.0 * scenario.duration,
         stall_timeout=args.stall_timeout,
+        max_late=args.max_late,
         viewer=None if viewer is None else MappingProxyType(dict(viewer)),
         foxglove_process=bool(args.foxglove_process),
         rt_priority=priority,

@@ -14,11 +14,11 @@ from __future__ import annotations
 from typing import Any
 
 from ehs_bringup.launch_plan import LaunchPlan
-from ehs_bringup.launch_run import log
+from ehs_bringup.launch_run import log, loop_cpu_fraction
 from ehs_runtime.errors import EhsError
 from ehs_workbench.report import format_study, study_meta
 
-__all__ = ['report_run']
+__all__ = ['kept_time', 'report_run', 'verdict_line']
 
 
 def report_run(
@@ -26,9 +26,10 @@ def report_run(
     plan: LaunchPlan,
     bag_since: float | None,
     cpu: dict[str, float | None] | None = None,
-) -> dict[str, Any] | None:
+) -> tuple[dict[str, Any], dict[str, Any]] | None:
     """Print (and write) the run's metrics: from the recorded bag (``bag_since`` not None:
-    a bag is expected), or the monitor's data. Returns the run's result (None: no bag)."""
+    a bag is expected), or the monitor's data; in real time the verdict too. Returns the
+    run's result and the ``meta`` (None: no bag)."""
     from ehs_workbench.offline import write_json
 
     recorded = bag_since is not None
@@ -43,6 +44,8 @@ def report_run(
     extra: dict[str, Any] = {}
     if plan.realtime:
         extra = _realtime_meta(monitor, plan, recorded, cpu)
+        extra['max_late'] = plan.max_late
+        extra['kept_time'] = kept_time(extra, plan.max_late)
     doc = {
         plan.scenario.name: {plan.controller: result},
         'meta': study_meta(
@@ -55,10 +58,33 @@ def report_run(
         ),
     }
     print(format_study(doc))
+    if plan.realtime:
+        log(verdict_line(result, doc['meta'], plan.max_late))
     if plan.json_path:
         write_json(doc, plan.json_path)
         log(f'wrote {plan.json_path}')
-    return result
+    return result, doc['meta']
+
+
+def kept_time(meta: dict[str, Any], max_late: float) -> bool:
+    """Whether a real-time run kept time: at most ``max_late`` of its samples late."""
+    late = meta.get('late_fraction')
+    return late is not None and late <= max_late
+
+
+def verdict_line(result: dict[str, Any], meta: dict[str, Any], max_late: float) -> str:
+    """One line: whether the run kept time, and its outcome (docs/realtime.md)."""
+    late = meta.get('late_fraction')
+    said = 'unknown' if late is None else f'{100.0 * late:.2f} %'
+    timing = (
+        f'kept time (late {said} <= --max-late {100.0 * max_late:g} %'
+        if kept_time(meta, max_late)
+        else f'did NOT keep time (late {said} > --max-late {100.0 * max_late:g} %'
+    )
+    timing += f', {meta.get("overruns", 0)} overruns)'
+    outcome = result.get('outcome', 'unknown')
+    what = {'ok': 'the funnel held', 'left_funnel': 'LEFT ITS FUNNEL'}.get(outcome, outcome)
+    return f'verdict: {timing}; {what}'
 
 
 def _bag_result(plan: LaunchPlan) -> dict[str, Any]:
@@ -91,9 +117,31 @@ def _realtime_meta(
         if key in plant:
             extra[f'plant_{key}'] = float(plant[key])
     extra['cpu_s'] = cpu or {}
+    fractions = monitor.engaged_cpu
+    extra['cpu_fraction'] = {k: round(v, 4) for k, v in fractions.items()}
+    extra['loop_cpu_fraction'] = loop_cpu_fraction(fractions)
+    actuator = monitor.last_diagnostics.get(plan.actuator, {})
+    extra.update({k: _number(v) for k, v in actuator.items() if k.startswith('loop')})
     log(
         'command timing at the actuator: late {late_fraction}, latency p50 '
         '{latency_p50_s} s, p99 {latency_p99_s} s, max {latency_max_s} s, '
         '{overruns} overruns'.format(**extra)
     )
+    if 'loop_path_p50_us' in extra:
+        log(
+            'the loop (frame in -> command out): p50 {loop_path_p50_us} us, p99 '
+            '{loop_path_p99_us} us; busy per sample p50 {loop_busy_p50_us} us, p99 '
+            '{loop_busy_p99_us} us'.format(**extra)
+        )
+    log(f'loop CPU over the engaged run: {extra["loop_cpu_fraction"]} of a core')
     return extra
+
+
+def _number(value: str) -> Any:
+    """A /diagnostics value (a string) as the number it is, else as it is."""
+    for kind in (int, float):
+        try:
+            return kind(value)
+        except ValueError:
+            pass
+    return None if value == 'None' else value

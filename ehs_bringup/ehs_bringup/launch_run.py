@@ -56,7 +56,9 @@ EXIT_HELP = (
     f'{EXIT_DIVERGED} the run diverged (a state or the command non-finite, or '
     '|x1 - x1d| beyond 0.5 rad more than the reference travel and the initial error '
     'explain), whether it completed or its lockstep graph stalled after it (a node refuses '
-    'to pass on a non-finite value): the table says "diverged at t = ... s"; '
+    'to pass on a non-finite value): the table says "diverged at t = ... s"; in real time '
+    'also a run that did not keep time (more than --max-late of its samples late) or whose '
+    'proposed controller left its funnel (the verdict line says which); '
     f'{EXIT_STALLED} the lockstep graph stalled (no new sample for --stall-timeout) in a run '
     'that had not diverged; 130 / 143 stopped by SIGINT (Ctrl-C) / '
     'SIGTERM, also after the scenario completed (docs/reliability.md)'
@@ -193,6 +195,32 @@ def follow_lockstep(monitor: Any, group: ProcessGroup, plan: LaunchPlan, stop: S
             log(f't = {monitor.sim_time():6.3f} / {duration:.3f} s ({rate:.0f} steps/s)')
 
 
+#: The processes of the loop itself (the actuator and the control nodes, composed or not):
+#: ``loop_cpu_fraction`` is theirs.
+LOOP_PROCESSES = frozenset(
+    {'control', 'loop', 'estimator', 'planner', 'controller', 'plant', 'valve_driver'}
+)
+
+
+def _cpu_fractions(
+    start: tuple[float, dict[str, float | None]], end: tuple[float, dict[str, float | None]]
+) -> dict[str, float]:
+    """Each process's CPU time over a wall-time interval, as a fraction of one core."""
+    wall = end[0] - start[0]
+    out = {}
+    for name, cpu in end[1].items():
+        before = start[1].get(name)
+        if cpu is not None and before is not None and wall > 0.0:
+            out[name] = (cpu - before) / wall
+    return out
+
+
+def loop_cpu_fraction(fractions: dict[str, float]) -> float | None:
+    """The loop processes' (:data:`LOOP_PROCESSES`) share of one core, None without one."""
+    mine = [v for k, v in fractions.items() if k in LOOP_PROCESSES]
+    return sum(mine) if mine else None
+
+
 def run_realtime(
     monitor: Any,
     group: ProcessGroup,
@@ -312,9 +340,12 @@ class _RealtimeRun:
         # The simulated plant's load from the engagement (the emulated board starts its own then).
         disturbance_pending = self.scenario.disturbance.enabled and not plan.board
         watch = RunWatch(plan.run_timeout)
+        cpu0: tuple[float, dict[str, float | None]] | None = None
         while monitor.latest_stamp() < end:
             monitor.spin_once(0.05)
             now = time.monotonic()
+            if cpu0 is None and monitor.latest_stamp() >= stamp:
+                cpu0 = (now, self._cpu())
             if not self.alive():
                 return self.failed('during the run')
             fault = monitor.last_diagnostics.get(plan.actuator, {}).get('latched_fault', 'none')
@@ -334,7 +365,12 @@ class _RealtimeRun:
             if watch.progress_due(now):
                 log(f't = {t:6.3f} / {self.scenario.duration:.3f} s')
         monitor.wall_s = time.monotonic() - watch.start
+        if cpu0 is not None:
+            monitor.engaged_cpu = _cpu_fractions(cpu0, (time.monotonic(), self._cpu()))
         return None
+
+    def _cpu(self) -> dict[str, float | None]:
+        return {c.name: c.cpu_seconds() for c in self.group.children}
 
     def finish(self, end: int) -> int:
         """The recorder has it all, the driver disarmed: 0, or the exit code."""

@@ -150,6 +150,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if missing is not None:
         print(f'ehs_launch: error: --params-file {missing}: no such file', file=sys.stderr)
         return 2
+    if plan.realtime:
+        cores, needed = len(os.sched_getaffinity(0)), cores_needed(plan)
+        if cores < needed:
+            log(
+                f'warning: this real-time form needs {needed} cores (docs/realtime.md), this '
+                f'process may use {cores}: expect late commands'
+            )
     if plan.rt_warning:
         log(f'warning: {plan.rt_warning}')
     elif plan.loop_prefix:
@@ -163,13 +170,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     return _launch(plan, claim)
 
 
+#: The cores a real-time form needs to keep time at 1 kHz (measured, docs/realtime.md): the
+#: composed driver and control nodes (the direct loop) with the emulated board and the
+#: recorder on two; the separate processes were 84 % late on two.
+CORES_COMPOSED, CORES_SEPARATE = 2, 4
+
+
+def cores_needed(plan: LaunchPlan) -> int:
+    """The cores the run's real-time form needs (see :data:`CORES_COMPOSED`)."""
+    return CORES_COMPOSED if plan.compose else CORES_SEPARATE
+
+
 def _launch(plan: LaunchPlan, claim: DomainClaim) -> int:
     """Start the run's processes, follow the run, stop them all, report: the exit code.
 
     A real-time run's code, and the lockstep codes before time started, are those of the
     run; a finished lockstep run fails too when a node exits non-zero on the stop. A stop
     request (SIGINT/SIGTERM) at any point before the report makes the code 130/143; a
-    completed run that diverged is :data:`EXIT_DIVERGED`."""
+    completed run that diverged, or a real-time run that did not keep time or whose proposed
+    controller left its funnel, is :data:`EXIT_DIVERGED`."""
     # Imported here: the ROS side (rclpy) is only needed once the arguments are valid.
     import rclpy
     from rclpy.signals import SignalHandlerOptions
@@ -179,6 +198,7 @@ def _launch(plan: LaunchPlan, claim: DomainClaim) -> int:
     session = _Session(plan)
     monitor: Monitor | None = None
     code = 0
+    realtime_code: int | None = None
     launched_at = time.time()
     try:
         session.start_nodes()
@@ -197,16 +217,18 @@ def _launch(plan: LaunchPlan, claim: DomainClaim) -> int:
         )
         group, stop = session.group, session.stop
         if plan.realtime:
-            code = run_realtime(monitor, group, plan, stop, session.start_actuator)
-            return code  # as is: the nodes' exit codes on the stop below do not change it
-        code = connect_lockstep(monitor, group, plan, stop)
-        if code != 0:
-            return code
-        if not start_time(monitor):
-            return EXIT_NOT_CONNECTED
-        code = follow_lockstep(monitor, group, plan, stop)
+            # as is: the nodes' exit codes on the stop below do not change it
+            code = realtime_code = run_realtime(monitor, group, plan, stop, session.start_actuator)
+        else:
+            code = connect_lockstep(monitor, group, plan, stop)
+            if code != 0:
+                return code
+            if not start_time(monitor):
+                return EXIT_NOT_CONNECTED
+            code = follow_lockstep(monitor, group, plan, stop)
     finally:
-        code, cpu = session.close(code)
+        closed, cpu = session.close(code)
+        code = closed if realtime_code is None else realtime_code
         if code == 0 and session.stop.requested:  # after the end: while draining, stopping
             log('stop requested after the scenario completed: no report')
             code = session.stop.exit_code()
@@ -231,13 +253,23 @@ def _report(
     or :data:`EXIT_STALLED` for the part before a stall), :data:`EXIT_DIVERGED` for a run
     that diverged, 130 for a Ctrl-C during the report."""
     try:
-        result = report_run(monitor, plan, bag_since, cpu)
+        report = report_run(monitor, plan, bag_since, cpu)
     except KeyboardInterrupt:  # the launcher's handlers are restored by now
         log('stop requested during the report')
         return 130
-    if result is not None and is_diverged(result):
+    if report is None:
+        return code
+    result, meta = report
+    if is_diverged(result):
         log(f'the run {diverged_text(result.get("diverged_at"))}: exit code {EXIT_DIVERGED}')
         return EXIT_DIVERGED
+    if plan.realtime and code == 0:
+        if not meta.get('kept_time', False):
+            log(f'the run did not keep time: exit code {EXIT_DIVERGED}')
+            return EXIT_DIVERGED
+        if result.get('outcome') == 'left_funnel':
+            log(f'the proposed controller left its funnel: exit code {EXIT_DIVERGED}')
+            return EXIT_DIVERGED
     return code
 
 

@@ -129,6 +129,8 @@ class Monitor:
         self.controller = controller
         self.variant = VARIANTS[controller]
         self.wall_s = 0.0
+        #: Real time: each process's CPU time over the engaged run, as a fraction of a core.
+        self.engaged_cpu: dict[str, float] = {}
         self.node = Node('launcher', namespace=namespace)
         self._encoder_count = 0
         self._last_rx = self._created = time.monotonic()

@@ -69,3 +69,19 @@ def test_the_run_timeout_comes_first_when_it_is_shorter():
     graph = _Graph(stall_after=10**9)
     code = follow_lockstep(graph, ProcessGroup(), _plan(60.0, 1.0), StopRequest())
     assert code == EXIT_NODE_FAILED
+
+
+def test_the_verdict_of_a_real_time_run_names_the_late_fraction_and_the_outcome():
+    from ehs_bringup.launch_report import kept_time, verdict_line
+
+    meta = {'late_fraction': 0.0049, 'overruns': 2}
+    assert kept_time(meta, 0.005)
+    assert not kept_time({**meta, 'late_fraction': 0.0051}, 0.005)
+    assert not kept_time({'overruns': 0}, 0.005), 'no figure is no proof'
+    assert verdict_line({'outcome': 'ok'}, meta, 0.005) == (
+        'verdict: kept time (late 0.49 % <= --max-late 0.5 %, 2 overruns); the funnel held'
+    )
+    line = verdict_line({'outcome': 'left_funnel'}, {'late_fraction': 0.84}, 0.005)
+    assert line == (
+        'verdict: did NOT keep time (late 84.00 % > --max-late 0.5 %, 0 overruns); LEFT ITS FUNNEL'
+    )
