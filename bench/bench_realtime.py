@@ -3,22 +3,27 @@
 """Real-time timing of ``ehs_launch --realtime``: composed and separate, 1 kHz and 500 Hz,
 with and without the recorder (docs/realtime.md).
 
-Forms: ``composed`` (the control nodes, and with a board the driver, in one process, their
-loop topics passed in-process, recorded from the process's ``record_feed``),
-``composed-topics`` (the same, recorded from the topics themselves, ``EHS_RECORD_FEED=0``:
-what the composed form did before the feed; with the recorder only), ``composed-dds`` (the
-same process with the loop topics through DDS, ``EHS_INTRA_PROCESS=0``: what the composed
-form did before the in-process delivery) and ``separate`` (a process per node). Each
-configuration is one short run of case 2 with the proposed controller against the emulated
-board (``--emulate``: the valve driver, composed beside the controllers or in its own
-process; ``--plant``: the simulated plant in real-time mode instead). Per run it prints the
-command timing at the actuator (late fraction, latency p50/p99/max: see
-:mod:`ehs_workbench.timing`), the plant's tick jitter and overruns, and the CPU seconds of
-each process. A figure means little without the machine's speed and load: the script prints
-the load average, and docs/performance.md quotes ``bench/bench_offline.py`` beside it::
+Forms: ``composed`` (the control nodes, and with a board the driver, in one process, their loop
+topics passed in-process, recorded from the process's ``record_feed``; with a board the direct
+loop of :mod:`ehs_runtime.direct_loop`), ``composed-spin`` (the same on the spin loop, the
+driver reading the board in a thread of its own, ``EHS_DIRECT_LOOP=0``: what the composed form
+did before the direct loop), ``composed-topics`` (the same, recorded from the topics
+themselves, ``EHS_RECORD_FEED=0``: what the composed form did before the feed; with the
+recorder only), ``composed-dds`` (the same process with the loop topics through DDS,
+``EHS_INTRA_PROCESS=0``: what the composed form did before the in-process delivery) and
+``separate`` (a process per node). Each configuration is one short run of case 2
+(``--scenario``) with the proposed controller against the emulated board (``--emulate``: the
+valve driver, composed beside the controllers or in its own process; ``--plant``: the simulated
+plant in real-time mode instead). Per run it prints the command timing at the actuator (late
+fraction, latency p50/p99/max: see :mod:`ehs_workbench.timing`), the plant's tick jitter and
+overruns, and the CPU seconds of each process, the loop's share of a core over the engaged run
+(``loop_cpu_fraction``), the direct loop's own path (frame in → command out) p50/p99, and Me
+against the lockstep run of the same scenario (the same cores offline: the accuracy the timing
+cost). A figure means little without the machine's speed and load: the script prints the load
+average, and docs/performance.md quotes ``bench/bench_offline.py`` beside it::
 
     .venv/bin/python bench/bench_realtime.py [--duration 4] [--only composed-1000-rec]
-        [--plant] [--rt-priority 50] [--rounds 1]
+        [--scenario case2] [--plant] [--rt-priority 50] [--rounds 1]
 
 ``--rounds N`` runs the selected configurations N times, one after another in turn (so that
 a change of the machine's speed during the batch falls on all of them alike).
@@ -34,11 +39,11 @@ import sys
 import tempfile
 from pathlib import Path
 
-from ehs_bringup.compose_options import INTRA_PROCESS_ENV, RECORD_FEED_ENV
+from ehs_bringup.compose_options import DIRECT_LOOP_ENV, INTRA_PROCESS_ENV, RECORD_FEED_ENV
 
 CONFIGS = [
     (form, rate, record)
-    for form in ('composed', 'composed-topics', 'composed-dds', 'separate')
+    for form in ('composed', 'composed-spin', 'composed-topics', 'composed-dds', 'separate')
     for rate in (1000, 500)
     for record in (True, False)
     if record or form != 'composed-topics'
@@ -53,7 +58,7 @@ def _run(
     form: str, rate: int, record: bool, duration: float, folder: Path, extra: list[str]
 ) -> dict:
     out = folder / f'{_name(form, rate, record)}.json'
-    argv = [sys.executable, '-m', 'ehs_bringup.launcher', '--realtime', '--scenario', 'case2']
+    argv = [sys.executable, '-m', 'ehs_bringup.launcher', '--realtime']
     argv += ['--controller', 'proposed', '--duration', str(duration)]
     argv += ['--period', str(1.0 / rate), '--json', str(out), '--bag-dir', str(folder / 'bags')]
     if form.startswith('composed'):
@@ -64,11 +69,27 @@ def _run(
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     env[INTRA_PROCESS_ENV] = '0' if form == 'composed-dds' else '1'
     env[RECORD_FEED_ENV] = '0' if form == 'composed-topics' else '1'
+    env[DIRECT_LOOP_ENV] = '0' if form == 'composed-spin' else '1'
     proc = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=300)
     if not out.is_file():
         tail = (proc.stderr or proc.stdout).strip().splitlines()[-3:]
         return {'error': f'exit {proc.returncode}: ' + ' | '.join(tail)}
-    return json.loads(out.read_text())['meta']
+    doc = json.loads(out.read_text())
+    meta = doc['meta']
+    meta['Me'] = next(iter(next(iter(doc.values())).values())).get('Me')
+    return meta
+
+
+def _lockstep_me(scenario: str, duration: float, rate: int) -> float:
+    """Me of the offline (lockstep) run of the same scenario, length and rate."""
+    from dataclasses import replace
+
+    from ehs_workbench.offline import run_offline
+    from ehs_workbench.scenario import load_scenario
+
+    sc = load_scenario(scenario)
+    sc = replace(sc, duration=duration, period=1.0 / rate)
+    return float(run_offline(sc, 'proposed').metrics['Me'])
 
 
 def _ms(value: float | None) -> str:
@@ -84,8 +105,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument('--rt-priority', type=int, default=50, help='ehs_launch --rt-priority')
     parser.add_argument('--rounds', type=int, default=1, help='runs of each configuration')
+    parser.add_argument('--scenario', default='case2', help='the scenario of every run')
     args = parser.parse_args(argv)
     extra = ['--rt-priority', str(args.rt_priority)] + ([] if args.plant else ['--emulate'])
+    extra += ['--scenario', args.scenario]
+    lockstep = {rate: _lockstep_me(args.scenario, args.duration, rate) for rate in (1000, 500)}
     print(
         f'load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} on {os.cpu_count()} '
         'cores; compare with bench/bench_offline.py on the same machine'
@@ -94,7 +118,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f'actuator: {actuator}; SCHED_FIFO priority {args.rt_priority} (0: normal)')
     header = (
         f'{"configuration":26} {"late":>7} {"p50 ms":>7} {"p99 ms":>7} {"max ms":>7} '
-        f'{"missed":>7} {"jitter max ms":>13}  CPU s per process'
+        f'{"missed":>7} {"loop cpu":>8} {"path p50/p99 us":>15} {"Me/lockstep":>11} '
+        f'{"jitter max ms":>13}  CPU s per process'
     )
     print(header)
     print('-' * len(header))
@@ -110,16 +135,27 @@ def main(argv: list[str] | None = None) -> int:
             cpu = ', '.join(
                 f'{k} {v:.1f}' for k, v in sorted(meta.get('cpu_s', {}).items()) if v is not None
             )
+            loop = meta.get('loop_cpu_fraction')
+            path = (
+                f'{meta["loop_path_p50_us"]}/{meta["loop_path_p99_us"]}'
+                if 'loop_path_p50_us' in meta
+                else '—'
+            )
+            me = meta.get('Me')
+            ratio = '—' if me is None else f'{me / lockstep[rate]:.2f}'
             print(
-                f'{name:26} {meta["late_fraction"]:7.1%} {_ms(meta["latency_p50_s"]):>7} '
+                f'{name:26} {meta["late_fraction"]:7.2%} {_ms(meta["latency_p50_s"]):>7} '
                 f'{_ms(meta["latency_p99_s"]):>7} {_ms(meta["latency_max_s"]):>7} '
-                f'{meta["overruns"] / samples:7.1%} '
+                f'{meta["overruns"] / samples:7.2%} '
+                f'{"—" if loop is None else f"{loop:.2f}":>8} {path:>15} {ratio:>11} '
                 f'{_ms(meta.get("plant_jitter_max_s")):>13}  {cpu}'
             )
     print('late: commands not applied by the next sample; latency: command stamp to the valve')
     print("switching to it, exact from the board's reports (the simulated plant: to the first")
     print('period applying it, whole periods); missed: actuator samples not published (overruns')
-    print('and superseded); jitter: the plant tick lateness (last diagnostics window).')
+    print("and superseded); loop cpu: the loop processes' share of a core over the engaged run;")
+    print("path: the direct loop's frame in -> command out; Me/lockstep: against the offline run")
+    print('of the same scenario; jitter: the plant tick lateness (last diagnostics window).')
     return 0
 
 
