@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
   <url type="repository">https://github.com/ehs-ppc/ehs_ppc</url>
 
+  <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
