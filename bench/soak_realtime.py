@@ -206,6 +206,9 @@ def soak(
     argv += ['--scenario', str(_scenario(work, minutes)), '--controller', 'proposed']
     argv += ['--bag-dir', str(bag_dir), '--json', str(out)]
     argv += ['--run-timeout', str(minutes * 60.0 * 3 + 120.0)]
+    # The soak judges its own figures (trips, losses, growth): a run that completed is one to
+    # judge, however many of its commands the injected frame loss made late.
+    argv += ['--max-late', '1']
     if emulate:
         faults = work / 'faults.yaml'  # the emulator's fault plan: % of frames lost each way
         pct = 100.0 * frame_loss

@@ -50,8 +50,11 @@ def test_a_minute_in_real_time_loses_nothing_trips_nothing_and_does_not_grow(tmp
     assert result.bag, f'no bag: {figures}'
     assert result.applied_recorded > 0, figures
     assert result.messages_lost == 0, figures
-    # the board's injected frame loss leaves its share of periods without a sample too
-    if result.exit_code != 0 or result.missed_fraction > MISSED_LIMIT + FRAME_LOSS:
+    # the board's injected frame loss leaves its share of periods without a sample too; exit
+    # 6 is a completed run whose proposed controller left its funnel (the soak runs with
+    # --max-late 1): its trips, losses and growth are judged all the same
+    completed = result.exit_code in (0, 6)
+    if not completed or result.missed_fraction > MISSED_LIMIT + FRAME_LOSS:
         pytest.skip(f'machine too loaded for the 1 kHz loop (nothing lost): {figures}')
     assert result.watchdog_trips == 0, figures
     assert result.board_watchdog_trips == 0, figures
