@@ -210,3 +210,16 @@ def test_a_malformed_or_binary_params_file_is_exit_2_naming_the_file(launch, tmp
     assert str(path) in ours[0]
     others = [line for line in proc.output.splitlines() if line.strip() and line not in ours]
     assert all('[rcl]' in line for line in others), proc.output
+
+
+@pytest.mark.ros
+def test_the_planner_refuses_an_excitation_beyond_its_bounds_with_exit_2_and_one_line(launch):
+    """A chirp to 10 Hz at 0.2 rad needs 790 rad/s² against the planner's 40 (docs/spec.md
+    §3.5): refused at start, naming the amplitude scale that fits."""
+    fast = '"{type: chirp, amplitude: 0.2, f_start: 0.5, f_end: 10.0, duration: 10.0}"'
+    proc = launch(node_command('ehs_planner.planner_node', '-p', f'reference:={fast}'), 'planner')
+    assert proc.wait(timeout=60.0) == 2, proc.output
+    lines = [line for line in proc.output.splitlines() if line.strip()]
+    assert len(lines) == 1, proc.output
+    assert lines[0].startswith('planner: chirp: peak velocity'), proc.output
+    assert 'scale its amplitude by 0.0' in lines[0], proc.output

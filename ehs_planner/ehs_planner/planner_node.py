@@ -51,6 +51,7 @@ from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 
 from ehs_planner.config import load_planner_params
+from ehs_planner.excitation import check_capability
 from ehs_planner.planner import PlannerParams, TrajectoryPlanner
 from ehs_planner.references import Reference, SetpointHold, reference_from_mapping
 from ehs_runtime import contract, wire
@@ -97,8 +98,9 @@ class PlannerNodeSettings(Params):
     reference: str = param(
         '',
         'reference signal as a YAML flow mapping, e.g. "{type: step, time: 5.0, amplitude: '
-        '0.39}" (types: constant, step, sine, sequence, setpoint); empty = setpoint mode '
-        'starting at 0 (targets on the setpoint topic)',
+        '0.39}" (types: constant, step, sine, sequence, setpoint, chirp, multisine, aprbs: '
+        'docs/spec.md 3.5); empty = setpoint mode starting at 0 (targets on the setpoint '
+        'topic)',
         rule=_check_reference,
         runtime=True,
     )
@@ -158,7 +160,7 @@ class PlannerNode(Node):
                 FILTER: self._set_params,
                 ENGAGEMENT: self._set_engagement,
             },
-            check={ENGAGEMENT: self._engagement_refusal},
+            check={ENGAGEMENT: self._engagement_refusal, SETTINGS: self._reference_refusal},
         )
         self.settings = declared[SETTINGS]
         self.nominal = declared[MODEL]
@@ -167,6 +169,7 @@ class PlannerNode(Node):
         for name in unused_overrides(self):
             self.get_logger().warning(f'parameter {name!r} is not a parameter of the planner')
         self.reference: Reference = parse_reference(self.settings.reference)
+        check_capability(self.reference, self.params)
         self.planner = TrajectoryPlanner(self.params)
         self.planner.reset()
         self._T = period_ns(self.params.period)
@@ -313,6 +316,14 @@ class PlannerNode(Node):
         self._publish_planned(planned)
         self.steps += 1
         self._answered = (raw, planned)
+
+    def _reference_refusal(self, settings: PlannerNodeSettings) -> str | None:
+        """Why a new ``reference`` is refused: an excitation beyond the filter's bounds."""
+        try:
+            check_capability(parse_reference(settings.reference), self.params)
+        except ParameterError as exc:
+            return str(exc)
+        return None
 
     def _set_settings(self, settings: PlannerNodeSettings) -> None:
         """A run-time change of ``reference`` (at a sample boundary)."""

@@ -13,6 +13,8 @@ where known"); the baselines of docs/spec.md §5 track ``r`` and ``ṙ`` directl
   ``Sine(π/4, π/2)``).
 - :class:`Sequence` – piecewise-constant setpoints ``[(t_0, r_0), (t_1, r_1), …]``.
 - :class:`SetpointHold` – the latest value a user sent on the ``setpoint`` topic.
+- the excitations of :mod:`ehs_planner.excitation` (``chirp``, ``multisine``, ``aprbs``),
+  for identifying a rig's model.
 
 Piecewise-constant signals (step, sequence, setpoint) report ``ṙ = r̈ = 0`` everywhere,
 including at their jumps: the derivative there is a Dirac impulse, which no sampled system can
@@ -260,6 +262,19 @@ _KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     'sine': (('amplitude', 'frequency'), ('phase', 'offset')),
     'sequence': (('setpoints',), ('initial',)),
     'setpoint': ((), ('initial',)),
+    # the excitations of ehs_planner.excitation
+    'chirp': (
+        ('amplitude', 'f_start', 'f_end', 'duration'),
+        ('start', 'offset', 'sweep', 'fade', 'travel'),
+    ),
+    'multisine': (
+        ('amplitude', 'f_min', 'f_max', 'period', 'duration'),
+        ('start', 'offset', 'fade', 'travel'),
+    ),
+    'aprbs': (
+        ('low', 'high', 'min_hold', 'duration'),
+        ('max_hold', 'start', 'offset', 'fade', 'seed', 'binary', 'travel'),
+    ),
 }
 
 #: The ``type`` values :func:`reference_from_mapping` accepts.
@@ -315,5 +330,16 @@ def reference_from_mapping(values: Mapping[str, Any]) -> Reference:
             f'{kind} reference: unknown key(s) {key_list(unknown)} '
             f'(allowed: {", ".join(required + optional)})'
         )
-    reference: Reference = _CLASSES[kind](**{key: values[key] for key in given})
+    if kind in _CLASSES:
+        cls = _CLASSES[kind]
+    else:  # imported here: the excitations build on this module's ReferencePoint
+        from ehs_planner import excitation
+
+        cls = {'chirp': excitation.Chirp, 'multisine': excitation.Multisine}.get(
+            kind, excitation.Aprbs
+        )
+    try:
+        reference: Reference = cls(**{key: values[key] for key in given})
+    except TypeError as exc:  # a value of the wrong kind where arithmetic needs a number
+        raise ParameterError(f'{kind} reference: {exc}') from None
     return reference

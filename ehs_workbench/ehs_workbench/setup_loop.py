@@ -27,6 +27,7 @@ from ehs_controller.variants import VARIANTS, Variant
 from ehs_observers.estimators import Estimator, make_estimator
 from ehs_observers.params import ObserverParams
 from ehs_planner.config import planner_params_from_mapping
+from ehs_planner.excitation import check_capability
 from ehs_planner.planner import PlannerParams, TrajectoryPlanner
 from ehs_planner.references import Reference, reference_from_mapping
 from ehs_plant.simulator import PlantSimulator
@@ -126,10 +127,12 @@ def build_loop(scenario: Scenario, controller: str) -> LoopParts:
     plant = PlantSimulator(truth, scenario.disturbance, scenario.plant)
     plant.reset()
     estimator = make_estimator(v.estimator, nominal, estimator_params(scenario.observers))
-    planner = TrajectoryPlanner(planner_params(scenario.planner, nominal))
+    filter_params = planner_params(scenario.planner, nominal)
+    planner = TrajectoryPlanner(filter_params)
     planner.reset()
     ctrl = BacksteppingController(nominal, controller_params(controller, scenario.controller))
     ctrl.reset()
     reference = reference_from_mapping(scenario.reference)
+    check_capability(reference, filter_params)
     rho_of_t = paper_rho(load_controller_params('proposed'))
     return LoopParts(nominal, plant, estimator, planner, ctrl, reference, rho_of_t)
