@@ -182,7 +182,8 @@ def follow_lockstep(monitor: Any, group: ProcessGroup, plan: LaunchPlan, stop: S
         if watch.expired(now, monitor.sim_time()):
             return EXIT_NODE_FAILED
         quiet = min(monitor.since_new_sample(), now - wall0)
-        if quiet > plan.stall_timeout:
+        # once every sample is in, the plant is finishing (it waits for its readers)
+        if quiet > plan.stall_timeout and monitor.samples() < plan.scenario.samples:
             at = monitor.latest_stamp() * 1e-9
             log(
                 f'the graph stalled at t = {at:.3f} s: no new sample for {quiet:.1f} s '

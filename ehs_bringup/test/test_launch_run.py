@@ -49,8 +49,8 @@ class _Graph:
         return 200.0
 
 
-def _plan(stall_timeout: float, run_timeout: float) -> SimpleNamespace:
-    scenario = SimpleNamespace(duration=10.0)
+def _plan(stall_timeout: float, run_timeout: float, samples: int = 10_000) -> SimpleNamespace:
+    scenario = SimpleNamespace(duration=10.0, samples=samples)
     return SimpleNamespace(stall_timeout=stall_timeout, run_timeout=run_timeout, scenario=scenario)
 
 
@@ -63,6 +63,17 @@ def test_a_graph_without_new_samples_ends_as_stalled_after_the_stall_time(capsys
     assert 2.0 <= took < 30.0, 'the last sample at 0.5 s, then 1.5 s without one'
     assert 'the graph stalled at t = 0.099 s: no new sample for 1.5 s' in capsys.readouterr().err
     assert graph.wall_s == pytest.approx(took, abs=0.5)
+
+
+def test_a_graph_with_every_sample_in_is_finishing_not_stalled(capsys):
+    """All the scenario's samples came: the plant waits for its readers before it exits
+    (a recorder behind): the run timeout, not the stall time, bounds that wait."""
+    graph = _Graph(stall_after=100)
+    code = follow_lockstep(graph, ProcessGroup(), _plan(1.5, 4.0, samples=100), StopRequest())
+    assert code == EXIT_NODE_FAILED
+    err = capsys.readouterr().err
+    assert 'stalled' not in err
+    assert 'run timeout after 4 s' in err
 
 
 def test_the_run_timeout_comes_first_when_it_is_shorter():

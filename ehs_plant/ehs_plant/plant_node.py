@@ -52,7 +52,13 @@ from ehs_hardware.safety import SafetyLimits
 from ehs_plant.defaults import load_plant_defaults
 from ehs_plant.lockstep import LockstepLoop
 from ehs_plant.sim_backend import SimulatedBackend
-from ehs_plant.simulator import Disturbance, PlantConfig, PlantSimulator
+from ehs_plant.simulator import (
+    VALVE_PREFIX,
+    Disturbance,
+    PlantConfig,
+    PlantSimulator,
+    ValveTruth,
+)
 from ehs_runtime import contract, wire
 from ehs_runtime.config import config_path, load_yaml, section
 from ehs_runtime.errors import ParameterError
@@ -163,13 +169,15 @@ DISTURBANCE = Settings(
 )
 MODEL = ModelFile()
 TRUE = Overrides(ModelParams, prefix='true_', what=_TRUE_WHAT)
+#: The true valve beyond eq 4 (a scenario's ``true_model.valve_*``): ``true_valve_null_offset``.
+VALVE = Settings(ValveTruth, prefix='true_' + VALVE_PREFIX)
 
 
 class PlantNode(Node):
     """Simulated plant: publishes sensors and ground truth, applies valve commands."""
 
     #: Every parameter ``__init__`` declares, in order (``--help`` lists the same).
-    PARAMETERS = NodeParameters(SETTINGS, LIMITS, CONFIG, DISTURBANCE, MODEL, TRUE)
+    PARAMETERS = NodeParameters(SETTINGS, LIMITS, CONFIG, DISTURBANCE, MODEL, TRUE, VALVE)
 
     @classmethod
     def parameter_help(cls) -> list[HelpRow]:
@@ -180,7 +188,7 @@ class PlantNode(Node):
         super().__init__('plant')
         self.live_params = RuntimeParameters(self)
         config, disturbance = self._declare_parameters()
-        self.sim = PlantSimulator(self.true_params, disturbance, config)
+        self.sim = PlantSimulator(self.true_params, disturbance, config, self.valve)
         self.exit_code: int | None = None
         s = self.settings
         self._lockstep = s.mode == 'lockstep'
@@ -217,6 +225,7 @@ class PlantNode(Node):
         self.settings = declared[SETTINGS]
         self.limits = declared[LIMITS]
         self.nominal = declared[MODEL]
+        self.valve = declared[VALVE]
         overrides = declared[TRUE]
         try:
             self.true_params = self.nominal.with_overrides(overrides)

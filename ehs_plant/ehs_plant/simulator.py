@@ -20,14 +20,17 @@ from ehs_runtime.model import ModelParams, chamber_pressures
 from ehs_runtime.params import Params, param
 
 __all__ = [
+    'VALVE_PREFIX',
     'Disturbance',
     'Measurement',
     'PlantConfig',
     'PlantSimulator',
     'State',
     'Truth',
+    'ValveTruth',
     'derivative',
     'rk4_step',
+    'split_true_model',
 ]
 
 State = tuple[float, float, float]
@@ -125,6 +128,39 @@ class PlantConfig(Params):
         0.0, 'standard deviation of the Gaussian noise on each chamber', unit='Pa', ge=0.0
     )
     seed: int = param(0, 'seed of the pressure noise')
+
+
+@dataclass(frozen=True)
+class ValveTruth(Params):
+    """What the true plant's valve does beyond eq 4 (a scenario's ``true_model.valve_*``).
+
+    Parameters
+    ----------
+    null_offset : the input [V] at which the spool is hydraulically centred: the plant
+        integrates eq 4 with ``u − null_offset`` (0: the paper's centred valve).
+    """
+
+    what: ClassVar[str] = 'valve'
+
+    null_offset: float = param(
+        0.0, 'input at which the spool is hydraulically centred (true plant)', unit='V'
+    )
+
+
+#: The ``true_model`` keys of a scenario that describe the valve (:class:`ValveTruth`),
+#: ``valve_`` + a field name; the others are fields of the true plant's ModelParams.
+VALVE_PREFIX = 'valve_'
+
+
+def split_true_model(
+    true_model: dict[str, object],
+) -> tuple[dict[str, object], dict[str, object]]:
+    """A scenario's ``true_model`` as (ModelParams overrides, :class:`ValveTruth` values)."""
+    model = {k: v for k, v in true_model.items() if not k.startswith(VALVE_PREFIX)}
+    valve = {
+        k[len(VALVE_PREFIX) :]: v for k, v in true_model.items() if k.startswith(VALVE_PREFIX)
+    }
+    return model, valve
 
 
 def derivative(
@@ -264,6 +300,7 @@ class PlantSimulator:
     params : the *true* plant parameters (nominal model plus any ``true_*`` deviations).
     disturbance : the injected disturbances (eq 60).
     config : sub-steps, saturation and sensor models.
+    valve : the true valve beyond eq 4 (its null offset).
     """
 
     def __init__(
@@ -271,10 +308,12 @@ class PlantSimulator:
         params: ModelParams,
         disturbance: Disturbance | None = None,
         config: PlantConfig | None = None,
+        valve: ValveTruth | None = None,
     ) -> None:
         self.params = params
         self.disturbance = disturbance if disturbance is not None else Disturbance()
         self.config = config if config is not None else PlantConfig()
+        self.valve = valve if valve is not None else ValveTruth()
         self._rng = random.Random(self.config.seed)
         self.x: State = (0.0, 0.0, 0.0)
         self.t = 0.0
@@ -314,8 +353,9 @@ class PlantSimulator:
         if not (dt > 0.0 and math.isfinite(dt)):
             raise ValueError(f'dt must be positive and finite, got {dt!r}')
         u_applied = self.applied_command(u)
+        spool = u_applied - self.valve.null_offset  # what eq 4's u is for this valve
         x1, x2, x3, clamps = _integrate_held(
-            self.x, self.t, dt, self.config.substeps, u_applied, self.params, self.disturbance
+            self.x, self.t, dt, self.config.substeps, spool, self.params, self.disturbance
         )
         self.x = (x1, x2, x3)
         self.t = self.t + dt

@@ -12,7 +12,8 @@ A scenario is a YAML mapping under the key ``scenario``::
       reference: {type: step, time: 5.0, amplitude: 0.3927}   # ehs_planner.references
       disturbance: {enabled: true, d1_amplitude: 500.0, ...}  # eq 60
       plant: {substeps: 20, valve_limit: .inf, ...}           # ehs_plant PlantConfig
-      true_model: {J: 0.22}            # true plant = nominal model + these deviations
+      true_model: {J: 0.22}            # true plant = nominal model + these deviations;
+                                       # valve_null_offset [V]: the spool's centre
       planner: {law: sat}              # overrides of ehs_planner/config/planner.yaml
       observers: {}                    # overrides of ehs_observers/config/observers.yaml
       controller: {}                   # overrides of ehs_controller/config/controller.yaml

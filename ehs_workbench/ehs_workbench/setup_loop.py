@@ -30,7 +30,7 @@ from ehs_planner.config import planner_params_from_mapping
 from ehs_planner.excitation import check_capability
 from ehs_planner.planner import PlannerParams, TrajectoryPlanner
 from ehs_planner.references import Reference, reference_from_mapping
-from ehs_plant.simulator import PlantSimulator
+from ehs_plant.simulator import PlantSimulator, ValveTruth, split_true_model
 from ehs_runtime.config import config_path, load_model, load_yaml, section
 from ehs_runtime.errors import ParameterError
 from ehs_runtime.model import ModelParams
@@ -123,8 +123,11 @@ def build_loop(scenario: Scenario, controller: str) -> LoopParts:
     """Construct plant, estimator, planner, controller and reference for one run."""
     v = variant(controller)
     nominal = load_model()
-    truth = nominal.with_overrides(scenario.true_model)
-    plant = PlantSimulator(truth, scenario.disturbance, scenario.plant)
+    model, valve = split_true_model(scenario.true_model)
+    truth = nominal.with_overrides(model)
+    plant = PlantSimulator(
+        truth, scenario.disturbance, scenario.plant, ValveTruth.from_mapping(valve)
+    )
     plant.reset()
     estimator = make_estimator(v.estimator, nominal, estimator_params(scenario.observers))
     filter_params = planner_params(scenario.planner, nominal)

@@ -354,3 +354,16 @@ def test_a_latency_factor_sets_the_offline_command_latency(write_campaign, tmp_p
     assert np.array_equal(delayed, run_offline(by_hand, 'proposed').signals['u_applied'])
     # and the latency is there: the applied command lags the computed one
     assert not np.array_equal(delayed, run_offline(campaign_scenario, 'proposed').signals['u'])
+
+
+def test_the_valve_null_offset_is_a_factor_that_reaches_the_true_plant(
+    write_campaign, tmp_path: Path
+) -> None:
+    """Negative offsets are admitted (a spool centred on either side); the drawn value is
+    the run's ``true_model.valve_null_offset``, which the plant integrates with."""
+    task = _task(write_campaign, tmp_path, 'deso_bc', {'valve_null_offset': -0.1})
+    scenario = apply_draw(task.scenario, dict(task.values), task.noise_seed)
+    assert scenario.true_model['valve_null_offset'] == -0.1
+    row = run_task(task)
+    assert row['valve_null_offset'] == -0.1
+    assert row['outcome'] == 'ok', row  # the run holds with the offset

@@ -277,3 +277,21 @@ def test_unknown_controller_is_a_usage_error(capsys):
 
 def test_every_variant_is_in_the_study():
     assert tuple(VARIANTS) == CONTROLLERS
+
+
+def test_a_scenarios_valve_null_offset_reaches_the_offline_plant_and_the_plant_node():
+    """``true_model.valve_null_offset``: the offline loop's plant and the lockstep plant
+    node's ``true_valve_null_offset`` both get it; the model fields go to the model."""
+    from dataclasses import replace
+
+    from ehs_workbench.node_params import node_parameters
+    from ehs_workbench.scenario import load_scenario
+    from ehs_workbench.setup_loop import build_loop
+
+    scenario = replace(load_scenario('case2'), true_model={'J': 0.3, 'valve_null_offset': 0.15})
+    parts = build_loop(scenario, 'proposed')
+    assert parts.plant.valve.null_offset == 0.15
+    assert parts.plant.params.J == 0.3
+    plant = node_parameters(scenario, 'proposed')['plant']
+    assert plant['true_valve_null_offset'] == 0.15
+    assert plant['true_J'] == 0.3

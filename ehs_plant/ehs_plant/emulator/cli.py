@@ -36,7 +36,13 @@ from ehs_hardware.board.settings import BoardSettings, DacUpdate, load_board_set
 from ehs_plant.defaults import load_plant_defaults
 from ehs_plant.emulator.board import EmulatedBoard, Plant
 from ehs_plant.emulator.faults import FaultPlan, load_fault_plan
-from ehs_plant.simulator import Disturbance, PlantConfig, PlantSimulator
+from ehs_plant.simulator import (
+    Disturbance,
+    PlantConfig,
+    PlantSimulator,
+    ValveTruth,
+    split_true_model,
+)
 from ehs_runtime.config import config_dir, load_model, load_yaml, section
 from ehs_runtime.errors import ConfigError, EhsError
 from ehs_runtime.params import field_specs
@@ -94,7 +100,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         '--max-command-age', type=int, help='a command must answer one of the last N+1 samples'
     )
-    p.add_argument('--null-offset', type=float, help='true valve null offset [V]')
+    p.add_argument(
+        '--null-offset',
+        type=float,
+        help="true valve null offset [V] at the DAC (default: the calibration's plus the "
+        "scenario's true_model.valve_null_offset)",
+    )
     p.add_argument('--no-disturbance', action='store_true', help='switch eq-60 off')
     p.add_argument(
         '--load-at-engage',
@@ -177,12 +188,18 @@ def _build(args: argparse.Namespace) -> tuple[EmulatedBoard, float]:
         raise ConfigError(str(exc)) from None
     if period % 1000:
         raise ConfigError(f'period {period_s} s is not a whole number of microseconds')
+    true_model, valve_values = split_true_model(true_model)
+    valve = ValveTruth.from_mapping(valve_values)
     params = load_model(args.model).with_overrides(true_model)
     sim = PlantSimulator(
         params, Disturbance.from_mapping(dist_cfg), PlantConfig.from_mapping(plant_cfg)
     )
     sim.reset((args.theta0, 0.0, 0.0))
-    null = calibration.valve.null_offset if args.null_offset is None else args.null_offset
+    # the scenario's null offset is the spool's centre in the controller's volts, as on the
+    # simulated plant: the driver adds the calibration's null offset before the DAC
+    null = calibration.valve.null_offset + valve.null_offset
+    if args.null_offset is not None:
+        null = args.null_offset
     if not math.isfinite(null):
         raise ConfigError(f'--null-offset must be finite, got {null}')
     fault_flags = {

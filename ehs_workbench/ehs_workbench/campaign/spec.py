@@ -79,7 +79,8 @@ _FACTOR_KEYS = {
 class FactorTarget:
     """What a factor changes in the scenario and which values it may take.
 
-    ``section`` is ``true_model`` (a field of the true plant's model), ``disturbance`` (of
+    ``section`` is ``true_model`` (a field of the true plant's model, or of its valve,
+    :class:`~ehs_plant.simulator.ValveTruth`, as ``valve_<field>``), ``disturbance`` (of
     :class:`~ehs_plant.simulator.Disturbance`), ``plant`` (of
     :class:`~ehs_plant.simulator.PlantConfig`) or ``latency`` (of
     :class:`~ehs_workbench.latency.LatencyParams`, the offline command latency). The domain is
@@ -125,6 +126,10 @@ def _targets() -> dict[str, FactorTarget]:
         ('Vt', 'm³', 'control volume Vt'),
     ]
     out = {n: FactorTarget(n, 'true_model', u, lab, 0.0) for n, u, lab in model}
+    # the true valve beyond eq 4 (ehs_plant.simulator.ValveTruth)
+    out['valve_null_offset'] = FactorTarget(
+        'valve_null_offset', 'true_model', 'V', 'valve null offset', -math.inf
+    )
     for name, unit, label in (
         ('d1_amplitude', 'rad/s²', 'd1 amplitude'),
         ('d1_frequency', 'rad/s', 'd1 frequency'),
@@ -281,7 +286,8 @@ def _unknown(where: str, data: Mapping[str, Any], allowed: set[str]) -> None:
 def base_value(target: FactorTarget, scenario: Scenario, nominal: Mapping[str, float]) -> float:
     """The value the base scenario gives a factor."""
     if target.section == 'true_model':
-        return float(scenario.true_model.get(target.name, nominal[target.name]))
+        default = nominal.get(target.name, 0.0)  # the valve's: 0 (ValveTruth's defaults)
+        return float(scenario.true_model.get(target.name, default))
     if target.section == 'latency':
         return float(scenario.latency.fixed) if scenario.latency is not None else 0.0
     holder = scenario.disturbance if target.section == 'disturbance' else scenario.plant
