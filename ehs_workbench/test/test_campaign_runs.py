@@ -185,8 +185,11 @@ def test_a_killed_local_worker_costs_only_its_runs(
             os.killpg(proc.pid, signal.SIGKILL)
     rows = read_rows(out).to_pylist()
     assert all(r['outcome'] == 'ok' for r in rows)
-    # The broken pool was replaced: the victim, then two fresh workers ran the rest.
-    assert len({r['worker'] for r in rows}) >= 3
+    # The broken pool was replaced: runs were left at the kill (parts < RUNS), and other
+    # workers than the victim ran them (how many of the fresh workers got a run depends on
+    # the machine's load: one may do them all)
+    assert len({r['worker'] for r in rows}) >= 2
+    assert len(rows) == RUNS
     assert _content(out) == _content(local_out)
 
 
