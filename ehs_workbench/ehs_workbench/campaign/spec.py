@@ -18,7 +18,9 @@
         valve_limit: {dist: values, values: [.inf, 10.0]}
 
 Factors (:data:`FACTORS`) are the true-model parameters (the plant = nominal model with the
-drawn values; the cores keep the nominal model), the eq-60 disturbance amplitudes and
+drawn values; the cores keep the nominal model), the true valve's null offset
+``valve_null_offset`` [V] (any sign; a ``percent`` of its base 0 is no spread: give
+``low``/``high``), the eq-60 disturbance amplitudes and
 frequencies, the encoder quantum, the pressure noise, the valve limit and the command
 latency ``latency`` (the fixed part of the offline latency model, :mod:`ehs_workbench.latency`;
 the base scenario's jitter, drop and ``dac_update`` rule are kept). The base value of a factor
