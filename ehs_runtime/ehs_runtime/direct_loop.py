@@ -15,10 +15,11 @@ one included; docs/realtime.md). Each turn of :meth:`DirectLoop.run`:
 3. **write**: the controller's command reaches the actuator, which judges it (every check
    of docs/hardware.md §5) and writes it to the board;
 4. **off the path**, after the write: the sample's DDS publications for tools go out (the
-   recorder's feed always gets every message; a turn that is already later than
-   :data:`SKIP_AFTER` of the period since the frame arrived skips the tools' DDS publications
-   and counts them, as realtime_tools' RealtimePublisher skips a busy publisher), the feed's
-   batch when due, then one non-blocking turn of the
+   recorder's feed always gets every message; beside a feed, a turn that is already later
+   than :data:`SKIP_AFTER` of the period since the frame arrived skips the tools' DDS
+   publications and counts them, as realtime_tools' RealtimePublisher skips a busy
+   publisher; without a feed they are the record and always go), the feed's batch when
+   due, then one non-blocking turn of the
    :class:`~ehs_runtime.spinner.Spinner`: timers (the actuator's watchdog, stale-sensor
    and link-loss checks every 5 ms), services (``valve/arm``, parameters), diagnostics and
    whatever other processes sent.
@@ -143,7 +144,8 @@ class DirectLoop:
             written = time.monotonic_ns()
             received = source.newest_received_ns if got else None
             late = received is not None and written - received > self._skip_after_ns
-            bus.flush(skip_dds=late)
+            # only beside a record feed: without one, the DDS publications are the record
+            bus.flush(skip_dds=late and self.feed is not None)
         finally:
             bus.holding = False
         if self.feed is not None:
@@ -161,7 +163,7 @@ class DirectLoop:
         if not armed:
             return
         self.samples += 1
-        self.skipped_samples += late
+        self.skipped_samples += late and self.feed is not None
         self.path.add(written - received)
         self.busy.add(done - received)
 
