@@ -36,7 +36,7 @@ from ehs_planner.planner_node import PlannerNodeSettings
 from ehs_plant.defaults import load_plant_defaults
 from ehs_plant.emulator.faults import FaultPlan
 from ehs_plant.plant_node import PlantNodeSettings
-from ehs_plant.simulator import Disturbance, PlantConfig
+from ehs_plant.simulator import Disturbance, PlantConfig, ValveTruth
 from ehs_runtime.config import load_model
 from ehs_runtime.engagement import EngagementSettings
 from ehs_runtime.model import ModelParams
@@ -52,6 +52,7 @@ INSTANCES: dict[type[Params], Params] = {
     PlantNodeSettings: PlantNodeSettings.from_mapping(_PLANT['node']),
     PlantConfig: PlantConfig.from_mapping(_PLANT['plant']),
     Disturbance: Disturbance.from_mapping(_PLANT['disturbance']),
+    ValveTruth: ValveTruth(),
     EstimatorNodeSettings: EstimatorNodeSettings(),
     ObserverParams: load_observer_params(),
     PlannerNodeSettings: PlannerNodeSettings(),
