@@ -162,9 +162,7 @@ class BoardBackend(ActuatorBackend):
         frame = self.link.poll(timeout)
         if frame is None:
             return None
-        reboots = self.link.counters.reboots
-        rebooted = reboots != self._reboots_seen
-        self._reboots_seen = reboots
+        rebooted = self._rebooted()
         assert self.link.last_received_ns is not None
         return self.reading(frame, self.link.last_received_ns, rebooted)
 
@@ -172,13 +170,17 @@ class BoardBackend(ActuatorBackend):
         frames = self.link.poll_all(timeout)
         if not frames:
             return []
+        restart = _restart_index(frames) if self._rebooted() else -1
+        assert self.link.last_received_ns is not None
+        received = self.link.last_received_ns
+        return [self.reading(f, received, i == restart) for i, f in enumerate(frames)]
+
+    def _rebooted(self) -> bool:
+        """Whether the link saw a board reboot since the previous read."""
         reboots = self.link.counters.reboots
         rebooted = reboots != self._reboots_seen
         self._reboots_seen = reboots
-        assert self.link.last_received_ns is not None
-        received = self.link.last_received_ns
-        restart = _restart_index(frames) if rebooted else -1
-        return [self.reading(f, received, i == restart) for i, f in enumerate(frames)]
+        return rebooted
 
     # -- valve ----------------------------------------------------------------------------
     def write(self, u: float, *, arm: bool, answers: SensorReading) -> CommandReport:

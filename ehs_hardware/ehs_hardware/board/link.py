@@ -301,22 +301,13 @@ class BoardLink:
         return time.monotonic_ns() - self.last_received_ns > self.silence_timeout * 1e9
 
     def poll(self, timeout: float) -> SensorFrame | None:
-        """The newest new sensor frame, waiting up to ``timeout`` [s] for one; else None."""
-        if self._selector is None:
-            raise RuntimeError('link is not open')
-        deadline = time.monotonic_ns() + round(max(0.0, timeout) * 1e9)
-        newest: SensorFrame | None = None
-        while True:
-            for frame in self._drain():
-                if newest is not None:
-                    self.counters.superseded += 1
-                newest = frame
-            now = time.monotonic_ns()
-            if newest is not None or now >= deadline:
-                break
-            self._selector.select((deadline - now) / 1e9)
-        self._watch_silence()
-        return newest
+        """The newest new sensor frame, waiting up to ``timeout`` [s] for one; else None
+        (the older new ones are counted as superseded)."""
+        frames = self.poll_all(timeout)
+        if not frames:
+            return None
+        self.counters.superseded += len(frames) - 1
+        return frames[-1]
 
     def poll_all(self, timeout: float) -> list[SensorFrame]:
         """Every new sensor frame, oldest first, waiting up to ``timeout`` [s] for the
