@@ -124,6 +124,7 @@ class DirectLoop:
         self.busy = Histogram()
         self.samples = 0
         self.skipped_samples = 0
+        self._period_ns = round(source.period * 1e9)
         self._skip_after_ns = round(SKIP_AFTER * source.period * 1e9)
         self._was_armed = False
         source.attach_timing(self.timing)
@@ -140,21 +141,26 @@ class DirectLoop:
         try:
             got = source.read_direct(READ_TIMEOUT)
             if got:
-                bus.deliver(time.monotonic_ns() + round(source.period * 1e9))
+                bus.deliver(time.monotonic_ns() + self._period_ns)
             written = time.monotonic_ns()
             received = source.newest_received_ns if got else None
-            late = received is not None and written - received > self._skip_after_ns
-            # only beside a record feed: without one, the DDS publications are the record
-            bus.flush(skip_dds=late and self.feed is not None)
+            # a late turn skips the tools' DDS publications, but only beside a record feed:
+            # without one, they are the record
+            skip = (
+                received is not None
+                and self.feed is not None
+                and written - received > self._skip_after_ns
+            )
+            bus.flush(skip_dds=skip)
         finally:
             bus.holding = False
         if self.feed is not None:
             self.feed.tick()
         self.spinner.spin_once(0.0)
         if received is not None:
-            self._note(received, written, time.monotonic_ns(), late)
+            self._note(received, written, time.monotonic_ns(), skip)
 
-    def _note(self, received: int, written: int, done: int, late: bool) -> None:
+    def _note(self, received: int, written: int, done: int, skipped: bool) -> None:
         armed = self.source.armed
         if armed and not self._was_armed:  # a new engagement: time it afresh
             self.path, self.busy = Histogram(), Histogram()
@@ -163,7 +169,7 @@ class DirectLoop:
         if not armed:
             return
         self.samples += 1
-        self.skipped_samples += late and self.feed is not None
+        self.skipped_samples += skipped
         self.path.add(written - received)
         self.busy.add(done - received)
 
