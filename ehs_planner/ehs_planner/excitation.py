@@ -31,6 +31,7 @@ excitation than the one designed. The message names the largest amplitude that f
 
 from __future__ import annotations
 
+import bisect
 import math
 import random
 from dataclasses import dataclass, field
@@ -312,6 +313,7 @@ class Aprbs:
     binary: bool = False
     travel: tuple[float, float] = (-math.inf, math.inf)
     switches: tuple[tuple[float, float], ...] = field(init=False, compare=False)
+    _times: tuple[float, ...] = field(init=False, repr=False, compare=False)
     _timing: _Timing = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -342,18 +344,12 @@ class Aprbs:
             t += self.min_hold * rng.randint(1, steps)
             n += 1
         object.__setattr__(self, 'switches', tuple(switches))
+        object.__setattr__(self, '_times', tuple(t for t, _level in switches))
 
     def level(self, tau: float) -> float:
         """The level held at ``τ`` ∈ [0, duration]."""
-        i = 0
-        lo, hi = 0, len(self.switches)
-        while lo < hi:  # the last switch at or before tau
-            mid = (lo + hi) // 2
-            if self.switches[mid][0] <= tau:
-                i, lo = mid, mid + 1
-            else:
-                hi = mid
-        return self.switches[i][1]
+        i = bisect.bisect_right(self._times, tau) - 1
+        return self.switches[max(i, 0)][1]
 
     def at(self, t: float) -> ReferencePoint:
         tau = self._timing.local(t)
