@@ -168,8 +168,9 @@ def test_ctrl_c_after_the_scenario_completed_exits_130(launch, tmp_path: Path):
 #: estimate overflows: the estimator does not publish it and the lockstep graph stalls. Cut to
 #: 0.75 s the run completes; to 1.2 s it stalls, and the launcher ends it after the stall time.
 COMPLETES, STALLS = 0.75, 1.2
-#: ``--stall-timeout`` of the stalling runs [s] (the default is 10 s).
-STALL_TIMEOUT = 4.0
+#: ``--stall-timeout`` of the stalling runs [s] (the default is 10 s): long enough that a
+#: loaded machine does not pause a healthy graph that long before the divergence.
+STALL_TIMEOUT = 8.0
 
 
 def _case2_at_2ms(folder: Path, duration: float) -> Path:
