@@ -54,10 +54,10 @@ def test_a_period_integrated_ahead_is_the_period_integrated_at_the_instant(board
     ahead, direct = boards
     for board in boards:
         _command(board, 420, 2.5)  # the command of the sample at 0 switched the valve
-    ahead._integrate_ahead(0, PERIOD_US, 0.0)
+    ahead.periods.integrate_ahead(ahead.state, 0, PERIOD_US, 0.0)
     assert ahead.plant.sim.x == START, 'integrating ahead leaves the plant where it was'
-    u_ahead = ahead._integrate(0, PERIOD_US, 0.0)
-    u_direct = direct._integrate(0, PERIOD_US, 0.0)
+    u_ahead = ahead.periods.integrate(ahead.state, 0, PERIOD_US, 0.0)
+    u_direct = direct.periods.integrate(direct.state, 0, PERIOD_US, 0.0)
     assert ahead.counts['integrated_ahead'] == 1
     assert ahead.plant.sim.x == direct.plant.sim.x != START  # bit for bit
     assert ahead.plant.sim.t == direct.plant.sim.t
@@ -69,12 +69,12 @@ def test_an_input_after_the_integration_ahead_is_integrated_with_it(boards):
     ahead, direct = boards
     for board in boards:
         _command(board, 420, 2.5)
-    ahead._integrate_ahead(0, PERIOD_US, 0.0)
+    ahead.periods.integrate_ahead(ahead.state, 0, PERIOD_US, 0.0)
     for board in boards:
         _command(board, 760, -1.0)  # a second command in the same period
         _command(board, 1300, 4.0)  # and one after it: the next period's
-    ahead._integrate(0, PERIOD_US, 0.0)
-    direct._integrate(0, PERIOD_US, 0.0)
+    ahead.periods.integrate(ahead.state, 0, PERIOD_US, 0.0)
+    direct.periods.integrate(direct.state, 0, PERIOD_US, 0.0)
     assert ahead.counts['integrated_ahead'] == 0, 'the period was integrated again'
     assert ahead.plant.sim.x == direct.plant.sim.x
     assert [e.time_us for e in ahead.state.events] == [1300]

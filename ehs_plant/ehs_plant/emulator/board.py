@@ -12,10 +12,11 @@ watchdog, ``dac_update`` rule). It speaks the protocol of :mod:`ehs_hardware.boa
 
 A board samples at its tick and its frame leaves at once; the emulator has to integrate the
 plant over the period first. So when a command switches the valve while the emulator waits
-for the next tick (with at least :data:`AHEAD_MARGIN_NS` left), it integrates that period
+for the next tick (with at least ``AHEAD_MARGIN_NS`` left), it integrates that period
 ahead with the inputs known then; at the tick it takes that result if no input came since
 (the very same arithmetic, so the same plant to the bit; ``integrated_ahead`` counts them),
-else it integrates the period again with the new input.
+else it integrates the period again with the new input
+(:class:`~ehs_plant.emulator.periods.PeriodIntegrator`).
 
 Sensor frames go to the board's owner (:mod:`ehs_plant.emulator.ownership`: one driver
 session at a time, claimed and authenticated by protocol version 2 under the rig key, or
@@ -36,7 +37,6 @@ import struct
 import sys
 import time
 from array import array
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -46,9 +46,9 @@ from ehs_hardware.board.settings import BoardSettings, DacUpdate
 from ehs_plant.emulator.board_state import BoardState, DacEvent
 from ehs_plant.emulator.faults import FaultPlan
 from ehs_plant.emulator.ownership import Ownership
+from ehs_plant.emulator.periods import AHEAD_MARGIN_NS, PeriodIntegrator
 from ehs_plant.emulator.uplink import Uplink
 from ehs_plant.simulator import Disturbance, PlantSimulator
-from ehs_plant.valve_segments import step_piecewise
 
 __all__ = ['ArrivalClock', 'EmulatedBoard', 'Plant', 'Record']
 
@@ -92,42 +92,6 @@ COUNTERS = (
     'encoder_stuck_samples',
     'integrated_ahead',
 )
-
-#: A period is integrated ahead (:meth:`EmulatedBoard._integrate_ahead`) only while at least
-#: this long [ns] is left before its sample is due: the integration must not delay the frame.
-AHEAD_MARGIN_NS = 150_000
-
-
-@dataclass(frozen=True)
-class _SimState:
-    """What integrating a period changes in a :class:`PlantSimulator`."""
-
-    x: tuple[float, float, float]
-    t: float
-    counts: tuple[int, int, int]
-
-    @classmethod
-    def of(cls, sim: PlantSimulator) -> _SimState:
-        return cls(sim.x, sim.t, (sim.clamp_count, sim.saturation_count, sim.rejected_count))
-
-    def apply(self, sim: PlantSimulator) -> None:
-        sim.x, sim.t = self.x, self.t
-        sim.clamp_count, sim.saturation_count, sim.rejected_count = self.counts
-
-
-@dataclass(frozen=True)
-class _Ahead:
-    """A period integrated ahead: for which inputs, the plant after it, the events after
-    the period, the input held at its end."""
-
-    key: tuple[int, int, float, tuple[DacEvent, ...]]
-    after: _SimState
-    keep: tuple[DacEvent, ...]
-    u_end: float
-
-    def apply(self, sim: PlantSimulator) -> None:
-        self.after.apply(sim)
-
 
 #: Linux ``SO_TIMESTAMPNS`` / ``SCM_TIMESTAMPNS`` (absent from Python's socket module):
 #: the kernel stamps each datagram with its arrival time.
@@ -317,10 +281,9 @@ class EmulatedBoard:
         self._stuck_counts: int | None = None
         self.trips: list[tuple[int, int]] = []
         self._load: Disturbance | None = None
-        #: The period being waited for (start µs, end µs, input at its start), and the
-        #: integration of it done ahead (:meth:`_integrate_ahead`).
+        #: The period being waited for (start µs, end µs, input at its start).
         self._open: tuple[int, int, float] | None = None
-        self._ahead: _Ahead | None = None
+        self.periods = PeriodIntegrator(plant, calibration, self.counts)
         if load_at_engage and plant.sim.disturbance.enabled:
             self._load = plant.sim.disturbance
             plant.sim.disturbance = Disturbance()  # off until the engagement
@@ -431,55 +394,13 @@ class EmulatedBoard:
             if selector.select(max(0.0, (wake - now) / 1e9)):
                 self._receive(boot_ns, due_ns)
                 if self._open is not None and due_ns - time.monotonic_ns() > AHEAD_MARGIN_NS:
-                    self._integrate_ahead(*self._open)
+                    self.periods.integrate_ahead(self.state, *self._open)
 
     # -- one sample -----------------------------------------------------------------------
-    def _integrate(self, start_us: int, end_us: int, u_start: float) -> float:
-        """Integrate the board period [start, end] with the DAC changes inside it: the
-        period integrated ahead (:meth:`_integrate_ahead`) when its inputs are still those,
-        else now."""
-        events = tuple(self.state.events)
-        ahead, self._ahead = self._ahead, None
-        if ahead is not None and ahead.key == (start_us, end_us, u_start, events):
-            ahead.apply(self.plant.sim)
-            self.state.events = list(ahead.keep)
-            self.counts['integrated_ahead'] += 1
-            return ahead.u_end
-        switches, keep = self._switches(events, start_us, end_us)
-        self.state.events = keep
-        return step_piecewise(self.plant.sim, (end_us - start_us) * 1e-6, u_start, switches)
-
-    def _switches(
-        self, events: Sequence[DacEvent], start_us: int, end_us: int
-    ) -> tuple[list[tuple[float, float]], list[DacEvent]]:
-        """The input switches of ``events`` inside [start, end) and the events after it."""
-        keep: list[DacEvent] = []
-        switches: list[tuple[float, float]] = []
-        for ev in sorted(events, key=lambda e: e.time_us):
-            if ev.time_us >= end_us:
-                keep.append(ev)
-                continue
-            offset = max(0, ev.time_us - start_us) * 1e-6
-            if switches and switches[-1][0] == offset:
-                switches.pop()
-            switches.append((offset, self.plant.valve_input(self.cal, ev.dac, ev.amp_enabled)))
-        return switches, keep
-
-    def _integrate_ahead(self, start_us: int, end_us: int, u_start: float) -> None:
-        """Integrate the current period now, with the inputs known so far (a command just
-        switched the valve), into :attr:`_ahead`, the plant left as it was: at the sample
-        instant the frame then goes out at once, as a board's does, unless another input
-        came meanwhile (then the period is integrated again there, with it)."""
-        events = tuple(self.state.events)
-        key = (start_us, end_us, u_start, events)
-        if self._ahead is not None and self._ahead.key == key:
-            return
-        sim = self.plant.sim
-        before = _SimState.of(sim)
-        switches, keep = self._switches(events, start_us, end_us)
-        u_end = step_piecewise(sim, (end_us - start_us) * 1e-6, u_start, switches)
-        self._ahead = _Ahead(key, _SimState.of(sim), tuple(keep), u_end)
-        before.apply(sim)
+    def _period(self, k: int, u_start: float) -> float:
+        """The plant over the period that ends at sample ``k``; the input held at its end."""
+        start_us, end_us = ((k - 1) * self.period) // 1000, (k * self.period) // 1000
+        return self.periods.integrate(self.state, start_us, end_us, u_start)
 
     def _sample(
         self, t_us: int, wall_s: float, late_ns: int, u_held: float, emit: bool = True
@@ -575,7 +496,9 @@ class EmulatedBoard:
                     for _ in range(missed):
                         t_us = (k * self.period) // 1000
                         if k > 0:
-                            u_held = self._integrate(((k - 1) * self.period) // 1000, t_us, u_held)
+                            u_held = self.periods.integrate(
+                                self.state, ((k - 1) * self.period) // 1000, t_us, u_held
+                            )
                         self._catch_up_input(boot_ns + k * self.period, boot_ns)
                         wall_s = (boot_ns + k * self.period - start_ns) / 1e9
                         u_held = self._sample(t_us, wall_s, late, u_held, emit=False)
@@ -585,7 +508,9 @@ class EmulatedBoard:
                     self.counts['overruns'] += 1
                 t_us = (k * self.period) // 1000
                 if k > 0:
-                    u_held = self._integrate(((k - 1) * self.period) // 1000, t_us, u_held)
+                    u_held = self.periods.integrate(
+                        self.state, ((k - 1) * self.period) // 1000, t_us, u_held
+                    )
                 wall_s = (due - start_ns) / 1e9
                 if not rebooted and wall_s >= self.faults.reboot_at:
                     rebooted = True
@@ -594,7 +519,7 @@ class EmulatedBoard:
                     self.uplink.reset()
                     self.owners.reset()
                     self.counts['reboots'] += 1
-                    self._ahead = None
+                    self.periods.forget()
                     boot_ns, k, t_us = due, 0, 0
                     u_held = self.plant.valve_input(self.cal, self.state.dac, False)
                 u_held = self._sample(t_us, wall_s, late, u_held)
