@@ -108,7 +108,8 @@ class Actuator:
         of a reader thread (a backend whose read does not block on I/O, the paced simulated
         plant: one thread, no wake-up waiting for the GIL).
     driven : no reader of its own: the process's loop calls :meth:`read_direct` (the
-        composed real-time loop, :class:`~ehs_runtime.direct_loop.DirectLoop`).
+        composed real-time loop, :class:`~ehs_runtime.direct_loop.DirectLoop`, through an
+        :class:`~ehs_hardware.direct_source.ActuatorSource`).
     """
 
     def __init__(
@@ -171,23 +172,8 @@ class Actuator:
 
     def read_direct(self, timeout: float) -> bool:
         """``driven``: wait up to ``timeout`` [s] for new samples and answer them in this
-        thread (published, judged, the standby or the controller's command written as the
-        bus delivers it); whether any came."""
+        thread (:class:`~ehs_hardware.direct_source.ActuatorSource`); whether any came."""
         return self._reader.read_driven(timeout)
-
-    @property
-    def period(self) -> float:
-        """The sample period [s]."""
-        return self.backend.period
-
-    @property
-    def newest_received_ns(self) -> int | None:
-        """When the newest sample's frame arrived (``time.monotonic_ns()``)."""
-        return None if self.newest is None else self.newest.received_ns
-
-    @property
-    def armed(self) -> bool:
-        return self.supervisor.armed
 
     def attach_timing(self, timing: Callable[[], dict[str, object]]) -> None:
         """Report a direct loop's ``timing()`` on /diagnostics."""

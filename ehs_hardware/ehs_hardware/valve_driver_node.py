@@ -38,6 +38,7 @@ from ehs_hardware.board.keys import load_key
 from ehs_hardware.board.link import BoardOwnedError
 from ehs_hardware.board.settings import BoardSettings, load_board_settings, parse_board_address
 from ehs_hardware.board_backend import BoardBackend
+from ehs_hardware.direct_source import ActuatorSource
 from ehs_hardware.safety import SafetyLimits
 from ehs_runtime.config import config_path
 from ehs_runtime.errors import ParameterError
@@ -159,7 +160,7 @@ class ValveDriverNode(Node):
             driven=direct,
         )
         #: What a direct loop reads (None: the actuator's own reader thread reads).
-        self.direct_source = self.actuator if direct else None
+        self.direct_source = ActuatorSource(self.actuator) if direct else None
         if s.dry_run:
             self._dry_timer = self.create_timer(1.0, self._print_dry_run, clock=steady_clock())
         if s.insecure:
