@@ -133,7 +133,7 @@ class Monitor:
         self.engaged_cpu: dict[str, float] = {}
         self.node = Node('launcher', namespace=namespace)
         self._encoder_count = 0
-        self._last_rx = self._created = time.monotonic()
+        self._last_rx = time.monotonic()
         self._first_sample_rx: float | None = None
         self._last_sample_rx = 0.0
         self._first_stamp: int | None = None
@@ -357,9 +357,8 @@ class Monitor:
         return self._encoder_count
 
     def since_new_sample(self) -> float:
-        """Seconds since the newest sample arrived (a resent one does not count), or since
-        the monitor was made before the first."""
-        return time.monotonic() - (self._last_sample_rx or self._created)
+        """Seconds since the newest sample came (not a resend; inf before the first)."""
+        return time.monotonic() - self._last_sample_rx if self._last_sample_rx else math.inf
 
     def steps_per_s(self) -> float | None:
         """Lockstep rate from the first to the last sample seen (no start-up, no tail)."""
