@@ -340,7 +340,10 @@ def test_a_second_driver_exits_2_naming_the_owner_which_warns_of_it(
     c.spin(0.3)
     assert c.arm_until(10.0).success  # the owner holds the board armed and streaming
     second = _second_driver(launch, port, config, f'key_file:={rig_key_file(tmp_path)}')
-    assert second.wait(60.0) == 2
+    deadline = time.monotonic() + 60.0
+    while second.running() and time.monotonic() < deadline:
+        c.spin(0.05)  # the owner's controller streams on meanwhile, as a real one does
+    assert second.wait(5.0) == 2
     lines = [line for line in second.output.splitlines() if line.strip()]
     assert len(lines) == 1, second.output
     owned = re.search(

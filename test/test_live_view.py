@@ -194,14 +194,27 @@ def _raw_reference_values(session: Session, store: Any) -> list[float]:
     ]
 
 
+#: How the graph lists a subscription whose node discovery has not named yet.
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
+
+
+def _discovered(names: set[str], expect: frozenset[str]) -> bool:
+    """Every expected node is there and no subscriber is still unnamed (on a loaded machine
+    a node's name comes after its subscription)."""
+    return expect <= names and UNKNOWN_NODE not in names
+
+
 def _subscriber_nodes(node: Any, topic: str) -> set[str]:
     """Names of the nodes with a subscription on ``topic``, as the graph lists them."""
     return {info.node_name for info in node.get_subscriptions_info_by_topic(topic)}
 
 
-async def _client(port: int, session: Session, graph: Any = None) -> None:
+async def _client(
+    port: int, session: Session, graph: Any = None, expect: frozenset[str] = frozenset()
+) -> None:
     """The client's session; with ``graph`` (a node), also the subscribers of the encoder
-    once the client is subscribed and the setpoint is through (``session.graph``)."""
+    once the client is subscribed, the setpoint is through, and the graph names ``expect``
+    and every other subscriber (``session.graph``)."""
     import websockets
 
     store = _store()
@@ -244,11 +257,11 @@ async def _client(port: int, session: Session, graph: Any = None) -> None:
         await _until(
             lambda: SETPOINT in _raw_reference_values(session, store), 20.0, 'the setpoint'
         )
-        if graph is not None:  # every subscription is in place and discovered by now
+        if graph is not None:  # every subscription is in place; wait for discovery to name it
             await _until(
-                lambda: 'recorder' in _subscriber_nodes(graph, '/ehs/encoder'),
+                lambda: _discovered(_subscriber_nodes(graph, '/ehs/encoder'), expect),
                 20.0,
-                "the recorder's subscription on the graph",
+                f'the subscriptions of {", ".join(sorted(expect))} named on the graph',
             )
             session.graph = _subscriber_nodes(graph, '/ehs/encoder')
         for request_id, name, value in (
@@ -306,7 +319,8 @@ def test_foxglove_client_sees_the_bag_and_controls_the_run(
     port = int(line.group(2))
     session = Session()
     graph = make_node('live_view_test_graph')
-    asyncio.run(asyncio.wait_for(_client(port, session, graph), 90.0))
+    expect = frozenset({'recorder', 'live_view'} if hosting == 'process' else {'recorder'})
+    asyncio.run(asyncio.wait_for(_client(port, session, graph, expect), 90.0))
     assert proc.wait(timeout=120.0) == 0, proc.output
     samples = round(DURATION * 1000)
     assert f'all {samples} samples of every loop topic recorded' in proc.output
