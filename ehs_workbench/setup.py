@@ -50,6 +50,7 @@ setup(
             'ehs_analyze = ehs_workbench.analyze:main',
             'ehs_bag_recover = ehs_workbench.bag.recover:main',
             'ehs_campaign = ehs_workbench.campaign.cli:main',
+            'ehs_identify = ehs_workbench.identify.cli:main',
         ],
     },
 )

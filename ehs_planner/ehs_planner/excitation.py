@@ -44,7 +44,7 @@ from ehs_planner.references import ReferencePoint
 from ehs_runtime.errors import ParameterError
 from ehs_runtime.params import as_finite
 
-__all__ = ['Aprbs', 'Chirp', 'Multisine', 'check_capability']
+__all__ = ['SUM_TERMS', 'Aprbs', 'Chirp', 'Multisine', 'Sum', 'check_capability']
 
 _TWO_PI = 2.0 * math.pi
 #: Samples per base period on which a multisine's peak is found (its components are
@@ -188,6 +188,11 @@ class Chirp:
         return _TWO_PI * f_max, _TWO_PI * rate
 
     @property
+    def span(self) -> tuple[float, float]:
+        """``[min r, max r]`` bounds [rad]."""
+        return self.offset - self.amplitude, self.offset + self.amplitude
+
+    @property
     def peak_velocity(self) -> float:
         """A bound of ``max |ṙ|`` [rad/s]."""
         dphi, _ = self._peak_rates()
@@ -282,6 +287,11 @@ class Multisine:
         )
 
     @property
+    def span(self) -> tuple[float, float]:
+        """``[min r, max r]`` bounds [rad]."""
+        return self.offset - self.amplitude, self.offset + self.amplitude
+
+    @property
     def peak_velocity(self) -> float:
         """A bound of ``max |ṙ|`` [rad/s]."""
         rate = sum(_TWO_PI * k / self.period for k in self.harmonics) * self.component
@@ -360,6 +370,11 @@ class Aprbs:
         return ReferencePoint(self.offset + w * d, dw * d, ddw * d)
 
     @property
+    def span(self) -> tuple[float, float]:
+        """``[min r, max r]`` [rad]."""
+        return min(self.low, self.offset), max(self.high, self.offset)
+
+    @property
     def peak_velocity(self) -> float:
         """``max |ṙ|`` [rad/s] between the jumps (the fades'; the jumps are the planner's)."""
         return _window_peaks(self.fade)[0] * max(
@@ -372,6 +387,63 @@ class Aprbs:
         return _window_peaks(self.fade)[1] * max(
             abs(self.low - self.offset), abs(self.high - self.offset)
         )
+
+
+#: The reference types a :class:`Sum` adds up.
+SUM_TERMS = ('chirp', 'multisine', 'aprbs')
+
+
+@dataclass(frozen=True, slots=True)
+class Sum:
+    """The sum of excitations (``terms``: mappings of the types in :data:`SUM_TERMS`),
+    e.g. a slow chirp for large strokes plus a small fast multisine; its span, peak velocity
+    and peak acceleration are the sums of the terms' (bounds), checked against ``travel``."""
+
+    terms: tuple[Any, ...]
+    travel: tuple[float, float] = (-math.inf, math.inf)
+
+    def __post_init__(self) -> None:
+        from ehs_planner.references import reference_from_mapping
+
+        raw = self.terms
+        if not isinstance(raw, (list, tuple)) or not raw:
+            raise ParameterError(f'sum terms must be a non-empty list of excitations, got {raw!r}')
+        terms = []
+        for i, term in enumerate(raw):
+            kind = term.get('type') if isinstance(term, dict) else None
+            if kind not in SUM_TERMS:
+                raise ParameterError(
+                    f'sum term {i} must be a mapping of type {", ".join(SUM_TERMS)}, got {term!r}'
+                )
+            terms.append(reference_from_mapping(term))
+        object.__setattr__(self, 'terms', tuple(terms))
+        travel = _travel('sum', self.travel)
+        object.__setattr__(self, 'travel', travel)
+        _check_span('sum', *self.span, travel)
+
+    def at(self, t: float) -> ReferencePoint:
+        r = v = a = 0.0
+        for term in self.terms:
+            point = term.at(t)
+            r += point.position
+            v += point.velocity
+            a += point.acceleration
+        return ReferencePoint(r, v, a)
+
+    @property
+    def span(self) -> tuple[float, float]:
+        """``[min r, max r]`` bounds [rad]."""
+        return sum(t.span[0] for t in self.terms), sum(t.span[1] for t in self.terms)
+
+    @property
+    def peak_velocity(self) -> float:
+        """A bound of ``max |ṙ|`` [rad/s]."""
+        return sum(t.peak_velocity for t in self.terms)
+
+    @property
+    def peak_acceleration(self) -> float:
+        """A bound of ``max |r̈|`` [rad/s²]."""
+        return sum(t.peak_acceleration for t in self.terms)
 
 
 def check_capability(reference: Any, params: PlannerParams) -> None:

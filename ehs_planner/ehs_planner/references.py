@@ -275,6 +275,7 @@ _KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
         ('low', 'high', 'min_hold', 'duration'),
         ('max_hold', 'start', 'offset', 'fade', 'seed', 'binary', 'travel'),
     ),
+    'sum': (('terms',), ('travel',)),
 }
 
 #: The ``type`` values :func:`reference_from_mapping` accepts.
@@ -335,9 +336,11 @@ def reference_from_mapping(values: Mapping[str, Any]) -> Reference:
     else:  # imported here: the excitations build on this module's ReferencePoint
         from ehs_planner import excitation
 
-        cls = {'chirp': excitation.Chirp, 'multisine': excitation.Multisine}.get(
-            kind, excitation.Aprbs
-        )
+        cls = {
+            'chirp': excitation.Chirp,
+            'multisine': excitation.Multisine,
+            'sum': excitation.Sum,
+        }.get(kind, excitation.Aprbs)
     try:
         reference: Reference = cls(**{key: values[key] for key in given})
     except TypeError as exc:  # a value of the wrong kind where arithmetic needs a number

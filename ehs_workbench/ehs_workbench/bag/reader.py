@@ -34,6 +34,7 @@ __all__ = [
     'BagTopics',
     'bag_mcap_file',
     'find_bags',
+    'raw_messages',
     'read_metadata',
     'read_topics',
     'topic_counts',
@@ -117,7 +118,7 @@ def _custom_data(custom: Any, meta: Path) -> dict[str, str]:
     return {str(k): '' if v is None else str(v) for k, v in custom.items()}
 
 
-def _raw_messages(path: Path, topics: Sequence[str]) -> Iterator[tuple[str, str, bytes]]:
+def raw_messages(path: Path, topics: Sequence[str]) -> Iterator[tuple[str, str, bytes]]:
     """``(topic, type, CDR bytes)`` of ``topics`` (absolute names) in log-time order."""
     from rosbags.rosbag2 import Reader
 
@@ -225,7 +226,7 @@ def read_topics(path: str | Path, namespace: str = contract.NAMESPACE) -> BagTop
     diag = contract.resolve(contract.TOPIC_DIAGNOSTICS, namespace)
     counts = dict.fromkeys([*by_topic, diag], 0)
     store = typestore()
-    for topic, msgtype, raw in _raw_messages(path, [*by_topic, diag]):
+    for topic, msgtype, raw in raw_messages(path, [*by_topic, diag]):
         counts[topic] += 1
         try:
             if topic == diag:

@@ -1,0 +1,143 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""What ``ehs_identify`` writes: MODEL.yaml, REPORT.json and the table it prints.
+
+MODEL.yaml has the schema of ``ehs_runtime/config/model.yaml`` (a ``model:`` mapping of every
+field, so it loads wherever the nominal model does: a node's ``model_file``, a scenario's
+``nominal_model:``, ``--model``) and a ``valve:`` section with the identified null offset: the
+input [V] at which the spool is centred, to add to ``calibration.valve.null_offset`` of the
+board.yaml the bags were recorded with (``board_yaml`` in the report). A parameter the data did
+not determine keeps its nominal value and is named in a comment.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from ehs_workbench.identify.run import Identification
+
+__all__ = ['format_table', 'report_document', 'write_model', 'write_report']
+
+#: How each parameter is printed: unit and the scale the table shows it in.
+_UNITS = {
+    'J': 'kg·m²',
+    'B': 'N·m·s/rad',
+    'Af': 'N·m',
+    'beta_e': 'Pa',
+    'kt': 'm³/(s·V·Pa^½)',
+    'Ct': 'm³/(s·Pa)',
+    'valve_null_offset': 'V',
+}
+
+
+def _nominal(ident: Identification, name: str) -> float:
+    return 0.0 if name == 'valve_null_offset' else float(getattr(ident.nominal, name))
+
+
+def report_document(ident: Identification) -> dict[str, Any]:
+    """The REPORT.json mapping (docs/identification.md §5)."""
+    params = {}
+    for name in ident.free:
+        iv = ident.intervals[name]
+        params[name] = {
+            'value': iv.value if iv.identifiable else None,
+            'ci95': [iv.low, iv.high] if iv.identifiable else None,
+            'nominal': _nominal(ident, name),
+            'identifiable': iv.identifiable,
+            'unit': _UNITS[name],
+        }
+    free = list(ident.free)
+    doc: dict[str, Any] = {
+        'parameters': params,
+        'correlation': {'names': free, 'matrix': np.round(ident.correlation, 4).tolist()},
+        'fixed': {
+            n: float(getattr(ident.nominal, n))
+            for n in ('Dm', 'Ps', 'Vt', 'friction_gain', 'sqrt_floor')
+        },
+        'fit': ident.fit,
+        'validation': ident.validation,
+        'bags': ident.bags,
+        'wall_s': round(ident.wall_s, 3),
+    }
+    null = ident.null_offset
+    if null is not None:
+        doc['board_yaml'] = {
+            'calibration': {'valve': {'null_offset_add': null}},
+            'note': 'add null_offset_add to calibration.valve.null_offset of the board.yaml '
+            'these bags were recorded with (a simulated plant: its true_model.valve_null_offset)',
+        }
+    return doc
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f'{type(value).__name__} is not JSON')
+
+
+def _finite(value: Any) -> Any:
+    """NaN and inf as null (JSON has neither)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_finite(v) for v in value]
+    return value
+
+
+def write_report(ident: Identification, path: str | Path) -> None:
+    text = json.dumps(_finite(report_document(ident)), indent=2, default=_json_default)
+    Path(path).write_text(text + '\n', encoding='utf-8')
+
+
+def write_model(ident: Identification, path: str | Path) -> None:
+    """Write MODEL.yaml (see the module docstring)."""
+    model = ident.model().as_dict()
+    lost = [n for n in ident.free if not ident.intervals[n].identifiable]
+    head = [
+        '# Identified by ehs_identify from ' + ', '.join(ident.bags),
+        '# Schema of ehs_runtime/config/model.yaml (SI units); loads as a model_file, a',
+        "# scenario's nominal_model: and --model.",
+    ]
+    if lost:
+        head.append('# Not identifiable from these bags (nominal value kept): ' + ', '.join(lost))
+    body = {'model': {k: float(v) for k, v in model.items()}}
+    null = ident.null_offset
+    if null is not None:
+        body['valve'] = {'null_offset': null}
+    text = '\n'.join(head) + '\n' + yaml.safe_dump(body, sort_keys=False)
+    Path(path).write_text(text, encoding='utf-8')
+
+
+def _fmt(value: float | None) -> str:
+    return '-' if value is None else f'{value:.4g}'
+
+
+def format_table(ident: Identification) -> str:
+    """The parameters and the fit as the terminal shows them."""
+    lines = [f'{"parameter":<18} {"identified":>12} {"95 % interval":>27} {"nominal":>12}']
+    for name in ident.free:
+        iv = ident.intervals[name]
+        nominal = _nominal(ident, name)
+        if iv.identifiable:
+            ci = f'[{iv.low:.4g}, {iv.high:.4g}]'
+            lines.append(f'{name:<18} {iv.value:>12.4g} {ci:>27} {nominal:>12.4g}  {_UNITS[name]}')
+        else:
+            lines.append(f'{name:<18} {"not identifiable":>40} {nominal:>12.4g}  {_UNITS[name]}')
+    lines.append('NRMSE            position  pressure_a  pressure_b  velocity(truth)')
+    sets = [('fit', ident.fit), ('validation', ident.validation)]
+    for what, doc in sets:
+        for label in ('identified', 'nominal'):
+            if label in doc:
+                m = doc[label]
+                row = f'{what + " " + label:<16} {_fmt(m["position"]):>8}'
+                row += f' {_fmt(m["pressure_a"]):>11} {_fmt(m["pressure_b"]):>11}'
+                lines.append(row + f' {_fmt(m["velocity"]):>16}')
+    return '\n'.join(lines)

@@ -1,0 +1,115 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The actuator model of eqs 1-4 simulated over many segments and parameter sets at once.
+
+The identification's output error needs the model's response to the *recorded* input over
+every segment, for the current parameters and for each finite-difference perturbation of
+them. Those runs are independent, so they are lanes of one numpy computation: arrays of shape
+``(variants, segments)``, stepped together through the same fixed-step RK4 as the simulated
+plant (:func:`ehs_plant.simulator.rk4_step`), the input held over each sub-step.
+
+The states are ``(θ, θ', P_L)`` [rad, rad/s, Pa] (eq 4 with ``x3 = Dm·P_L/J``):
+
+- ``θ'' = (Dm·P_L − B·θ' − Af·tanh(friction_gain·θ'))/J`` (eqs 1, 4),
+- ``P_L' = (4βe/Vt)·(kt·sqrt(Ps − sgn(v)·P_L)·v − Dm·θ' − Ct·P_L)`` with the spool input
+  ``v = u − valve_null_offset`` (eqs 2-3; the root's argument floored at ``sqrt_floor``).
+
+Why numpy and not the plant's scalar loop: the fit runs ~10⁵ segment-periods per evaluation;
+lanes amortise the interpreter over all of them (docs/performance.md, *Identification*).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ['FIT_NAMES', 'Fixed', 'simulate_segments']
+
+#: The model quantities a fit can free, in the order of a parameter array's columns.
+FIT_NAMES = ('J', 'B', 'Af', 'beta_e', 'kt', 'Ct', 'valve_null_offset')
+
+
+@dataclass(frozen=True)
+class Fixed:
+    """The model quantities the data cannot separate, taken from the datasheet."""
+
+    Dm: float
+    Ps: float
+    Vt: float
+    friction_gain: float
+    sqrt_floor: float
+
+
+def _derivative(
+    w: np.ndarray,
+    pl: np.ndarray,
+    spool: np.ndarray,
+    sgn: np.ndarray,
+    c: Mapping[str, np.ndarray],
+    fixed: Fixed,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(θ'', P_L')`` of the module docstring on lanes."""
+    arg = np.maximum(fixed.Ps - sgn * pl, fixed.sqrt_floor)
+    dw = (fixed.Dm * pl - c['B'] * w - c['Af'] * np.tanh(fixed.friction_gain * w)) * c['inv_J']
+    dpl = c['k'] * (c['kt'] * np.sqrt(arg) * spool - fixed.Dm * w - c['Ct'] * pl)
+    return dw, dpl
+
+
+def simulate_segments(
+    params: np.ndarray,
+    x0: np.ndarray,
+    inputs: np.ndarray,
+    period: float,
+    fixed: Fixed,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Simulate every segment under every parameter set.
+
+    Parameters
+    ----------
+    params : ``(V, len(FIT_NAMES))`` parameter sets, or ``(V, S, len(FIT_NAMES))`` per lane.
+    x0 : ``(V, S, 3)`` initial ``(θ, θ', P_L)`` of each lane.
+    inputs : ``(L, n, S)`` the applied input [V] on ``n`` sub-steps of each of the ``L``
+        periods of each segment.
+    period : T [s].
+
+    Returns
+    -------
+    theta, omega, p_load : ``(V, S, L + 1)`` the states at the sample instants (index 0 is
+        ``x0``).
+    """
+    n_periods, substeps, _ = inputs.shape
+    p = params if params.ndim == 3 else params[:, None, :]
+    col = {name: p[..., i] for i, name in enumerate(FIT_NAMES)}
+    c = {
+        'inv_J': 1.0 / col['J'],
+        'B': col['B'],
+        'Af': col['Af'],
+        'kt': col['kt'],
+        'Ct': col['Ct'],
+        'k': 4.0 * col['beta_e'] / fixed.Vt,
+    }
+    null = col['valve_null_offset']
+    th, w, pl = (np.array(x0[..., i], dtype=float) for i in range(3))
+    shape = th.shape
+    out = [np.empty((*shape, n_periods + 1)) for _ in range(3)]
+    for arr, value in zip(out, (th, w, pl), strict=True):
+        arr[..., 0] = value
+    h = period / substeps
+    h2, h6 = 0.5 * h, h / 6.0
+    for k in range(n_periods):
+        for j in range(substeps):
+            spool = inputs[k, j][None, :] - null
+            sgn = np.where(spool >= 0.0, 1.0, -1.0)
+            a_w, a_p = _derivative(w, pl, spool, sgn, c, fixed)
+            b_w, b_p = _derivative(w + h2 * a_w, pl + h2 * a_p, spool, sgn, c, fixed)
+            c_w, c_p = _derivative(w + h2 * b_w, pl + h2 * b_p, spool, sgn, c, fixed)
+            d_w, d_p = _derivative(w + h * c_w, pl + h * c_p, spool, sgn, c, fixed)
+            th = th + h6 * (w + 2.0 * (w + h2 * a_w) + 2.0 * (w + h2 * b_w) + (w + h * c_w))
+            w = w + h6 * (a_w + 2.0 * b_w + 2.0 * c_w + d_w)
+            pl = pl + h6 * (a_p + 2.0 * b_p + 2.0 * c_p + d_p)
+        out[0][..., k + 1] = th
+        out[1][..., k + 1] = w
+        out[2][..., k + 1] = pl
+    return out[0], out[1], out[2]
