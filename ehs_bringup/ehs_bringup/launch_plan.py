@@ -36,7 +36,7 @@ from ehs_runtime.contract import LOOP_PUBLISHER, NAMESPACE
 from ehs_runtime.errors import ParameterError
 from ehs_runtime.version import command_parser
 from ehs_workbench.node_params import LOOP_NODES, node_parameters
-from ehs_workbench.scenario import Scenario, load_scenario
+from ehs_workbench.scenario import Scenario, add_model_argument, load_scenario, with_model
 from ehs_workbench.setup_loop import variant
 
 __all__ = ['MAX_LATE', 'LaunchPlan', 'build_plan', 'parse_arguments', 'split_ros_args']
@@ -90,6 +90,7 @@ def _add_run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         '--period', type=float, help='override the scenario period T [s] (e.g. 0.002: 500 Hz)'
     )
+    add_model_argument(parser)
     parser.add_argument(
         '--compose',
         action='store_true',
@@ -353,7 +354,8 @@ def _node_extra(params_files: Sequence[str], ros_args: Sequence[str]) -> tuple[s
 def build_plan(args: argparse.Namespace, ros_args: Sequence[str] = ()) -> LaunchPlan:
     """The plan of the run ``args`` asks for. Raises :class:`~ehs_runtime.errors.EhsError`
     (a bad scenario, controller, live-view option or board address) before anything starts."""
-    scenario = _with_overrides(load_scenario(args.scenario), args.duration, args.period)
+    scenario = with_model(load_scenario(args.scenario), args.model)
+    scenario = _with_overrides(scenario, args.duration, args.period)
     variant(args.controller)
     params = node_parameters(
         scenario, args.controller, mode='realtime' if args.realtime else 'lockstep'

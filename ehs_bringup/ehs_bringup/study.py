@@ -39,7 +39,12 @@ from ehs_runtime.version import command_parser
 from ehs_workbench.bag.errors import BagError
 from ehs_workbench.bag.format import METADATA_FILE
 from ehs_workbench.offline import EXIT_DIVERGED, diverged_runs, expand_choices
-from ehs_workbench.scenario import BUILTIN_SCENARIOS, load_scenario
+from ehs_workbench.scenario import (
+    BUILTIN_SCENARIOS,
+    add_model_argument,
+    load_scenario,
+    with_model,
+)
 
 __all__ = ['RunOutcome', 'main', 'run_one']
 
@@ -94,6 +99,7 @@ def run_one(
     duration: float | None = None,
     timeout: float = 0.0,
     launcher: str = 'ehs_bringup.launcher',
+    model: str | None = None,
 ) -> RunOutcome:
     """Run the launcher once, forwarding its output; return what happened.
 
@@ -109,6 +115,8 @@ def run_one(
         cmd.append('--compose')
     if duration is not None:
         cmd += ['--duration', repr(duration)]
+    if model is not None:
+        cmd += ['--model', str(Path(model).resolve())]
     wall0 = time.monotonic()
     proc = subprocess.Popen(
         cmd,
@@ -191,6 +199,7 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
         help=f'{", ".join(VARIANTS)} or all (repeatable; default all)',
     )
     parser.add_argument('--duration', type=float, help='override every scenario duration [s]')
+    add_model_argument(parser)
     parser.add_argument(
         '--timeout', type=float, default=0.0, help='per run [s] (0: 120 s + 20x the scenario)'
     )
@@ -205,7 +214,8 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parse(argv)
     try:
-        scenarios = [load_scenario(s) for s in expand_choices(args.scenario, BUILTIN_SCENARIOS)]
+        names = expand_choices(args.scenario, BUILTIN_SCENARIOS)
+        scenarios = [with_model(load_scenario(s), args.model) for s in names]
         controllers = expand_choices(args.controller, tuple(VARIANTS))
         unknown = [c for c in controllers if c not in VARIANTS]
         if unknown:
@@ -235,6 +245,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 duration=args.duration,
                 timeout=timeout,
                 launcher=args.launcher,
+                model=args.model,
             )
         except KeyboardInterrupt:
             _log('interrupted: no further runs')

@@ -218,3 +218,22 @@ def test_the_excitations_build_from_a_scenario_mapping():
     ]:
         with pytest.raises(ParameterError, match=message):
             reference_from_mapping(bad)
+
+
+def test_a_sum_adds_its_terms_and_their_bounds() -> None:
+    """r, ṙ, r̈ of a sum are the terms' sums (analytic derivatives of each term); its span and
+    peaks are the sums of the terms' bounds, and its travel refuses a sum that leaves it."""
+    chirp = {'type': 'chirp', 'amplitude': 0.3, 'f_start': 0.1, 'f_end': 1.0, 'duration': 10.0}
+    multi = {'type': 'multisine', 'amplitude': 0.01, 'f_min': 1.0, 'f_max': 5.0,
+             'period': 1.0, 'duration': 10.0}  # fmt: skip
+    total = reference_from_mapping({'type': 'sum', 'terms': [chirp, multi]})
+    a, b = reference_from_mapping(chirp), reference_from_mapping(multi)
+    for t in (0.0, 1.37, 4.2, 9.9):
+        expected = [x + y for x, y in zip(a.at(t), b.at(t), strict=True)]
+        assert list(total.at(t)) == pytest.approx(expected, rel=1e-15, abs=1e-15)
+    assert total.span == pytest.approx((-0.31, 0.31))
+    assert total.peak_velocity == pytest.approx(a.peak_velocity + b.peak_velocity)
+    with pytest.raises(ParameterError, match='outside its travel'):
+        reference_from_mapping({'type': 'sum', 'terms': [chirp, multi], 'travel': [-0.3, 0.3]})
+    with pytest.raises(ParameterError, match='sum term 0'):
+        reference_from_mapping({'type': 'sum', 'terms': [{'type': 'step', 'time': 1.0}]})

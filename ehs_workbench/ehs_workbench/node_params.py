@@ -9,14 +9,16 @@ the offline run does. :func:`write_params_file` writes them as a ``--params-file
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import tempfile
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from ehs_plant.defaults import load_plant_defaults
-from ehs_runtime.config import load_model
 from ehs_runtime.contract import NAMESPACE
 from ehs_workbench.scenario import Scenario
 from ehs_workbench.setup_loop import (
@@ -49,7 +51,8 @@ def node_parameters(
 ) -> dict[str, dict[str, Any]]:
     """``{node name: {parameter: value}}`` for the loop nodes of one run."""
     v = variant(controller)
-    nominal = load_model()
+    nominal = scenario.nominal()
+    model_file = {'model_file': nominal_model_file(scenario)}
     plant: dict[str, Any] = {
         'mode': mode,
         'period': scenario.period,
@@ -68,18 +71,21 @@ def node_parameters(
         'estimator': v.estimator,
         'period': scenario.period,
         **estimator_params(scenario.observers).as_dict(),
+        **model_file,
     }
     planner = {
         **planner_params(scenario.planner, nominal).as_dict(),
         'period': scenario.period,
         'mode': mode,
         'reference': yaml.safe_dump(scenario.reference, default_flow_style=True).strip(),
+        **model_file,
     }
     ctrl = {
         'controller': controller,
         'period': scenario.period,
         'mode': mode,
         **controller_params(controller, scenario.controller).as_dict(),
+        **model_file,
     }
     if mode == 'realtime':
         # The actuator runs until stopped; the run is the scenario's duration after the
@@ -102,6 +108,24 @@ def node_parameters(
         'planner': planner,
         'controller': ctrl,
     }
+
+
+def nominal_model_file(scenario: Scenario) -> str:
+    """The ``model_file`` of the estimator, planner and controller nodes: '' (model.yaml),
+    the scenario's file, or its ``nominal_model:`` mapping written once to a file named by its
+    content in the temporary folder (the nodes read a file)."""
+    if not scenario.nominal_model:
+        return scenario.nominal_model_file
+    values = scenario.nominal().as_dict()
+    text = yaml.safe_dump({'model': values}, sort_keys=True)
+    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
+    path = Path(tempfile.gettempdir()) / 'ehs_models' / f'{digest}.yaml'
+    if not path.is_file():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        part = path.with_suffix(f'.{os.getpid()}.part')
+        part.write_text(text, encoding='utf-8')
+        os.replace(part, path)
+    return str(path)
 
 
 def _yaml_float(dumper: yaml.SafeDumper, value: float) -> yaml.Node:

@@ -46,9 +46,11 @@ from ehs_workbench.report import diverged_text, format_study, study_meta
 from ehs_workbench.scenario import (
     BUILTIN_SCENARIOS,
     Scenario,
+    add_model_argument,
     load_scenario,
     scenarios_dir,
     shipped_scenarios,
+    with_model,
 )
 from ehs_workbench.setup_loop import LoopParts, build_loop
 
@@ -329,6 +331,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         help=f'{", ".join(VARIANTS)} or all (repeatable; default all)',
     )
     parser.add_argument('--json', metavar='PATH', help='write the results as JSON')
+    add_model_argument(parser)
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
     args = parser.parse_args(argv)
     if args.list:
@@ -339,7 +342,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for c in controllers:
             if c not in VARIANTS:
                 parser.error(f'unknown controller {c!r}: choose from {", ".join(VARIANTS)}, all')
-        scenarios = [load_scenario(name) for name in names]
+        scenarios = [with_model(load_scenario(name), args.model) for name in names]
         _records, doc = run_study(scenarios, controllers, progress=not args.quiet)
     except EhsError as exc:
         print(f'ehs_offline: error: {exc}', file=sys.stderr)

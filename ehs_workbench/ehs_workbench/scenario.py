@@ -12,8 +12,12 @@ A scenario is a YAML mapping under the key ``scenario``::
       reference: {type: step, time: 5.0, amplitude: 0.3927}   # ehs_planner.references
       disturbance: {enabled: true, d1_amplitude: 500.0, ...}  # eq 60
       plant: {substeps: 20, valve_limit: .inf, ...}           # ehs_plant PlantConfig
-      true_model: {J: 0.22}            # true plant = nominal model + these deviations;
+      true_model: {J: 0.22}            # true plant = model.yaml + these deviations;
                                        # valve_null_offset [V]: the spool's centre
+      nominal_model: rig.yaml          # the model the estimator, planner and controller
+                                       # use: a model YAML (relative to this file, e.g. what
+                                       # ehs_identify wrote) or a mapping of model.yaml's
+                                       # fields over it; default model.yaml (Table 1)
       planner: {law: sat}              # overrides of ehs_planner/config/planner.yaml
       observers: {}                    # overrides of ehs_observers/config/observers.yaml
       controller: {}                   # overrides of ehs_controller/config/controller.yaml
@@ -27,16 +31,18 @@ scenario, named by its file name (:func:`shipped_scenarios`, ``ehs_offline --lis
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from ehs_plant.simulator import Disturbance, PlantConfig
-from ehs_runtime.config import config_dir, load_yaml, section
+from ehs_runtime.config import config_dir, load_model, load_yaml, section
 from ehs_runtime.errors import ConfigError, ParameterError
+from ehs_runtime.model import ModelParams
 from ehs_runtime.params import key_list
 from ehs_runtime.timebase import SampledRun, period_ns
 from ehs_workbench.latency import LatencyParams
@@ -44,10 +50,12 @@ from ehs_workbench.latency import LatencyParams
 __all__ = [
     'BUILTIN_SCENARIOS',
     'Scenario',
+    'add_model_argument',
     'load_scenario',
     'scenario_path',
     'scenarios_dir',
     'shipped_scenarios',
+    'with_model',
     'write_shortened',
 ]
 
@@ -62,6 +70,7 @@ _KEYS = {
     'disturbance',
     'plant',
     'true_model',
+    'nominal_model',
     'planner',
     'observers',
     'controller',
@@ -89,6 +98,22 @@ class Scenario(SampledRun):
     source: str = ''
     #: Command latency of the offline loop (ehs_workbench.latency); None: none (the default).
     latency: LatencyParams | None = None
+    #: The model file the loop's cores use ('' = model.yaml); see :meth:`nominal`.
+    nominal_model_file: str = ''
+    #: Fields over model.yaml for the loop's cores (a scenario's ``nominal_model:`` mapping).
+    nominal_model: dict[str, Any] = field(default_factory=dict)
+
+    def nominal(self) -> ModelParams:
+        """The model the estimator, planner and controller use (the true plant is model.yaml
+        with ``true_model``'s deviations, whatever this says)."""
+        model = load_model(self.nominal_model_file or None)
+        return model.with_overrides(self.nominal_model) if self.nominal_model else model
+
+    def with_model(self, path: str | Path) -> Scenario:
+        """This scenario with the loop's nominal model from ``path`` (``--model``)."""
+        resolved = Path(path).resolve()
+        load_model(resolved)  # refused here, with the file's name, when it is no model
+        return replace(self, nominal_model_file=str(resolved), nominal_model={})
 
     def __post_init__(self) -> None:
         if not self.name or not isinstance(self.name, str):
@@ -136,9 +161,46 @@ class Scenario(SampledRun):
                     if 'latency' in data
                     else None
                 ),
+                **_nominal_model(data.get('nominal_model'), source),
             )
         except (TypeError, ValueError, OverflowError) as exc:
             raise ParameterError(f'{source}: {exc}') from None
+
+
+def add_model_argument(parser: argparse.ArgumentParser) -> None:
+    """``--model FILE``, the same on every tool that runs a scenario."""
+    parser.add_argument(
+        '--model',
+        metavar='FILE',
+        help='the nominal model of the estimator, planner and controller (a model YAML, e.g. '
+        "ehs_identify's; replaces the scenario's nominal_model:); the simulated plant stays "
+        "model.yaml with the scenario's true_model",
+    )
+
+
+def with_model(scenario: Scenario, path: str | Path | None) -> Scenario:
+    """``scenario`` with ``--model``'s file, or unchanged when none was given."""
+    return scenario if path is None else scenario.with_model(path)
+
+
+def _nominal_model(raw: Any, source: str) -> dict[str, Any]:
+    """The ``nominal_model:`` entry as the Scenario fields it sets (checked by loading it)."""
+    if raw is None:
+        return {}
+    if isinstance(raw, str):
+        path = Path(raw).expanduser()
+        if not path.is_absolute():
+            path = Path(source).resolve().parent / path
+        load_model(path)
+        return {'nominal_model_file': str(path)}
+    if isinstance(raw, Mapping):
+        values = dict(raw)
+        load_model().with_overrides(values)
+        return {'nominal_model': values}
+    raise ParameterError(
+        f'{source}: nominal_model must be a model YAML path or a mapping of model fields, '
+        f'got {raw!r:.80}'
+    )
 
 
 def _number(value: Any, what: str) -> float:

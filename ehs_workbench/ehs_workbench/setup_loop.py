@@ -122,9 +122,9 @@ class LoopParts:
 def build_loop(scenario: Scenario, controller: str) -> LoopParts:
     """Construct plant, estimator, planner, controller and reference for one run."""
     v = variant(controller)
-    nominal = load_model()
+    nominal = scenario.nominal()
     model, valve = split_true_model(scenario.true_model)
-    truth = nominal.with_overrides(model)
+    truth = load_model().with_overrides(model)  # the plant's own, whatever the cores assume
     plant = PlantSimulator(
         truth, scenario.disturbance, scenario.plant, ValveTruth.from_mapping(valve)
     )

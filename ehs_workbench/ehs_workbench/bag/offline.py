@@ -31,7 +31,6 @@ import numpy as np
 import yaml
 
 from ehs_runtime import contract
-from ehs_runtime.config import load_model
 from ehs_runtime.contract import (
     CHAMBER_A_FRAME,
     CHAMBER_B_FRAME,
@@ -108,6 +107,8 @@ class _Messages:
         self.Duration = types['builtin_interfaces/msg/Duration']
         self.Clock = types['rosgraph_msgs/msg/Clock']
         self.DiagnosticArray = types['diagnostic_msgs/msg/DiagnosticArray']
+        #: The pressures' stated variance [Pa²] (the plant's pressure_noise_std²).
+        self.variance = 0.0
         self.DiagnosticStatus = types['diagnostic_msgs/msg/DiagnosticStatus']
         self.KeyValue = types['diagnostic_msgs/msg/KeyValue']
         self.empty = np.empty(0, dtype=np.float64)
@@ -149,9 +150,9 @@ class _Messages:
             header=self.header(t_ns), joint_names=[JOINT_NAME], points=[point]
         )
 
-    def pressure(self, t_ns: int, frame: str, value: float) -> Any:
+    def pressure(self, t_ns: int, frame: str, value: float, variance: float) -> Any:
         return self.FluidPressure(
-            header=self.header(t_ns, frame), fluid_pressure=value, variance=0.0
+            header=self.header(t_ns, frame), fluid_pressure=value, variance=variance
         )
 
     def diagnostics(self, t_ns: int, counters: dict[str, int]) -> Any:
@@ -198,8 +199,8 @@ def _sample_messages(
     ]
     return [
         (contract.TOPIC_ENCODER, m.joint(t_ns, [JOINT_NAME], [s['x1'][k]])),
-        (contract.TOPIC_PRESSURE_A, m.pressure(t_ns, CHAMBER_A_FRAME, p1)),
-        (contract.TOPIC_PRESSURE_B, m.pressure(t_ns, CHAMBER_B_FRAME, p2)),
+        (contract.TOPIC_PRESSURE_A, m.pressure(t_ns, CHAMBER_A_FRAME, p1, m.variance)),
+        (contract.TOPIC_PRESSURE_B, m.pressure(t_ns, CHAMBER_B_FRAME, p2, m.variance)),
         (contract.TOPIC_SIM_TRUTH, m.joint(t_ns, TRUTH_NAMES, truth)),
         (contract.TOPIC_CLOCK, m.Clock(clock=m.header(t_ns).stamp)),
         (contract.TOPIC_REFERENCE_RAW, m.trajectory(t_ns, *refs[0:3])),
@@ -244,7 +245,8 @@ def write_offline_bag(
 ) -> dict[str, Any]:
     """Write ``record`` (a run of ``scenario``) as a bag at ``path``; return its information."""
     m = _Messages()
-    nominal = load_model()
+    m.variance = scenario.plant.pressure_noise_std**2  # what the plant node states
+    nominal = scenario.nominal()  # the estimator rebuilt x3_meas with it
     s = record.signals
     n = len(s['t'])
     period = scenario.period_ns

@@ -28,11 +28,13 @@ import os
 import sys
 from collections import Counter
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from ehs_runtime.errors import EhsError
 from ehs_runtime.version import add_version_argument
+from ehs_workbench.scenario import add_model_argument
 
 __all__ = ['main']
 
@@ -64,6 +66,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ehs_workbench.campaign.store import ResultStore
 
     campaign = load_campaign(args.campaign, samples=args.samples)
+    if args.model is not None:
+        campaign = replace(campaign, scenario=campaign.scenario.with_model(args.model))
     all_draws = draws(campaign)
     store = ResultStore(args.out, campaign, all_draws)
     done = store.open(args.resume, package_fingerprint())
@@ -168,6 +172,7 @@ def _parser() -> argparse.ArgumentParser:
         '--samples', type=_positive, help='override sampling.samples (oat: sampling.levels)'
     )
     run.add_argument('--workers', type=_positive, help='local processes (default: every core)')
+    add_model_argument(run)
     run.add_argument('--scheduler', metavar='ADDR', help='Dask scheduler, e.g. tcp://HOST:8786')
     run.add_argument('--resume', action='store_true', help='continue the campaign in --out')
     run.add_argument('--no-progress', action='store_true', help='no progress bar')

@@ -254,6 +254,12 @@ class Campaign:
             },
             'outcome': {'divergence_bound': self.divergence_bound},
             'factors': [f.as_dict() for f in self.factors],
+            # --model: the loop's model is then not in the scenario's text
+            **(
+                {'loop_model': self.scenario.nominal().as_dict()}
+                if self.scenario.nominal_model_file
+                else {}
+            ),
         }
 
     @property

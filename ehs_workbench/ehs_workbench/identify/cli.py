@@ -20,7 +20,7 @@ from ehs_workbench.identify.simulate import FIT_NAMES
 __all__ = ['main']
 
 #: What ``--fix`` may set: the fitted quantities and the datasheet's.
-_FIXABLE = (*FIT_NAMES, 'Dm', 'Ps', 'Vt', 'friction_gain')
+_FIXABLE = (*FIT_NAMES, 'Dm', 'Ps', 'friction_gain')
 
 EPILOG = (
     'exit status: 0 the model was written (a parameter the data does not determine is flagged '

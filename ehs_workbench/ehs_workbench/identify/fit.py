@@ -239,6 +239,9 @@ def _solve(problem: _Problem, x0: np.ndarray, max_nfev: int) -> tuple[np.ndarray
         tr_solver='lsmr',
         tr_options={'atol': 1e-12, 'btol': 1e-12},
         max_nfev=max_nfev,
+        ftol=1e-12,
+        xtol=1e-12,
+        gtol=1e-10,
     )
     return sol.x, int(sol.nfev), str(sol.message)
 

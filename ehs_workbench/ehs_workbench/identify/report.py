@@ -33,6 +33,7 @@ _UNITS = {
     'kt': 'm³/(s·V·Pa^½)',
     'Ct': 'm³/(s·Pa)',
     'valve_null_offset': 'V',
+    'Vt': 'm³',
 }
 
 
@@ -59,6 +60,7 @@ def report_document(ident: Identification) -> dict[str, Any]:
         'fixed': {
             n: float(getattr(ident.nominal, n))
             for n in ('Dm', 'Ps', 'Vt', 'friction_gain', 'sqrt_floor')
+            if n not in ident.free
         },
         'fit': ident.fit,
         'validation': ident.validation,

@@ -38,7 +38,7 @@ __all__ = [
 
 #: What is fitted unless told otherwise; Dm, Ps and Vt come from the datasheet (only βe/Vt is
 #: identifiable: an error in Vt passes into βe).
-DEFAULT_FREE = FIT_NAMES
+DEFAULT_FREE = FIT_NAMES[:-1]
 #: Segment length [s] and the fit's RK4 step bound [s].
 DEFAULT_SEGMENT = 0.5
 MAX_STEP = 2.0e-4
@@ -80,6 +80,21 @@ class Identification:
         return iv.value if iv is not None and iv.identifiable else None
 
 
+#: Largest ``h·λ`` of the fit's RK4 step at the estimate for which its simulation (and so
+#: its Jacobian) is trusted (RK4 is stable to 2.79 on the real axis; Table 1 gives 1.2 at
+#: 0.2 ms, the fastest pole being the friction slope at rest, met only at reversals).
+_MAX_STIFF = 2.0
+
+
+def _stiffness(values: Mapping[str, float], fixed: Fixed) -> float:
+    """The fastest pole of eq 4 at ``values`` [1/s]: the friction's slope at rest over the
+    inertia, plus the hydraulic natural frequency."""
+    j = values['J']
+    mech = (values['B'] + values['Af'] * fixed.friction_gain) / j
+    hyd = math.sqrt(4.0 * values['beta_e'] * fixed.Dm**2 / (j * values['Vt']))
+    return mech + hyd
+
+
 def check_excitation(exp: Experiment) -> None:
     """Refuse a bag whose valve input or position never moves (nothing to identify from)."""
     u = exp.u_after[np.isfinite(exp.u_after)]
@@ -106,7 +121,7 @@ def nrmse(simulated: np.ndarray, measured: np.ndarray) -> float | None:
 
 
 def _fixed(nominal: ModelParams) -> Fixed:
-    return Fixed(nominal.Dm, nominal.Ps, nominal.Vt, nominal.friction_gain, nominal.sqrt_floor)
+    return Fixed(nominal.Dm, nominal.Ps, nominal.friction_gain, nominal.sqrt_floor)
 
 
 def _noise(experiments: Sequence[Experiment]) -> dict[str, float]:
@@ -175,7 +190,7 @@ def identify(
     began = time.perf_counter()
     fix = dict(fix or {})
     nominal = nominal.with_overrides({k: v for k, v in fix.items() if k != 'valve_null_offset'})
-    start = {name: float(getattr(nominal, name, 0.0)) for name in FIT_NAMES[:-1]}
+    start = {n: float(getattr(nominal, n)) for n in FIT_NAMES if n != 'valve_null_offset'}
     start['valve_null_offset'] = float(fix.get('valve_null_offset', 0.0))
     free_t = tuple(name for name in FIT_NAMES if name in free and name not in fix)
     experiments = [read_experiment(p) for p in paths]
@@ -189,6 +204,9 @@ def identify(
     result = fit_segments(seg, fixed, start, free_t, _noise(experiments))
     found, corr = intervals(result)
     say(f'solved in {result.nfev} evaluations: {result.status}')
+    stiff = period / substeps * _stiffness(result.values, fixed)
+    if stiff > _MAX_STIFF:
+        say(f'warning: at the estimate the model is too stiff for the fit step (h·λ {stiff:.2g})')
     models = {'identified': result.values, 'nominal': start}
     judged = _judge(seg, fixed, models, result.sigma, {'identified': result.states})
     validation: dict[str, Any] = {}
@@ -206,6 +224,8 @@ def identify(
         'evaluations': result.nfev,
         'status': result.status,
         'residual_rms': result.sigma,
+        'step_stiffness': stiff,
+        'trustworthy': stiff <= _MAX_STIFF,
         **{k: _strip(v) for k, v in judged.items()},
     }
     return Identification(

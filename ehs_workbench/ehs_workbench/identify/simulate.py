@@ -27,17 +27,17 @@ import numpy as np
 
 __all__ = ['FIT_NAMES', 'Fixed', 'simulate_segments']
 
-#: The model quantities a fit can free, in the order of a parameter array's columns.
-FIT_NAMES = ('J', 'B', 'Af', 'beta_e', 'kt', 'Ct', 'valve_null_offset')
+#: The model quantities a fit can free, in the order of a parameter array's columns (``Vt``
+#: only to show that it is not identifiable beside βe: only βe/Vt is).
+FIT_NAMES = ('J', 'B', 'Af', 'beta_e', 'kt', 'Ct', 'valve_null_offset', 'Vt')
 
 
 @dataclass(frozen=True)
 class Fixed:
-    """The model quantities the data cannot separate, taken from the datasheet."""
+    """The model quantities taken from the datasheet (``Vt`` is a parameter column)."""
 
     Dm: float
     Ps: float
-    Vt: float
     friction_gain: float
     sqrt_floor: float
 
@@ -88,7 +88,7 @@ def simulate_segments(
         'Af': col['Af'],
         'kt': col['kt'],
         'Ct': col['Ct'],
-        'k': 4.0 * col['beta_e'] / fixed.Vt,
+        'k': 4.0 * col['beta_e'] / col['Vt'],
     }
     null = col['valve_null_offset']
     th, w, pl = (np.array(x0[..., i], dtype=float) for i in range(3))

@@ -51,13 +51,36 @@ class Interval:
     identifiable: bool
 
 
+#: An eigenvalue of the scaled ``JᵀJ`` below this fraction of the largest (forward differences
+#: leave ~1e-12 on an exactly undetermined one) is a direction the
+#: data does not determine; a parameter that loads on it by more than :data:`_NULL_LOADING`
+#: gets an infinite variance.
+_NULL_EIGENVALUE = 1.0e-8
+_NULL_LOADING = 0.05
+
+
+def _inverse(jac: sparse.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
+    """``(JᵀJ)⁻¹`` on the determined directions, and which variables load on an undetermined
+    one (their variance is infinite: a pseudo-inverse alone would give them a finite,
+    meaningless one)."""
+    a = (jac.T @ jac).toarray()
+    d = np.sqrt(np.clip(np.diag(a), 1e-300, None))
+    w, v = np.linalg.eigh(a / np.outer(d, d))
+    null = w <= _NULL_EIGENVALUE * w.max()
+    keep = ~null
+    inv = (v[:, keep] / w[keep]) @ v[:, keep].T / np.outer(d, d)
+    lost = np.any(np.abs(v[:, null]) > _NULL_LOADING, axis=1)
+    inv[lost, :] = 0.0
+    inv[:, lost] = 0.0
+    return inv, lost
+
+
 def _covariances(fit: FitResult) -> tuple[np.ndarray, np.ndarray, int]:
     """Classical and cluster-robust covariances of all solved variables, and S."""
     jac: sparse.csr_matrix = fit.jacobian
     r = fit.residuals
     m, n = jac.shape
-    a = (jac.T @ jac).toarray()
-    a_inv = np.linalg.pinv(a, hermitian=True)
+    a_inv, lost = _inverse(jac)
     s2 = float(r @ r) / max(m - n, 1)
     segments = int(fit.segment_rows.max()) + 1
     weighted = sparse.diags(r) @ jac
@@ -66,7 +89,10 @@ def _covariances(fit: FitResult) -> tuple[np.ndarray, np.ndarray, int]:
     )
     scores = (indicator @ weighted).toarray()  # (S, n)
     meat = scores.T @ scores * segments / max(segments - 1, 1)
-    return s2 * a_inv, a_inv @ meat @ a_inv, segments
+    classical, robust = s2 * a_inv, a_inv @ meat @ a_inv
+    for cov in (classical, robust):
+        cov[lost, lost] = np.inf
+    return classical, robust, segments
 
 
 def intervals(fit: FitResult) -> tuple[dict[str, Interval], np.ndarray]:
@@ -89,4 +115,8 @@ def intervals(fit: FitResult) -> tuple[dict[str, Interval], np.ndarray]:
         out[name] = Interval(value, low, high, max(s_c, s_r), ok)
     cov = robust[:k, :k] if np.all(np.diag(robust)[:k] > 0) else classical[:k, :k]
     d = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
-    return out, cov / np.outer(d, d)
+    with np.errstate(invalid='ignore'):
+        corr = cov / np.outer(d, d)
+    corr[~np.isfinite(d), :] = np.nan  # an undetermined parameter has no correlation
+    corr[:, ~np.isfinite(d)] = np.nan
+    return out, corr

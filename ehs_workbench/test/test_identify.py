@@ -1,0 +1,214 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""ehs_identify: the fit's model against the plant's, identification of a deviated plant from
+the shipped experiment, structural non-identifiability, and refusals of bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+import random
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from ehs_plant.simulator import PlantConfig, PlantSimulator, ValveTruth
+from ehs_runtime.config import load_model
+from ehs_workbench.bag.offline import write_offline_bag
+from ehs_workbench.identify import cli
+from ehs_workbench.identify.data import Experiment, substep_inputs
+from ehs_workbench.identify.simulate import FIT_NAMES, Fixed, simulate_segments
+from ehs_workbench.offline import run_offline
+from ehs_workbench.scenario import Scenario, load_scenario
+
+#: The identification issue's deviated plant (absolute values).
+TRUTH = {
+    'J': 0.25,
+    'B': 100.0,
+    'Af': 12.0,
+    'beta_e': 4.2e8,
+    'kt': 1.3e-8,
+    'Ct': 2.0e-12,
+    'valve_null_offset': 0.15,
+}
+#: The goals' tolerances (relative; the null offset absolute [V]).
+TOLERANCE = {
+    'J': 0.03,
+    'B': 0.05,
+    'Af': 0.10,
+    'beta_e': 0.05,
+    'kt': 0.03,
+    'Ct': 0.25,
+    'valve_null_offset': 0.01,
+}
+
+
+def _bag(scenario: Scenario, folder: Path, name: str) -> Path:
+    record = run_offline(scenario, 'proposed')
+    path = folder / name
+    write_offline_bag(record, scenario, path)
+    return path
+
+
+@pytest.fixture(scope='module')
+def deviated_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The shipped 30 s experiment on the deviated plant, as the node graph records it."""
+    base = load_scenario('identify')
+    scenario = replace(base, true_model=dict(TRUTH), plant=replace(base.plant, seed=3))
+    return _bag(scenario, tmp_path_factory.mktemp('identify'), 'deviated')
+
+
+def test_the_fit_model_steps_as_the_simulated_plant_does() -> None:
+    """Independent implementations of eq 4 (the plant's scalar RK4 on x3, the fit's lanes on
+    P_L): a random held input on a deviated plant with a null offset, the same trajectory."""
+    nominal = load_model()
+    truth = nominal.with_overrides({k: v for k, v in TRUTH.items() if k != 'valve_null_offset'})
+    plant = PlantSimulator(
+        truth, config=PlantConfig(substeps=20), valve=ValveTruth(TRUTH['valve_null_offset'])
+    )
+    rng = random.Random(7)
+    inputs = [rng.uniform(-3.0, 3.0) for _ in range(400)]
+    theta, p_load = [0.0], [0.0]
+    for u in inputs:
+        plant.step(u, 1e-3)
+        theta.append(plant.x[0])
+        p_load.append(plant.x[2] / truth.x3_per_pa)
+    row = np.array([[TRUTH[n] if n in TRUTH else getattr(truth, n) for n in FIT_NAMES]])
+    held = np.repeat(np.array(inputs)[:, None, None], 20, axis=1)  # (L, 20, 1)
+    fixed = Fixed(truth.Dm, truth.Ps, truth.friction_gain, truth.sqrt_floor)
+    th, _w, pl = simulate_segments(row, np.zeros((1, 1, 3)), held, 1e-3, fixed)
+    assert np.ptp(theta) > 0.05  # the input moved it
+    np.testing.assert_allclose(th[0, 0], theta, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(pl[0, 0], p_load, rtol=1e-9, atol=1e-3)
+
+
+def test_a_switch_inside_a_period_is_held_as_its_exact_time_average() -> None:
+    """1 V until 0.3 T, then 3 V, on 4 sub-steps: 1, (0.05·1 + 0.2·3)/0.25 = 2.6, 3, 3."""
+    nan = np.array([np.nan])
+    exp = Experiment(
+        Path('x'), 's', 1e-3, nan, nan, nan, np.array([1.0]), np.array([3.0]),
+        np.array([0.3]), 0.0, nan,
+    )  # fmt: skip
+    np.testing.assert_allclose(substep_inputs(exp, 4)[0], [1.0, 2.6, 3.0, 3.0], rtol=1e-12)
+
+
+def test_the_deviated_plant_is_identified_within_the_goals(
+    deviated_bag: Path, tmp_path: Path
+) -> None:
+    """The issue's goals on the shipped experiment (encoder quantum 1.5e-4 rad, pressure noise
+    2e4 Pa per chamber): each parameter within its tolerance, J, B, βe and kt inside their 95 %
+    intervals; MODEL.yaml loads as a model and the report has the schema."""
+    out, report = tmp_path / 'model.yaml', tmp_path / 'report.json'
+    assert cli.main([str(deviated_bag), '--out', str(out), '--json', str(report), '--quiet']) == 0
+    doc = json.loads(report.read_text())
+    for name, truth in TRUTH.items():
+        p = doc['parameters'][name]
+        assert p['identifiable'], name
+        err = p['value'] - truth if name == 'valve_null_offset' else p['value'] / truth - 1.0
+        assert abs(err) <= TOLERANCE[name], (name, p['value'], truth)
+        if name in ('J', 'B', 'beta_e', 'kt'):
+            lo, hi = p['ci95']
+            assert lo <= truth <= hi, (name, p['ci95'], truth)
+    model = load_model(out)
+    assert model.J == pytest.approx(TRUTH['J'], rel=TOLERANCE['J'])
+    assert model.Vt == load_model().Vt  # the datasheet's
+    fit = doc['fit']
+    # the identified model explains the data to the sensors' noise; the nominal one does not
+    assert fit['identified']['position'] < 0.01 < fit['nominal']['position']
+    assert fit['identified']['pressure_a'] < 0.5 * fit['nominal']['pressure_a']
+    assert fit['identified']['velocity'] < fit['nominal']['velocity']
+    assert set(doc) >= {'parameters', 'fit', 'validation', 'bags'}
+
+
+def test_only_the_ratio_of_bulk_modulus_to_volume_is_identifiable(deviated_bag: Path) -> None:
+    """βe and Vt enter eq 4 only as βe/Vt: freed together (the rest held at the truth), both
+    are flagged, not invented."""
+    from ehs_workbench.identify.run import identify
+
+    held = {k: v for k, v in TRUTH.items() if k not in ('J', 'B', 'beta_e')}
+    ident = identify([deviated_bag], load_model(), fix=held, free=('J', 'B', 'beta_e', 'Vt'))
+    assert not ident.intervals['beta_e'].identifiable
+    assert not ident.intervals['Vt'].identifiable
+    assert ident.intervals['J'].identifiable
+
+
+def _short(tmp_path: Path, name: str, **changes: object) -> Path:
+    base = load_scenario('identify')
+    return _bag(replace(base, **changes), tmp_path, name)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ('changes', 'message'),
+    [
+        ({'duration': 1.0}, 'whole segment'),
+        ({'duration': 3.0, 'reference': {'type': 'constant', 'value': 0.0}}, 'no excitation'),
+    ],
+    ids=['cut', 'no-excitation'],
+)
+def test_bad_bags_get_one_line_and_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], changes: dict, message: str
+) -> None:
+    bag = _short(tmp_path, 'bad', **changes)
+    assert cli.main([str(bag), '--out', str(tmp_path / 'm.yaml'), '--quiet']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert message in err[0], err
+    assert not (tmp_path / 'm.yaml').exists()
+
+
+def test_a_bag_without_pressures_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from ehs_workbench.bag.writer import BagWriter
+
+    bag = _short(tmp_path, 'full', duration=3.0)
+    stripped = tmp_path / 'no_pressure'
+    from rosbags.rosbag2 import Reader
+
+    with Reader(bag) as reader, BagWriter(stripped, custom_data={'scenario': 'identify'}) as out:
+        conns = {}
+        for conn, t, raw in reader.messages():
+            if 'pressure' in conn.topic:
+                continue
+            if conn.topic not in conns:
+                conns[conn.topic] = out.add_topic(conn.topic, conn.msgtype)
+            out.write(conns[conn.topic], t, raw)
+    assert cli.main([str(stripped), '--out', str(tmp_path / 'm.yaml'), '--quiet']) == 2
+    assert 'pressure/a messages' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('arg', ['--fix=J', '--fix=Q=1', '--fix=J=nan', '--free=J,Q'])
+def test_bad_options_exit_2(tmp_path: Path, arg: str) -> None:
+    assert cli.main([str(tmp_path), '--out', str(tmp_path / 'm.yaml'), arg]) == 2
+
+
+def test_nominal_model_is_the_loop_cores_and_not_the_plant(tmp_path: Path) -> None:
+    """A scenario's nominal_model: (a path relative to it, or a mapping) sets the model the
+    cores use; the simulated plant stays model.yaml with true_model."""
+    from ehs_workbench.node_params import node_parameters
+    from ehs_workbench.setup_loop import build_loop
+
+    rig = {'model': {**load_model().as_dict(), 'J': 0.3}}
+    (tmp_path / 'rig.yaml').write_text(yaml.safe_dump(rig))
+    text = 'scenario: {name: s, duration: 0.1, reference: {type: constant, value: 0.0}, '
+    (tmp_path / 's.yaml').write_text(text + 'nominal_model: rig.yaml}')
+    scenario = load_scenario(tmp_path / 's.yaml')
+    parts = build_loop(scenario, 'proposed')
+    assert parts.nominal.J == 0.3
+    assert parts.plant.params.J == load_model().J
+    params = node_parameters(scenario, 'proposed')
+    assert load_model(params['controller']['model_file']).J == 0.3
+    assert 'model_file' not in params['plant']
+    mapped = Scenario.from_mapping(
+        {
+            'name': 'm',
+            'reference': {'type': 'constant', 'value': 0.0},
+            'nominal_model': {'B': 95.0},
+        }
+    )
+    assert mapped.nominal().B == 95.0
+    assert load_model(node_parameters(mapped, 'proposed')['estimator']['model_file']).B == 95.0
+    assert math.isclose(mapped.with_model(tmp_path / 'rig.yaml').nominal().J, 0.3)
