@@ -138,6 +138,10 @@ class ValveTruth(Params):
     ----------
     null_offset : the input [V] at which the spool is hydraulically centred: the plant
         integrates eq 4 with ``u − null_offset`` (0: the paper's centred valve).
+    bandwidth : natural frequency [Hz] of the spool's second-order response to its input,
+        ``s̈ = ω²·(u − s) − 2ζω·ṡ`` with ``ω = 2π·bandwidth``; eq 4 then sees the spool ``s``
+        instead of ``u``. 0 (default): no spool dynamics, the paper's model.
+    damping : the damping ratio ``ζ`` of that response.
     """
 
     what: ClassVar[str] = 'valve'
@@ -145,6 +149,10 @@ class ValveTruth(Params):
     null_offset: float = param(
         0.0, 'input at which the spool is hydraulically centred (true plant)', unit='V'
     )
+    bandwidth: float = param(
+        0.0, "natural frequency of the spool's response to its input; 0 = none", unit='Hz', ge=0.0
+    )
+    damping: float = param(0.7, "damping ratio of the spool's response", gt=0.0, le=10.0)
 
 
 #: The ``true_model`` keys of a scenario that describe the valve (:class:`ValveTruth`),
@@ -292,6 +300,50 @@ def _integrate_held(
     return x1, x2, x3, clamps
 
 
+#: Largest ``h·ω`` of the spool in one RK4 step of :func:`_integrate_spool`.
+_SPOOL_STEP = 0.25
+
+
+def _integrate_spool(
+    x: State,
+    spool: tuple[float, float],
+    t0: float,
+    dt: float,
+    n: int,
+    u: float,
+    p: ModelParams,
+    dist: Disturbance,
+    valve: ValveTruth,
+) -> tuple[State, tuple[float, float], int]:
+    """RK4 of eq 4 with the spool's second-order response (:class:`ValveTruth`) over
+    ``[t0, t0 + dt]``, ``u`` held; the five states together. Only runs with a spool, so the
+    paper's plant keeps :func:`_integrate_held` (and its bits)."""
+    w = 2.0 * math.pi * valve.bandwidth
+    zeta, null = valve.damping, valve.null_offset
+    m = max(n, math.ceil(dt * w / _SPOOL_STEP))
+    h = dt / m
+    clamps = 0
+
+    def fun(t: float, y: tuple[float, ...]) -> tuple[float, ...]:
+        nonlocal clamps
+        (dx1, dx2, dx3), clamped = derivative(t, (y[0], y[1], y[2]), y[3] - null, p, dist)
+        clamps += clamped
+        return dx1, dx2, dx3, y[4], w * w * (u - y[3]) - 2.0 * zeta * w * y[4]
+
+    y: tuple[float, ...] = (*x, *spool)
+    for i in range(m):
+        t = t0 + i * h
+        k1 = fun(t, y)
+        k2 = fun(t + 0.5 * h, tuple(a + 0.5 * h * b for a, b in zip(y, k1, strict=True)))
+        k3 = fun(t + 0.5 * h, tuple(a + 0.5 * h * b for a, b in zip(y, k2, strict=True)))
+        k4 = fun(t + h, tuple(a + h * b for a, b in zip(y, k3, strict=True)))
+        y = tuple(
+            a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+            for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4, strict=True)
+        )
+    return (y[0], y[1], y[2]), (y[3], y[4]), clamps
+
+
 class PlantSimulator:
     """The simulated actuator: state, RK4 sub-steps under a held command, sensors.
 
@@ -316,6 +368,8 @@ class PlantSimulator:
         self.valve = valve if valve is not None else ValveTruth()
         self._rng = random.Random(self.config.seed)
         self.x: State = (0.0, 0.0, 0.0)
+        #: The spool's position [V of input] and rate (with ``valve.bandwidth`` only).
+        self.spool = (0.0, 0.0)
         self.t = 0.0
         self.clamp_count = 0
         self.saturation_count = 0
@@ -324,6 +378,7 @@ class PlantSimulator:
     def reset(self, x: State = (0.0, 0.0, 0.0), t: float = 0.0) -> None:
         """Restart at state ``x`` (default: at rest at 0) and time ``t`` [s]."""
         self.x = (float(x[0]), float(x[1]), float(x[2]))
+        self.spool = (0.0, 0.0)
         self.t = float(t)
         self._rng = random.Random(self.config.seed)
         self.clamp_count = 0
@@ -353,11 +408,18 @@ class PlantSimulator:
         if not (dt > 0.0 and math.isfinite(dt)):
             raise ValueError(f'dt must be positive and finite, got {dt!r}')
         u_applied = self.applied_command(u)
-        spool = u_applied - self.valve.null_offset  # what eq 4's u is for this valve
-        x1, x2, x3, clamps = _integrate_held(
-            self.x, self.t, dt, self.config.substeps, spool, self.params, self.disturbance
-        )
-        self.x = (x1, x2, x3)
+        n = self.config.substeps
+        if self.valve.bandwidth > 0.0:
+            self.x, self.spool, clamps = _integrate_spool(
+                self.x, self.spool, self.t, dt, n, u_applied, self.params, self.disturbance,
+                self.valve,
+            )  # fmt: skip
+        else:
+            spool = u_applied - self.valve.null_offset  # what eq 4's u is for this valve
+            x1, x2, x3, clamps = _integrate_held(
+                self.x, self.t, dt, n, spool, self.params, self.disturbance
+            )
+            self.x = (x1, x2, x3)
         self.t = self.t + dt
         self.clamp_count += clamps
         return u_applied

@@ -61,28 +61,49 @@ def deviated_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return _bag(scenario, tmp_path_factory.mktemp('identify'), 'deviated')
 
 
-def test_the_fit_model_steps_as_the_simulated_plant_does() -> None:
+@pytest.mark.parametrize('bandwidth', [0.0, 300.0])
+def test_the_fit_model_steps_as_the_simulated_plant_does(bandwidth: float) -> None:
     """Independent implementations of eq 4 (the plant's scalar RK4 on x3, the fit's lanes on
-    P_L): a random held input on a deviated plant with a null offset, the same trajectory."""
+    P_L; a spool by the plant's RK4 and by the fit's exact solution): a random held input on
+    a deviated plant with a null offset, the same trajectory."""
     nominal = load_model()
     truth = nominal.with_overrides({k: v for k, v in TRUTH.items() if k != 'valve_null_offset'})
-    plant = PlantSimulator(
-        truth, config=PlantConfig(substeps=20), valve=ValveTruth(TRUTH['valve_null_offset'])
-    )
+    valve = ValveTruth(TRUTH['valve_null_offset'], bandwidth=bandwidth, damping=0.6)
+    plant = PlantSimulator(truth, config=PlantConfig(substeps=20), valve=valve)
     rng = random.Random(7)
-    inputs = [rng.uniform(-3.0, 3.0) for _ in range(400)]
+    inputs = [0.0] + [rng.uniform(-3.0, 3.0) for _ in range(399)]  # the spool starts at rest
     theta, p_load = [0.0], [0.0]
     for u in inputs:
         plant.step(u, 1e-3)
         theta.append(plant.x[0])
         p_load.append(plant.x[2] / truth.x3_per_pa)
-    row = np.array([[TRUTH[n] if n in TRUTH else getattr(truth, n) for n in FIT_NAMES]])
+    values = {**TRUTH, 'valve_lag': 1 / (2 * math.pi * bandwidth) if bandwidth else 0.0}
+    values['valve_damping'] = 0.6
+    row = np.array([[values[n] if n in values else getattr(truth, n) for n in FIT_NAMES]])
     held = np.repeat(np.array(inputs)[:, None, None], 20, axis=1)  # (L, 20, 1)
     fixed = Fixed(truth.Dm, truth.Ps, truth.friction_gain, truth.sqrt_floor)
     th, _w, pl = simulate_segments(row, np.zeros((1, 1, 3)), held, 1e-3, fixed)
     assert np.ptp(theta) > 0.05  # the input moved it
-    np.testing.assert_allclose(th[0, 0], theta, rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(pl[0, 0], p_load, rtol=1e-9, atol=1e-3)
+    rtol = 1e-9 if bandwidth == 0.0 else 1e-6  # RK4's error on the spool
+    np.testing.assert_allclose(th[0, 0], theta, rtol=rtol, atol=1e-12)
+    np.testing.assert_allclose(pl[0, 0], p_load, rtol=rtol, atol=1e-3 if not bandwidth else 10.0)
+
+
+def test_a_fast_spool_tends_to_the_papers_valve() -> None:
+    """A 5 kHz spool lags ~2ζ/ω = 45 µs: the plant's load pressure under ±2 V steps stays
+    within 5 % of the valve without dynamics (eq 4 as published); a 100 Hz one does not."""
+    truth = load_model()
+    runs = {}
+    for bandwidth in (0.0, 5000.0, 100.0):
+        plant = PlantSimulator(truth, valve=ValveTruth(bandwidth=bandwidth))
+        x3 = []
+        for k in range(300):
+            plant.step(2.0 if (k // 50) % 2 else -2.0, 1e-3)
+            x3.append(plant.x[2])
+        runs[bandwidth] = np.array(x3)
+    scale = np.max(np.abs(runs[0.0]))
+    assert np.max(np.abs(runs[5000.0] - runs[0.0])) < 0.05 * scale
+    assert np.max(np.abs(runs[100.0] - runs[0.0])) > 0.2 * scale
 
 
 def test_a_switch_inside_a_period_is_held_as_its_exact_time_average() -> None:
@@ -115,12 +136,30 @@ def test_the_deviated_plant_is_identified_within_the_goals(
     model = load_model(out)
     assert model.J == pytest.approx(TRUTH['J'], rel=TOLERANCE['J'])
     assert model.Vt == load_model().Vt  # the datasheet's
+    assert not doc['parameters']['valve_bandwidth']['identifiable']  # the plant has no lag
     fit = doc['fit']
     # the identified model explains the data to the sensors' noise; the nominal one does not
     assert fit['identified']['position'] < 0.01 < fit['nominal']['position']
     assert fit['identified']['pressure_a'] < 0.5 * fit['nominal']['pressure_a']
     assert fit['identified']['velocity'] < fit['nominal']['velocity']
     assert set(doc) >= {'parameters', 'fit', 'validation', 'bags'}
+
+
+def test_a_spool_lag_is_identified_and_unbiases_the_bulk_modulus(tmp_path: Path) -> None:
+    """A 300 Hz spool on the deviated plant: the lag is found (bandwidth within 10 %) and βe
+    stays within its goal; without the lag in the model βe is biased by more than 10 %."""
+    from ehs_workbench.identify.run import identify
+
+    base = load_scenario('identify')
+    lagged = {**TRUTH, 'valve_bandwidth': 300.0}
+    bag = _bag(replace(base, true_model=lagged), tmp_path, 'lag')
+    ident = identify([bag], load_model())
+    lag = ident.intervals['valve_lag']
+    assert lag.identifiable
+    assert 1.0 / (2 * math.pi * lag.value) == pytest.approx(300.0, rel=0.1)
+    assert ident.values['beta_e'] == pytest.approx(TRUTH['beta_e'], rel=TOLERANCE['beta_e'])
+    blind = identify([bag], load_model(), free=[n for n in TRUTH])
+    assert abs(blind.values['beta_e'] / TRUTH['beta_e'] - 1.0) > 0.10
 
 
 def test_only_the_ratio_of_bulk_modulus_to_volume_is_identifiable(deviated_bag: Path) -> None:

@@ -26,7 +26,7 @@ import signal
 import socket
 import sys
 from collections.abc import Sequence
-from dataclasses import fields
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -192,7 +192,10 @@ def _build(args: argparse.Namespace) -> tuple[EmulatedBoard, float]:
     valve = ValveTruth.from_mapping(valve_values)
     params = load_model(args.model).with_overrides(true_model)
     sim = PlantSimulator(
-        params, Disturbance.from_mapping(dist_cfg), PlantConfig.from_mapping(plant_cfg)
+        params,
+        Disturbance.from_mapping(dist_cfg),
+        PlantConfig.from_mapping(plant_cfg),
+        replace(valve, null_offset=0.0),  # the spool; the board applies the null below
     )
     sim.reset((args.theta0, 0.0, 0.0))
     # the scenario's null offset is the spool's centre in the controller's volts, as on the

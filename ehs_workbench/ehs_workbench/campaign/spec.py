@@ -20,12 +20,13 @@
 Factors (:data:`FACTORS`) are the true-model parameters (the plant = nominal model with the
 drawn values; the cores keep the nominal model), the true valve's null offset
 ``valve_null_offset`` [V] (any sign; a ``percent`` of its base 0 is no spread: give
-``low``/``high``), the eq-60 disturbance amplitudes and
-frequencies, the encoder quantum, the pressure noise, the valve limit and the command
-latency ``latency`` (the fixed part of the offline latency model, :mod:`ehs_workbench.latency`;
-the base scenario's jitter, drop and ``dac_update`` rule are kept). The base value of a factor
-(the centre of ``percent``, the mean of ``normal`` by default, the value held in the
-one-factor-at-a-time mode) is the base scenario's.
+``low``/``high``), its spool's ``valve_bandwidth`` [Hz] (0: none) and ``valve_damping``,
+the eq-60 disturbance amplitudes and frequencies, the encoder quantum, the pressure noise,
+the valve limit and the command latency ``latency`` (the fixed part of the offline latency
+model, :mod:`ehs_workbench.latency`; the base scenario's jitter, drop and ``dac_update``
+rule are kept). The base value of a factor (the centre of ``percent``, the mean of
+``normal`` by default, the value held in the one-factor-at-a-time mode) is the base
+scenario's.
 
 Everything is checked at load: unknown keys, unknown factors or controllers, and
 distributions that are impossible (empty or reversed ranges, non-positive spreads) or that
@@ -47,6 +48,7 @@ from typing import Any
 import numpy as np
 
 from ehs_controller.variants import VARIANTS
+from ehs_plant.simulator import VALVE_PREFIX, ValveTruth
 from ehs_runtime.config import config_dir, load_model, load_yaml, section
 from ehs_runtime.errors import ConfigError, ParameterError
 from ehs_runtime.params import key_list
@@ -131,6 +133,12 @@ def _targets() -> dict[str, FactorTarget]:
     # the true valve beyond eq 4 (ehs_plant.simulator.ValveTruth)
     out['valve_null_offset'] = FactorTarget(
         'valve_null_offset', 'true_model', 'V', 'valve null offset', -math.inf
+    )
+    out['valve_bandwidth'] = FactorTarget(
+        'valve_bandwidth', 'true_model', 'Hz', 'valve bandwidth (0: none)', 0.0, closed=True
+    )
+    out['valve_damping'] = FactorTarget(
+        'valve_damping', 'true_model', '', 'valve damping', 0.0, upper=10.0
     )
     for name, unit, label in (
         ('d1_amplitude', 'rad/s²', 'd1 amplitude'),
@@ -294,7 +302,9 @@ def _unknown(where: str, data: Mapping[str, Any], allowed: set[str]) -> None:
 def base_value(target: FactorTarget, scenario: Scenario, nominal: Mapping[str, float]) -> float:
     """The value the base scenario gives a factor."""
     if target.section == 'true_model':
-        default = nominal.get(target.name, 0.0)  # the valve's: 0 (ValveTruth's defaults)
+        default = nominal.get(target.name)
+        if default is None:  # the valve's: ValveTruth's defaults
+            default = ValveTruth().as_dict()[target.name[len(VALVE_PREFIX) :]]
         return float(scenario.true_model.get(target.name, default))
     if target.section == 'latency':
         return float(scenario.latency.fixed) if scenario.latency is not None else 0.0

@@ -19,8 +19,10 @@ from ehs_workbench.identify.simulate import FIT_NAMES
 
 __all__ = ['main']
 
-#: What ``--fix`` may set: the fitted quantities and the datasheet's.
-_FIXABLE = (*FIT_NAMES, 'Dm', 'Ps', 'friction_gain')
+#: What ``--free`` may name (the spool's lag as its bandwidth [Hz], as a user gives it).
+_FREEABLE = tuple('valve_bandwidth' if n == 'valve_lag' else n for n in FIT_NAMES)
+#: What ``--fix`` may set: those and the datasheet's.
+_FIXABLE = (*_FREEABLE, 'Dm', 'Ps', 'friction_gain')
 
 EPILOG = (
     'exit status: 0 the model was written (a parameter the data does not determine is flagged '
@@ -54,19 +56,20 @@ def _free(raw: str | None) -> tuple[str, ...]:
     if raw is None:
         return DEFAULT_FREE
     names = tuple(n.strip() for n in raw.split(',') if n.strip())
-    unknown = [n for n in names if n not in FIT_NAMES]
+    unknown = [n for n in names if n not in _FREEABLE]
     if unknown or not names:
-        raise EhsError(f'--free takes names among {", ".join(FIT_NAMES)}, got {raw!r}')
+        raise EhsError(f'--free takes names among {", ".join(_FREEABLE)}, got {raw!r}')
     return names
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='ehs_identify',
-        description="Identify the actuator's model (J, B, Af, beta_e, kt, Ct and the valve null "
-        'offset; Dm, Ps, Vt from the datasheet) from bags of the identify experiment: a '
-        'segmented output-error fit driven by the recorded applied valve input, with 95 %% '
-        'intervals and the parameters the data does not determine flagged.',
+        description="Identify the actuator's model (J, B, Af, beta_e, kt, Ct, the valve null "
+        "offset and the spool's bandwidth; Dm, Ps, Vt from the datasheet) from bags of the "
+        'identify experiment: a segmented output-error fit driven by the recorded applied '
+        'valve input, with 95 %% intervals and the parameters the data does not determine '
+        'flagged.',
         epilog=EPILOG,
     )
     add_version_argument(parser, 'ehs_workbench')
@@ -84,7 +87,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument(
         '--free',
         metavar='NAMES',
-        help=f'comma-separated quantities to fit (default: {",".join(DEFAULT_FREE)})',
+        help='comma-separated quantities to fit (default: '
+        f'{",".join(DEFAULT_FREE).replace("valve_lag", "valve_bandwidth")})',
     )
     parser.add_argument(
         '--validate',
@@ -145,7 +149,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         files = plot_identification(ident, args.plots)
         if not args.quiet:
             _log(f'drew {len(files)} figure files in {args.plots}')
-    lost = [n for n in ident.free if not ident.intervals[n].identifiable]
+    lost = [
+        'valve_bandwidth' if n == 'valve_lag' else n
+        for n in ident.free
+        if not ident.intervals[n].identifiable
+    ]
     if lost:
         print(
             f'ehs_identify: warning: not identifiable from these bags: {", ".join(lost)} '

@@ -32,19 +32,25 @@ from ehs_workbench.identify.simulate import FIT_NAMES, Fixed, simulate_segments
 
 __all__ = ['FitResult', 'Segments', 'fit_segments', 'make_segments']
 
-#: Forward-difference steps: of the log-ratio of a positive parameter, of the null offset
-#: [V], and of the local states (θ0 [rad], θ0' [rad/s], P_L0 [Pa]).
+#: Forward-difference steps: of the log-ratio of a positive parameter, and of the local
+#: states (θ0 [rad], θ0' [rad/s], P_L0 [Pa]).
 _STEP_LOG = 1.0e-6
-_STEP_NULL = 1.0e-6
+#: The parameters solved on a linear scale: ``name: (unit, low, high, step)`` (the solved
+#: variable is value/unit, bounded to [low, high], differenced by step): the null offset [V],
+#: the spool's lag [ms] (0 = none: a bound, not a log) and its damping.
+LINEAR = {
+    'valve_null_offset': (1.0, -5.0, 5.0, 1.0e-6),
+    'valve_lag': (1.0e-3, 0.0, 10.0, 1.0e-4),
+    'valve_damping': (1.0, 0.05, 0.99, 1.0e-5),
+}
 _STEP_STATE = np.array([1.0e-7, 1.0e-5, 1.0])
 #: Local states are solved in these units (so their steps and the globals' are alike).
 _STATE_UNIT = np.array([1.0e-3, 1.0e-1, 1.0e5])
-#: Bounds of a log-ratio (a factor e³ ≈ 20 either way) and of the null offset [V].
+#: Bound of a log-ratio (a factor e³ ≈ 20 either way).
 _LOG_BOUND = 3.0
 #: Residual channels: the encoder and the load pressure ``P1 − P2`` (the model has
 #: ``P1 + P2 = Ps``: their sum holds no information on it).
 _CHANNELS = 2
-_NULL_BOUND = 5.0
 
 
 @dataclass
@@ -172,8 +178,14 @@ class _Problem:
         row = np.array([self.base[name] for name in FIT_NAMES])
         for i, name in enumerate(self.free):
             j = FIT_NAMES.index(name)
-            row[j] = z[i] if name == 'valve_null_offset' else self.base[name] * math.exp(z[i])
+            row[j] = z[i] * LINEAR[name][0] if name in LINEAR else self.base[name] * math.exp(z[i])
         return row
+
+    def initial_z(self) -> np.ndarray:
+        """The solved variables at the start values (log-ratios 0)."""
+        return np.array(
+            [self.base[n] / LINEAR[n][0] if n in LINEAR else 0.0 for n in self.free], dtype=float
+        )
 
     def _weighted(self, th: np.ndarray, pl: np.ndarray) -> np.ndarray:
         """``(V, rows)`` weighted residuals of simulated ``θ``, ``P_L`` of shape (V, S, n)."""
@@ -196,7 +208,7 @@ class _Problem:
         steps = np.empty(nf)
         for i, name in enumerate(self.free):
             zi = z.copy()
-            steps[i] = _STEP_NULL if name == 'valve_null_offset' else _STEP_LOG
+            steps[i] = LINEAR[name][3] if name in LINEAR else _STEP_LOG
             zi[i] += steps[i]
             params[1 + i] = self.params(zi)
         x0 = np.repeat(states[None], variants, axis=0)
@@ -224,9 +236,10 @@ class _Problem:
         return np.concatenate([z0, (states / _STATE_UNIT).ravel()])
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        hi = np.array([_NULL_BOUND if n == 'valve_null_offset' else _LOG_BOUND for n in self.free])
+        lo = [LINEAR[n][1] if n in LINEAR else -_LOG_BOUND for n in self.free]
+        hi = [LINEAR[n][2] if n in LINEAR else _LOG_BOUND for n in self.free]
         inf = np.full(3 * self.seg.count, np.inf)
-        return np.concatenate([-hi, -inf]), np.concatenate([hi, inf])
+        return np.concatenate([lo, -inf]), np.concatenate([hi, inf])
 
 
 def _solve(problem: _Problem, x0: np.ndarray, max_nfev: int) -> tuple[np.ndarray, int, str]:
@@ -264,15 +277,18 @@ def fit_segments(
     free: tuple[str, ...],
     sigma: dict[str, float],
     max_nfev: int = 60,
+    states: np.ndarray | None = None,
+    passes: int = 2,
 ) -> FitResult:
-    """Fit the ``free`` parameters (the rest held at ``start``) and every segment's state.
+    """Fit the ``free`` parameters (the rest held at ``start``) and every segment's state
+    (from ``states``, default the measurements' guesses).
 
     Two passes: the first weighs the channels by ``sigma`` (the sensors' stated noise), the
     second by the first pass's residual scales, so neither channel's weight is a guess.
     """
     problem = _Problem(seg, fixed, start, free, sigma)
-    x = problem.x0(np.zeros(len(free)), seg.x0)
-    for _pass in range(2):
+    x = problem.x0(problem.initial_z(), seg.x0 if states is None else states)
+    for _pass in range(passes):
         x, nfev, status = _solve(problem, x, max_nfev)
         r = problem.residuals(x)
         sigma = _channel_sigma(problem, r)

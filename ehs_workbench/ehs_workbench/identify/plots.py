@@ -65,6 +65,12 @@ def _interval_figure(ident: Identification, folder: Path) -> list[Path]:
         if name == 'valve_null_offset':
             lo, mid, hi = iv.low, iv.value, iv.high
             label = 'null offset [V]'
+        elif name == 'valve_lag':
+            lo, mid, hi = iv.low * 1e3, iv.value * 1e3, iv.high * 1e3
+            label = 'spool lag 1/ω [ms]'
+        elif name == 'valve_damping':
+            lo, mid, hi = iv.low, iv.value, iv.high
+            label = 'spool damping'
         else:
             nominal = float(getattr(ident.nominal, name))
             lo, mid, hi = iv.low / nominal, iv.value / nominal, iv.high / nominal

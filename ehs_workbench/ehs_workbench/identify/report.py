@@ -34,24 +34,38 @@ _UNITS = {
     'Ct': 'm³/(s·Pa)',
     'valve_null_offset': 'V',
     'Vt': 'm³',
+    'valve_bandwidth': 'Hz',
+    'valve_damping': '',
 }
 
 
-def _nominal(ident: Identification, name: str) -> float:
-    return 0.0 if name == 'valve_null_offset' else float(getattr(ident.nominal, name))
+def _hz(lag: float) -> float:
+    """The spool's natural frequency [Hz] of a lag ``1/ω`` [s] (inf: none, or below 0)."""
+    return 1.0 / (2.0 * math.pi * lag) if lag > 0.0 else math.inf
+
+
+def _presented(ident: Identification, name: str) -> tuple[str, float, float, float, float]:
+    """``(name, value, low, high, nominal)`` as reported: the spool's lag as its bandwidth."""
+    iv = ident.intervals[name]
+    if name == 'valve_lag':
+        return 'valve_bandwidth', _hz(iv.value), _hz(iv.high), _hz(iv.low), math.inf
+    if name in ('valve_null_offset', 'valve_damping'):
+        return name, iv.value, iv.low, iv.high, 0.0 if name == 'valve_null_offset' else 0.7
+    return name, iv.value, iv.low, iv.high, float(getattr(ident.nominal, name))
 
 
 def report_document(ident: Identification) -> dict[str, Any]:
     """The REPORT.json mapping (docs/identification.md §5)."""
     params = {}
     for name in ident.free:
-        iv = ident.intervals[name]
-        params[name] = {
-            'value': iv.value if iv.identifiable else None,
-            'ci95': [iv.low, iv.high] if iv.identifiable else None,
-            'nominal': _nominal(ident, name),
-            'identifiable': iv.identifiable,
-            'unit': _UNITS[name],
+        label, value, low, high, nominal = _presented(ident, name)
+        ok = ident.intervals[name].identifiable
+        params[label] = {
+            'value': value if ok else None,
+            'ci95': [low, high] if ok else None,
+            'nominal': nominal,
+            'identifiable': ok,
+            'unit': _UNITS[label],
         }
     free = list(ident.free)
     doc: dict[str, Any] = {
@@ -110,10 +124,10 @@ def write_model(ident: Identification, path: str | Path) -> None:
     ]
     if lost:
         head.append('# Not identifiable from these bags (nominal value kept): ' + ', '.join(lost))
-    body = {'model': {k: float(v) for k, v in model.items()}}
-    null = ident.null_offset
-    if null is not None:
-        body['valve'] = {'null_offset': null}
+    body: dict[str, Any] = {'model': {k: float(v) for k, v in model.items()}}
+    valve = ident.valve()
+    if valve:
+        body['valve'] = valve
     text = '\n'.join(head) + '\n' + yaml.safe_dump(body, sort_keys=False)
     Path(path).write_text(text, encoding='utf-8')
 
@@ -126,13 +140,16 @@ def format_table(ident: Identification) -> str:
     """The parameters and the fit as the terminal shows them."""
     lines = [f'{"parameter":<18} {"identified":>12} {"95 % interval":>27} {"nominal":>12}']
     for name in ident.free:
-        iv = ident.intervals[name]
-        nominal = _nominal(ident, name)
-        if iv.identifiable:
-            ci = f'[{iv.low:.4g}, {iv.high:.4g}]'
-            lines.append(f'{name:<18} {iv.value:>12.4g} {ci:>27} {nominal:>12.4g}  {_UNITS[name]}')
+        label, value, low, high, nominal = _presented(ident, name)
+        unit = _UNITS[label]
+        if ident.intervals[name].identifiable:
+            ci = f'[{low:.4g}, {high:.4g}]'
+            lines.append(f'{label:<18} {value:>12.4g} {ci:>27} {nominal:>12.4g}  {unit}')
+        elif label == 'valve_bandwidth':
+            what = 'not resolved (no lag fitted)'
+            lines.append(f'{label:<18} {what:>40} {nominal:>12.4g}  {unit}')
         else:
-            lines.append(f'{name:<18} {"not identifiable":>40} {nominal:>12.4g}  {_UNITS[name]}')
+            lines.append(f'{label:<18} {"not identifiable":>40} {nominal:>12.4g}  {unit}')
     lines.append('NRMSE            position  pressure_a  pressure_b  velocity(truth)')
     sets = [('fit', ident.fit), ('validation', ident.validation)]
     for what, doc in sets:

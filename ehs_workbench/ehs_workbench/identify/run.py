@@ -38,7 +38,13 @@ __all__ = [
 
 #: What is fitted unless told otherwise; Dm, Ps and Vt come from the datasheet (only βe/Vt is
 #: identifiable: an error in Vt passes into βe).
-DEFAULT_FREE = FIT_NAMES[:-1]
+DEFAULT_FREE = ('J', 'B', 'Af', 'beta_e', 'kt', 'Ct', 'valve_null_offset', 'valve_lag')
+#: Where a free spool lag starts [s] (≈ 800 Hz), and the damping it assumes unless fixed.
+LAG_START = 2.0e-4
+DAMPING = 0.7
+#: The model fields among FIT_NAMES (the rest describe the valve).
+MODEL_FIELDS = ('J', 'B', 'Af', 'beta_e', 'kt', 'Ct', 'Vt')
+_LAG = 'valve_lag'
 #: Segment length [s] and the fit's RK4 step bound [s].
 DEFAULT_SEGMENT = 0.5
 MAX_STEP = 2.0e-4
@@ -69,9 +75,23 @@ class Identification:
         keep = {
             name: self.values[name]
             for name in self.free
-            if name != 'valve_null_offset' and self.intervals[name].identifiable
+            if name in MODEL_FIELDS and self.intervals[name].identifiable
         }
         return self.nominal.with_overrides(keep)
+
+    def valve(self) -> dict[str, float]:
+        """The identified valve: ``null_offset`` [V], ``bandwidth`` [Hz], ``damping`` (each
+        only where fitted and identifiable)."""
+        out = {}
+        for name, iv in self.intervals.items():
+            if not iv.identifiable:
+                continue
+            if name == 'valve_null_offset':
+                out['null_offset'] = iv.value
+            elif name == 'valve_lag':
+                out['bandwidth'] = 1.0 / (2.0 * math.pi * iv.value)
+                out['damping'] = self.values['valve_damping']
+        return out
 
     @property
     def null_offset(self) -> float | None:
@@ -188,11 +208,17 @@ def identify(
 
     say = log or (lambda _msg: None)
     began = time.perf_counter()
-    fix = dict(fix or {})
-    nominal = nominal.with_overrides({k: v for k, v in fix.items() if k != 'valve_null_offset'})
-    start = {n: float(getattr(nominal, n)) for n in FIT_NAMES if n != 'valve_null_offset'}
-    start['valve_null_offset'] = float(fix.get('valve_null_offset', 0.0))
+    fix = {_LAG if k == 'valve_bandwidth' else k: v for k, v in (fix or {}).items()}
+    if _LAG in fix:  # given as a bandwidth [Hz]; 0: no spool dynamics
+        fix[_LAG] = 1.0 / (2.0 * math.pi * fix[_LAG]) if fix[_LAG] > 0 else 0.0
+    free = tuple(_LAG if n == 'valve_bandwidth' else n for n in free)
+    nominal = nominal.with_overrides({k: v for k, v in fix.items() if k in MODEL_FIELDS or k
+                                      in ('Dm', 'Ps', 'friction_gain')})  # fmt: skip
     free_t = tuple(name for name in FIT_NAMES if name in free and name not in fix)
+    start = {n: float(getattr(nominal, n)) for n in MODEL_FIELDS}
+    start['valve_null_offset'] = float(fix.get('valve_null_offset', 0.0))
+    start['valve_damping'] = float(fix.get('valve_damping', DAMPING))
+    start[_LAG] = float(fix.get(_LAG, LAG_START if _LAG in free_t else 0.0))
     experiments = [read_experiment(p) for p in paths]
     for exp in experiments:
         check_excitation(exp)
@@ -201,13 +227,12 @@ def identify(
     substeps = max(1, math.ceil(period / MAX_STEP - 1e-9))
     seg = make_segments(experiments, segment, substeps)
     say(f'fitting {len(free_t)} parameters and {seg.count} segments of {segment:g} s')
-    result = fit_segments(seg, fixed, start, free_t, _noise(experiments))
-    found, corr = intervals(result)
+    result, found, corr = _fit_with_lag(seg, fixed, start, free_t, _noise(experiments), say)
     say(f'solved in {result.nfev} evaluations: {result.status}')
     stiff = period / substeps * _stiffness(result.values, fixed)
     if stiff > _MAX_STIFF:
         say(f'warning: at the estimate the model is too stiff for the fit step (h·λ {stiff:.2g})')
-    models = {'identified': result.values, 'nominal': start}
+    models = {'identified': result.values, 'nominal': {**start, _LAG: 0.0}}
     judged = _judge(seg, fixed, models, result.sigma, {'identified': result.states})
     validation: dict[str, Any] = {}
     if validate:
@@ -242,6 +267,41 @@ def identify(
         segments=seg,
         traces={k: v['traces'] for k, v in judged.items()},
     )
+
+
+def _fit_with_lag(
+    seg: Segments,
+    fixed: Fixed,
+    start: dict[str, float],
+    free: tuple[str, ...],
+    noise: dict[str, float],
+    say: Callable[[str], None],
+) -> tuple[FitResult, dict[str, Interval], np.ndarray]:
+    """Fit without the spool's lag, then, when it is free, again with it from there: the lag
+    model is kept only where the data determines the lag. (Near no lag its effect vanishes
+    faster than the lag, so a lag fitted to a valve the data cannot resolve wanders and drags
+    βe and J with it: measured, +1.2 % and −0.5 % on a plant without one.)"""
+    first = fit_segments(seg, fixed, {**start, _LAG: 0.0}, tuple(n for n in free if n != _LAG),
+                         noise)  # fmt: skip
+    found, corr = intervals(first)
+    if _LAG not in free:
+        return first, found, corr
+    say('fitting again with the spool lag free')
+    second = fit_segments(
+        seg, fixed, {**first.values, _LAG: start[_LAG]}, free, first.sigma, max_nfev=30,
+        states=first.states, passes=1,
+    )  # fmt: skip
+    found2, corr2 = intervals(second)
+    if found2[_LAG].identifiable:
+        return second, found2, corr2
+    # reported with the lag, flagged; the values are the first fit's
+    lost = [n for n in free if n not in first.free]
+    first.free = free
+    for name in lost:
+        k = free.index(name)
+        corr = np.insert(np.insert(corr, k, np.nan, axis=0), k, np.nan, axis=1)
+        corr[k, k] = 1.0
+    return first, {**found, **{n: found2[n] for n in lost}}, corr
 
 
 def _strip(measured: dict[str, Any]) -> dict[str, Any]:

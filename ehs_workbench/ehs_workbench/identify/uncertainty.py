@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import sparse, stats
 
-from ehs_workbench.identify.fit import FitResult
+from ehs_workbench.identify.fit import LINEAR, FitResult
 
 __all__ = ['MAX_NULL_HALF_WIDTH', 'MAX_RATIO', 'Interval', 'intervals']
 
@@ -109,6 +109,10 @@ def intervals(fit: FitResult) -> tuple[dict[str, Interval], np.ndarray]:
         value = fit.values[name]
         if name == 'valve_null_offset':
             low, high, ok = value - half, value + half, half <= MAX_NULL_HALF_WIDTH
+        elif name in LINEAR:  # the spool's lag [s] and damping
+            unit = LINEAR[name][0]
+            low, high = value - half * unit, value + half * unit
+            ok = low > 0.0 and high <= MAX_RATIO * value and low >= value / MAX_RATIO
         else:
             low, high = value * math.exp(-half), value * math.exp(half)
             ok = half <= math.log(MAX_RATIO)
