@@ -2,13 +2,15 @@
 # SPDX-License-Identifier: Apache-2.0
 """Identification on the shipped ``identify`` experiment: errors, interval coverage and time.
 
-For each of ``--seeds`` noise seeds, the experiment runs offline on a deviated plant (the
-identification issue's deviations: J +25 %, B +11 %, Af +20 %, βe −40 %, kt +8.6 %, Ct ×2, a
-0.15 V null offset; encoder quantum 1.5e-4 rad and pressure noise σ = 2e4 Pa per chamber, as
-the scenario ships), is written as the bag the node graph records, and ``identify`` fits it.
-Prints each parameter's error (median and worst over the seeds) beside the goal's tolerance,
-how often its 95 % interval covered the truth, and the fit's wall time with the machine's
-offline speed beside it (``bench/bench_offline.py``)::
+For each of ``--seeds`` noise seeds, the shipped experiment on the example deviated rig
+(scenario ``identify_deviated``: J +25 %, B +11 %, Af +20 %, βe −40 %, kt +8.6 %, Ct ×2, a
+0.15 V null offset; encoder quantum 1.5e-4 rad and pressure noise σ = 2e4 Pa per chamber) runs
+offline, is written as the bag the node graph records, and ``identify`` fits it. Prints each
+parameter's error (median, worst and mean over the seeds), how often its 95 % interval covered
+the truth, and the fit's wall time with the machine's offline speed beside it
+(``bench/bench_offline.py``). A seed changes the pressure noise only: the trajectory, and so
+the encoder's quantisation error, is nearly the same in every seed (its share of an error is
+common to all seeds, see docs/identification.md §6)::
 
     .venv/bin/python bench/bench_identify.py [--seeds 20] [--json FILE]
 """
@@ -30,26 +32,8 @@ from ehs_workbench.identify.run import identify
 from ehs_workbench.offline import run_offline
 from ehs_workbench.scenario import load_scenario
 
-#: The deviated plant (absolute values; the nominal is Table 1).
-TRUTH = {
-    'J': 0.25,
-    'B': 100.0,
-    'Af': 12.0,
-    'beta_e': 4.2e8,
-    'kt': 1.3e-8,
-    'Ct': 2.0e-12,
-    'valve_null_offset': 0.15,
-}
-#: The goals' tolerances (relative; the null offset in V).
-TOLERANCE = {
-    'J': 0.03,
-    'B': 0.05,
-    'Af': 0.10,
-    'beta_e': 0.05,
-    'kt': 0.03,
-    'Ct': 0.25,
-    'valve_null_offset': 0.01,
-}
+#: The example deviated rig of the shipped scenario (absolute values): what to find.
+SCENARIO = 'identify_deviated'
 
 
 def offline_speed() -> float:
@@ -61,8 +45,9 @@ def offline_speed() -> float:
 
 
 def one_seed(seed: int, folder: Path) -> dict:
-    base = load_scenario('identify')
-    scenario = replace(base, true_model=dict(TRUTH), plant=replace(base.plant, seed=seed))
+    base = load_scenario(SCENARIO)
+    scenario = replace(base, plant=replace(base.plant, seed=seed))
+    truths = dict(base.true_model)
     record = run_offline(scenario, 'proposed')
     bag = folder / f'identify_seed{seed}'
     write_offline_bag(record, scenario, bag)
@@ -70,7 +55,7 @@ def one_seed(seed: int, folder: Path) -> dict:
     ident = identify([bag], load_model())
     wall = time.perf_counter() - began
     row = {'seed': seed, 'wall_s': wall, 'parameters': {}}
-    for name, truth in TRUTH.items():
+    for name, truth in truths.items():
         iv = ident.intervals[name]
         err = iv.value - truth if name == 'valve_null_offset' else iv.value / truth - 1.0
         row['parameters'][name] = {
@@ -95,14 +80,15 @@ def main() -> int:
     print(f'offline bench: {speed:.1f} simulated s per wall s (case 1, proposed)')
     walls = [r['wall_s'] for r in rows]
     print(f'identify wall time: median {statistics.median(walls):.1f} s, max {max(walls):.1f} s')
-    print(f'{"parameter":<18} {"median |err|":>12} {"max |err|":>10} {"tolerance":>10} covered')
-    for name in TRUTH:
-        errs = [abs(r['parameters'][name]['error']) for r in rows]
+    print(f'{"parameter":<18} {"median |err|":>12} {"max |err|":>10} {"mean err":>10} covered')
+    print('(errors relative, the null offset in V)')
+    for name in rows[0]['parameters']:
+        signed = [r['parameters'][name]['error'] for r in rows]
+        errs = [abs(e) for e in signed]
         cover = sum(r['parameters'][name]['covered'] for r in rows)
-        unit = ' V' if name == 'valve_null_offset' else ''
         print(
             f'{name:<18} {statistics.median(errs):>12.3g} {max(errs):>10.3g} '
-            f'{TOLERANCE[name]:>10.3g}{unit} {cover}/{len(rows)}'
+            f'{statistics.mean(signed):>10.3g} {cover}/{len(rows)}'
         )
     if args.json:
         Path(args.json).write_text(json.dumps({'speed': speed, 'rows': rows}, indent=1))

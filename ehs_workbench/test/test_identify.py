@@ -24,16 +24,8 @@ from ehs_workbench.identify.simulate import FIT_NAMES, Fixed, simulate_segments
 from ehs_workbench.offline import run_offline
 from ehs_workbench.scenario import Scenario, load_scenario
 
-#: The identification issue's deviated plant (absolute values).
-TRUTH = {
-    'J': 0.25,
-    'B': 100.0,
-    'Af': 12.0,
-    'beta_e': 4.2e8,
-    'kt': 1.3e-8,
-    'Ct': 2.0e-12,
-    'valve_null_offset': 0.15,
-}
+#: The example deviated rig of the shipped scenario (absolute values): what to find.
+TRUTH = dict(load_scenario('identify_deviated').true_model)
 #: The goals' tolerances (relative; the null offset absolute [V]).
 TOLERANCE = {
     'J': 0.03,
@@ -56,8 +48,8 @@ def _bag(scenario: Scenario, folder: Path, name: str) -> Path:
 @pytest.fixture(scope='module')
 def deviated_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The shipped 30 s experiment on the deviated plant, as the node graph records it."""
-    base = load_scenario('identify')
-    scenario = replace(base, true_model=dict(TRUTH), plant=replace(base.plant, seed=3))
+    base = load_scenario('identify_deviated')
+    scenario = replace(base, plant=replace(base.plant, seed=3))
     return _bag(scenario, tmp_path_factory.mktemp('identify'), 'deviated')
 
 

@@ -2,8 +2,9 @@
 # slow logarithmic chirp (large strokes at speeds from ~0.01 to ~2.5 rad/s, many reversals)
 # plus a small fast multisine (0.5-20 Hz), so that ehs_identify can tell inertia, viscous and
 # Coulomb friction, bulk modulus, flow gain, leakage and the valve's null apart.
-# Safe on a rig: the travel stays within +-0.5 rad, the speed below 3 rad/s, the valve below
-# 5 V, and the disturbances are off. Scale `amplitude`s and `travel` to another rig's stroke.
+# On Table 1's rig the travel stays within +-0.36 rad, the speed below 3 rad/s and the valve
+# input below 6 V (limited to 10 V); the disturbances are off. Scale `amplitude`s, `travel`
+# and `valve_limit` to another rig (docs/identification.md section 1).
 scenario:
   name: identify
   description: identification experiment, log chirp 0.02-1.2 Hz + multisine 0.5-20 Hz, 30 s
