@@ -12,6 +12,7 @@
   <exec_depend>ehs_observers</exec_depend>
   <exec_depend>ehs_planner</exec_depend>
   <exec_depend>ehs_controller</exec_depend>
+  <exec_depend>ehs_hardware</exec_depend>
   <exec_depend>ehs_plant</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>

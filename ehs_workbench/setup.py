@@ -31,6 +31,7 @@ setup(
         'ehs_observers',
         'ehs_planner',
         'ehs_controller',
+        'ehs_hardware',
         'ehs_plant',
     ],
     zip_safe=True,

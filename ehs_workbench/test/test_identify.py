@@ -135,6 +135,7 @@ def test_the_deviated_plant_is_identified_within_the_goals(
     assert fit['identified']['pressure_a'] < 0.5 * fit['nominal']['pressure_a']
     assert fit['identified']['velocity'] < fit['nominal']['velocity']
     assert set(doc) >= {'parameters', 'fit', 'validation', 'bags'}
+    assert 'board_yaml' not in doc  # a simulated plant's bag: no board.yaml to correct
 
 
 def test_a_spool_lag_is_identified_and_unbiases_the_bulk_modulus(tmp_path: Path) -> None:

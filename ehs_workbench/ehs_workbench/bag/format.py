@@ -65,6 +65,7 @@ __all__ = [
     'bag_name',
     'dump_yaml',
     'message_definition',
+    'node_parameters_in',
     'offer',
     'plant_parameters',
     'qos_from_yaml',
@@ -139,18 +140,23 @@ def run_custom_data(
 
 def plant_parameters(params_yaml: str) -> dict[str, Any]:
     """The plant node's ``ros__parameters`` in a ``--params-file`` text ({} if absent)."""
+    return node_parameters_in(params_yaml, 'plant') or {}
+
+
+def node_parameters_in(params_yaml: str, node: str) -> dict[str, Any] | None:
+    """The ``ros__parameters`` of the node named ``node`` (any namespace) in a
+    ``--params-file`` text (None: the node is not in it)."""
     try:
         doc = yaml.safe_load(params_yaml) if isinstance(params_yaml, str) and params_yaml else None
     except (yaml.YAMLError, RecursionError):
-        return {}
+        return None
     if not isinstance(doc, dict):
-        return {}
-    for node, section in doc.items():
-        if str(node).rstrip('/').endswith('plant') and isinstance(section, dict):
+        return None
+    for name, section in doc.items():
+        if str(name).rstrip('/').endswith(node) and isinstance(section, dict):
             params = section.get('ros__parameters')
-            if isinstance(params, dict):
-                return params
-    return {}
+            return params if isinstance(params, dict) else {}
+    return None
 
 
 # -- offered QoS ------------------------------------------------------------------------

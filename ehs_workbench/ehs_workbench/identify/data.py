@@ -32,6 +32,7 @@ from ehs_runtime import contract, wire
 from ehs_runtime.errors import EhsError
 from ehs_runtime.timebase import NS_PER_S
 from ehs_workbench.bag.errors import BagFormatError
+from ehs_workbench.bag.format import node_parameters_in
 from ehs_workbench.bag.reader import raw_messages, read_metadata
 
 __all__ = ['Experiment', 'ExperimentError', 'read_experiment', 'substep_inputs']
@@ -60,6 +61,8 @@ class Experiment:
     switch : the switch's offset after ``t_k`` as a fraction of T (0: no switch inside).
     pressure_variance : the variance the pressure messages state [Pa²] (0: not stated).
     velocity : ``sim/truth`` velocity at ``t_k`` [rad/s] (NaN: not in the bag).
+    board_config : the board.yaml of the valve driver that recorded it ('' = the installed
+        one); None: not a board's bag (the simulated plant).
     """
 
     path: Path
@@ -73,6 +76,7 @@ class Experiment:
     switch: np.ndarray
     pressure_variance: float
     velocity: np.ndarray
+    board_config: str | None = None
 
     @property
     def samples(self) -> int:
@@ -183,7 +187,14 @@ def read_experiment(path: str | Path) -> Experiment:
         switch=np.clip(np.nan_to_num(applied[:, 2] / (period_ns / NS_PER_S)), 0.0, 1.0),
         pressure_variance=variance,
         velocity=grid(series['truth']),
+        board_config=_board_config(custom),
     )
+
+
+def _board_config(custom: dict[str, Any]) -> str | None:
+    """The valve driver's ``board_config`` in the bag's parameters (None: no driver)."""
+    driver = node_parameters_in(str(custom.get('params', '')), 'valve_driver')
+    return None if driver is None else str(driver.get('board_config', '') or '')
 
 
 def substep_inputs(exp: Experiment, substeps: int) -> np.ndarray:

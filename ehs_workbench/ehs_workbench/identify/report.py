@@ -22,7 +22,7 @@ import yaml
 
 from ehs_workbench.identify.run import Identification
 
-__all__ = ['format_table', 'report_document', 'write_model', 'write_report']
+__all__ = ['board_fragment', 'format_table', 'report_document', 'write_model', 'write_report']
 
 #: How each parameter is printed: unit and the scale the table shows it in.
 _UNITS = {
@@ -67,7 +67,7 @@ def report_document(ident: Identification) -> dict[str, Any]:
             'identifiable': ok,
             'unit': _UNITS[label],
         }
-    free = list(ident.free)
+    free = ['valve_bandwidth' if n == 'valve_lag' else n for n in ident.free]
     doc: dict[str, Any] = {
         'parameters': params,
         'correlation': {'names': free, 'matrix': np.round(ident.correlation, 4).tolist()},
@@ -81,14 +81,31 @@ def report_document(ident: Identification) -> dict[str, Any]:
         'bags': ident.bags,
         'wall_s': round(ident.wall_s, 3),
     }
-    null = ident.null_offset
-    if null is not None:
-        doc['board_yaml'] = {
-            'calibration': {'valve': {'null_offset_add': null}},
-            'note': 'add null_offset_add to calibration.valve.null_offset of the board.yaml '
-            'these bags were recorded with (a simulated plant: its true_model.valve_null_offset)',
-        }
+    fragment = board_fragment(ident)
+    if fragment is not None:
+        doc['board_yaml'] = fragment
     return doc
+
+
+def board_fragment(ident: Identification) -> dict[str, Any] | None:
+    """The corrected ``calibration.valve.null_offset`` of the board.yaml the bags were
+    recorded with: its value plus the identified residual (None: no null identified, or bags
+    of the simulated plant, whose equivalent is the scenario's ``true_model.valve_null_offset``,
+    or of drivers with different board.yaml files)."""
+    null = ident.null_offset
+    configs = set(ident.board_configs)
+    if null is None or len(configs) != 1 or None in configs:
+        return None
+    (config,) = configs
+    from ehs_hardware.board.calibration import load_calibration
+
+    calibration = load_calibration(config or None)
+    corrected = calibration.valve.null_offset + null
+    return {
+        'calibration': {'valve': {'null_offset': corrected}},
+        'from': config or 'the installed ehs_hardware/config/board.yaml',
+        'residual': null,
+    }
 
 
 def _json_default(value: Any) -> Any:

@@ -65,6 +65,8 @@ class Identification:
     fit: dict[str, Any]
     validation: dict[str, Any]
     bags: list[str]
+    #: Per bag, the valve driver's board.yaml ('' = installed; None: the simulated plant).
+    board_configs: list[str | None] = field(default_factory=list)
     wall_s: float = 0.0
     result: FitResult | None = None
     segments: Segments | None = None
@@ -262,6 +264,7 @@ def identify(
         fit=fit_doc,
         validation=validation,
         bags=[str(p) for p in paths],
+        board_configs=[e.board_config for e in experiments],
         wall_s=time.perf_counter() - began,
         result=result,
         segments=seg,
