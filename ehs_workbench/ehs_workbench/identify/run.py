@@ -195,6 +195,25 @@ def _judge(
     return out
 
 
+def _starting_point(
+    nominal: ModelParams, fix: Mapping[str, float], free: Sequence[str]
+) -> tuple[ModelParams, dict[str, float], tuple[str, ...]]:
+    """The nominal model with ``fix``'s model values, every quantity's start value, and the
+    free ones (the spool's lag as users give it, a bandwidth [Hz]; 0: no spool dynamics)."""
+    fixed = {_LAG if k == 'valve_bandwidth' else k: v for k, v in fix.items()}
+    if _LAG in fixed:
+        fixed[_LAG] = 1.0 / (2.0 * math.pi * fixed[_LAG]) if fixed[_LAG] > 0 else 0.0
+    wanted = tuple(_LAG if n == 'valve_bandwidth' else n for n in free)
+    datasheet = (*MODEL_FIELDS, 'Dm', 'Ps', 'friction_gain')
+    nominal = nominal.with_overrides({k: v for k, v in fixed.items() if k in datasheet})
+    free_t = tuple(name for name in FIT_NAMES if name in wanted and name not in fixed)
+    start = {n: float(getattr(nominal, n)) for n in MODEL_FIELDS}
+    start['valve_null_offset'] = float(fixed.get('valve_null_offset', 0.0))
+    start['valve_damping'] = float(fixed.get('valve_damping', DAMPING))
+    start[_LAG] = float(fixed.get(_LAG, LAG_START if _LAG in free_t else 0.0))
+    return nominal, start, free_t
+
+
 def identify(
     paths: Sequence[str | Path],
     nominal: ModelParams,
@@ -210,17 +229,7 @@ def identify(
 
     say = log or (lambda _msg: None)
     began = time.perf_counter()
-    fix = {_LAG if k == 'valve_bandwidth' else k: v for k, v in (fix or {}).items()}
-    if _LAG in fix:  # given as a bandwidth [Hz]; 0: no spool dynamics
-        fix[_LAG] = 1.0 / (2.0 * math.pi * fix[_LAG]) if fix[_LAG] > 0 else 0.0
-    free = tuple(_LAG if n == 'valve_bandwidth' else n for n in free)
-    nominal = nominal.with_overrides({k: v for k, v in fix.items() if k in MODEL_FIELDS or k
-                                      in ('Dm', 'Ps', 'friction_gain')})  # fmt: skip
-    free_t = tuple(name for name in FIT_NAMES if name in free and name not in fix)
-    start = {n: float(getattr(nominal, n)) for n in MODEL_FIELDS}
-    start['valve_null_offset'] = float(fix.get('valve_null_offset', 0.0))
-    start['valve_damping'] = float(fix.get('valve_damping', DAMPING))
-    start[_LAG] = float(fix.get(_LAG, LAG_START if _LAG in free_t else 0.0))
+    nominal, start, free_t = _starting_point(nominal, fix or {}, free)
     experiments = [read_experiment(p) for p in paths]
     for exp in experiments:
         check_excitation(exp)
@@ -238,8 +247,7 @@ def identify(
     judged = _judge(seg, fixed, models, result.sigma, {'identified': result.states})
     validation: dict[str, Any] = {}
     if validate:
-        val_exps = [read_experiment(p) for p in validate]
-        val_seg = make_segments(val_exps, segment, substeps)
+        val_seg = make_segments([read_experiment(p) for p in validate], segment, substeps)
         validation = {
             'bags': [str(p) for p in validate],
             **{k: _strip(v) for k, v in _judge(val_seg, fixed, models, result.sigma).items()},
