@@ -10,9 +10,10 @@ parameter's error (median, worst and mean over the seeds), how often its 95 % in
 the truth, and the fit's wall time with the machine's offline speed beside it
 (``bench/bench_offline.py``). A seed changes the pressure noise only: the trajectory, and so
 the encoder's quantisation error, is nearly the same in every seed (its share of an error is
-common to all seeds, see docs/identification.md §6)::
+common to all seeds, see docs/identification.md §6); ``--vary-start`` starts the experiment a
+little later in each seed, so each has its own trajectory and quantisation error::
 
-    .venv/bin/python bench/bench_identify.py [--seeds 20] [--json FILE]
+    .venv/bin/python bench/bench_identify.py [--seeds 20] [--vary-start] [--json FILE]
 """
 
 from __future__ import annotations
@@ -44,9 +45,17 @@ def offline_speed() -> float:
     return scenario.duration / (time.perf_counter() - began)
 
 
-def one_seed(seed: int, folder: Path) -> dict:
+def _shifted(reference: dict, shift: float) -> dict:
+    """The experiment's terms started ``shift`` seconds later."""
+    terms = [{**t, 'start': t.get('start', 0.0) + shift} for t in reference['terms']]
+    return {**reference, 'terms': terms}
+
+
+def one_seed(seed: int, folder: Path, vary_start: bool) -> dict:
     base = load_scenario(SCENARIO)
     scenario = replace(base, plant=replace(base.plant, seed=seed))
+    if vary_start:  # another trajectory, so another quantisation error, in every seed
+        scenario = replace(scenario, reference=_shifted(base.reference, 0.0137 * seed))
     truths = dict(base.true_model)
     record = run_offline(scenario, 'proposed')
     bag = folder / f'identify_seed{seed}'
@@ -70,12 +79,17 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--seeds', type=int, default=20)
     parser.add_argument('--json', metavar='FILE')
+    parser.add_argument(
+        '--vary-start',
+        action='store_true',
+        help='start the excitation 13.7 ms later per seed: independent quantisation errors',
+    )
     args = parser.parse_args()
     speed = offline_speed()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for seed in range(args.seeds):
-            rows.append(one_seed(seed, Path(tmp)))
+            rows.append(one_seed(seed, Path(tmp), args.vary_start))
             print(f'seed {seed}: {rows[-1]["wall_s"]:.1f} s', file=sys.stderr, flush=True)
     print(f'offline bench: {speed:.1f} simulated s per wall s (case 1, proposed)')
     walls = [r['wall_s'] for r in rows]
