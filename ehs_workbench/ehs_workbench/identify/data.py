@@ -1,7 +1,7 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
 """An identification experiment read from a bag: the sensors and the applied valve input on
-the sample grid (docs/identification.md §2).
+the sample grid (docs/identification.md §3).
 
 What the fit needs of a run, and nothing else:
 
