@@ -68,7 +68,7 @@ def _parser() -> argparse.ArgumentParser:
         description="Identify the actuator's model (J, B, Af, beta_e, kt, Ct, the valve null "
         "offset and the spool's bandwidth; Dm, Ps, Vt from the datasheet) from bags of the "
         'identify experiment: a segmented output-error fit driven by the recorded applied '
-        'valve input, with 95 %% intervals and the parameters the data does not determine '
+        'valve input, with 95 % intervals and the parameters the data does not determine '
         'flagged.',
         epilog=EPILOG,
     )
