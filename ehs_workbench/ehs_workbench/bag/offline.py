@@ -94,7 +94,7 @@ def _planner_and_reference(scenario: Scenario, controller: str, t: np.ndarray) -
 class _Messages:
     """The nodes' messages, built in the rosbags Jazzy typestore and serialized as CDR."""
 
-    def __init__(self) -> None:
+    def __init__(self, variance: float = 0.0) -> None:
         store = typestore()
         types = store.types
         self.serialize = store.serialize_cdr
@@ -108,7 +108,7 @@ class _Messages:
         self.Clock = types['rosgraph_msgs/msg/Clock']
         self.DiagnosticArray = types['diagnostic_msgs/msg/DiagnosticArray']
         #: The pressures' stated variance [Pa²] (the plant's pressure_noise_std²).
-        self.variance = 0.0
+        self.variance = variance
         self.DiagnosticStatus = types['diagnostic_msgs/msg/DiagnosticStatus']
         self.KeyValue = types['diagnostic_msgs/msg/KeyValue']
         self.empty = np.empty(0, dtype=np.float64)
@@ -244,8 +244,7 @@ def write_offline_bag(
     compression: str = 'zstd',
 ) -> dict[str, Any]:
     """Write ``record`` (a run of ``scenario``) as a bag at ``path``; return its information."""
-    m = _Messages()
-    m.variance = scenario.plant.pressure_noise_std**2  # what the plant node states
+    m = _Messages(scenario.plant.pressure_noise_std**2)  # the variance the plant node states
     nominal = scenario.nominal()  # the estimator rebuilt x3_meas with it
     s = record.signals
     n = len(s['t'])

@@ -15,12 +15,12 @@ from ehs_runtime.version import add_version_argument
 from ehs_workbench.bag.errors import BagError
 from ehs_workbench.bag.reader import find_bags
 from ehs_workbench.identify.run import DEFAULT_FREE, DEFAULT_SEGMENT, identify
-from ehs_workbench.identify.simulate import FIT_NAMES
+from ehs_workbench.identify.simulate import FIT_NAMES, public_name
 
 __all__ = ['main']
 
 #: What ``--free`` may name (the spool's lag as its bandwidth [Hz], as a user gives it).
-_FREEABLE = tuple('valve_bandwidth' if n == 'valve_lag' else n for n in FIT_NAMES)
+_FREEABLE = tuple(public_name(n) for n in FIT_NAMES)
 #: What ``--fix`` may set: those and the datasheet's.
 _FIXABLE = (*_FREEABLE, 'Dm', 'Ps', 'friction_gain')
 
@@ -88,7 +88,7 @@ def _parser() -> argparse.ArgumentParser:
         '--free',
         metavar='NAMES',
         help='comma-separated quantities to fit (default: '
-        f'{",".join(DEFAULT_FREE).replace("valve_lag", "valve_bandwidth")})',
+        f'{",".join(map(public_name, DEFAULT_FREE))})',
     )
     parser.add_argument(
         '--validate',
@@ -149,11 +149,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         files = plot_identification(ident, args.plots)
         if not args.quiet:
             _log(f'drew {len(files)} figure files in {args.plots}')
-    lost = [
-        'valve_bandwidth' if n == 'valve_lag' else n
-        for n in ident.free
-        if not ident.intervals[n].identifiable
-    ]
+    lost = [public_name(n) for n in ident.free if not ident.intervals[n].identifiable]
     if lost:
         print(
             f'ehs_identify: warning: not identifiable from these bags: {", ".join(lost)} '

@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from ehs_workbench.identify.run import Identification
+from ehs_workbench.identify.run import DAMPING, Identification
+from ehs_workbench.identify.simulate import bandwidth_of, public_name
 
 __all__ = ['board_fragment', 'format_table', 'report_document', 'write_model', 'write_report']
 
@@ -39,18 +40,14 @@ _UNITS = {
 }
 
 
-def _hz(lag: float) -> float:
-    """The spool's natural frequency [Hz] of a lag ``1/ω`` [s] (inf: none, or below 0)."""
-    return 1.0 / (2.0 * math.pi * lag) if lag > 0.0 else math.inf
-
-
 def _presented(ident: Identification, name: str) -> tuple[str, float, float, float, float]:
     """``(name, value, low, high, nominal)`` as reported: the spool's lag as its bandwidth."""
     iv = ident.intervals[name]
-    if name == 'valve_lag':
-        return 'valve_bandwidth', _hz(iv.value), _hz(iv.high), _hz(iv.low), math.inf
+    if name == 'valve_lag':  # shown as its bandwidth: the interval's ends swap
+        hz = bandwidth_of
+        return public_name(name), hz(iv.value), hz(iv.high), hz(iv.low), math.inf
     if name in ('valve_null_offset', 'valve_damping'):
-        return name, iv.value, iv.low, iv.high, 0.0 if name == 'valve_null_offset' else 0.7
+        return name, iv.value, iv.low, iv.high, 0.0 if name == 'valve_null_offset' else DAMPING
     return name, iv.value, iv.low, iv.high, float(getattr(ident.nominal, name))
 
 
@@ -67,7 +64,7 @@ def report_document(ident: Identification) -> dict[str, Any]:
             'identifiable': ok,
             'unit': _UNITS[label],
         }
-    free = ['valve_bandwidth' if n == 'valve_lag' else n for n in ident.free]
+    free = [public_name(n) for n in ident.free]
     doc: dict[str, Any] = {
         'parameters': params,
         'correlation': {'names': free, 'matrix': np.round(ident.correlation, 4).tolist()},

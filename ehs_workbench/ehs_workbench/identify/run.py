@@ -22,10 +22,18 @@ from typing import Any
 
 import numpy as np
 
+from ehs_plant.simulator import ValveTruth
 from ehs_runtime.model import ModelParams
 from ehs_workbench.identify.data import Experiment, ExperimentError, read_experiment
 from ehs_workbench.identify.fit import FitResult, Segments, fit_segments, make_segments
-from ehs_workbench.identify.simulate import FIT_NAMES, Fixed, simulate_segments
+from ehs_workbench.identify.simulate import (
+    FIT_NAMES,
+    Fixed,
+    bandwidth_of,
+    fit_name,
+    lag_of,
+    simulate_segments,
+)
 from ehs_workbench.identify.uncertainty import Interval, intervals
 
 __all__ = [
@@ -39,9 +47,10 @@ __all__ = [
 #: What is fitted unless told otherwise; Dm, Ps and Vt come from the datasheet (only βe/Vt is
 #: identifiable: an error in Vt passes into βe).
 DEFAULT_FREE = ('J', 'B', 'Af', 'beta_e', 'kt', 'Ct', 'valve_null_offset', 'valve_lag')
-#: Where a free spool lag starts [s] (≈ 800 Hz), and the damping it assumes unless fixed.
+#: Where a free spool lag starts [s] (≈ 800 Hz), and the damping it assumes unless fixed
+#: (the simulated valve's default).
 LAG_START = 2.0e-4
-DAMPING = 0.7
+DAMPING = ValveTruth().damping
 #: The model fields among FIT_NAMES (the rest describe the valve).
 MODEL_FIELDS = ('J', 'B', 'Af', 'beta_e', 'kt', 'Ct', 'Vt')
 _LAG = 'valve_lag'
@@ -90,8 +99,8 @@ class Identification:
                 continue
             if name == 'valve_null_offset':
                 out['null_offset'] = iv.value
-            elif name == 'valve_lag':
-                out['bandwidth'] = 1.0 / (2.0 * math.pi * iv.value)
+            elif name == _LAG:
+                out['bandwidth'] = bandwidth_of(iv.value)
                 out['damping'] = self.values['valve_damping']
         return out
 
@@ -146,14 +155,22 @@ def _fixed(nominal: ModelParams) -> Fixed:
     return Fixed(nominal.Dm, nominal.Ps, nominal.friction_gain, nominal.sqrt_floor)
 
 
+#: The first pass's channel weights where the bags do not state them: the encoder's noise
+#: floor [rad] and a chamber's pressure noise [Pa] (the second pass replaces both by the
+#: first pass's residual scales, so they only set where the solver starts).
+_MIN_THETA_SIGMA = 1.0e-7
+_DEFAULT_PRESSURE_SIGMA = 2.0e4
+
+
 def _noise(experiments: Sequence[Experiment]) -> dict[str, float]:
-    """The channels' first weights: the encoder quantum's and the stated pressure noise."""
+    """The channels' first weights: the encoder quantum's (its smallest step, uniform error
+    q/√12) and the stated pressure noise (of P1 − P2: √2 a chamber's)."""
     steps = np.concatenate([np.abs(np.diff(e.theta)) for e in experiments])
-    steps = steps[np.isfinite(steps) & (steps > 1e-12)]
-    quantum = float(np.min(steps)) if steps.size else 1e-5
+    steps = steps[np.isfinite(steps) & (steps > 0.0)]
+    theta = float(np.min(steps)) / math.sqrt(12.0) if steps.size else _MIN_THETA_SIGMA
     variance = max(e.pressure_variance for e in experiments)
-    p_sigma = math.sqrt(2.0 * variance) if variance > 0 else 2.0e4
-    return {'theta': max(quantum / math.sqrt(12.0), 1e-7), 'p_load': p_sigma}
+    chamber = math.sqrt(variance) if variance > 0 else _DEFAULT_PRESSURE_SIGMA
+    return {'theta': max(theta, _MIN_THETA_SIGMA), 'p_load': math.sqrt(2.0) * chamber}
 
 
 def _measure(
@@ -200,10 +217,10 @@ def _starting_point(
 ) -> tuple[ModelParams, dict[str, float], tuple[str, ...]]:
     """The nominal model with ``fix``'s model values, every quantity's start value, and the
     free ones (the spool's lag as users give it, a bandwidth [Hz]; 0: no spool dynamics)."""
-    fixed = {_LAG if k == 'valve_bandwidth' else k: v for k, v in fix.items()}
+    fixed = {fit_name(k): v for k, v in fix.items()}
     if _LAG in fixed:
-        fixed[_LAG] = 1.0 / (2.0 * math.pi * fixed[_LAG]) if fixed[_LAG] > 0 else 0.0
-    wanted = tuple(_LAG if n == 'valve_bandwidth' else n for n in free)
+        fixed[_LAG] = lag_of(fixed[_LAG])
+    wanted = tuple(fit_name(n) for n in free)
     datasheet = (*MODEL_FIELDS, 'Dm', 'Ps', 'friction_gain')
     nominal = nominal.with_overrides({k: v for k, v in fixed.items() if k in datasheet})
     free_t = tuple(name for name in FIT_NAMES if name in wanted and name not in fixed)

@@ -26,12 +26,21 @@ lanes amortise the interpreter over all of them (docs/performance.md, *Identific
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ['FIT_NAMES', 'Fixed', 'simulate_segments']
+__all__ = [
+    'FIT_NAMES',
+    'Fixed',
+    'bandwidth_of',
+    'fit_name',
+    'lag_of',
+    'public_name',
+    'simulate_segments',
+]
 
 #: The model quantities a fit can free, in the order of a parameter array's columns (``Vt``
 #: only to show that it is not identifiable beside βe: only βe/Vt is). ``valve_lag`` is the
@@ -39,6 +48,31 @@ __all__ = ['FIT_NAMES', 'Fixed', 'simulate_segments']
 FIT_NAMES = (
     'J', 'B', 'Af', 'beta_e', 'kt', 'Ct', 'valve_null_offset', 'Vt', 'valve_lag', 'valve_damping',
 )  # fmt: skip
+
+
+#: The quantities users give and reports show under another name: the spool's lag ``1/ω``
+#: [s] as its bandwidth ``ω/2π`` [Hz] (what a valve's datasheet states).
+_PUBLIC = {'valve_lag': 'valve_bandwidth'}
+
+
+def public_name(name: str) -> str:
+    """The name users and reports know a FIT_NAMES quantity by."""
+    return _PUBLIC.get(name, name)
+
+
+def fit_name(name: str) -> str:
+    """The FIT_NAMES quantity a user's name stands for (the inverse of public_name)."""
+    return next((k for k, v in _PUBLIC.items() if v == name), name)
+
+
+def bandwidth_of(lag: float) -> float:
+    """The spool's bandwidth [Hz] of a lag [s]; inf for none (0, or an interval below 0)."""
+    return 1.0 / (2.0 * math.pi * lag) if lag > 0.0 else math.inf
+
+
+def lag_of(bandwidth: float) -> float:
+    """The spool's lag [s] of a bandwidth [Hz]; 0 (no spool dynamics) for 0."""
+    return 1.0 / (2.0 * math.pi * bandwidth) if bandwidth > 0.0 else 0.0
 
 
 @dataclass(frozen=True)
