@@ -108,6 +108,12 @@ def test_a_switch_inside_a_period_is_held_as_its_exact_time_average() -> None:
     np.testing.assert_allclose(substep_inputs(exp, 4)[0], [1.0, 2.6, 3.0, 3.0], rtol=1e-12)
 
 
+def test_the_example_rig_is_one_rig() -> None:
+    """case2_deviated runs on the rig identify_deviated identifies (the two YAML files each
+    state it: a scenario has no includes)."""
+    assert load_scenario('case2_deviated').true_model == TRUTH
+
+
 def test_the_deviated_plant_is_identified_within_the_goals(
     deviated_bag: Path, tmp_path: Path
 ) -> None:
