@@ -20,6 +20,7 @@ from ehs_runtime.model import ModelParams, chamber_pressures
 from ehs_runtime.params import Params, param
 
 __all__ = [
+    'MAX_SPOOL_BANDWIDTH',
     'VALVE_PREFIX',
     'Disturbance',
     'Measurement',
@@ -130,6 +131,11 @@ class PlantConfig(Params):
     seed: int = param(0, 'seed of the pressure noise')
 
 
+#: The fastest spool the plant simulates [Hz]: its RK4 steps grow with the bandwidth (252
+#: per 1 ms period here), so an absurd value is refused rather than stalling the plant.
+MAX_SPOOL_BANDWIDTH = 1.0e4
+
+
 @dataclass(frozen=True)
 class ValveTruth(Params):
     """What the true plant's valve does beyond eq 4 (a scenario's ``true_model.valve_*``).
@@ -138,7 +144,7 @@ class ValveTruth(Params):
     ----------
     null_offset : the input [V] at which the spool is hydraulically centred: the plant
         integrates eq 4 with ``u − null_offset`` (0: the paper's centred valve).
-    bandwidth : natural frequency [Hz] of the spool's second-order response to its input,
+    bandwidth : natural frequency [Hz] (at most 10 kHz) of the spool's second-order response,
         ``s̈ = ω²·(u − s) − 2ζω·ṡ`` with ``ω = 2π·bandwidth``; eq 4 then sees the spool ``s``
         instead of ``u``. 0 (default): no spool dynamics, the paper's model.
     damping : the damping ratio ``ζ`` of that response.
@@ -150,7 +156,11 @@ class ValveTruth(Params):
         0.0, 'input at which the spool is hydraulically centred (true plant)', unit='V'
     )
     bandwidth: float = param(
-        0.0, "natural frequency of the spool's response to its input; 0 = none", unit='Hz', ge=0.0
+        0.0,
+        "natural frequency of the spool's response to its input; 0 = none",
+        unit='Hz',
+        ge=0.0,
+        le=MAX_SPOOL_BANDWIDTH,
     )
     damping: float = param(0.7, "damping ratio of the spool's response", gt=0.0, le=10.0)
 

@@ -48,7 +48,7 @@ from typing import Any
 import numpy as np
 
 from ehs_controller.variants import VARIANTS
-from ehs_plant.simulator import VALVE_PREFIX, ValveTruth
+from ehs_plant.simulator import MAX_SPOOL_BANDWIDTH, VALVE_PREFIX, ValveTruth
 from ehs_runtime.config import config_dir, load_model, load_yaml, section
 from ehs_runtime.errors import ConfigError, ParameterError
 from ehs_runtime.params import key_list
@@ -135,8 +135,9 @@ def _targets() -> dict[str, FactorTarget]:
         'valve_null_offset', 'true_model', 'V', 'valve null offset', -math.inf
     )
     out['valve_bandwidth'] = FactorTarget(
-        'valve_bandwidth', 'true_model', 'Hz', 'valve bandwidth (0: none)', 0.0, closed=True
-    )
+        'valve_bandwidth', 'true_model', 'Hz', 'valve bandwidth (0: none)', 0.0, closed=True,
+        upper=MAX_SPOOL_BANDWIDTH,
+    )  # fmt: skip
     out['valve_damping'] = FactorTarget(
         'valve_damping', 'true_model', '', 'valve damping', 0.0, upper=10.0
     )
