@@ -23,6 +23,7 @@
   <exec_depend>python3-pyarrow</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-cycler</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -36,6 +36,7 @@ PYTHON_KEYS = {
     'tqdm': 'python3-tqdm',
     'dask': 'python3-dask',
     'distributed': 'python3-distributed',
+    'numba': 'python3-numba',
     'foxglove': 'foxglove-sdk',  # PyPI only (pinned in requirements.txt)
 }
 #: ROS packages imported by name (their rosdep key is the package name).

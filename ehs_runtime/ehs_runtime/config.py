@@ -10,6 +10,8 @@ installs no data_files).
 
 from __future__ import annotations
 
+import copy
+import functools
 import importlib.util
 import sys
 from collections.abc import Mapping
@@ -80,7 +82,9 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
 
     Refused: a missing or unreadable file, one over :data:`MAX_YAML_BYTES`, bytes that are not
     UTF-8 text (a binary file), invalid or too deeply nested YAML, a non-mapping document.
-    An empty file is an empty mapping.
+    An empty file is an empty mapping. The text's parse is kept (by content, so an edited
+    file is parsed again) and each call returns its own copy: a campaign builds thousands of
+    runs from the same few files.
     """
     try:
         with open(path, 'rb') as stream:
@@ -95,7 +99,7 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
         message = f'{path} is not UTF-8 text (byte {exc.start}): not a YAML file'
         raise ConfigError(message) from None
     try:
-        data = yaml.safe_load(text)
+        data = copy.deepcopy(_parse(text))
     except yaml.YAMLError as exc:
         raise ConfigError(f'{path} is not valid YAML: {" ".join(str(exc).split())}') from None
     except RecursionError:
@@ -105,6 +109,12 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise ConfigError(f'{path} must hold a mapping at the top level')
     return data
+
+
+@functools.lru_cache(maxsize=64)
+def _parse(text: str) -> Any:
+    """The YAML document of ``text`` (kept: callers get a deep copy)."""
+    return yaml.safe_load(text)
 
 
 def section(data: Mapping[str, Any], key: str, path: str | Path = '<yaml>') -> dict[str, Any]:

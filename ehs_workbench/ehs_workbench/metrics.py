@@ -43,6 +43,7 @@ __all__ = [
     'RunOutcome',
     'divergence_bound',
     'is_diverged',
+    'last_jump',
     'overshoot',
     'run_outcome',
     'tracking_metrics',
@@ -86,6 +87,17 @@ def _abs_stats(err: np.ndarray) -> tuple[float, float, float]:
         return float(a.max()), float(a.mean()), float(a.std())
 
 
+def last_jump(t: np.ndarray, r: np.ndarray) -> int:
+    """The first sample after the raw reference's last jump (see :func:`overshoot`); -1 for a
+    reference without one."""
+    d = np.abs(np.diff(r))
+    side = np.maximum(np.concatenate(([0.0], d[:-1])), np.concatenate((d[1:], [0.0])))
+    steps = np.diff(t)
+    regular = steps <= 1.5 * np.min(steps) if steps.size else np.zeros(0, dtype=bool)
+    jumps = np.flatnonzero((d > 1e-6) & (d > 10.0 * side) & regular)
+    return int(jumps[-1]) + 1 if jumps.size else -1
+
+
 def overshoot(t: np.ndarray, x1: np.ndarray, r: np.ndarray) -> float:
     """Overshoot [rad] past the final raw reference after its last jump (0 if none).
 
@@ -95,14 +107,9 @@ def overshoot(t: np.ndarray, x1: np.ndarray, r: np.ndarray) -> float:
     the overshoot is reported as 0. A change across a gap in the samples (a real-time record
     that misses some: more than 1.5 sample periods) is no jump: a sine moves far in a gap.
     """
-    d = np.abs(np.diff(r))
-    side = np.maximum(np.concatenate(([0.0], d[:-1])), np.concatenate((d[1:], [0.0])))
-    steps = np.diff(t)
-    regular = steps <= 1.5 * np.min(steps) if steps.size else np.zeros(0, dtype=bool)
-    jumps = np.flatnonzero((d > 1e-6) & (d > 10.0 * side) & regular)
-    if jumps.size == 0:
+    k = last_jump(t, r)
+    if k < 0:
         return 0.0
-    k = int(jumps[-1]) + 1
     delta = r[k] - r[k - 1]
     final = r[-1]
     past = np.sign(delta) * (x1[k:] - final)

@@ -1,0 +1,213 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The simulated actuator of :mod:`ehs_plant.simulator`, compiled for the batch engine.
+
+The same arithmetic as :class:`~ehs_plant.simulator.PlantSimulator` in the same order, so a
+run is the scalar plant's bit for bit (``test_batch_plant.py``):
+
+- eq 4 (eqs 1-3 substituted) integrated by RK4 in ``substeps`` steps per period under the held
+  command, with the stiffness guard that splits a sub-step whose ``h·λ`` exceeds 0.5 (at most
+  256 pieces), the eq-60 disturbances evaluated at every stage;
+- the valve: a non-finite request applied as 0 V (counted), saturation at ``valve_limit``
+  (counted), the true valve's null offset;
+- the sensors: the encoder's quantum (round half to even, as Python's ``round``) and the
+  chamber pressures of the load pressure (``docs/spec.md §1``).
+
+Not compiled (:func:`pack_plant` raises :class:`NotImplementedError`, and the engine runs such
+a draw on the scalar engine): seeded pressure noise (CPython's ``random.gauss``) and the
+spool's second-order response (``true_model.valve_bandwidth``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ehs_plant.simulator import PlantSimulator
+
+__all__ = [
+    'PARAM_SIZE',
+    'STATE_SIZE',
+    'S_CLAMPS',
+    'S_REJECTED',
+    'S_SATURATIONS',
+    'S_T',
+    'S_X1',
+    'S_X2',
+    'S_X3',
+    'pack_plant',
+    'plant_measure',
+    'plant_reset',
+    'plant_step',
+]
+
+# Parameter vector.
+P_BJ, P_AFJ, P_FG = 0, 1, 2  # B/J, Af/J, friction gain (ModelParams.friction_terms)
+P_C2, P_C3, P_G3, P_INV_C, P_PS, P_FLOOR = 3, 4, 5, 6, 7, 8  # ModelParams.pressure_terms
+P_X3_PER_PA = 9
+P_DIST_ON, P_A1, P_W1, P_A2, P_W2 = 10, 11, 12, 13, 14  # eq 60
+P_SUBSTEPS, P_LIMIT, P_RESOLUTION, P_NULL = 15, 16, 17, 18
+PARAM_SIZE = 19
+
+# State vector: x, the plant's time (accumulated as the scalar plant does) and counters.
+S_X1, S_X2, S_X3, S_T, S_CLAMPS, S_SATURATIONS, S_REJECTED = 0, 1, 2, 3, 4, 5, 6
+STATE_SIZE = 7
+
+#: ehs_plant.simulator's stiffness guard (its _STIFF_LIMIT, _MAX_SPLIT).
+_STIFF_LIMIT = 0.5
+_MAX_SPLIT = 256
+
+
+def pack_plant(plant: PlantSimulator) -> np.ndarray:
+    """The parameter vector of a constructed scalar plant.
+
+    Raises
+    ------
+    NotImplementedError
+        For pressure noise or spool dynamics (the scalar engine runs those).
+    """
+    cfg = plant.config
+    if cfg.pressure_noise_std > 0.0:
+        raise NotImplementedError('pressure noise (plant.pressure_noise_std > 0)')
+    if plant.valve.bandwidth > 0.0:
+        raise NotImplementedError('spool dynamics (true_model.valve_bandwidth > 0)')
+    p, d = plant.params, plant.disturbance
+    out = np.empty(PARAM_SIZE)
+    out[P_BJ : P_FG + 1] = p.friction_terms
+    out[P_C2 : P_FLOOR + 1] = p.pressure_terms
+    out[P_X3_PER_PA] = p.x3_per_pa
+    out[P_DIST_ON] = 1.0 if d.enabled else 0.0
+    out[P_A1 : P_W2 + 1] = (d.d1_amplitude, d.d1_frequency, d.d2_amplitude, d.d2_frequency)
+    out[P_SUBSTEPS] = cfg.substeps
+    out[P_LIMIT] = cfg.valve_limit
+    out[P_RESOLUTION] = cfg.encoder_resolution
+    out[P_NULL] = plant.valve.null_offset
+    return out
+
+
+@njit(cache=True)
+def plant_reset(s: np.ndarray) -> None:  # pragma: no cover - compiled
+    """At rest at 0, time 0, counters 0 (``PlantSimulator.reset()``)."""
+    s[:] = 0.0
+
+
+@njit(cache=True)
+def plant_measure(p: np.ndarray, s: np.ndarray) -> tuple[float, float, float]:  # pragma: no cover
+    """``(θ, p_a, p_b)``: the quantised encoder and the chamber pressures."""
+    theta = s[S_X1]
+    res = p[P_RESOLUTION]
+    if res > 0.0:
+        theta = round(theta / res) * res
+    load = s[S_X3] / p[P_X3_PER_PA]
+    ps = p[P_PS]
+    return theta, 0.5 * (ps + load), 0.5 * (ps - load)
+
+
+@njit(cache=True)
+def _applied(p: np.ndarray, s: np.ndarray, u: float) -> float:  # pragma: no cover - compiled
+    """``PlantSimulator.applied_command``: non-finite → 0 V, saturation, both counted."""
+    if not math.isfinite(u):
+        s[S_REJECTED] += 1.0
+        return 0.0
+    limit = p[P_LIMIT]
+    if u > limit:
+        s[S_SATURATIONS] += 1.0
+        return limit
+    if u < -limit:
+        s[S_SATURATIONS] += 1.0
+        return -limit
+    return u
+
+
+@njit(cache=True)
+def plant_step(p: np.ndarray, s: np.ndarray, u: float, dt: float) -> float:  # pragma: no cover
+    """Integrate ``[t, t + dt]`` holding the command; returns the applied command [V].
+
+    ``_integrate_held`` of :mod:`ehs_plant.simulator`, statement for statement (but one sine
+    for both disturbances when their frequencies are equal, as in the paper's eq 60).
+    """
+    u_applied = _applied(p, s, u)
+    spool = u_applied - p[P_NULL]
+    n = int(p[P_SUBSTEPS])
+    h_nominal = dt / n
+    bj, afj, fg = p[P_BJ], p[P_AFJ], p[P_FG]
+    c2, c3, g3_gain, inv_c, ps, floor = p[P_C2], p[P_C3], p[P_G3], p[P_INV_C], p[P_PS], p[P_FLOOR]
+    gu = g3_gain * spool
+    stiff_gain = 0.5 * abs(gu) * inv_c
+    sgn = 1.0 if spool >= 0.0 else -1.0
+    on = p[P_DIST_ON] != 0.0
+    a1, w1, a2, w2 = p[P_A1], p[P_W1], p[P_A2], p[P_W2]
+    same_w = on and w1 == w2
+    t0 = s[S_T]
+    x1, x2, x3 = s[S_X1], s[S_X2], s[S_X3]
+    clamps = 0
+    for i in range(n):
+        t_sub = t0 + i * h_nominal
+        arg = ps - sgn * x3 * inv_c
+        lam = c3 + stiff_gain / math.sqrt(arg if arg > floor else floor)
+        m = 1 if lam * h_nominal <= _STIFF_LIMIT else math.ceil(lam * h_nominal / _STIFF_LIMIT)
+        if m > _MAX_SPLIT:
+            m = _MAX_SPLIT
+        h = h_nominal / m
+        h2 = 0.5 * h
+        h6 = h / 6.0
+        for j in range(m):
+            t = t_sub + j * h
+            if same_w:  # w1·t == w2·t: one sine serves both (the same bits)
+                sa, sm, se = math.sin(w1 * t), math.sin(w1 * (t + h2)), math.sin(w1 * (t + h))
+                d1a, d2a, d1m, d2m, d1e, d2e = a1 * sa, a2 * sa, a1 * sm, a2 * sm, a1 * se, a2 * se
+            elif on:
+                d1a, d2a = a1 * math.sin(w1 * t), a2 * math.sin(w2 * t)
+                tm = t + h2
+                d1m, d2m = a1 * math.sin(w1 * tm), a2 * math.sin(w2 * tm)
+                te = t + h
+                d1e, d2e = a1 * math.sin(w1 * te), a2 * math.sin(w2 * te)
+            else:
+                d1a = d2a = d1m = d2m = d1e = d2e = 0.0
+            # k1
+            arg = ps - sgn * x3 * inv_c
+            if arg < floor:
+                arg = floor
+                clamps += 1
+            k1x1 = x2
+            k1x2 = x3 - bj * x2 - afj * math.tanh(fg * x2) + d1a
+            k1x3 = -c2 * x2 - c3 * x3 + gu * math.sqrt(arg) + d2a
+            # k2
+            y2 = x2 + h2 * k1x2
+            y3 = x3 + h2 * k1x3
+            arg = ps - sgn * y3 * inv_c
+            if arg < floor:
+                arg = floor
+                clamps += 1
+            k2x1 = y2
+            k2x2 = y3 - bj * y2 - afj * math.tanh(fg * y2) + d1m
+            k2x3 = -c2 * y2 - c3 * y3 + gu * math.sqrt(arg) + d2m
+            # k3
+            y2 = x2 + h2 * k2x2
+            y3 = x3 + h2 * k2x3
+            arg = ps - sgn * y3 * inv_c
+            if arg < floor:
+                arg = floor
+                clamps += 1
+            k3x1 = y2
+            k3x2 = y3 - bj * y2 - afj * math.tanh(fg * y2) + d1m
+            k3x3 = -c2 * y2 - c3 * y3 + gu * math.sqrt(arg) + d2m
+            # k4
+            y2 = x2 + h * k3x2
+            y3 = x3 + h * k3x3
+            arg = ps - sgn * y3 * inv_c
+            if arg < floor:
+                arg = floor
+                clamps += 1
+            k4x1 = y2
+            k4x2 = y3 - bj * y2 - afj * math.tanh(fg * y2) + d1e
+            k4x3 = -c2 * y2 - c3 * y3 + gu * math.sqrt(arg) + d2e
+            x1 = x1 + h6 * (k1x1 + 2.0 * k2x1 + 2.0 * k3x1 + k4x1)
+            x2 = x2 + h6 * (k1x2 + 2.0 * k2x2 + 2.0 * k3x2 + k4x2)
+            x3 = x3 + h6 * (k1x3 + 2.0 * k2x3 + 2.0 * k3x3 + k4x3)
+    s[S_X1], s[S_X2], s[S_X3] = x1, x2, x3
+    s[S_T] = t0 + dt
+    s[S_CLAMPS] += clamps
+    return u_applied

@@ -1,0 +1,80 @@
+# Copyright 2026 The ehs_ppc Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The batch engine's compiled plant is the scalar PlantSimulator bit for bit."""
+
+from __future__ import annotations
+
+import math
+import random
+
+import numpy as np
+import pytest
+
+pytest.importorskip('numba')
+
+from ehs_plant.simulator import Disturbance, PlantConfig, PlantSimulator, ValveTruth
+from ehs_runtime.config import load_model
+from ehs_workbench.batch import plant as bp
+
+PAPER_DISTURBANCE = Disturbance(
+    enabled=True,
+    d1_amplitude=500.0,
+    d1_frequency=math.pi / 2,
+    d2_amplitude=5e5,
+    d2_frequency=math.pi / 2,
+)
+
+
+def _commands(n: int, seed: int, scale: float) -> list[float]:
+    rng = random.Random(seed)
+    return [scale * math.sin(0.01 * k) + rng.gauss(0.0, 0.3 * scale) for k in range(n)]
+
+
+def _compare(plant: PlantSimulator, commands: list[float], dt: float) -> int:
+    """Step both plants with ``commands``; every output equal. Returns the stiff splits seen."""
+    p = bp.pack_plant(plant)
+    s = np.zeros(bp.STATE_SIZE)
+    bp.plant_reset(s)
+    plant.reset()
+    for k, u in enumerate(commands):
+        y = plant.measure()
+        assert bp.plant_measure(p, s) == (y.theta, y.p_a, y.p_b), k
+        applied = plant.step(u, dt)
+        assert bp.plant_step(p, s, u, dt) == applied, k
+        assert (s[bp.S_X1], s[bp.S_X2], s[bp.S_X3]) == plant.x, k
+        assert s[bp.S_T] == plant.t
+    assert s[bp.S_CLAMPS] == plant.clamp_count
+    assert s[bp.S_SATURATIONS] == plant.saturation_count
+    assert s[bp.S_REJECTED] == plant.rejected_count
+    return plant.clamp_count
+
+
+def test_paper_plant_under_the_disturbances():
+    plant = PlantSimulator(load_model(), PAPER_DISTURBANCE)
+    _compare(plant, _commands(3000, 1, 2.0), 1e-3)
+
+
+def test_deviated_plant_with_sensors_saturation_and_null_offset():
+    model = load_model().with_overrides({'J': 0.25, 'B': 80.0, 'beta_e': 4.2e8, 'Af': 30.0})
+    config = PlantConfig(substeps=7, valve_limit=1.5, encoder_resolution=1.5e-4)
+    plant = PlantSimulator(model, PAPER_DISTURBANCE, config, ValveTruth(null_offset=0.15))
+    _compare(plant, _commands(2000, 2, 2.0), 2e-3)
+    assert plant.saturation_count > 100
+
+
+def test_stiff_commands_split_and_clamp():
+    """Hundreds of volts drive the load pressure to the supply: the guard splits sub-steps
+    and the square-root argument is clamped; the two plants still agree to the bit."""
+    plant = PlantSimulator(load_model())
+    commands = [300.0 * (1 if (k // 50) % 2 else -1) for k in range(600)]
+    commands[100] = math.nan  # rejected: 0 V
+    commands[101] = math.inf
+    assert _compare(plant, commands, 1e-3) > 0
+    assert plant.rejected_count == 2
+
+
+def test_pressure_noise_and_spool_fall_back():
+    with pytest.raises(NotImplementedError, match='pressure noise'):
+        bp.pack_plant(PlantSimulator(load_model(), config=PlantConfig(pressure_noise_std=1e4)))
+    with pytest.raises(NotImplementedError, match='spool'):
+        bp.pack_plant(PlantSimulator(load_model(), valve=ValveTruth(bandwidth=200.0)))
