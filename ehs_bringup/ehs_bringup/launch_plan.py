@@ -36,7 +36,14 @@ from ehs_runtime.contract import LOOP_PUBLISHER, NAMESPACE
 from ehs_runtime.errors import ParameterError
 from ehs_runtime.version import command_parser
 from ehs_workbench.node_params import LOOP_NODES, node_parameters
-from ehs_workbench.scenario import Scenario, add_model_argument, load_scenario, with_model
+from ehs_workbench.scenario import (
+    Scenario,
+    add_model_argument,
+    add_overrides_argument,
+    load_scenario,
+    with_model,
+    with_overrides,
+)
 from ehs_workbench.setup_loop import variant
 
 __all__ = ['MAX_LATE', 'LaunchPlan', 'build_plan', 'parse_arguments', 'split_ros_args']
@@ -91,6 +98,7 @@ def _add_run_options(parser: argparse.ArgumentParser) -> None:
         '--period', type=float, help='override the scenario period T [s] (e.g. 0.002: 500 Hz)'
     )
     add_model_argument(parser)
+    add_overrides_argument(parser)
     parser.add_argument(
         '--compose',
         action='store_true',
@@ -332,7 +340,9 @@ def _add_driver(params: dict[str, dict[str, Any]], driver: dict[str, Any]) -> No
     ctrl['u_limit'] = min(ctrl['u_limit'], driver['valve_limit'])
 
 
-def _with_overrides(scenario: Scenario, duration: float | None, period: float | None) -> Scenario:
+def _with_duration_period(
+    scenario: Scenario, duration: float | None, period: float | None
+) -> Scenario:
     if duration is not None:
         scenario = replace(scenario, duration=duration)
     if period is not None:
@@ -355,7 +365,8 @@ def build_plan(args: argparse.Namespace, ros_args: Sequence[str] = ()) -> Launch
     """The plan of the run ``args`` asks for. Raises :class:`~ehs_runtime.errors.EhsError`
     (a bad scenario, controller, live-view option or board address) before anything starts."""
     scenario = with_model(load_scenario(args.scenario), args.model)
-    scenario = _with_overrides(scenario, args.duration, args.period)
+    scenario = with_overrides(scenario, args.overrides)  # the nodes' gains: node_parameters
+    scenario = _with_duration_period(scenario, args.duration, args.period)
     variant(args.controller)
     params = node_parameters(
         scenario, args.controller, mode='realtime' if args.realtime else 'lockstep'

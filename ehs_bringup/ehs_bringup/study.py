@@ -38,12 +38,15 @@ from ehs_runtime.errors import EhsError
 from ehs_runtime.version import command_parser
 from ehs_workbench.bag.errors import BagError
 from ehs_workbench.bag.format import METADATA_FILE
+from ehs_workbench.node_params import node_parameters
 from ehs_workbench.offline import EXIT_DIVERGED, diverged_runs, expand_choices
 from ehs_workbench.scenario import (
     BUILTIN_SCENARIOS,
     add_model_argument,
+    add_overrides_argument,
     load_scenario,
     with_model,
+    with_overrides,
 )
 
 __all__ = ['RunOutcome', 'main', 'run_one']
@@ -100,11 +103,13 @@ def run_one(
     timeout: float = 0.0,
     launcher: str = 'ehs_bringup.launcher',
     model: str | None = None,
+    overrides: str | None = None,
 ) -> RunOutcome:
     """Run the launcher once, forwarding its output; return what happened.
 
     ``scenario`` is the scenario's name (its bag is ``isolation.run_bag_name``, passed on);
-    ``scenario_arg`` what the launcher is given (a YAML path; default: the name).
+    ``scenario_arg`` what the launcher is given (a YAML path; default: the name); ``model``
+    and ``overrides`` its ``--model`` and ``--overrides`` files.
     """
     outcome = RunOutcome(scenario, controller)
     cmd = [sys.executable, '-m', launcher, '--scenario', scenario_arg or scenario]
@@ -117,6 +122,8 @@ def run_one(
         cmd += ['--duration', repr(duration)]
     if model is not None:
         cmd += ['--model', str(Path(model).resolve())]
+    if overrides is not None:
+        cmd += ['--overrides', str(Path(overrides).resolve())]
     wall0 = time.monotonic()
     proc = subprocess.Popen(
         cmd,
@@ -200,6 +207,7 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
     )
     parser.add_argument('--duration', type=float, help='override every scenario duration [s]')
     add_model_argument(parser)
+    add_overrides_argument(parser)
     parser.add_argument(
         '--timeout', type=float, default=0.0, help='per run [s] (0: 120 s + 20x the scenario)'
     )
@@ -215,13 +223,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parse(argv)
     try:
         names = expand_choices(args.scenario, BUILTIN_SCENARIOS)
-        scenarios = [with_model(load_scenario(s), args.model) for s in names]
+        scenarios = [
+            with_overrides(with_model(load_scenario(s), args.model), args.overrides) for s in names
+        ]
         controllers = expand_choices(args.controller, tuple(VARIANTS))
         unknown = [c for c in controllers if c not in VARIANTS]
         if unknown:
             raise EhsError(
                 f'unknown controller(s) {", ".join(unknown)}: choose from {", ".join(VARIANTS)}'
             )
+        for scenario in scenarios:  # a bad gain stops the study before any run, not each run
+            for controller in controllers:
+                node_parameters(scenario, controller)
     except EhsError as exc:
         print(f'ehs_study: error: {exc}', file=sys.stderr)
         return 2
@@ -246,6 +259,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 timeout=timeout,
                 launcher=args.launcher,
                 model=args.model,
+                overrides=args.overrides,
             )
         except KeyboardInterrupt:
             _log('interrupted: no further runs')

@@ -1,11 +1,13 @@
 # Copyright 2026 The ehs_ppc Authors
 # SPDX-License-Identifier: Apache-2.0
 """What every console script of ehs_workbench and ehs_bringup says about itself: ``--version``,
-``ehs_offline --list``."""
+``ehs_offline --list``; what ``ehs_launch`` and ``ehs_study`` make of their options before any
+node starts (``--overrides``)."""
 
 from __future__ import annotations
 
 import re
+import sys
 from importlib.metadata import distribution, entry_points
 from pathlib import Path
 
@@ -123,3 +125,76 @@ def test_help_lists_the_exit_status_of_a_diverged_run(module: str, diverged: str
     assert diverged in text
     if module == 'ehs_bringup.launcher':
         assert '130 / 143 stopped by SIGINT (Ctrl-C) / SIGTERM, also after the scenario' in text
+
+
+#: An overrides file (--overrides): what ehs_tune writes as gains.yaml.
+_GAINS = (
+    'scenario:\n'
+    '  controller: {k1: 175.0}\n'
+    '  observers: {omega1: 300.0}\n'
+    '  planner: {a_max: 30.0}\n'
+)
+
+
+@pytest.mark.parametrize('mode', [[], ['--realtime']], ids=['lockstep', 'realtime'])
+def test_the_launch_plan_gives_the_nodes_the_overridden_gains(tmp_path: Path, mode: list[str]):
+    from ehs_bringup.launch_plan import build_plan, parse_arguments
+
+    gains = tmp_path / 'gains.yaml'
+    gains.write_text(_GAINS)
+    argv = ['--scenario', 'case2', '--no-record', *mode]
+    plain = build_plan(*parse_arguments(argv, None)).node_params()
+    params = build_plan(*parse_arguments([*argv, '--overrides', str(gains)], None)).node_params()
+    assert plain['controller']['k1'] != 175.0
+    expected = {node: dict(values) for node, values in plain.items()}
+    expected['controller']['k1'] = 175.0
+    expected['estimator']['omega1'] = 300.0
+    expected['planner']['a_max'] = 30.0
+    assert params == expected
+
+
+def test_the_launcher_refuses_a_bad_gain_before_starting_anything(tmp_path: Path, capsys):
+    from ehs_bringup import launcher
+
+    gains = tmp_path / 'gains.yaml'
+    gains.write_text('scenario:\n  controller: {k1: -175.0}\n')
+    # (were the file not read, a short run without a bag would start: nothing in the work tree)
+    argv = ['--scenario', 'case2', '--no-record', '--duration', '0.01', '--overrides', str(gains)]
+    assert launcher.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('ehs_launch: error: k1 must be'), err
+    assert err.count('\n') == 1, err
+
+
+def test_ehs_study_passes_the_overrides_to_the_launcher(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+):
+    from ehs_bringup import study
+
+    (tmp_path / 'argv_launcher.py').write_text('import sys\nprint(sys.argv[1:])\n')
+    monkeypatch.setenv('PYTHONPATH', ':'.join([str(tmp_path), *sys.path]))
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / 'gains.yaml').write_text(_GAINS)
+    outcome = study.run_one(
+        'case2',
+        'proposed',
+        tmp_path / 'bags',
+        label='t',
+        launcher='argv_launcher',
+        overrides='gains.yaml',
+    )
+    argv = outcome.tail[-1]
+    assert f"'--overrides', '{tmp_path / 'gains.yaml'}'" in argv, argv
+
+
+def test_ehs_study_refuses_a_bad_gain_before_any_run(tmp_path: Path, capsys):
+    from ehs_bringup import study
+
+    gains = tmp_path / 'gains.yaml'
+    gains.write_text('scenario:\n  observers: {omega9: 1.0}\n')
+    bags = tmp_path / 'bags'
+    argv = ['--overrides', str(gains), '--bag-dir', str(bags), '--launcher', 'no_such_module']
+    assert study.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('ehs_study: error: unknown observer parameter(s): omega9'), err
+    assert not bags.exists()

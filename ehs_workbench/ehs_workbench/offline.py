@@ -9,6 +9,7 @@ compared with sample by sample.
 Console script ``ehs_offline``::
 
     ehs_offline --scenario all --controller all --json results/offline.json
+    ehs_offline --scenario case2 --model rig_model.yaml --overrides tuned/gains.yaml
 
 A run that diverges (:func:`ehs_workbench.metrics.run_outcome`) is reported as such: its rows
 say ``diverged at t = … s`` instead of metrics, its JSON result has ``outcome: diverged`` and
@@ -47,10 +48,12 @@ from ehs_workbench.scenario import (
     BUILTIN_SCENARIOS,
     Scenario,
     add_model_argument,
+    add_overrides_argument,
     load_scenario,
     scenarios_dir,
     shipped_scenarios,
     with_model,
+    with_overrides,
 )
 from ehs_workbench.setup_loop import LoopParts, build_loop
 
@@ -332,6 +335,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument('--json', metavar='PATH', help='write the results as JSON')
     add_model_argument(parser)
+    add_overrides_argument(parser)
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
     args = parser.parse_args(argv)
     if args.list:
@@ -342,7 +346,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         for c in controllers:
             if c not in VARIANTS:
                 parser.error(f'unknown controller {c!r}: choose from {", ".join(VARIANTS)}, all')
-        scenarios = [with_model(load_scenario(name), args.model) for name in names]
+        scenarios = [
+            with_overrides(with_model(load_scenario(name), args.model), args.overrides)
+            for name in names
+        ]
         _records, doc = run_study(scenarios, controllers, progress=not args.quiet)
     except EhsError as exc:
         print(f'ehs_offline: error: {exc}', file=sys.stderr)

@@ -24,6 +24,21 @@ A scenario is a YAML mapping under the key ``scenario``::
       metrics: {windows: [[1.0, 3.0], [7.0, 9.0]]}           # steady-state windows [s]
       latency: {fixed: 4.0e-4, dac_update: next_tick}   # offline only (ehs_workbench.latency)
 
+``--overrides FILE`` (:func:`add_overrides_argument`, on ``ehs_offline``, ``ehs_launch``,
+``ehs_study`` and ``ehs_campaign run``) merges a scenario fragment of gains over the scenario
+(:func:`load_overrides`, :meth:`Scenario.with_overrides`): a YAML of the same shape holding
+only the override sections, what ``ehs_tune`` writes as ``gains.yaml``::
+
+    scenario:
+      controller: {k1: 180.0, k2: 120.0, k3: 90.0, Tf: 2.0e-3}
+      observers: {omega1: 300.0, omega2: 300.0}
+      planner: {a_max: 30.0, a_min: -30.0}
+
+Each section is merged key by key over the scenario's own (the fragment's keys win, the
+scenario's other keys stay; a key's value replaces the scenario's whole, a mapping too); the
+values are checked as the scenario's own are, when the cores are built. With ``--model`` both
+apply.
+
 The paper's two case studies ship as ``config/scenarios/case1.yaml`` and ``case2.yaml``
 (:data:`BUILTIN_SCENARIOS`, what ``all`` runs); every YAML in that folder is a shipped
 scenario, named by its file name (:func:`shipped_scenarios`, ``ehs_offline --list``).
@@ -49,17 +64,24 @@ from ehs_workbench.latency import LatencyParams
 
 __all__ = [
     'BUILTIN_SCENARIOS',
+    'OVERRIDE_SECTIONS',
     'Scenario',
     'add_model_argument',
+    'add_overrides_argument',
+    'load_overrides',
     'load_scenario',
     'scenario_path',
     'scenarios_dir',
     'shipped_scenarios',
     'with_model',
+    'with_overrides',
     'write_shortened',
 ]
 
 BUILTIN_SCENARIOS = ('case1', 'case2')
+
+#: The scenario sections an overrides file (``--overrides``) may hold.
+OVERRIDE_SECTIONS = ('controller', 'observers', 'planner')
 
 _KEYS = {
     'name',
@@ -114,6 +136,23 @@ class Scenario(SampledRun):
         resolved = Path(path).resolve()
         load_model(resolved)  # refused here, with the file's name, when it is no model
         return replace(self, nominal_model_file=str(resolved), nominal_model={})
+
+    def with_overrides(self, fragment: Mapping[str, Mapping[str, Any]]) -> Scenario:
+        """This scenario with ``fragment``'s sections (``{'controller': {...}, ...}``, see
+        :func:`load_overrides`) merged key by key over its own: the fragment's keys win, the
+        scenario's other keys stay. The values are checked when the cores are built."""
+        unknown = set(fragment) - set(OVERRIDE_SECTIONS)
+        if unknown:
+            raise ParameterError(
+                f'overrides: {key_list(unknown)} cannot be overridden (only '
+                f'{", ".join(OVERRIDE_SECTIONS)})'
+            )
+        merged: dict[str, Any] = {}
+        for key, values in fragment.items():
+            if not isinstance(values, Mapping):
+                raise ParameterError(f'overrides: {key} must be a mapping, got {values!r:.80}')
+            merged[key] = {**getattr(self, key), **values}
+        return replace(self, **merged)
 
     def __post_init__(self) -> None:
         if not self.name or not isinstance(self.name, str):
@@ -181,6 +220,56 @@ def add_model_argument(parser: argparse.ArgumentParser) -> None:
 def with_model(scenario: Scenario, path: str | Path | None) -> Scenario:
     """``scenario`` with ``--model``'s file, or unchanged when none was given."""
     return scenario if path is None else scenario.with_model(path)
+
+
+def add_overrides_argument(parser: argparse.ArgumentParser) -> None:
+    """``--overrides FILE``, the same on every tool that runs a scenario."""
+    parser.add_argument(
+        '--overrides',
+        metavar='FILE',
+        help='a scenario fragment of gains merged key by key over the scenario: a YAML with '
+        'only scenario: {controller: {...}, observers: {...}, planner: {...}} (what ehs_tune '
+        'writes as gains.yaml); with --model both apply',
+    )
+
+
+def load_overrides(path: str | Path) -> dict[str, dict[str, Any]]:
+    """The sections of an overrides file (``--overrides``): ``{section: {key: value}}`` of
+    those it has of :data:`OVERRIDE_SECTIONS` (an empty or null section is ``{}``).
+
+    Refused with a :class:`ConfigError` naming the file and the key: a top level other than
+    exactly ``scenario:``, another key in it (``plant:``, ``duration:``, ...), a section that
+    is not a mapping. The values are not checked here (see :meth:`Scenario.with_overrides`).
+    """
+    data = load_yaml(path)
+    if set(data) != {'scenario'}:
+        found = f'top-level key(s) {key_list(set(data) - {"scenario"})}' if data else 'nothing'
+        raise ConfigError(
+            f'{path}: an overrides file holds exactly one top-level key, `scenario:`; '
+            f'found {found}'
+        )
+    body = data['scenario']
+    if body is None:
+        return {}
+    if not isinstance(body, Mapping):
+        raise ConfigError(f'{path}: scenario must be a mapping of sections, got {body!r:.80}')
+    unknown = set(body) - set(OVERRIDE_SECTIONS)
+    if unknown:
+        raise ConfigError(
+            f'{path}: scenario key(s) {key_list(unknown)} cannot be overridden: an overrides '
+            f'file holds only {", ".join(OVERRIDE_SECTIONS)}'
+        )
+    out: dict[str, dict[str, Any]] = {}
+    for key, value in body.items():
+        if value is not None and not isinstance(value, Mapping):
+            raise ConfigError(f'{path}: scenario.{key} must be a mapping, got {value!r:.80}')
+        out[key] = dict(value or {})
+    return out
+
+
+def with_overrides(scenario: Scenario, path: str | Path | None) -> Scenario:
+    """``scenario`` with ``--overrides``'s file merged in, or unchanged when none was given."""
+    return scenario if path is None else scenario.with_overrides(load_overrides(path))
 
 
 def _nominal_model(raw: Any, source: str) -> dict[str, Any]:

@@ -9,6 +9,7 @@ campaign killed with SIGKILL then resumed. The same 24 runs (8 draws x 3 control
 from __future__ import annotations
 
 import fcntl
+import json
 import os
 import signal
 import subprocess
@@ -259,3 +260,39 @@ def test_dask_cluster_with_a_killed_worker_gives_the_local_rows(
     killed = sum(r['worker'].endswith(f':{workers[0].pid}') for r in rows)
     assert killed <= parts + 2  # its later runs went to the survivor
     assert _content(out) == _content(local_out)
+
+
+def test_the_batch_and_the_scalar_engine_write_the_same_rows(
+    campaign_file: Path, tmp_path: Path
+) -> None:
+    """Without pressure noise every draw runs in the batch engine's kernel, and its rows are
+    the scalar engine's (the kernel is the scalar cores to the bit; the streamed μ and σ
+    within 1e-12); ``--json`` says which engine ran how much."""
+    pytest.importorskip('numba')
+    spec = yaml.safe_load(yaml.safe_dump(CAMPAIGN))
+    del spec['campaign']['factors']['pressure_noise_std']
+    spec['campaign']['factors']['kt'] = {'dist': 'uniform', 'percent': 20}
+    path = campaign_file.parent / 'noiseless.yaml'
+    path.write_text(yaml.safe_dump(spec))
+    content, summaries = {}, {}
+    for engine in ('scalar', 'batch'):
+        out, summary = tmp_path / engine, tmp_path / f'{engine}.json'
+        args = ['run', str(path), '--out', str(out), '--workers', '1', '--no-progress']
+        assert main([*args, '--engine', engine, '--json', str(summary)]) == 0
+        content[engine] = _content(out)
+        summaries[engine] = json.loads(summary.read_text())
+    assert len(content['batch']) == RUNS
+    assert all(r['outcome'] == 'ok' for r in content['batch'])
+    for batch, scalar in zip(content['batch'], content['scalar'], strict=True):
+        for key, value in scalar.items():
+            if key in ('mu', 'sigma', 'mu_raw', 'sigma_raw'):
+                assert batch[key] == pytest.approx(value, rel=1e-12, abs=0.0), key
+            else:
+                assert batch[key] == value, key
+    for engine, doc in summaries.items():
+        assert doc['engine'] == engine
+        assert doc['runs'] == RUNS
+        assert doc['simulated_s'] == pytest.approx(RUNS * 1.0)
+        assert doc['wall_s'] > 0.0
+    assert summaries['batch']['scalar_runs'] == 0
+    assert summaries['scalar']['scalar_runs'] == RUNS

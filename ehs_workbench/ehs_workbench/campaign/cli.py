@@ -6,13 +6,25 @@
 
     ehs_campaign run CAMPAIGN.yaml --out DIR [--samples N] [--workers N]
                                    [--scheduler tcp://HOST:8786] [--resume]
+                                   [--engine batch|scalar] [--json SUMMARY.json]
+                                   [--model FILE] [--overrides FILE]
     ehs_campaign report DIR --plots DIR [--json PATH]
 
 ``run`` checks the whole campaign file first (a bad key or an impossible distribution
 stops it before any run), then runs every (draw, controller) on a local process pool (all
 cores by default) or on the Dask cluster at ``--scheduler``, writing each row as it finishes
 (:mod:`~ehs_workbench.campaign.store`), with a progress bar (runs done, failures, ETA).
+``--engine batch`` (the default) steps many draws at once in the compiled kernel
+(:mod:`ehs_workbench.batch.engine`; a draw it cannot run takes the scalar engine, and the
+summary counts it); ``--engine scalar`` runs them one by one. The rows are the same either
+way (but ``wall_s`` and ``worker``). ``--json`` writes ``{"engine", "runs", "simulated_s",
+"wall_s", "scalar_runs"}`` of this invocation.
 Stopped (Ctrl-C, a kill, a lost machine), it continues exactly with ``--resume``.
+``--model`` and ``--overrides`` (:mod:`ehs_workbench.scenario`) apply to the base scenario
+and enter the campaign's hash (when they change it), so ``--resume`` refuses a folder run
+without them or with other ones. The estimator's, planner's and controllers' parameters of
+the base scenario are built once before any run: a bad gain is an error (exit 2), not a
+campaign of failed runs.
 
 ``report`` prints the tables (Markdown), writes the JSON summary and draws the figures
 (:mod:`~ehs_workbench.campaign.report`).
@@ -26,15 +38,19 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ehs_runtime.errors import EhsError
 from ehs_runtime.version import add_version_argument
-from ehs_workbench.scenario import add_model_argument
+from ehs_workbench.scenario import add_model_argument, add_overrides_argument, with_overrides
+
+if TYPE_CHECKING:
+    from ehs_workbench.campaign.spec import Campaign
 
 __all__ = ['main']
 
@@ -43,6 +59,10 @@ _PREFIX = '[ehs_campaign]'
 
 def _log(message: str) -> None:
     print(f'{_PREFIX} {message}', file=sys.stderr, flush=True)
+
+
+def _log_workers(count: int) -> None:
+    _log(f'{count} Dask workers')
 
 
 def _cores() -> int:
@@ -68,6 +88,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     campaign = load_campaign(args.campaign, samples=args.samples)
     if args.model is not None:
         campaign = replace(campaign, scenario=campaign.scenario.with_model(args.model))
+    if args.overrides is not None:
+        campaign = replace(campaign, scenario=with_overrides(campaign.scenario, args.overrides))
+    _check_loop_params(campaign)
     all_draws = draws(campaign)
     store = ResultStore(args.out, campaign, all_draws)
     done = store.open(args.resume, package_fingerprint())
@@ -77,21 +100,36 @@ def cmd_run(args: argparse.Namespace) -> int:
         store.close()
 
 
+def _check_loop_params(campaign: Campaign) -> None:
+    """Build the estimator's, planner's and each controller's parameters of the base scenario
+    (the draws do not change them): a bad key or value raises here, before any run."""
+    from ehs_workbench.setup_loop import controller_params, estimator_params, planner_params
+
+    scenario = campaign.scenario
+    estimator_params(scenario.observers)
+    planner_params(scenario.planner, scenario.nominal())
+    for controller in campaign.controllers:
+        controller_params(controller, scenario.controller)
+
+
 def _execute(args: argparse.Namespace, store: Any, done: set) -> int:
     """Run what ``store`` has not recorded yet, with a progress bar."""
     from tqdm import tqdm
 
     from ehs_workbench.campaign.cluster import run_dask
-    from ehs_workbench.campaign.execute import make_tasks, run_local
+    from ehs_workbench.campaign.execute import ENGINE_KEY, make_tasks, run_local
     from ehs_workbench.campaign.store import read_rows
 
     campaign, all_draws = store.campaign, store.draws
     tasks = make_tasks(campaign, all_draws, done)
     total = len(all_draws) * len(campaign.controllers)
     outcomes: Counter[str] = Counter()
+    engines: Counter[str] = Counter()
+    simulated = [0.0]
     if done:
         outcomes.update(read_rows(args.out)['outcome'].to_pylist())
     where = args.scheduler or f'{args.workers or _cores()} local processes'
+    where += f', {args.engine} engine'
     _log(
         f'campaign {campaign.name} ({campaign.hash}): {len(all_draws)} draws x '
         f'{len(campaign.controllers)} controllers = {total} runs, {len(done)} already done; '
@@ -108,17 +146,22 @@ def _execute(args: argparse.Namespace, store: Any, done: set) -> int:
         disable=args.no_progress,
     )
 
-    def on_row(row: dict) -> None:
-        store.append(row)
-        outcomes[row['outcome']] += 1
-        bar.update(1)
+    def on_rows(rows: list[dict]) -> None:
+        for row in rows:
+            engines[row.pop(ENGINE_KEY, 'scalar')] += 1
+            outcomes[row['outcome']] += 1
+            if row['sim_s'] == row['sim_s']:  # not NaN (a raised or lost run)
+                simulated[0] += row['sim_s']
+        store.append_rows(rows)
+        bar.update(len(rows))
         bar.set_postfix(failed=sum(v for k, v in outcomes.items() if k != 'ok'), refresh=False)
 
+    wall0 = time.perf_counter()
     try:
         if args.scheduler:
-            run_dask(tasks, args.scheduler, on_row, lambda n: _log(f'{n} Dask workers'))
+            run_dask(tasks, args.scheduler, on_rows, _log_workers, engine=args.engine)
         else:
-            run_local(tasks, args.workers or _cores(), on_row)
+            run_local(tasks, args.workers or _cores(), on_rows, engine=args.engine)
     except KeyboardInterrupt:
         bar.close()
         recorded = sum(outcomes.values())
@@ -131,6 +174,21 @@ def _execute(args: argparse.Namespace, store: Any, done: set) -> int:
         f'done: {sum(outcomes.values())} runs, outcomes {dict(sorted(outcomes.items()))}'
         + (f' ({sum(failed.values())} failed)' if failed else '')
     )
+    wall = time.perf_counter() - wall0
+    if engines['scalar'] and args.engine == 'batch':
+        _log(f'{engines["scalar"]} runs took the scalar engine (the batch engine cannot run them)')
+    if args.json:
+        from ehs_workbench.offline import write_json
+
+        summary = {
+            'engine': args.engine,
+            'runs': len(tasks),
+            'simulated_s': simulated[0],
+            'wall_s': wall,
+            'scalar_runs': engines['scalar'],
+        }
+        write_json(summary, args.json)
+        _log(f'wrote {args.json}')
     _log(f'report: ehs_campaign report {args.out} --plots {Path(args.out) / "figures"}')
     return 0
 
@@ -173,9 +231,22 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument('--workers', type=_positive, help='local processes (default: every core)')
     add_model_argument(run)
+    add_overrides_argument(run)
     run.add_argument('--scheduler', metavar='ADDR', help='Dask scheduler, e.g. tcp://HOST:8786')
     run.add_argument('--resume', action='store_true', help='continue the campaign in --out')
     run.add_argument('--no-progress', action='store_true', help='no progress bar')
+    run.add_argument(
+        '--engine',
+        choices=('batch', 'scalar'),
+        default='batch',
+        help='batch: many draws per compiled kernel call (default; a draw it cannot run takes '
+        'the scalar engine); scalar: one ehs_offline run after the other',
+    )
+    run.add_argument(
+        '--json',
+        metavar='SUMMARY',
+        help='write {"engine", "runs", "simulated_s", "wall_s", "scalar_runs"} of this run',
+    )
     run.set_defaults(func=cmd_run)
     report = sub.add_parser('report', help='tables, JSON and figures of a campaign folder')
     report.add_argument('dir', help='results folder of ehs_campaign run')

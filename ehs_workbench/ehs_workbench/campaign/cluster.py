@@ -26,7 +26,7 @@ from typing import Any
 
 from ehs_runtime.errors import EhsError
 from ehs_runtime.version import EHS_PACKAGES
-from ehs_workbench.campaign.execute import Row, RunTask, lost_row, run_task
+from ehs_workbench.campaign.execute import Row, RunTask, batches, lost_row, run_tasks
 
 __all__ = ['ClusterError', 'check_cluster', 'package_fingerprint', 'run_dask']
 
@@ -97,10 +97,12 @@ def check_cluster(client: Any, timeout: float = 30.0) -> int:
 def run_dask(
     tasks: Sequence[RunTask],
     address: str,
-    on_row: Callable[[Row], None],
+    on_rows: Callable[[list[Row]], None],
     on_start: Callable[[int], None] | None = None,
+    engine: str = 'batch',
 ) -> None:
-    """Run ``tasks`` on the cluster at ``address``, calling ``on_row`` as each finishes."""
+    """Run ``tasks`` on the cluster at ``address`` in batches (:func:`batches`, four per
+    worker), calling ``on_rows`` with each batch's rows as it finishes."""
     from distributed import Client, as_completed
     from distributed.scheduler import KilledWorker
 
@@ -112,16 +114,20 @@ def run_dask(
         workers = check_cluster(client)
         if on_start is not None:
             on_start(workers)
-        by_key = {t.dask_key: t for t in tasks}
-        futures = [client.submit(run_task, t, key=t.dask_key, pure=False) for t in tasks]
+        by_key = {}
+        futures = []
+        for batch in batches(tasks, workers, engine):
+            key = f'{batch[0].dask_key}-{len(batch)}-{engine}'
+            by_key[key] = batch
+            futures.append(client.submit(run_tasks, batch, engine, key=key, pure=False))
         try:
             for future in as_completed(futures):
-                task = by_key[future.key]
+                batch = by_key[future.key]
                 try:
-                    row = future.result()
+                    rows = future.result()
                 except KilledWorker as exc:
-                    row = lost_row(task, f'worker lost on every try: {exc}')
-                on_row(row)
+                    rows = [lost_row(t, f'worker lost on every try: {exc}') for t in batch]
+                on_rows(rows)
                 future.release()
         finally:
             client.cancel([f for f in futures if not f.done()])

@@ -52,7 +52,7 @@ from ehs_plant.simulator import MAX_SPOOL_BANDWIDTH, VALVE_PREFIX, ValveTruth
 from ehs_runtime.config import config_dir, load_model, load_yaml, section
 from ehs_runtime.errors import ConfigError, ParameterError
 from ehs_runtime.params import key_list
-from ehs_workbench.scenario import Scenario, load_scenario, scenario_path
+from ehs_workbench.scenario import OVERRIDE_SECTIONS, Scenario, load_scenario, scenario_path
 
 __all__ = [
     'FACTORS',
@@ -269,6 +269,12 @@ class Campaign:
                 if self.scenario.nominal_model_file
                 else {}
             ),
+            # --overrides: nor are the loop's gains (only sections that differ from the text)
+            **{
+                f'loop_{key}': getattr(self.scenario, key)
+                for key in OVERRIDE_SECTIONS
+                if getattr(self.scenario, key) != section(self.scenario_doc, key)
+            },
         }
 
     @property

@@ -217,10 +217,19 @@ class ResultStore:
         }
 
     def append(self, row: Row) -> None:
-        """Write one finished run (atomically: a temporary file renamed into place)."""
+        """Write one finished run (see :meth:`append_rows`)."""
+        self.append_rows([row])
+
+    def append_rows(self, rows: Sequence[Row]) -> None:
+        """Write finished runs as one part (atomically: a temporary file renamed into place)."""
+        if not rows:
+            return
         self._parts.mkdir(exist_ok=True)
-        table = pa.Table.from_pylist([row], schema=self.schema)
-        name = f'{row["draw"]:06d}-{row["controller"]}'
+        table = pa.Table.from_pylist(list(rows), schema=self.schema)
+        first, last = rows[0], rows[-1]
+        name = f'{first["draw"]:06d}-{first["controller"]}'
+        if len(rows) > 1:
+            name += f'-{last["draw"]:06d}-{last["controller"]}-{len(rows)}'
         tmp = self._parts / f'.{name}.tmp'
         pq.write_table(table, tmp)
         os.replace(tmp, self._parts / f'{name}.parquet')
