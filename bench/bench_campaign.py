@@ -4,7 +4,8 @@
 second.
 
 One campaign (case 2, ``--duration`` s simulated, J, B, βe, kt, Af ±20 %, ``--draws`` Latin
-hypercube draws × the three controllers) is run four ways, and the same runs once bare:
+hypercube draws × the three controllers) is run three ways on each engine (``--engines``:
+``scalar``, ``batch``), and the same runs once bare:
 
 - bare: :func:`ehs_workbench.offline.run_offline` on each (draw, controller), one after the
   other in this process (no pool, no files);
@@ -15,9 +16,10 @@ hypercube draws × the three controllers) is run four ways, and the same runs on
   thread each, on 127.0.0.1) through ``--scheduler``; the cluster is started beforehand (it
   stands for a cluster that already runs).
 
-Overhead = 1 − (campaign on 1 worker)/(bare); speed-up = (2 workers)/(1 worker). The issue's
-goals: overhead ≤ 5 %, speed-up ≥ 1.8. Both need an otherwise idle machine with two cores:
-on a shared machine, quote ``bench/bench_offline.py`` beside these figures.
+Overhead = 1 − (scalar campaign on 1 worker)/(bare); speed-up = (2 workers)/(1 worker); the
+batch engine's rows against the scalar ones give its gain through the whole campaign machinery.
+The campaign issue's goals: overhead ≤ 5 %, speed-up ≥ 1.8. Both need an otherwise idle machine
+with two cores: on a shared machine, quote ``bench/bench_offline.py`` beside these figures.
 
 Usage::
 
@@ -96,6 +98,9 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--draws', type=int, default=8, help='draws (x 3 controllers)')
     parser.add_argument('--duration', type=float, default=10.0, help='simulated s per run')
+    parser.add_argument(
+        '--engines', nargs='+', choices=('scalar', 'batch'), default=['scalar', 'batch']
+    )
     args = parser.parse_args(argv)
     cores = len(os.sched_getaffinity(0))
     load = os.getloadavg()[0]
@@ -110,9 +115,11 @@ def main(argv: list[str] | None = None) -> None:
         results: list[tuple[str, int, float, float, float]] = []
         sim, wall = bare(path)
         results.append(('bare run_offline, sequential', 1, sim, wall, wall))
-        for n in (1, 2):
-            sim, wall, inrun = campaign(path, folder / f'local{n}', ['--workers', str(n)])
-            results.append((f'campaign, {n} local worker(s)', n, sim, wall, inrun))
+        for engine in args.engines:
+            for n in (1, 2):
+                out = folder / f'local{n}_{engine}'
+                sim, wall, inrun = campaign(path, out, ['--workers', str(n), '--engine', engine])
+                results.append((f'campaign {engine}, {n} local worker(s)', n, sim, wall, inrun))
         from distributed import LocalCluster
 
         with LocalCluster(
@@ -122,10 +129,13 @@ def main(argv: list[str] | None = None) -> None:
             host='127.0.0.1',
             dashboard_address=None,
         ) as cluster:
-            sim, wall, inrun = campaign(
-                path, folder / 'dask', ['--scheduler', cluster.scheduler_address]
-            )
-            results.append(('campaign, local Dask cluster (2 workers)', 2, sim, wall, inrun))
+            for engine in args.engines:
+                sim, wall, inrun = campaign(
+                    path,
+                    folder / f'dask_{engine}',
+                    ['--scheduler', cluster.scheduler_address, '--engine', engine],
+                )
+                results.append((f'campaign {engine}, Dask (2 workers)', 2, sim, wall, inrun))
     print(
         f'{"how":<42} {"sim [s]":>8} {"wall [s]":>9} {"sim s/wall s":>12} {"in runs [s]":>11} '
         f'{"busy":>5}'

@@ -15,6 +15,8 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config/scenarios', glob('config/scenarios/*.*')),
         ('share/' + package_name + '/config/campaigns', glob('config/campaigns/*.*')),
+        ('share/' + package_name + '/config/tuning', glob('config/tuning/*.*')),
+        ('share/' + package_name + '/config/models', glob('config/models/*.*')),
     ],
     install_requires=[
         'setuptools',
@@ -44,6 +46,9 @@ setup(
     ),
     license='Apache-2.0',
     python_requires='>=3.10',
+    # The batch engine's compiled kernels (ehs_workbench.batch); without it every run takes
+    # the scalar engine. The optimiser cma is the second of ehs_tune's two.
+    extras_require={'batch': ['numba'], 'cma': ['cma']},
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
@@ -52,6 +57,7 @@ setup(
             'ehs_bag_recover = ehs_workbench.bag.recover:main',
             'ehs_campaign = ehs_workbench.campaign.cli:main',
             'ehs_identify = ehs_workbench.identify.cli:main',
+            'ehs_tune = ehs_workbench.tune.cli:main',
         ],
     },
 )

@@ -39,6 +39,9 @@ PYTHON_KEYS = {
     'numba': 'python3-numba',
     'foxglove': 'foxglove-sdk',  # PyPI only (pinned in requirements.txt)
 }
+#: Optional libraries without a rosdep key, imported only where used and named in the error
+#: when missing (pip extras; not package.xml dependencies).
+OPTIONAL = {'cma': 'ehs_workbench[cma]: the CMA-ES optimiser of ehs_tune'}
 #: ROS packages imported by name (their rosdep key is the package name).
 ROS_PACKAGES = {
     'rclpy',
@@ -82,7 +85,7 @@ def test_every_run_time_import_is_a_package_xml_dependency(package: str) -> None
     declared = _declared(package)
     missing = []
     for name, where in sorted(_imports(package).items()):
-        if name in sys.stdlib_module_names or name in ('__future__', package):
+        if name in sys.stdlib_module_names or name in ('__future__', package) or name in OPTIONAL:
             continue
         if name not in PYTHON_KEYS and name not in ROS_PACKAGES:
             missing.append(f'{name} ({where}): no rosdep key known; add it to this test')

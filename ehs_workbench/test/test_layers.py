@@ -10,7 +10,7 @@
 - **loop**: the scenarios and the closed loop (scenario, setup_loop, offline, node_params), on
   base;
 - **top**: what combines them (analyze, plots, bag.run, bag.offline, latency_study, batch,
-  campaign, identify).
+  campaign, identify, tune).
 
 Every import statement counts, the ones inside functions too. A new module must be given a
 layer here.
@@ -28,7 +28,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / 'ehs_workbench'
 BAG = {'bag', 'bag.errors', 'bag.format', 'bag.reader', 'bag.recover', 'bag.writer'}
 BASE = {'latency', 'metrics', 'plot_style', 'provenance', 'report', 'timing'}
 LOOP = {'node_params', 'offline', 'scenario', 'setup_loop'}
-TOP_PREFIXES = ('batch', 'campaign', 'identify')
+TOP_PREFIXES = ('batch', 'campaign', 'identify', 'tune')
 TOP = {'', 'analyze', 'bag.offline', 'bag.run', 'latency_study', 'plots'}
 
 #: What each layer may import (besides itself); top may import anything.

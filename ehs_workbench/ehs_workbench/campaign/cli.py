@@ -52,7 +52,7 @@ from ehs_workbench.scenario import add_model_argument, add_overrides_argument, w
 if TYPE_CHECKING:
     from ehs_workbench.campaign.spec import Campaign
 
-__all__ = ['main']
+__all__ = ['available_cores', 'main', 'positive_int']
 
 _PREFIX = '[ehs_campaign]'
 
@@ -65,14 +65,14 @@ def _log_workers(count: int) -> None:
     _log(f'{count} Dask workers')
 
 
-def _cores() -> int:
+def available_cores() -> int:
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
         return os.cpu_count() or 1
 
 
-def _positive(text: str) -> int:
+def positive_int(text: str) -> int:
     value = int(text)
     if value < 1:
         raise argparse.ArgumentTypeError(f'must be >= 1, got {value}')
@@ -128,7 +128,7 @@ def _execute(args: argparse.Namespace, store: Any, done: set) -> int:
     simulated = [0.0]
     if done:
         outcomes.update(read_rows(args.out)['outcome'].to_pylist())
-    where = args.scheduler or f'{args.workers or _cores()} local processes'
+    where = args.scheduler or f'{args.workers or available_cores()} local processes'
     where += f', {args.engine} engine'
     _log(
         f'campaign {campaign.name} ({campaign.hash}): {len(all_draws)} draws x '
@@ -161,7 +161,7 @@ def _execute(args: argparse.Namespace, store: Any, done: set) -> int:
         if args.scheduler:
             run_dask(tasks, args.scheduler, on_rows, _log_workers, engine=args.engine)
         else:
-            run_local(tasks, args.workers or _cores(), on_rows, engine=args.engine)
+            run_local(tasks, args.workers or available_cores(), on_rows, engine=args.engine)
     except KeyboardInterrupt:
         bar.close()
         recorded = sum(outcomes.values())
@@ -227,9 +227,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument('--out', required=True, help='results folder')
     run.add_argument(
-        '--samples', type=_positive, help='override sampling.samples (oat: sampling.levels)'
+        '--samples', type=positive_int, help='override sampling.samples (oat: sampling.levels)'
     )
-    run.add_argument('--workers', type=_positive, help='local processes (default: every core)')
+    run.add_argument('--workers', type=positive_int, help='local processes (default: every core)')
     add_model_argument(run)
     add_overrides_argument(run)
     run.add_argument('--scheduler', metavar='ADDR', help='Dask scheduler, e.g. tcp://HOST:8786')

@@ -61,6 +61,8 @@ __all__ = [
     'Factor',
     'FactorTarget',
     'campaign_path',
+    'check_keys',
+    'integer_value',
     'load_campaign',
 ]
 
@@ -292,13 +294,13 @@ def _number(where: str, value: Any) -> float:
     return float(value)
 
 
-def _integer(where: str, value: Any, minimum: int) -> int:
+def integer_value(where: str, value: Any, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise ParameterError(f'{where} must be an integer >= {minimum}, got {value!r}')
     return value
 
 
-def _unknown(where: str, data: Mapping[str, Any], allowed: set[str]) -> None:
+def check_keys(where: str, data: Mapping[str, Any], allowed: set[str]) -> None:
     unknown = set(data) - allowed
     if unknown:
         raise ParameterError(
@@ -329,7 +331,7 @@ def parse_factor(name: str, data: Any, base: float, where: str) -> Factor:
     kind = data.get('dist')
     if not isinstance(kind, str) or kind not in _FACTOR_KEYS:
         raise ParameterError(f'{where}: dist must be one of {", ".join(_FACTOR_KEYS)}')
-    _unknown(where, data, _FACTOR_KEYS[kind])
+    check_keys(where, data, _FACTOR_KEYS[kind])
     if kind == 'values':
         raw = data.get('values')
         if not isinstance(raw, Sequence) or isinstance(raw, str) or not raw:
@@ -451,7 +453,7 @@ def load_campaign(path: str | Path, samples: int | None = None) -> Campaign:
         raise ConfigError(f'{path}: the only top-level key must be `campaign:`')
     data = section(doc, 'campaign', path)
     where = str(path)
-    _unknown(where, data, _TOP_KEYS)
+    check_keys(where, data, _TOP_KEYS)
     for key in ('name', 'description'):
         if not isinstance(data.get(key, ''), str):
             raise ParameterError(f'{where}: campaign.{key} must be a string')
@@ -463,25 +465,25 @@ def load_campaign(path: str | Path, samples: int | None = None) -> Campaign:
     controllers = _controllers(data.get('controllers', list(VARIANTS)), where)
 
     sampling = section(data, 'sampling', where)
-    _unknown(f'{where}: sampling', sampling, _SAMPLING_KEYS)
+    check_keys(f'{where}: sampling', sampling, _SAMPLING_KEYS)
     method = sampling.get('method', 'lhs')
     if method not in METHODS:
         raise ParameterError(f'{where}: sampling.method must be one of {", ".join(METHODS)}')
-    n = _integer(f'{where}: sampling.samples', sampling.get('samples', 100), 1)
-    levels = _integer(f'{where}: sampling.levels', sampling.get('levels', 5), 2)
-    seed = _integer(f'{where}: sampling.seed', sampling.get('seed', 0), 0)
+    n = integer_value(f'{where}: sampling.samples', sampling.get('samples', 100), 1)
+    levels = integer_value(f'{where}: sampling.levels', sampling.get('levels', 5), 2)
+    seed = integer_value(f'{where}: sampling.seed', sampling.get('seed', 0), 0)
     if samples is not None:
         if method == 'oat':
-            levels = _integer('--samples (the levels of each factor)', samples, 2)
+            levels = integer_value('--samples (the levels of each factor)', samples, 2)
         else:
-            n = _integer('--samples', samples, 1)
+            n = integer_value('--samples', samples, 1)
     if method == 'sobol' and n & (n - 1):
         raise ParameterError(
             f'{where}: Sobol draws need a power-of-two sample count (their balance), got {n}'
         )
 
     outcome = section(data, 'outcome', where)
-    _unknown(f'{where}: outcome', outcome, _OUTCOME_KEYS)
+    check_keys(f'{where}: outcome', outcome, _OUTCOME_KEYS)
     bound = _number(f'{where}: outcome.divergence_bound', outcome.get('divergence_bound', 0.5))
     if not (math.isfinite(bound) and bound > 0.0):
         raise ParameterError(f'{where}: outcome.divergence_bound must be > 0 [rad], got {bound}')
