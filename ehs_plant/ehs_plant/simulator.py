@@ -250,8 +250,12 @@ def _integrate_held(
         t_sub = t0 + i * h_nominal
         arg = Ps - sgn * x3 * inv_c
         lam = c3 + stiff_gain / sqrt(arg if arg > floor else floor)
-        m = 1 if lam * h_nominal <= _STIFF_LIMIT else math.ceil(lam * h_nominal / _STIFF_LIMIT)
-        if m > _MAX_SPLIT:
+        ratio = lam * h_nominal / _STIFF_LIMIT  # compared as a float: no integer overflow
+        if lam * h_nominal <= _STIFF_LIMIT:
+            m = 1
+        elif ratio < _MAX_SPLIT:
+            m = math.ceil(ratio)
+        else:  # also a non-finite λ (a state that diverged): the most pieces
             m = _MAX_SPLIT
         h = h_nominal / m
         h2 = 0.5 * h
@@ -443,7 +447,7 @@ class PlantSimulator:
         """Sensor readings at the current time (quantised encoder, noisy pressures)."""
         cfg = self.config
         theta = self.x[0]
-        if cfg.encoder_resolution > 0.0:
+        if cfg.encoder_resolution > 0.0 and math.isfinite(theta):  # a diverged state stays NaN/inf
             theta = round(theta / cfg.encoder_resolution) * cfg.encoder_resolution
         p_a, p_b = chamber_pressures(self.x[2] / self.params.x3_per_pa, self.params)
         if cfg.pressure_noise_std > 0.0:

@@ -63,12 +63,14 @@ def _agree(batch: RunResult, scalar: RunResult, what: str) -> float:
     assert batch.engine == 'batch', (what, batch.why_scalar)
     assert batch.outcome.outcome == scalar.outcome.outcome, what
     assert batch.outcome.diverged_at == scalar.outcome.diverged_at, what
-    if scalar.outcome.diverged:
-        return 0.0
     assert batch.counters == scalar.counters, what
     assert batch.diagnostics == scalar.diagnostics, what
     assert batch.extra == scalar.extra, what
     assert batch.outcome.max_abs_eps1 == scalar.outcome.max_abs_eps1, what
+    assert set(batch.metrics) == set(METRIC_KEYS)
+    if scalar.outcome.diverged:
+        assert all(math.isnan(batch.metrics[k]) for k in METRIC_KEYS), what
+        return 0.0
     for key in MAXIMA:
         assert batch.metrics[key] == scalar.metrics[key], (what, key)
     worst = 0.0
@@ -76,7 +78,6 @@ def _agree(batch: RunResult, scalar: RunResult, what: str) -> float:
         assert math.isfinite(scalar.metrics[key]), (what, key)
         worst = max(worst, _relative(batch.metrics[key], scalar.metrics[key]))
     assert worst < 1e-12, what
-    assert set(batch.metrics) == set(METRIC_KEYS)
     return worst
 
 
@@ -89,14 +90,26 @@ def test_batch_equals_scalar_on_every_draw(controller: str) -> None:
         _agree(result, scalar, f'{controller} draw {i} ({scenario.name})')
 
 
-def test_a_diverging_run_diverges_in_both_at_the_same_sample() -> None:
-    """The paper's gains at T = 2 ms: the proposed controller diverges (issue 24's finding)."""
-    scenario = _short('case2', 3.0, period=2.0e-3)
-    scalar = scalar_result(run_offline(scenario, 'proposed'), 'proposed', 0.5)
+@pytest.mark.parametrize(
+    ('bound', 'plant'),
+    [
+        (0.5, PlantConfig()),
+        (1e200, PlantConfig()),  # on for as long as |ε1| stays below 1e200 rad
+        (1e200, PlantConfig(encoder_resolution=1.5e-4)),
+    ],
+)
+def test_a_diverging_run_diverges_in_both_at_the_same_sample(
+    bound: float, plant: PlantConfig
+) -> None:
+    """The paper's gains at T = 2 ms: the proposed controller diverges (docs/tuning.md). Both
+    engines say so at the same sample, with the same counters and the same max |ε1|, also
+    while the command grows beyond 1e19 V (the stiffness guard at its most pieces) and the
+    error beyond 1e100 rad."""
+    scenario = _short('case2', 3.0, period=2.0e-3, plant=plant)
+    scalar = scalar_result(run_offline(scenario, 'proposed'), 'proposed', bound)
     assert scalar.outcome.diverged
-    (batch,) = run_runs([scenario], 'proposed', [0.5])
-    _agree(batch, scalar, 'proposed at 2 ms')
-    assert all(math.isnan(batch.metrics[k]) for k in METRIC_KEYS)
+    (batch,) = run_runs([scenario], 'proposed', [bound])
+    _agree(batch, scalar, f'proposed at 2 ms, bound {bound}')
 
 
 def test_what_the_kernel_cannot_run_falls_back_and_says_so() -> None:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import random
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -78,3 +79,41 @@ def test_pressure_noise_and_spool_fall_back():
         bp.pack_plant(PlantSimulator(load_model(), config=PlantConfig(pressure_noise_std=1e4)))
     with pytest.raises(NotImplementedError, match='spool'):
         bp.pack_plant(PlantSimulator(load_model(), valve=ValveTruth(bandwidth=200.0)))
+
+
+def _lanes(plants: list[PlantSimulator], commands: list[list[float]], dt: float) -> None:
+    """plant_step_lanes on every plant at once against plant_step on each alone: equal bits,
+    a lane switched off mid-run left untouched."""
+    p = np.stack([bp.pack_plant(pl) for pl in plants])
+    together = np.zeros((len(plants), bp.STATE_SIZE))
+    apart = np.zeros((len(plants), bp.STATE_SIZE))
+    active = np.ones(len(plants), dtype=np.bool_)
+    applied = np.zeros(len(plants))
+    for k in range(len(commands[0])):
+        if k == len(commands[0]) // 2:
+            active[0] = False  # a lane that ended (diverged) is left as it was
+        u = np.array([c[k] for c in commands])
+        bp.plant_step_lanes(p, together, u, dt, active, applied)
+        for j in range(len(plants)):
+            if active[j]:
+                assert applied[j] == bp.plant_step(p[j], apart[j], u[j], dt), (k, j)
+        assert np.array_equal(together, apart), k
+
+
+def test_lanes_in_lockstep_are_each_plant_alone() -> None:
+    model = load_model()
+    deviated = model.with_overrides({'J': 0.25, 'beta_e': 4.2e8})
+    other_w = replace(PAPER_DISTURBANCE, d1_frequency=3.0)
+    sat = PlantConfig(valve_limit=1.5, encoder_resolution=1.5e-4)
+    shared = [
+        PlantSimulator(model, PAPER_DISTURBANCE),
+        PlantSimulator(deviated, PAPER_DISTURBANCE, sat, ValveTruth(null_offset=0.15)),
+        PlantSimulator(model, replace(PAPER_DISTURBANCE, d1_amplitude=900.0)),
+    ]
+    stiff = [300.0 * (1 if (k // 50) % 2 else -1) for k in range(600)]
+    commands = [_commands(600, 4, 2.0), _commands(600, 5, 2.0), stiff]
+    _lanes(shared, commands, 1e-3)  # one sine for all, a lane split by the guard
+    mixed = [*shared, PlantSimulator(model, other_w), PlantSimulator(model)]
+    _lanes(mixed, [*commands, _commands(600, 6, 2.0), _commands(600, 7, 1.0)], 2e-3)
+    coarse = PlantSimulator(model, PAPER_DISTURBANCE, PlantConfig(substeps=7))
+    _lanes([*shared, coarse], [*commands, _commands(600, 8, 2.0)], 1e-3)  # other sub-steps

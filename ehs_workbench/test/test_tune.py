@@ -11,6 +11,7 @@ a box's corners map to its bounds.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 from pathlib import Path
@@ -44,7 +45,7 @@ SCENARIO = {
 
 
 def _tune_doc(**changes: object) -> dict:
-    doc = {
+    doc: dict = {
         'name': 'small',
         'scenario': 'short.yaml',
         'controller': 'proposed',
@@ -61,11 +62,23 @@ def _tune_doc(**changes: object) -> dict:
         },
     }
     doc.update(changes)
+    if doc['scenario'] == 'cap':
+        doc['scenario'] = 'cap.yaml'
     return {'tune': doc}
+
+
+def _sobol() -> dict:
+    return {
+        'sampling': {'method': 'sobol', 'samples': 4, 'seed': 5},
+        'factors': {'J': {'dist': 'uniform', 'percent': 10}},
+    }
 
 
 def _write(folder: Path, doc: dict) -> Path:
     (folder / 'short.yaml').write_text(yaml.safe_dump(SCENARIO))
+    capability = yaml.safe_load(yaml.safe_dump(SCENARIO))
+    capability['scenario']['planner'] = {'bounds': 'capability'}
+    (folder / 'cap.yaml').write_text(yaml.safe_dump(capability))
     path = folder / 'small.yaml'
     path.write_text(yaml.safe_dump(doc))
     return path
@@ -111,6 +124,17 @@ def test_the_score_puts_every_feasible_candidate_first() -> None:
         ({'held_out': {'samples': 4, 'seed': 5}}, 'must differ'),
         ({'objective': {'metric': 'rms'}}, 'objective.metric'),
         ({'colour': 'blue'}, 'unknown key'),
+        ({'controller': ['proposed']}, 'unknown controller'),
+        ({'draws': {**_sobol(), 'sampling': {'method': 'sobol', 'samples': 3}}}, 'power-of-two'),
+        ({'held_out': {'samples': 30, 'seed': 6}, 'draws': _sobol()}, 'power-of-two'),
+        (
+            {'draws': {**_tune_doc()['tune']['draws'], 'outcome': {'divergence_bound': 0.0}}},
+            'divergence_bound',
+        ),
+        (
+            {'parameters': {'planner.a_limit': {'low': 5.0, 'high': 80.0}}, 'scenario': 'cap'},
+            'the cores refuse',
+        ),
     ],
 )
 def test_a_bad_tuning_file_is_one_line_and_exit_2(
@@ -124,6 +148,19 @@ def test_a_bad_tuning_file_is_one_line_and_exit_2(
     assert len(err) == 1
     assert err[0].startswith('ehs_tune: error:')
     assert words in err[0]
+
+
+def test_a_budget_below_the_first_generations_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = _write(tmp_path, _tune_doc())
+    for method in ('de', 'cma'):
+        if method == 'cma' and importlib.util.find_spec('cma') is None:
+            continue
+        out = tmp_path / method
+        argv = [str(path), '--out', str(out), '--budget', '3', '--optimiser', method]
+        assert main([*argv, '--workers', '1', '--no-progress']) == 2
+        assert 'too small' in capsys.readouterr().err
 
 
 def _report(folder: Path) -> dict:

@@ -5,9 +5,12 @@
 Each run is :func:`ehs_workbench.offline.run_offline`'s loop, sample for sample in the same
 order (docs/interfaces.md): measure, estimator (reset at sample 0, then stepped with the
 command applied over the last period), the tracked trajectory (shared by the batch:
-:mod:`ehs_workbench.batch.inputs`), the controller, the plant's step. Nothing per sample is
-kept: the paper's metrics (eqs 61-63) and the outcome of :mod:`ehs_workbench.metrics` are
-accumulated as the run goes, so memory does not grow with the duration.
+:mod:`ehs_workbench.batch.inputs`), the controller, the plant's step. :data:`LANES` runs go
+through each sample together (the plant's step of all of them at once:
+:func:`~ehs_workbench.batch.plant.plant_step_lanes`), which changes no run's arithmetic.
+Nothing per sample is kept: the paper's metrics (eqs 61-63) and the outcome of
+:mod:`ehs_workbench.metrics` are accumulated as the run goes, so memory does not grow with the
+duration.
 
 A run whose estimator would be handed a non-finite measurement (the scalar loop's
 ``ValueError``) stops there, ``diverged`` at that sample, as the scalar loop's NaN rows are.
@@ -24,7 +27,7 @@ from ehs_workbench.batch import controller as bc
 from ehs_workbench.batch import observers as bo
 from ehs_workbench.batch import plant as bp
 
-__all__ = ['OUT_SIZE', 'run_kernel']
+__all__ = ['LANES', 'OUT_SIZE', 'run_kernel']
 
 # The output row of a run. The first nine are METRIC_KEYS in order.
 O_ME, O_MU, O_SIGMA, O_ME_RAW, O_MU_RAW, O_SIGMA_RAW = 0, 1, 2, 3, 4, 5
@@ -44,8 +47,119 @@ def _finish_stats(count: int, peak: float, mean: float, m2: float) -> tuple[floa
     return peak, mean, math.sqrt(m2 / count)
 
 
+#: Runs stepped together through each sample (the plant's RK4 loop in lockstep:
+#: ``bench/bench_plant_lanes.py``).
+LANES = 8
+
+# Per-run accumulators of the outcome and the streamed metrics.
+A_DIVERGED_AT, A_MAX_EPS, A_NONFINITE, A_FUNNEL_MAX, A_PEAK_U, A_PAST = 0, 1, 2, 3, 4, 5
+A_COUNT, A_PEAK0, A_MEAN0, A_M20, A_PEAK1, A_MEAN1, A_M21, A_SAMPLES = 6, 7, 8, 9, 10, 11, 12, 13
+ACC_SIZE = 14
+
+
 @njit(cache=True)
-def _run_one(
+def _new_accumulators(lanes: int) -> np.ndarray:  # pragma: no cover - compiled
+    acc = np.zeros((lanes, ACC_SIZE))
+    for j in range(lanes):
+        acc[j, A_DIVERGED_AT] = math.nan
+        acc[j, A_FUNNEL_MAX] = -math.inf
+        acc[j, A_PAST] = -math.inf
+    return acc
+
+
+@njit(cache=True, inline='always')
+def _observe(
+    a: np.ndarray,
+    k: int,
+    theta: float,
+    x2: float,
+    x3: float,
+    u: float,
+    u_applied: float,
+    t: np.ndarray,
+    x1d: np.ndarray,
+    r: np.ndarray,
+    rho: np.ndarray,
+    in_window: np.ndarray,
+    overshoot: tuple[int, float, float],
+    bound: float,
+) -> None:  # pragma: no cover - compiled
+    """One sample into a run's accumulators: ``run_outcome``'s rule and the metrics."""
+    os_from, os_sign, os_final = overshoot
+    eps = abs(theta - x1d[k])
+    finite = (
+        math.isfinite(theta)
+        and math.isfinite(x2)
+        and math.isfinite(x3)
+        and math.isfinite(u)
+        and math.isfinite(u_applied)
+    )
+    if not finite:
+        a[A_NONFINITE] = 1.0
+    if (not finite or eps > bound) and math.isnan(a[A_DIVERGED_AT]):
+        a[A_DIVERGED_AT] = t[k]
+    if eps > a[A_MAX_EPS]:
+        a[A_MAX_EPS] = eps
+    ratio = eps / rho[k]
+    if ratio > a[A_FUNNEL_MAX]:
+        a[A_FUNNEL_MAX] = ratio
+    if abs(u) > a[A_PEAK_U]:
+        a[A_PEAK_U] = abs(u)
+    if 0 <= os_from <= k:
+        v = os_sign * (theta - os_final)
+        if v > a[A_PAST]:
+            a[A_PAST] = v
+    if in_window[k]:
+        count = a[A_COUNT] + 1.0
+        a[A_COUNT] = count
+        raw = abs(theta - r[k])
+        a[A_PEAK0] = max(a[A_PEAK0], eps)
+        a[A_PEAK1] = max(a[A_PEAK1], raw)
+        delta0 = eps - a[A_MEAN0]
+        a[A_MEAN0] += delta0 / count
+        a[A_M20] += delta0 * (eps - a[A_MEAN0])
+        delta1 = raw - a[A_MEAN1]
+        a[A_MEAN1] += delta1 / count
+        a[A_M21] += delta1 * (raw - a[A_MEAN1])
+
+
+@njit(cache=True)
+def _finish(
+    a: np.ndarray,
+    ps: np.ndarray,
+    cs: np.ndarray,
+    es: np.ndarray,
+    kind: int,
+    os_from: int,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """A run's output row (``O_*``) from its accumulators and its cores' counters."""
+    count = int(a[A_COUNT])
+    out[O_ME], out[O_MU], out[O_SIGMA] = _finish_stats(count, a[A_PEAK0], a[A_MEAN0], a[A_M20])
+    out[O_ME_RAW], out[O_MU_RAW], out[O_SIGMA_RAW] = _finish_stats(
+        count, a[A_PEAK1], a[A_MEAN1], a[A_M21]
+    )
+    out[O_FUNNEL_MAX_RATIO] = a[A_FUNNEL_MAX]
+    out[O_PEAK_U] = a[A_PEAK_U]
+    out[O_OVERSHOOT] = max(0.0, a[A_PAST]) if os_from >= 0 else 0.0
+    out[O_MAX_ABS_EPS1] = math.inf if a[A_NONFINITE] else a[A_MAX_EPS]
+    out[O_DIVERGED_AT] = a[A_DIVERGED_AT]
+    out[O_SAMPLES_RUN] = a[A_SAMPLES]
+    out[O_PLANT_CLAMPS] = ps[bp.S_CLAMPS]
+    out[O_SATURATIONS] = ps[bp.S_SATURATIONS]
+    out[O_REJECTED] = ps[bp.S_REJECTED]
+    out[O_FUNNEL_VIOLATIONS] = cs[bc.S_FUNNEL_VIOLATIONS]
+    out[O_FUNNEL_RESTARTS] = cs[bc.S_FUNNEL_RESTARTS]
+    out[O_NONFINITE] = cs[bc.S_NONFINITE_OUTPUTS]
+    out[O_INVALID] = cs[bc.S_INVALID_INPUTS]
+    out[O_OUTPUT_CLAMPS] = cs[bc.S_OUTPUT_CLAMPS]
+    out[O_G3_CLAMPS] = cs[bc.S_G3_CLAMPS]
+    out[O_MAX_RATIO] = cs[bc.S_MAX_FUNNEL_RATIO]
+    out[O_EST_CLAMPS] = bo.estimator_clamps(kind, es)
+
+
+@njit(cache=True)
+def _run_lanes(
     kind: int,
     x3_measured: bool,
     dt: float,
@@ -59,100 +173,64 @@ def _run_one(
     pp: np.ndarray,
     ep: np.ndarray,
     cp: np.ndarray,
-    nominal_x3_per_pa: float,
-    bound: float,
+    nominal_x3_per_pa: np.ndarray,
+    bound: np.ndarray,
     out: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
-    """One run into ``out`` (see the ``O_*`` indices)."""
-    ps = np.zeros(bp.STATE_SIZE)
-    es = np.zeros(bo.STATE_SIZE)
-    cs = np.zeros(bc.STATE_SIZE)
-    bp.plant_reset(ps)
-    bc.controller_reset(cp, cs)
-    os_from, os_sign, os_final = overshoot
-    n = t.size
-    u_applied = 0.0
-    diverged_at = math.nan
-    max_eps = 0.0
-    nonfinite = False
-    funnel_max = -math.inf
-    peak_u = 0.0
-    past = -math.inf
-    # Streamed |ε1| against the tracked (0) and the raw (1) reference, inside the windows.
-    count = 0
-    peak0 = mean0 = m20 = peak1 = mean1 = m21 = 0.0
-    k = 0
-    while k < n:
-        theta, p_a, p_b = bp.plant_measure(pp, ps)
-        x3m = nominal_x3_per_pa * (p_a - p_b)  # ehs_runtime.model.x3_from_pressures
-        if k == 0:
-            x2h, d1h, x3h, d2h = bo.estimator_reset(kind, ep, es, theta, x3m)
-        elif math.isfinite(theta) and math.isfinite(x3m) and math.isfinite(u_applied):
-            x2h, d1h, x3h, d2h = bo.estimator_step(kind, ep, es, theta, x3m, u_applied, dt)
-        else:  # the scalar loop's ValueError: the rest of the run is NaN
-            nonfinite = True
-            if math.isnan(diverged_at):
-                diverged_at = t[k]
+    """The runs of the rows of ``pp``, ``ep``, ``cp`` together, sample by sample, into
+    ``out``: each run is ``run_offline``'s loop (see the module docstring)."""
+    lanes = pp.shape[0]
+    ps = np.zeros((lanes, bp.STATE_SIZE))
+    es = np.zeros((lanes, bo.STATE_SIZE))
+    cs = np.zeros((lanes, bc.STATE_SIZE))
+    acc = _new_accumulators(lanes)
+    active = np.ones(lanes, dtype=np.bool_)
+    u = np.zeros(lanes)
+    u_applied = np.zeros(lanes)
+    truth = np.zeros((lanes, 3))
+    for j in range(lanes):
+        bp.plant_reset(ps[j])
+        bc.controller_reset(cp[j], cs[j])
+    left = lanes
+    for k in range(t.size):
+        for j in range(lanes):
+            if not active[j]:
+                continue
+            theta, p_a, p_b = bp.plant_measure(pp[j], ps[j])
+            x3m = nominal_x3_per_pa[j] * (p_a - p_b)  # ehs_runtime.model.x3_from_pressures
+            if k == 0:
+                x2h, d1h, x3h, d2h = bo.estimator_reset(kind, ep[j], es[j], theta, x3m)
+            elif math.isfinite(theta) and math.isfinite(x3m) and math.isfinite(u_applied[j]):
+                x2h, d1h, x3h, d2h = bo.estimator_step(
+                    kind, ep[j], es[j], theta, x3m, u_applied[j], dt
+                )
+            else:  # the scalar loop's ValueError: the rest of the run is NaN
+                a = acc[j]
+                a[A_NONFINITE] = 1.0
+                if math.isnan(a[A_DIVERGED_AT]):
+                    a[A_DIVERGED_AT] = t[k]
+                a[A_SAMPLES] = k
+                active[j] = False
+                left -= 1
+                continue
+            x3_used = x3m if x3_measured else x3h
+            u[j] = bc.controller_step(
+                cp[j], cs[j], t[k], x1d[k], x1d_dot[k], theta, x2h, x3_used, d1h, d2h, dt
+            )
+            truth[j, 0], truth[j, 1], truth[j, 2] = theta, ps[j, bp.S_X2], ps[j, bp.S_X3]
+        if left == 0:
             break
-        x3_used = x3m if x3_measured else x3h
-        u = bc.controller_step(cp, cs, t[k], x1d[k], x1d_dot[k], theta, x2h, x3_used, d1h, d2h, dt)
-        x2, x3 = ps[bp.S_X2], ps[bp.S_X3]
-        u_applied = bp.plant_step(pp, ps, u, dt)
-        # The outcome (ehs_workbench.metrics.run_outcome) and the metrics of this sample.
-        eps = abs(theta - x1d[k])
-        finite = (
-            math.isfinite(theta)
-            and math.isfinite(x2)
-            and math.isfinite(x3)
-            and math.isfinite(u)
-            and math.isfinite(u_applied)
-        )
-        if not finite:
-            nonfinite = True
-        if (not finite or eps > bound) and math.isnan(diverged_at):
-            diverged_at = t[k]
-        if eps > max_eps:
-            max_eps = eps
-        ratio = eps / rho[k]
-        if ratio > funnel_max:
-            funnel_max = ratio
-        if abs(u) > peak_u:
-            peak_u = abs(u)
-        if 0 <= os_from <= k:
-            v = os_sign * (theta - os_final)
-            if v > past:
-                past = v
-        if in_window[k]:
-            count += 1
-            raw = abs(theta - r[k])
-            peak0 = max(peak0, eps)
-            peak1 = max(peak1, raw)
-            delta0 = eps - mean0
-            mean0 += delta0 / count
-            m20 += delta0 * (eps - mean0)
-            delta1 = raw - mean1
-            mean1 += delta1 / count
-            m21 += delta1 * (raw - mean1)
-        k += 1
-    out[O_ME], out[O_MU], out[O_SIGMA] = _finish_stats(count, peak0, mean0, m20)
-    out[O_ME_RAW], out[O_MU_RAW], out[O_SIGMA_RAW] = _finish_stats(count, peak1, mean1, m21)
-    out[O_FUNNEL_MAX_RATIO] = funnel_max
-    out[O_PEAK_U] = peak_u
-    out[O_OVERSHOOT] = max(0.0, past) if os_from >= 0 else 0.0
-    out[O_MAX_ABS_EPS1] = math.inf if nonfinite else max_eps
-    out[O_DIVERGED_AT] = diverged_at
-    out[O_SAMPLES_RUN] = k
-    out[O_PLANT_CLAMPS] = ps[bp.S_CLAMPS]
-    out[O_SATURATIONS] = ps[bp.S_SATURATIONS]
-    out[O_REJECTED] = ps[bp.S_REJECTED]
-    out[O_FUNNEL_VIOLATIONS] = cs[bc.S_FUNNEL_VIOLATIONS]
-    out[O_FUNNEL_RESTARTS] = cs[bc.S_FUNNEL_RESTARTS]
-    out[O_NONFINITE] = cs[bc.S_NONFINITE_OUTPUTS]
-    out[O_INVALID] = cs[bc.S_INVALID_INPUTS]
-    out[O_OUTPUT_CLAMPS] = cs[bc.S_OUTPUT_CLAMPS]
-    out[O_G3_CLAMPS] = cs[bc.S_G3_CLAMPS]
-    out[O_MAX_RATIO] = cs[bc.S_MAX_FUNNEL_RATIO]
-    out[O_EST_CLAMPS] = bo.estimator_clamps(kind, es)
+        bp.plant_step_lanes(pp, ps, u, dt, active, u_applied)
+        for j in range(lanes):
+            if active[j]:
+                _observe(
+                    acc[j], k, truth[j, 0], truth[j, 1], truth[j, 2], u[j], u_applied[j],
+                    t, x1d, r, rho, in_window, overshoot, bound[j],
+                )  # fmt: skip
+    for j in range(lanes):
+        if active[j]:
+            acc[j, A_SAMPLES] = t.size
+        _finish(acc[j], ps[j], cs[j], es[j], kind, overshoot[0], out[j])
 
 
 @njit(cache=True)
@@ -175,12 +253,14 @@ def run_kernel(
 ) -> np.ndarray:  # pragma: no cover - compiled
     """Every run of a batch: row ``i`` of the ``plant``, ``estimator`` and ``controller``
     parameter matrices, ``nominal_x3_per_pa`` and ``bound`` is run ``i``; returns the
-    ``(runs, OUT_SIZE)`` outputs."""
+    ``(runs, OUT_SIZE)`` outputs. The runs go :data:`LANES` at a time."""
     runs = plant.shape[0]
     out = np.empty((runs, OUT_SIZE))
-    for i in range(runs):
-        _run_one(
+    for i in range(0, runs, LANES):
+        e = min(runs, i + LANES)
+        _run_lanes(
             kind, x3_measured, dt, t, x1d, x1d_dot, r, rho, in_window, overshoot,
-            plant[i], estimator[i], controller[i], nominal_x3_per_pa[i], bound[i], out[i],
+            plant[i:e], estimator[i:e], controller[i:e], nominal_x3_per_pa[i:e], bound[i:e],
+            out[i:e],
         )  # fmt: skip
     return out

@@ -98,8 +98,8 @@ def plant_measure(p: np.ndarray, s: np.ndarray) -> tuple[float, float, float]:  
     """``(θ, p_a, p_b)``: the quantised encoder and the chamber pressures."""
     theta = s[S_X1]
     res = p[P_RESOLUTION]
-    if res > 0.0:
-        theta = round(theta / res) * res
+    if res > 0.0 and math.isfinite(theta):
+        theta = np.rint(theta / res) * res  # half to even, as round(); no int64 on the way
     load = s[S_X3] / p[P_X3_PER_PA]
     ps = p[P_PS]
     return theta, 0.5 * (ps + load), 0.5 * (ps - load)
@@ -147,8 +147,12 @@ def plant_step(p: np.ndarray, s: np.ndarray, u: float, dt: float) -> float:  # p
         t_sub = t0 + i * h_nominal
         arg = ps - sgn * x3 * inv_c
         lam = c3 + stiff_gain / math.sqrt(arg if arg > floor else floor)
-        m = 1 if lam * h_nominal <= _STIFF_LIMIT else math.ceil(lam * h_nominal / _STIFF_LIMIT)
-        if m > _MAX_SPLIT:
+        ratio = lam * h_nominal / _STIFF_LIMIT  # compared as a float: no integer overflow
+        if lam * h_nominal <= _STIFF_LIMIT:
+            m = 1
+        elif ratio < _MAX_SPLIT:
+            m = math.ceil(ratio)
+        else:  # also a non-finite λ (a state that diverged): the most pieces
             m = _MAX_SPLIT
         h = h_nominal / m
         h2 = 0.5 * h
@@ -211,3 +215,163 @@ def plant_step(p: np.ndarray, s: np.ndarray, u: float, dt: float) -> float:  # p
     s[S_T] = t0 + dt
     s[S_CLAMPS] += clamps
     return u_applied
+
+
+@njit(cache=True)
+def _shared_sines(p: np.ndarray, active: np.ndarray) -> bool:  # pragma: no cover - compiled
+    """Whether every active lane has its disturbance on with ``w1 == w2`` and the same ``w1``
+    (then one sine per time serves them all, to the bit)."""
+    w = math.nan
+    for j in range(p.shape[0]):
+        if not active[j]:
+            continue
+        q = p[j]
+        if q[P_DIST_ON] == 0.0 or q[P_W1] != q[P_W2] or (w == w and q[P_W1] != w):
+            return False
+        w = q[P_W1]
+    return w == w
+
+
+@njit(cache=True)
+def plant_step_lanes(
+    p: np.ndarray, s: np.ndarray, u: np.ndarray, dt: float, active: np.ndarray, out: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """:func:`plant_step` of every active lane (row of ``p``, ``s``; its command in ``u``,
+    the applied one into ``out``), the lanes stepped together through each sub-step.
+
+    Every lane's arithmetic is :func:`plant_step`'s, in its order, so each lane's state is the
+    one :func:`plant_step` gives, to the bit; only the disturbance's sines are shared when
+    :func:`_shared_sines` (they depend on t alone, and every lane's t is the same). A lane
+    whose sub-step the stiffness guard splits runs its pieces on its own; lanes of different
+    sub-step counts are stepped one after the other by :func:`plant_step`.
+    """
+    lanes = p.shape[0]
+    first = 0
+    while first < lanes and not active[first]:
+        first += 1
+    if first == lanes:
+        return
+    n = int(p[first, P_SUBSTEPS])
+    for j in range(lanes):
+        if active[j] and p[j, P_SUBSTEPS] != n:  # other sub-steps: no common grid
+            for i in range(lanes):
+                if active[i]:
+                    out[i] = plant_step(p[i], s[i], u[i], dt)
+            return
+    shared = _shared_sines(p, active)
+    h_nominal = dt / n
+    t0 = s[first, S_T]
+    w = p[first, P_W1]
+    for j in range(lanes):
+        if active[j]:
+            out[j] = _applied(p[j], s[j], u[j])
+    for i in range(n):
+        t_sub = t0 + i * h_nominal
+        if shared:
+            sa = math.sin(w * t_sub)
+            sm = math.sin(w * (t_sub + 0.5 * h_nominal))
+            se = math.sin(w * (t_sub + h_nominal))
+        else:
+            sa = sm = se = 0.0
+        for j in range(lanes):
+            if active[j]:
+                _lane_substep(p[j], s[j], out[j], t_sub, h_nominal, shared, sa, sm, se)
+    for j in range(lanes):
+        if active[j]:
+            s[j, S_T] = t0 + dt
+
+
+@njit(cache=True, inline='always')
+def _lane_substep(
+    p: np.ndarray,
+    s: np.ndarray,
+    u_applied: float,
+    t_sub: float,
+    h_nominal: float,
+    shared: bool,
+    sa: float,
+    sm: float,
+    se: float,
+) -> None:  # pragma: no cover - compiled
+    """One sub-step of one lane: ``plant_step``'s loop body, the shared sines when unsplit."""
+    spool = u_applied - p[P_NULL]
+    bj, afj, fg = p[P_BJ], p[P_AFJ], p[P_FG]
+    c2, c3, g3_gain, inv_c, ps, floor = p[P_C2], p[P_C3], p[P_G3], p[P_INV_C], p[P_PS], p[P_FLOOR]
+    gu = g3_gain * spool
+    stiff_gain = 0.5 * abs(gu) * inv_c
+    sgn = 1.0 if spool >= 0.0 else -1.0
+    on = p[P_DIST_ON] != 0.0
+    a1, w1, a2, w2 = p[P_A1], p[P_W1], p[P_A2], p[P_W2]
+    same_w = on and w1 == w2
+    x1, x2, x3 = s[S_X1], s[S_X2], s[S_X3]
+    clamps = 0
+    arg = ps - sgn * x3 * inv_c
+    lam = c3 + stiff_gain / math.sqrt(arg if arg > floor else floor)
+    ratio = lam * h_nominal / _STIFF_LIMIT
+    if lam * h_nominal <= _STIFF_LIMIT:
+        m = 1
+    elif ratio < _MAX_SPLIT:
+        m = math.ceil(ratio)
+    else:
+        m = _MAX_SPLIT
+    h = h_nominal / m
+    h2 = 0.5 * h
+    h6 = h / 6.0
+    for j in range(m):
+        t = t_sub + j * h
+        if shared and m == 1:
+            d1a, d2a, d1m, d2m, d1e, d2e = a1 * sa, a2 * sa, a1 * sm, a2 * sm, a1 * se, a2 * se
+        elif same_w:
+            ya, ym, ye = math.sin(w1 * t), math.sin(w1 * (t + h2)), math.sin(w1 * (t + h))
+            d1a, d2a, d1m, d2m, d1e, d2e = a1 * ya, a2 * ya, a1 * ym, a2 * ym, a1 * ye, a2 * ye
+        elif on:
+            d1a, d2a = a1 * math.sin(w1 * t), a2 * math.sin(w2 * t)
+            tm = t + h2
+            d1m, d2m = a1 * math.sin(w1 * tm), a2 * math.sin(w2 * tm)
+            te = t + h
+            d1e, d2e = a1 * math.sin(w1 * te), a2 * math.sin(w2 * te)
+        else:
+            d1a = d2a = d1m = d2m = d1e = d2e = 0.0
+        # k1
+        arg = ps - sgn * x3 * inv_c
+        if arg < floor:
+            arg = floor
+            clamps += 1
+        k1x1 = x2
+        k1x2 = x3 - bj * x2 - afj * math.tanh(fg * x2) + d1a
+        k1x3 = -c2 * x2 - c3 * x3 + gu * math.sqrt(arg) + d2a
+        # k2
+        y2 = x2 + h2 * k1x2
+        y3 = x3 + h2 * k1x3
+        arg = ps - sgn * y3 * inv_c
+        if arg < floor:
+            arg = floor
+            clamps += 1
+        k2x1 = y2
+        k2x2 = y3 - bj * y2 - afj * math.tanh(fg * y2) + d1m
+        k2x3 = -c2 * y2 - c3 * y3 + gu * math.sqrt(arg) + d2m
+        # k3
+        y2 = x2 + h2 * k2x2
+        y3 = x3 + h2 * k2x3
+        arg = ps - sgn * y3 * inv_c
+        if arg < floor:
+            arg = floor
+            clamps += 1
+        k3x1 = y2
+        k3x2 = y3 - bj * y2 - afj * math.tanh(fg * y2) + d1m
+        k3x3 = -c2 * y2 - c3 * y3 + gu * math.sqrt(arg) + d2m
+        # k4
+        y2 = x2 + h * k3x2
+        y3 = x3 + h * k3x3
+        arg = ps - sgn * y3 * inv_c
+        if arg < floor:
+            arg = floor
+            clamps += 1
+        k4x1 = y2
+        k4x2 = y3 - bj * y2 - afj * math.tanh(fg * y2) + d1e
+        k4x3 = -c2 * y2 - c3 * y3 + gu * math.sqrt(arg) + d2e
+        x1 = x1 + h6 * (k1x1 + 2.0 * k2x1 + 2.0 * k3x1 + k4x1)
+        x2 = x2 + h6 * (k1x2 + 2.0 * k2x2 + 2.0 * k3x2 + k4x2)
+        x3 = x3 + h6 * (k1x3 + 2.0 * k2x3 + 2.0 * k3x3 + k4x3)
+    s[S_X1], s[S_X2], s[S_X3] = x1, x2, x3
+    s[S_CLAMPS] += clamps

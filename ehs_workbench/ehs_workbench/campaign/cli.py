@@ -148,7 +148,7 @@ def _execute(args: argparse.Namespace, store: Any, done: set) -> int:
 
     def on_rows(rows: list[dict]) -> None:
         for row in rows:
-            engines[row.pop(ENGINE_KEY, 'scalar')] += 1
+            engines[row.pop(ENGINE_KEY, 'none')] += 1  # none: a raised or lost run
             outcomes[row['outcome']] += 1
             if row['sim_s'] == row['sim_s']:  # not NaN (a raised or lost run)
                 simulated[0] += row['sim_s']

@@ -102,7 +102,8 @@ def run_dask(
     engine: str = 'batch',
 ) -> None:
     """Run ``tasks`` on the cluster at ``address`` in batches (:func:`batches`, four per
-    worker), calling ``on_rows`` with each batch's rows as it finishes."""
+    worker), calling ``on_rows`` with each batch's rows as it finishes. A batch whose worker
+    was lost on every try runs again run by run; a single run lost so is recorded ``lost``."""
     from distributed import Client, as_completed
     from distributed.scheduler import KilledWorker
 
@@ -114,20 +115,30 @@ def run_dask(
         workers = check_cluster(client)
         if on_start is not None:
             on_start(workers)
-        by_key = {}
+        by_key: dict[str, list[RunTask]] = {}
         futures = []
         for batch in batches(tasks, workers, engine):
-            key = f'{batch[0].dask_key}-{len(batch)}-{engine}'
-            by_key[key] = batch
-            futures.append(client.submit(run_tasks, batch, engine, key=key, pure=False))
+            futures.append(_submit(client, batch, engine, by_key))
+        pending = as_completed(futures)
         try:
-            for future in as_completed(futures):
-                batch = by_key[future.key]
+            for future in pending:
+                batch = by_key.pop(future.key)
                 try:
-                    rows = future.result()
+                    on_rows(future.result())
                 except KilledWorker as exc:
-                    rows = [lost_row(t, f'worker lost on every try: {exc}') for t in batch]
-                on_rows(rows)
+                    if len(batch) > 1:  # its runs again, one by one: only the culprit is lost
+                        for task in batch:
+                            futures.append(_submit(client, [task], engine, by_key))
+                            pending.add(futures[-1])
+                    else:
+                        on_rows([lost_row(batch[0], f'worker lost on every try: {exc}')])
                 future.release()
         finally:
             client.cancel([f for f in futures if not f.done()])
+
+
+def _submit(client: Any, batch: list[RunTask], engine: str, by_key: dict[str, Any]) -> Any:
+    """Submit one batch under a key of its own (its first run, its size, the engine)."""
+    key = f'{batch[0].dask_key}-{len(batch)}-{engine}'
+    by_key[key] = batch
+    return client.submit(run_tasks, batch, engine, key=key, pure=False)

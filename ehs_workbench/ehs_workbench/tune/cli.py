@@ -10,8 +10,9 @@
 TUNE is a tuning YAML or the name of a shipped one (``retune_2ms``, ``retune_identified``;
 :mod:`ehs_workbench.tune.spec`). The search runs every candidate on the tuning draws in
 parallel (all local cores by default, or the Dask cluster at ``--scheduler``), with a
-progress bar; each candidate lands in ``DIR/evaluations.jsonl`` as it finishes, so a stopped
-tuning continues exactly with ``--resume``. Then the starting and the tuned gains run on the
+progress bar; each generation's candidates land in ``DIR/evaluations.jsonl`` as the
+generation finishes, so a stopped tuning continues exactly with ``--resume`` (the generation
+that was running, and the held-out verification, run again). Then the starting and the tuned gains run on the
 held-out draws, and ``DIR`` gets ``gains.yaml`` (for ``ehs_offline --overrides`` and
 ``ehs_launch --overrides``), ``params.yaml`` (for the nodes' ``--params-file``),
 ``report.json`` and ``figures/`` (:mod:`ehs_workbench.tune.outputs`).

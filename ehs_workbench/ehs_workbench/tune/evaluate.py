@@ -7,8 +7,11 @@ A candidate is scored by :func:`score` (minimised by the optimiser):
 - every draw holds (:mod:`ehs_workbench.tune.spec`): ``ln q`` with ``q`` the objective's
   quantile of the metric over the draws (``ln``: the optimiser sees relative changes, μ
   spans decades over a search box);
-- else :data:`INFEASIBLE` plus the fraction of draws that fail, so any candidate that holds
-  everywhere beats any that does not, and fewer failures beat more.
+- else :data:`INFEASIBLE` plus, per failed draw, 1/2 (it ran to the end but left the funnel
+  or the valve's range) up to 1 (it diverged at once) divided by the draws: any candidate that
+  holds everywhere beats any that does not, fewer failures beat more, and of runs that
+  diverge the later ones score better, so a search that starts where everything diverges
+  (the paper's gains at 2 ms) still sees which way to go.
 """
 
 from __future__ import annotations
@@ -51,11 +54,20 @@ def holds(result: RunResult, peak_u: float) -> bool:
     return result.outcome.outcome == 'ok' and result.metrics['peak_u'] <= peak_u
 
 
-def score(objective: float, held: int, draws: int) -> float:
-    """The minimised score (see the module docstring)."""
+def score(objective: float, held: int, draws: int, failure: float | None = None) -> float:
+    """The minimised score (see the module docstring); ``failure``: the failed draws' summed
+    penalties in [1/2, 1] each (default: 1 each)."""
     if held < draws or not math.isfinite(objective) or objective <= 0.0:
-        return INFEASIBLE + (draws - held) / draws
+        return INFEASIBLE + (draws - held if failure is None else failure) / draws
     return math.log(objective)
+
+
+def _failure(result: RunResult, duration: float) -> float:
+    """A failed run's penalty: 1/2 if it ran to the end, up to 1 if it diverged at once."""
+    at = result.outcome.diverged_at
+    if at is None or not duration > 0.0:
+        return 0.5
+    return 1.0 - 0.5 * min(1.0, max(0.0, at / duration))
 
 
 def run_draws(
@@ -74,13 +86,15 @@ def evaluate(
     """Run the candidate ``values`` on ``draws`` and score it."""
     try:
         results = run_draws(spec, values, draws, seed)
-    except ValueError:  # the cores refuse the values (a ParameterError is a ValueError)
+    except (ValueError, ArithmeticError):  # the cores refuse the values, or a run overflows
         return Evaluation(dict(values), INFEASIBLE + 1.0, math.nan, 0, len(draws), ())
     ok = [holds(r, spec.peak_u) for r in results]
     held = sum(ok)
     metric = np.array([r.metrics[spec.metric] for r in results])
     objective = float(np.quantile(metric, spec.quantile)) if held == len(results) else math.nan
+    duration = spec.scenario.duration
+    failure = sum(_failure(r, duration) for r, good in zip(results, ok, strict=True) if not good)
     return Evaluation(
-        dict(values), score(objective, held, len(results)), objective, held, len(results),
-        tuple(results),
+        dict(values), score(objective, held, len(results), failure), objective, held,
+        len(results), tuple(results),
     )  # fmt: skip

@@ -4,7 +4,8 @@
 
 - ``gains.yaml``: a scenario fragment (``scenario:`` with ``controller:``, ``observers:``,
   ``planner:``), what ``ehs_offline --overrides`` and ``ehs_launch --overrides`` take;
-- ``params.yaml``: the same values as a ROS 2 ``--params-file`` of the loop nodes;
+- ``params.yaml``: the same values as a ROS 2 ``--params-file`` of the loop nodes (with the
+  loop model's ``model_file`` when it is not model.yaml);
 - ``report.json``: the search (optimiser, budget, evaluations, the best candidate) and the
   held-out verification, starting vs tuned gains on the same draws: hold rate with its 95 %
   Wilson interval, μ and Me (median, 95th percentile, maximum over the draws that hold),
@@ -130,13 +131,19 @@ def write_gains(t: Tuning, path: Path) -> None:
 
 
 def write_params(t: Tuning, path: Path) -> None:
+    """The tuned values for their nodes; with a loop model other than model.yaml, the
+    estimator, planner and controller get its ``model_file`` too (the gains were tuned for
+    it)."""
     sections = overrides(t.spec.parameters, t.best['values'])
     scenario = t.spec.with_values(t.spec.scenario, t.best['values'])
     nodes = node_parameters(scenario, t.spec.controller)
-    params = {
+    params: dict[str, dict[str, Any]] = {
         _NODES[sec]: {key: nodes[_NODES[sec]][key] for key in values}
         for sec, values in sections.items()
     }
+    if scenario.nominal_model_file or scenario.nominal_model:
+        for node in ('estimator', 'planner', 'controller'):
+            params.setdefault(node, {})['model_file'] = nodes[node]['model_file']
     write_params_file(params, path)
 
 

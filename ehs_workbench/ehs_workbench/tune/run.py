@@ -20,11 +20,11 @@ import multiprocessing
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from ehs_runtime.errors import ConfigError
+from ehs_runtime.errors import ConfigError, ParameterError
 from ehs_workbench.batch.engine import RunResult
 from ehs_workbench.campaign.sampling import Draw, draws
 from ehs_workbench.tune.evaluate import Evaluation, evaluate
@@ -41,14 +41,18 @@ def _call(args: tuple[Any, ...]) -> Evaluation:
 
 
 def _identity(spec: TuneSpec) -> dict[str, Any]:
+    """What decides the search: the tuning file, the scenario as it runs (the loop's model by
+    value, not by its path), the optimiser's settings."""
     text = Path(spec.source).read_bytes() if spec.source else b''
+    scenario = replace(spec.scenario, source='', nominal_model_file='')
     return {
         'name': spec.name,
         'file_sha256': hashlib.sha256(text).hexdigest(),
         'method': spec.method,
         'budget': spec.budget,
         'seed': spec.seed,
-        'scenario': repr(spec.scenario),
+        'scenario': repr(scenario),
+        'loop_model': spec.scenario.nominal().as_dict(),
     }
 
 
@@ -102,7 +106,7 @@ def verify(spec: TuneSpec, values: dict[str, float], run: Mapper, chunks: int) -
     out: list[RunResult] = []
     for ev in run([(spec, values, piece, seed) for piece in pieces]):
         if not ev.results:
-            raise ValueError(f'the values {values} are refused by the cores')
+            raise ParameterError(f'the cores refuse the values {values}')
         out.extend(ev.results)
     return out
 

@@ -11,8 +11,9 @@ Two well-kept optimisers, both deterministic for a seed (so a search is reproduc
 - ``cma``: CMA-ES (the ``cma`` package, an optional dependency), started at the scenario's
   gains with σ0 = 0.25 of the box, box constraints handled by the package.
 
-Neither goes beyond the budget: DE's generations are sized to fit it, CMA-ES stops before a
-generation that would not fit.
+Neither goes beyond the budget: DE's generations are sized to fit it (a budget below two of
+them is refused), CMA-ES stops before a generation that would not fit (a budget below one is
+refused). Neither stops early on its own convergence test: the budget ends the search.
 
 Every evaluated candidate goes to ``evaluations.jsonl`` in the output folder as it finishes
 (the journal); a resumed search takes the journal's scores instead of running those
@@ -49,9 +50,14 @@ class Journal:
         self.rows: list[dict[str, Any]] = []
         self._by_key: dict[tuple[float, ...], dict[str, Any]] = {}
         if self.path.is_file():
-            for line in self.path.read_text(encoding='utf-8').splitlines():
-                if line.strip():
+            lines = [x for x in self.path.read_text(encoding='utf-8').splitlines() if x.strip()]
+            for n, line in enumerate(lines):
+                try:
                     self._keep(json.loads(line))
+                except json.JSONDecodeError:
+                    if n < len(lines) - 1:
+                        raise ConfigError(f'{self.path}: line {n + 1} is not JSON') from None
+                    # the last line, cut by a kill: that candidate runs again
 
     def _keep(self, row: dict[str, Any]) -> None:
         self.rows.append(row)
@@ -117,7 +123,12 @@ def _de(search: Search, start: np.ndarray, budget: int, seed: int) -> None:
     dims = start.size
     multiplier = max(2, min(15, budget // (10 * dims)))
     population = max(5, multiplier * dims)  # scipy's population: at least 5
-    maxiter = max(1, budget // population - 1)
+    if budget < 2 * population:
+        raise ConfigError(
+            f'a budget of {budget} is too small for de on {dims} parameters: its first two '
+            f'generations take {2 * population} evaluations'
+        )
+    maxiter = budget // population - 1
 
     def workers(_fun: Any, xs: Any) -> list[float]:
         return search(list(xs))
@@ -131,7 +142,7 @@ def _de(search: Search, start: np.ndarray, budget: int, seed: int) -> None:
         x0=start,
         seed=seed,
         tol=0.0,
-        atol=0.0,
+        atol=-1.0,  # never converged: the budget ends the search
         polish=False,
         updating='deferred',
         workers=workers,
@@ -154,8 +165,14 @@ def _cma(search: Search, start: np.ndarray, budget: int, seed: int) -> None:
         'verbose': -9,
         'tolfun': 0.0,
         'tolx': 1e-6,
+        'tolflatfitness': budget,  # a flat generation (all infeasible alike) is no reason to stop
     }
     es = cma.CMAEvolutionStrategy(list(start), 0.25, options)
+    if budget < es.popsize:
+        raise ConfigError(
+            f'a budget of {budget} is too small for cma on {start.size} parameters: one '
+            f'generation takes {es.popsize} evaluations'
+        )
     while not es.stop() and search.evaluations + es.popsize <= budget:
         xs = es.ask()
         es.tell(xs, search([list(x) for x in xs]))

@@ -45,7 +45,7 @@ from typing import Any
 
 from ehs_controller.variants import VARIANTS
 from ehs_runtime.config import config_dir, load_model, load_yaml, section
-from ehs_runtime.errors import ConfigError, ParameterError
+from ehs_runtime.errors import ConfigError, EhsError, ParameterError
 from ehs_workbench.campaign.spec import (
     FACTORS,
     METHODS,
@@ -109,7 +109,9 @@ class Parameter:
             v = math.exp(math.log(self.low) + u * (math.log(self.high) - math.log(self.low)))
         else:
             v = self.low + u * (self.high - self.low)
-        return float(round(v)) if self.integer else v
+        if self.integer:  # the nearest whole value inside the box
+            return float(min(math.floor(self.high), max(math.ceil(self.low), round(v))))
+        return v
 
     def unit(self, value: float) -> float:
         """Where ``value`` lies in the search box (clipped to [0, 1])."""
@@ -225,6 +227,13 @@ def _parameter(name: str, data: Any, scenario: Scenario, controller: str, where:
     return Parameter(sec, key, low, high, scale == 'log', integer, start)
 
 
+def _check_sobol(method: str, samples: int, where: str) -> None:
+    if method == 'sobol' and samples & (samples - 1):
+        raise ParameterError(
+            f'{where}: Sobol draws need a power-of-two count (their balance), got {samples}'
+        )
+
+
 def _draws(data: Any, scenario: Scenario, controller: str, where: str) -> Campaign:
     """The plant draws: a campaign of one controller on ``scenario``."""
     data = section({'d': data}, 'd', where)
@@ -237,21 +246,30 @@ def _draws(data: Any, scenario: Scenario, controller: str, where: str) -> Campai
     outcome = section(data, 'outcome', where)
     check_keys(f'{where}.outcome', outcome, {'divergence_bound'})
     bound = _number(f'{where}.outcome.divergence_bound', outcome.get('divergence_bound', 0.5))
+    if not bound > 0.0:
+        raise ParameterError(f'{where}.outcome.divergence_bound must be > 0 [rad], got {bound}')
     nominal = load_model().as_dict()
     factors = []
     for name, spec in section(data, 'factors', where).items():
         target = FACTORS.get(name)
         base = base_value(target, scenario, nominal) if target else math.nan
+        if target and target.section == 'disturbance' and not scenario.disturbance.enabled:
+            raise ParameterError(
+                f'{where}.factors.{name} would do nothing: the scenario {scenario.name} has its '
+                'disturbance disabled'
+            )
         factors.append(parse_factor(str(name), spec, base, f'{where}.factors.{name}'))
     if not factors:
         raise ParameterError(f'{where}.factors: the gains need plants to hold on')
+    samples = integer_value(f'{where}.sampling.samples', sampling.get('samples', 32), 1)
+    _check_sobol(method, samples, f'{where}.sampling.samples')
     return Campaign(
         name=where,
         scenario=scenario,
         scenario_doc={},
         controllers=(controller,),
         method=method,
-        samples=integer_value(f'{where}.sampling.samples', sampling.get('samples', 32), 1),
+        samples=samples,
         seed=integer_value(f'{where}.sampling.seed', sampling.get('seed', 0), 0),
         levels=2,
         divergence_bound=bound,
@@ -275,7 +293,7 @@ def load_tune(name_or_path: str | Path) -> TuneSpec:
     relative = raw.endswith(('.yaml', '.yml')) and not Path(raw).is_absolute()
     scenario = load_scenario(scenario_path(path.parent / raw if relative else raw))
     controller = data.get('controller', 'proposed')
-    if controller not in VARIANTS:
+    if not isinstance(controller, str) or controller not in VARIANTS:
         raise ParameterError(f'{where}: unknown controller {controller!r}')
     draws = _draws(data.get('draws'), scenario, controller, f'{where}: draws')
     held = section(data, 'held_out', where)
@@ -285,6 +303,7 @@ def load_tune(name_or_path: str | Path) -> TuneSpec:
         samples=integer_value(f'{where}: held_out.samples', held.get('samples', 1000), 1),
         seed=integer_value(f'{where}: held_out.seed', held.get('seed', draws.seed + 1), 0),
     )
+    _check_sobol(held_out.method, held_out.samples, f'{where}: held_out.samples')
     if held_out.seed == draws.seed:
         raise ParameterError(f'{where}: held_out.seed must differ from draws.sampling.seed')
     objective = section(data, 'objective', where)
@@ -312,7 +331,7 @@ def load_tune(name_or_path: str | Path) -> TuneSpec:
         _parameter(n, d, scenario, controller, f'{where}: parameters.{n}')
         for n, d in raw_params.items()
     )
-    return TuneSpec(
+    spec = TuneSpec(
         name=str(data.get('name', path.stem)),
         description=str(data.get('description', '')),
         scenario=scenario,
@@ -328,3 +347,21 @@ def load_tune(name_or_path: str | Path) -> TuneSpec:
         parameters=parameters,
         source=str(path),
     )
+    _check_buildable(spec, where)
+    return spec
+
+
+def _check_buildable(spec: TuneSpec, where: str) -> None:
+    """The cores must accept the starting values and both corners of the search box (a
+    planner bound on a ``bounds: capability`` scenario, say, is refused here, not after the
+    search)."""
+    corners = (
+        ('the starting values', spec.start()),
+        ('the low corner of the box', {p.name: p.value(0.0) for p in spec.parameters}),
+        ('the high corner of the box', {p.name: p.value(1.0) for p in spec.parameters}),
+    )
+    for label, values in corners:
+        try:
+            build_loop(spec.with_values(spec.scenario, values), spec.controller)
+        except EhsError as exc:
+            raise ParameterError(f'{where}: the cores refuse {label}: {exc}') from None
