@@ -125,95 +125,17 @@ def _applied(p: np.ndarray, s: np.ndarray, u: float) -> float:  # pragma: no cov
 def plant_step(p: np.ndarray, s: np.ndarray, u: float, dt: float) -> float:  # pragma: no cover
     """Integrate ``[t, t + dt]`` holding the command; returns the applied command [V].
 
-    ``_integrate_held`` of :mod:`ehs_plant.simulator`, statement for statement (but one sine
-    for both disturbances when their frequencies are equal, as in the paper's eq 60).
+    ``_integrate_held`` of :mod:`ehs_plant.simulator`, statement for statement
+    (:func:`_lane_substep` is its loop body; one sine serves both disturbances when their
+    frequencies are equal, as in the paper's eq 60).
     """
     u_applied = _applied(p, s, u)
-    spool = u_applied - p[P_NULL]
     n = int(p[P_SUBSTEPS])
     h_nominal = dt / n
-    bj, afj, fg = p[P_BJ], p[P_AFJ], p[P_FG]
-    c2, c3, g3_gain, inv_c, ps, floor = p[P_C2], p[P_C3], p[P_G3], p[P_INV_C], p[P_PS], p[P_FLOOR]
-    gu = g3_gain * spool
-    stiff_gain = 0.5 * abs(gu) * inv_c
-    sgn = 1.0 if spool >= 0.0 else -1.0
-    on = p[P_DIST_ON] != 0.0
-    a1, w1, a2, w2 = p[P_A1], p[P_W1], p[P_A2], p[P_W2]
-    same_w = on and w1 == w2
     t0 = s[S_T]
-    x1, x2, x3 = s[S_X1], s[S_X2], s[S_X3]
-    clamps = 0
     for i in range(n):
-        t_sub = t0 + i * h_nominal
-        arg = ps - sgn * x3 * inv_c
-        lam = c3 + stiff_gain / math.sqrt(arg if arg > floor else floor)
-        ratio = lam * h_nominal / _STIFF_LIMIT  # compared as a float: no integer overflow
-        if lam * h_nominal <= _STIFF_LIMIT:
-            m = 1
-        elif ratio < _MAX_SPLIT:
-            m = math.ceil(ratio)
-        else:  # also a non-finite λ (a state that diverged): the most pieces
-            m = _MAX_SPLIT
-        h = h_nominal / m
-        h2 = 0.5 * h
-        h6 = h / 6.0
-        for j in range(m):
-            t = t_sub + j * h
-            if same_w:  # w1·t == w2·t: one sine serves both (the same bits)
-                sa, sm, se = math.sin(w1 * t), math.sin(w1 * (t + h2)), math.sin(w1 * (t + h))
-                d1a, d2a, d1m, d2m, d1e, d2e = a1 * sa, a2 * sa, a1 * sm, a2 * sm, a1 * se, a2 * se
-            elif on:
-                d1a, d2a = a1 * math.sin(w1 * t), a2 * math.sin(w2 * t)
-                tm = t + h2
-                d1m, d2m = a1 * math.sin(w1 * tm), a2 * math.sin(w2 * tm)
-                te = t + h
-                d1e, d2e = a1 * math.sin(w1 * te), a2 * math.sin(w2 * te)
-            else:
-                d1a = d2a = d1m = d2m = d1e = d2e = 0.0
-            # k1
-            arg = ps - sgn * x3 * inv_c
-            if arg < floor:
-                arg = floor
-                clamps += 1
-            k1x1 = x2
-            k1x2 = x3 - bj * x2 - afj * math.tanh(fg * x2) + d1a
-            k1x3 = -c2 * x2 - c3 * x3 + gu * math.sqrt(arg) + d2a
-            # k2
-            y2 = x2 + h2 * k1x2
-            y3 = x3 + h2 * k1x3
-            arg = ps - sgn * y3 * inv_c
-            if arg < floor:
-                arg = floor
-                clamps += 1
-            k2x1 = y2
-            k2x2 = y3 - bj * y2 - afj * math.tanh(fg * y2) + d1m
-            k2x3 = -c2 * y2 - c3 * y3 + gu * math.sqrt(arg) + d2m
-            # k3
-            y2 = x2 + h2 * k2x2
-            y3 = x3 + h2 * k2x3
-            arg = ps - sgn * y3 * inv_c
-            if arg < floor:
-                arg = floor
-                clamps += 1
-            k3x1 = y2
-            k3x2 = y3 - bj * y2 - afj * math.tanh(fg * y2) + d1m
-            k3x3 = -c2 * y2 - c3 * y3 + gu * math.sqrt(arg) + d2m
-            # k4
-            y2 = x2 + h * k3x2
-            y3 = x3 + h * k3x3
-            arg = ps - sgn * y3 * inv_c
-            if arg < floor:
-                arg = floor
-                clamps += 1
-            k4x1 = y2
-            k4x2 = y3 - bj * y2 - afj * math.tanh(fg * y2) + d1e
-            k4x3 = -c2 * y2 - c3 * y3 + gu * math.sqrt(arg) + d2e
-            x1 = x1 + h6 * (k1x1 + 2.0 * k2x1 + 2.0 * k3x1 + k4x1)
-            x2 = x2 + h6 * (k1x2 + 2.0 * k2x2 + 2.0 * k3x2 + k4x2)
-            x3 = x3 + h6 * (k1x3 + 2.0 * k2x3 + 2.0 * k3x3 + k4x3)
-    s[S_X1], s[S_X2], s[S_X3] = x1, x2, x3
+        _lane_substep(p, s, u_applied, t0 + i * h_nominal, h_nominal, False, 0.0, 0.0, 0.0)
     s[S_T] = t0 + dt
-    s[S_CLAMPS] += clamps
     return u_applied
 
 

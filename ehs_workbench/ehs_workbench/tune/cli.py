@@ -12,10 +12,10 @@ TUNE is a tuning YAML or the name of a shipped one (``retune_2ms``, ``retune_ide
 parallel (all local cores by default, or the Dask cluster at ``--scheduler``), with a
 progress bar; each generation's candidates land in ``DIR/evaluations.jsonl`` as the
 generation finishes, so a stopped tuning continues exactly with ``--resume`` (the generation
-that was running, and the held-out verification, run again). Then the starting and the tuned gains run on the
-held-out draws, and ``DIR`` gets ``gains.yaml`` (for ``ehs_offline --overrides`` and
-``ehs_launch --overrides``), ``params.yaml`` (for the nodes' ``--params-file``),
-``report.json`` and ``figures/`` (:mod:`ehs_workbench.tune.outputs`).
+that was running, and the held-out verification, run again). Then the starting and the tuned
+gains run on the held-out draws, and ``DIR`` gets ``gains.yaml`` (for
+``ehs_offline --overrides`` and ``ehs_launch --overrides``), ``params.yaml`` (for the nodes'
+``--params-file``), ``report.json`` and ``figures/`` (:mod:`ehs_workbench.tune.outputs`).
 
 Exit codes: 0 done; 2 bad input (the tuning file, an option, a used folder); 3 no candidate
 held on every tuning draw (the report says how close the best came); 130 interrupted
