@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import random
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -117,3 +118,26 @@ def test_lanes_in_lockstep_are_each_plant_alone() -> None:
     _lanes(mixed, [*commands, _commands(600, 6, 2.0), _commands(600, 7, 1.0)], 2e-3)
     coarse = PlantSimulator(model, PAPER_DISTURBANCE, PlantConfig(substeps=7))
     _lanes([*shared, coarse], [*commands, _commands(600, 8, 2.0)], 1e-3)  # other sub-steps
+
+
+def test_the_cache_is_dropped_when_a_source_changes(tmp_path: Path) -> None:
+    """numba keeps a caller's cache when a callee in another file changes (numba #1833): the
+    package drops its cached code whenever any of its sources differs from the stamp's."""
+    from ehs_workbench.batch import drop_stale_cache
+
+    (tmp_path / 'kernel.py').write_text('x = 1\n')
+    (tmp_path / 'plant.py').write_text('y = 2\n')
+    cache = tmp_path / '__pycache__'
+    cache.mkdir()
+    compiled = [cache / 'kernel.run_kernel-1.py311.nbi', cache / 'kernel.run_kernel-1.py311.0.nbc']
+    for path in compiled:
+        path.write_bytes(b'old')
+    assert drop_stale_cache(tmp_path)  # no stamp yet: nothing is known to be fresh
+    assert not any(p.exists() for p in compiled)
+    for path in compiled:
+        path.write_bytes(b'new')
+    assert not drop_stale_cache(tmp_path)  # the same sources: kept
+    assert all(p.exists() for p in compiled)
+    (tmp_path / 'plant.py').write_text('y = 3\n')  # a callee changed, the caller did not
+    assert drop_stale_cache(tmp_path)
+    assert not any(p.exists() for p in compiled)

@@ -18,8 +18,9 @@ from pathlib import Path
 _STAMP = 'ehs_batch_sources.sha256'
 
 
-def _drop_stale_cache() -> None:
-    folder = Path(__file__).resolve().parent
+def drop_stale_cache(folder: Path) -> bool:
+    """Drop numba's cached code in ``folder/__pycache__`` unless it was made from the
+    ``folder/*.py`` there now; returns whether it dropped (or found nothing to keep)."""
     digest = hashlib.sha256()
     for path in sorted(folder.glob('*.py')):
         digest.update(path.name.encode())
@@ -28,13 +29,14 @@ def _drop_stale_cache() -> None:
     stamp = cache / _STAMP
     try:
         if stamp.is_file() and stamp.read_text(encoding='ascii') == digest.hexdigest():
-            return
+            return False
         for stale in [*cache.glob('*.nbi'), *cache.glob('*.nbc')]:
             stale.unlink(missing_ok=True)
         cache.mkdir(exist_ok=True)
         stamp.write_text(digest.hexdigest(), encoding='ascii')
     except OSError:  # a read-only install: numba caches elsewhere, or not at all
-        return
+        return False
+    return True
 
 
-_drop_stale_cache()
+drop_stale_cache(Path(__file__).resolve().parent)
