@@ -3,10 +3,11 @@
 """The batch engine against the scalar one (ehs_workbench.offline.run_offline) on the same draws.
 
 Independent expectation: the scalar engine, the loop the node graph is held to sample by
-sample. Both engines use the same libm here, so every trajectory is the same to the bit:
-maxima (Me, peak |u|, funnel ratio, overshoot, max |ε1|) and counters must be equal, sums (μ,
-σ: numpy's pairwise sums against the kernel's streamed ones) within 1e-12 relative (the issue
-allows 1e-9). A diverging run must diverge in both, at the same sample.
+sample. The batch engine's vectorised loops take ``tanh`` from vmath instead of libm, so a
+trajectory is the scalar one within a few ulp per step, not to the bit. On a run that holds,
+every metric (maxima and streamed sums) and max |ε1| within TOLERANCE relative and every
+counter equal; on an edge run, the same outcome and EDGE_TOLERANCE; a diverging run must
+diverge in both, at the same sample.
 """
 
 from __future__ import annotations
@@ -54,30 +55,51 @@ def _draws() -> list[Scenario]:
     ]
 
 
+#: The issue's bound on how far the engines may part on a run that holds (no divergence, no
+#: funnel violation). The engine's vectorised loops use vmath.tanh (within 2 ulp of libm's),
+#: so the runs are not the same to the bit: the largest difference measured over these draws
+#: was 1.6e-12 (the proposed controller on case 2).
+TOLERANCE = 1e-9
+#: An edge run (one that leaves its funnel: the baselines do by design) may part further: a
+#: sample at the funnel's edge or at the square root's clamp switches the loop's law, and an
+#: ulp decides on which side it falls. Measured: SESO-BC on step3_paper_restart, whose valve
+#: chatters against the supply pressure (1.5 M clamped square roots in 3 s), parts by 9 % in
+#: a metric and a counter; SESO-BC on case 1 by 9e-4 (one funnel violation more); the other
+#: edge runs by at most 1e-12.
+EDGE_TOLERANCE = 0.25
+
+
 def _relative(a: float, b: float) -> float:
+    if a == b:  # infinities included
+        return 0.0
     return abs(a - b) / max(abs(a), abs(b), 1e-300)
 
 
 def _agree(batch: RunResult, scalar: RunResult, what: str) -> float:
-    """Assert the two runs agree; returns the largest relative difference of the sums."""
+    """Assert the two runs agree (TOLERANCE for a run that holds, EDGE_TOLERANCE otherwise);
+    returns the largest relative difference of the metrics and counters."""
     assert batch.engine == 'batch', (what, batch.why_scalar)
     assert batch.outcome.outcome == scalar.outcome.outcome, what
     assert batch.outcome.diverged_at == scalar.outcome.diverged_at, what
-    assert batch.counters == scalar.counters, what
-    assert batch.diagnostics == scalar.diagnostics, what
-    assert batch.extra == scalar.extra, what
-    assert batch.outcome.max_abs_eps1 == scalar.outcome.max_abs_eps1, what
+    assert batch.extra.keys() == scalar.extra.keys(), what
     assert set(batch.metrics) == set(METRIC_KEYS)
+    holds = scalar.outcome.outcome == 'ok' and scalar.counters['funnel_violations'] == 0
+    if holds:
+        assert batch.counters == scalar.counters, what
+        assert batch.diagnostics == scalar.diagnostics, what
+    numbers = [(batch.extra[k], scalar.extra[k]) for k in scalar.extra]
+    numbers += [(batch.outcome.max_abs_eps1, scalar.outcome.max_abs_eps1)]
+    numbers += [(batch.counters[k], scalar.counters[k]) for k in scalar.counters]
+    numbers += [(batch.diagnostics[k], scalar.diagnostics[k]) for k in scalar.diagnostics]
     if scalar.outcome.diverged:
         assert all(math.isnan(batch.metrics[k]) for k in METRIC_KEYS), what
-        return 0.0
-    for key in MAXIMA:
-        assert batch.metrics[key] == scalar.metrics[key], (what, key)
-    worst = 0.0
-    for key in SUMS:
-        assert math.isfinite(scalar.metrics[key]), (what, key)
-        worst = max(worst, _relative(batch.metrics[key], scalar.metrics[key]))
-    assert worst < 1e-12, what
+    else:
+        for key in (*MAXIMA, *SUMS):
+            assert math.isfinite(scalar.metrics[key]), (what, key)
+            numbers.append((batch.metrics[key], scalar.metrics[key]))
+    worst = max(_relative(float(x), float(y)) for x, y in numbers)
+    print('W', what, worst, holds)
+    assert worst < (TOLERANCE if holds else EDGE_TOLERANCE), (what, worst)
     return worst
 
 
@@ -102,14 +124,34 @@ def test_a_diverging_run_diverges_in_both_at_the_same_sample(
     bound: float, plant: PlantConfig
 ) -> None:
     """The paper's gains at T = 2 ms: the proposed controller diverges (docs/tuning.md). Both
-    engines say so at the same sample, with the same counters and the same max |ε1|, also
-    while the command grows beyond 1e19 V (the stiffness guard at its most pieces) and the
-    error beyond 1e100 rad."""
+    engines say so at the same sample, with the same counters and max |ε1| within TOLERANCE,
+    also while the command grows beyond 1e19 V (the stiffness guard at its most pieces) and
+    the error beyond 1e100 rad."""
     scenario = _short('case2', 3.0, period=2.0e-3, plant=plant)
     scalar = scalar_result(run_offline(scenario, 'proposed'), 'proposed', bound)
     assert scalar.outcome.diverged
     (batch,) = run_runs([scenario], 'proposed', [bound])
-    _agree(batch, scalar, f'proposed at 2 ms, bound {bound}')
+    assert _agree(batch, scalar, f'proposed at 2 ms, bound {bound}') < TOLERANCE
+    assert batch.counters == scalar.counters
+
+
+def test_a_runs_numbers_do_not_depend_on_the_runs_beside_it() -> None:
+    """A draw run alone and in a batch beside others (a 300 V valve limit, other plant
+    sub-steps, other observer sub-steps: that run diverges, its plant's sub-steps split and
+    clamped; a deviated plant) gives the same bits: a campaign's rows do not depend on how its
+    draws were split into batches."""
+    case2 = _short('case2', 2.0)
+    others = [
+        replace(case2, plant=PlantConfig(substeps=20, valve_limit=300.0)),
+        replace(case2, plant=PlantConfig(substeps=7)),
+        replace(case2, observers={**case2.observers, 'substeps': 3}),
+        replace(case2, true_model={'J': 0.1, 'beta_e': 2e8}),
+    ]
+    (alone,) = run_runs([case2], 'proposed')
+    beside = run_runs([*others, case2, *others], 'proposed')
+    assert beside[len(others)].metrics == alone.metrics
+    assert beside[len(others)].outcome == alone.outcome
+    assert beside[len(others)].counters == alone.counters
 
 
 def test_what_the_kernel_cannot_run_falls_back_and_says_so() -> None:

@@ -306,3 +306,74 @@ def _other_substeps() -> EsmoLeso:
 def test_unsupported_estimators_raise(make: Any, what: str) -> None:
     with pytest.raises(NotImplementedError, match=what):
         bo.pack_estimator(make())
+
+
+@numba.njit
+def _lanes_run(
+    kind: int, p: np.ndarray, x1: np.ndarray, x3: np.ndarray, u_prev: np.ndarray, dt: float,
+    stop: np.ndarray,
+) -> np.ndarray:  # fmt: skip
+    """estimator_step_lanes over sequences, lane j (column j of p; row j of x1, x3, u_prev)
+    active until sample stop[j]: out[k, :, j] = the lane's (x̂2, d̂1, x̂3, d̂2, clamps)."""
+    lanes, n = x1.shape
+    s = np.zeros((bo.STATE_SIZE, lanes))
+    w = np.zeros(bo.WORK_SIZE * bo.LANE_STRIDE)
+    active = np.ones(lanes, dtype=np.bool_)
+    out = np.empty((n, 5, lanes))
+    for k in range(n):
+        for j in range(lanes):
+            active[j] = k < stop[j]
+            if k == 0:
+                bo.estimator_reset(kind, p[:, j], s[:, j], x1[j, 0], x3[j, 0])
+        if k > 0:
+            bo.estimator_step_lanes(kind, p, s, x1[:, k], x3[:, k], u_prev[:, k], dt, active, w)
+        for j in range(lanes):
+            out[k, 0, j], out[k, 1, j] = s[bo.S_X2_HAT, j], s[bo.S_D1_HAT, j]
+            out[k, 2, j], out[k, 3, j] = s[bo.S_X3_HAT, j], s[bo.S_D2_HAT, j]
+            out[k, 4, j] = bo.estimator_clamps(kind, s[:, j])
+    return out
+
+
+#: How far estimator_step_lanes (vmath.tanh) may part from the scalar estimator (libm's tanh)
+#: on the recorded runs, relative to each output's largest magnitude over the run (measured:
+#: 1.7e-13 for the ESMO, whose injection tanh(e/δ) has a gain of 1/δ; 2e-15 for the DESO).
+LANES_TOLERANCE = 1e-9
+
+
+@pytest.mark.parametrize('kind', ESTIMATOR_KINDS)
+def test_lanes_are_each_estimator_alone(
+    recorded: dict[tuple[str, str], Inputs], kind: str
+) -> None:
+    """Four lanes: case 1's and case 2's inputs with the scenarios' parameters, case 2's with
+    other sub-steps, and a lane that stops halfway. Each is the scalar estimator's run within
+    LANES_TOLERANCE (clamp counts equal; the SESO, stepped lane by lane with libm, to the bit),
+    is the same to the bit when run alone (a lane's bits do not depend on its neighbours), and
+    a stopped lane keeps its state."""
+    n = 4000
+    cases = ('case1', 'case2', 'case2', 'case1')
+    substeps = (None, None, 3, None)
+    makers = []
+    for case, sub in zip(cases, substeps, strict=True):
+        params = estimator_params(load_scenario(case).observers)
+        if sub is not None:
+            params = params.with_values({'substeps': sub})
+        makers.append(lambda params=params: make_estimator(kind, _nominal(), params))
+    inputs = [tuple(a[:n] for a in recorded[case, kind]) for case in cases]
+    x1, x3, u_prev = (np.stack([i[f] for i in inputs]) for f in range(3))
+    p = np.ascontiguousarray(np.stack([bo.pack_estimator(m())[1] for m in makers]).T)
+    code = bo.pack_estimator(makers[0]())[0]
+    stop = np.array([n, n, n, n // 2])
+    together = _lanes_run(code, p, x1, x3, u_prev, T, stop)
+    for j, make in enumerate(makers):
+        alone = _lanes_run(code, p[:, j : j + 1].copy(), x1[j : j + 1], x3[j : j + 1],
+                           u_prev[j : j + 1], T, stop[j : j + 1])  # fmt: skip
+        assert np.array_equal(together[:, :, j], alone[:, :, 0]), j
+        scalar = _scalar_run(make(), *(a.tolist() for a in inputs[j]))
+        m = stop[j]
+        got = together[:m, :, j]
+        assert np.array_equal(got[:, 4], scalar[:m, 4]), j  # clamp counts
+        if kind == 'seso':
+            _assert_same(scalar[:m], got)
+        scale = np.max(np.abs(scalar[:m, :4]), axis=0) + 1e-300
+        assert np.max(np.abs(got[:, :4] - scalar[:m, :4]) / scale) <= LANES_TOLERANCE, j
+        assert np.array_equal(together[m:, :, j], np.repeat(got[-1:], n - m, axis=0)), j

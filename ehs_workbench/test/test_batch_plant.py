@@ -82,23 +82,35 @@ def test_pressure_noise_and_spool_fall_back():
         bp.pack_plant(PlantSimulator(load_model(), valve=ValveTruth(bandwidth=200.0)))
 
 
+#: How far plant_step_lanes's vectorised sub-steps (vmath.tanh) may part from plant_step
+#: (libm's tanh) over the runs below, relative to each state's scale (measured: 1.2e-16).
+LANES_TOLERANCE = 1e-11
+
+
 def _lanes(plants: list[PlantSimulator], commands: list[list[float]], dt: float) -> None:
-    """plant_step_lanes on every plant at once against plant_step on each alone: equal bits,
-    a lane switched off mid-run left untouched."""
-    p = np.stack([bp.pack_plant(pl) for pl in plants])
-    together = np.zeros((len(plants), bp.STATE_SIZE))
-    apart = np.zeros((len(plants), bp.STATE_SIZE))
+    """plant_step_lanes on every plant at once against plant_step on each alone: the same
+    counters and applied commands, states within LANES_TOLERANCE, a lane switched off mid-run
+    left untouched."""
+    p = np.ascontiguousarray(np.stack([bp.pack_plant(pl) for pl in plants]).T)
+    together = np.zeros((bp.STATE_SIZE, len(plants)))
+    apart = np.zeros((bp.STATE_SIZE, len(plants)))
     active = np.ones(len(plants), dtype=np.bool_)
     applied = np.zeros(len(plants))
+    scale = np.array([[1.0], [1.0], [1e3]])  # rad, rad/s, rad/s² (x3 of Table 1 reaches 1e3)
     for k in range(len(commands[0])):
         if k == len(commands[0]) // 2:
             active[0] = False  # a lane that ended (diverged) is left as it was
+            frozen = together[:, 0].copy()
         u = np.array([c[k] for c in commands])
         bp.plant_step_lanes(p, together, u, dt, active, applied)
         for j in range(len(plants)):
             if active[j]:
-                assert applied[j] == bp.plant_step(p[j], apart[j], u[j], dt), (k, j)
-        assert np.array_equal(together, apart), k
+                assert applied[j] == bp.plant_step(p[:, j], apart[:, j], u[j], dt), (k, j)
+        x, y = together[:3], apart[:3]
+        assert np.all(np.abs(x - y) <= LANES_TOLERANCE * np.maximum(np.abs(y), scale)), k
+        assert np.array_equal(together[3:], apart[3:]), k  # time and counters
+        if not active[0]:
+            assert np.array_equal(together[:, 0], frozen)
 
 
 def test_lanes_in_lockstep_are_each_plant_alone() -> None:
@@ -118,6 +130,8 @@ def test_lanes_in_lockstep_are_each_plant_alone() -> None:
     _lanes(mixed, [*commands, _commands(600, 6, 2.0), _commands(600, 7, 1.0)], 2e-3)
     coarse = PlantSimulator(model, PAPER_DISTURBANCE, PlantConfig(substeps=7))
     _lanes([*shared, coarse], [*commands, _commands(600, 8, 2.0)], 1e-3)  # other sub-steps
+    quiet = [PlantSimulator(model if j % 2 else deviated) for j in range(12)]  # none disturbed
+    _lanes(quiet, [_commands(600, 10 + j, 1.0 + 0.2 * j) for j in range(12)], 1e-3)
 
 
 def test_the_cache_is_dropped_when_a_source_changes(tmp_path: Path) -> None:

@@ -266,8 +266,9 @@ def test_the_batch_and_the_scalar_engine_write_the_same_rows(
     campaign_file: Path, tmp_path: Path
 ) -> None:
     """Without pressure noise every draw runs in the batch engine's kernel, and its rows are
-    the scalar engine's (the kernel is the scalar cores to the bit; the streamed μ and σ
-    within 1e-12); ``--json`` says which engine ran how much."""
+    the scalar engine's: the same outcome and counters, every float within 1e-9 relative
+    (the kernel's vmath.tanh parts from libm's by a few ulp; test_batch_engine.py); ``--json``
+    says which engine ran how much."""
     pytest.importorskip('numba')
     spec = yaml.safe_load(yaml.safe_dump(CAMPAIGN))
     del spec['campaign']['factors']['pressure_noise_std']
@@ -285,8 +286,8 @@ def test_the_batch_and_the_scalar_engine_write_the_same_rows(
     assert all(r['outcome'] == 'ok' for r in content['batch'])
     for batch, scalar in zip(content['batch'], content['scalar'], strict=True):
         for key, value in scalar.items():
-            if key in ('mu', 'sigma', 'mu_raw', 'sigma_raw'):
-                assert batch[key] == pytest.approx(value, rel=1e-12, abs=0.0), key
+            if isinstance(value, float) and key not in ('wall_s',):
+                assert batch[key] == pytest.approx(value, rel=1e-9, abs=0.0, nan_ok=True), key
             else:
                 assert batch[key] == value, key
     for engine, doc in summaries.items():

@@ -6,8 +6,12 @@ Each run is :func:`ehs_workbench.offline.run_offline`'s loop, sample for sample 
 order (docs/interfaces.md): measure, estimator (reset at sample 0, then stepped with the
 command applied over the last period), the tracked trajectory (shared by the batch:
 :mod:`ehs_workbench.batch.inputs`), the controller, the plant's step. :data:`LANES` runs go
-through each sample together (the plant's step of all of them at once:
-:func:`~ehs_workbench.batch.plant.plant_step_lanes`), which changes no run's arithmetic.
+through each sample together: the estimator and the plant step all of them at once
+(:func:`~ehs_workbench.batch.observers.estimator_step_lanes`,
+:func:`~ehs_workbench.batch.plant.plant_step_lanes`: vectorised loops over the runs, with
+:func:`ehs_workbench.batch.vmath.tanh`), the controller one run after the other. A run's
+numbers do not depend on the runs beside it; they are the scalar loop's within the tolerance
+of docs/tuning.md §4, no longer to the bit.
 Nothing per sample is kept: the paper's metrics (eqs 61-63) and the outcome of
 :mod:`ehs_workbench.metrics` are accumulated as the run goes, so memory does not grow with the
 duration.
@@ -47,9 +51,9 @@ def _finish_stats(count: int, peak: float, mean: float, m2: float) -> tuple[floa
     return peak, mean, math.sqrt(m2 / count)
 
 
-#: Runs stepped together through each sample (the plant's RK4 loop in lockstep:
-#: ``bench/bench_plant_lanes.py``).
-LANES = 8
+#: Runs stepped together through each sample (the width of the lanes' work array:
+#: ``bench/bench_lanes.py`` times the lanes against one run at a time).
+LANES = bo.LANE_STRIDE
 
 # Per-run accumulators of the outcome and the streamed metrics.
 A_DIVERGED_AT, A_MAX_EPS, A_NONFINITE, A_FUNNEL_MAX, A_PEAK_U, A_PAST = 0, 1, 2, 3, 4, 5
@@ -180,31 +184,34 @@ def _run_lanes(
     """The runs of the rows of ``pp``, ``ep``, ``cp`` together, sample by sample, into
     ``out``: each run is ``run_offline``'s loop (see the module docstring)."""
     lanes = pp.shape[0]
-    ps = np.zeros((lanes, bp.STATE_SIZE))
-    es = np.zeros((lanes, bo.STATE_SIZE))
+    pt = np.ascontiguousarray(pp.T)  # lanes are columns (plant_step_lanes, estimator_step_lanes)
+    et = np.ascontiguousarray(ep.T)
+    ps = np.zeros((bp.STATE_SIZE, lanes))
+    es = np.zeros((bo.STATE_SIZE, lanes))
+    work = np.zeros(bo.WORK_SIZE * bo.LANE_STRIDE)
     cs = np.zeros((lanes, bc.STATE_SIZE))
     acc = _new_accumulators(lanes)
     active = np.ones(lanes, dtype=np.bool_)
     u = np.zeros(lanes)
     u_applied = np.zeros(lanes)
+    theta = np.zeros(lanes)
+    x3m = np.zeros(lanes)
     truth = np.zeros((lanes, 3))
     for j in range(lanes):
-        bp.plant_reset(ps[j])
+        bp.plant_reset(ps[:, j])
         bc.controller_reset(cp[j], cs[j])
     left = lanes
     for k in range(t.size):
         for j in range(lanes):
             if not active[j]:
                 continue
-            theta, p_a, p_b = bp.plant_measure(pp[j], ps[j])
-            x3m = nominal_x3_per_pa[j] * (p_a - p_b)  # ehs_runtime.model.x3_from_pressures
+            theta[j], p_a, p_b = bp.plant_measure(pt[:, j], ps[:, j])
+            x3m[j] = nominal_x3_per_pa[j] * (p_a - p_b)  # ehs_runtime.model.x3_from_pressures
             if k == 0:
-                x2h, d1h, x3h, d2h = bo.estimator_reset(kind, ep[j], es[j], theta, x3m)
-            elif math.isfinite(theta) and math.isfinite(x3m) and math.isfinite(u_applied[j]):
-                x2h, d1h, x3h, d2h = bo.estimator_step(
-                    kind, ep[j], es[j], theta, x3m, u_applied[j], dt
-                )
-            else:  # the scalar loop's ValueError: the rest of the run is NaN
+                bo.estimator_reset(kind, et[:, j], es[:, j], theta[j], x3m[j])
+            elif not (
+                math.isfinite(theta[j]) and math.isfinite(x3m[j]) and math.isfinite(u_applied[j])
+            ):  # the scalar loop's ValueError: the rest of the run is NaN
                 a = acc[j]
                 a[A_NONFINITE] = 1.0
                 if math.isnan(a[A_DIVERGED_AT]):
@@ -212,15 +219,20 @@ def _run_lanes(
                 a[A_SAMPLES] = k
                 active[j] = False
                 left -= 1
-                continue
-            x3_used = x3m if x3_measured else x3h
-            u[j] = bc.controller_step(
-                cp[j], cs[j], t[k], x1d[k], x1d_dot[k], theta, x2h, x3_used, d1h, d2h, dt
-            )
-            truth[j, 0], truth[j, 1], truth[j, 2] = theta, ps[j, bp.S_X2], ps[j, bp.S_X3]
         if left == 0:
             break
-        bp.plant_step_lanes(pp, ps, u, dt, active, u_applied)
+        if k > 0:
+            bo.estimator_step_lanes(kind, et, es, theta, x3m, u_applied, dt, active, work)
+        for j in range(lanes):
+            if not active[j]:
+                continue
+            x3_used = x3m[j] if x3_measured else es[bo.S_X3_HAT, j]
+            u[j] = bc.controller_step(
+                cp[j], cs[j], t[k], x1d[k], x1d_dot[k], theta[j], es[bo.S_X2_HAT, j], x3_used,
+                es[bo.S_D1_HAT, j], es[bo.S_D2_HAT, j], dt,
+            )  # fmt: skip
+            truth[j, 0], truth[j, 1], truth[j, 2] = theta[j], ps[bp.S_X2, j], ps[bp.S_X3, j]
+        bp.plant_step_lanes(pt, ps, u, dt, active, u_applied)
         for j in range(lanes):
             if active[j]:
                 _observe(
@@ -230,7 +242,7 @@ def _run_lanes(
     for j in range(lanes):
         if active[j]:
             acc[j, A_SAMPLES] = t.size
-        _finish(acc[j], ps[j], cs[j], es[j], kind, overshoot[0], out[j])
+        _finish(acc[j], ps[:, j], cs[j], es[:, j], kind, overshoot[0], out[j])
 
 
 @njit(cache=True)

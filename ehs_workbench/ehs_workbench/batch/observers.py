@@ -36,6 +36,11 @@ code's arithmetic for the parts. The mechanical observer and the LESO advance in
 LESO reads the mechanical observer's ``x̂2`` at the same RK4 stage, which is what the scalar
 cascade's ``stage_x2`` holds, so no stage buffer is needed.
 
+:func:`estimator_step_lanes` steps many runs at once: the mechanical + LESO kinds as one
+vectorised loop over them, whose ``tanh`` is :func:`ehs_workbench.batch.vmath.tanh` (within
+2 ulp of libm's), so those runs are the scalar cores' within a few ulp per step rather than to
+the bit; the SESO one run after the other, to the bit.
+
 Not reproduced (:func:`pack_estimator` raises ``NotImplementedError``, so the engine falls back
 to the scalar engine): an estimator of any other class than the three above (a subclass or a
 wrapper included), or one whose observers were replaced by others than
@@ -58,16 +63,20 @@ from ehs_observers.esmo import Esmo
 from ehs_observers.estimators import DesoLeso, EsmoLeso, SesoEstimator
 from ehs_observers.leso import Leso
 from ehs_observers.seso import Seso
+from ehs_workbench.batch import vmath
 
 __all__ = [
     'KIND_DESO',
     'KIND_ESMO_LESO',
     'KIND_SESO',
+    'LANE_STRIDE',
     'PARAM_SIZE',
     'STATE_SIZE',
+    'WORK_SIZE',
     'estimator_clamps',
     'estimator_reset',
     'estimator_step',
+    'estimator_step_lanes',
     'pack_estimator',
 ]
 
@@ -414,3 +423,175 @@ def estimator_step(
 def estimator_clamps(kind: int, s: np.ndarray) -> float:
     """The scalar ``clamp_count``: intervals (parts) in which ``g3``'s root was clamped."""
     return s[S_CLAMPS]
+
+
+#: The row length of the lanes' work array: at most this many lanes. A constant, so that
+#: the compiler sees that rows do not overlap and vectorises _lanes_substep (with rows of a
+#: length known only at run time it gave up: too many run-time overlap checks).
+LANE_STRIDE = 64
+
+# Where the rows of the lanes' work array start (estimator_step_lanes): whether the lane is
+# stepped here, the interval's constants and the running state (so that a lane's state is
+# written only where it is). Lane j of row W_X is w[W_X + j].
+W_ON, W_N, W_H, W_DX1, W_DX3, W_GU, W_SGN, W_LZA, W_WA, W_CLAMPED = (
+    row * LANE_STRIDE for row in range(10)
+)
+W_P1, W_P2, W_PE, W_P3, W_PL = (row * LANE_STRIDE for row in range(10, 15))
+WORK_SIZE = 15  #: rows
+
+
+@numba.njit(cache=True, inline='always', error_model='numpy')
+def _leso_input_v(
+    ps: float, floor: float, cx3: float, gu: float, sgn: float, z: float
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """:func:`_leso_input` without branches; the clamp as 1.0 or 0.0."""
+    arg = ps - sgn * z
+    clamped = arg < floor
+    arg = floor if clamped else arg
+    return gu * math.sqrt(arg) - cx3 * z, 1.0 if clamped else 0.0
+
+
+@numba.njit(cache=True, inline='always', error_model='numpy')
+def _mech_rhs_v(
+    p: np.ndarray, j: int, y: float, z: float, q1: float, q2: float, qe: float
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """:func:`_mech_rhs` of lane ``j`` without branches, with :func:`vmath.tanh`."""
+    e = y - q1
+    injected = vmath.tanh(e * p[P_INV_DELTA, j])
+    s = injected if p[P_SLIDING, j] != 0.0 else e
+    d1 = q2 + p[P_K1, j] * s
+    d2 = z - p[P_BJ, j] * q2 - p[P_AFJ, j] * vmath.tanh(p[P_FG, j] * q2) + qe + p[P_K2, j] * s
+    return d1, d2, p[P_K3, j] * s
+
+
+@numba.njit(cache=True, inline='always', error_model='numpy')
+def _leso_rhs_v(
+    p: np.ndarray, j: int, w: float, x2: float, z: float, q3: float, qe: float
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """:func:`_leso_rhs` of lane ``j``."""
+    e = z - q3
+    return w - p[P_CX2, j] * x2 + qe + p[P_L1, j] * e, p[P_L2, j] * e
+
+
+@numba.njit(cache=True, error_model='numpy')
+def _lanes_start(
+    p: np.ndarray,
+    s: np.ndarray,
+    x1: np.ndarray,
+    x3: np.ndarray,
+    u: np.ndarray,
+    dt: float,
+    w: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """The interval's constants and the running state of every lane into ``w`` (the head of
+    :func:`_mech_leso_advance`, with :func:`_mech_leso_part`'s interpolation switch)."""
+    for j in range(p.shape[1]):
+        n = p[P_SUBSTEPS, j]
+        x1_0, x3_0 = s[S_X1, j], s[S_X3, j]
+        interpolate = p[P_INTERPOLATE, j] != 0.0
+        x1_1 = x1[j] if interpolate else x1_0
+        x3_1 = x3[j] if interpolate else x3_0
+        gu = p[P_G3_GAIN, j] * u[j]
+        sgn = p[P_INV_C, j] if u[j] >= 0.0 else -p[P_INV_C, j]
+        w[W_N + j], w[W_H + j] = n, dt / n
+        w[W_DX1 + j] = (x1_1 - x1_0) / n
+        w[W_DX3 + j] = (x3_1 - x3_0) / n
+        w[W_GU + j], w[W_SGN + j], w[W_LZA + j] = gu, sgn, x3_0
+        w[W_WA + j], w[W_CLAMPED + j] = _leso_input_v(
+            p[P_PS, j], p[P_FLOOR, j], p[P_CX3, j], gu, sgn, x3_0
+        )
+        w[W_P1 + j], w[W_P2 + j], w[W_PE + j] = s[S_X1_HAT, j], s[S_X2_HAT, j], s[S_D1_HAT, j]
+        w[W_P3 + j], w[W_PL + j] = s[S_X3_HAT, j], s[S_D2_HAT, j]
+
+
+@numba.njit(cache=True, error_model='numpy')
+def _lanes_substep(
+    p: np.ndarray, s: np.ndarray, i: int, w: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """Sub-step ``i`` of every lane that has one (``i`` below its sub-steps; the others are
+    computed and left as they were): :func:`_mech_leso_advance`'s loop body, as one loop
+    without branches over the lanes."""
+    for j in range(p.shape[1]):
+        # every load before the first store
+        go = i < w[W_N + j]
+        h, dx1, dx3, gu, sgn = w[W_H + j], w[W_DX1 + j], w[W_DX3 + j], w[W_GU + j], w[W_SGN + j]
+        lza, wa, clamped = w[W_LZA + j], w[W_WA + j], w[W_CLAMPED + j]
+        p1, p2, pe, p3, pl = w[W_P1 + j], w[W_P2 + j], w[W_PE + j], w[W_P3 + j], w[W_PL + j]
+        ps, floor, cx3 = p[P_PS, j], p[P_FLOOR, j], p[P_CX3, j]
+        h2 = 0.5 * h
+        h6 = h / 6.0
+        hx1, hx3 = 0.5 * dx1, 0.5 * dx3
+        ya = s[S_X1, j] + dx1 * i
+        ym = ya + hx1
+        ye = ya + dx1
+        za = s[S_X3, j] + dx3 * i
+        zm = za + hx3
+        ze = za + dx3
+        lzm = lza + hx3
+        lze = s[S_X3, j] + dx3 * (i + 1)
+        wm, cm = _leso_input_v(ps, floor, cx3, gu, sgn, lzm)
+        we, ce = _leso_input_v(ps, floor, cx3, gu, sgn, lze)
+        a1, a2, ae = _mech_rhs_v(p, j, ya, za, p1, p2, pe)
+        a3, al = _leso_rhs_v(p, j, wa, p2, lza, p3, pl)
+        q1, q2, qe, r3, rl = p1 + h2 * a1, p2 + h2 * a2, pe + h2 * ae, p3 + h2 * a3, pl + h2 * al
+        b1, b2, be = _mech_rhs_v(p, j, ym, zm, q1, q2, qe)
+        b3, bl = _leso_rhs_v(p, j, wm, q2, lzm, r3, rl)
+        q1, q2, qe, r3, rl = p1 + h2 * b1, p2 + h2 * b2, pe + h2 * be, p3 + h2 * b3, pl + h2 * bl
+        c1, c2, ce_ = _mech_rhs_v(p, j, ym, zm, q1, q2, qe)
+        c3, cl = _leso_rhs_v(p, j, wm, q2, lzm, r3, rl)
+        q1, q2, qe, r3, rl = p1 + h * c1, p2 + h * c2, pe + h * ce_, p3 + h * c3, pl + h * cl
+        d1, d2, de = _mech_rhs_v(p, j, ye, ze, q1, q2, qe)
+        d3, dl = _leso_rhs_v(p, j, we, q2, lze, r3, rl)
+        w[W_P1 + j] = p1 + h6 * (a1 + 2.0 * (b1 + c1) + d1) if go else p1
+        w[W_P2 + j] = p2 + h6 * (a2 + 2.0 * (b2 + c2) + d2) if go else p2
+        w[W_PE + j] = pe + h6 * (ae + 2.0 * (be + ce_) + de) if go else pe
+        w[W_P3 + j] = p3 + h6 * (a3 + 2.0 * (b3 + c3) + d3) if go else p3
+        w[W_PL + j] = pl + h6 * (al + 2.0 * (bl + cl) + dl) if go else pl
+        w[W_LZA + j] = lze if go else lza
+        w[W_WA + j] = we if go else wa
+        w[W_CLAMPED + j] = clamped + cm + ce if go else clamped
+
+
+@numba.njit(cache=True, error_model='numpy')
+def estimator_step_lanes(
+    kind: int,
+    p: np.ndarray,
+    s: np.ndarray,
+    x1: np.ndarray,
+    x3: np.ndarray,
+    u: np.ndarray,
+    dt: float,
+    active: np.ndarray,
+    w: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """:func:`estimator_step` of every active lane (column ``j`` of ``p`` and ``s``; its
+    measurements ``x1[j]``, ``x3[j]`` and command ``u[j]``), inactive lanes left as they were;
+    ``w`` is a work array of ``WORK_SIZE * LANE_STRIDE`` floats (at most
+    :data:`LANE_STRIDE` lanes).
+
+    A lane of a mechanical + LESO kind whose interval is one part goes through one vectorised
+    loop with the others (:func:`_lanes_substep`; ``tanh`` from
+    :mod:`ehs_workbench.batch.vmath`, so it is :func:`estimator_step` within a few ulp per
+    step, not to the bit); any other lane takes :func:`estimator_step`. Which one a lane takes
+    depends on that lane alone, so its bits do not depend on the others.
+    """
+    lanes = p.shape[1]
+    n_max = 0.0
+    for j in range(lanes):
+        on = active[j] and kind != KIND_SESO and _pieces(p[:, j], dt) == 1
+        w[W_ON + j] = 1.0 if on else 0.0
+        if on:
+            n_max = max(n_max, p[P_SUBSTEPS, j])
+        elif active[j]:
+            estimator_step(kind, p[:, j], s[:, j], x1[j], x3[j], u[j], dt)
+    if n_max == 0.0:
+        return
+    _lanes_start(p, s, x1, x3, u, dt, w)
+    for i in range(int(n_max)):
+        _lanes_substep(p, s, i, w)
+    for j in range(lanes):
+        if w[W_ON + j] != 0.0:
+            s[S_X1_HAT, j], s[S_X2_HAT, j], s[S_D1_HAT, j] = w[W_P1 + j], w[W_P2 + j], w[W_PE + j]
+            s[S_X3_HAT, j], s[S_D2_HAT, j] = w[W_P3 + j], w[W_PL + j]
+            s[S_CLAMPS, j] += 1.0 if w[W_CLAMPED + j] > 0.0 else 0.0
+            s[S_X1, j], s[S_X3, j] = x1[j], x3[j]
