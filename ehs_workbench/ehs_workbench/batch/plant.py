@@ -15,8 +15,9 @@ run of :func:`plant_step` is the scalar plant's bit for bit (``test_batch_plant.
 
 :func:`plant_step_lanes` steps many runs at once, most sub-steps as one vectorised loop over
 them. Its friction ``tanh`` is :func:`ehs_workbench.batch.vmath.tanh` (within 2 ulp of
-libm's) on every path, so a run's bits do not depend on the runs beside it; they are the
-scalar plant's within a few ulp per step, no longer to the bit.
+libm's) in every sub-step the stiffness guard leaves whole (libm's in the pieces of a split
+one), on every path, so a run's bits do not depend on the runs beside it; they are the scalar
+plant's within a few ulp per step, no longer to the bit.
 
 Not compiled (:func:`pack_plant` raises :class:`NotImplementedError`, and the engine runs such
 a draw on the scalar engine): seeded pressure noise (CPython's ``random.gauss``) and the
@@ -190,11 +191,12 @@ def plant_step_lanes(
     (``(STATE_SIZE, lanes)``), its command ``u[j]``, its applied command into ``out[j]``.
 
     Every lane's arithmetic is :func:`plant_step`'s, in its order, with :func:`vmath.tanh`
-    for libm's ``tanh`` on every path, so a lane's bits do not depend on the other lanes. A
+    for libm's ``tanh`` in every sub-step the stiffness guard leaves whole, on every path, so a
+    lane's bits do not depend on the other lanes. A
     sub-step that no lane's stiffness guard splits, under a disturbance every lane shares (or
     none has), is one loop over the lanes that the compiler vectorises
-    (:func:`_substep_vector`); otherwise each lane takes its own sub-step. Lanes of different
-    sub-step counts are stepped one after the other.
+    (:func:`_substep_vector`); a lane the guard splits, or every lane under mixed disturbances,
+    takes its own sub-step. Lanes of different sub-step counts are stepped one after the other.
     """
     lanes = p.shape[1]
     first = 0
@@ -210,6 +212,7 @@ def plant_step_lanes(
                     out[i] = _plant_step(p[:, i], s[:, i], u[i], dt, vmath.tanh)
             return
     common = _common_disturbance(p, active)
+    vector = np.empty(lanes, dtype=np.bool_)
     h_nominal = dt / n
     t0 = s[S_T, first]
     w = p[P_W1, first]
@@ -224,11 +227,13 @@ def plant_step_lanes(
             se = math.sin(w * (t_sub + h_nominal))
         else:
             sa = sm = se = 0.0
-        if common >= 0 and not _any_split(p, s, out, active, h_nominal):
-            _substep_vector(p, s, out, active, h_nominal, sa, sm, se)
-            continue
-        for j in range(lanes):
-            if active[j]:
+        if common >= 0:
+            _mark_unsplit(p, s, out, active, h_nominal, vector)
+            _substep_vector(p, s, out, vector, h_nominal, sa, sm, se)
+        else:
+            vector[:] = False
+        for j in range(lanes):  # the lanes the guard splits, or all under mixed disturbances
+            if active[j] and not vector[j]:
                 _lane_substep(
                     p[:, j], s[:, j], out[j], t_sub, h_nominal, common == 1, sa, sm, se, vmath.tanh
                 )
@@ -252,16 +257,18 @@ def _stiff_ratio(
 
 
 @njit(cache=True, error_model='numpy')
-def _any_split(
-    p: np.ndarray, s: np.ndarray, u_applied: np.ndarray, active: np.ndarray, h: float
-) -> bool:  # pragma: no cover - compiled
-    """Whether the stiffness guard splits some active lane's sub-step (a loop without exits,
-    so that it vectorises)."""
-    splits = 0
+def _mark_unsplit(
+    p: np.ndarray,
+    s: np.ndarray,
+    u_applied: np.ndarray,
+    active: np.ndarray,
+    h: float,
+    vector: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """``vector[j]``: lane ``j`` is active and the stiffness guard does not split its
+    sub-step (a loop without branches, so that it vectorises)."""
     for j in range(p.shape[1]):
-        unsplit = _stiff_ratio(p, s, j, u_applied[j], h) <= _STIFF_LIMIT
-        splits += 0 if unsplit or not active[j] else 1
-    return splits > 0
+        vector[j] = active[j] and _stiff_ratio(p, s, j, u_applied[j], h) <= _STIFF_LIMIT
 
 
 @njit(cache=True, error_model='numpy')
@@ -269,14 +276,15 @@ def _substep_vector(
     p: np.ndarray,
     s: np.ndarray,
     u_applied: np.ndarray,
-    active: np.ndarray,
+    vector: np.ndarray,
     h: float,
     sa: float,
     sm: float,
     se: float,
 ) -> None:  # pragma: no cover - compiled
-    """One unsplit sub-step of every lane, as one loop without branches (inactive lanes are
-    computed and left as they were): :func:`_lane_substep`'s ``m = 1`` case."""
+    """One unsplit sub-step of the lanes marked in ``vector``, as one loop without branches
+    over every lane (the others are computed and left as they were): :func:`_lane_substep`'s
+    ``m = 1`` case."""
     h2 = 0.5 * h
     h6 = h / 6.0
     for j in range(p.shape[1]):
@@ -290,7 +298,7 @@ def _substep_vector(
             p[P_C2, j], p[P_C3, j], p[P_INV_C, j], p[P_PS, j], p[P_FLOOR, j], h, h2, h6,
             a1 * sa, a2 * sa, a1 * sm, a2 * sm, a1 * se, a2 * se,
         )  # fmt: skip
-        keep = active[j]
+        keep = vector[j]
         s[S_X1, j] = x1 if keep else s[S_X1, j]
         s[S_X2, j] = x2 if keep else s[S_X2, j]
         s[S_X3, j] = x3 if keep else s[S_X3, j]
@@ -383,8 +391,10 @@ def _lane_substep(
     se: float,
     tanh: Callable[[float], float],
 ) -> None:  # pragma: no cover - compiled
-    """One sub-step of one lane: ``plant_step``'s loop body, the shared sines when unsplit,
-    friction's ``tanh`` the given one."""
+    """One sub-step of one lane: ``plant_step``'s loop body, the shared sines when unsplit.
+    Friction's ``tanh`` is the given one when the guard leaves the sub-step whole, libm's
+    when it splits it (what the lane itself decides, so its bits never depend on another's;
+    the pieces of a split sub-step then run at libm's speed)."""
     spool = u_applied - p[P_NULL]
     bj, afj, fg = p[P_BJ], p[P_AFJ], p[P_FG]
     c2, c3, g3_gain, inv_c, ps, floor = p[P_C2], p[P_C3], p[P_G3], p[P_INV_C], p[P_PS], p[P_FLOOR]
@@ -423,10 +433,16 @@ def _lane_substep(
             d1e, d2e = a1 * math.sin(w1 * te), a2 * math.sin(w2 * te)
         else:
             d1a = d2a = d1m = d2m = d1e = d2e = 0.0
-        x1, x2, x3, c = _rk4(
-            tanh, x1, x2, x3, gu, sgn, bj, afj, fg, c2, c3, inv_c, ps, floor, h, h2, h6,
-            d1a, d2a, d1m, d2m, d1e, d2e,
-        )  # fmt: skip
+        if m == 1:
+            x1, x2, x3, c = _rk4(
+                tanh, x1, x2, x3, gu, sgn, bj, afj, fg, c2, c3, inv_c, ps, floor, h, h2, h6,
+                d1a, d2a, d1m, d2m, d1e, d2e,
+            )  # fmt: skip
+        else:
+            x1, x2, x3, c = _rk4(
+                _libm_tanh, x1, x2, x3, gu, sgn, bj, afj, fg, c2, c3, inv_c, ps, floor, h, h2,
+                h6, d1a, d2a, d1m, d2m, d1e, d2e,
+            )  # fmt: skip
         clamps += c
     s[S_X1], s[S_X2], s[S_X3] = x1, x2, x3
     s[S_CLAMPS] += clamps
