@@ -20,7 +20,7 @@ setup(
         'setuptools',
         'numpy',
         'PyYAML',
-        'foxglove-sdk',
+        'rosbags',
         'ehs_runtime',
         'ehs_observers',
         'ehs_planner',
@@ -29,6 +29,13 @@ setup(
         'ehs_plant',
         'ehs_workbench',
     ],
+    # Per role (README, "Install for a role"): the live view's WebSocket server, and the
+    # study's figures; a rig needs neither.
+    extras_require={
+        'live': ['foxglove-sdk'],
+        'study': ['ehs_workbench[plots]'],
+        'all': ['foxglove-sdk', 'ehs_workbench[all]'],
+    },
     zip_safe=True,
     maintainer='ehs_ppc maintainers',
     maintainer_email='maintainers@ehs-ppc.org',

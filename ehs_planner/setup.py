@@ -16,7 +16,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.*')),
     ],
-    install_requires=['setuptools', 'numpy', 'ehs_runtime'],
+    install_requires=['setuptools', 'numpy', 'PyYAML', 'ehs_runtime'],
     zip_safe=True,
     maintainer='ehs_ppc maintainers',
     maintainer_email='maintainers@ehs-ppc.org',

@@ -18,17 +18,13 @@ setup(
         ('share/' + package_name + '/config/tuning', glob('config/tuning/*.*')),
         ('share/' + package_name + '/config/models', glob('config/models/*.*')),
     ],
+    # A rig needs only the scenarios, the bags and the offline loop: the rest is per role.
     install_requires=[
         'setuptools',
         'numpy',
         'PyYAML',
         'mcap',
         'rosbags',
-        'matplotlib',
-        'scipy',
-        'pyarrow',
-        'tqdm',
-        'dask[distributed]',
         'ehs_runtime',
         'ehs_observers',
         'ehs_planner',
@@ -46,9 +42,25 @@ setup(
     ),
     license='Apache-2.0',
     python_requires='>=3.10',
-    # The batch engine's compiled kernels (ehs_workbench.batch); without it every run takes
-    # the scalar engine. The optimiser cma is the second of ehs_tune's two.
-    extras_require={'batch': ['numba'], 'cma': ['cma']},
+    # Per role (README, "Install for a role"). batch: the compiled kernels of campaigns and
+    # tuning (without numba every run takes the scalar engine); cma: ehs_tune's CMA-ES.
+    extras_require={
+        'plots': ['matplotlib'],
+        'identify': ['scipy', 'matplotlib'],
+        'batch': ['numba'],
+        'campaign': ['scipy', 'pyarrow', 'tqdm', 'dask[distributed]', 'numba', 'matplotlib'],
+        'cma': ['cma'],
+        'tune': ['scipy', 'tqdm', 'dask[distributed]', 'numba', 'cma', 'matplotlib'],
+        'all': [
+            'matplotlib',
+            'scipy',
+            'pyarrow',
+            'tqdm',
+            'dask[distributed]',
+            'numba',
+            'cma',
+        ],
+    },
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [

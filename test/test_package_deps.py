@@ -23,7 +23,8 @@ from ehs_runtime.version import EHS_PACKAGES
 REPO = Path(__file__).resolve().parents[1]
 PACKAGES = EHS_PACKAGES
 
-#: Import name -> rosdep key, for the Python libraries (PyPI-only ones have ``-pip`` keys).
+#: Import name -> rosdep key, for the Python libraries (``-pip`` keys install from PyPI: the
+#: project's in rosdep/ehs_ppc.yaml, test_rosdep_keys.py checks that every key resolves).
 PYTHON_KEYS = {
     'numpy': 'python3-numpy',
     'yaml': 'python3-yaml',
@@ -32,16 +33,14 @@ PYTHON_KEYS = {
     'mcap': 'python3-mcap-pip',
     'rosbags': 'python3-rosbags-pip',
     'scipy': 'python3-scipy',
-    'pyarrow': 'python3-pyarrow',
+    'pyarrow': 'python3-pyarrow-pip',
     'tqdm': 'python3-tqdm',
-    'dask': 'python3-dask',
-    'distributed': 'python3-distributed',
+    'dask': 'python3-distributed-pip',  # dask[distributed]
+    'distributed': 'python3-distributed-pip',
     'numba': 'python3-numba',
-    'foxglove': 'foxglove-sdk',  # PyPI only (pinned in requirements.txt)
+    'foxglove': 'python3-foxglove-sdk-pip',
+    'cma': 'python3-cma-pip',
 }
-#: Optional libraries without a rosdep key, imported only where used and named in the error
-#: when missing (pip extras; not package.xml dependencies).
-OPTIONAL = {'cma': 'ehs_workbench[cma]: the CMA-ES optimiser of ehs_tune'}
 #: ROS packages imported by name (their rosdep key is the package name).
 ROS_PACKAGES = {
     'rclpy',
@@ -85,7 +84,7 @@ def test_every_run_time_import_is_a_package_xml_dependency(package: str) -> None
     declared = _declared(package)
     missing = []
     for name, where in sorted(_imports(package).items()):
-        if name in sys.stdlib_module_names or name in ('__future__', package) or name in OPTIONAL:
+        if name in sys.stdlib_module_names or name in ('__future__', package):
             continue
         if name not in PYTHON_KEYS and name not in ROS_PACKAGES:
             missing.append(f'{name} ({where}): no rosdep key known; add it to this test')
