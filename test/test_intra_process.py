@@ -125,3 +125,43 @@ def test_a_topic_taken_only_by_another_process_is_not_routed(make_node) -> None:
     spinner.spin_once(1.0)
     assert on_the_wire == [[7.0]]
     spinner.shutdown()
+
+
+def test_an_off_path_publication_waits_for_the_end_of_the_turn(make_node) -> None:
+    """An off-path publication (a tool's topic no loop node reads, such as joint_states) is
+    held like a routed one although no node of the process reads it: it reaches DDS after
+    the turn, and a late turn (``flush(skip_dds=True)``) skips and counts it."""
+    node, observer = make_node('intra_tool'), make_node('intra_tool_obs')
+    pub = raw_publication(node, node.create_publisher(Float64, 'tool', QOS), off_path=True)
+    seen = observer.create_subscription(Float64, 'tool', lambda _b: None, QOS, raw=True)
+    on_the_wire: list[list[float]] = []
+
+    def on_tick() -> None:
+        pub(serialize_message(Float64(data=3.0)))
+        time.sleep(0.05)  # had it gone out, the observer's reader would hold it by now
+        on_the_wire.append(_taken(seen))
+
+    wake = node.create_guard_condition(on_tick)
+    deadline = time.monotonic() + 10.0
+    while pub.publisher.get_subscription_count() < 1:
+        assert time.monotonic() < deadline, 'the observer never matched'
+        time.sleep(0.01)
+    bus = IntraProcessBus([node])
+    assert bus.topics == ()
+    spinner = Spinner([node], drain=True, bus=bus)
+    wake.trigger()
+    spinner.spin_once(1.0)
+    assert on_the_wire == [[]]
+    deadline = time.monotonic() + 5.0
+    got: list[float] = []
+    while not got and time.monotonic() < deadline:
+        got = _taken(seen)
+    assert got == [3.0]
+    bus.holding = True  # a turn, as the direct loop runs it, that ends late
+    pub(serialize_message(Float64(data=4.0)))
+    bus.flush(skip_dds=True)
+    bus.holding = False
+    assert bus.skipped == 1
+    time.sleep(0.05)
+    assert _taken(seen) == []
+    spinner.shutdown()

@@ -7,7 +7,8 @@
   the params file the launcher writes; the encoder trajectory equals the single-process
   offline run of the same scenario to 1e-9 rad at every sample, and so do the commands.
 - Each node against this test's own messages: the estimator matches its inputs by stamp
-  whatever their arrival order and skips a sample with a NaN input (diagnostics ERROR); the
+  whatever their arrival order, skips a sample with a NaN input (diagnostics ERROR) and
+  publishes joint_states in the standard units beside each estimate; the
   controller answers a NaN input with 0 V; the planner switches to a setpoint it is sent.
 - Every node rejects a bad parameter at start: exit code 2, one line naming the parameter
   (the open end of a range too, which the closed ROS range lets through).
@@ -361,10 +362,20 @@ def test_estimator_matches_inputs_by_stamp_and_skips_a_nan_sample(launch, make_n
         got[contract.stamp_to_ns(msg.header.stamp)] = list(msg.position)
 
     sub = node.create_subscription(JointState, contract.TOPIC_ESTIMATE, on_estimate, qos)
+    joints: dict[int, JointState] = {}
+
+    def on_joint_states(msg: JointState) -> None:
+        joints[contract.stamp_to_ns(msg.header.stamp)] = msg
+
+    joint_qos = contract.qos_profile(contract.JOINT_STATES_QOS_POLICY)
+    joint_qos.depth = SAMPLES  # this reader spins only now and then; lose nothing
+    joint_sub = node.create_subscription(
+        JointState, contract.TOPIC_JOINT_STATES, on_joint_states, joint_qos
+    )
     diagnostics: list = []
     node.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, diagnostics.append, 10)
     spinner = Spinner(node)
-    _matched(spinner, [pub_enc, pub_pa, pub_pb, pub_u], [sub])
+    _matched(spinner, [pub_enc, pub_pa, pub_pb, pub_u], [sub, joint_sub])
 
     model = load_model()
     data = _synthetic_measurements(model)
@@ -423,6 +434,17 @@ def test_estimator_matches_inputs_by_stamp_and_skips_a_nan_sample(launch, make_n
     assert sorted(got) == sorted(expected)  # every sample once, none for the NaN one
     for t, values in expected.items():
         assert got[t] == pytest.approx(values, rel=1e-12, abs=1e-12), t
+    # joint_states: the standard units, for every estimated sample (the angle, the estimated
+    # velocity, the hydraulic torque Dm·(P_a − P_b) of the nominal model's displacement)
+    spin_until(spinner, lambda: len(joints) >= len(expected), 5.0, 'every joint_states')
+    assert sorted(joints) == sorted(expected)
+    for k, (x1, p_a, p_b, _u) in enumerate(data):
+        if k * T_NS in expected:
+            msg = joints[k * T_NS]
+            assert list(msg.name) == [contract.JOINT_NAME]
+            assert list(msg.position) == [x1]
+            assert list(msg.velocity) == pytest.approx([expected[k * T_NS][2]], rel=1e-12)
+            assert list(msg.effort) == pytest.approx([model.Dm * (p_a - p_b)], rel=1e-12)
     assert est.running()
     est.wait_for_line(f'non-finite input at t = {NAN_SAMPLE * T_NS} ns', timeout=5.0)
     assert est.stop() == 0, est.output

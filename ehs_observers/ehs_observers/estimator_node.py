@@ -12,7 +12,9 @@ Inputs, matched **by header stamp** (never by arrival order): ``encoder``, ``pre
 complete the node computes ``x3 = Dm·(P1 − P2)/J`` with the nominal model and calls
 ``reset(x1, x3)`` (the first sample: no command applied yet) or
 ``step(x1, x3, u_applied, dt)``, then publishes ``estimate`` (sensor_msgs/JointState, names
-``x1, x3, x2_hat, d1_hat, x3_hat, d2_hat`` in ``position``) stamped ``t_k``.
+``x1, x3, x2_hat, d1_hat, x3_hat, d2_hat`` in ``position``) stamped ``t_k``, and
+``joint_states`` in the standard units (the joint's angle [rad], the estimated velocity
+[rad/s] and the hydraulic torque ``Dm·(P_a − P_b)`` [N·m]; docs/topic_contract.md).
 
 ``dt`` is the parameter ``period`` when ``t_k − t_(k−1) = T`` (lockstep, bit-identical to the
 offline loop), else the stamp difference (a real-time overrun; counted as a gap).
@@ -145,6 +147,13 @@ class EstimatorNode(Node):
         self._pub = self.create_publisher(JointState, contract.TOPIC_ESTIMATE, qos)
         self._publish_raw = raw_publication(self, self._pub)
         self._encode = wire.JointStateEncoder(contract.ESTIMATE_NAMES).encode
+        # joint_states (standard units) for tools; held until after the valve write when
+        # composed (off_path), and never read by a loop node.
+        joint_qos = contract.qos_profile(contract.JOINT_STATES_QOS_POLICY)
+        joint_pub = self.create_publisher(JointState, contract.TOPIC_JOINT_STATES, joint_qos)
+        self._publish_joint = raw_publication(self, joint_pub, off_path=True)
+        self._encode_joint = wire.JointStatesEncoder((contract.JOINT_NAME,)).encode
+        self._displacement = self.nominal.Dm  # [m³/rad]: effort = Dm·(P_a − P_b) [N·m]
         # Raw (serialized) inputs, created in the plant's publication order (the spinner
         # serves them in this order), decoded by the wire codec; a malformed one counts in
         # malformed_inputs.
@@ -290,6 +299,7 @@ class EstimatorNode(Node):
         self._need = _COMPLETE
         data = self._encode(t, x1, x3, x2_hat, d1_hat, x3_hat, d2_hat)
         self._publish_raw(data)
+        self._publish_joint(self._encode_joint(t, x1, x2_hat, self._displacement * (p_a - p_b)))
         self.estimates += 1
         self._answered = (x1, p_a, p_b, data)
         self._again = 0

@@ -42,6 +42,7 @@ __all__ = [
     'DIAGNOSTICS_QOS_POLICY',
     'ESTIMATE_NAMES',
     'JOINT_NAME',
+    'JOINT_STATES_QOS_POLICY',
     'LIVE_VIEW_QOS_POLICY',
     'LOOP_PUBLISHER',
     'LOOP_QOS',
@@ -59,6 +60,7 @@ __all__ = [
     'TOPIC_DIAGNOSTICS',
     'TOPIC_ENCODER',
     'TOPIC_ESTIMATE',
+    'TOPIC_JOINT_STATES',
     'TOPIC_PRESSURE_A',
     'TOPIC_PRESSURE_B',
     'TOPIC_RECORD_FEED',
@@ -98,6 +100,10 @@ TOPIC_DIAGNOSTICS = '/diagnostics'
 #: std_msgs/UInt8MultiArray: the loop messages of a composed process in batches, for the
 #: recorder (:mod:`~ehs_runtime.record_feed`; not a topic of the recorded bag).
 TOPIC_RECORD_FEED = 'record_feed'
+#: sensor_msgs/JointState in the standard units (docs/topic_contract.md, *Standard
+#: interfaces*): for visualisation tools and ros2_control users, beside the loop contract;
+#: derived from the loop topics, so not recorded.
+TOPIC_JOINT_STATES = 'joint_states'
 
 #: std_srvs/srv/Trigger of the lockstep plant: publish sample 0 (the launcher calls it once
 #: every subscription of the graph is matched).
@@ -200,6 +206,9 @@ COMMAND_QOS_POLICY = QosPolicy('keep_last', 4)
 RECORDER_QOS_POLICY = QosPolicy('keep_all', 10000)
 #: ``record_feed``: reliable, 1000 batches (10 s at 10 ms a batch, as the loop topics).
 RECORD_FEED_QOS_POLICY = QosPolicy('keep_last', 1000)
+#: ``joint_states``: rclpy's default profile, what robot_state_publisher and other tools
+#: subscribe with (reliable, volatile, keep-last 10).
+JOINT_STATES_QOS_POLICY = QosPolicy('keep_last', 10)
 #: ``/diagnostics``: rclpy's default profile of depth 10 (reliable, volatile, keep-last).
 DIAGNOSTICS_QOS_POLICY = QosPolicy('keep_last', 10)
 #: The launcher's ``/diagnostics`` reader: reliable, depth 100, so the statuses of every node

@@ -53,10 +53,15 @@ class RawPublication:
     topic : its fully qualified topic name.
     """
 
-    __slots__ = ('_send', 'also', 'in_process_readers', 'publisher', 'send_dds', 'topic')
+    __slots__ = (
+        '_send', 'also', 'in_process_readers', 'off_path', 'publisher', 'send_dds', 'topic'
+    )  # fmt: skip
 
-    def __init__(self, publisher: Any) -> None:
+    def __init__(self, publisher: Any, off_path: bool = False) -> None:
         self.publisher = publisher
+        #: A tool's publication that no loop node reads: a bus holds it until after the
+        #: write even without readers in the process (:class:`IntraProcessBus`).
+        self.off_path = off_path
         self.topic: str = publisher.topic_name
         self.send_dds: Deliver = publisher.handle.publish_raw
         self._send: Deliver = self.send_dds
@@ -93,9 +98,10 @@ class RawPublication:
         return int(self.publisher.get_subscription_count()) + self.in_process_readers
 
 
-def raw_publication(node: Any, publisher: Any) -> RawPublication:
-    """The :class:`RawPublication` of ``node``'s ``publisher`` (registered for a bus)."""
-    publication = RawPublication(publisher)
+def raw_publication(node: Any, publisher: Any, off_path: bool = False) -> RawPublication:
+    """The :class:`RawPublication` of ``node``'s ``publisher`` (registered for a bus);
+    ``off_path``: see :attr:`RawPublication.off_path`."""
+    publication = RawPublication(publisher, off_path)
     _PUBLICATIONS.setdefault(node, []).append(publication)
     return publication
 
@@ -142,6 +148,8 @@ class IntraProcessBus:
             if p.topic in callbacks:
                 readers = tuple(callbacks[p.topic])
                 p.route(self._sender(readers, p), len(readers))
+            elif p.off_path:
+                p.route(self._holder(p), 0)
 
     def _sender(self, callbacks: tuple[Deliver, ...], publication: RawPublication) -> Deliver:
         enqueue, hold = self._queue.append, self._held.append
@@ -149,6 +157,19 @@ class IntraProcessBus:
 
         def publish(buf: bytes) -> None:
             enqueue((callbacks, buf))
+            if self.holding:
+                hold((publication, buf))
+            else:
+                send_dds(buf)
+
+        return publish
+
+    def _holder(self, publication: RawPublication) -> Deliver:
+        """An off-path publication's send: held like a routed one, with no reader here."""
+        hold = self._held.append
+        send_dds = publication.send_dds
+
+        def publish(buf: bytes) -> None:
             if self.holding:
                 hold((publication, buf))
             else:

@@ -7,8 +7,9 @@ bytes (``publisher.handle.publish_raw``): rclpy's message conversion runs the ge
 classes' Python ``__init__``s and property setters, far dearer per message than the readers
 and encoders here (docs/performance.md). They cover what the loop exchanges:
 
-- sensor_msgs/JointState (encoder, valve/command, valve/applied, estimate, sim/truth):
-  :func:`read_joint_state`, :class:`JointStateEncoder`;
+- sensor_msgs/JointState (encoder, valve/command, valve/applied, estimate, sim/truth;
+  joint_states): :func:`read_joint_state`, :class:`JointStateEncoder` (one array filled),
+  :class:`JointStatesEncoder` (all three);
 - sensor_msgs/FluidPressure (pressure/a, pressure/b): :func:`read_fluid_pressure`,
   :class:`FluidPressureEncoder`;
 - trajectory_msgs/JointTrajectory of one point (reference/raw, reference/planned):
@@ -59,6 +60,7 @@ __all__ = [
     'FluidPressureEncoder',
     'JointStateEncoder',
     'JointStateFields',
+    'JointStatesEncoder',
     'MalformedMessageError',
     'TrajectoryEncoder',
     'TrajectoryPointFields',
@@ -509,6 +511,64 @@ class _Encoder:
             )
         except Exception:  # noqa: BLE001 - any failure means: use rclpy instead
             return False
+
+
+class JointStatesEncoder(_Encoder):
+    """sensor_msgs/JointState with fixed names and all three arrays filled (``joint_states``).
+
+    ``encode(t_ns, *positions, *velocities, *efforts)``: one of each per name, in that order.
+    """
+
+    type_name = 'JointState'
+
+    def __init__(self, names: Sequence[str], frame_id: str = '') -> None:
+        self.names = tuple(names)
+        self.frame_id = frame_id
+        self.size = 3 * len(self.names)
+        b = _Builder()
+        stamp = b.header(frame_id)
+        b.strings(self.names)
+        self._offsets = [b.doubles(len(self.names)) for _ in JOINT_STATE_FIELDS]
+        self._array = _doubles(len(self.names))
+        super().__init__(b.buf, stamp, None)
+
+    def encode(self, t_ns: int, *values: float) -> bytes:
+        """The message stamped ``t_ns``: positions, velocities, efforts in ``values``."""
+        if self.fast:
+            return self._fill(t_ns, values)
+        return self._serialize(t_ns, values)
+
+    def _fill(self, t_ns: int, values: tuple[float, ...]) -> bytes:
+        buf = self._buf
+        n = len(self.names)
+        try:
+            if self._stamp_offset is not None:
+                _STAMP.pack_into(buf, self._stamp_offset, *divmod(t_ns, NS_PER_S))
+            for i, offset in enumerate(self._offsets):
+                if offset is not None:
+                    self._array.pack_into(buf, offset, *values[i * n : (i + 1) * n])
+        except struct.error as exc:
+            raise ValueError(f'cannot encode {self.type_name} at t = {t_ns} ns: {exc}') from None
+        return bytes(buf)
+
+    def message(self, t_ns: int, values: Sequence[float]) -> Any:
+        msg = _types()['JointState']()
+        _set_stamp(msg.header.stamp, t_ns)
+        msg.header.frame_id = self.frame_id
+        msg.name = list(self.names)
+        n = len(self.names)
+        msg.position, msg.velocity, msg.effort = (
+            [float(v) for v in values[i * n : (i + 1) * n]] for i in range(3)
+        )
+        return msg
+
+    def _read(self, buf: bytes) -> tuple[int, tuple[float, ...]]:
+        t_ns, names, *arrays = read_joint_state(buf)
+        if names != [n.encode() for n in self.names]:
+            raise MalformedMessageError('names differ')
+        if any(len(a) != len(self.names) for a in arrays):
+            raise MalformedMessageError('arrays of another length')
+        return t_ns, tuple(v for a in arrays for v in a)
 
 
 class JointStateEncoder(_Encoder):

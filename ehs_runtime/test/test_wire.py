@@ -95,6 +95,23 @@ def test_joint_state_encoder_round_trips_through_rclpy_bit_for_bit(rng, field):
             assert bits(got) == (bits(values) if other == field else [])
 
 
+def test_joint_states_encoder_fills_all_three_arrays_as_rclpy_reads_them(rng):
+    for _ in range(ROUNDS // 4):
+        names = [random_name(rng) for _ in range(rng.randint(0, 5))]
+        frame = random_name(rng)
+        enc = wire.JointStatesEncoder(names, frame_id=frame)
+        assert enc.fast
+        t = random_stamp(rng)
+        values = random_doubles(rng, 3 * len(names))
+        msg = deserialize_message(enc.encode(t, *values), JointState)
+        assert stamp_of(msg.header.stamp) == t
+        assert msg.header.frame_id == frame
+        assert list(msg.name) == names
+        n = len(names)
+        for i, field in enumerate(wire.JOINT_STATE_FIELDS):
+            assert bits(list(getattr(msg, field))) == bits(values[i * n : (i + 1) * n]), field
+
+
 def test_contract_joint_states_encode_as_rclpy_builds_them(rng):
     layouts = {
         'encoder': ([contract.JOINT_NAME], 'position'),
