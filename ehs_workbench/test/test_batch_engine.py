@@ -5,15 +5,20 @@
 Independent expectation: the scalar engine, the loop the node graph is held to sample by
 sample. The batch engine's vectorised loops take ``tanh`` from vmath instead of libm, so a
 trajectory is the scalar one within a few ulp per step, not to the bit. On a run that holds,
-every metric (maxima and streamed sums) and max |ε1| within TOLERANCE relative and every
-counter equal; on an edge run, the same outcome and EDGE_TOLERANCE; a diverging run must
-diverge in both, at the same sample.
+every metric (maxima and streamed sums) and max |ε1| within TOLERANCE relative; on an edge
+run, within EDGE_TOLERANCE; every counter equal and a diverging run diverging in both, at the
+same sample. test_the_kernel_with_libms_tanh_is_the_scalar_loop_to_the_bit holds the kernel's
+arithmetic to the scalar loop's exactly.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
 from dataclasses import replace
+from pathlib import Path
 
 import pytest
 
@@ -58,15 +63,13 @@ def _draws() -> list[Scenario]:
 #: The issue's bound on how far the engines may part on a run that holds (no divergence, no
 #: funnel violation). The engine's vectorised loops use vmath.tanh (within 2 ulp of libm's),
 #: so the runs are not the same to the bit: the largest difference measured over these draws
-#: was 1.6e-12 (the proposed controller on case 2).
+#: was 9.5e-13 (the proposed controller on a deviated case 2).
 TOLERANCE = 1e-9
 #: An edge run (one that leaves its funnel: the baselines do by design) may part further: a
-#: sample at the funnel's edge or at the square root's clamp switches the loop's law, and an
-#: ulp decides on which side it falls. Measured: SESO-BC on step3_paper_restart, whose valve
-#: chatters against the supply pressure (1.5 M clamped square roots in 3 s), parts by 9 % in
-#: a metric and a counter; SESO-BC on case 1 by 9e-4 (one funnel violation more); the other
-#: edge runs by at most 1e-12.
-EDGE_TOLERANCE = 0.25
+#: sample at the funnel's edge switches the loop's law, and an ulp can decide on which side it
+#: falls. Measured: SESO-BC on case 1 parts by 5.3e-5 (its overshoot), every other edge run by
+#: at most 1.1e-11; every counter was equal, and must stay so.
+EDGE_TOLERANCE = 1e-3
 
 
 def _relative(a: float, b: float) -> float:
@@ -84,13 +87,10 @@ def _agree(batch: RunResult, scalar: RunResult, what: str) -> float:
     assert batch.extra.keys() == scalar.extra.keys(), what
     assert set(batch.metrics) == set(METRIC_KEYS)
     holds = scalar.outcome.outcome == 'ok' and scalar.counters['funnel_violations'] == 0
-    if holds:
-        assert batch.counters == scalar.counters, what
-        assert batch.diagnostics == scalar.diagnostics, what
+    assert batch.counters == scalar.counters, what
+    assert batch.diagnostics == scalar.diagnostics, what
     numbers = [(batch.extra[k], scalar.extra[k]) for k in scalar.extra]
     numbers += [(batch.outcome.max_abs_eps1, scalar.outcome.max_abs_eps1)]
-    numbers += [(batch.counters[k], scalar.counters[k]) for k in scalar.counters]
-    numbers += [(batch.diagnostics[k], scalar.diagnostics[k]) for k in scalar.diagnostics]
     if scalar.outcome.diverged:
         assert all(math.isnan(batch.metrics[k]) for k in METRIC_KEYS), what
     else:
@@ -98,7 +98,6 @@ def _agree(batch: RunResult, scalar: RunResult, what: str) -> float:
             assert math.isfinite(scalar.metrics[key]), (what, key)
             numbers.append((batch.metrics[key], scalar.metrics[key]))
     worst = max(_relative(float(x), float(y)) for x, y in numbers)
-    print('W', what, worst, holds)
     assert worst < (TOLERANCE if holds else EDGE_TOLERANCE), (what, worst)
     return worst
 
@@ -110,6 +109,50 @@ def test_batch_equals_scalar_on_every_draw(controller: str) -> None:
     for i, (scenario, result) in enumerate(zip(draws, batch, strict=True)):
         scalar = scalar_result(run_offline(scenario, controller), controller)
         _agree(result, scalar, f'{controller} draw {i} ({scenario.name})')
+
+
+def _strictly_agree(batch: RunResult, scalar: RunResult, what: str) -> None:
+    """The same arithmetic: maxima, counters, outcome equal; sums (numpy's pairwise against
+    the kernel's streamed ones) within 1e-12."""
+    assert batch.engine == 'batch', (what, batch.why_scalar)
+    assert batch.outcome == scalar.outcome, what
+    assert (batch.counters, batch.diagnostics) == (scalar.counters, scalar.diagnostics), what
+    assert batch.extra == scalar.extra, what
+    if not scalar.outcome.diverged:
+        for key in MAXIMA:
+            assert batch.metrics[key] == scalar.metrics[key], (what, key)
+        for key in SUMS:
+            assert _relative(batch.metrics[key], scalar.metrics[key]) < 1e-12, (what, key)
+
+
+@pytest.mark.skipif(
+    os.environ.get('EHS_BATCH_TANH') != 'libm', reason='run by the test below, under libm'
+)
+def test_under_libms_tanh() -> None:
+    for controller in CONTROLLERS:
+        draws = _draws()
+        results = run_runs(draws, controller)
+        for i, (scenario, result) in enumerate(zip(draws, results, strict=True)):
+            scalar = scalar_result(run_offline(scenario, controller), controller)
+            _strictly_agree(result, scalar, f'{controller} draw {i} ({scenario.name})')
+    diverging = _short('case2', 3.0, period=2.0e-3)
+    scalar = scalar_result(run_offline(diverging, 'proposed'), 'proposed', 1e200)
+    _strictly_agree(run_runs([diverging], 'proposed', [1e200])[0], scalar, 'diverging')
+
+
+def test_the_kernel_with_libms_tanh_is_the_scalar_loop_to_the_bit(tmp_path: Path) -> None:
+    """With libm's tanh (EHS_BATCH_TANH=libm, a numba cache of its own) the kernels are the
+    scalar cores to the bit: every draw above, all three controllers and a diverging run, is
+    the scalar run exactly. What parts the engines is then vmath.tanh alone, not the lanes,
+    the kernel's order or its bookkeeping."""
+    env = dict(os.environ, EHS_BATCH_TANH='libm', NUMBA_CACHE_DIR=str(tmp_path / 'numba'))
+    done = subprocess.run(
+        [sys.executable, '-m', 'pytest', '-q', '-p', 'no:cacheprovider', __file__,
+         '-k', 'test_under_libms_tanh'],
+        env=env, capture_output=True, text=True, timeout=900,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]
+    assert '1 passed' in done.stdout, done.stdout[-2000:]
 
 
 @pytest.mark.parametrize(
@@ -139,7 +182,8 @@ def test_a_runs_numbers_do_not_depend_on_the_runs_beside_it() -> None:
     """A draw run alone and in a batch beside others (a 300 V valve limit, other plant
     sub-steps, other observer sub-steps: that run diverges, its plant's sub-steps split and
     clamped; a deviated plant) gives the same bits: a campaign's rows do not depend on how its
-    draws were split into batches."""
+    draws were split into batches. Without the other plant sub-steps every lane shares the
+    vectorised loop, the diverging one's split sub-steps beside it."""
     case2 = _short('case2', 2.0)
     others = [
         replace(case2, plant=PlantConfig(substeps=20, valve_limit=300.0)),
@@ -148,10 +192,12 @@ def test_a_runs_numbers_do_not_depend_on_the_runs_beside_it() -> None:
         replace(case2, true_model={'J': 0.1, 'beta_e': 2e8}),
     ]
     (alone,) = run_runs([case2], 'proposed')
-    beside = run_runs([*others, case2, *others], 'proposed')
-    assert beside[len(others)].metrics == alone.metrics
-    assert beside[len(others)].outcome == alone.outcome
-    assert beside[len(others)].counters == alone.counters
+    stiff = replace(case2, observers={**case2.observers, 'substeps': 3})
+    for neighbours in (others, [stiff, others[0], others[3]]):  # the second: one sub-step grid
+        beside = run_runs([*neighbours, case2, *neighbours], 'proposed')
+        assert beside[len(neighbours)].metrics == alone.metrics
+        assert beside[len(neighbours)].outcome == alone.outcome
+        assert beside[len(neighbours)].counters == alone.counters
 
 
 def test_what_the_kernel_cannot_run_falls_back_and_says_so() -> None:

@@ -576,6 +576,8 @@ def estimator_step_lanes(
     depends on that lane alone, so its bits do not depend on the others.
     """
     lanes = p.shape[1]
+    if lanes > LANE_STRIDE or w.size < WORK_SIZE * LANE_STRIDE:  # rows would overlap
+        raise ValueError('estimator_step_lanes: more lanes than LANE_STRIDE or a short work array')
     n_max = 0.0
     for j in range(lanes):
         on = active[j] and kind != KIND_SESO and _pieces(p[:, j], dt) == 1

@@ -333,7 +333,8 @@ def _rk4(
 ) -> tuple[float, float, float, float]:  # pragma: no cover - compiled
     """One classical RK4 step of eq 4 (``simulator._integrate_held``'s), the square root's
     argument clamped at ``floor`` (counted: the fourth value), friction's ``tanh`` the given
-    one (libm's for a lane alone, :func:`vmath.tanh` in the vectorised loop)."""
+    one (libm's in :func:`plant_step` and in a split sub-step's pieces, :func:`vmath.tanh`
+    in every unsplit sub-step of :func:`plant_step_lanes`)."""
     # k1
     arg = ps - sgn * x3 * inv_c
     c = arg < floor

@@ -20,6 +20,7 @@ held to the scalar cores within a tolerance (docs/tuning.md §4).
 from __future__ import annotations
 
 import math
+import os
 
 import numba
 import numpy as np
@@ -59,8 +60,20 @@ def _exp_reduced(y: float) -> float:  # pragma: no cover - compiled
     return q * float(np.int64(1) << np.int64(kf))
 
 
+def _libm_wanted() -> bool:
+    """``EHS_BATCH_TANH=libm``: :func:`tanh` is libm's, so the kernels are the scalar cores to
+    the bit (the exactness check of docs/tuning.md §4; not vectorised). numba's cache does not
+    know the switch, so it needs a ``NUMBA_CACHE_DIR`` of its own."""
+    choice = os.environ.get('EHS_BATCH_TANH', '')
+    if choice not in ('', 'vmath', 'libm'):
+        raise ValueError(f'EHS_BATCH_TANH must be vmath or libm, not {choice!r}')
+    if choice == 'libm' and not os.environ.get('NUMBA_CACHE_DIR'):
+        raise RuntimeError('EHS_BATCH_TANH=libm needs NUMBA_CACHE_DIR set to a folder of its own')
+    return choice == 'libm'
+
+
 @numba.njit(cache=True, inline='always', error_model='numpy')
-def tanh(x: float) -> float:  # pragma: no cover - compiled
+def _vector_tanh(x: float) -> float:  # pragma: no cover - compiled
     """``tanh(x)`` within 2 ulp of libm's, vectorisable (see the module docstring)."""
     ax = abs(x)
     ax = _SATURATED if ax > _SATURATED else ax  # NaN passes (the comparison is false)
@@ -73,3 +86,11 @@ def tanh(x: float) -> float:  # pragma: no cover - compiled
     numerator = ax * z2 * ((_P0 * z2 + _P1) * z2 + _P2) if small else -2.0
     denominator = q if small else e + 1.0
     return math.copysign(base + numerator / denominator, x)
+
+
+@numba.njit(cache=True, inline='always')
+def _libm_tanh(x: float) -> float:  # pragma: no cover - compiled
+    return math.tanh(x)
+
+
+tanh = _libm_tanh if _libm_wanted() else _vector_tanh
