@@ -78,6 +78,13 @@ def parse_arguments(
     _add_ros_options(parser)
     _add_output_options(parser)
     live_view.add_arguments(parser)
+    parser.add_argument(  # split off before parsing (split_ros_args); here for --help
+        '--ros-args',
+        nargs=argparse.REMAINDER,
+        metavar='ARG',
+        help='the rest of the command line goes to every node: -p NAME:=VALUE, '
+        "--params-file FILE, -r FROM:=TO (a node's parameters: `<node> --help`)",
+    )
     own, ros_args = split_ros_args(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(own)
     _check(parser, args)

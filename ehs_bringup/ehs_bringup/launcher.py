@@ -86,6 +86,7 @@ from ehs_bringup.rt_priority import board_priority, recorder_priority
 from ehs_runtime.contract import NAMESPACE
 from ehs_runtime.dds_profile import use_default_profile
 from ehs_runtime.errors import EhsError
+from ehs_runtime.version import pipe_safe
 from ehs_workbench.metrics import is_diverged
 from ehs_workbench.node_params import LOOP_NODES, write_params_file
 from ehs_workbench.report import diverged_text
@@ -136,6 +137,7 @@ def node_command(
     return argv
 
 
+@pipe_safe
 def main(argv: Sequence[str] | None = None) -> int:
     args, ros_args = parse_arguments(argv, __doc__, EXIT_HELP)
     try:

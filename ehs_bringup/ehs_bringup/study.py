@@ -35,7 +35,7 @@ from pathlib import Path
 from ehs_bringup.isolation import run_bag_name
 from ehs_controller.variants import VARIANTS
 from ehs_runtime.errors import EhsError
-from ehs_runtime.version import command_parser
+from ehs_runtime.version import command_parser, pipe_safe
 from ehs_workbench.bag.errors import BagError
 from ehs_workbench.bag.format import METADATA_FILE
 from ehs_workbench.node_params import node_parameters
@@ -214,11 +214,12 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument(
         '--launcher',
         default='ehs_bringup.launcher',
-        help='module run with python -m for each run (tests use a stand-in)',
+        help=argparse.SUPPRESS,  # the module run with python -m for each run (tests' stand-in)
     )
     return parser.parse_args(argv)
 
 
+@pipe_safe
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parse(argv)
     try:

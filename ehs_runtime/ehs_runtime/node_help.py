@@ -28,6 +28,14 @@ class HelpRow(NamedTuple):
     read_only: bool
 
 
+#: The exit codes of every node process (ehs_runtime.lifecycle.run_nodes), ending its --help.
+NODE_EXIT_HELP = (
+    'exit status: 0 stopped (Ctrl-C, SIGTERM, the end of its run) or --help, --version; 1 a '
+    'failure it names (a safe state that failed, a bag it could not write); 2 a bad '
+    'parameter, configuration or --ros-args (one line naming it) (docs/reliability.md)'
+)
+
+
 def print_parameter_help(factories: Sequence[tuple[str, Callable[[], Node]]], label: str) -> int:
     """``--help``: every node's parameters from its ``parameter_help()``; no node, no DDS.
 
@@ -50,4 +58,5 @@ def print_parameter_help(factories: Sequence[tuple[str, Callable[[], Node]]], la
                 f'  {row.name}  {row.type}  {row.default!r}  {row.range or "-"}  '
                 f'{row.unit or "-"}  {access}  {row.description}'
             )
+    print(f'\n{NODE_EXIT_HELP}')
     return 0

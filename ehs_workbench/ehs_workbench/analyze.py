@@ -36,7 +36,7 @@ from typing import Any
 
 from ehs_controller.variants import VARIANTS
 from ehs_runtime.errors import EhsError
-from ehs_runtime.version import add_version_argument
+from ehs_runtime.version import add_no_progress_argument, add_version_argument, pipe_safe
 from ehs_workbench.bag.errors import BagError, BagFormatError
 from ehs_workbench.bag.reader import find_bags
 from ehs_workbench.bag.run import BagRun, load_run
@@ -123,6 +123,7 @@ def analyze(
     return runs, study_document(runs)
 
 
+@pipe_safe
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog='ehs_analyze',
@@ -139,11 +140,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('bags', nargs='+', metavar='BAG', help='bag folders, or folders of bags')
     parser.add_argument('--json', metavar='PATH', help='write the metrics (offline study schema)')
     parser.add_argument('--plots', metavar='DIR', help='draw the figures into this folder')
-    parser.add_argument('--quiet', action='store_true', help='no progress lines')
+    add_no_progress_argument(parser)
     args = parser.parse_args(argv)
     errors: list[str] = []
     try:
-        runs, doc = analyze(args.bags, progress=not args.quiet, errors=errors)
+        runs, doc = analyze(args.bags, progress=not args.no_progress, errors=errors)
     except (BagError, EhsError) as exc:
         errors.append(str(exc))
         runs, doc = [], {}

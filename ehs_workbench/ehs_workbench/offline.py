@@ -34,7 +34,7 @@ from ehs_controller.variants import VARIANTS
 from ehs_runtime.errors import EhsError
 from ehs_runtime.model import x3_from_pressures
 from ehs_runtime.timebase import sample_time
-from ehs_runtime.version import add_version_argument
+from ehs_runtime.version import add_no_progress_argument, add_version_argument, pipe_safe
 from ehs_workbench.latency import CommandPath
 from ehs_workbench.metrics import (
     RunOutcome,
@@ -313,6 +313,7 @@ def _list_scenarios() -> int:
     return 0
 
 
+@pipe_safe
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog='ehs_offline',
@@ -336,7 +337,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--json', metavar='PATH', help='write the results as JSON')
     add_model_argument(parser)
     add_overrides_argument(parser)
-    parser.add_argument('--quiet', action='store_true', help='no progress lines')
+    add_no_progress_argument(parser)
     args = parser.parse_args(argv)
     if args.list:
         return _list_scenarios()
@@ -350,7 +351,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             with_overrides(with_model(load_scenario(name), args.model), args.overrides)
             for name in names
         ]
-        _records, doc = run_study(scenarios, controllers, progress=not args.quiet)
+        _records, doc = run_study(scenarios, controllers, progress=not args.no_progress)
     except EhsError as exc:
         print(f'ehs_offline: error: {exc}', file=sys.stderr)
         return 2

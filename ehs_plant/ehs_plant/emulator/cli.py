@@ -47,7 +47,7 @@ from ehs_runtime.config import config_dir, load_model, load_yaml, section
 from ehs_runtime.errors import ConfigError, EhsError
 from ehs_runtime.params import field_specs
 from ehs_runtime.timebase import period_ns
-from ehs_runtime.version import package_version
+from ehs_runtime.version import package_version, pipe_safe
 
 __all__ = ['main']
 
@@ -61,7 +61,13 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog=_NAME, description=__doc__.split('\n\n')[0])
+    p = _Parser(
+        prog=_NAME,
+        description=__doc__.split('\n\n')[0],
+        epilog='exit status: 0 stopped (SIGINT, SIGTERM, --duration) with the record written, '
+        'or the --new-key written; 2 bad input (an option, the board YAML, the scenario, a '
+        'missing or group-readable key file)',
+    )
     version = f'%(prog)s {package_version("ehs_plant")}'
     p.add_argument('--version', action='version', version=version)
     p.add_argument('--host', help='address to bind (default: board.host of the config)')
@@ -95,7 +101,12 @@ def _parser() -> argparse.ArgumentParser:
         help='true-plant deviation of a model parameter (repeatable)',
     )
     p.add_argument('--period', type=float, help='sample period T [s] (overrides the scenario)')
-    p.add_argument('--dac-update', choices=[m.value for m in DacUpdate])
+    p.add_argument(
+        '--dac-update',
+        choices=[m.value for m in DacUpdate],
+        help='immediate: the DAC is written when a command arrives; next_tick: at the next '
+        'sample (default: board.dac_update of the config)',
+    )
     p.add_argument('--watchdog-ms', type=float, help='board watchdog [ms]')
     p.add_argument(
         '--max-command-age', type=int, help='a command must answer one of the last N+1 samples'
@@ -241,6 +252,7 @@ def _new_key(args: argparse.Namespace) -> int:
     return 0
 
 
+@pipe_safe
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:

@@ -29,7 +29,7 @@ from mcap.exceptions import McapError
 from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from ehs_runtime.version import add_version_argument
+from ehs_runtime.version import add_version_argument, pipe_safe
 from ehs_workbench.bag.errors import BagError, BagFormatError
 from ehs_workbench.bag.format import CUSTOM_RECORD, MCAP_PROFILE, qos_from_yaml
 from ehs_workbench.bag.reader import bag_mcap_file
@@ -229,11 +229,14 @@ def _report(found: Salvage, info: dict[str, Any], target: Path) -> str:
     return '\n'.join(lines)
 
 
+@pipe_safe
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog='ehs_bag_recover',
         description='Salvage a bag whose recording was cut short (no metadata.yaml, MCAP '
         'file without summary) into a new, complete bag.',
+        epilog='exit status: 0 recovered (or the bag is complete already); 1 nothing could '
+        'be salvaged (no whole message); 2 bad input (not a bag, unreadable)',
     )
     parser.add_argument('bag', help='the bag folder (or its .mcap file)')
     parser.add_argument(

@@ -46,7 +46,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ehs_runtime.errors import EhsError
-from ehs_runtime.version import add_version_argument
+from ehs_runtime.version import add_version_argument, pipe_safe
 from ehs_workbench.scenario import add_model_argument, add_overrides_argument, with_overrides
 
 if TYPE_CHECKING:
@@ -205,9 +205,18 @@ def cmd_report(args: argparse.Namespace) -> int:
     if args.json:
         write_json(doc, args.json)
         _log(f'wrote {args.json}')
-    files = draw_figures(table, meta, doc, args.plots)
-    _log(f'drew {len(files)} files in {args.plots}')
+    if args.plots:
+        files = draw_figures(table, meta, doc, args.plots)
+        _log(f'drew {len(files)} files in {args.plots}')
     return 0
+
+
+#: The exit codes of ``ehs_campaign`` and ``ehs_campaign run`` (their ``--help`` epilog).
+EXIT_HELP = (
+    'exit status: 0 done (a run that diverged, left the funnel, raised or was lost is a '
+    'result: its row records the outcome); 2 bad input; 130 interrupted (continue with '
+    '--resume)'
+)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -215,13 +224,11 @@ def _parser() -> argparse.ArgumentParser:
         prog='ehs_campaign',
         description='Monte Carlo and one-factor-at-a-time robustness campaigns: every '
         'controller on the same drawn plants, on all local cores or a Dask cluster.',
-        epilog='exit status: 0 done (a run that diverged, left the funnel, raised or was lost '
-        'is a result: its row records the outcome); 2 bad input; 130 interrupted (continue '
-        'with --resume)',
+        epilog=EXIT_HELP,
     )
     add_version_argument(parser, 'ehs_workbench')
     sub = parser.add_subparsers(dest='command', required=True)
-    run = sub.add_parser('run', help='run (or --resume) a campaign')
+    run = sub.add_parser('run', help='run (or --resume) a campaign', epilog=EXIT_HELP)
     run.add_argument(
         'campaign', help='campaign YAML, or an installed campaign name (paper_robustness)'
     )
@@ -248,14 +255,19 @@ def _parser() -> argparse.ArgumentParser:
         help='write {"engine", "runs", "simulated_s", "wall_s", "scalar_runs"} of this run',
     )
     run.set_defaults(func=cmd_run)
-    report = sub.add_parser('report', help='tables, JSON and figures of a campaign folder')
+    report = sub.add_parser(
+        'report',
+        help='tables, JSON and figures of a campaign folder',
+        epilog='exit status: 0 reported; 2 bad input (not a campaign folder, no rows)',
+    )
     report.add_argument('dir', help='results folder of ehs_campaign run')
-    report.add_argument('--plots', metavar='DIR', required=True, help='folder of the figures')
+    report.add_argument('--plots', metavar='DIR', help='draw the figures into this folder')
     report.add_argument('--json', metavar='PATH', help='write the summary as JSON')
     report.set_defaults(func=cmd_report)
     return parser
 
 
+@pipe_safe
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if getattr(args, 'scheduler', None) and args.workers:

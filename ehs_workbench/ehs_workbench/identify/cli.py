@@ -11,7 +11,7 @@ from collections.abc import Sequence
 
 from ehs_runtime.config import load_model
 from ehs_runtime.errors import EhsError
-from ehs_runtime.version import add_version_argument
+from ehs_runtime.version import add_no_progress_argument, add_version_argument, pipe_safe
 from ehs_workbench.bag.errors import BagError
 from ehs_workbench.bag.reader import find_bags
 from ehs_workbench.identify.run import DEFAULT_FREE, DEFAULT_SEGMENT, identify
@@ -109,10 +109,11 @@ def _parser() -> argparse.ArgumentParser:
         metavar='S',
         help=f'segment length [s] (default {DEFAULT_SEGMENT:g})',
     )
-    parser.add_argument('--quiet', action='store_true', help='no progress lines')
+    add_no_progress_argument(parser)
     return parser
 
 
+@pipe_safe
 def main(argv: Sequence[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
@@ -130,7 +131,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             free=free,
             validate=validate,
             segment=args.segment,
-            log=None if args.quiet else _log,
+            log=None if args.no_progress else _log,
         )
     except (BagError, EhsError) as exc:
         print(f'ehs_identify: error: {exc}', file=sys.stderr)
@@ -139,7 +140,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     print(format_table(ident))
     write_model(ident, args.out)
-    if not args.quiet:
+    if not args.no_progress:
         _log(f'wrote {args.out} ({ident.wall_s:.1f} s)')
     if args.json:
         write_report(ident, args.json)
@@ -147,7 +148,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         from ehs_workbench.identify.plots import plot_identification
 
         files = plot_identification(ident, args.plots)
-        if not args.quiet:
+        if not args.no_progress:
             _log(f'drew {len(files)} figure files in {args.plots}')
     lost = [public_name(n) for n in ident.free if not ident.intervals[n].identifiable]
     if lost:

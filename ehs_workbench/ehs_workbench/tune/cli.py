@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from ehs_runtime.errors import EhsError
-from ehs_runtime.version import add_version_argument
+from ehs_runtime.version import add_version_argument, pipe_safe
 from ehs_workbench.campaign.cli import available_cores, positive_int
 
 __all__ = ['EXIT_INFEASIBLE', 'main']
@@ -134,6 +134,7 @@ def _summary(doc: dict[str, Any]) -> None:
     _log(f'tuned: {doc["tuned"]}')
 
 
+@pipe_safe
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.scheduler and args.workers:
