@@ -209,8 +209,12 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
     add_model_argument(parser)
     add_overrides_argument(parser)
     parser.add_argument(
-        '--timeout', type=float, default=0.0, help='per run [s] (0: 120 s + 20x the scenario)'
+        '--run-timeout',
+        type=float,
+        default=0.0,
+        help='per run [s], as ehs_launch --run-timeout (0: 120 s + 20x the scenario)',
     )
+    parser.add_argument('--timeout', dest='run_timeout', type=float, help=argparse.SUPPRESS)
     parser.add_argument(
         '--launcher',
         default='ehs_bringup.launcher',
@@ -246,7 +250,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     _log(f'{len(plan)} runs, bags into {bag_dir}')
     for i, (scenario, controller) in enumerate(plan, start=1):
         duration = args.duration if args.duration is not None else scenario.duration
-        timeout = args.timeout or 120.0 + 20.0 * duration
+        timeout = args.run_timeout or 120.0 + 20.0 * duration
         _log(f'run {i}/{len(plan)}: {scenario.name} / {controller}')
         try:
             outcome = run_one(
