@@ -82,8 +82,12 @@ TOPICS = {
     '/ehs/sim/truth': 'sensor_msgs/msg/JointState',
     '/clock': 'rosgraph_msgs/msg/Clock',
     '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+    '/ehs/joint_trajectory': 'trajectory_msgs/msg/JointTrajectory',
+    '/ehs/joint_trajectory/state': 'sensor_msgs/msg/JointState',
 }
-STAMPED = [t for t in TOPICS if t not in ('/ehs/setpoint', '/diagnostics')]
+#: Only when a user sends something (no message in this run).
+USER = ('/ehs/setpoint', '/ehs/joint_trajectory', '/ehs/joint_trajectory/state')
+STAMPED = [t for t in TOPICS if t not in (*USER, '/diagnostics')]
 SETPOINT = 0.2  # [rad], inside the default soft limits ±π
 #: [s] simulated: several seconds of wall time in lockstep, long enough for the client once
 #: the first samples are there (it connects before time starts).

@@ -631,6 +631,80 @@ def test_planner_follows_a_setpoint_it_is_sent(launch, make_node):
     assert planner.stop() == 0, planner.output
 
 
+def _trajectory(names, points, stamp_ns=0) -> JointTrajectory:
+    """A JointTrajectory of ``(time_from_start [s], position, velocity)`` points."""
+    msg = JointTrajectory(joint_names=list(names))
+    contract.set_stamp(msg.header, stamp_ns)
+    for t, position, velocity in points:
+        point = JointTrajectoryPoint(positions=[position], velocities=[velocity])
+        point.time_from_start.sec, point.time_from_start.nanosec = divmod(round(t * 1e9), 10**9)
+        msg.points.append(point)
+    return msg
+
+
+def test_planner_follows_a_joint_trajectory_and_refuses_a_bad_one(launch, make_node):
+    """Lockstep: a joint_trajectory sent after the first sample with a zero stamp starts at
+    the next sample; its raw reference meets each knot at the knot's stamp (cubic: position
+    and velocity); joint_trajectory/state gives its progress and the measured position minus
+    it; another joint's trajectory is refused with the reason and changes nothing."""
+    planner = launch(node_command('ehs_planner.planner_node'), 'planner')  # setpoint at 0
+    node = make_node('planner_trajectory_client')
+    qos = contract.LOOP_QOS
+    pub_clock = node.create_publisher(Clock, contract.TOPIC_CLOCK, qos)
+    pub_encoder = node.create_publisher(JointState, contract.TOPIC_ENCODER, qos)
+    pub_trajectory = node.create_publisher(JointTrajectory, contract.TOPIC_TRAJECTORY, qos)
+    raw: dict[int, tuple[float, float]] = {}
+    states: dict[int, list[float]] = {}
+
+    def on_raw(msg: JointTrajectory) -> None:
+        (point,) = msg.points
+        raw[contract.stamp_to_ns(msg.header.stamp)] = (point.positions[0], point.velocities[0])
+
+    def on_state(msg: JointState) -> None:
+        assert list(msg.name) == list(contract.TRAJECTORY_STATE_NAMES)
+        states[contract.stamp_to_ns(msg.header.stamp)] = list(msg.position)
+
+    subs = [
+        node.create_subscription(JointTrajectory, contract.TOPIC_REFERENCE_RAW, on_raw, qos),
+        node.create_subscription(JointState, contract.TOPIC_TRAJECTORY_STATE, on_state, qos),
+    ]
+    spinner = Spinner(node)
+    _matched(spinner, [pub_clock, pub_encoder, pub_trajectory], subs)
+
+    def tick(k: int) -> None:
+        encoder = _stamped(JointState(), k)
+        encoder.name, encoder.position = [contract.JOINT_NAME], [0.01 * k]
+        pub_encoder.publish(encoder)
+        clock = Clock()
+        clock.clock.sec, clock.clock.nanosec = divmod(k * T_NS, 1_000_000_000)
+        pub_clock.publish(clock)
+
+    tick(0)
+    spin_until(spinner, lambda: 0 in raw, 10.0, 'the first sample')
+    knots = [(0.04, 0.004, 0.15), (0.08, 0.008, 0.0)]  # (t after the start, r, ṙ): cubic
+    pub_trajectory.publish(_trajectory(['other_joint'], knots))
+    planner.wait_for_line('refused joint_trajectory: joint_names must be', timeout=10.0)
+    pub_trajectory.publish(_trajectory([contract.JOINT_NAME], knots))
+    planner.wait_for_line('following TrajectoryReference', timeout=10.0)
+    for k in range(1, SAMPLES):
+        tick(k)
+    spin_until(spinner, lambda: len(raw) >= SAMPLES, 10.0, f'{SAMPLES} raw samples')
+    assert raw[0] == (0.0, 0.0)  # before the trajectory: the setpoint at 0
+    start = 1  # the next sample after the message
+    for t, r, v in knots:
+        k = start + round(t / T)
+        assert raw[k * T_NS] == pytest.approx((r, v), abs=1e-12), k
+    k_end = start + round(knots[-1][0] / T)
+    assert raw[(k_end + 5) * T_NS] == pytest.approx((0.008, 0.0))  # held after the last knot
+    spin_until(spinner, lambda: (SAMPLES - 1) * T_NS in states, 10.0, 'the last state')
+    for k in range(start, SAMPLES):
+        progress, r, error = states[k * T_NS]
+        assert r == pytest.approx(raw[k * T_NS][0], abs=1e-15)
+        assert error == pytest.approx(0.01 * k - r, abs=1e-12)
+        assert progress == pytest.approx(min(1.0, (k - start) * T / knots[-1][0]), abs=1e-9)
+    assert planner.stop() == 0, planner.output
+
+
 @pytest.mark.parametrize(
     ('module', 'args', 'name'),
     [

@@ -44,7 +44,9 @@ PLANT = 'ehs_plant.plant_node'
 RECORDER = 'ehs_bringup.recorder_node'
 T_NS = 1_000_000
 SETPOINTS = 3
-LOOP_TOPICS = [t for t in TOPIC_TYPES if t not in ('setpoint', '/diagnostics')]
+LOOP_TOPICS = [t for t in TOPIC_TYPES if t not in (*contract.USER_TOPICS, '/diagnostics')]
+#: The samples [first, last) whose joint_trajectory/state the stand-in sends.
+STATE_SAMPLES = (300, 420)
 CLOSED = re.compile(
     r'closed (?P<path>\S+): (?P<n>\d+) messages on (?P<topics>\d+) topics, .*?; '
     r'(?P<rate>\d+) msg/s over (?P<wall>[\d.]+) s, CPU (?P<cpu>[\d.]+) s '
@@ -69,6 +71,8 @@ class LoopStandIn:
                 (contract.TOPIC_ESTIMATE, JointState),
                 (contract.TOPIC_VALVE_COMMAND, JointState),
                 (contract.TOPIC_SETPOINT, Float64),
+                (contract.TOPIC_TRAJECTORY, JointTrajectory),
+                (contract.TOPIC_TRAJECTORY_STATE, JointState),
             )
         }
         self.sent: dict[str, list[tuple[int, float]]] = {t: [] for t in self.pubs}
@@ -120,18 +124,26 @@ class LoopStandIn:
         cmd.effort = [u]
         self.pubs[contract.TOPIC_VALVE_COMMAND].publish(cmd)
         self.sent[contract.TOPIC_VALVE_COMMAND].append((t_ns, u))
+        if STATE_SAMPLES[0] <= t_ns // T_NS < STATE_SAMPLES[1]:  # a trajectory running
+            state = JointState(name=list(contract.TRAJECTORY_STATE_NAMES))
+            state.header.stamp = msg.header.stamp
+            state.position = [0.5, ref, theta - ref]
+            self.pubs[contract.TOPIC_TRAJECTORY_STATE].publish(state)
+            self.sent[contract.TOPIC_TRAJECTORY_STATE].append((t_ns, theta - ref))
         self.samples += 1
 
     def send_setpoints(self, n: int) -> None:
         for i in range(n):
             self.pubs[contract.TOPIC_SETPOINT].publish(Float64(data=0.01 * (i + 1)))
             self.sent[contract.TOPIC_SETPOINT].append((0, 0.01 * (i + 1)))
+        self.pubs[contract.TOPIC_TRAJECTORY].publish(self._trajectory(0, 0.2))  # stamp 0: next
+        self.sent[contract.TOPIC_TRAJECTORY].append((0, 0.2))
 
     def wait_graph(self, recorder: bool = True, timeout: float = 20.0) -> None:
         """Every topic has the recorder (and the plant/client) subscribed; sim/start is up."""
         rec = 1 if recorder else 0
         want = {resolve(t): 1 + rec for t in ('encoder', 'valve/command')}
-        for t in [*LOOP_TOPICS, 'setpoint', '/diagnostics']:
+        for t in [*LOOP_TOPICS, *contract.USER_TOPICS, '/diagnostics']:
             want.setdefault(resolve(t), rec)
 
         def ready() -> bool:
@@ -174,7 +186,7 @@ def _start(launch, tmp_path: Path, samples: int, *recorder_args: str):
         ),
         'recorder',
     )
-    recorder.wait_for_line(r'recording 12 topics to', timeout=20.0)
+    recorder.wait_for_line(rf'recording {len(TOPIC_TYPES)} topics to', timeout=20.0)
     return plant, recorder, tmp_path / 'bags' / 'run'
 
 
@@ -197,6 +209,8 @@ def _bag_counts(bag: Path) -> dict[str, int]:
 def _expected(samples: int) -> dict[str, int]:
     out = {resolve(t): samples for t in LOOP_TOPICS}
     out[resolve('setpoint')] = SETPOINTS
+    out[resolve(contract.TOPIC_TRAJECTORY)] = 1
+    out[resolve(contract.TOPIC_TRAJECTORY_STATE)] = STATE_SAMPLES[1] - STATE_SAMPLES[0]
     return out
 
 
@@ -270,8 +284,8 @@ def test_recorder_loses_nothing_and_writes_a_valid_rosbag2_mcap_bag(
             assert conn.msgtype == TOPIC_TYPES[conn.topic.removeprefix('/ehs/')]
             if conn.topic == '/clock':
                 stamp = msg.clock.sec * 10**9 + msg.clock.nanosec
-            elif conn.topic.endswith(('/setpoint', '/diagnostics')):
-                stamp = None
+            elif conn.topic.endswith(('/setpoint', '/diagnostics', '/joint_trajectory')):
+                stamp = None  # no sample time (a trajectory's stamp is its start)
             else:
                 stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
             if stamp is not None:

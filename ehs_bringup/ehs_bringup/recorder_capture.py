@@ -46,8 +46,9 @@ MSG_CLASSES = {
     'diagnostic_msgs/msg/DiagnosticArray': DiagnosticArray,
 }
 #: Topics whose messages carry no sample time (their log time is the newest one seen).
-_UNSTAMPED = (contract.TOPIC_SETPOINT, contract.TOPIC_DIAGNOSTICS)
+_UNSTAMPED = (contract.TOPIC_SETPOINT, contract.TOPIC_DIAGNOSTICS, contract.TOPIC_TRAJECTORY)
 _UNSTAMPED_TYPES = ('std_msgs/msg/Float64', 'diagnostic_msgs/msg/DiagnosticArray')
+_USER_SUFFIXES = tuple('/' + topic for topic in contract.USER_TOPICS)
 
 _STAMP_LE = struct.Struct('<iI').unpack_from
 _STAMP_BE = struct.Struct('>iI').unpack_from
@@ -234,8 +235,8 @@ class Capture:
         for name, msgtype, (first, last, count) in zip(
             self.names, self._types, self._spans, strict=True
         ):
-            if msgtype in _UNSTAMPED_TYPES:
-                continue
+            if msgtype in _UNSTAMPED_TYPES or name.endswith(_USER_SUFFIXES):
+                continue  # no sample grid, or only while a user sends something
             if samples:
                 expected = samples
             elif count:

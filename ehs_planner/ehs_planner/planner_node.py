@@ -54,6 +54,8 @@ from ehs_planner.config import load_planner_params
 from ehs_planner.excitation import check_capability
 from ehs_planner.planner import PlannerParams, TrajectoryPlanner
 from ehs_planner.references import Reference, SetpointHold, reference_from_mapping
+from ehs_planner.trajectory import TrajectoryError, TrajectoryReference, trajectory_reference
+from ehs_planner.trajectory_message import points_of
 from ehs_runtime import contract, wire
 from ehs_runtime.diagnostics import Diagnostics, Report, StatusRule
 from ehs_runtime.engagement import ENGAGED, Engagement, EngagementSettings
@@ -64,7 +66,7 @@ from ehs_runtime.node_help import HelpRow
 from ehs_runtime.node_parameters import Declared, ModelFile, NodeParameters, Settings
 from ehs_runtime.params import FieldError, Params, mode_param, param
 from ehs_runtime.ros_params import RuntimeParameters, unused_overrides
-from ehs_runtime.timebase import period_ns, sample_time
+from ehs_runtime.timebase import period_ns, sample_time, stamp_time
 
 _X2_HAT = contract.ESTIMATE_NAMES.index('x2_hat')
 #: The fields of a message the planner steps on: the clock's or the encoder's, stamp first.
@@ -104,6 +106,18 @@ class PlannerNodeSettings(Params):
         rule=_check_reference,
         runtime=True,
     )
+    travel_min: float = param(
+        -math.pi, 'a joint_trajectory must stay above this', unit='rad', ge=-1.0e3, le=1.0e3
+    )
+    travel_max: float = param(
+        math.pi, 'a joint_trajectory must stay below this', unit='rad', ge=-1.0e3, le=1.0e3
+    )
+
+    def validate(self) -> None:
+        if not self.travel_min < self.travel_max:
+            raise FieldError(
+                'travel_max', f'must be > travel_min ({self.travel_min})', self.travel_max
+            )
 
 
 def parse_reference(text: str) -> Reference:
@@ -187,6 +201,17 @@ class PlannerNode(Node):
         self.create_subscription(
             Float64, contract.TOPIC_SETPOINT, self._on_setpoint, qos, raw=True
         )
+        # joint_trajectory in (rare: rclpy's message), joint_trajectory/state out (off the
+        # loop's path when composed)
+        self.create_subscription(
+            JointTrajectory, contract.TOPIC_TRAJECTORY, self._on_trajectory, qos
+        )
+        state = self.create_publisher(JointState, contract.TOPIC_TRAJECTORY_STATE, qos)
+        self._publish_state = raw_publication(self, state, off_path=True)
+        self._encode_state = wire.JointStateEncoder(contract.TRAJECTORY_STATE_NAMES).encode
+        self.trajectory: TrajectoryReference | None = None
+        self.trajectories = 0
+        self.rejected_trajectories = 0
 
         self.steps = 0
         self.off_grid = 0  # /clock stamps not on the k·T grid
@@ -205,12 +230,16 @@ class PlannerNode(Node):
                 'malformed_clock': 'malformed /clock messages',
                 'overruns': 'overruns',
                 'rejected_setpoints': 'rejected setpoints',
+                'rejected_trajectories': 'rejected trajectories',
             }
         )
         self.diagnostics = Diagnostics(self, self._report, task='planner')
 
         if self._lockstep:
             self.create_subscription(Clock, contract.TOPIC_CLOCK, self._on_clock, qos, raw=True)
+            self.create_subscription(  # only for a trajectory's tracking error
+                JointState, contract.TOPIC_ENCODER, self._on_lockstep_encoder, qos, raw=True
+            )
             how = 'on /clock'
         else:
             self._x2_hat = 0.0  # the latest estimated velocity (the start at engagement)
@@ -294,6 +323,28 @@ class PlannerNode(Node):
                 self.planner.step(ref.position, ref.velocity, self._dt)
         self._last_t = t_ns
         self._sample(t_ns, engagement.run_time(t_ns), self._dt)
+        if self.trajectory is not None and position:
+            self._trajectory_state(t_ns, engagement.run_time(t_ns), position[0])
+
+    def _on_lockstep_encoder(self, buf: bytes) -> None:
+        """Lockstep: the measured position of a sample, for the trajectory's state."""
+        if self.trajectory is None:
+            return
+        try:
+            t_ns, _names, position, _velocity, _effort = wire.read_joint_state(buf)
+        except wire.MalformedMessageError:
+            return
+        if position:
+            self._trajectory_state(t_ns, stamp_time(t_ns), position[0])
+
+    def _trajectory_state(self, t_ns: int, t: float, x1: float) -> None:
+        """``joint_trajectory/state`` of sample ``t_ns`` (reference time ``t``), from the
+        trajectory's start on."""
+        trajectory = self.trajectory
+        if trajectory is None or t < trajectory.start:
+            return
+        r = trajectory.at(t).position
+        self._publish_state(self._encode_state(t_ns, trajectory.progress(t), r, x1 - r))
 
     def _on_estimate(self, buf: bytes) -> None:
         try:
@@ -329,6 +380,7 @@ class PlannerNode(Node):
         """A run-time change of ``reference`` (at a sample boundary)."""
         self.settings = settings
         self.reference = parse_reference(settings.reference)
+        self.trajectory = None
 
     def _set_params(self, params: PlannerParams) -> None:
         """New bounds or law (at a sample boundary): the filter keeps its state."""
@@ -360,8 +412,46 @@ class PlannerNode(Node):
             self.reference.set(value)
         else:
             self.reference = SetpointHold(value)
+        self.trajectory = None
         self.setpoints += 1
         self.get_logger().info(f'new setpoint {value:g} rad')
+
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        """A joint_trajectory: the reference from its start (the next sample for a zero
+        stamp) if it passes every check, else refused with the reason (nothing clipped)."""
+        try:
+            stamp, points = points_of(msg, contract.JOINT_NAME)
+            if self._last_t < 0:
+                raise TrajectoryError('no sample yet: send it once the encoder streams')
+            next_ns = self._last_t + self._T
+            start_ns = next_ns if stamp == 0 else stamp
+            if start_ns < next_ns:
+                raise TrajectoryError(
+                    f'it starts at {start_ns} ns, before the next sample {next_ns} ns: stamp it '
+                    'later, or 0 for the next sample'
+                )
+            start = self._reference_time(start_ns)
+            s, p = self.settings, self.params
+            trajectory = trajectory_reference(
+                points,
+                start,
+                self.reference.at(start),
+                travel=(s.travel_min, s.travel_max),
+                velocity=(p.v_min, p.v_max),
+                acceleration=(p.a_min, p.a_max),
+            )
+        except TrajectoryError as exc:
+            self.rejected_trajectories += 1
+            self.get_logger().error(f'refused joint_trajectory: {exc}')
+            return
+        self.reference = self.trajectory = trajectory
+        self.trajectories += 1
+        self.get_logger().info(f'following {trajectory!r} from stamp {start_ns} ns')
+
+    def _reference_time(self, t_ns: int) -> float:
+        """The reference time [s] of stamp ``t_ns`` (lockstep: the stamp; real time: since
+        the engagement)."""
+        return stamp_time(t_ns) if self._lockstep else self.engagement.run_time(t_ns)
 
     # -- diagnostics --------------------------------------------------------------------
 
@@ -374,6 +464,8 @@ class PlannerNode(Node):
             'reference': repr(self.reference),
             'setpoints': self.setpoints,
             'rejected_setpoints': self.rejected_setpoints,
+            'trajectories': self.trajectories,
+            'rejected_trajectories': self.rejected_trajectories,
             'stale_clock': self.stale_clock,
             'malformed_clock': self.malformed_clock,
         }

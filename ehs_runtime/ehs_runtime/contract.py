@@ -68,10 +68,14 @@ __all__ = [
     'TOPIC_REFERENCE_RAW',
     'TOPIC_SETPOINT',
     'TOPIC_SIM_TRUTH',
+    'TOPIC_TRAJECTORY',
+    'TOPIC_TRAJECTORY_STATE',
     'TOPIC_TYPES',
     'TOPIC_VALVE_APPLIED',
     'TOPIC_VALVE_COMMAND',
+    'TRAJECTORY_STATE_NAMES',
     'TRUTH_NAMES',
+    'USER_TOPICS',
     'VALVE_NAME',
     'QosPolicy',
     'qos_profile',
@@ -104,6 +108,13 @@ TOPIC_RECORD_FEED = 'record_feed'
 #: interfaces*): for visualisation tools and ros2_control users, beside the loop contract;
 #: derived from the loop topics, so not recorded.
 TOPIC_JOINT_STATES = 'joint_states'
+#: trajectory_msgs/JointTrajectory to the planner (docs/topic_contract.md, *Trajectories in*).
+TOPIC_TRAJECTORY = 'joint_trajectory'
+#: sensor_msgs/JointState of a trajectory's execution, per sample while one is the reference:
+#: TRAJECTORY_STATE_NAMES in ``position`` (the share of its time passed, its position [rad],
+#: the measured position minus it [rad]).
+TOPIC_TRAJECTORY_STATE = 'joint_trajectory/state'
+TRAJECTORY_STATE_NAMES = ('progress', 'reference', 'error')
 
 #: std_srvs/srv/Trigger of the lockstep plant: publish sample 0 (the launcher calls it once
 #: every subscription of the graph is matched).
@@ -181,8 +192,13 @@ TOPIC_TYPES: Mapping[str, str] = MappingProxyType(
         TOPIC_SIM_TRUTH: 'sensor_msgs/msg/JointState',
         TOPIC_CLOCK: 'rosgraph_msgs/msg/Clock',
         TOPIC_DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+        TOPIC_TRAJECTORY: 'trajectory_msgs/msg/JointTrajectory',
+        TOPIC_TRAJECTORY_STATE: 'sensor_msgs/msg/JointState',
     }
 )
+#: The topics a run has only when a user sends something (a setpoint, a trajectory): a bag
+#: has them when they were used, as ``ros2 bag record`` would.
+USER_TOPICS = (TOPIC_SETPOINT, TOPIC_TRAJECTORY, TOPIC_TRAJECTORY_STATE)
 
 
 class QosPolicy(NamedTuple):

@@ -11,7 +11,8 @@ reporting window. The hot loop only increments counters; all formatting happens 
 
 Every status also carries ``inputs_matched`` (``true`` once each of the node's subscriptions
 is matched to at least one publisher at the DDS level, ``rmw_subscription_count_matched_
-publishers``; optional inputs such as ``setpoint`` excepted) and ``unmatched_inputs``. The
+publishers``; what a user sends, ``setpoint`` and ``joint_trajectory``, excepted) and
+``unmatched_inputs``. The
 launcher starts time only when every node reports ``inputs_matched: true``: the ROS graph
 lists an endpoint before the DDS match that decides whether a volatile sample is delivered.
 Until then the status is published every 0.1 s, so the start is not delayed by the 1 Hz rate.
@@ -34,7 +35,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from ehs_runtime.contract import TOPIC_DIAGNOSTICS
+from ehs_runtime.contract import TOPIC_DIAGNOSTICS, USER_TOPICS
 from ehs_runtime.spinner import steady_clock
 
 __all__ = [
@@ -51,8 +52,8 @@ __all__ = [
     'unmatched_inputs',
 ]
 
-#: Inputs a node may have without any publisher (a user's setpoint).
-OPTIONAL_INPUTS = ('setpoint',)
+#: Inputs a node may have without any publisher (what a user sends: a setpoint, a trajectory).
+OPTIONAL_INPUTS = USER_TOPICS
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN

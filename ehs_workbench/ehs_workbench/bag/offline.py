@@ -228,7 +228,7 @@ def _add_topics(bag: BagWriter, namespace: str) -> dict[str, Any]:
     """Every topic of the contract a node graph run records, with its publishers' QoS."""
     channels = {}
     for topic, msgtype in TOPIC_TYPES.items():
-        if topic == contract.TOPIC_SETPOINT:
+        if topic in contract.USER_TOPICS:
             continue
         offer = DIAGNOSTICS_QOS_OFFER if topic == contract.TOPIC_DIAGNOSTICS else LOOP_QOS_OFFER
         channels[topic] = bag.add_topic(resolve(topic, namespace), msgtype, [offer])
