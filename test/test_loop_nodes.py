@@ -268,7 +268,7 @@ def test_composed_run_recorded_from_the_feed_equals_the_offline_run(
     recorder = _recorder(
         launch,
         tmp_path / 'fed',
-        12,
+        len(contract.TOPIC_TYPES),
         f'params_file:={params}',
         f'scenario_file:={path}',
         f'scenario:={scenario.name}',
