@@ -10,8 +10,9 @@ eq-60 disturbances, each run its own command), it times, in ns per sample and ru
 - ``estimator_step_lanes`` against ``estimator_step`` of each run alone;
 
 and prints how far the two part (largest difference relative to each state's scale) after
-the samples. Figures go to docs/performance.md ("Batch engine"), with
-``bench/bench_offline.py`` beside them.
+the samples; first, ns per value of ``vmath.tanh`` and libm's ``tanh`` in a loop over 3 M
+arguments (the vectorised loop against the call). Figures go to docs/performance.md
+("Batch engine"), with ``bench/bench_offline.py`` beside them.
 
 Usage::
 
@@ -30,6 +31,7 @@ from numba import njit
 
 from ehs_workbench.batch import observers as bo
 from ehs_workbench.batch import plant as bp
+from ehs_workbench.batch import vmath
 from ehs_workbench.scenario import load_scenario
 from ehs_workbench.setup_loop import build_loop
 
@@ -81,6 +83,18 @@ def estimator_alone(kind: int, p: np.ndarray, s: np.ndarray, n: int) -> None:
             bo.estimator_step(kind, p[:, j], s[:, j], x1, x3, u, 1e-3)
 
 
+@njit(cache=False, error_model='numpy')
+def tanh_vmath(x: np.ndarray, out: np.ndarray) -> None:
+    for i in range(x.size):
+        out[i] = vmath.tanh(x[i])
+
+
+@njit(cache=False)
+def tanh_libm(x: np.ndarray, out: np.ndarray) -> None:
+    for i in range(x.size):
+        out[i] = math.tanh(x[i])
+
+
 def _ns(fun: Callable[..., None], *args: object, per: int) -> float:
     t0 = time.perf_counter()
     fun(*args)
@@ -99,6 +113,14 @@ def main() -> None:
     parts = build_loop(load_scenario('case2'), 'proposed')
     plant = bp.pack_plant(parts.plant)
     kind, estimator = bo.pack_estimator(parts.estimator)
+    x = np.random.default_rng(1).uniform(-3.0, 3.0, 3_000_000)
+    out = np.empty_like(x)
+    for fun in (tanh_vmath, tanh_libm):
+        fun(x[:10], out[:10])
+    vector, libm = (
+        min(_ns(f, x, out, per=x.size) for _ in range(5)) for f in (tanh_vmath, tanh_libm)
+    )
+    print(f'tanh: vmath {vector:.2f} ns per value in a loop, libm {libm:.2f} ns')
     print('ns per sample and run; "parted": largest difference over the run, per state scale')
     for lanes in (1, 8, 32, 64):
         pp = np.ascontiguousarray(np.repeat(plant[:, None], lanes, axis=1))

@@ -209,7 +209,6 @@ class PlannerNode(Node):
         state = self.create_publisher(JointState, contract.TOPIC_TRAJECTORY_STATE, qos)
         self._publish_state = raw_publication(self, state, off_path=True)
         self._encode_state = wire.JointStateEncoder(contract.TRAJECTORY_STATE_NAMES).encode
-        self.trajectory: TrajectoryReference | None = None
         self.trajectories = 0
         self.rejected_trajectories = 0
 
@@ -254,6 +253,13 @@ class PlannerNode(Node):
             f'planner ready ({self.params.law} law, ±{self.params.v_max:g} rad/s, '
             f'±{self.params.a_max:g} rad/s²) {how}; reference {self.reference!r}'
         )
+
+    @property
+    def trajectory(self) -> TrajectoryReference | None:
+        """The joint_trajectory being followed: the reference when it is one (a setpoint or a
+        new ``reference`` parameter replaces it)."""
+        reference = self.reference
+        return reference if isinstance(reference, TrajectoryReference) else None
 
     # -- samples ------------------------------------------------------------------------
 
@@ -380,7 +386,6 @@ class PlannerNode(Node):
         """A run-time change of ``reference`` (at a sample boundary)."""
         self.settings = settings
         self.reference = parse_reference(settings.reference)
-        self.trajectory = None
 
     def _set_params(self, params: PlannerParams) -> None:
         """New bounds or law (at a sample boundary): the filter keeps its state."""
@@ -412,7 +417,6 @@ class PlannerNode(Node):
             self.reference.set(value)
         else:
             self.reference = SetpointHold(value)
-        self.trajectory = None
         self.setpoints += 1
         self.get_logger().info(f'new setpoint {value:g} rad')
 
@@ -444,7 +448,7 @@ class PlannerNode(Node):
             self.rejected_trajectories += 1
             self.get_logger().error(f'refused joint_trajectory: {exc}')
             return
-        self.reference = self.trajectory = trajectory
+        self.reference = trajectory
         self.trajectories += 1
         self.get_logger().info(f'following {trajectory!r} from stamp {start_ns} ns')
 

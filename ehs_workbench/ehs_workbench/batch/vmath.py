@@ -3,8 +3,8 @@
 """``tanh`` in plain arithmetic, so that a compiled loop over runs can be vectorised.
 
 libm's ``tanh`` is a call, which stops LLVM from vectorising the batch engine's loops over
-runs and was about a third of the plant's time (docs/performance.md, "Batch engine"). This
-one is branch-free arithmetic (both halves are evaluated and one is selected):
+runs (docs/performance.md, "Batch engine"). This one is branch-free arithmetic (both halves
+are evaluated and one is selected):
 
 - ``|x| < 0.625``: ``x + x³·P(x²)/Q(x²)``, Cephes' rational approximation (``tanh.c``,
   S. L. Moshier), good to about 1e-16 relative on that interval;
