@@ -14,6 +14,7 @@ from __future__ import annotations
 import importlib.util
 import os
 import re
+import shlex
 import signal
 import sys
 import time
@@ -36,6 +37,7 @@ from ehs_runtime import contract
 from ehs_runtime.contract import TOPIC_TYPES, resolve
 from ehs_runtime.spinner import Spinner
 from ehs_workbench.bag.format import message_definition, typestore
+from ehs_workbench.bag.reader import read_metadata
 from ehs_workbench.bag.recover import recover, salvage
 
 pytestmark = pytest.mark.ros
@@ -412,28 +414,19 @@ def test_launcher_records_the_run_and_the_bag_gives_its_metrics(launch, tmp_path
     from ehs_workbench.analyze import analyze
 
     out = tmp_path / 'launch.json'
-    launcher = launch(
-        [
-            sys.executable,
-            '-m',
-            'ehs_bringup.launcher',
-            '--scenario',
-            'case1',
-            '--controller',
-            'proposed',
-            '--duration',
-            '2.0',
-            '--bag-dir',
-            str(tmp_path / 'bags'),
-            '--json',
-            str(out),
-        ],
-        'ehs_launch',
-    )
+    options = ['--scenario', 'case1', '--controller', 'proposed', '--duration', '2.0']
+    options += ['--bag-dir', str(tmp_path / 'bags'), '--json', str(out)]
+    launcher = launch([sys.executable, '-m', 'ehs_bringup.launcher', *options], 'ehs_launch')
     assert launcher.wait(timeout=240.0) == 0, launcher.output
     assert 'all 2000 samples of every loop topic recorded' in launcher.output
     bags = sorted((tmp_path / 'bags').iterdir())
     assert len(bags) == 1, bags
+    # The bag says how to run it again (the command line as given) and how long it ran.
+    custom = read_metadata(bags[0])['custom_data']
+    checkout, command = custom['repeat'].split(' && ')
+    assert checkout == f'git checkout {custom["git"].removesuffix("-dirty")}'
+    assert shlex.split(command) == ['ehs_launch', *options]
+    assert float(custom['duration']) == 2.0
     assert bags[0].name.startswith('case1_proposed_'), bags
     assert validate(bags[0]) == []
     counts = _bag_counts(bags[0])

@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import shlex
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
@@ -139,6 +140,13 @@ def _add_actuator_options(parser: argparse.ArgumentParser) -> None:
         '(ehs_board_emulator --faults; docs/hardware.md section 2)',
     )
     parser.add_argument(
+        '--emulator-record',
+        metavar='PATH',
+        help='with --emulate: the emulated board writes its per-sample record here at the end '
+        '(.npz or .csv; ehs_board_emulator --record: when each frame left, how late the board '
+        'woke, when the command answering it arrived)',
+    )
+    parser.add_argument(
         '--key-file',
         metavar='PATH',
         help="with --hardware: the rig's key file, the board's (mandatory; docs/hardware.md "
@@ -216,6 +224,8 @@ def _check(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
         parser.error('--hardware and --emulate need --realtime')
     if args.emulator_faults and not args.emulate:
         parser.error('--emulator-faults needs --emulate')
+    if args.emulator_record and not args.emulate:
+        parser.error('--emulator-record needs --emulate')
     if args.key_file and not args.hardware:
         parser.error('--key-file needs --hardware (--emulate makes a fresh key for each run)')
     if args.hardware and args.valve_limit is None:
@@ -248,6 +258,7 @@ class LaunchPlan:
     board: bool
     emulate: bool
     emulator_faults: str | None
+    emulator_record: str | None
     valve_limit: float | None
     #: ``--key-file``: the rig's key file with ``--hardware`` (None with ``--emulate``: the
     #: run's fresh key, ``board_bringup.run_key_file``).
@@ -288,6 +299,8 @@ class LaunchPlan:
     #: The recorder takes the composed process's topics from ``record_feed``
     #: (``EHS_RECORD_FEED``).
     record_feed: bool
+    #: The command line that repeats the run (:func:`run_command`; '' if not known).
+    command: str = ''
 
     @property
     def actuator(self) -> str:
@@ -368,6 +381,11 @@ def _node_extra(params_files: Sequence[str], ros_args: Sequence[str]) -> tuple[s
     return (*extra, *ros_args)
 
 
+def run_command(argv: Sequence[str]) -> str:
+    """The shell command that runs ``ehs_launch`` with ``argv`` again (a bag's ``repeat``)."""
+    return shlex.join(['ehs_launch', *argv])
+
+
 def build_plan(args: argparse.Namespace, ros_args: Sequence[str] = ()) -> LaunchPlan:
     """The plan of the run ``args`` asks for. Raises :class:`~ehs_runtime.errors.EhsError`
     (a bad scenario, controller, live-view option or board address) before anything starts."""
@@ -394,6 +412,7 @@ def build_plan(args: argparse.Namespace, ros_args: Sequence[str] = ()) -> Launch
         board=bool(args.hardware or args.emulate),
         emulate=args.emulate,
         emulator_faults=args.emulator_faults,
+        emulator_record=args.emulator_record,
         valve_limit=args.valve_limit,
         key_file=args.key_file,
         params=MappingProxyType(params),

@@ -53,6 +53,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -65,7 +66,7 @@ from ehs_bringup.board_bringup import (
 )
 from ehs_bringup.compose_options import DRIVER_OPTION, RECORD_FEED_OPTION
 from ehs_bringup.isolation import DOMAIN_ENV, DomainClaim, claim_domain
-from ehs_bringup.launch_plan import LaunchPlan, build_plan, parse_arguments
+from ehs_bringup.launch_plan import LaunchPlan, build_plan, parse_arguments, run_command
 from ehs_bringup.launch_report import report_run
 from ehs_bringup.launch_run import (
     EXIT_ACTUATOR_FAULT,
@@ -142,6 +143,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args, ros_args = parse_arguments(argv, __doc__, EXIT_HELP)
     try:
         plan = build_plan(args, ros_args)
+        plan = replace(plan, command=run_command(sys.argv[1:] if argv is None else argv))
         if plan.domain_id is not None:
             os.environ[DOMAIN_ENV] = str(plan.domain_id)  # claimed like any user's choice
         claim = claim_domain()  # before the children's environment and rclpy.init
@@ -316,7 +318,12 @@ class _Session:
             self.group,
             [
                 *plan.board_prefix,
-                *emulator_command(plan.scenario_arg, plan.scenario.period, plan.emulator_faults),
+                *emulator_command(
+                    plan.scenario_arg,
+                    plan.scenario.period,
+                    plan.emulator_faults,
+                    plan.emulator_record,
+                ),
             ],
             self.env,
             plan.connect_timeout,
@@ -387,7 +394,15 @@ def _recorder_command(plan: LaunchPlan, params: Path, fed: frozenset[str]) -> li
     argv += ['-p', f'bag_dir:={plan.bag_dir}', '-p', f'bag_name:={plan.bag_name}']
     argv += ['-p', f'scenario:={plan.scenario.name}', '-p', f'controller:={plan.controller}']
     argv += ['-p', f'scenario_file:={plan.scenario.source}', '-p', f'params_file:={params}']
+    argv += ['-p', f'duration:={plan.scenario.duration!r}']
+    if plan.command:
+        argv += ['-p', f'repeat:={_yaml_string(plan.command)}']
     return argv
+
+
+def _yaml_string(text: str) -> str:
+    """``text`` as a YAML single-quoted string (a ``-p name:=value`` is parsed as YAML)."""
+    return "'" + text.replace("'", "''") + "'"
 
 
 if __name__ == '__main__':

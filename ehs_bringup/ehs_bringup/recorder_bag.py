@@ -69,6 +69,15 @@ def _scenario_file(s: RecorderSettings) -> str:
         return ''
 
 
+def _run_entries(s: RecorderSettings) -> dict[str, str]:
+    """``duration`` of custom_data and the ``command`` of its ``repeat``, when the launcher
+    gave them."""
+    entries = {'duration': repr(s.duration)} if s.duration > 0.0 else {}
+    if s.repeat:
+        entries['command'] = s.repeat
+    return entries
+
+
 def new_bag(s: RecorderSettings) -> tuple[BagWriter, int, int]:
     """The bag of a recording with settings ``s`` (not opened yet), the run's period [ns]
     and its number of samples (each 0 when the params file does not give it).
@@ -88,6 +97,7 @@ def new_bag(s: RecorderSettings) -> tuple[BagWriter, int, int]:
         params_yaml=params_yaml,
         log_time=s.log_time,
         created=time.strftime('%Y-%m-%dT%H:%M:%S%z'),
+        **_run_entries(s),
     )
     name = s.bag_name or bag_name(s.scenario or 'run', s.controller or 'graph')
     bag = BagWriter(

@@ -57,6 +57,19 @@ class RecorderSettings(Params):
     controller: str = param('', 'controller name (bag name and custom_data)')
     scenario_file: str = param('', 'scenario YAML, stored in the bag as text')
     params_file: str = param('', "the nodes' --params-file, stored as text")
+    duration: float = param(
+        0.0,
+        "the run's length, stored as custom_data duration (0 = the plant node's duration "
+        'parameter: a bag of a real-time run on a board needs it)',
+        unit='s',
+        ge=0.0,
+        le=1e9,
+    )
+    repeat: str = param(
+        '',
+        "the command that repeats the run, stored in custom_data ('' = ehs_launch with "
+        'the scenario and controller)',
+    )
     compression: str = param('zstd', 'MCAP chunk compression', choices=tuple(COMPRESSIONS))
     chunk_size: int = param(1 << 20, 'uncompressed MCAP chunk size', unit='B', ge=1024, le=1 << 30)
     flush_period: float = param(

@@ -282,3 +282,29 @@ def test_study_reports_a_diverged_run_as_a_result_and_exits_6(
     assert doc['meta']['failed_runs'] == []
     at = doc['case2_2ms']['proposed']['diverged_at']
     assert f'Proposed   diverged at t = {at:.3f} s' in captured.out
+
+
+def test_a_bag_without_the_plants_duration_takes_the_run_length_from_custom_data(
+    tmp_path: Path,
+):
+    """A real-time run on a board has no plant node to say how long it ran (a real-time plant
+    runs until it is stopped: duration 0): ``ehs_launch --duration 0.3`` of the 10 s case 2
+    is 300 samples by the recorder's ``duration`` entry, none missing, not 9700."""
+    scenario = replace(load_scenario('case2'), duration=0.3)
+    bag = tmp_path / 'case2_proposed_20260101-000000'
+    write_offline_bag(run_offline(scenario, 'proposed'), scenario, bag)
+    meta_path = bag / 'metadata.yaml'
+    meta = yaml.safe_load(meta_path.read_text())
+    custom = meta['rosbag2_bagfile_information']['custom_data']
+    assert '    duration: 0.3\n' in custom['params']
+    custom['params'] = custom['params'].replace('    duration: 0.3\n', '    duration: 0.0\n')
+    meta_path.write_text(yaml.safe_dump(meta))
+    without = load_run(bag)
+    assert without.scenario.duration == 10.0  # the scenario file's: nothing says otherwise
+    assert without.samples_missing == 10_000 - 300
+    custom['duration'] = '0.3'
+    meta_path.write_text(yaml.safe_dump(meta))
+    run = load_run(bag)
+    assert run.scenario.duration == 0.3
+    assert run.samples_missing == 0
+    assert len(run.signals['t']) == 300

@@ -108,6 +108,7 @@ def run_custom_data(
     params_file: str = '',
     params_yaml: str = '',
     git: str | None = None,
+    command: str = '',
     **extra: str,
 ) -> dict[str, str]:
     """The ``custom_data`` of a run's bag: what is needed to repeat the run.
@@ -116,8 +117,9 @@ def run_custom_data(
     by default of this checkout, :func:`ehs_workbench.provenance.git_revision`),
     ``source`` ('node_graph' or 'offline'), ``scenario_file`` and ``scenario_yaml`` (its
     text, so a scenario of your own travels with the bag), ``params_file`` and ``params``
-    (the nodes' ``--params-file`` text), ``repeat`` (the command that runs it again), and
-    any ``extra`` string entries.
+    (the nodes' ``--params-file`` text), ``repeat`` (the command that runs it again: a
+    checkout of ``git``, then ``command``, else ``ehs_launch`` with the scenario and
+    controller), and any ``extra`` string entries.
     """
     if git is None:
         git = git_revision()
@@ -130,8 +132,11 @@ def run_custom_data(
         'scenario_yaml': scenario_yaml,
         'params_file': params_file,
         'params': params_yaml,
-        'repeat': f'git checkout {git.removesuffix("-dirty")} && ehs_launch --scenario '
-        f'{scenario_file or scenario} --controller {controller}',
+        'repeat': f'git checkout {git.removesuffix("-dirty")} && '
+        + (
+            command
+            or f'ehs_launch --scenario {scenario_file or scenario} --controller {controller}'
+        ),
     }
     for key, value in extra.items():
         data[key] = str(value)

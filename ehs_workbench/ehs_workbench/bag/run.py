@@ -66,7 +66,9 @@ class BagRun:
 
 def _scenario_of(custom: dict[str, str], path: Path) -> Scenario:
     """The scenario of a bag: its stored YAML text (else the built-in of that name), with
-    the run length the plant really ran (``ehs_launch --duration`` overrides the file's)."""
+    the run's real length (``ehs_launch --duration`` overrides the file's): the recorder's
+    ``duration`` entry, else the simulated plant's (a real-time run on a board has no plant
+    node, and a real-time plant runs until it is stopped)."""
     text = custom.get('scenario_yaml', '')
     source = custom.get('scenario_file', '') or f'{path}:custom_data'
     if text:
@@ -90,13 +92,24 @@ def _scenario_of(custom: dict[str, str], path: Path) -> Scenario:
             scenario = load_scenario(name)
         except EhsError as exc:
             raise BagFormatError(f'{path}: scenario {name!r} of the bag: {exc}') from None
-    duration = _plant_duration(custom.get('params', ''))
+    duration = _run_duration(custom.get('duration', '')) or _plant_duration(
+        custom.get('params', '')
+    )
     if duration and duration != scenario.duration:
         try:
             scenario = replace(scenario, duration=duration)
         except EhsError as exc:
             raise BagFormatError(f'{path}: custom_data params: plant duration: {exc}') from None
     return scenario
+
+
+def _run_duration(text: str) -> float | None:
+    """The recorder's ``duration`` entry [s] (None: absent, 0, or not a finite number)."""
+    try:
+        duration = float(text)
+    except ValueError:
+        return None
+    return duration if math.isfinite(duration) and duration > 0 else None
 
 
 def _plant_duration(params_yaml: str) -> float | None:
