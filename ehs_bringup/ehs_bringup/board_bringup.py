@@ -92,11 +92,14 @@ def driver_parameters(
     }
 
 
-def emulator_command(scenario_arg: str, period: float, faults: str | None = None) -> list[str]:
+def emulator_command(
+    scenario_arg: str, period: float, faults: str | None = None, record: str | None = None
+) -> list[str]:
     """``python -m ehs_plant.emulator.cli`` for the run's scenario on a free port, with the
-    run's fresh key (:func:`run_key_file`) and the fault plan ``faults``, a YAML file, when
-    given."""
+    run's fresh key (:func:`run_key_file`), the fault plan ``faults``, a YAML file, when
+    given, and the board's per-sample record written to ``record`` on exit, when given."""
     extra = ['--faults', str(Path(faults).resolve())] if faults else []
+    extra += ['--record', str(Path(record).resolve())] if record else []
     extra += ['--key-file', str(run_key_file())]
     return [
         sys.executable,

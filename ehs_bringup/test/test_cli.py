@@ -82,6 +82,7 @@ def test_an_unknown_scenario_is_an_error_that_names_the_shipped_ones(capsys):
         (['--realtime', '--emulate', '--valve-limit', 'inf'], '--valve-limit must be finite'),
         (['--realtime', '--emulate', '--valve-limit', '-1'], '--valve-limit must be finite'),
         (['--realtime', '--rt-priority', '100'], '--rt-priority must be 0 or in [1, 99]'),
+        (['--realtime', '--emulator-record', 'b.npz'], '--emulator-record needs --emulate'),
     ],
 )
 def test_launcher_refuses_unsafe_board_options_before_starting_anything(
