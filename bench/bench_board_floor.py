@@ -56,13 +56,15 @@ def _set_fifo(pid: int, priority: int) -> bool:
         return False
 
 
-def _start_board(folder: Path, period: float, duration: float) -> tuple[subprocess.Popen, int]:
+def _start_board(
+    folder: Path, period: float, duration: float, spin_us: float
+) -> tuple[subprocess.Popen, int]:
     key = folder / 'rig.key'
     write_new_key(key)
     argv = [
         sys.executable, '-m', 'ehs_plant.emulator.cli', '--port', '0', '--scenario', 'case2',
         '--period', repr(period), '--key-file', str(key), '--record', str(folder / 'board.npz'),
-        '--duration', repr(duration),
+        '--duration', repr(duration), '--spin-us', repr(spin_us),
     ]  # fmt: skip
     board = subprocess.Popen(argv, stdout=subprocess.PIPE, text=True)
     assert board.stdout is not None
@@ -136,6 +138,9 @@ def main() -> int:
         '--work-us', type=float, nargs='+', default=[0.0], help='host path(s) to emulate [µs]'
     )
     parser.add_argument('--priority', type=int, default=50, help='host SCHED_FIFO (0: none)')
+    parser.add_argument(
+        '--spin-us', type=float, default=0.0, help='ehs_board_emulator --spin-us [µs]'
+    )
     args = parser.parse_args()
     zero = load_calibration().valve.zero_volt_code
     fifo = args.priority > 0 and _set_fifo(0, args.priority)
@@ -143,7 +148,7 @@ def main() -> int:
     for work in args.work_us:
         with tempfile.TemporaryDirectory() as tmp:
             folder = Path(tmp)
-            board, port = _start_board(folder, args.period, args.duration + 2.0)
+            board, port = _start_board(folder, args.period, args.duration + 2.0, args.spin_us)
             if fifo:
                 _set_fifo(board.pid, board_priority(args.priority))
             link = BoardLink('127.0.0.1', port, key=load_key(folder / 'rig.key'))
@@ -157,7 +162,10 @@ def main() -> int:
             board.wait(timeout=args.duration + 10.0)
             floor = _floor(folder / 'board.npz', answered)
         host = np.asarray(host_ns) / 1e3
-        print(f'host path {work:g} µs (busy-wait), {args.duration:g} s at {args.period:g} s:')
+        print(
+            f'host path {work:g} µs (busy-wait), board --spin-us {args.spin_us:g}, '
+            f'{args.duration:g} s at {args.period:g} s:'
+        )
         print(_row('host', host))
         for name, values in floor.items():
             print(_row(name, values))

@@ -18,9 +18,12 @@ plant in real-time mode instead). Per run it prints the command timing at the ac
 fraction, latency p50/p99/max: see :mod:`ehs_workbench.timing`), the plant's tick jitter and
 overruns, and the CPU seconds of each process, the loop's share of a core over the engaged run
 (``loop_cpu_fraction``), the direct loop's own path (frame in → command out) p50/p99, and Me
-against the lockstep run of the same scenario (the same cores offline: the accuracy the timing
-cost). A figure means little without the machine's speed and load: the script prints the load
-average, and docs/performance.md quotes ``bench/bench_offline.py`` beside it::
+against the lockstep run of the same scenario (the same cores offline) and against that run
+with the encoder quantised as the emulated board counts it (``Me/sensed``: the like-for-like
+reference, so the ratio is what the timing cost, not the board's sensors); with ``--rounds``
+also each configuration's medians. A figure means little without the machine's speed and
+load: the script prints the load average, and docs/performance.md quotes
+``bench/bench_offline.py`` beside it::
 
     .venv/bin/python bench/bench_realtime.py [--duration 4] [--only composed-1000-rec]
         [--scenario case2] [--plant] [--rt-priority 50] [--rounds 1]
@@ -34,6 +37,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -80,8 +84,9 @@ def _run(
     return meta
 
 
-def _lockstep_me(scenario: str, duration: float, rate: int) -> float:
-    """Me of the offline (lockstep) run of the same scenario, length and rate."""
+def _lockstep_me(scenario: str, duration: float, rate: int, encoder: float = 0.0) -> float:
+    """Me of the offline (lockstep) run of the same scenario, length and rate; with
+    ``encoder`` [rad] the plant's encoder quantised to that resolution."""
     from dataclasses import replace
 
     from ehs_workbench.offline import run_offline
@@ -89,7 +94,25 @@ def _lockstep_me(scenario: str, duration: float, rate: int) -> float:
 
     sc = load_scenario(scenario)
     sc = replace(sc, duration=duration, period=1.0 / rate)
+    if encoder:
+        sc = replace(sc, plant=replace(sc.plant, encoder_resolution=encoder))
     return float(run_offline(sc, 'proposed').metrics['Me'])
+
+
+def _board_encoder() -> float:
+    """The emulated board's encoder resolution [rad] (board.yaml's calibration)."""
+    from ehs_hardware.board.calibration import load_calibration
+
+    return load_calibration().encoder.resolution
+
+
+def _medians(rows: dict[str, list[dict[str, float]]]) -> None:
+    """Each configuration's medians over its rounds."""
+    print('medians over the rounds:')
+    for name, runs in rows.items():
+        keys = runs[0].keys()
+        text = ', '.join(f'{k} {statistics.median(r[k] for r in runs):.4g}' for k in keys)
+        print(f'  {name:26} ({len(runs)} runs) {text}')
 
 
 def _ms(value: float | None) -> str:
@@ -110,6 +133,9 @@ def main(argv: list[str] | None = None) -> int:
     extra = ['--rt-priority', str(args.rt_priority)] + ([] if args.plant else ['--emulate'])
     extra += ['--scenario', args.scenario]
     lockstep = {rate: _lockstep_me(args.scenario, args.duration, rate) for rate in (1000, 500)}
+    # like for like: the board's encoder counts, which the offline plant lacks, cost Me too
+    encoder = 0.0 if args.plant else _board_encoder()
+    sensed = {r: _lockstep_me(args.scenario, args.duration, r, encoder) for r in (1000, 500)}
     print(
         f'load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} on {os.cpu_count()} '
         'cores; compare with bench/bench_offline.py on the same machine'
@@ -119,10 +145,12 @@ def main(argv: list[str] | None = None) -> int:
     header = (
         f'{"configuration":26} {"late":>7} {"p50 ms":>7} {"p99 ms":>7} {"max ms":>7} '
         f'{"missed":>7} {"loop cpu":>8} {"path p50/p99 us":>15} {"Me/lockstep":>11} '
+        f'{"Me/sensed":>9} '
         f'{"jitter max ms":>13}  CPU s per process'
     )
     print(header)
     print('-' * len(header))
+    rows: dict[str, list[dict[str, float]]] = {}
     with tempfile.TemporaryDirectory(prefix='bench_realtime_') as tmp:
         selected = [c for c in CONFIGS if not args.only or _name(*c) in args.only]
         for form, rate, record in selected * max(1, args.rounds):
@@ -143,11 +171,23 @@ def main(argv: list[str] | None = None) -> int:
             )
             me = meta.get('Me')
             ratio = '—' if me is None else f'{me / lockstep[rate]:.2f}'
+            like = '—' if me is None else f'{me / sensed[rate]:.2f}'
+            if me is not None and loop is not None:
+                rows.setdefault(name, []).append(
+                    {
+                        'late': meta['late_fraction'],
+                        'p50_ms': meta['latency_p50_s'] * 1e3,
+                        'p99_ms': meta['latency_p99_s'] * 1e3,
+                        'loop_cpu': loop,
+                        'Me/lockstep': me / lockstep[rate],
+                        'Me/sensed': me / sensed[rate],
+                    }
+                )
             print(
                 f'{name:26} {meta["late_fraction"]:7.2%} {_ms(meta["latency_p50_s"]):>7} '
                 f'{_ms(meta["latency_p99_s"]):>7} {_ms(meta["latency_max_s"]):>7} '
                 f'{meta["overruns"] / samples:7.2%} '
-                f'{"—" if loop is None else f"{loop:.2f}":>8} {path:>15} {ratio:>11} '
+                f'{"—" if loop is None else f"{loop:.2f}":>8} {path:>15} {ratio:>11} {like:>9} '
                 f'{_ms(meta.get("plant_jitter_max_s")):>13}  {cpu}'
             )
     print('late: commands not applied by the next sample; latency: command stamp to the valve')
@@ -155,7 +195,11 @@ def main(argv: list[str] | None = None) -> int:
     print('period applying it, whole periods); missed: actuator samples not published (overruns')
     print("and superseded); loop cpu: the loop processes' share of a core over the engaged run;")
     print("path: the direct loop's frame in -> command out; Me/lockstep: against the offline run")
-    print('of the same scenario; jitter: the plant tick lateness (last diagnostics window).')
+    print('of the same scenario; Me/sensed: against it with the encoder quantised as the board')
+    print("counts it (the like-for-like reference: what timing alone cost); jitter: the plant's")
+    print('tick lateness (last diagnostics window).')
+    if rows:
+        _medians(rows)
     return 0
 
 

@@ -51,10 +51,12 @@ def board_yaml(tmp_path: Path) -> Path:
     return write_board_yaml(tmp_path / 'board.yaml')
 
 
+@pytest.mark.parametrize('spin', [[], ['--spin-us', '300']], ids=['asleep', 'spinning'])
 def test_streams_on_the_period_grid_and_rests_at_zero_volts(
-    tmp_path: Path, board_yaml: Path
+    tmp_path: Path, board_yaml: Path, spin: list[str]
 ) -> None:
-    args = ['--config', str(board_yaml), '--theta0', '0.3', *QUIET]
+    """Also awake before each tick (``--spin-us``): the same board, taking its input."""
+    args = ['--config', str(board_yaml), '--theta0', '0.3', *QUIET, *spin]
     with emulator(args, tmp_path) as emu, emu.link() as link:
         frames = drive(link, 0.4, standby)
     assert len(frames) > 50
@@ -273,6 +275,8 @@ def test_sigint_ends_cleanly_with_the_record(tmp_path: Path, board_yaml: Path) -
         (['--true', 'J'], 'expects NAME=VALUE'),
         (['--scenario', 'no_such_case'], "scenario 'no_such_case' not found"),
         (['--watchdog-ms', '-1'], 'watchdog_ms must be in'),
+        (['--spin-us', '1000'], '--spin-us must be >= 0 and below the period, got 1000'),
+        (['--spin-us', '-1'], '--spin-us must be >= 0 and below the period'),
     ],
 )
 def test_bad_arguments_exit_2_with_one_line(args: list[str], message: str) -> None:

@@ -255,6 +255,7 @@ class EmulatedBoard:
         faults: FaultPlan,
         load_at_engage: bool = False,
         key: bytes | None = None,
+        spin_ns: int = 0,
     ) -> None:
         """``key``: the rig key (protocol version 2); None: version 1, unauthenticated (the
         insecure mode). ``load_at_engage``: hold the plant's eq-60 disturbance off until the
@@ -262,8 +263,10 @@ class EmulatedBoard:
         at which the board is armed with a DAC code other than 0 V's (the controller has
         engaged: its standby commands are exactly 0 V), and run the disturbance's clock from
         0 there, as the scenario's time runs from the engagement (``ehs_launch --emulate``);
-        False: from the start, on the board's clock."""
+        False: from the start, on the board's clock. ``spin_ns``: poll, awake, for this long
+        [ns] before each tick (0: sleep until it)."""
         self.sock = sock
+        self.spin_ns = spin_ns
         self.settings = settings
         self.cal = calibration
         self.plant = plant
@@ -384,13 +387,17 @@ class EmulatedBoard:
             self.record.columns['latency_us'][row] = (now_ns - sent_ns) / 1000.0
 
     def _wait_until(self, due_ns: int, boot_ns: int, selector: selectors.BaseSelector) -> None:
+        """Take the input until the tick due at ``due_ns``: asleep in ``select`` until
+        :attr:`spin_ns` before it, then polling (a board's timer is on time; a process woken
+        from its sleep is tens of µs late on a busy or virtual machine)."""
+        spin_from = due_ns - self.spin_ns
         while not self.stop:
             now = time.monotonic_ns()
             self.uplink.flush_delayed(now)
             if now >= due_ns:
                 return
             delayed = self.uplink.next_delayed_ns()
-            wake = due_ns if delayed is None else min(due_ns, delayed)
+            wake = spin_from if delayed is None else min(spin_from, delayed)
             if selector.select(max(0.0, (wake - now) / 1e9)):
                 self._receive(boot_ns, due_ns)
                 if self._open is not None and due_ns - time.monotonic_ns() > AHEAD_MARGIN_NS:

@@ -127,6 +127,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--theta0', type=float, default=0.0, help='initial angle, at rest [rad]')
     p.add_argument('--duration', type=float, default=0.0, help='run length [s]; 0 = forever')
     p.add_argument('--record', help='write the per-sample record here on exit (.npz|.csv)')
+    p.add_argument(
+        '--spin-us',
+        type=float,
+        default=0.0,
+        help='poll, awake, for this long [µs] before each tick instead of sleeping up to it (a '
+        "board's timer is on time; a process woken from sleep is late by tens of µs on a "
+        'busy or virtual machine); costs that much CPU per period (default 0)',
+    )
     p.add_argument('--faults', help='fault YAML (flags below override it)')
     for name, kind, spec in field_specs(FaultPlan):
         unit = f' [{spec.unit}]'.replace('%', '%%') if spec.unit else ''  # argparse %-formats
@@ -228,6 +236,8 @@ def _build(args: argparse.Namespace) -> tuple[EmulatedBoard, float]:
     )
     if not (math.isfinite(args.duration) and args.duration >= 0.0):
         raise ConfigError(f'--duration must be >= 0, got {args.duration}')
+    if not (math.isfinite(args.spin_us) and 0.0 <= args.spin_us * 1e3 < period):
+        raise ConfigError(f'--spin-us must be >= 0 and below the period, got {args.spin_us:g}')
     rig_key = _rig_key(args)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
@@ -237,7 +247,15 @@ def _build(args: argparse.Namespace) -> tuple[EmulatedBoard, float]:
         raise ConfigError(f'cannot bind udp {settings.host}:{settings.port}: {exc}') from None
     sock.setblocking(False)
     board = EmulatedBoard(
-        sock, settings, calibration, Plant(sim, null), period, faults, args.load_at_engage, rig_key
+        sock,
+        settings,
+        calibration,
+        Plant(sim, null),
+        period,
+        faults,
+        args.load_at_engage,
+        rig_key,
+        spin_ns=round(args.spin_us * 1e3),
     )
     board.record.keep = bool(args.record)  # no --record: keep no per-sample rows
     return board, args.duration
