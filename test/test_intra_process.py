@@ -11,8 +11,10 @@ import time
 
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from ehs_runtime import wire
 from ehs_runtime.intra_process import IntraProcessBus, raw_publication
 from ehs_runtime.spinner import Spinner
 
@@ -165,3 +167,45 @@ def test_an_off_path_publication_waits_for_the_end_of_the_turn(make_node) -> Non
     time.sleep(0.05)
     assert _taken(seen) == []
     spinner.shutdown()
+
+
+def test_a_message_reaches_its_decoding_readers_as_fields_and_dds_as_bytes(make_node) -> None:
+    """A publication with an encoder (RawPublication.message): a reader here that decodes it
+    with the encoder's reader gets the fields, not bytes (it reads nothing); any other reader
+    here gets the bytes; the DDS readers get the same bytes after the turn."""
+    source, sink, observer = (make_node(f'fields_{n}') for n in ('source', 'sink', 'obs'))
+    encoder = wire.JointStateEncoder(['j'], 'effort')
+    pub = raw_publication(source, source.create_publisher(JointState, 'fields', QOS))
+    seen = observer.create_subscription(JointState, 'fields', lambda _b: None, QOS, raw=True)
+    got: dict[str, list] = {'fields': [], 'bytes': []}
+
+    class Counting(wire.Decoded):
+        calls = 0
+
+        def __call__(self, buf: bytes) -> None:  # the bytes read: not wanted here
+            self.calls += 1
+            super().__call__(buf)
+
+    decoding = Counting(wire.read_joint_state, got['fields'].append, lambda: None)
+    sink.create_subscription(JointState, 'fields', decoding, QOS, raw=True)
+    sink.create_subscription(JointState, 'fields', got['bytes'].append, QOS, raw=True)
+    bus = IntraProcessBus([source, sink])
+    assert bus.topics == ('/ehs/fields',)
+    deadline = time.monotonic() + 10.0
+    while pub.publisher.get_subscription_count() < 1:
+        assert time.monotonic() < deadline, 'the observer never matched'
+        time.sleep(0.01)
+    bus.holding = True
+    buf = pub.message(encoder, 1_000_000, 2.5)
+    bus.deliver(time.monotonic_ns() + 10**9)
+    assert got['fields'] == [(1_000_000, [b'j'], (), (), (2.5,))]
+    assert decoding.calls == 0
+    assert got['bytes'] == [buf]
+    assert wire.read_joint_state(buf) == got['fields'][0]
+    bus.flush()
+    bus.holding = False
+    deadline = time.monotonic() + 5.0
+    while (taken := seen.handle.take_message(JointState, True)) is None:
+        assert time.monotonic() < deadline, 'no DDS publication'
+        time.sleep(0.01)
+    assert taken[0] == buf

@@ -166,7 +166,7 @@ class ControllerNode(Node):
         qos = contract.LOOP_QOS
         self._pub = self.create_publisher(JointState, contract.TOPIC_VALVE_COMMAND, qos)
         self._publish_raw = raw_publication(self, self._pub)
-        self._encode = wire.JointStateEncoder([contract.VALVE_NAME], 'effort').encode
+        self._valve = wire.JointStateEncoder([contract.VALVE_NAME], 'effort')
         # Raw inputs, decoded by the wire codec; a malformed one counts in bad_messages. A
         # user's new target (the planner smooths it) restarts the funnel under the 'restart'
         # policy (BacksteppingController.request_funnel_restart); no effect else.
@@ -293,7 +293,7 @@ class ControllerNode(Node):
             self._join.stale += 1
             return True
         self._join.used(t)
-        self._publish_raw(self._encode(t, u))
+        self._publish_raw.message(self._valve, t, u)
         self.standby_commands += 1
         return True
 
@@ -326,8 +326,7 @@ class ControllerNode(Node):
         if ctrl.steps != steps:  # a valid step: the core's states are at t now
             self._last_step = t
         self._join.used(t)
-        data = self._encode(t, u)
-        self._publish_raw(data)
+        data = self._publish_raw.message(self._valve, t, u)
         self.commands += 1
         if self._lockstep:  # what a resend of this sample is answered with again
             self._answered = (tuple(values), (xd, xd_dot), data)

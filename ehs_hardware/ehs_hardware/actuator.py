@@ -58,7 +58,7 @@ from ehs_hardware.command_judge import CommandJudge
 from ehs_hardware.safety import CommandVerdict, SafetyLimits, SafetySupervisor
 from ehs_hardware.sample_reader import READ_TIMEOUT, SampleReader
 from ehs_hardware.sensor_publisher import SensorPublisher
-from ehs_runtime import contract
+from ehs_runtime import contract, wire
 from ehs_runtime.diagnostics import Diagnostics, Report
 from ehs_runtime.spinner import steady_clock
 from ehs_runtime.timebase import NS_PER_S
@@ -140,7 +140,8 @@ class Actuator:
         self.counters: dict[str, int] = dict.fromkeys(COUNTERS, 0)
         self._judge = CommandJudge(self._T, limits.max_command_age, self.counters)
         self._publisher = SensorPublisher(node, self._T, pressure_variance)
-        self._sub_command = contract.subscribe_valve_command(node, self._on_command)
+        on_command = wire.decoded(wire.read_joint_state, self._on_command, self._judge.malformed)
+        self._sub_command = contract.subscribe_valve_command(node, on_command)
         self._srv_arm = node.create_service(SetBool, contract.SERVICE_VALVE_ARM, self._on_arm)
 
         # The newest sample and the grid's anchor.
@@ -241,8 +242,8 @@ class Actuator:
             self.counters['standby_commands'] += 1
 
     # -- commands --------------------------------------------------------------------------
-    def _on_command(self, buf: bytes) -> None:
-        judged = self._judge.judge(buf, self.newest_stamp)
+    def _on_command(self, fields: wire.JointStateFields) -> None:
+        judged = self._judge.judge(fields, self.newest_stamp)
         if judged is None:
             return
         t_ns, u = judged

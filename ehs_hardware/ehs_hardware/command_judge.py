@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """Which ``valve/command`` answers a published sample (docs/topic_contract.md), ROS-free.
 
-:class:`CommandJudge` remembers the newest published samples by stamp, decodes a serialized
+:class:`CommandJudge` remembers the newest published samples by stamp, takes a decoded
 ``valve/command`` (:mod:`ehs_runtime.wire`), judges its stamp
 (:func:`~ehs_hardware.safety.command_verdict`) and counts what it ignores; it measures the
 sensor→command latency of the commands taken.
@@ -47,15 +47,18 @@ class CommandJudge:
         while len(samples) > REMEMBERED_SAMPLES:
             samples.popitem(last=False)
 
-    def judge(self, buf: bytes, newest_stamp: int | None) -> tuple[int, float] | None:
-        """``(stamp, volts)`` of a command with a valid stamp (the volts possibly
-        non-finite), None for one ignored (counted)."""
+    def malformed(self) -> None:
+        """A ``valve/command`` that is not a JointState: ignored, counted."""
+        self.counters['malformed_commands'] += 1
+
+    def judge(
+        self, fields: wire.JointStateFields, newest_stamp: int | None
+    ) -> tuple[int, float] | None:
+        """``(stamp, volts)`` of a command (its fields, :func:`~ehs_runtime.wire.
+        read_joint_state`) with a valid stamp (the volts possibly non-finite), None for one
+        ignored (counted)."""
         c = self.counters
-        try:
-            t_ns, names, _position, _velocity, effort = wire.read_joint_state(buf)
-        except wire.MalformedMessageError:
-            c['malformed_commands'] += 1
-            return None
+        t_ns, names, _position, _velocity, effort = fields
         if names and _VALVE not in names:
             c['wrong_joint_commands'] += 1
             return None

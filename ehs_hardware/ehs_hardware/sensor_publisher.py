@@ -42,13 +42,11 @@ class SensorPublisher:
         self._pub_encoder = pub(JointState, contract.TOPIC_ENCODER, qos)
         self._pub_pa = pub(FluidPressure, contract.TOPIC_PRESSURE_A, qos)
         self._pub_pb = pub(FluidPressure, contract.TOPIC_PRESSURE_B, qos)
-        self._encode_applied = wire.JointStateEncoder(
-            contract.APPLIED_DETAIL_NAMES, 'effort'
-        ).encode
-        self._encode_encoder = wire.JointStateEncoder([contract.JOINT_NAME], 'position').encode
+        self._applied = wire.JointStateEncoder(contract.APPLIED_DETAIL_NAMES, 'effort')
+        self._encoder = wire.JointStateEncoder([contract.JOINT_NAME], 'position')
         variance = pressure_variance
-        self._encode_pa = wire.FluidPressureEncoder(contract.CHAMBER_A_FRAME, variance).encode
-        self._encode_pb = wire.FluidPressureEncoder(contract.CHAMBER_B_FRAME, variance).encode
+        self._pa = wire.FluidPressureEncoder(contract.CHAMBER_A_FRAME, variance)
+        self._pb = wire.FluidPressureEncoder(contract.CHAMBER_B_FRAME, variance)
         self._send_applied = raw_publication(node, self._pub_applied)
         self._send_encoder = raw_publication(node, self._pub_encoder)
         self._send_pa = raw_publication(node, self._pub_pa)
@@ -57,9 +55,9 @@ class SensorPublisher:
 
     def sensors(self, stamp: int, r: SensorReading) -> None:
         """``encoder``, ``pressure/a``, ``pressure/b`` of sample ``r`` at ``stamp``."""
-        self._send_encoder(self._encode_encoder(stamp, r.theta))
-        self._send_pa(self._encode_pa(stamp, r.p_a))
-        self._send_pb(self._encode_pb(stamp, r.p_b))
+        self._send_encoder.message(self._encoder, stamp, r.theta)
+        self._send_pa.message(self._pa, stamp, r.p_a)
+        self._send_pb.message(self._pb, stamp, r.p_b)
 
     def command_sent(self, seq: int, stamp: int) -> None:
         """The backend sent command ``seq`` for the valve/command stamped ``stamp``: the
@@ -85,7 +83,7 @@ class SensorPublisher:
         origin_after = sent.get(seq_after, -1) if seq_after is not None else -1
         origin_before = sent.get(seq_before, -1) if seq_before is not None else -1
         T = self._T
-        encode, publish = self._encode_applied, self._send_applied
+        encoder, publish = self._applied, self._send_applied.message
         for start in range(prev_stamp, stamp, T):
             if at <= start:
                 u, origin, offset, b = after, origin_after, _NAN, after
@@ -96,4 +94,4 @@ class SensorPublisher:
                 u = period_mean(before, after, fraction)
                 origin, offset, b = origin_after, (at - start) / NS_PER_S, before
             a = after if at < start + T else before
-            publish(encode(start, u, b, a, offset, float(origin) if origin >= 0 else _NAN))
+            publish(encoder, start, u, b, a, offset, float(origin) if origin >= 0 else _NAN)

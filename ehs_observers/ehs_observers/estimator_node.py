@@ -146,13 +146,13 @@ class EstimatorNode(Node):
         qos = contract.LOOP_QOS
         self._pub = self.create_publisher(JointState, contract.TOPIC_ESTIMATE, qos)
         self._publish_raw = raw_publication(self, self._pub)
-        self._encode = wire.JointStateEncoder(contract.ESTIMATE_NAMES).encode
+        self._estimate = wire.JointStateEncoder(contract.ESTIMATE_NAMES)
         # joint_states (standard units) for tools; held until after the valve write when
         # composed (off_path), and never read by a loop node.
         joint_qos = contract.qos_profile(contract.JOINT_STATES_QOS_POLICY)
         joint_pub = self.create_publisher(JointState, contract.TOPIC_JOINT_STATES, joint_qos)
         self._publish_joint = raw_publication(self, joint_pub, off_path=True)
-        self._encode_joint = wire.JointStatesEncoder((contract.JOINT_NAME,)).encode
+        self._joint = wire.JointStatesEncoder((contract.JOINT_NAME,))
         self._displacement = self.nominal.Dm  # [m³/rad]: effort = Dm·(P_a − P_b) [N·m]
         # Raw (serialized) inputs, created in the plant's publication order (the spinner
         # serves them in this order), decoded by the wire codec; a malformed one counts in
@@ -297,9 +297,9 @@ class EstimatorNode(Node):
         join.used(t)
         self._previous = (x1, x3)
         self._need = _COMPLETE
-        data = self._encode(t, x1, x3, x2_hat, d1_hat, x3_hat, d2_hat)
-        self._publish_raw(data)
-        self._publish_joint(self._encode_joint(t, x1, x2_hat, self._displacement * (p_a - p_b)))
+        data = self._publish_raw.message(self._estimate, t, x1, x3, x2_hat, d1_hat, x3_hat, d2_hat)
+        effort = self._displacement * (p_a - p_b)
+        self._publish_joint.message(self._joint, t, x1, x2_hat, effort)
         self.estimates += 1
         self._answered = (x1, p_a, p_b, data)
         self._again = 0

@@ -80,6 +80,11 @@ def _clock_fields(buf: bytes) -> tuple[int]:
     return (wire.read_clock(buf),)
 
 
+def _ignored() -> None:
+    """A malformed estimate: the planner keeps the last velocity (the controller, which reads
+    the same topic, counts it)."""
+
+
 def _check_reference(name: str, text: str) -> None:
     try:
         parse_reference(text)
@@ -197,7 +202,7 @@ class PlannerNode(Node):
         )
         self._publish_raw_ref = raw_publication(self, self._pub_raw)
         self._publish_planned = raw_publication(self, self._pub_planned)
-        self._encode = wire.TrajectoryEncoder([contract.JOINT_NAME]).encode  # both references
+        self._point = wire.TrajectoryEncoder([contract.JOINT_NAME])  # both references
         self.create_subscription(
             Float64, contract.TOPIC_SETPOINT, self._on_setpoint, qos, raw=True
         )
@@ -242,11 +247,11 @@ class PlannerNode(Node):
             how = 'on /clock'
         else:
             self._x2_hat = 0.0  # the latest estimated velocity (the start at engagement)
+            on_encoder = wire.decoded(wire.read_joint_state, self._on_encoder, self._malformed)
+            self.create_subscription(JointState, contract.TOPIC_ENCODER, on_encoder, qos, raw=True)
+            on_estimate = wire.decoded(wire.read_joint_state, self._on_estimate, _ignored)
             self.create_subscription(
-                JointState, contract.TOPIC_ENCODER, self._on_encoder, qos, raw=True
-            )
-            self.create_subscription(
-                JointState, contract.TOPIC_ESTIMATE, self._on_estimate, qos, raw=True
+                JointState, contract.TOPIC_ESTIMATE, on_estimate, qos, raw=True
             )
             how = 'on the encoder stamps of the actuator'
         self.get_logger().info(
@@ -266,17 +271,26 @@ class PlannerNode(Node):
     def _newer_sample(
         self, read: Callable[[bytes], _Fields], buf: bytes, resend: bool = False
     ) -> _Fields | None:
-        """The fields (stamp first) of a clock or encoder message that is well formed and
-        newer than the last sample; ``None`` (counted as malformed or stale) otherwise.
+        """The fields (stamp first) of a clock message that is well formed and newer than
+        the last sample; ``None`` (counted as malformed or stale) otherwise
+        (:meth:`_newer`)."""
+        try:
+            fields = read(buf)
+        except wire.MalformedMessageError:
+            self._malformed()
+            return None
+        return self._newer(fields, resend)
+
+    def _malformed(self) -> None:
+        self.malformed_clock += 1
+
+    def _newer(self, fields: _Fields, resend: bool = False) -> _Fields | None:
+        """``fields`` (stamp first) when newer than the last sample; ``None`` (counted as
+        stale) otherwise.
 
         With ``resend`` (lockstep), the stamp of the last sample once more (the plant resent
         it) is answered again with that sample's references, the same bytes (the filter does
         not step), and counted in ``answered_again``."""
-        try:
-            fields = read(buf)
-        except wire.MalformedMessageError:
-            self.malformed_clock += 1
-            return None
         if fields[0] <= self._last_t:
             if resend and fields[0] == self._last_t and self._answered:
                 raw, planned = self._answered
@@ -300,12 +314,11 @@ class PlannerNode(Node):
         self._last_t = t_ns
         self._sample(t_ns, sample_time(k, self._T), self._dt)
 
-    def _on_encoder(self, buf: bytes) -> None:
+    def _on_encoder(self, fields: wire.JointStateFields) -> None:
         """Real time: one sample per actuator stamp, from the engagement on."""
         if self.live_params.pending:
             self.live_params.apply_pending()
-        fields = self._newer_sample(wire.read_joint_state, buf)
-        if fields is None:
+        if self._newer(fields) is None:
             return
         t_ns, _names, position, _velocity, _effort = fields
         engagement = self.engagement
@@ -352,11 +365,8 @@ class PlannerNode(Node):
         r = trajectory.at(t).position
         self._publish_state(self._encode_state(t_ns, trajectory.progress(t), r, x1 - r))
 
-    def _on_estimate(self, buf: bytes) -> None:
-        try:
-            _t, _names, position, _velocity, _effort = wire.read_joint_state(buf)
-        except wire.MalformedMessageError:
-            return
+    def _on_estimate(self, fields: wire.JointStateFields) -> None:
+        _t, _names, position, _velocity, _effort = fields
         if len(position) > _X2_HAT and math.isfinite(position[_X2_HAT]):
             self._x2_hat = position[_X2_HAT]
 
@@ -366,11 +376,13 @@ class PlannerNode(Node):
             self.live_params.apply_pending()
         ref = self.reference.at(t)
         plan = self.planner.step(ref.position, ref.velocity, dt)
-        encode = self._encode
-        raw = encode(t_ns, ref.position, ref.velocity, ref.acceleration)
-        planned = encode(t_ns, plan.position, plan.velocity, plan.acceleration)
-        self._publish_raw_ref(raw)
-        self._publish_planned(planned)
+        point = self._point
+        raw = self._publish_raw_ref.message(
+            point, t_ns, ref.position, ref.velocity, ref.acceleration
+        )
+        planned = self._publish_planned.message(
+            point, t_ns, plan.position, plan.velocity, plan.acceleration
+        )
         self.steps += 1
         self._answered = (raw, planned)
 

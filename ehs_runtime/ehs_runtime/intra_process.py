@@ -24,8 +24,13 @@ counts the in-process readers too. A message that another *process* publishes on
 is not taken (a second source of a loop topic is a misconfiguration in any form).
 
 A node publishes through a :class:`RawPublication` (``raw_publication(node, publisher)``),
-which is the publisher's ``publish_raw`` until an :class:`IntraProcessBus` routes it. The
-bus is ROS-light: it touches only the rclpy objects the nodes give it.
+which is the publisher's ``publish_raw`` until an :class:`IntraProcessBus` routes it. As
+rclcpp hands a composed node the message rather than its serialization, a message published
+with :meth:`RawPublication.message` (an encoder of :mod:`ehs_runtime.wire` and its values)
+reaches each in-process callback that decodes it with the encoder's reader (a
+:class:`~ehs_runtime.wire.Decoded`) as its fields, not as bytes to read again: the encoder
+checked once that the two agree bit for bit. The bytes still go to DDS and the record feed.
+The bus is ROS-light: it touches only the rclpy objects the nodes give it.
 """
 
 from __future__ import annotations
@@ -39,6 +44,11 @@ from typing import Any
 __all__ = ['IntraProcessBus', 'RawPublication', 'publications_of', 'raw_publication']
 
 Deliver = Callable[[bytes], Any]
+#: ``send(buf, reader, fields)``: a message, the reader that decodes it and its fields.
+SendFields = Callable[[bytes, Any, Any], None]
+#: An in-process reader: its callback, and the callback's reader and fields callback (both
+#: None unless it is a :class:`~ehs_runtime.wire.Decoded`).
+Reader = tuple[Deliver, Any, Any]
 
 #: The publications each node made with :func:`raw_publication` (the bus finds them here).
 _PUBLICATIONS: weakref.WeakKeyDictionary[Any, list[RawPublication]] = weakref.WeakKeyDictionary()
@@ -54,7 +64,8 @@ class RawPublication:
     """
 
     __slots__ = (
-        '_send', 'also', 'in_process_readers', 'off_path', 'publisher', 'send_dds', 'topic'
+        '_send', '_send_fields', 'also', 'in_process_readers', 'off_path', 'publisher',
+        'send_dds', 'topic',
     )  # fmt: skip
 
     def __init__(self, publisher: Any, off_path: bool = False) -> None:
@@ -69,9 +80,22 @@ class RawPublication:
         #: also those whose DDS publication a busy loop skips (:meth:`IntraProcessBus.flush`).
         self.also: Deliver | None = None
         self.in_process_readers = 0
+        #: The bus's send of a message with its fields (None: not routed to a reader here).
+        self._send_fields: SendFields | None = None
 
     def __call__(self, buf: bytes) -> None:
         self._send(buf)
+
+    def message(self, encoder: Any, t_ns: int, *values: float) -> bytes:
+        """Publish ``encoder.encode(t_ns, *values)`` (returned); the in-process readers that
+        decode it with ``encoder.reader`` get ``encoder.fields(t_ns, *values)`` instead."""
+        buf: bytes = encoder.encode(t_ns, *values)
+        send_fields = self._send_fields
+        if send_fields is None:
+            self._send(buf)
+        else:
+            send_fields(buf, encoder.reader, encoder.fields(t_ns, *values))
+        return buf
 
     def tee(self, also: Deliver) -> None:
         """Hand every DDS send to ``also`` as well, after it (a
@@ -88,9 +112,11 @@ class RawPublication:
         if self._send is send:
             self._send = both
 
-    def route(self, send: Deliver, readers: int) -> None:
-        """Send through ``send`` (the bus) to ``readers`` callbacks in the process."""
+    def route(self, send: Deliver, readers: int, send_fields: SendFields | None = None) -> None:
+        """Send through ``send`` (the bus) to ``readers`` callbacks in the process; a message
+        with its fields through ``send_fields``."""
         self._send = send
+        self._send_fields = send_fields
         self.in_process_readers = readers
 
     def subscription_count(self) -> int:
@@ -131,14 +157,14 @@ class IntraProcessBus:
     def __init__(self, nodes: Sequence[Any]) -> None:
         publications = publications_of(nodes)
         produced = {p.topic for p in publications}
-        callbacks: dict[str, list[Deliver]] = {}
+        callbacks: dict[str, list[Reader]] = {}
         for node in nodes:
             for sub in list(node.subscriptions):
                 if sub.raw and sub.topic_name in produced and not _with_info(sub):
-                    callbacks.setdefault(sub.topic_name, []).append(sub.callback)
+                    callbacks.setdefault(sub.topic_name, []).append(_reader(sub.callback))
                     node.destroy_subscription(sub)
         self.topics = tuple(sorted(callbacks))
-        self._queue: deque[tuple[tuple[Deliver, ...], bytes]] = deque()
+        self._queue: deque[tuple[tuple[Reader, ...], bytes, Any, Any]] = deque()
         self._held: list[tuple[RawPublication, bytes]] = []
         self.holding = False
         self.delivered = 0
@@ -147,16 +173,31 @@ class IntraProcessBus:
         for p in publications:
             if p.topic in callbacks:
                 readers = tuple(callbacks[p.topic])
-                p.route(self._sender(readers, p), len(readers))
+                p.route(self._sender(readers, p), len(readers), self._fields_sender(readers, p))
             elif p.off_path:
                 p.route(self._holder(p), 0)
 
-    def _sender(self, callbacks: tuple[Deliver, ...], publication: RawPublication) -> Deliver:
+    def _sender(self, readers: tuple[Reader, ...], publication: RawPublication) -> Deliver:
         enqueue, hold = self._queue.append, self._held.append
         send_dds = publication.send_dds
 
         def publish(buf: bytes) -> None:
-            enqueue((callbacks, buf))
+            enqueue((readers, buf, None, None))
+            if self.holding:
+                hold((publication, buf))
+            else:
+                send_dds(buf)
+
+        return publish
+
+    def _fields_sender(
+        self, readers: tuple[Reader, ...], publication: RawPublication
+    ) -> SendFields:
+        enqueue, hold = self._queue.append, self._held.append
+        send_dds = publication.send_dds
+
+        def publish(buf: bytes, reader: Any, fields: Any) -> None:
+            enqueue((readers, buf, reader, fields))
             if self.holding:
                 hold((publication, buf))
             else:
@@ -189,10 +230,13 @@ class IntraProcessBus:
         queue = self._queue
         ran = 0
         while queue:
-            callbacks, buf = queue.popleft()
-            for callback in callbacks:
-                callback(buf)
-            ran += len(callbacks)
+            readers, buf, reader, fields = queue.popleft()
+            for callback, read, on_fields in readers:
+                if reader is not None and read is reader:
+                    on_fields(fields)  # a Decoded of the publisher's reader: no decoding
+                else:
+                    callback(buf)
+            ran += len(readers)
             if time.monotonic_ns() >= deadline_ns:
                 break
         self.delivered += ran
@@ -214,6 +258,14 @@ class IntraProcessBus:
             for publication, buf in held:
                 publication.send_dds(buf)
         held.clear()
+
+
+def _reader(callback: Deliver) -> Reader:
+    from ehs_runtime.wire import Decoded
+
+    if isinstance(callback, Decoded):
+        return callback, callback.read, callback.on_fields
+    return callback, None, None
 
 
 def _with_info(sub: Any) -> bool:

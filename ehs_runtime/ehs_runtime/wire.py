@@ -56,6 +56,7 @@ from ehs_runtime.timebase import NS_PER_S
 __all__ = [
     'JOINT_STATE_FIELDS',
     'ClockEncoder',
+    'Decoded',
     'Float64Encoder',
     'FluidPressureEncoder',
     'JointStateEncoder',
@@ -173,23 +174,44 @@ def _set_stamp(stamp: Any, t_ns: int) -> None:
 _Fields = TypeVar('_Fields')
 
 
+class Decoded:
+    """The callback of a raw subscription: ``on_fields(read(buf))``, or ``on_malformed()``
+    when ``buf`` is not the message that ``read`` decodes (:class:`MalformedMessageError`).
+
+    An in-process publisher that has the message's fields already (an encoder's
+    :meth:`~_Encoder.fields`, equal to what ``read`` returns for its bytes) hands them to
+    :attr:`on_fields` directly (:class:`~ehs_runtime.intra_process.IntraProcessBus`).
+    """
+
+    __slots__ = ('on_fields', 'on_malformed', 'read')
+
+    def __init__(
+        self,
+        read: Callable[[bytes], Any],
+        on_fields: Callable[[Any], None],
+        on_malformed: Callable[[], None],
+    ) -> None:
+        self.read = read
+        self.on_fields = on_fields
+        self.on_malformed = on_malformed
+
+    def __call__(self, buf: bytes) -> None:
+        try:
+            fields = self.read(buf)
+        except MalformedMessageError:
+            self.on_malformed()
+            return
+        self.on_fields(fields)
+
+
 def decoded(
     read: Callable[[bytes], _Fields],
     on_fields: Callable[[_Fields], None],
     on_malformed: Callable[[], None],
-) -> Callable[[bytes], None]:
+) -> Decoded:
     """The callback of a raw subscription: ``on_fields(read(buf))``, or ``on_malformed()``
-    when ``buf`` is not the message that ``read`` decodes (:class:`MalformedMessageError`)."""
-
-    def on_message(buf: bytes) -> None:
-        try:
-            fields = read(buf)
-        except MalformedMessageError:
-            on_malformed()
-            return
-        on_fields(fields)
-
-    return on_message
+    when ``buf`` is not the message that ``read`` decodes (a :class:`Decoded`)."""
+    return Decoded(read, on_fields, on_malformed)
 
 
 def read_joint_state(buf: bytes) -> JointStateFields:
@@ -444,6 +466,17 @@ def _same(a: Any, b: Any) -> bool:
     return all(_same(x, y) for x, y in zip(a, b, strict=True))
 
 
+def _same_fields(a: Any, b: Any) -> bool:
+    """Whether two readers' results are equal: the same types and shapes, floats bit for bit."""
+    if type(a) is not type(b):
+        return False
+    if isinstance(a, float):
+        return _F64.pack(a) == _F64.pack(b)
+    if isinstance(a, (tuple, list)):
+        return len(a) == len(b) and all(_same_fields(x, y) for x, y in zip(a, b, strict=True))
+    return bool(a == b)
+
+
 #: Probe values of the self-check: signs, a large and a subnormal magnitude, -0.0, no NaN
 #: (rclpy compares messages by value).
 _PROBE = (-1.25e300, 3.5, -0.0, 5e-324, 2.0**-40, -7.0, 1e9, 0.1, -2.5e-7, 42.0)
@@ -455,6 +488,8 @@ class _Encoder:
 
     type_name = ''
     size = 0  # doubles per message
+    #: The reader of this encoder's messages (None: none hands out fields, see :meth:`fields`).
+    reader: Callable[[bytes], Any] | None = None
 
     def __init__(self, buf: bytearray, stamp_offset: int | None, offset: int | None) -> None:
         self._buf = buf
@@ -463,6 +498,30 @@ class _Encoder:
         self._values = _doubles(self.size) if self.size else None
         #: True when the template passed its self-check (else rclpy serializes each message).
         self.fast = self._check()
+        #: True when :meth:`fields` builds the fields itself (its self-check passed).
+        self.fast_fields = self._check_fields()
+
+    def fields(self, t_ns: int, *values: float) -> Any:
+        """What :attr:`reader` returns for ``encode(t_ns, *values)``, built without reading
+        the bytes (the encoder checked once that the two agree bit for bit; else it reads
+        them)."""
+        if self.fast_fields:
+            return self._fields(t_ns, values)
+        assert self.reader is not None
+        return self.reader(self.encode(t_ns, *values))  # type: ignore[attr-defined]
+
+    def _fields(self, t_ns: int, values: tuple[float, ...]) -> Any:
+        raise NotImplementedError
+
+    def _check_fields(self) -> bool:
+        if self.reader is None:
+            return False
+        values = tuple(_PROBE[i % len(_PROBE)] for i in range(self.size))
+        try:
+            read = self.reader(self.encode(_PROBE_NS, *values))  # type: ignore[attr-defined]
+            return _same_fields(self._fields(_PROBE_NS, values), read)
+        except Exception:  # noqa: BLE001 - any failure means: read the bytes instead
+            return False
 
     def _fill(self, t_ns: int, values: tuple[float, ...]) -> bytes:
         buf = self._buf
@@ -520,9 +579,11 @@ class JointStatesEncoder(_Encoder):
     """
 
     type_name = 'JointState'
+    reader = staticmethod(read_joint_state)
 
     def __init__(self, names: Sequence[str], frame_id: str = '') -> None:
         self.names = tuple(names)
+        self._names_b = [n.encode() for n in self.names]
         self.frame_id = frame_id
         self.size = 3 * len(self.names)
         b = _Builder()
@@ -550,6 +611,13 @@ class JointStatesEncoder(_Encoder):
         except struct.error as exc:
             raise ValueError(f'cannot encode {self.type_name} at t = {t_ns} ns: {exc}') from None
         return bytes(buf)
+
+    def _fields(self, t_ns: int, values: tuple[float, ...]) -> JointStateFields:
+        if len(values) != self.size:
+            raise ValueError(f'{self.type_name} takes {self.size} values, got {len(values)}')
+        n = len(self.names)
+        floats = tuple(map(float, values))
+        return t_ns, list(self._names_b), floats[:n], floats[n : 2 * n], floats[2 * n :]
 
     def message(self, t_ns: int, values: Sequence[float]) -> Any:
         msg = _types()['JointState']()
@@ -584,11 +652,14 @@ class JointStateEncoder(_Encoder):
     """
 
     type_name = 'JointState'
+    reader = staticmethod(read_joint_state)
 
     def __init__(self, names: Sequence[str], field: str = 'position', frame_id: str = '') -> None:
         if field not in JOINT_STATE_FIELDS:
             raise ValueError(f'field must be one of {", ".join(JOINT_STATE_FIELDS)}: {field!r}')
         self.names = tuple(names)
+        self._names_b = [n.encode() for n in self.names]
+        self._index = JOINT_STATE_FIELDS.index(field)
         self.field = field
         self.frame_id = frame_id
         self.size = len(self.names)
@@ -607,6 +678,18 @@ class JointStateEncoder(_Encoder):
         if self.fast:
             return self._fill(t_ns, values)
         return self._serialize(t_ns, values)
+
+    def _fields(self, t_ns: int, values: tuple[float, ...]) -> JointStateFields:
+        if len(values) != self.size:
+            raise ValueError(f'{self.type_name} takes {self.size} values, got {len(values)}')
+        floats = tuple(map(float, values))
+        names = list(self._names_b)
+        index = self._index
+        if index == 0:
+            return t_ns, names, floats, _EMPTY, _EMPTY
+        if index == 1:
+            return t_ns, names, _EMPTY, floats, _EMPTY
+        return t_ns, names, _EMPTY, _EMPTY, floats
 
     def message(self, t_ns: int, values: Sequence[float]) -> Any:
         msg = _types()['JointState']()
@@ -634,6 +717,7 @@ class FluidPressureEncoder(_Encoder):
 
     type_name = 'FluidPressure'
     size = 1
+    reader = staticmethod(read_fluid_pressure)
 
     def __init__(self, frame_id: str = '', variance: float = 0.0) -> None:
         self.frame_id = frame_id
@@ -650,6 +734,10 @@ class FluidPressureEncoder(_Encoder):
         if self.fast:
             return self._fill(t_ns, (pressure,))
         return self._serialize(t_ns, (pressure,))
+
+    def _fields(self, t_ns: int, values: tuple[float, ...]) -> tuple[int, float, float]:
+        (pressure,) = values
+        return t_ns, float(pressure), self.variance
 
     def message(self, t_ns: int, values: Sequence[float]) -> Any:
         msg = _types()['FluidPressure']()
@@ -675,9 +763,11 @@ class TrajectoryEncoder(_Encoder):
     """
 
     type_name = 'JointTrajectory'
+    reader = staticmethod(read_trajectory_point)
 
     def __init__(self, joint_names: Sequence[str], frame_id: str = '') -> None:
         self.joint_names = tuple(joint_names)
+        self._names_b = [n.encode() for n in self.joint_names]
         self.frame_id = frame_id
         n = len(self.joint_names)
         self.size = 3 * n
@@ -719,6 +809,13 @@ class TrajectoryEncoder(_Encoder):
         if self.fast:
             return self._fill(t_ns, values)
         return self._serialize(t_ns, values)
+
+    def _fields(self, t_ns: int, values: tuple[float, ...]) -> TrajectoryPointFields:
+        if len(values) != self.size:
+            raise ValueError(f'{self.type_name} takes {self.size} values, got {len(values)}')
+        n = self.size // 3
+        floats = tuple(map(float, values))
+        return t_ns, list(self._names_b), floats[:n], floats[n : 2 * n], floats[2 * n :]
 
     def message(self, t_ns: int, values: Sequence[float]) -> Any:
         types = _types()

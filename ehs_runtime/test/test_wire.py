@@ -15,6 +15,7 @@ import math
 import random
 import struct
 
+import numpy as np
 import pytest
 
 pytest.importorskip('rclpy')
@@ -227,6 +228,48 @@ def test_an_encoder_failing_its_self_check_falls_back_to_rclpy(monkeypatch, rng)
     assert not flt.fast
     assert wire.read_clock(clock.encode(MAX_NS)) == MAX_NS
     assert wire.read_float64(flt.encode(-3.25)) == -3.25
+
+
+def _same(a, b) -> bool:
+    """Equal types and shapes, floats bit for bit (NaN payloads included)."""
+    if type(a) is not type(b):
+        return False
+    if isinstance(a, float):
+        return struct.pack('<d', a) == struct.pack('<d', b)
+    if isinstance(a, (tuple, list)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    return a == b
+
+
+def test_an_encoders_fields_are_what_its_reader_reads_from_its_bytes(rng):
+    """What an in-process reader gets instead of the bytes (ehs_runtime.intra_process):
+    ``fields`` of any stamp and values is ``reader(encode(...))``, every float to the bit."""
+    encoders = [
+        wire.JointStateEncoder(list(contract.ESTIMATE_NAMES)),
+        wire.JointStateEncoder([contract.JOINT_NAME], 'velocity'),
+        wire.JointStateEncoder(list(contract.APPLIED_DETAIL_NAMES), 'effort'),
+        wire.JointStatesEncoder([contract.JOINT_NAME, 'second']),
+        wire.FluidPressureEncoder(contract.CHAMBER_A_FRAME, 4.0e6),
+        wire.TrajectoryEncoder([contract.JOINT_NAME]),
+        wire.TrajectoryEncoder(['a', 'b']),
+    ]
+    for enc in encoders:
+        assert enc.fast_fields, type(enc).__name__
+        for _ in range(ROUNDS):
+            t, values = random_stamp(rng), random_doubles(rng, enc.size)
+            assert _same(enc.fields(t, *values), enc.reader(enc.encode(t, *values)))
+    # integers and numpy scalars are floats on the wire, and in the fields
+    enc = wire.JointStateEncoder(['a', 'b'], 'effort')
+    assert _same(enc.fields(5, 0, np.float64(2.5)), enc.reader(enc.encode(5, 0, 2.5)))
+    with pytest.raises(ValueError, match='JointState'):
+        enc.fields(0, 1.0)  # two names, one value
+
+
+def test_an_encoder_whose_fields_disagree_with_its_reader_reads_its_bytes(monkeypatch, rng):
+    monkeypatch.setattr(wire.JointStateEncoder, '_fields', lambda self, t, v: (t, [], v, (), ()))
+    enc = wire.JointStateEncoder(['a'], 'effort')
+    assert not enc.fast_fields
+    assert enc.fields(7, 1.5) == (7, [b'a'], (), (), (1.5,))
 
 
 # --- readers: rclpy -> ours -------------------------------------------------------------------
