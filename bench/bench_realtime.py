@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import statistics
 import subprocess
@@ -80,7 +81,9 @@ def _run(
         return {'error': f'exit {proc.returncode}: ' + ' | '.join(tail)}
     doc = json.loads(out.read_text())
     meta = doc['meta']
-    meta['Me'] = next(iter(next(iter(doc.values())).values())).get('Me')
+    result = next(iter(next(iter(doc.values())).values()))
+    meta['Me'] = result.get('Me')
+    meta['funnel'] = result.get('funnel_max_ratio')
     return meta
 
 
@@ -115,6 +118,10 @@ def _medians(rows: dict[str, list[dict[str, float]]]) -> None:
         print(f'  {name:26} ({len(runs)} runs) {text}')
 
 
+def _ratio(value: float | None) -> str:
+    return '—' if value is None else f'{value:.2f}'
+
+
 def _ms(value: float | None) -> str:
     return '—' if value is None else f'{value * 1e3:.1f}'
 
@@ -145,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     header = (
         f'{"configuration":26} {"late":>7} {"p50 ms":>7} {"p99 ms":>7} {"max ms":>7} '
         f'{"missed":>7} {"loop cpu":>8} {"path p50/p99 us":>15} {"Me/lockstep":>11} '
-        f'{"Me/sensed":>9} '
+        f'{"Me/sensed":>9} {"funnel":>6} '
         f'{"jitter max ms":>13}  CPU s per process'
     )
     print(header)
@@ -181,6 +188,7 @@ def main(argv: list[str] | None = None) -> int:
                         'loop_cpu': loop,
                         'Me/lockstep': me / lockstep[rate],
                         'Me/sensed': me / sensed[rate],
+                        'funnel': meta.get('funnel') or math.nan,
                     }
                 )
             print(
@@ -188,6 +196,7 @@ def main(argv: list[str] | None = None) -> int:
                 f'{_ms(meta["latency_p99_s"]):>7} {_ms(meta["latency_max_s"]):>7} '
                 f'{meta["overruns"] / samples:7.2%} '
                 f'{"—" if loop is None else f"{loop:.2f}":>8} {path:>15} {ratio:>11} {like:>9} '
+                f'{_ratio(meta.get("funnel")):>6} '
                 f'{_ms(meta.get("plant_jitter_max_s")):>13}  {cpu}'
             )
     print('late: commands not applied by the next sample; latency: command stamp to the valve')
@@ -197,7 +206,8 @@ def main(argv: list[str] | None = None) -> int:
     print("path: the direct loop's frame in -> command out; Me/lockstep: against the offline run")
     print('of the same scenario; Me/sensed: against it with the encoder quantised as the board')
     print("counts it (the like-for-like reference: what timing alone cost); jitter: the plant's")
-    print('tick lateness (last diagnostics window).')
+    print('tick lateness (last diagnostics window); funnel: max |e1|/rho of the proposed')
+    print('controller (under 1: the funnel held).')
     if rows:
         _medians(rows)
     return 0
