@@ -142,34 +142,41 @@ def main() -> int:
         '--spin-us', type=float, default=0.0, help='ehs_board_emulator --spin-us [µs]'
     )
     args = parser.parse_args()
-    zero = load_calibration().valve.zero_volt_code
     fifo = args.priority > 0 and _set_fifo(0, args.priority)
     print(f'python {sys.version.split()[0]}, {os.cpu_count()} CPUs, host SCHED_FIFO: {fifo}')
     for work in args.work_us:
-        with tempfile.TemporaryDirectory() as tmp:
-            folder = Path(tmp)
-            board, port = _start_board(folder, args.period, args.duration + 2.0, args.spin_us)
-            if fifo:
-                _set_fifo(board.pid, board_priority(args.priority))
-            link = BoardLink('127.0.0.1', port, key=load_key(folder / 'rig.key'))
-            try:
-                if not link.claim(2.0):
-                    raise SystemExit('the board did not answer the claim')
-                host_ns, answered = _serve(link, args.duration, round(work * 1e3), zero)
-                link.release()
-            finally:
-                link.close()
-            board.wait(timeout=args.duration + 10.0)
-            floor = _floor(folder / 'board.npz', answered)
-        host = np.asarray(host_ns) / 1e3
+        figures = measure(args.period, args.duration, work, args.spin_us, args.priority)
         print(
             f'host path {work:g} µs (busy-wait), board --spin-us {args.spin_us:g}, '
             f'{args.duration:g} s at {args.period:g} s:'
         )
-        print(_row('host', host))
-        for name, values in floor.items():
+        for name, values in figures.items():
             print(_row(name, values))
     return 0
+
+
+def measure(
+    period: float, duration: float, work_us: float = 0.0, spin_us: float = 0.0, priority: int = 50
+) -> dict[str, np.ndarray]:
+    """One run: the host's time (received → sent), the board's wake-up, the latency (tick →
+    switch) and the round trip (frame out → command in), each per answered sample [µs]."""
+    zero = load_calibration().valve.zero_volt_code
+    fifo = priority > 0 and _set_fifo(0, priority)
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        board, port = _start_board(folder, period, duration + 2.0, spin_us)
+        if fifo:
+            _set_fifo(board.pid, board_priority(priority))
+        link = BoardLink('127.0.0.1', port, key=load_key(folder / 'rig.key'))
+        try:
+            if not link.claim(2.0):
+                raise SystemExit('the board did not answer the claim')
+            host_ns, answered = _serve(link, duration, round(work_us * 1e3), zero)
+            link.release()
+        finally:
+            link.close()
+        board.wait(timeout=duration + 10.0)
+        return {'host': np.asarray(host_ns) / 1e3, **_floor(folder / 'board.npz', answered)}
 
 
 if __name__ == '__main__':

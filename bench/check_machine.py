@@ -9,7 +9,11 @@ will have):
 1. **Timer jitter**: a loop that sleeps to each period's deadline (``--jitter-s`` seconds, at
    ``SCHED_FIFO`` priority 50 when this user may ask for it, else at normal priority: it
    says which) and measures how late it wakes: p50, p99, max.
-2. **The real loop**: ``ehs_launch --realtime --emulate --compose`` on case 2 for
+2. **The latency floor** (``bench/bench_board_floor.py``): the emulated board against a host
+   that answers each frame at once, for ``--floor-s`` seconds: the latency (tick → valve
+   switch) that the board, the network and the wake-ups cost before the loop does any work.
+   A latency goal below it is not reachable on this machine.
+3. **The real loop**: ``ehs_launch --realtime --emulate --compose`` on case 2 for
    ``--duration`` seconds (the direct loop against the emulated board, recorded): the late
    fraction, the latency p99, the loop processes' share of a core, the loop's own path.
    At 1 kHz with the proposed controller; at the slower periods with DESO-BC (the proposed
@@ -35,6 +39,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_board_floor import measure as measure_floor
 
 from ehs_bringup.launch_plan import MAX_LATE
 
@@ -89,6 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--periods', type=float, nargs='+', default=[1e-3, 2e-3, 4e-3])
     parser.add_argument('--duration', type=float, default=10.0, help='each real run [s]')
     parser.add_argument('--jitter-s', type=float, default=5.0, help='each timer check [s]')
+    parser.add_argument('--floor-s', type=float, default=3.0, help='each floor run [s]')
     args = parser.parse_args(argv)
     load = os.getloadavg()
     print(f'{len(os.sched_getaffinity(0))} cores for this process, load average {load[0]:.2f}')
@@ -96,12 +102,19 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix='check_machine_') as tmp:
         for period in sorted(args.periods):
             jitter, priority = timer_jitter(period, args.jitter_s)
+            floor = measure_floor(period, args.floor_s)['latency']
             meta = real_loop(period, args.duration, Path(tmp))
             print(f'\nT = {period * 1e3:g} ms')
             print(
                 f'  timer ({priority}): wake-up late p50 {jitter["p50"] * 1e6:.0f} us, p99 '
                 f'{jitter["p99"] * 1e6:.0f} us, max {jitter["max"] * 1e6:.0f} us'
             )
+            if floor.size:
+                p50, p99 = np.percentile(floor, [50, 99])
+                print(
+                    f'  latency floor (the board, the network, the wake-ups; a host that '
+                    f'answers at once): p50 {p50:.0f} us, p99 {p99:.0f} us'
+                )
             if 'error' in meta:
                 print(f'  real loop ({meta["controller"]}): {meta["error"]}')
                 continue
