@@ -296,6 +296,9 @@ def test_a_bag_without_the_plants_duration_takes_the_run_length_from_custom_data
     meta_path = bag / 'metadata.yaml'
     meta = yaml.safe_load(meta_path.read_text())
     custom = meta['rosbag2_bagfile_information']['custom_data']
+    assert custom['duration'] == '0.3'  # an offline bag says it too
+    assert '--duration 0.3' in custom['repeat']
+    del custom['duration']
     assert '    duration: 0.3\n' in custom['params']
     custom['params'] = custom['params'].replace('    duration: 0.3\n', '    duration: 0.0\n')
     meta_path.write_text(yaml.safe_dump(meta))

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import shlex
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -211,9 +212,12 @@ def _sample_messages(
 
 
 def _custom_data(scenario: Scenario, controller: str) -> dict[str, str]:
-    """The bag's ``custom_data``: the run, its scenario's text and the nodes' parameters."""
+    """The bag's ``custom_data``: the run, its scenario's text, the nodes' parameters, its
+    length and the ``ehs_launch`` command of the same run (with its length and period)."""
     source = scenario.source
     text = Path(source).read_text(encoding='utf-8') if source and Path(source).is_file() else ''
+    command = ['ehs_launch', '--scenario', source or scenario.name, '--controller', controller]
+    command += ['--duration', repr(scenario.duration), '--period', repr(scenario.period)]
     return run_custom_data(
         scenario=scenario.name,
         controller=controller,
@@ -221,6 +225,8 @@ def _custom_data(scenario: Scenario, controller: str) -> dict[str, str]:
         scenario_file=source,
         scenario_yaml=text,
         params_yaml=_params_yaml(scenario, controller),
+        command=shlex.join(command),
+        duration=repr(scenario.duration),
     )
 
 

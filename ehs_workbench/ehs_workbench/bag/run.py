@@ -103,8 +103,10 @@ def _scenario_of(custom: dict[str, str], path: Path) -> Scenario:
     return scenario
 
 
-def _run_duration(text: str) -> float | None:
+def _run_duration(text: object) -> float | None:
     """The recorder's ``duration`` entry [s] (None: absent, 0, or not a finite number)."""
+    if not isinstance(text, str):
+        return None
     try:
         duration = float(text)
     except ValueError:
