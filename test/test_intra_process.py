@@ -202,6 +202,13 @@ def test_a_message_reaches_its_decoding_readers_as_fields_and_dds_as_bytes(make_
     assert decoding.calls == 0
     assert got['bytes'] == [buf]
     assert wire.read_joint_state(buf) == got['fields'][0]
+    # an encoder whose own fields failed their self-check: its bytes read once, here
+    encoder.fast_fields = False
+    slow = pub.message(encoder, 2_000_000, -1.0)
+    bus.deliver(time.monotonic_ns() + 10**9)
+    assert got['fields'][1] == (2_000_000, [b'j'], (), (), (-1.0,))
+    assert got['bytes'][1] == slow
+    assert decoding.calls == 0
     bus.flush()
     bus.holding = False
     deadline = time.monotonic() + 5.0
@@ -209,3 +216,7 @@ def test_a_message_reaches_its_decoding_readers_as_fields_and_dds_as_bytes(make_
         assert time.monotonic() < deadline, 'no DDS publication'
         time.sleep(0.01)
     assert taken[0] == buf
+    while (taken := seen.handle.take_message(JointState, True)) is None:
+        assert time.monotonic() < deadline + 5.0, 'no second DDS publication'
+        time.sleep(0.01)
+    assert taken[0] == slow

@@ -93,8 +93,10 @@ class RawPublication:
         send_fields = self._send_fields
         if send_fields is None:
             self._send(buf)
-        else:
+        elif encoder.fast_fields:
             send_fields(buf, encoder.reader, encoder.fields(t_ns, *values))
+        else:  # the encoder's fields are its reader's: read these bytes, not new ones
+            send_fields(buf, encoder.reader, encoder.reader(buf))
         return buf
 
     def tee(self, also: Deliver) -> None:
@@ -173,26 +175,19 @@ class IntraProcessBus:
         for p in publications:
             if p.topic in callbacks:
                 readers = tuple(callbacks[p.topic])
-                p.route(self._sender(readers, p), len(readers), self._fields_sender(readers, p))
+                send, send_fields = self._senders(readers, p)
+                # fields only where a reader here takes them (a wire.Decoded)
+                decoding = any(read is not None for _callback, read, _on_fields in readers)
+                p.route(send, len(readers), send_fields if decoding else None)
             elif p.off_path:
                 p.route(self._holder(p), 0)
 
-    def _sender(self, readers: tuple[Reader, ...], publication: RawPublication) -> Deliver:
-        enqueue, hold = self._queue.append, self._held.append
-        send_dds = publication.send_dds
-
-        def publish(buf: bytes) -> None:
-            enqueue((readers, buf, None, None))
-            if self.holding:
-                hold((publication, buf))
-            else:
-                send_dds(buf)
-
-        return publish
-
-    def _fields_sender(
+    def _senders(
         self, readers: tuple[Reader, ...], publication: RawPublication
-    ) -> SendFields:
+    ) -> tuple[Deliver, SendFields]:
+        """A routed publication's sends, of bytes and of a message with its fields (and
+        their reader): queued for ``readers``, the DDS publication held while
+        :attr:`holding`."""
         enqueue, hold = self._queue.append, self._held.append
         send_dds = publication.send_dds
 
@@ -203,7 +198,10 @@ class IntraProcessBus:
             else:
                 send_dds(buf)
 
-        return publish
+        def publish_bytes(buf: bytes) -> None:
+            publish(buf, None, None)
+
+        return publish_bytes, publish
 
     def _holder(self, publication: RawPublication) -> Deliver:
         """An off-path publication's send: held like a routed one, with no reader here."""
