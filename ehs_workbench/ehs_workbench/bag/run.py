@@ -99,7 +99,7 @@ def _scenario_of(custom: dict[str, str], path: Path) -> Scenario:
         try:
             scenario = replace(scenario, duration=duration)
         except EhsError as exc:
-            raise BagFormatError(f'{path}: custom_data params: plant duration: {exc}') from None
+            raise BagFormatError(f'{path}: custom_data: run duration: {exc}') from None
     return scenario
 
 
@@ -108,10 +108,9 @@ def _run_duration(text: object) -> float | None:
     if not isinstance(text, str):
         return None
     try:
-        duration = float(text)
+        return _positive_seconds(float(text))
     except ValueError:
         return None
-    return duration if math.isfinite(duration) and duration > 0 else None
 
 
 def _plant_duration(params_yaml: str) -> float | None:
@@ -120,9 +119,12 @@ def _plant_duration(params_yaml: str) -> float | None:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         return None
     try:
-        duration = float(value)
+        return _positive_seconds(float(value))
     except OverflowError:
         return None
+
+
+def _positive_seconds(duration: float) -> float | None:
     return duration if math.isfinite(duration) and duration > 0 else None
 
 
