@@ -18,7 +18,9 @@ gives, per answered sample:
   the board's ``dac_update: immediate``);
 - *round trip*: the frame leaving the board → the command arriving.
 
-The host's own time from frame received to command sent is printed beside it. What is left
+The host's own time from frame received to command sent is printed beside it, and first what
+one datagram costs its sender: sent to a process asleep in ``select`` (the kernel wakes it
+in the send) and to a socket nobody waits on. What is left
 of a latency goal once this floor is taken is what the control loop may spend. Quote
 ``bench/bench_offline.py`` beside these figures: the machine's load shifts them.
 
@@ -32,6 +34,8 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import select
+import socket
 import subprocess
 import sys
 import tempfile
@@ -54,6 +58,51 @@ def _set_fifo(pid: int, priority: int) -> bool:
         return True
     except (OSError, AttributeError):
         return False
+
+
+def send_cost(count: int = 2000, priority: int = 50) -> dict[str, np.ndarray]:
+    """µs per ``send`` of a 48-byte datagram, one a millisecond: to a child process asleep in
+    ``select`` on it (at the board's priority above ``priority``) and to a socket nobody waits
+    on."""
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(('127.0.0.1', 0))
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    tx.connect(rx.getsockname())
+    out = {}
+    child = os.fork()
+    if child == 0:  # the sleeper: wakes for each datagram until a b'q'
+        if priority > 0:
+            _set_fifo(0, board_priority(priority))
+        while select.select([rx], [], [], 2.0)[0] and rx.recv(64) != b'q':
+            pass
+        os._exit(0)
+    rx.close()
+    try:
+        out['to a sleeper'] = _timed_sends(tx, count)
+    finally:
+        tx.send(b'q')
+        os.waitpid(child, 0)
+    idle = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    idle.bind(('127.0.0.1', 0))
+    tx.connect(idle.getsockname())
+    idle.setblocking(False)
+    out['to no one'] = _timed_sends(tx, count, drain=idle)
+    idle.close()
+    tx.close()
+    return out
+
+
+def _timed_sends(tx: socket.socket, count: int, drain: socket.socket | None = None) -> np.ndarray:
+    data = b'x' * 48
+    times = []
+    for _ in range(count):
+        time.sleep(0.001)
+        t = time.perf_counter_ns()
+        tx.send(data)
+        times.append(time.perf_counter_ns() - t)
+        if drain is not None:
+            drain.recv(64)
+    return np.asarray(times) / 1e3
 
 
 def _start_board(
@@ -144,6 +193,9 @@ def main() -> int:
     args = parser.parse_args()
     fifo = args.priority > 0 and _set_fifo(0, args.priority)
     print(f'python {sys.version.split()[0]}, {os.cpu_count()} CPUs, host SCHED_FIFO: {fifo}')
+    print("one datagram's send, one a millisecond:")
+    for name, values in send_cost(priority=args.priority).items():
+        print(_row(name, values))
     for work in args.work_us:
         figures = measure(args.period, args.duration, work, args.spin_us, args.priority)
         print(

@@ -87,11 +87,20 @@ def _run(
     return meta
 
 
-def _lockstep_me(scenario: str, duration: float, rate: int, encoder: float = 0.0) -> float:
+#: The fixed command latency [s] of the lockstep reference printed beside the others (about
+#: the real-time runs' median, docs/performance.md).
+REFERENCE_LATENCY = 0.3e-3
+
+
+def _lockstep_me(
+    scenario: str, duration: float, rate: int, encoder: float = 0.0, latency: float = 0.0
+) -> float:
     """Me of the offline (lockstep) run of the same scenario, length and rate; with
-    ``encoder`` [rad] the plant's encoder quantised to that resolution."""
+    ``encoder`` [rad] the plant's encoder quantised to that resolution, with ``latency`` [s]
+    a fixed command latency (the scenario's ``latency: fixed``)."""
     from dataclasses import replace
 
+    from ehs_workbench.latency import LatencyParams
     from ehs_workbench.offline import run_offline
     from ehs_workbench.scenario import load_scenario
 
@@ -99,6 +108,8 @@ def _lockstep_me(scenario: str, duration: float, rate: int, encoder: float = 0.0
     sc = replace(sc, duration=duration, period=1.0 / rate)
     if encoder:
         sc = replace(sc, plant=replace(sc.plant, encoder_resolution=encoder))
+    if latency:
+        sc = replace(sc, latency=LatencyParams(fixed=latency))
     return float(run_offline(sc, 'proposed').metrics['Me'])
 
 
@@ -143,6 +154,12 @@ def main(argv: list[str] | None = None) -> int:
     # like for like: the board's encoder counts, which the offline plant lacks, cost Me too
     encoder = 0.0 if args.plant else _board_encoder()
     sensed = {r: _lockstep_me(args.scenario, args.duration, r, encoder) for r in (1000, 500)}
+    late = _lockstep_me(args.scenario, args.duration, 1000, latency=REFERENCE_LATENCY)
+    print(
+        f'lockstep Me at 1 kHz [1e-4 rad]: {lockstep[1000] * 1e4:.3f} (exact sensors), '
+        f'{late * 1e4:.3f} (a fixed {REFERENCE_LATENCY * 1e3:g} ms command latency), '
+        f'{sensed[1000] * 1e4:.3f} (the encoder counted as the board counts it)'
+    )
     print(
         f'load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} on {os.cpu_count()} '
         'cores; compare with bench/bench_offline.py on the same machine'
