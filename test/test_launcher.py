@@ -213,7 +213,8 @@ def test_a_diverged_lockstep_run_says_when_and_exits_6(
         assert 'stalled' not in proc.output
     else:
         assert 'scenario complete' not in proc.output
-        assert f'no new sample for {STALL_TIMEOUT:.1f} s (--stall-timeout)' in proc.output
+        stalled = f'no new sample for {STALL_TIMEOUT:.1f} s (--stall-timeout)'
+        assert stalled in proc.output, proc.output[-4000:]  # how it ended instead
         assert 'non-finite estimate' in proc.output, 'the estimator says why'
     assert 'exited with code' not in proc.output, 'every node exits 0'
     assert f'Proposed   diverged at t = {at:.3f} s' in proc.output

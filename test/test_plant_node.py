@@ -123,7 +123,16 @@ def replay(commands: list[float], defaults: dict) -> tuple[list, list]:
 
 
 def test_lockstep_run_matches_offline_simulator_and_contract(launch, make_node):
-    plant = launch(node_command(PLANT, '-p', f'duration:={SAMPLES * T_NS * 1e-9}'), 'plant')
+    # Every stamp once: no resend however long this loaded test process takes to answer (the
+    # resends have a test of their own below).
+    plant = launch(
+        node_command(
+            PLANT,
+            *('-p', f'duration:={SAMPLES * T_NS * 1e-9}'),
+            *('-p', 'resend_timeout:=3600.0', '-p', 'lockstep_timeout:=3600.0'),
+        ),
+        'plant',
+    )
     client = PlantClient(make_node('plant_test_client'), law=lockstep_law)
     client.wait_matched()
     response = client.trigger_start()
